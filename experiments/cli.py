@@ -15,19 +15,19 @@ import sys
 
 from detector.errors import PfmfError
 
-#: command -> (module, runs the detector?)
-COMMANDS: dict[str, tuple[str, bool]] = {
-    "demo": ("experiments.commands.demo", True),
-    "objects": ("experiments.commands.objects", False),
-    "render": ("experiments.commands.render", False),
-    "scenes": ("experiments.commands.scenes", False),
-    "learn": ("experiments.commands.learn", False),
-    "detect": ("experiments.commands.detect", True),
-    "track": ("experiments.commands.track", True),
-    "table1": ("experiments.commands.table1", True),
-    "sweep": ("experiments.commands.sweep", True),
-    "bench": ("experiments.commands.bench", False),
-    "view": ("experiments.commands.view", False),
+#: command -> (module, runs the detector?, one-line summary for the top-level help)
+COMMANDS: dict[str, tuple[str, bool, str]] = {
+    "demo": ("experiments.commands.demo", True, "the main job: scenes, database, Table 1, a sweep, report"),
+    "objects": ("experiments.commands.objects", False, "list the 18 catalogue objects"),
+    "render": ("experiments.commands.render", False, "render one rig frame to files"),
+    "scenes": ("experiments.commands.scenes", False, "synthesise a scene set in three conditions"),
+    "learn": ("experiments.commands.learn", False, "the learning phase: build the object database"),
+    "detect": ("experiments.commands.detect", True, "detect database objects in one scene"),
+    "track": ("experiments.commands.track", True, "track a box through a folder of RGB-D frames"),
+    "table1": ("experiments.commands.table1", True, "the paper's Table 1 on a scene set"),
+    "sweep": ("experiments.commands.sweep", True, "a lighting-sweep tracking study with peers"),
+    "bench": ("experiments.commands.bench", False, "benchmarks, side by side with baselines"),
+    "view": ("experiments.commands.view", False, "open a rerun recording in the viewer"),
 }
 
 
@@ -39,7 +39,8 @@ def _command_name(argv: list[str]) -> str | None:
 
 
 def build_parser(only: str | None = None) -> argparse.ArgumentParser:
-    """The parser; with ``only`` set, just that command's module is imported."""
+    """The parser. Only the module of command ``only`` is imported (with ``None``, none is:
+    the top-level help then lists every command without loading any)."""
     parser = argparse.ArgumentParser(
         prog="pfmf",
         description="Multi-feature particle-filter detection and tracking testbed "
@@ -47,9 +48,9 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
-    for name, (module_name, runs_detector) in COMMANDS.items():
-        if only is not None and name != only:
-            sub.add_parser(name, help=f"(see pfmf {name} --help)", add_help=False)
+    for name, (module_name, runs_detector, summary) in COMMANDS.items():
+        if name != only:
+            sub.add_parser(name, help=summary, add_help=False)
             continue
         module = importlib.import_module(module_name)
         p = sub.add_parser(name, help=module.HELP, description=module.HELP)
@@ -69,8 +70,7 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     name = _command_name(argv)
-    only = name if name in COMMANDS else None
-    parser = build_parser(only=only) if only or name is None else build_parser(only="objects")
+    parser = build_parser(only=name if name in COMMANDS else None)
     if name is not None and name not in COMMANDS:
         parser.error(f"unknown command {name!r}; valid commands: {', '.join(COMMANDS)}")
     args = parser.parse_args(argv)
