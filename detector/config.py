@@ -1,0 +1,164 @@
+"""The detector's and tracker's configuration: every parameter named, with its unit.
+
+``PRESETS`` holds the methods compared in the experiments. ``colour_only`` (the paper's
+"previous method") is the *same code* as ``proposed`` with only the colour feature enabled;
+the ablations switch one thing off each.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+from detector.errors import InputError, UnknownNameError
+
+#: the three features, in the order used everywhere (eq. 3: c, t, s)
+FEATURES: tuple[str, ...] = ("colour", "texture", "depth")
+RESAMPLERS: tuple[str, ...] = ("systematic", "residual")
+
+
+@dataclass(frozen=True)
+class DetectorConfig:
+    """All parameters of detection and tracking (defaults are the ``proposed`` method)."""
+
+    # --- particles (detection) -----------------------------------------------------------
+    n_particles: int = 200
+    """Particles per detection query (count)."""
+    n_iterations: int = 5
+    """Rounds of weighting, resampling and diffusion per detection query (count)."""
+    resampling: str = "systematic"
+    """Resampling scheme: ``systematic`` or ``residual``."""
+    diffusion_px: float = 24.0
+    """Std of the Gaussian diffusion after the first round (pixels)."""
+    diffusion_final_px: float = 4.0
+    """Std of the diffusion after the last round; geometric in between (pixels)."""
+    uniform_fraction: float = 0.15
+    """Fraction of particles re-drawn uniformly over the image after each resampling, so that
+    a second instance or object is still found (fraction in [0, 1))."""
+    # --- likelihood (eq. 3 and 5) --------------------------------------------------------
+    features: tuple[str, ...] = FEATURES
+    """Features enabled, a subset of ``colour``, ``texture``, ``depth``."""
+    lambda_colour: float = 8.0
+    """lambda_c of eq. 3: scale of the squared colour distance (dimensionless)."""
+    lambda_texture: float = 8.0
+    """lambda_t of eq. 3: scale of the squared texture distance (dimensionless)."""
+    lambda_depth: float = 8.0
+    """lambda_s of eq. 3: scale of the squared depth distance (dimensionless)."""
+    adaptive_weights: bool = True
+    """Eq. 5 feature weights recomputed every round / frame; False: every weight fixed to 1."""
+    use_parts: bool = True
+    """Also match a half-size window at the particle against the model's part references;
+    False: whole window against part 0 only."""
+    # --- window size (section 4.2) -------------------------------------------------------
+    depth_window: bool = True
+    """Window size from the depth at the particle (f * size_m / z); False: search every
+    reference scale at each particle and keep the best (the fixed-scale baseline)."""
+    depth_search_radius_px: int = 6
+    """Half-size of the neighbourhood searched for a valid depth when the particle's own
+    pixel has none (pixels)."""
+    min_window_px: int = 12
+    """Smallest window side (pixels)."""
+    max_window_px: int = 320
+    """Largest window side (pixels)."""
+    # --- probability map and candidates (section 4.4) ------------------------------------
+    map_first_iteration: int = 1
+    """Rounds from this index on contribute their particles to the eq. 6 map (index)."""
+    map_threshold: float = 0.35
+    """Candidate threshold on the eq. 6 map, normalised to [0, 1] (fraction of its peak)."""
+    min_score: float = 0.12
+    """Smallest detection score (the eq. 3 likelihood of the candidate box) kept (in [0, 1])."""
+    nms_iou: float = 0.3
+    """Boxes of one object overlapping more than this are merged, the best kept (IoU)."""
+    cross_object_iou: float = 0.5
+    """In ``detect_many``, boxes of different objects overlapping more than this keep only
+    the best-scoring one (IoU; 1 disables)."""
+    max_detections: int = 4
+    """Most detections returned per object and frame (count)."""
+    # --- tracking (section 4.5) ----------------------------------------------------------
+    tracker_particles: int = 100
+    """Particles of the tracker (count)."""
+    tracker_diffusion_px: float = 6.0
+    """Std of the tracker's per-frame diffusion (pixels)."""
+    tracker_roi_margin: float = 1.0
+    """Features are computed only in the particles' bounding box grown by this many window
+    sizes on each side (multiple of the window size)."""
+    lost_score: float = 0.05
+    """A frame whose best particle scores below this counts as a miss (in [0, 1])."""
+    lost_after: int = 3
+    """Consecutive misses after which the target is declared lost (frames)."""
+
+    def __post_init__(self) -> None:
+        _validate(self)
+
+    @property
+    def lambdas(self) -> dict[str, float]:
+        """Feature -> lambda of eq. 3."""
+        return {"colour": self.lambda_colour, "texture": self.lambda_texture,
+                "depth": self.lambda_depth}
+
+    def with_(self, **changes) -> DetectorConfig:
+        """A copy with some fields changed (validated)."""
+        return replace(self, **changes)
+
+
+def _validate(c: DetectorConfig) -> None:
+    if c.n_particles < 1 or c.tracker_particles < 1:
+        raise InputError(
+            f"n_particles ({c.n_particles}) and tracker_particles ({c.tracker_particles}) "
+            "must be at least 1")
+    if c.n_iterations < 1:
+        raise InputError(f"n_iterations must be at least 1, got {c.n_iterations}")
+    if c.resampling not in RESAMPLERS:
+        raise UnknownNameError("resampling scheme", c.resampling, RESAMPLERS)
+    if not c.features:
+        raise InputError(f"at least one feature must be enabled; valid features: "
+                         f"{', '.join(FEATURES)}")
+    for f in c.features:
+        if f not in FEATURES:
+            raise UnknownNameError("feature", f, FEATURES)
+    if len(set(c.features)) != len(c.features):
+        raise InputError(f"features listed twice: {c.features}")
+    if min(c.lambda_colour, c.lambda_texture, c.lambda_depth) <= 0:
+        raise InputError(f"lambdas must be > 0, got {c.lambdas}")
+    if not 0 <= c.uniform_fraction < 1:
+        raise InputError(f"uniform_fraction must be in [0, 1), got {c.uniform_fraction}")
+    if not 0 < c.map_threshold < 1:
+        raise InputError(f"map_threshold must be in (0, 1), got {c.map_threshold}")
+    if not 1 <= c.min_window_px <= c.max_window_px:
+        raise InputError(f"need 1 <= min_window_px ({c.min_window_px}) <= max_window_px "
+                         f"({c.max_window_px})")
+    if not 0 <= c.map_first_iteration < c.n_iterations:
+        raise InputError(f"map_first_iteration must be in [0, n_iterations={c.n_iterations}), "
+                         f"got {c.map_first_iteration}")
+    if c.diffusion_px < 0 or c.diffusion_final_px < 0 or c.tracker_diffusion_px < 0:
+        raise InputError("diffusion std must be >= 0 pixels")
+    if c.max_detections < 1 or c.lost_after < 1 or c.depth_search_radius_px < 0:
+        raise InputError("max_detections and lost_after must be >= 1, depth_search_radius_px "
+                         ">= 0")
+
+
+def _presets() -> dict[str, DetectorConfig]:
+    base = DetectorConfig()
+    return {
+        "proposed": base,
+        "colour_only": base.with_(features=("colour",)),
+        "texture_only": base.with_(features=("texture",)),
+        "depth_only": base.with_(features=("depth",)),
+        "fixed_weights": base.with_(adaptive_weights=False),
+        "no_parts": base.with_(use_parts=False),
+        "fixed_scale": base.with_(depth_window=False),
+    }
+
+
+#: method name -> configuration (a fresh dict of frozen values; never mutated)
+PRESETS: dict[str, DetectorConfig] = _presets()
+#: command-line spellings of the methods
+METHOD_ALIASES: dict[str, str] = {"colour": "colour_only", "color": "colour_only",
+                                  "color_only": "colour_only"}
+
+
+def preset(name: str) -> DetectorConfig:
+    """The configuration of a named method (``proposed``, ``colour_only``, ablations)."""
+    key = METHOD_ALIASES.get(name, name)
+    if key not in PRESETS:
+        raise UnknownNameError("method", name, list(PRESETS) + ["colour"])
+    return PRESETS[key]
