@@ -1,0 +1,455 @@
+"""Rerun recordings of the detector and tracker: the observer and the sinks.
+
+``open_recording(args)`` turns the CLI's ``--rrd`` / ``--connect`` into an explicit
+``rr.RecordingStream`` (never the global one), or ``None`` when recording is off.
+``RerunObserver`` implements ``detector.observer.Observer`` and also logs rig frames.
+
+Entity tree (mirrors the frame tree; the rig frame is the TOF's optical centre)::
+
+    world                                  ViewCoordinates (z up), static; the room (static)
+    world/rig                              Transform3D T_world_rig, per frame
+    world/rig/<cam>                        Transform3D T_rig_cam + Pinhole (static), CCDs
+    world/rig/ccd_left/colour              Image (BGR)
+    world/rig/ccd_left/depth               DepthImage, registered TOF depth, metres
+    world/rig/ccd_left/ground_truth        Boxes2D with object labels
+    world/rig/ccd_left/<object>/particles  Points2D, radius and colour by likelihood
+    world/rig/ccd_left/<object>/candidates Boxes2D; .../detections Boxes2D; .../track Boxes2D
+    world/rig/tof                          Transform3D T_rig_tof (static)
+    world/rig/tof/points                   Points3D coloured TOF point cloud (TOF frame)
+    world/rig/tof/sensor                   Pinhole of the TOF (static)
+    world/rig/tof/sensor/depth             DepthImage, raw TOF depth, metres
+    maps/<object>/probability              Image, eq. 6 probability map, colour-mapped
+    maps/<object>/candidates               Boxes2D over the map
+    plots/weights/<object>/<feature>       Scalars per frame (final iteration / track step)
+    plots/likelihood/<object>/<stat>       Scalars per frame: min, mean, max
+    plots/iterations/...                   the same per detection iteration
+    plots/light_level                      Scalars per frame
+
+Timelines: ``frame`` (sequence) for everything; ``iteration`` (sequence) in addition for
+per-iteration detection data; frame data is also stamped ``iteration = 0`` so the colour
+image stays visible while scrubbing iterations.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+import rerun as rr
+
+from detector.errors import InputError
+from sim.frame import Frame
+
+FEATURES = ("colour", "texture", "depth")
+#: Series colours (RGB) of the feature weights.
+FEATURE_COLOURS = {"colour": (230, 60, 60), "texture": (60, 190, 60), "depth": (70, 110, 240)}
+#: Depth colour-map range, metres (the TOF's working range).
+DEPTH_RANGE_M = (0.3, 5.0)
+CCD = "world/rig/ccd_left"
+TOF = "world/rig/tof"
+RIG = "world/rig"
+_GT_RGB = (40, 220, 90)
+_DET_RGB = (255, 60, 40)
+_CAND_RGB = (255, 210, 0)
+_TRACK_RGB = (0, 200, 255)
+_UNSEEN_RGB = np.array([128, 128, 128], np.uint8)
+_ADDRESS_FORMS = "'default', 'rerun+http://HOST:PORT/proxy', 'rerun+https://...', 'HOST:PORT'"
+
+
+# ----------------------------------------------------------------------------- sinks
+
+
+def check_rrd_path(path: str | os.PathLike) -> Path:
+    """Make sure ``path`` can be written (creating its folder); raise InputError naming it."""
+    p = Path(path).expanduser()
+    if p.is_dir():
+        raise InputError(f"--rrd {str(p)!r} is a directory; give a file path such as run.rrd")
+    parent = p.parent if str(p.parent) else Path(".")
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"--rrd {str(p)!r}: cannot create folder {str(parent)!r} ({exc.strerror})"
+                         ) from exc
+    existed = p.exists()
+    try:  # really probe: os.access says yes to root even on read-only trees
+        with open(p, "ab"):
+            pass
+    except OSError as exc:
+        raise InputError(f"--rrd {str(p)!r} is not writable ({exc.strerror})") from exc
+    if not existed:
+        p.unlink(missing_ok=True)
+    return p
+
+
+def grpc_url(address: str) -> str | None:
+    """``--connect`` value -> gRPC url (None = rerun's default viewer address)."""
+    a = address.strip()
+    if a == "default":
+        return None
+    if a.startswith(("rerun+http://", "rerun+https://")):
+        return a
+    host, sep, port = a.rpartition(":")
+    if sep and host and port.isdigit() and "/" not in a:
+        return f"rerun+http://{host}:{port}/proxy"
+    raise InputError(f"--connect {address!r} is not a viewer address; valid forms: {_ADDRESS_FORMS}")
+
+
+def open_recording(
+    args: Any, *, application_id: str = "pfmf", recording_id: str | None = None
+) -> rr.RecordingStream | None:
+    """A recording stream for ``args.rrd`` (file) and/or ``args.connect`` (viewer), or None.
+
+    Everything is validated before the stream is made, so a bad path fails before the run.
+    """
+    path = getattr(args, "rrd", None)
+    connect = getattr(args, "connect", None)
+    if path is None and connect is None:
+        return None
+    sinks: list[Any] = []
+    if path is not None:
+        sinks.append(rr.FileSink(str(check_rrd_path(path))))
+    if connect is not None:
+        sinks.append(rr.GrpcSink(grpc_url(connect)))
+    rec = rr.RecordingStream(application_id, recording_id=recording_id)
+    rec.set_sinks(*sinks)
+    return rec
+
+
+def close_recording(rec: rr.RecordingStream | None) -> None:
+    """Flush everything to the sinks and close them (the .rrd file is complete after this)."""
+    if rec is None:
+        return
+    rec.flush()
+    rec.disconnect()
+
+
+# ----------------------------------------------------------------------------- pure helpers
+
+
+def subsample_indices(n: int, max_n: int | None) -> np.ndarray:
+    """(k,) evenly strided indices of ``n`` items, k = min(n, max_n) (systematic sampling)."""
+    if max_n is None or n <= max_n:
+        return np.arange(n)
+    return np.floor(np.arange(max_n) * (n / max_n)).astype(np.int64)
+
+
+def likelihood_style(
+    likelihoods: np.ndarray, *, radius_px: tuple[float, float] = (1.5, 7.0)
+) -> tuple[np.ndarray, np.ndarray]:
+    """(N,) likelihoods -> (N,) radii in pixels and (N, 3) uint8 RGB (viridis), min-max scaled."""
+    lk = np.asarray(likelihoods, np.float64).ravel()
+    if lk.size == 0:
+        return np.zeros(0, np.float32), np.zeros((0, 3), np.uint8)
+    lo, hi = float(np.min(lk)), float(np.max(lk))
+    t = (lk - lo) / (hi - lo) if hi > lo else np.full(lk.shape, 0.5)
+    radii = (radius_px[0] + (radius_px[1] - radius_px[0]) * t).astype(np.float32)
+    u8 = np.round(t * 255.0).astype(np.uint8).reshape(-1, 1)
+    rgb = cv2.applyColorMap(u8, cv2.COLORMAP_VIRIDIS).reshape(-1, 3)[:, ::-1]
+    return radii, np.ascontiguousarray(rgb)
+
+
+def colourise_map(probability_map: np.ndarray) -> np.ndarray:
+    """(H, W) float map in [0, 1] -> (H, W, 3) uint8 BGR, OpenCV's viridis (NaN -> 0)."""
+    m = np.nan_to_num(np.asarray(probability_map, np.float32), nan=0.0)
+    u8 = np.round(np.clip(m, 0.0, 1.0) * 255.0).astype(np.uint8)
+    return cv2.applyColorMap(u8, cv2.COLORMAP_VIRIDIS)
+
+
+def _box_of(item: Any) -> tuple[np.ndarray, str | None, float | None]:
+    for attr in ("box_xywh", "box"):
+        if hasattr(item, attr):
+            label = getattr(item, "object_name", None) or getattr(item, "name", None)
+            score = getattr(item, "score", None)
+            return np.asarray(getattr(item, attr), np.float64).ravel()[:4], label, score
+    if isinstance(item, Mapping):
+        return (np.asarray(item.get("box_xywh", item.get("box")), np.float64).ravel()[:4],
+                item.get("object_name"), item.get("score"))
+    return np.asarray(item, np.float64).ravel()[:4], None, None
+
+
+def boxes_and_labels(items: Sequence[Any], default_label: str) -> tuple[np.ndarray, list[str]]:
+    """Detection-likes (``box_xywh``/``box`` attribute, mapping, or 4 numbers) -> (M, 4), labels."""
+    boxes = np.zeros((len(items), 4), np.float64)
+    labels: list[str] = []
+    for i, item in enumerate(items):
+        box, label, score = _box_of(item)
+        boxes[i] = box
+        text = label or default_label
+        labels.append(text if score is None else f"{text} {float(score):.2f}")
+    return boxes, labels
+
+
+def boxes_from_segmentation(
+    segmentation: np.ndarray, instances: Mapping[int, str]
+) -> tuple[np.ndarray, list[str]]:
+    """Tight (x, y, w, h) pixel boxes of each listed instance visible in ``segmentation``."""
+    seg = np.asarray(segmentation)
+    ids = [i for i in sorted(instances) if i != 0]
+    if not ids:
+        return np.zeros((0, 4)), []
+    cols = np.zeros((len(ids), seg.shape[1]), bool)
+    rows = np.zeros((len(ids), seg.shape[0]), bool)
+    lut = np.full(int(max(int(seg.max(initial=0)), max(ids))) + 1, -1, np.int64)
+    lut[ids] = np.arange(len(ids))
+    k = lut[np.clip(seg, 0, None)]
+    yy, xx = np.nonzero(k >= 0)
+    kk = k[yy, xx]
+    cols[kk, xx] = True
+    rows[kk, yy] = True
+    seen = cols.any(axis=1)
+    x0 = np.argmax(cols, axis=1)
+    x1 = seg.shape[1] - np.argmax(cols[:, ::-1], axis=1)
+    y0 = np.argmax(rows, axis=1)
+    y1 = seg.shape[0] - np.argmax(rows[:, ::-1], axis=1)
+    boxes = np.stack([x0, y0, x1 - x0, y1 - y0], axis=1).astype(np.float64)[seen]
+    labels = [instances[i] for i, s in zip(ids, seen, strict=True) if s]
+    return boxes, labels
+
+
+def _transform(T: np.ndarray) -> rr.Transform3D:
+    T = np.asarray(T, np.float64)
+    return rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3])
+
+
+def _depth_image(depth_m: np.ndarray) -> rr.DepthImage:
+    d = np.asarray(depth_m, np.float32)
+    d = np.where(np.isfinite(d), d, np.float32(0.0))  # 0 = no data in rerun
+    return rr.DepthImage(d, meter=1.0, depth_range=DEPTH_RANGE_M)
+
+
+def _part(name: str) -> str:
+    return rr.escape_entity_path_part(str(name))
+
+
+# ----------------------------------------------------------------------------- observer
+
+
+class RerunObserver:
+    """Logs a detection / tracking run to an explicit RecordingStream (observer protocol).
+
+    ``log_every``: only frames whose index is a multiple of it are logged (queries, rig frames
+    and track steps alike); ``max_particles``: at most this many particles per Points2D
+    (systematic subsample; statistics still use all particles).
+    """
+
+    def __init__(self, rec: rr.RecordingStream, *, log_every: int = 1,
+                 max_particles: int | None = None):
+        if log_every < 1:
+            raise InputError(f"log_every must be >= 1, got {log_every}")
+        if max_particles is not None and max_particles < 1:
+            raise InputError(f"max_particles must be >= 1 or None, got {max_particles}")
+        self.rec = rec
+        self.log_every = int(log_every)
+        self.max_particles = max_particles
+        self.objects: list[str] = []
+        self._object: str | None = None
+        self._frame = 0
+        self._iteration = 0
+        self._active = False
+        self._static_done: set[str] = set()
+        self._last: dict[str, tuple[dict[str, float], np.ndarray]] = {}
+
+    # -- time
+    def _keep(self, frame_index: int) -> bool:
+        return frame_index % self.log_every == 0
+
+    def _at(self, frame_index: int, iteration: int | None) -> None:
+        self.rec.reset_time()
+        self.rec.set_time("frame", sequence=int(frame_index))
+        if iteration is not None:
+            self.rec.set_time("iteration", sequence=int(iteration))
+
+    def _see(self, object_name: str) -> str:
+        if object_name not in self.objects:
+            self.objects.append(object_name)
+            self._log_series_styles(object_name)
+        return _part(object_name)
+
+    def begin_query(self, object_name: str, frame_index: int) -> None:
+        """Start one object query on frame ``frame_index`` (sets the timelines)."""
+        self._object = object_name
+        self._frame = int(frame_index)
+        self._iteration = 0
+        self._active = self._keep(self._frame)
+        if self._active:
+            self._see(object_name)
+            self._at(self._frame, 0)
+
+    # -- static styles
+    def _log_series_styles(self, object_name: str) -> None:
+        o = _part(object_name)
+        for root in ("plots/weights", "plots/iterations/weights"):
+            for f in FEATURES:
+                self.rec.log(f"{root}/{o}/{f}", rr.SeriesLines(
+                    colors=[FEATURE_COLOURS[f]], names=[f"{object_name} {f}"], widths=[2.0]),
+                    static=True)
+        for root in ("plots/likelihood", "plots/iterations/likelihood"):
+            for stat, rgb in (("max", (255, 140, 0)), ("mean", (200, 200, 200)),
+                              ("min", (120, 120, 255))):
+                self.rec.log(f"{root}/{o}/{stat}", rr.SeriesLines(
+                    colors=[rgb], names=[f"{object_name} {stat}"]), static=True)
+
+    def _log_static_frame(self, frame: Frame) -> None:
+        if "world" not in self._static_done:
+            self.rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+            self.rec.log("plots/light_level", rr.SeriesLines(
+                colors=[[250, 230, 120]], names=["light level"], widths=[2.0]), static=True)
+            self._static_done.add("world")
+        T_world_rig = self._T_world_rig(frame)
+        T_rig_world = np.linalg.inv(T_world_rig)
+        for name, cam in frame.cameras.items():
+            if name in self._static_done:
+                continue
+            base = f"{RIG}/{_part(name)}"
+            self.rec.log(base, _transform(T_rig_world @ cam.T_world_cam), static=True)
+            pinhole = base + ("/sensor" if name == "tof" else "")
+            self.rec.log(pinhole, rr.Pinhole(
+                image_from_camera=np.asarray(cam.K, np.float64), resolution=[cam.width, cam.height],
+                camera_xyz=rr.ViewCoordinates.RDF, image_plane_distance=0.25), static=True)
+            self._static_done.add(name)
+
+    @staticmethod
+    def _T_world_rig(frame: Frame) -> np.ndarray:
+        cams = frame.cameras
+        return np.asarray((cams["tof"] if "tof" in cams else cams["ccd_left"]).T_world_cam)
+
+    # -- frames
+    def log_frame(self, frame: Frame, *, frame_index: int, gt_boxes: Any = None,
+                  light_level: float | None = None) -> None:
+        """Log one rig capture: rig pose, images, depth, point cloud, ground truth, light.
+
+        ``gt_boxes``: mapping object name -> (x, y, w, h) (or list of boxes), a sequence of
+        Detection-likes, or None to take them from ``frame.segmentation``.
+        """
+        if not self._keep(frame_index):
+            return
+        rec = self.rec
+        self._log_static_frame(frame)
+        self._at(frame_index, 0)
+        rec.log(RIG, _transform(self._T_world_rig(frame)))
+        rec.log(f"{CCD}/colour", rr.Image(frame.colour, color_model="BGR"))
+        rec.log(f"{CCD}/depth", _depth_image(frame.depth))
+        rec.log(f"{TOF}/sensor/depth", _depth_image(frame.tof_depth))
+        rgb = np.ascontiguousarray(np.asarray(frame.points_colour, np.uint8)[:, ::-1])
+        unseen = np.asarray(frame.points_source) < 0
+        if unseen.any():
+            rgb[unseen] = _UNSEEN_RGB
+        rec.log(f"{TOF}/points", rr.Points3D(np.asarray(frame.points_tof, np.float32),
+                                             colors=rgb, radii=0.004))
+        boxes, labels = self._gt(frame, gt_boxes)
+        rec.log(f"{CCD}/ground_truth", rr.Boxes2D(
+            array=boxes, array_format=rr.Box2DFormat.XYWH, labels=labels,
+            colors=[_GT_RGB], radii=1.0, show_labels=True))
+        self._at(frame_index, None)
+        level = frame.light_level if light_level is None else light_level
+        rec.log("plots/light_level", rr.Scalars(float(level)))
+
+    @staticmethod
+    def _gt(frame: Frame, gt_boxes: Any) -> tuple[np.ndarray, list[str]]:
+        if gt_boxes is None:
+            return boxes_from_segmentation(frame.segmentation, frame.instances)
+        if isinstance(gt_boxes, Mapping):
+            boxes, labels = [], []
+            for name, b in gt_boxes.items():
+                arr = np.asarray(b, np.float64).reshape(-1, 4)
+                boxes.extend(arr)
+                labels.extend([str(name)] * len(arr))
+            return np.asarray(boxes, np.float64).reshape(-1, 4), labels
+        return boxes_and_labels(list(gt_boxes), "ground truth")
+
+    # -- observer protocol
+    def _particles(self, path: str, particles_xy: np.ndarray, likelihoods: np.ndarray) -> None:
+        xy = np.asarray(particles_xy, np.float32).reshape(-1, 2)
+        lk = np.asarray(likelihoods, np.float64).ravel()
+        radii, rgb = likelihood_style(lk)
+        idx = subsample_indices(len(xy), self.max_particles)
+        if len(idx) < len(xy):
+            xy, radii, rgb = xy[idx], radii[idx], rgb[idx]
+        self.rec.log(path, rr.Points2D(xy, radii=radii, colors=rgb, draw_order=20.0))
+
+    def _stats(self, root: str, o: str, weights: Mapping[str, float], lk: np.ndarray) -> None:
+        for f in FEATURES:
+            if f in weights:
+                self.rec.log(f"{root}/weights/{o}/{f}", rr.Scalars(float(weights[f])))
+        if lk.size:
+            for stat, v in (("max", lk.max()), ("mean", lk.mean()), ("min", lk.min())):
+                self.rec.log(f"{root}/likelihood/{o}/{stat}", rr.Scalars(float(v)))
+
+    def on_iteration(self, *, object_name: str, iteration: int, particles_xy: np.ndarray,
+                     likelihoods: np.ndarray, window_wh: np.ndarray,
+                     weights: dict[str, float], distances: dict[str, np.ndarray]) -> None:
+        if object_name != self._object:  # detector did not call begin_query: keep the frame
+            self.begin_query(object_name, self._frame)
+        if not self._active:
+            return
+        o = self._see(object_name)
+        self._iteration = int(iteration)
+        self._at(self._frame, self._iteration)
+        lk = np.asarray(likelihoods, np.float64).ravel()
+        self._particles(f"{CCD}/{o}/particles", particles_xy, lk)
+        self._stats("plots/iterations", o, weights, lk)
+        for f, d in distances.items():
+            d = np.asarray(d, np.float64)
+            if d.size:
+                self.rec.log(f"plots/iterations/distance/{o}/{_part(f)}", rr.Scalars(float(d.min())))
+        self._last[object_name] = (dict(weights), lk)
+
+    def on_map(self, *, object_name: str, probability_map: np.ndarray, threshold: float) -> None:
+        if object_name != self._object:
+            self.begin_query(object_name, self._frame)
+        if not self._active:
+            return
+        o = self._see(object_name)
+        self._at(self._frame, self._iteration)
+        self.rec.log(f"maps/{o}/probability", rr.Image(colourise_map(probability_map),
+                                                       color_model="BGR"))
+        self.rec.log(f"plots/iterations/threshold/{o}", rr.Scalars(float(threshold)))
+
+    def on_detections(self, *, object_name: str, candidates: list[Any],
+                      detections: list[Any]) -> None:
+        if object_name != self._object:
+            self.begin_query(object_name, self._frame)
+        if not self._active:
+            return
+        o = self._see(object_name)
+        self._at(self._frame, self._iteration)
+        cb, cl = boxes_and_labels(list(candidates), "candidate")
+        db, dl = boxes_and_labels(list(detections), object_name)
+        for path in (f"{CCD}/{o}/candidates", f"maps/{o}/candidates"):
+            self.rec.log(path, rr.Boxes2D(array=cb, array_format=rr.Box2DFormat.XYWH,
+                                          labels=cl, colors=[_CAND_RGB], radii=0.75))
+        self.rec.log(f"{CCD}/{o}/detections", rr.Boxes2D(
+            array=db, array_format=rr.Box2DFormat.XYWH, labels=dl, colors=[_DET_RGB],
+            radii=1.5, show_labels=True, draw_order=30.0))
+        if object_name in self._last:  # the query's final weights, one point per frame
+            weights, lk = self._last.pop(object_name)
+            self._at(self._frame, None)
+            self._stats("plots", o, weights, lk)
+
+    def on_track_step(self, *, object_name: str, frame_index: int, particles_xy: np.ndarray,
+                      likelihoods: np.ndarray, box_xywh: tuple[float, float, float, float] | None,
+                      weights: dict[str, float], lost: bool) -> None:
+        if not self._keep(frame_index):
+            return
+        o = self._see(object_name)
+        self._object, self._frame = object_name, int(frame_index)
+        self._at(frame_index, None)
+        lk = np.asarray(likelihoods, np.float64).ravel()
+        self._particles(f"{CCD}/{o}/particles", particles_xy, lk)
+        boxes = np.zeros((0, 4)) if box_xywh is None else np.asarray(box_xywh, float).reshape(1, 4)
+        self.rec.log(f"{CCD}/{o}/track", rr.Boxes2D(
+            array=boxes, array_format=rr.Box2DFormat.XYWH, labels=[object_name] * len(boxes),
+            colors=[_TRACK_RGB], radii=1.5, show_labels=True, draw_order=30.0))
+        self._stats("plots", o, weights, lk)
+        self.rec.log(f"plots/lost/{o}", rr.Scalars(1.0 if lost else 0.0))
+
+    def send_blueprint(self, *, objects: Sequence[str] | None = None) -> None:
+        """Send the default layout (objects: one probability-map tab each; default: seen)."""
+        from experiments.recording_blueprint import build_blueprint
+
+        names = list(objects) if objects is not None else list(self.objects)
+        self.rec.send_blueprint(build_blueprint([_part(n) for n in names]))

@@ -1,0 +1,64 @@
+"""The default viewer layout of a pfmf recording (see ``experiments/recording.py``).
+
+Left: the reference CCD's colour image with particles, candidate / detected / tracked and
+ground-truth boxes on top; below it the registered depth and the probability map(s).
+Right: the rig in 3D with the coloured TOF point cloud; the feature weights, likelihood
+spread and light level plotted over frames (and, in a second tab, over iterations).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import rerun.blueprint as rrb
+
+CCD = "/world/rig/ccd_left"
+
+
+def _map_views(object_parts: Sequence[str]) -> rrb.Container | rrb.View:
+    if not object_parts:
+        return rrb.Spatial2DView(name="Probability map", origin="/maps")
+    views = [rrb.Spatial2DView(name=f"P map: {o}", origin=f"/maps/{o}") for o in object_parts]
+    return views[0] if len(views) == 1 else rrb.Tabs(*views)
+
+
+def build_blueprint(object_parts: Sequence[str] = ()) -> rrb.Blueprint:
+    """The layout; ``object_parts`` are escaped entity-path parts of the queried objects."""
+    colour = rrb.Spatial2DView(
+        name="Colour + particles + boxes", origin=CCD,
+        contents=["+ $origin/**", f"- {CCD}/depth"])
+    depth = rrb.Spatial2DView(
+        name="Depth (registered TOF)", origin=CCD,
+        contents=[f"+ {CCD}/depth", f"+ {CCD}/ground_truth"])
+    scene = rrb.Spatial3DView(
+        name="Rig in 3D", origin="/world",
+        contents=["+ $origin/**", f"- {CCD}/depth", "- /world/rig/tof/sensor/depth",
+                  f"- {CCD}/*/particles", f"- {CCD}/*/candidates"])
+    unit = rrb.ScalarAxis(range=(0.0, 1.05))
+    per_frame = rrb.Vertical(
+        rrb.TimeSeriesView(name="Feature weights (per frame)", origin="/plots/weights",
+                           axis_y=unit),
+        rrb.TimeSeriesView(name="Likelihood spread (per frame)", origin="/plots/likelihood"),
+        rrb.TimeSeriesView(name="Light level", origin="/plots/light_level", axis_y=unit),
+        name="Per frame",
+    )
+    per_iteration = rrb.Vertical(
+        rrb.TimeSeriesView(name="Feature weights (per iteration)",
+                           origin="/plots/iterations/weights", axis_y=unit),
+        rrb.TimeSeriesView(name="Likelihood spread (per iteration)",
+                           origin="/plots/iterations/likelihood"),
+        rrb.TimeSeriesView(name="Best Bhattacharyya distance",
+                           origin="/plots/iterations/distance"),
+        name="Per iteration",
+    )
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Vertical(colour, rrb.Horizontal(depth, _map_views(object_parts)),
+                         row_shares=[3, 2]),
+            rrb.Vertical(scene, rrb.Tabs(per_frame, per_iteration), row_shares=[1, 1]),
+            column_shares=[3, 2],
+        ),
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
+        rrb.TimePanel(state="collapsed", timeline="frame"),
+    )
