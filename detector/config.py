@@ -62,6 +62,9 @@ class DetectorConfig:
     # --- probability map and candidates (section 4.4) ------------------------------------
     map_first_iteration: int = 1
     """Rounds from this index on contribute their particles to the eq. 6 map (index)."""
+    map_support: float = 0.5
+    """Each particle adds to the map over the central part of its window of this relative
+    side (fraction of the window's width and height, in (0, 1])."""
     map_threshold: float = 0.35
     """Candidate threshold on the eq. 6 map, normalised to [0, 1] (fraction of its peak)."""
     min_score: float = 0.12
@@ -123,6 +126,8 @@ def _validate(c: DetectorConfig) -> None:
         raise InputError(f"uniform_fraction must be in [0, 1), got {c.uniform_fraction}")
     if not 0 < c.map_threshold < 1:
         raise InputError(f"map_threshold must be in (0, 1), got {c.map_threshold}")
+    if not 0 < c.map_support <= 1:
+        raise InputError(f"map_support must be in (0, 1], got {c.map_support}")
     if not 1 <= c.min_window_px <= c.max_window_px:
         raise InputError(f"need 1 <= min_window_px ({c.min_window_px}) <= max_window_px "
                          f"({c.max_window_px})")

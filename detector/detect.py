@@ -1,0 +1,333 @@
+"""Detection with the particle filter: iterations, the eq. 6 probability map, candidates.
+
+``detect`` runs, for one object model on one frame:
+
+1. particles uniformly over the image (PAPER.md "Detection");
+2. ``n_iterations`` rounds of weighting (eq. 3 with the eq. 5 weights of the round),
+   resampling, diffusion (annealed from ``diffusion_px`` to ``diffusion_final_px``), and
+   re-drawing ``uniform_fraction`` of the particles uniformly so that other instances and
+   objects keep being explored;
+3. the eq. 6 probability map over the particles of the rounds from ``map_first_iteration``
+   on: particle n adds ``(P_n - P_min) / (P_max - P_min)`` over its support, the central
+   ``map_support`` fraction of its window. The 1 / P_max factor of eq. 6 is one constant
+   over the map; we divide by the map's peak instead, so the map lies in [0, 1] and the
+   threshold is a fraction of the peak whatever the number of particles;
+4. candidates: connected components of the map above ``map_threshold``
+   (``cv2.connectedComponentsWithStats``). Each candidate is re-scored at its best particle
+   and at the likelihood-weighted mean of its particles; the better position wins and its
+   box is the depth-sized window of the model there (not the blob's extent);
+5. candidates scoring below ``min_score`` are dropped, overlaps merged by non-maximum
+   suppression, at most ``max_detections`` kept.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from detector import likelihood as lk
+from detector import particle_filter as pf
+from detector.config import DetectorConfig
+from detector.errors import InputError, UnknownNameError
+from detector.windows import precompute
+
+
+@dataclass(frozen=True)
+class Detection:
+    """One detected object instance."""
+
+    object: str
+    """Object name."""
+    box_xywh: tuple[int, int, int, int]
+    """Box x, y (top-left), width, height in reference-CCD pixels."""
+    score: float
+    """Eq. 3 likelihood of the box with the final weights (in (0, 1])."""
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """A connected region of the probability map above the threshold."""
+
+    region_xywh: tuple[int, int, int, int]
+    """Bounding box of the region, pixels."""
+    centre_xy: tuple[float, float]
+    """Position re-scored for the candidate, pixels."""
+    box_xywh: tuple[int, int, int, int]
+    """Model window at that position, sized from depth, pixels."""
+    score: float
+    """Eq. 3 likelihood there (in (0, 1])."""
+    peak: float
+    """Largest map value in the region (in (0, 1])."""
+
+
+@dataclass(frozen=True, eq=False)
+class IterationTrace:
+    """One round of the filter, before resampling."""
+
+    particles_xy: np.ndarray
+    """(N, 2) particle positions, pixels."""
+    likelihoods: np.ndarray
+    """(N,) eq. 3 likelihoods."""
+    window_wh: np.ndarray
+    """(N, 2) window width, height, pixels."""
+    weights: dict[str, float]
+    """Feature -> eq. 5 weight (0 for disabled features)."""
+    distances: dict[str, np.ndarray]
+    """Enabled feature -> (N,) best Bhattacharyya distance."""
+    ess: float
+    """Effective sample size of the round's normalised likelihoods (particles)."""
+
+
+@dataclass(frozen=True, eq=False)
+class Trace:
+    """What one detection query did (the observer sees the same)."""
+
+    object: str
+    """Object name."""
+    iterations: tuple[IterationTrace, ...]
+    """Every round, in order."""
+    probability_map: np.ndarray
+    """(H, W) float32 eq. 6 map normalised to its peak, in [0, 1]."""
+    candidates: tuple[Candidate, ...]
+    """Regions above the threshold, before the score cut and NMS."""
+
+
+# --- input checks ----------------------------------------------------------------------------
+def check_frame(frame, *, need_depth: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(colour, depth_m, K) of a Frame-like object, validated; raises InputError."""
+    colour = getattr(frame, "colour", None)
+    depth = getattr(frame, "depth", None)
+    K = getattr(frame, "K", None)
+    if colour is None or np.asarray(colour).ndim != 3 or np.asarray(colour).shape[2] != 3 \
+            or np.asarray(colour).dtype != np.uint8:
+        raise InputError("frame.colour must be an (H, W, 3) uint8 BGR image, got "
+                         f"{None if colour is None else (np.shape(colour), np.asarray(colour).dtype)}")
+    colour = np.asarray(colour)
+    h, w = colour.shape[:2]
+    if depth is None:
+        raise InputError("frame has no depth: the detector needs frame.depth, (H, W) float32 "
+                         "metres registered to the colour image (NaN invalid)")
+    depth = np.asarray(depth)
+    if depth.shape != (h, w) or depth.dtype.kind != "f":
+        raise InputError(f"frame.depth must be ({h}, {w}) float metres like the colour image, "
+                         f"got shape {depth.shape} dtype {depth.dtype}")
+    if need_depth and not np.isfinite(depth).any():
+        raise InputError("frame has no valid depth pixel (all NaN): windows are sized from "
+                         "depth (use a configuration with depth_window=False to search scales)")
+    if K is None or np.shape(K) != (3, 3):
+        raise InputError(f"frame.K must be the (3, 3) intrinsics, got {None if K is None else np.shape(K)}")
+    K = np.asarray(K, dtype=np.float64)
+    cx, cy, fx, fy = K[0, 2], K[1, 2], K[0, 0], K[1, 1]
+    if not (fx > 0 and fy > 0 and abs(cx - w / 2) <= w / 4 and abs(cy - h / 2) <= h / 4):
+        raise InputError(
+            f"frame size {w} x {h} does not match its intrinsics (fx {fx:g}, fy {fy:g}, "
+            f"principal point ({cx:g}, {cy:g}); expected near ({w / 2:g}, {h / 2:g}))")
+    return colour, depth.astype(np.float32, copy=False), K
+
+
+def frame_features(colour: np.ndarray, depth_m: np.ndarray, model):
+    """Per-frame precompute for ``model``'s CCT parameters."""
+    return precompute(colour, depth_m, cct_radius=float(model.cct_radius),
+                      cct_threshold=float(model.cct_threshold))
+
+
+# --- map, candidates, NMS --------------------------------------------------------------------
+def probability_map(boxes_xywh: np.ndarray, likelihoods: np.ndarray, *, width: int,
+                    height: int) -> np.ndarray:
+    """Eq. 6 map (H, W) float32 in [0, 1]: sum over particles of the min-max normalised
+    likelihood over each particle's support box (N, 4), divided by the map's peak."""
+    p = np.asarray(likelihoods, dtype=np.float64)
+    span = p.max() - p.min()
+    v = (p - p.min()) / span if span > 0 else np.ones_like(p)
+    b = np.asarray(boxes_xywh, dtype=np.int64)
+    x0 = np.clip(b[:, 0], 0, width)
+    y0 = np.clip(b[:, 1], 0, height)
+    x1 = np.clip(b[:, 0] + b[:, 2], 0, width)
+    y1 = np.clip(b[:, 1] + b[:, 3], 0, height)
+    acc = np.zeros((height + 1, width + 1), dtype=np.float64)
+    np.add.at(acc, (y0, x0), v)
+    np.add.at(acc, (y0, x1), -v)
+    np.add.at(acc, (y1, x0), -v)
+    np.add.at(acc, (y1, x1), v)
+    m = np.cumsum(np.cumsum(acc, axis=0), axis=1)[:height, :width]
+    peak = m.max()
+    if peak <= 0:
+        return np.zeros((height, width), dtype=np.float32)
+    return np.clip(m / peak, 0.0, 1.0).astype(np.float32)
+
+
+def iou_matrix(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """IoU (N, M) of boxes a (N, 4) and b (M, 4), x, y, w, h."""
+    a = np.asarray(a, dtype=np.float64).reshape(-1, 4)
+    b = np.asarray(b, dtype=np.float64).reshape(-1, 4)
+    ix = np.maximum(0, np.minimum(a[:, None, 0] + a[:, None, 2], b[None, :, 0] + b[None, :, 2])
+                    - np.maximum(a[:, None, 0], b[None, :, 0]))
+    iy = np.maximum(0, np.minimum(a[:, None, 1] + a[:, None, 3], b[None, :, 1] + b[None, :, 3])
+                    - np.maximum(a[:, None, 1], b[None, :, 1]))
+    inter = ix * iy
+    union = (a[:, 2] * a[:, 3])[:, None] + (b[:, 2] * b[:, 3])[None, :] - inter
+    return np.where(union > 0, inter / np.maximum(union, 1e-12), 0.0)
+
+
+def nms(boxes_xywh: np.ndarray, scores: np.ndarray, *, iou: float) -> np.ndarray:
+    """Indices of the boxes kept by greedy non-maximum suppression, best score first."""
+    order = np.argsort(-np.asarray(scores, dtype=np.float64), kind="stable")
+    ious = iou_matrix(boxes_xywh, boxes_xywh)
+    keep: list[int] = []
+    for i in order:
+        if all(ious[i, j] <= iou for j in keep):
+            keep.append(int(i))
+    return np.asarray(keep, dtype=np.intp)
+
+
+def _support_boxes(boxes: np.ndarray, fraction: float) -> np.ndarray:
+    b = boxes.astype(np.float64)
+    cx, cy = b[:, 0] + b[:, 2] / 2, b[:, 1] + b[:, 3] / 2
+    w, h = np.maximum(b[:, 2] * fraction, 1), np.maximum(b[:, 3] * fraction, 1)
+    return np.rint(np.stack([cx - w / 2, cy - h / 2, w, h], axis=1)).astype(np.int64)
+
+
+# --- the query -------------------------------------------------------------------------------
+def _candidates(ff, depth, K, model, refs, config, pmap, xy, p, weights):
+    thr = config.map_threshold
+    binary = (pmap >= thr).astype(np.uint8)
+    n_lab, labels, stats, _ = cv2.connectedComponentsWithStats(binary, connectivity=8)
+    if n_lab <= 1:
+        return []
+    h, w = pmap.shape
+    ix = np.clip(np.rint(xy[:, 0]).astype(np.intp), 0, w - 1)
+    iy = np.clip(np.rint(xy[:, 1]).astype(np.intp), 0, h - 1)
+    lab_of = labels[iy, ix]
+    centres, regions, peaks = [], [], []
+    for lab in range(1, n_lab):
+        inside = np.flatnonzero(lab_of == lab)
+        x, y, bw, bh = (int(v) for v in stats[lab, :4])
+        if inside.size == 0:  # region made only by supports: use its centroid
+            c = np.array([[x + bw / 2, y + bh / 2]])
+        else:
+            pw = p[inside]
+            best = xy[inside[np.argmax(pw)]]
+            mean = (pw[:, None] * xy[inside]).sum(axis=0) / max(pw.sum(), 1e-300)
+            c = np.stack([best, mean])
+        centres.append(c)
+        regions.append((x, y, bw, bh))
+        peaks.append(float(pmap[labels == lab].max()))
+    allc = np.concatenate(centres)
+    ev = lk.evaluate(ff, depth, K, model, refs, allc, config)
+    score = lk.likelihood(ev.distances, weights, config.lambdas)
+    out, k = [], 0
+    for c, reg, peak in zip(centres, regions, peaks, strict=True):
+        j = k + int(np.argmax(score[k:k + len(c)]))
+        out.append(Candidate(region_xywh=reg, centre_xy=(float(allc[j, 0]), float(allc[j, 1])),
+                             box_xywh=tuple(int(v) for v in ev.boxes_xywh[j]),
+                             score=float(score[j]), peak=peak))
+        k += len(c)
+    return out
+
+
+def detect(frame, model, *, config: DetectorConfig, rng: np.random.Generator,
+           observer=None, features=None) -> tuple[list[Detection], Trace]:
+    """Detect every instance of ``model`` in ``frame`` -> (detections, trace).
+
+    ``features``: a ``precompute`` result for this frame and the model's CCT parameters,
+    to share between queries (``detect_many`` does); computed here when None.
+    """
+    colour, depth, K = check_frame(frame, need_depth=config.depth_window)
+    h, w = depth.shape
+    if features is None:
+        features = frame_features(colour, depth, model)
+    refs = lk.references(model, config.features)
+    lam = config.lambdas
+    n = config.n_particles
+    xy = pf.init_uniform(rng, n, width=w, height=h)
+    iters: list[IterationTrace] = []
+    pooled_boxes, pooled_p, pooled_xy = [], [], []
+    weights: dict[str, float] = {}
+    for it in range(config.n_iterations):
+        ev = lk.evaluate(features, depth, K, model, refs, xy, config)
+        weights = lk.adaptive_weights(ev.distances, lam, adaptive=config.adaptive_weights)
+        p = lk.likelihood(ev.distances, weights, lam)
+        tr = IterationTrace(particles_xy=xy, likelihoods=p,
+                            window_wh=ev.boxes_xywh[:, 2:].astype(np.float64),
+                            weights=weights, distances=ev.distances,
+                            ess=pf.effective_sample_size(p))
+        iters.append(tr)
+        if observer is not None:
+            observer.on_iteration(object_name=model.name, iteration=it, particles_xy=xy,
+                                  likelihoods=p, window_wh=tr.window_wh, weights=weights,
+                                  distances=ev.distances)
+        if it >= config.map_first_iteration:
+            pooled_boxes.append(_support_boxes(ev.boxes_xywh, config.map_support))
+            pooled_p.append(p)
+            pooled_xy.append(xy)
+        if it == config.n_iterations - 1:
+            break
+        xy = xy[pf.resample(rng, p, scheme=config.resampling)]
+        sigma = pf.annealed_sigma(config.diffusion_px, config.diffusion_final_px, it,
+                                  config.n_iterations - 1)
+        xy = pf.diffuse(rng, xy, sigma_px=sigma, width=w, height=h)
+        k = int(round(config.uniform_fraction * n))
+        if k:
+            which = rng.choice(n, size=k, replace=False)
+            xy[which] = pf.init_uniform(rng, k, width=w, height=h)
+    all_xy = np.concatenate(pooled_xy)
+    all_p = np.concatenate(pooled_p)
+    pmap = probability_map(np.concatenate(pooled_boxes), all_p, width=w, height=h)
+    if observer is not None:
+        observer.on_map(object_name=model.name, probability_map=pmap,
+                        threshold=config.map_threshold)
+    cands = _candidates(features, depth, K, model, refs, config, pmap, all_xy, all_p, weights)
+    kept = [c for c in cands if c.score >= config.min_score]
+    dets: list[Detection] = []
+    if kept:
+        boxes = np.array([c.box_xywh for c in kept])
+        keep = nms(boxes, np.array([c.score for c in kept]), iou=config.nms_iou)
+        dets = [Detection(object=model.name, box_xywh=kept[i].box_xywh, score=kept[i].score)
+                for i in keep[:config.max_detections]]
+    if observer is not None:
+        observer.on_detections(object_name=model.name, candidates=cands, detections=dets)
+    return dets, Trace(object=model.name, iterations=tuple(iters), probability_map=pmap,
+                       candidates=tuple(cands))
+
+
+def select_models(models, names=None) -> list:
+    """The models named in ``names`` (all when None); an unknown name lists the known ones."""
+    by_name = {m.name: m for m in (models.values() if isinstance(models, dict) else models)}
+    if names is None:
+        return list(by_name.values())
+    names = [names] if isinstance(names, str) else list(names)
+    for nm in names:
+        if nm not in by_name:
+            raise UnknownNameError("object", nm, by_name)
+    return [by_name[nm] for nm in names]
+
+
+def detect_many(frame, models, *, config: DetectorConfig, rng: np.random.Generator,
+                observer=None) -> tuple[list[Detection], dict[str, Trace]]:
+    """``detect`` for several models on one frame, sharing the per-frame precompute.
+
+    Boxes of different objects overlapping more than ``cross_object_iou`` keep only the
+    best-scoring one (one place holds one object). Returns (detections sorted by score
+    descending, object -> trace).
+    """
+    models = select_models(models)
+    colour, depth, _ = check_frame(frame, need_depth=config.depth_window)
+    shared: dict[tuple[float, float], object] = {}
+    dets: list[Detection] = []
+    traces: dict[str, Trace] = {}
+    for m in models:
+        key = (float(m.cct_radius), float(m.cct_threshold))
+        if key not in shared:
+            shared[key] = frame_features(colour, depth, m)
+        d, tr = detect(frame, m, config=config, rng=rng, observer=observer,
+                       features=shared[key])
+        dets.extend(d)
+        traces[m.name] = tr
+    dets.sort(key=lambda d: -d.score)
+    if config.cross_object_iou < 1 and len(dets) > 1:
+        keep = nms(np.array([d.box_xywh for d in dets]), np.array([d.score for d in dets]),
+                   iou=config.cross_object_iou)
+        dets = [dets[i] for i in sorted(keep)]
+    return dets, traces
