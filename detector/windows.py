@@ -1,0 +1,264 @@
+"""Fast per-window histograms: the detector's hot path.
+
+Per frame, ``precompute`` turns the image into per-pixel bins once (HS bin, CCT class, valid
+depth). Per particle set, ``window_histograms`` gathers each window's pixels on a sub-sampled
+grid (a step chosen from the window size so that every window keeps about
+``min_samples`` pixels, all of them when smaller), and builds all windows' histograms with one ``np.bincount`` per
+feature over ``window * n_bins + bin``. Distances to references are then one matrix product
+of square roots (``features.bhattacharyya_matrix``).
+
+Windows are clipped to the image. A window with no pixel left, or no valid depth, gets an
+all-zero histogram (distance 1 to everything) and ``depth_valid`` False.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from detector.errors import InputError
+from detector.features import (
+    DEFAULT_CCT_RADIUS,
+    DEFAULT_CCT_THRESHOLD,
+    DEFAULT_N_DEPTH_BINS,
+    N_CCT,
+    N_HS,
+    _check_bgr,
+    _check_depth,
+    cct_class_table,
+    cct_codes,
+    hod_bin_index,
+    hs_bin_index,
+)
+
+DEFAULT_MIN_SAMPLES = 400
+"""The automatic grid samples ceil(sqrt(this))^2 pixels per window (fewer if smaller)."""
+
+
+@dataclass(frozen=True, eq=False)
+class FrameFeatures:
+    """Per-pixel features of one frame, computed once and shared by every window."""
+
+    hs_bins: np.ndarray
+    """(H, W) int16 HS colour bin in [0, 320)."""
+    cct: np.ndarray
+    """(H, W) int16 CCT class in [0, 834)."""
+    depth_m: np.ndarray
+    """(H, W) float32 depth, metres, NaN invalid."""
+    shape: tuple[int, int]
+    """(H, W) image size, pixels."""
+    cct_radius: float = DEFAULT_CCT_RADIUS
+    """CCT radius used, pixels."""
+    cct_threshold: float = DEFAULT_CCT_THRESHOLD
+    """CCT threshold used, 8-bit intensity units."""
+
+
+@dataclass(frozen=True, eq=False)
+class WindowHistograms:
+    """The three L1-normalised histograms of N windows (rows of zeros for empty windows)."""
+
+    colour: np.ndarray
+    """(N, 320) float32 HS histograms."""
+    texture: np.ndarray
+    """(N, 834) float32 CCT histograms."""
+    depth: np.ndarray
+    """(N, Nd + 1) float32 HOD (last column: valid pixels beyond the range), or (N, Nd)."""
+    depth_valid: np.ndarray
+    """(N,) bool: the window had at least one valid depth."""
+    n_samples: np.ndarray
+    """(N,) int64 pixels sampled per window (after clipping and striding)."""
+    boxes_xywh: np.ndarray
+    """(N, 4) int64 boxes after clipping to the image, pixels."""
+    strides: np.ndarray
+    """(N,) float64 sampling step per window (the larger of x and y), pixels."""
+
+
+def precompute(
+    colour: np.ndarray,
+    depth_m: np.ndarray,
+    *,
+    cct_radius: float = DEFAULT_CCT_RADIUS,
+    cct_threshold: float = DEFAULT_CCT_THRESHOLD,
+    class_table: np.ndarray | None = None,
+) -> FrameFeatures:
+    """(H, W, 3) uint8 BGR and (H, W) float depth (metres, NaN invalid) -> FrameFeatures.
+
+    The CCT is computed on the grey image (cv2 BGR2GRAY). ``class_table`` may be passed to
+    avoid rebuilding ``cct_class_table()`` for every frame.
+    """
+    colour = _check_bgr(colour)
+    depth_m = _check_depth(depth_m)
+    if depth_m.shape != colour.shape[:2]:
+        raise InputError(
+            f"depth {depth_m.shape} must have the colour image's (H, W) {colour.shape[:2]}"
+        )
+    gray = cv2.cvtColor(colour, cv2.COLOR_BGR2GRAY)
+    table = cct_class_table() if class_table is None else class_table
+    return FrameFeatures(
+        hs_bins=hs_bin_index(colour),
+        cct=cct_codes(gray, radius=cct_radius, threshold=cct_threshold, class_table=table),
+        depth_m=np.ascontiguousarray(depth_m, dtype=np.float32),
+        shape=(int(colour.shape[0]), int(colour.shape[1])),
+        cct_radius=float(cct_radius),
+        cct_threshold=float(cct_threshold),
+    )
+
+
+def clip_boxes(boxes_xywh: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """(N, 4) boxes (x, y, w, h) -> (N, 4) int64 boxes clipped to an (H, W) image.
+
+    Floats are rounded to the nearest pixel; a box fully outside gets w = 0 or h = 0.
+    """
+    b = np.asarray(boxes_xywh)
+    if b.ndim != 2 or b.shape[1] != 4 or not np.issubdtype(b.dtype, np.number):
+        raise InputError(f"boxes must be (N, 4) numbers (x, y, w, h), got shape {b.shape}")
+    if np.issubdtype(b.dtype, np.floating):
+        if not np.isfinite(b).all():
+            raise InputError("boxes must be finite")
+        b = np.rint(b)
+    b = b.astype(np.int64)
+    H, W = shape
+    x0 = np.clip(b[:, 0], 0, W)
+    y0 = np.clip(b[:, 1], 0, H)
+    x1 = np.clip(b[:, 0] + np.maximum(b[:, 2], 0), 0, W)
+    y1 = np.clip(b[:, 1] + np.maximum(b[:, 3], 0), 0, H)
+    return np.stack([x0, y0, x1 - x0, y1 - y0], axis=1)
+
+
+def grid_samples(
+    boxes_xywh: np.ndarray, grid: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The automatic sampling grid: per window gx = min(grid, w) columns, gy rows.
+
+    Column j < gx of window (x0, w) is x0 + floor((j + 0.5) w / gx) (every pixel when
+    w <= grid, else an even real-valued stride w / grid). Returns xs (N, grid), ys (N, grid)
+    int64 pixel coordinates and xs_ok, ys_ok (N, grid) bool marking j < gx (resp. gy); the
+    window's samples are the pairs with both ok, gx * gy of them.
+    """
+    j = np.arange(grid, dtype=np.float64)[None, :] + 0.5
+    out = []
+    for origin, size in ((boxes_xywh[:, 0], boxes_xywh[:, 2]), (boxes_xywh[:, 1], boxes_xywh[:, 3])):
+        g = np.minimum(size, grid)[:, None]
+        ok = j < g
+        off = np.floor(j * size[:, None] / np.maximum(g, 1)).astype(np.int64)
+        out.append((np.where(ok, origin[:, None] + off, 0), ok))
+    (xs, xs_ok), (ys, ys_ok) = out
+    return xs, ys, xs_ok, ys_ok
+
+
+def strided_samples(
+    boxes_xywh: np.ndarray, stride: int, width: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Flat pixel indices of every window's stride grid, concatenated window by window.
+
+    Window i samples x0 + s*j (j < ceil(w/s)), y0 + s*k (k < ceil(h/s)), row by row.
+    Returns (flat (T,) int64 indices into an image of that width, counts (N,) int64).
+    """
+    x0, y0, w, h = (boxes_xywh[:, i] for i in range(4))
+    nx = -(-w // stride)
+    ny = -(-h // stride)
+    counts = nx * ny
+    win = np.repeat(np.arange(len(counts)), counts)
+    starts = np.cumsum(counts) - counts
+    k = np.arange(int(counts.sum()), dtype=np.int64) - starts[win]
+    nxw = nx[win]
+    flat = (y0[win] + (k // nxw) * stride) * width + x0[win] + (k % nxw) * stride
+    return flat, counts
+
+
+def window_histograms(
+    ff: FrameFeatures,
+    boxes_xywh: np.ndarray,
+    *,
+    depth_extent_m: float,
+    n_depth_bins: int = DEFAULT_N_DEPTH_BINS,
+    stride: int | None = None,
+    min_samples: int = DEFAULT_MIN_SAMPLES,
+    beyond_bin: bool = True,
+) -> WindowHistograms:
+    """Colour, texture and depth histograms of N windows (x, y, w, h) at once.
+
+    ``stride`` None (the fast path) samples each window on a G x G grid, G =
+    ceil(sqrt(min_samples)), with an even stride of w / G pixels (every pixel of a side
+    shorter than G; see ``grid_samples``). An int samples every ``stride``-th pixel in x
+    and y from the window's corner (1 = every pixel). The depth histogram of a window keeps
+    its valid depths in [min, min + depth_extent_m] (``features.hod_window``), with the
+    trailing beyond-the-range bin when ``beyond_bin``.
+    """
+    if not (np.isfinite(depth_extent_m) and depth_extent_m > 0):
+        raise InputError(f"depth_extent_m must be positive and finite, got {depth_extent_m}")
+    if int(n_depth_bins) != n_depth_bins or not 1 <= n_depth_bins <= 1024:
+        raise InputError(f"n_depth_bins must be an integer in [1, 1024], got {n_depth_bins}")
+    if min_samples < 1:
+        raise InputError(f"min_samples must be >= 1, got {min_samples}")
+    n_depth_bins = int(n_depth_bins)
+    n_cols = n_depth_bins + (1 if beyond_bin else 0)
+    boxes = clip_boxes(boxes_xywh, ff.shape)
+    n = len(boxes)
+    width = ff.shape[1]
+    if stride is None:
+        grid = math.ceil(math.sqrt(min_samples))
+        xs, ys, xs_ok, ys_ok = grid_samples(boxes, grid)
+        flat = (ys[:, :, None] * width + xs[:, None, :]).reshape(n, grid * grid)
+        win = np.broadcast_to(np.arange(n)[:, None], flat.shape)
+        ok = None
+        if not (xs_ok.all() and ys_ok.all()):  # some window is smaller than the grid
+            ok = (ys_ok[:, :, None] & xs_ok[:, None, :]).reshape(n, grid * grid)
+            win = np.where(ok, win, n)  # n: a dump row, dropped below
+        counts = (xs_ok.sum(axis=1) * ys_ok.sum(axis=1)).astype(np.int64)
+        z = ff.depth_m.ravel()[flat]
+        if ok is not None:
+            z = np.where(ok, z, np.float32(np.nan))
+        with np.errstate(invalid="ignore"):
+            zmin = np.fmin.reduce(z, axis=1) if n else np.zeros(0, np.float32)  # NaN-skipping
+        strides = np.maximum(boxes[:, 2:].max(axis=1) / grid, 1.0)
+    else:
+        if int(stride) != stride or stride < 1:
+            raise InputError(f"stride must be a positive integer or None, got {stride}")
+        flat, counts = strided_samples(boxes, int(stride), width)
+        win = np.repeat(np.arange(n, dtype=np.int64), counts)
+        z = ff.depth_m.ravel()[flat]
+        zmin = _segment_min(z, counts)
+        strides = np.full(n, float(stride))
+    depth_valid = np.isfinite(zmin)
+    zlo = np.where(depth_valid, zmin, 0.0)
+    b = hod_bin_index(z, zlo[np.minimum(win, max(n - 1, 0))], depth_extent_m, n_depth_bins)
+    keep = np.isfinite(z) if beyond_bin else np.isfinite(z) & (b < n_depth_bins)
+    depth = np.bincount(
+        np.where(keep, win * n_cols + b, n * n_cols).ravel(), minlength=(n + 1) * n_cols
+    )
+    flat, win = flat.ravel(), win.ravel()
+    colour = np.bincount(win * N_HS + ff.hs_bins.ravel()[flat], minlength=(n + 1) * N_HS)
+    texture = np.bincount(win * N_CCT + ff.cct.ravel()[flat], minlength=(n + 1) * N_CCT)
+    return WindowHistograms(
+        colour=_row_normalise(colour[: n * N_HS].reshape(n, N_HS), counts),
+        texture=_row_normalise(texture[: n * N_CCT].reshape(n, N_CCT), counts),
+        depth=_row_normalise(depth[: n * n_cols].reshape(n, n_cols)),
+        depth_valid=depth_valid,
+        n_samples=counts,
+        boxes_xywh=boxes,
+        strides=strides,
+    )
+
+
+def _segment_min(z: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """(N,) float32 smallest finite value of each consecutive segment of z; inf if none."""
+    zi = np.where(np.isfinite(z), z, np.float32(np.inf))
+    zmin = np.full(len(counts), np.inf, np.float32)
+    nonempty = counts > 0
+    if zi.size:
+        zmin[nonempty] = np.minimum.reduceat(zi, (np.cumsum(counts) - counts)[nonempty])
+    return zmin
+
+
+def _row_normalise(counts: np.ndarray, totals: np.ndarray | None = None) -> np.ndarray:
+    """(N, M) counts -> float32 rows summing to 1 (``totals`` (N,) the row sums if known);
+    all-zero rows stay zero."""
+    c = counts.astype(np.float32)
+    total = c.sum(axis=1) if totals is None else totals
+    inv = np.divide(1.0, total, out=np.zeros(len(c)), where=total > 0).astype(np.float32)
+    c *= inv[:, None]
+    return c
