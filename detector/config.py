@@ -67,8 +67,8 @@ class DetectorConfig:
     side (fraction of the window's width and height, in (0, 1])."""
     map_threshold: float = 0.35
     """Candidate threshold on the eq. 6 map, normalised to [0, 1] (fraction of its peak)."""
-    min_score: float = 0.12
-    """Smallest detection score (the eq. 3 likelihood of the candidate box) kept (in [0, 1])."""
+    min_score: float = 0.4
+    """Smallest detection score kept (``detect.detection_score``, in [0, 1])."""
     nms_iou: float = 0.3
     """Boxes of one object overlapping more than this are merged, the best kept (IoU)."""
     cross_object_iou: float = 0.5

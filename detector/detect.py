@@ -43,7 +43,7 @@ class Detection:
     box_xywh: tuple[int, int, int, int]
     """Box x, y (top-left), width, height in reference-CCD pixels."""
     score: float
-    """Eq. 3 likelihood of the box with the final weights (in (0, 1])."""
+    """``detection_score`` of the box with the final round's weights (in [0, 1])."""
 
 
 @dataclass(frozen=True)
@@ -57,7 +57,7 @@ class Candidate:
     box_xywh: tuple[int, int, int, int]
     """Model window at that position, sized from depth, pixels."""
     score: float
-    """Eq. 3 likelihood there (in (0, 1])."""
+    """``detection_score`` there (in [0, 1])."""
     peak: float
     """Largest map value in the region (in (0, 1])."""
 
@@ -190,7 +190,39 @@ def _support_boxes(boxes: np.ndarray, fraction: float) -> np.ndarray:
 
 
 # --- the query -------------------------------------------------------------------------------
-def _candidates(ff, depth, K, model, refs, config, pmap, xy, p, weights):
+def detection_score(distances: dict[str, np.ndarray], weights: dict[str, float],
+                    lambdas: dict[str, float]) -> np.ndarray:
+    """Score (N,) in [0, 1] of boxes: the eq. 5 weighted mean of the per-feature similarities
+    ``exp(-lambda_f D_f^2)``, i.e. ``sum_f w_f exp(-lambda_f D_f^2) / sum_f w_f``.
+
+    With one feature it is that feature's eq. 3 likelihood. Unlike the eq. 3 product, a
+    feature that eq. 5 has turned down (colour in the dark) cannot pull a well-matching box
+    below the threshold, while an object absent from the frame, whose every feature matches
+    badly, scores low.
+    """
+    num, den = 0.0, 0.0
+    for f, d in distances.items():
+        num = num + weights[f] * np.exp(-lambdas[f] * np.asarray(d, dtype=np.float64) ** 2)
+        den += weights[f]
+    return np.asarray(num / den if den > 0 else np.zeros(len(next(iter(distances.values())))))
+
+
+def _refine_positions(best: np.ndarray, mean: np.ndarray, peak: np.ndarray,
+                      wh: np.ndarray) -> np.ndarray:
+    """(12, 2) positions tried for a candidate: its best particle, the likelihood-weighted
+    mean of its particles, the map's peak, and a 3 x 3 grid of quarter-window steps around
+    the best particle."""
+    g = np.array([-0.25, 0.0, 0.25])
+    gx, gy = np.meshgrid(g, g)
+    grid = best[None, :] + np.stack([gx.ravel(), gy.ravel()], axis=1) * wh[None, :]
+    return np.concatenate([best[None], mean[None], peak[None], grid])
+
+
+def _candidates(ff, depth, K, model, refs, config, pmap, xy, p, wh, weights):
+    """Candidates of the thresholded map. A candidate's position is, among its refinement
+    positions, the one where the *whole* window fits best (eq. 3 without parts: parts let
+    particles find partial views, but half-window matches are offset from the centre); its
+    score is ``detection_score`` of the full configuration there."""
     thr = config.map_threshold
     binary = (pmap >= thr).astype(np.uint8)
     n_lab, labels, stats, _ = cv2.connectedComponentsWithStats(binary, connectivity=8)
@@ -200,30 +232,43 @@ def _candidates(ff, depth, K, model, refs, config, pmap, xy, p, weights):
     ix = np.clip(np.rint(xy[:, 0]).astype(np.intp), 0, w - 1)
     iy = np.clip(np.rint(xy[:, 1]).astype(np.intp), 0, h - 1)
     lab_of = labels[iy, ix]
-    centres, regions, peaks = [], [], []
+    masked = np.where(labels > 0, pmap, -1.0)
+    tries, regions, peaks = [], [], []
     for lab in range(1, n_lab):
-        inside = np.flatnonzero(lab_of == lab)
         x, y, bw, bh = (int(v) for v in stats[lab, :4])
-        if inside.size == 0:  # region made only by supports: use its centroid
-            c = np.array([[x + bw / 2, y + bh / 2]])
+        sub = np.where(labels[y:y + bh, x:x + bw] == lab, masked[y:y + bh, x:x + bw], -1.0)
+        pk = np.unravel_index(int(np.argmax(sub)), sub.shape)
+        peak_xy = np.array([x + pk[1], y + pk[0]], dtype=np.float64)
+        inside = np.flatnonzero(lab_of == lab)
+        if inside.size == 0:  # region made only by supports
+            best, mean, size = peak_xy, peak_xy, np.median(wh, axis=0)
         else:
             pw = p[inside]
-            best = xy[inside[np.argmax(pw)]]
+            j = inside[np.argmax(pw)]
+            best, size = xy[j], wh[j]
             mean = (pw[:, None] * xy[inside]).sum(axis=0) / max(pw.sum(), 1e-300)
-            c = np.stack([best, mean])
-        centres.append(c)
+        tries.append(_refine_positions(best, mean, peak_xy, size))
         regions.append((x, y, bw, bh))
-        peaks.append(float(pmap[labels == lab].max()))
-    allc = np.concatenate(centres)
-    ev = lk.evaluate(ff, depth, K, model, refs, allc, config)
-    score = lk.likelihood(ev.distances, weights, config.lambdas)
-    out, k = [], 0
-    for c, reg, peak in zip(centres, regions, peaks, strict=True):
-        j = k + int(np.argmax(score[k:k + len(c)]))
-        out.append(Candidate(region_xywh=reg, centre_xy=(float(allc[j, 0]), float(allc[j, 1])),
-                             box_xywh=tuple(int(v) for v in ev.boxes_xywh[j]),
-                             score=float(score[j]), peak=peak))
-        k += len(c)
+        peaks.append(float(sub.max()))
+    allc = np.concatenate(tries)
+    lam = config.lambdas
+    whole_cfg = config.with_(use_parts=False) if config.use_parts else config
+    ev_whole = lk.evaluate(ff, depth, K, model, refs, allc, whole_cfg)
+    fit = lk.log_likelihood(ev_whole.distances, weights, lam)
+    per = len(tries[0])
+    chosen = np.array([k * per + int(np.argmax(fit[k * per:(k + 1) * per]))
+                       for k in range(len(tries))])
+    ev = ev_whole if whole_cfg is config else lk.evaluate(ff, depth, K, model, refs,
+                                                          allc[chosen], config)
+    dist = {f: d[chosen] for f, d in ev.distances.items()} if whole_cfg is config \
+        else ev.distances
+    score = detection_score(dist, weights, lam)
+    out = []
+    for k, (reg, peak) in enumerate(zip(regions, peaks, strict=True)):
+        c = allc[chosen[k]]
+        out.append(Candidate(region_xywh=reg, centre_xy=(float(c[0]), float(c[1])),
+                             box_xywh=tuple(int(v) for v in ev_whole.boxes_xywh[chosen[k]]),
+                             score=float(score[k]), peak=peak))
     return out
 
 
@@ -243,7 +288,7 @@ def detect(frame, model, *, config: DetectorConfig, rng: np.random.Generator,
     n = config.n_particles
     xy = pf.init_uniform(rng, n, width=w, height=h)
     iters: list[IterationTrace] = []
-    pooled_boxes, pooled_p, pooled_xy = [], [], []
+    pooled_boxes, pooled_p, pooled_xy, pooled_wh = [], [], [], []
     weights: dict[str, float] = {}
     for it in range(config.n_iterations):
         ev = lk.evaluate(features, depth, K, model, refs, xy, config)
@@ -262,6 +307,7 @@ def detect(frame, model, *, config: DetectorConfig, rng: np.random.Generator,
             pooled_boxes.append(_support_boxes(ev.boxes_xywh, config.map_support))
             pooled_p.append(p)
             pooled_xy.append(xy)
+            pooled_wh.append(tr.window_wh)
         if it == config.n_iterations - 1:
             break
         xy = xy[pf.resample(rng, p, scheme=config.resampling)]
@@ -278,7 +324,8 @@ def detect(frame, model, *, config: DetectorConfig, rng: np.random.Generator,
     if observer is not None:
         observer.on_map(object_name=model.name, probability_map=pmap,
                         threshold=config.map_threshold)
-    cands = _candidates(features, depth, K, model, refs, config, pmap, all_xy, all_p, weights)
+    cands = _candidates(features, depth, K, model, refs, config, pmap, all_xy, all_p,
+                        np.concatenate(pooled_wh), weights)
     kept = [c for c in cands if c.score >= config.min_score]
     dets: list[Detection] = []
     if kept:
