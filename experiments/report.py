@@ -1,0 +1,146 @@
+"""Markdown of the experiments: Table 1 beside the paper's, sweep summaries, the demo report.
+
+Pure text from the JSON documents the experiments write; no experiment is run here.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+#: the paper's Table 1 (Attamimi et al. 2018): previous method = colour only
+PAPER_TABLE1: dict = {
+    "normal": {
+        "colour_only": {"recall": 0.825, "precision": 0.623, "f_measure": 0.651},
+        "proposed": {"recall": 0.863, "precision": 0.825, "f_measure": 0.837},
+    },
+    "different_colour": {
+        "colour_only": {"recall": 0.059, "precision": 0.059, "f_measure": 0.059},
+        "proposed": {"recall": 0.775, "precision": 0.488, "f_measure": 0.552},
+    },
+    "dark": {
+        "colour_only": {"recall": 0.0, "precision": 0.0, "f_measure": 0.0},
+        "proposed": {"recall": 0.605, "precision": 0.483, "f_measure": 0.516},
+    },
+}
+METRICS = ("recall", "precision", "f_measure")
+METHOD_LABEL = {"proposed": "proposed", "colour_only": "colour only (previous)"}
+
+
+def _f(v: object) -> str:
+    return "-" if v is None else f"{float(v):.3f}"
+
+
+def _cond(c: str) -> str:
+    return c.replace("_", " ")
+
+
+def markdown_table(header: Sequence[str], rows: Sequence[Sequence[object]]) -> str:
+    """A Markdown table; cells are str()-ed."""
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    lines += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
+    return "\n".join(lines) + "\n"
+
+
+def cells_table(conditions: Mapping[str, Mapping[str, Mapping]], methods: Sequence[str],
+                paper: Mapping | None = None) -> str:
+    """Rows condition x method: recall, precision, F (with the paper's beside when given)
+    and the counts."""
+    header = ["scenes", "method"]
+    for m in METRICS:
+        header += [m.replace("_", "-"), "paper"] if paper is not None else [m.replace("_", "-")]
+    header += ["true detected", "detected", "true regions"]
+    rows = []
+    for c, per in conditions.items():
+        for m in methods:
+            if m not in per:
+                continue
+            cell = per[m]
+            row = [_cond(c), METHOD_LABEL.get(m, m)]
+            for k in METRICS:
+                row.append(_f(cell[k]))
+                if paper is not None:
+                    row.append(_f(paper.get(c, {}).get(m, {}).get(k)))
+            row += [cell["true_detected"], cell["detected"], cell["true_regions"]]
+            rows.append(row)
+    return markdown_table(header, rows)
+
+
+def table1_markdown(doc: Mapping) -> str:
+    """table1.md: ours beside the paper's, the centre rule, ablations, per-object F."""
+    methods = [m for m in ("colour_only", "proposed") if m in doc["methods"]]
+    per_cond = doc.get("scenes_per_condition", {})
+    parts = [
+        "# Table 1: detection rate in the three kinds of scenes\n",
+        f"{doc['scenes']} scenes ({', '.join(f'{n} {_cond(c)}' for c, n in per_cond.items())})"
+        f" x {len(doc['objects'])} objects x {len(methods)} methods, seed {doc['seed']}. "
+        f"Match rule: {doc['match_rule']}. The paper's figures (Attamimi et al. 2018, "
+        "Table 1) are beside ours.\n",
+        cells_table(doc["conditions"], methods, doc.get("paper", PAPER_TABLE1)),
+        "\n## Looser rule: centre of the detection inside the true box\n",
+        cells_table(doc["centre_rule"]["conditions"], methods),
+    ]
+    abl = doc.get("ablations")
+    if abl:
+        parts += ["\n## Ablations (IoU rule; `proposed` with one thing changed)\n",
+                  ablation_table(doc, abl)]
+    if doc.get("per_object") and "proposed" in methods:
+        parts += ["\n## F-measure per object (IoU rule)\n", per_object_table(doc)]
+    return "\n".join(parts)
+
+
+def ablation_table(doc: Mapping, abl: Mapping) -> str:
+    """F-measure (recall / precision) per condition of each ablation beside proposed."""
+    conds = list(doc["conditions"])
+    names = [m for m in ("proposed", "colour_only") if m in doc["methods"]] + list(abl["methods"])
+    rows = []
+    for m in names:
+        src = doc["conditions"] if m in doc["methods"] else abl["conditions"]
+        row = [METHOD_LABEL.get(m, m)]
+        for c in conds:
+            cell = src.get(c, {}).get(m)
+            row.append("-" if cell is None else
+                       f"{cell['f_measure']:.3f} ({cell['recall']:.2f} / {cell['precision']:.2f})")
+        rows.append(row)
+    return markdown_table(["method"] + [f"{_cond(c)}: F (R / P)" for c in conds], rows)
+
+
+def per_object_table(doc: Mapping) -> str:
+    conds = list(doc["per_object"])
+    methods = [m for m in ("proposed", "colour_only") if m in doc["methods"]]
+    header = ["object"] + [f"{_cond(c)} {METHOD_LABEL.get(m, m).split(' ')[0]}"
+                           for c in conds for m in methods]
+    rows = []
+    for o in doc["objects"]:
+        row = [o]
+        for c in conds:
+            for m in methods:
+                cell = doc["per_object"][c].get(m, {}).get(o)
+                row.append("-" if cell is None or cell["true_regions"] == 0 and
+                           cell["detected"] == 0 else _f(cell["f_measure"]))
+        rows.append(row)
+    return markdown_table(header, rows)
+
+
+def sweep_markdown(doc: Mapping) -> str:
+    """Summary of one sweep: success rate and AUC per tracker, whole sweep and dark half."""
+    s = doc["summary"]
+    rows = []
+    for name, v in s["trackers"].items():
+        rows.append([METHOD_LABEL.get(name, name), _f(v["all"]["success_rate"]),
+                     _f(v["all"]["auc"]), _f(v["dark_half"]["success_rate"]),
+                     _f(v["dark_half"]["auc"])])
+    w = s.get("weights", {})
+    lines = [
+        f"Object `{doc['object']}`, {len(doc['frames'])} frames, lighting "
+        f"{doc['from']} -> {doc['to']}, motion: {doc['motion']}.\n",
+        markdown_table(["tracker", "success (all)", "AUC (all)", "success (dark half)",
+                        "AUC (dark half)"], rows),
+    ]
+    if w:
+        lines.append(
+            f"\nWeights: colour {w['colour_start']:.2f} at the start -> {w['colour_end']:.2f} "
+            f"at the end (ratio {w['colour_ratio']:.2f}); depth min {w['depth_min']:.2f}; "
+            f"texture {w['texture_start']:.2f} -> {w['texture_end']:.2f}.\n")
+    if s.get("skipped"):
+        lines.append("\n" + "\n".join(f"- {n}" for n in s["skipped"]) + "\n")
+    return "\n".join(lines)

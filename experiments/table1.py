@@ -1,0 +1,378 @@
+"""The Table 1 protocol: every scene x every database object x every method, scored.
+
+Work is one task per scene directory (the frame is read once), each task running the
+queries (method, object) still missing. Every query's detections become one line of
+``detections.jsonl``, appended and flushed as results come in; a rerun reuses the complete
+lines and redoes the rest (a truncated last line is cut off). Each query's random stream is
+derived from (seed, condition, scene, method, object) alone, so results depend neither on
+the order of the work nor on the number of workers, and ``table1.json`` -- computed from the
+lines and each scene's ``gt.json`` only -- is identical after a kill and a rerun.
+"""
+
+from __future__ import annotations
+
+import os
+import zlib
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from detector.errors import FileFormatError, InputError, UnknownNameError
+from experiments.executor import RecordWriter, check_run_file, file_digest, read_records
+from scenes.fileio import atomic_write_json, read_json
+
+#: the scene-set conditions, in table order (others found on disk follow, sorted)
+CONDITION_ORDER = ("normal", "different_colour", "dark")
+MAIN_METHODS = ("proposed", "colour_only")
+ABLATIONS = ("texture_only", "depth_only", "fixed_weights", "no_parts", "fixed_scale")
+RECORD_FIELDS = ("condition", "scene", "method", "object", "seed", "detections")
+
+Key = tuple[str, str, str, str]  # (condition, scene, method, object)
+
+
+@dataclass(frozen=True)
+class SceneRef:
+    """One scene directory of a scene set."""
+
+    condition: str
+    """Condition name (``normal``, ``different_colour``, ``dark``)."""
+    scene: str
+    """Scene id, the directory name (``000``)."""
+    path: str
+    """Scene directory (absolute path)."""
+
+
+@dataclass(frozen=True)
+class SceneTask:
+    """The queries of one scene still to run (what a worker receives)."""
+
+    scene: SceneRef
+    """The scene."""
+    db_path: str
+    """Object database (.npz)."""
+    queries: tuple[tuple[str, str, int], ...]
+    """(method, object, seed) per query."""
+
+
+def list_scenes(scenes_dir: str | os.PathLike) -> list[SceneRef]:
+    """Scene directories ``DIR/<condition>/<NNN>/`` holding a ``gt.json``, in table order."""
+    root = Path(scenes_dir)
+    if not root.is_dir():
+        raise FileFormatError(root, "scene set directory not found (make one with pfmf scenes)")
+    conds = [p.name for p in root.iterdir() if p.is_dir() and not p.name.startswith(".")]
+    order = [c for c in CONDITION_ORDER if c in conds] + sorted(
+        c for c in conds if c not in CONDITION_ORDER)
+    refs = [
+        SceneRef(c, d.name, str(d.resolve()))
+        for c in order
+        for d in sorted((root / c).iterdir())
+        if d.is_dir() and (d / "gt.json").is_file()
+    ]
+    if not refs:
+        raise FileFormatError(root, "no scene directories <condition>/<NNN>/gt.json found; "
+                              f"valid conditions: {', '.join(CONDITION_ORDER)}")
+    return refs
+
+
+def item_seed(seed: int, condition: str, scene: str, method: str, obj: str) -> int:
+    """A 63-bit seed for one query from the run seed and the query's names alone."""
+    words = [int(seed) & 0xFFFFFFFF, (int(seed) >> 32) & 0xFFFFFFFF]
+    words += [zlib.crc32(s.encode("utf-8")) for s in (condition, scene, method, obj)]
+    state = np.random.SeedSequence(words).generate_state(2, dtype=np.uint32)
+    return int(state[0]) | (int(state[1] & 0x7FFFFFFF) << 32)
+
+
+def record_key(rec: dict) -> Key:
+    return (rec["condition"], rec["scene"], rec["method"], rec["object"])
+
+
+# --- the work ------------------------------------------------------------------------------
+
+def detections_to_json(detections: Iterable[object]) -> list[dict]:
+    """Detections (objects with ``box`` and ``score``) as plain JSON values."""
+    out = []
+    for d in detections:
+        box = [float(v) for v in np.asarray(d.box, float).reshape(4)]
+        out.append({"box": box, "score": float(d.score)})
+    return out
+
+
+def run_scene_task(task: SceneTask) -> list[dict]:
+    """Run one scene's queries (in a worker): read the frame and the database, detect."""
+    from detector.model import load_database
+    from sim.io import read_frame
+
+    from detector.config import preset
+    from detector.detect import detect
+
+    frame = read_frame(task.scene.path)
+    db = load_database(task.db_path)
+    out = []
+    for method, obj, seed in task.queries:
+        if obj not in db:
+            raise UnknownNameError("database object", obj, db)
+        dets, _ = detect(frame, db[obj], config=preset(method), rng=np.random.default_rng(seed))
+        out.append({"condition": task.scene.condition, "scene": task.scene.scene,
+                    "method": method, "object": obj, "seed": seed,
+                    "detections": detections_to_json(dets)})
+    return out
+
+
+def plan(
+    scenes: Sequence[SceneRef], methods: Sequence[str], objects: Sequence[str], seed: int,
+    db_path: str, done: set[Key],
+) -> list[SceneTask]:
+    """One task per scene with the queries not in ``done``; scenes with none left dropped."""
+    tasks = []
+    for s in scenes:
+        q = tuple(
+            (m, o, item_seed(seed, s.condition, s.scene, m, o))
+            for m in methods for o in objects if (s.condition, s.scene, m, o) not in done
+        )
+        if q:
+            tasks.append(SceneTask(s, db_path, q))
+    return tasks
+
+
+def execute(
+    tasks: Sequence[SceneTask],
+    writer: RecordWriter,
+    *,
+    executor: object,
+    runner: Callable[[SceneTask], list[dict]] = run_scene_task,
+    progress: object | None = None,
+) -> int:
+    """Run tasks on the executor, writing each finished scene's lines; -> lines written."""
+    n = 0
+    for _, records in executor.map_unordered(runner, list(tasks)):
+        writer.write(records)
+        n += len(records)
+        if progress is not None:
+            progress.update(1)
+    return n
+
+
+def validate_names(methods: Sequence[str], objects: Sequence[str], db_objects: Sequence[str]
+                   ) -> None:
+    from detector.config import PRESETS
+
+    for m in methods:
+        if m not in PRESETS:
+            raise UnknownNameError("method", m, PRESETS)
+    for o in objects:
+        if o not in db_objects:
+            raise UnknownNameError("database object", o, db_objects)
+    if not objects:
+        raise InputError("no objects to query: the database is empty")
+
+
+# --- scoring -------------------------------------------------------------------------------
+
+def load_ground_truth(scene: SceneRef) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Object name -> (boxes (M, 4), difficult (M,) bool) from the scene's gt.json."""
+    path = Path(scene.path) / "gt.json"
+    gt = read_json(path, required=("objects",))
+    out: dict[str, tuple[list, list]] = {}
+    for i, o in enumerate(gt["objects"]):
+        try:
+            box = [float(v) for v in o["box"]]
+            name, diff = str(o["name"]), bool(o.get("difficult", False))
+        except (KeyError, TypeError, ValueError):
+            raise FileFormatError(path, "needs name and box [x, y, w, h]",
+                                  field=f"objects[{i}]") from None
+        if len(box) != 4:
+            raise FileFormatError(path, "box must be [x, y, w, h]", field=f"objects[{i}].box")
+        out.setdefault(name, ([], []))
+        out[name][0].append(box)
+        out[name][1].append(diff)
+    return {k: (np.asarray(b, float).reshape(-1, 4), np.asarray(d, bool)) for k, (b, d)
+            in out.items()}
+
+
+def score_records(
+    records: Sequence[dict], scenes: Sequence[SceneRef], methods: Sequence[str],
+    objects: Sequence[str],
+) -> dict:
+    """Counts per (rule, condition, method), per object, and pooled PR data.
+
+    Every (scene, method, object) must have its record. Returns {"counts": {rule: {C: {M:
+    Counts}}}, "per_object": {C: {M: {object: Counts}}} (IoU rule), "pr": {C: {M: (scores,
+    status, true_regions)}}}."""
+    from experiments import metrics
+
+    by_key = {record_key(r): r for r in records}
+    counts: dict = {rule: {} for rule in metrics.MATCH_RULES}
+    per_object: dict = {}
+    pr: dict = {}
+    for s in scenes:
+        gt = load_ground_truth(s)
+        for m in methods:
+            for o in objects:
+                rec = by_key.get((s.condition, s.scene, m, o))
+                if rec is None:
+                    raise InputError(f"no result for scene {s.condition}/{s.scene}, method "
+                                     f"{m}, object {o}: the run is incomplete")
+                boxes = np.asarray([d["box"] for d in rec["detections"]], float).reshape(-1, 4)
+                scores = np.asarray([d["score"] for d in rec["detections"]], float)
+                gb, gd = gt.get(o, (np.zeros((0, 4)), np.zeros(0, bool)))
+                for rule in metrics.MATCH_RULES:
+                    c, st = metrics.score_query(boxes, scores, gb, gd, rule=rule)
+                    cell = counts[rule].setdefault(s.condition, {})
+                    cell[m] = cell.get(m, metrics.Counts()) + c
+                    if rule == "iou":
+                        po = per_object.setdefault(s.condition, {}).setdefault(m, {})
+                        po[o] = po.get(o, metrics.Counts()) + c
+                        sc, ss, tr = pr.setdefault(s.condition, {}).setdefault(m, ([], [], [0]))
+                        sc.append(scores)
+                        ss.append(st)
+                        tr[0] += c.true_regions
+    pr_out = {c: {m: (np.concatenate(v[0]) if v[0] else np.zeros(0),
+                      np.concatenate(v[1]) if v[1] else np.zeros(0, np.int8), v[2][0])
+                  for m, v in per.items()} for c, per in pr.items()}
+    return {"counts": counts, "per_object": per_object, "pr": pr_out}
+
+
+def table1_json(
+    scored: dict, *, scenes: Sequence[SceneRef], methods: Sequence[str],
+    ablations: Sequence[str], objects: Sequence[str], seed: int, database_sha256: str,
+) -> dict:
+    """The table1.json document (DESIGN.md keys, plus the centre rule, ablations, per-object
+    cells and what the run was made of)."""
+    from experiments.report import PAPER_TABLE1
+
+    def cells(rule: str, keep: Sequence[str]) -> dict:
+        return {c: {m: per[m].to_dict() for m in keep if m in per}
+                for c, per in scored["counts"][rule].items()}
+
+    main = [m for m in methods if m in MAIN_METHODS]
+    n_by_cond: dict[str, int] = {}
+    for s in scenes:
+        n_by_cond[s.condition] = n_by_cond.get(s.condition, 0) + 1
+    doc = {
+        "conditions": cells("iou", main),
+        "match_rule": "iou >= 0.5 with an unmatched true box of the same object, greedy by "
+                      "score; difficult boxes count neither way",
+        "scenes": len(scenes),
+        "scenes_per_condition": n_by_cond,
+        "seed": int(seed),
+        "objects": list(objects),
+        "methods": list(main),
+        "database_sha256": database_sha256,
+        "centre_rule": {"match_rule": "centre of the detection inside an unmatched true box",
+                        "conditions": cells("centre", main)},
+        "per_object": {c: {m: {o: v.to_dict() for o, v in per_m.items()}
+                           for m, per_m in per.items() if m in main}
+                       for c, per in scored["per_object"].items()},
+        "paper": PAPER_TABLE1,
+    }
+    if ablations:
+        doc["ablations"] = {"methods": list(ablations), "conditions": cells("iou", ablations),
+                            "centre_rule": cells("centre", ablations)}
+    return doc
+
+
+# --- the whole run -------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Table1Run:
+    """What ``pfmf table1`` was asked to do."""
+
+    scenes_dir: str
+    """Scene set directory (``DIR/<condition>/<NNN>/``)."""
+    out_dir: str
+    """Output directory (detections.jsonl, table1.json, table1.md, PNGs)."""
+    db_path: str
+    """Object database (.npz)."""
+    methods: tuple[str, ...] = MAIN_METHODS
+    """Main methods (``proposed``, ``colour_only``)."""
+    ablations: tuple[str, ...] = ()
+    """Ablation presets run beside them (reported under ``ablations``)."""
+    objects: tuple[str, ...] | None = None
+    """Objects queried (None: every object of the database)."""
+    seed: int = 0
+    """Run seed (every query's seed is derived from it)."""
+    workers: int = 1
+    """Worker processes (count)."""
+    executor: str = "local"
+    """Executor name (``local``; ``ray``)."""
+    address: str | None = None
+    """Ray cluster address (``--executor ray`` only)."""
+    progress: bool = True
+    """Show a progress bar on stderr."""
+
+
+def run_table1(
+    run: Table1Run,
+    *,
+    runner: Callable[[SceneTask], list[dict]] = run_scene_task,
+    db_objects: Sequence[str] | None = None,
+) -> dict:
+    """Run (or resume) Table 1 and write its outputs; returns the table1.json document.
+
+    ``runner`` and ``db_objects`` let a test drive the protocol without the detector."""
+    from tqdm import tqdm
+
+    from experiments.executor import make_executor
+
+    out = Path(run.out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    scenes = list_scenes(run.scenes_dir)
+    if not Path(run.db_path).is_file():
+        raise FileFormatError(run.db_path, "database not found (make one with pfmf learn)")
+    if db_objects is None:
+        from detector.model import load_database
+
+        db_objects = list(load_database(run.db_path))
+    objects = list(run.objects) if run.objects else list(db_objects)
+    methods = list(dict.fromkeys([*run.methods, *run.ablations]))
+    validate_names(methods, objects, db_objects)
+    digest = file_digest(run.db_path)
+    check_run_file(out, {"seed": int(run.seed), "database_sha256": digest})
+
+    jsonl = out / "detections.jsonl"
+    records, valid = read_records(jsonl, RECORD_FIELDS)
+    done = {record_key(r) for r in records
+            if r["seed"] == item_seed(run.seed, *record_key(r))}
+    tasks = plan(scenes, methods, objects, run.seed, str(Path(run.db_path).resolve()), done)
+    executor = make_executor(run.executor, workers=run.workers, address=run.address)
+    bar = tqdm(total=len(scenes), initial=len(scenes) - len(tasks), unit="scene",
+               desc="table1", disable=not run.progress, dynamic_ncols=True)
+    try:
+        with RecordWriter(jsonl, valid) as writer:
+            execute(tasks, writer, executor=executor, runner=runner, progress=bar)
+    finally:
+        bar.close()
+
+    records, _ = read_records(jsonl, RECORD_FIELDS)
+    scored = score_records(records, scenes, methods, objects)
+    doc = table1_json(scored, scenes=scenes, methods=methods, ablations=list(run.ablations),
+                      objects=objects, seed=run.seed, database_sha256=digest)
+    write_outputs(out, doc, scored)
+    return doc
+
+
+def write_outputs(out: Path, doc: dict, scored: dict) -> None:
+    """table1.json, pr_curves.json, table1.md and the PNGs of a scored run."""
+    from experiments import metrics, plots, report
+
+    atomic_write_json(out / "table1.json", doc)
+    curves_doc: dict = {}
+    for cond, per in scored["pr"].items():
+        curves, points = {}, {}
+        for m, (scores, status, true_regions) in per.items():
+            if m not in doc["methods"]:
+                continue
+            thr, p, r = metrics.pr_curve(scores, status, true_regions)
+            curves[m] = (r, p)
+            cell = doc["conditions"][cond][m]
+            points[m] = (cell["recall"], cell["precision"])
+            curves_doc.setdefault(cond, {})[m] = {"threshold": thr, "precision": p, "recall": r}
+        plots.pr_curves(out / f"pr_{cond}.png", curves, points=points,
+                        title=f"{cond.replace('_', ' ')} scenes: precision-recall over score")
+    atomic_write_json(out / "pr_curves.json", curves_doc, indent=None)
+    plots.table1_bars(out / "table1_f.png", doc["conditions"], doc["paper"])
+    from scenes.fileio import atomic_write_text
+
+    atomic_write_text(out / "table1.md", report.table1_markdown(doc))

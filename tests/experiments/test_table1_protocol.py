@@ -1,0 +1,216 @@
+"""The Table 1 protocol on hand-made scene sets with a stand-in detector (no rendering).
+
+The stand-in draws, from each query's own seed, jittered copies of the true boxes and a
+few false boxes, so the protocol (planning, seeds, JSONL resume, scoring, outputs) is
+checked apart from the detector; metrics are recomputed here independently by brute force.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from detector.errors import InputError, UnknownNameError
+from experiments import table1 as T
+from experiments.executor import TaskError
+from scenes.fileio import atomic_write_json
+
+OBJECTS = ("mug", "bottle", "book")
+CONDS = ("normal", "different_colour", "dark")
+
+
+def make_scene_set(root: Path, n: int = 3, seed: int = 0) -> Path:
+    rng = np.random.default_rng(seed)
+    for c in CONDS:
+        for i in range(n):
+            objs = []
+            for k, name in enumerate(OBJECTS[: 1 + (i % 3)]):
+                x, y = rng.uniform(0, 500), rng.uniform(0, 380)
+                objs.append({"name": name, "instance": k + 1,
+                             "box": [x, y, rng.uniform(20, 90), rng.uniform(20, 90)],
+                             "visible_fraction": 0.9, "difficult": bool(i == 2 and k == 0)})
+            atomic_write_json(root / c / f"{i:03d}" / "gt.json", {"objects": objs})
+    return root
+
+
+def fake_runner(task: T.SceneTask) -> list[dict]:
+    gt = json.loads((Path(task.scene.path) / "gt.json").read_text())["objects"]
+    out = []
+    for method, obj, seed in task.queries:
+        rng = np.random.default_rng(seed)
+        hit = {"proposed": 0.9, "colour_only": 0.5}.get(method, 0.7)
+        dets = []
+        for o in gt:
+            if o["name"] == obj and rng.uniform() < hit:
+                b = np.asarray(o["box"]) + rng.normal(0, 3, 4) * [1, 1, 0.3, 0.3]
+                dets.append({"box": b.tolist(), "score": float(rng.uniform(0.5, 1))})
+        for _ in range(rng.integers(0, 2)):
+            dets.append({"box": [*rng.uniform(0, 400, 2), 30.0, 30.0],
+                         "score": float(rng.uniform(0, 0.6))})
+        out.append({"condition": task.scene.condition, "scene": task.scene.scene,
+                    "method": method, "object": obj, "seed": seed, "detections": dets})
+    return out
+
+
+class Boom(RuntimeError):
+    pass
+
+
+def dying_runner(limit):
+    calls = {"n": 0}
+
+    def run(task):
+        calls["n"] += 1
+        if calls["n"] > limit:
+            raise Boom("killed")
+        return fake_runner(task)
+    return run, calls
+
+
+def _run(tmp: Path, out: str, runner=fake_runner, **kw) -> dict:
+    db = tmp / "db.npz"
+    if not db.exists():
+        db.write_bytes(b"stand-in database")
+    run = T.Table1Run(scenes_dir=str(tmp / "scenes"), out_dir=str(tmp / out), db_path=str(db),
+                      progress=False, **kw)
+    return T.run_table1(run, runner=runner, db_objects=OBJECTS)
+
+
+def brute_force(jsonl: Path, scenes: Path) -> dict:
+    """Independent scoring: loops, IoU by pixel-free interval arithmetic, greedy by score."""
+    def iou(a, b):
+        ix = max(0.0, min(a[0] + a[2], b[0] + b[2]) - max(a[0], b[0]))
+        iy = max(0.0, min(a[1] + a[3], b[1] + b[3]) - max(a[1], b[1]))
+        u = a[2] * a[3] + b[2] * b[3] - ix * iy
+        return ix * iy / u if u > 0 else 0.0
+
+    tot: dict = {}
+    for line in jsonl.read_text().splitlines():
+        r = json.loads(line)
+        gt = json.loads((scenes / r["condition"] / r["scene"] / "gt.json").read_text())
+        boxes = [o for o in gt["objects"] if o["name"] == r["object"]]
+        used = [False] * len(boxes)
+        td = det = 0
+        for d in sorted(r["detections"], key=lambda d: -d["score"]):
+            best, bi = -1.0, None
+            for j, g in enumerate(boxes):
+                v = iou(d["box"], g["box"])
+                if v >= 0.5 and not used[j] and not g["difficult"] and v > best:
+                    best, bi = v, j
+            if bi is not None:
+                used[bi] = True
+                td += 1
+                det += 1
+            elif not any(iou(d["box"], g["box"]) >= 0.5 and g["difficult"] for g in boxes):
+                det += 1
+        tr = sum(not g["difficult"] for g in boxes)
+        c = tot.setdefault(r["condition"], {}).setdefault(r["method"], [0, 0, 0])
+        c[0] += td
+        c[1] += det
+        c[2] += tr
+    return tot
+
+
+def test_outputs_and_independent_recount(tmp_path):
+    make_scene_set(tmp_path / "scenes")
+    doc = _run(tmp_path, "out")
+    out = tmp_path / "out"
+    for f in ("table1.json", "table1.md", "detections.jsonl", "pr_curves.json", "run.json",
+              "table1_f.png", *(f"pr_{c}.png" for c in CONDS)):
+        assert (out / f).is_file(), f
+    on_disk = json.loads((out / "table1.json").read_text())
+    assert on_disk == json.loads(json.dumps(doc))
+    assert set(on_disk) >= {"conditions", "match_rule", "scenes", "seed"}
+    assert on_disk["scenes"] == 9 and on_disk["seed"] == 0
+    lines = (out / "detections.jsonl").read_text().splitlines()
+    assert len(lines) == 9 * 3 * 2  # scenes x objects x methods
+    want = brute_force(out / "detections.jsonl", tmp_path / "scenes")
+    for c in CONDS:
+        for m in ("proposed", "colour_only"):
+            cell = on_disk["conditions"][c][m]
+            td, det, tr = want[c][m]
+            assert [cell["true_detected"], cell["detected"], cell["true_regions"]] == [td, det, tr]
+            assert cell["recall"] == pytest.approx(td / tr)
+            assert cell["precision"] == pytest.approx(td / det if det else 0.0)
+            r, p = cell["recall"], cell["precision"]
+            assert cell["f_measure"] == pytest.approx(2 * p * r / (p + r) if p + r else 0.0)
+            ctr = on_disk["centre_rule"]["conditions"][c][m]
+            assert ctr["true_detected"] >= cell["true_detected"]
+    md = (out / "table1.md").read_text()
+    assert "0.837" in md and "different colour" in md  # the paper's figure beside ours
+
+
+def test_kill_and_rerun_gives_identical_table(tmp_path):
+    make_scene_set(tmp_path / "scenes")
+    _run(tmp_path, "full")
+    runner, calls = dying_runner(4)
+    with pytest.raises(TaskError, match="killed"):
+        _run(tmp_path, "resumed", runner=runner)
+    jsonl = tmp_path / "resumed" / "detections.jsonl"
+    data = jsonl.read_bytes()
+    assert data.count(b"\n") == 4 * 6
+    jsonl.write_bytes(data + data.splitlines(keepends=True)[-1][:17])  # a half-written line
+    runner2, calls2 = dying_runner(10**6)
+    _run(tmp_path, "resumed", runner=runner2)
+    assert calls2["n"] == 9 - 4  # only the scenes not done
+    a = (tmp_path / "full" / "table1.json").read_bytes()
+    b = (tmp_path / "resumed" / "table1.json").read_bytes()
+    assert a == b
+    assert sorted(jsonl.read_text().splitlines()) == sorted(
+        (tmp_path / "full" / "detections.jsonl").read_text().splitlines())
+
+
+def test_results_do_not_depend_on_order(tmp_path):
+    make_scene_set(tmp_path / "scenes")
+    _run(tmp_path, "a")
+
+    def reversed_runner(task):
+        recs = fake_runner(T.SceneTask(task.scene, task.db_path, task.queries[::-1]))
+        return recs[::-1]
+    _run(tmp_path, "b", runner=reversed_runner)
+    assert (tmp_path / "a" / "table1.json").read_bytes() == \
+        (tmp_path / "b" / "table1.json").read_bytes()
+
+
+def test_item_seed_depends_on_each_name_only():
+    base = T.item_seed(0, "normal", "000", "proposed", "mug")
+    assert base == T.item_seed(0, "normal", "000", "proposed", "mug")
+    others = {T.item_seed(1, "normal", "000", "proposed", "mug"),
+              T.item_seed(0, "dark", "000", "proposed", "mug"),
+              T.item_seed(0, "normal", "001", "proposed", "mug"),
+              T.item_seed(0, "normal", "000", "colour_only", "mug"),
+              T.item_seed(0, "normal", "000", "proposed", "book")}
+    assert base not in others and len(others) == 5
+    assert 0 <= base < 2**63
+
+
+def test_ablations_and_object_subset(tmp_path):
+    make_scene_set(tmp_path / "scenes", n=1)
+    doc = _run(tmp_path, "out", ablations=("depth_only", "fixed_weights"), objects=("mug",))
+    assert doc["objects"] == ["mug"]
+    assert set(doc["ablations"]["conditions"]["normal"]) == {"depth_only", "fixed_weights"}
+    assert "Ablations" in (tmp_path / "out" / "table1.md").read_text()
+
+
+def test_bad_names_and_changed_run(tmp_path):
+    make_scene_set(tmp_path / "scenes", n=1)
+    with pytest.raises(UnknownNameError, match="proposed"):
+        _run(tmp_path, "x", methods=("best",))
+    with pytest.raises(UnknownNameError, match="book, bottle, mug"):
+        _run(tmp_path, "x", objects=("cat",))
+    _run(tmp_path, "y")
+    with pytest.raises(InputError, match="another run"):
+        _run(tmp_path, "y", seed=5)
+
+
+def test_missing_scene_set_is_refused(tmp_path):
+    from detector.errors import FileFormatError
+
+    with pytest.raises(FileFormatError, match="pfmf scenes"):
+        T.list_scenes(tmp_path / "nope")
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(FileFormatError, match="valid conditions"):
+        T.list_scenes(tmp_path / "empty")
