@@ -84,7 +84,7 @@ class DetectorConfig:
     tracker_roi_margin: float = 1.0
     """Features are computed only in the particles' bounding box grown by this many window
     sizes on each side (multiple of the window size)."""
-    lost_score: float = 0.05
+    lost_score: float = 0.25
     """A frame whose best particle scores below this counts as a miss (in [0, 1])."""
     lost_after: int = 3
     """Consecutive misses after which the target is declared lost (frames)."""

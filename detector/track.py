@@ -1,0 +1,197 @@
+"""Tracking with the same filter (PAPER.md 4.5): one predict / update / resample per frame.
+
+``track_step`` is a pure function of (state, frame, rng); ``Tracker`` only holds the state.
+
+- **predict**: Gaussian diffusion of the particles (``tracker_diffusion_px``);
+- **update**: the likelihood of ``detector.likelihood`` with the eq. 5 weights recomputed
+  over this frame's particles (so the weights follow the light); features are computed only
+  in a region around the particles (``tracker_roi_margin``), which keeps a step cheap;
+- **estimate**: the box centre is the likelihood-weighted mean of the particles, its size
+  the model's physical size at the depth there (``f * size_m / z``);
+- **resample** (``resampling`` scheme).
+
+A frame whose estimate scores below ``lost_score`` (``detect.detection_score``) is a miss;
+after ``lost_after`` consecutive misses the target is *lost*: from the next frame on, the
+step runs a detection over the whole image, and a detection re-initialises the particles
+around it (*re-found*).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from detector import likelihood as lk
+from detector import particle_filter as pf
+from detector.config import FEATURES, DetectorConfig
+from detector.detect import Detection, check_frame, detect, detection_score, frame_features
+from detector.errors import InputError
+
+
+@dataclass(frozen=True, eq=False)
+class TrackState:
+    """Everything the tracker carries from one frame to the next."""
+
+    particles_xy: np.ndarray
+    """(N, 2) particle positions, pixels."""
+    box_xywh: tuple[int, int, int, int] | None
+    """Last estimated box, pixels (None while lost)."""
+    size_px: tuple[float, float]
+    """Last known window width, height (pixels), used for the region and re-detection."""
+    misses: int
+    """Consecutive frames scored below ``lost_score`` (frames)."""
+    lost: bool
+    """True once ``lost_after`` consecutive misses happened, until re-found."""
+    frame_index: int
+    """Frames processed so far (frames)."""
+
+
+@dataclass(frozen=True, eq=False)
+class StepResult:
+    """What one tracking step reports."""
+
+    frame_index: int
+    """Index of the frame just processed (0-based)."""
+    box_xywh: tuple[int, int, int, int] | None
+    """Estimated box, pixels; None while lost."""
+    score: float
+    """``detection_score`` of the estimated box (0 while lost), in [0, 1]."""
+    weights: dict[str, float]
+    """Feature -> eq. 5 weight this frame (0 for disabled features)."""
+    lost: bool
+    """The target is lost after this frame."""
+    refound: bool
+    """The target was lost and a re-detection found it this frame."""
+    particles_xy: np.ndarray
+    """(N, 2) particles evaluated this frame (before resampling), pixels."""
+    likelihoods: np.ndarray
+    """(N,) their eq. 3 likelihoods."""
+
+
+def init_state(box_xywh, *, config: DetectorConfig, rng: np.random.Generator, width: int,
+               height: int) -> TrackState:
+    """A state with ``tracker_particles`` particles around the centre of ``box_xywh`` (or a
+    ``Detection``), spread by a sixth of the box size."""
+    if isinstance(box_xywh, Detection):
+        box_xywh = box_xywh.box_xywh
+    b = np.asarray(box_xywh, dtype=np.float64).ravel()
+    if b.shape != (4,) or not np.isfinite(b).all() or b[2] <= 0 or b[3] <= 0:
+        raise InputError(f"initial box must be x, y, w, h with w, h > 0, got {box_xywh}")
+    centre = b[:2] + b[2:] / 2
+    if not (0 <= centre[0] < width and 0 <= centre[1] < height):
+        raise InputError(f"initial box centre ({centre[0]:g}, {centre[1]:g}) lies outside the "
+                         f"{width} x {height} image")
+    sigma = float(min(b[2], b[3])) / 6.0
+    xy = pf.init_around(rng, config.tracker_particles, centre, sigma_px=sigma, width=width,
+                        height=height)
+    box = tuple(int(round(v)) for v in b)
+    return TrackState(particles_xy=xy, box_xywh=box, size_px=(float(b[2]), float(b[3])),
+                      misses=0, lost=False, frame_index=0)
+
+
+def _roi(xy: np.ndarray, size_px, margin: float, width: int, height: int):
+    m = np.asarray(size_px) * (0.5 + margin)
+    x0 = int(max(0, np.floor(xy[:, 0].min() - m[0])))
+    y0 = int(max(0, np.floor(xy[:, 1].min() - m[1])))
+    x1 = int(min(width, np.ceil(xy[:, 0].max() + m[0]) + 1))
+    y1 = int(min(height, np.ceil(xy[:, 1].max() + m[1]) + 1))
+    return x0, y0, x1, y1
+
+
+def _redetect(state, frame, model, config, rng, observer):
+    dets, _ = detect(frame, model, config=config, rng=rng, observer=observer)
+    if not dets:
+        return None
+    best = max(dets, key=lambda d: d.score)
+    h, w = np.asarray(frame.depth).shape
+    return init_state(best.box_xywh, config=config, rng=rng, width=w, height=h), best
+
+
+def track_step(state: TrackState, frame, model, *, config: DetectorConfig,
+               rng: np.random.Generator, observer=None) -> tuple[TrackState, StepResult]:
+    """One frame of tracking -> (new state, what happened)."""
+    colour, depth, K = check_frame(frame)
+    h, w = depth.shape
+    index = state.frame_index
+    lam = config.lambdas
+    refound = False
+    if state.lost:
+        found = _redetect(state, frame, model, config, rng, observer)
+        if found is None:
+            new = replace(state, frame_index=index + 1)
+            res = StepResult(frame_index=index, box_xywh=None, score=0.0,
+                             weights={f: 0.0 for f in FEATURES}, lost=True, refound=False,
+                             particles_xy=state.particles_xy,
+                             likelihoods=np.zeros(len(state.particles_xy)))
+            _notify(observer, model, res)
+            return new, res
+        state, refound = found[0], True
+        xy = state.particles_xy
+    else:
+        xy = pf.diffuse(rng, state.particles_xy, sigma_px=config.tracker_diffusion_px,
+                        width=w, height=h)
+    x0, y0, x1, y1 = _roi(xy, state.size_px, config.tracker_roi_margin, w, h)
+    crop_depth = depth[y0:y1, x0:x1]
+    ff = frame_features(np.ascontiguousarray(colour[y0:y1, x0:x1]),
+                        np.ascontiguousarray(crop_depth), model)
+    K_crop = K.copy()
+    K_crop[0, 2] -= x0
+    K_crop[1, 2] -= y0
+    refs = lk.references(model, config.features)
+    local = xy - np.array([x0, y0], dtype=np.float64)
+    ev = lk.evaluate(ff, crop_depth, K_crop, model, refs, local, config)
+    weights = lk.adaptive_weights(ev.distances, lam, adaptive=config.adaptive_weights)
+    p = lk.likelihood(ev.distances, weights, lam)
+    pn = pf.normalise(p)
+    centre = (pn[:, None] * local).sum(axis=0)
+    est = lk.evaluate(ff, crop_depth, K_crop, model, refs, centre[None, :],
+                      config.with_(use_parts=False))
+    score = float(detection_score(est.distances, weights, lam)[0])
+    bx, by, bw, bh = (int(v) for v in est.boxes_xywh[0])
+    box = (bx + x0, by + y0, bw, bh)
+    # the estimated box may be clipped by the crop: keep the unclipped size for the next ROI
+    z = est.depth_m[0]
+    size = state.size_px
+    if np.isfinite(z):
+        size = tuple(float(v) for v in lk.window_size_px(
+            np.array([z]), K=K, size_m=np.asarray(model.size_m), fallback_px=np.array(size),
+            min_px=config.min_window_px, max_px=config.max_window_px)[0])
+    misses = 0 if score >= config.lost_score else state.misses + 1
+    lost = misses >= config.lost_after
+    xy_next = xy[pf.resample(rng, p, scheme=config.resampling)]
+    new = TrackState(particles_xy=xy_next, box_xywh=None if lost else box, size_px=size,
+                     misses=misses, lost=lost, frame_index=index + 1)
+    res = StepResult(frame_index=index, box_xywh=None if lost else box, score=score,
+                     weights=weights, lost=lost, refound=refound, particles_xy=xy,
+                     likelihoods=p)
+    _notify(observer, model, res)
+    return new, res
+
+
+def _notify(observer, model, res: StepResult) -> None:
+    if observer is not None:
+        observer.on_track_step(object_name=model.name, frame_index=res.frame_index,
+                               particles_xy=res.particles_xy, likelihoods=res.likelihoods,
+                               box_xywh=res.box_xywh, weights=res.weights, lost=res.lost)
+
+
+class Tracker:
+    """Holds one target's tracking state; ``step`` calls ``track_step``."""
+
+    def __init__(self, model, init_box_xywh, *, config: DetectorConfig,
+                 rng: np.random.Generator, width: int, height: int, observer=None):
+        self.model = model
+        self.config = config
+        self.rng = rng
+        self.observer = observer
+        self.state = init_state(init_box_xywh, config=config, rng=rng, width=width,
+                                height=height)
+        self.history: list[StepResult] = []
+
+    def step(self, frame) -> StepResult:
+        """Track into ``frame`` (the next one of the sequence)."""
+        self.state, res = track_step(self.state, frame, self.model, config=self.config,
+                                     rng=self.rng, observer=self.observer)
+        self.history.append(res)
+        return res
