@@ -91,29 +91,41 @@ def record_key(rec: dict) -> Key:
 # --- the work ------------------------------------------------------------------------------
 
 def detections_to_json(detections: Iterable[object]) -> list[dict]:
-    """Detections (objects with ``box`` and ``score``) as plain JSON values."""
+    """Detections (``box_xywh`` and ``score``) as plain JSON values."""
     out = []
     for d in detections:
-        box = [float(v) for v in np.asarray(d.box, float).reshape(4)]
-        out.append({"box": box, "score": float(d.score)})
+        box = getattr(d, "box_xywh", None)
+        box = d.box if box is None else box
+        out.append({"box": [float(v) for v in np.asarray(box, float).reshape(4)],
+                    "score": float(d.score)})
     return out
 
 
 def run_scene_task(task: SceneTask) -> list[dict]:
-    """Run one scene's queries (in a worker): read the frame and the database, detect."""
-    from detector.model import load_database
+    """Run one scene's queries (in a worker): read the frame and the database, detect.
+
+    The per-frame feature precompute is shared by every query with the same CCT parameters
+    (it does not depend on the method), as ``detect_many`` does."""
     from sim.io import read_frame
 
     from detector.config import preset
-    from detector.detect import detect
+    from detector.detect import check_frame, detect, frame_features
+    from detector.model import load_database
 
     frame = read_frame(task.scene.path)
     db = load_database(task.db_path)
+    colour, depth, _ = check_frame(frame, need_depth=False)
+    shared: dict[tuple[float, float], object] = {}
     out = []
     for method, obj, seed in task.queries:
         if obj not in db:
             raise UnknownNameError("database object", obj, db)
-        dets, _ = detect(frame, db[obj], config=preset(method), rng=np.random.default_rng(seed))
+        model = db[obj]
+        key = (float(model.cct_radius), float(model.cct_threshold))
+        if key not in shared:
+            shared[key] = frame_features(colour, depth, model)
+        dets, _ = detect(frame, model, config=preset(method), rng=np.random.default_rng(seed),
+                         features=shared[key])
         out.append({"condition": task.scene.condition, "scene": task.scene.scene,
                     "method": method, "object": obj, "seed": seed,
                     "detections": detections_to_json(dets)})
