@@ -31,6 +31,7 @@ from detector.features import (
     cct_class_table,
     cct_codes,
     hod_bin_index,
+    hod_counts,
     hs_bin_index,
 )
 
@@ -262,3 +263,74 @@ def _row_normalise(counts: np.ndarray, totals: np.ndarray | None = None) -> np.n
     inv = np.divide(1.0, total, out=np.zeros(len(c)), where=total > 0).astype(np.float32)
     c *= inv[:, None]
     return c
+
+
+# ----------------------------------------------------------------------------- references
+def part_boxes_unit(parts: tuple[int, int]) -> np.ndarray:
+    """(1 + gx * gy, 4) unit boxes: the whole window, then the grid row by row."""
+    gx, gy = parts
+    if int(gx) != gx or int(gy) != gy or not (1 <= gx <= 8 and 1 <= gy <= 8):
+        raise InputError(f"parts must be a (gx, gy) grid of integers in [1, 8], got {parts}")
+    boxes = [(0.0, 0.0, 1.0, 1.0)]
+    for iy in range(gy):
+        for ix in range(gx):
+            boxes.append((ix / gx, iy / gy, 1.0 / gx, 1.0 / gy))
+    return np.array(boxes, dtype=np.float64)
+
+
+def part_pixel_boxes(window_wh: tuple[int, int], parts_unit: np.ndarray) -> np.ndarray:
+    """(P, 4) int64 part boxes (x, y, w, h) inside a window of (w, h) pixels (edges rounded)."""
+    w, h = window_wh
+    x0 = np.rint(parts_unit[:, 0] * w).astype(np.int64)
+    y0 = np.rint(parts_unit[:, 1] * h).astype(np.int64)
+    x1 = np.rint((parts_unit[:, 0] + parts_unit[:, 2]) * w).astype(np.int64)
+    y1 = np.rint((parts_unit[:, 1] + parts_unit[:, 3]) * h).astype(np.int64)
+    return np.stack([x0, y0, x1 - x0, y1 - y0], axis=1)
+
+
+def reference_histograms(
+    colour: np.ndarray, depth: np.ndarray, mask: np.ndarray, window: np.ndarray,
+    parts_unit: np.ndarray, extent: float, n_bins: int, radius: float, threshold: float,
+    table: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Learning-side histograms of one reference window and its parts.
+
+    colour (H, W, 3) uint8, depth (H, W) metres, mask (H, W) bool object pixels, ``window``
+    (x, y, w, h) pixels (may overhang the image), ``parts_unit`` (P, 4). Colour and texture
+    count the object's pixels of each part; depth bins the object's depths from their
+    minimum over ``extent`` and counts every other pixel of the part in the beyond bin.
+    The CCT is computed on a crop with a margin, so the window sees true neighbours.
+    Returns (P, 320), (P, 834), (P, n_bins + 1) float64 normalised (zero rows when a part
+    has no object pixel) and the object fraction (P,) of each part.
+    """
+    H, W = mask.shape
+    x, y, w, h = (int(v) for v in window)
+    m = math.ceil(radius) + 1
+    cx0, cy0 = max(x - m, 0), max(y - m, 0)
+    cx1, cy1 = min(x + w + m, W), min(y + h + m, H)
+    gray = cv2.cvtColor(np.ascontiguousarray(colour[cy0:cy1, cx0:cx1]), cv2.COLOR_BGR2GRAY)
+    cct = cct_codes(gray, radius=radius, threshold=threshold, class_table=table)
+    hs = hs_bin_index(np.ascontiguousarray(colour[cy0:cy1, cx0:cx1]))
+    p_count = len(parts_unit)
+    out_c = np.zeros((p_count, N_HS))
+    out_t = np.zeros((p_count, N_CCT))
+    out_d = np.zeros((p_count, n_bins + 1))
+    frac = np.zeros(p_count)
+    for p, (px, py, pw, ph) in enumerate(part_pixel_boxes((w, h), parts_unit)):
+        ax0, ay0 = max(x + px, 0), max(y + py, 0)  # the part clipped to the image
+        ax1, ay1 = min(x + px + pw, W), min(y + py + ph, H)
+        if ax1 <= ax0 or ay1 <= ay0:
+            continue
+        sl = (slice(ay0, ay1), slice(ax0, ax1))
+        cl = (slice(ay0 - cy0, ay1 - cy0), slice(ax0 - cx0, ax1 - cx0))
+        mk = mask[sl]
+        frac[p] = mk.mean()
+        out_c[p] = np.bincount(hs[cl][mk], minlength=N_HS)
+        out_t[p] = np.bincount(cct[cl][mk], minlength=N_CCT)
+        z = depth[sl][mk]
+        z = z[np.isfinite(z)]
+        if z.size:
+            out_d[p] = hod_counts(z, float(z.min()), extent, n_bins, beyond_bin=True)
+            out_d[p, n_bins] += (~mk).sum()
+    norm = [a / np.maximum(a.sum(axis=1, keepdims=True), 1e-300) for a in (out_c, out_t, out_d)]
+    return norm[0], norm[1], norm[2], frac

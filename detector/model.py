@@ -1,0 +1,397 @@
+"""Object models (the learning phase's result) and the object database file.
+
+An ``ObjectModel`` holds, per object, the three feature histograms of V views x S scales x
+P parts of a reference window, with the window's physical size and the learned depth extent.
+
+How a model is built from learning images (colour, depth, mask, K, capture distance):
+
+- Depth range (PAPER.md): per view z_bar = mean object depth, k = max |z - z_bar| over the
+  object's pixels (the mask eroded by one pixel, so that flying pixels on the silhouette do
+  not set k); the model's ``depth_extent_m`` is the largest 2k over the views.
+- Reference window: ``size_m`` is the median over views of the mask's bounding box in metres
+  (pixels times the object's median depth over f). Each view's window is that physical size
+  at the view's median object depth, centred on the mask's box: the same window a particle
+  at the object's centre gets at detection time (``f * size_m / z``).
+- Scales: one per distinct capture distance; optionally more by shrinking every capture
+  with ``cv2.resize`` (``INTER_AREA`` for colour, ``INTER_NEAREST`` for depth and mask,
+  so depth values never blend across edges), each factor f standing for distance d / f.
+  The CCT is computed on the (resized) image around the window, as detection computes it
+  on the frame. ``scales_px`` is the geometric mean of the window's width and height.
+- Parts: part 0 is the whole window, then a gx x gy grid in row-major order.
+- Colour and texture histograms of a part count the object's pixels (mask) in it; depth
+  histograms (``features.hod_window`` conventions, trailing beyond bin) bin the object's
+  depths from their minimum over ``depth_extent_m`` and count every other pixel of the part
+  (background) in the beyond bin, as a window on the object in front of a background reads
+  at detection time.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+import zipfile
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from detector.errors import FileFormatError, InputError
+from detector.features import (
+    DEFAULT_CCT_RADIUS,
+    DEFAULT_CCT_THRESHOLD,
+    DEFAULT_N_DEPTH_BINS,
+    N_CCT,
+    N_HS,
+    _check_bgr,
+    _check_depth,
+    cct_class_table,
+)
+from detector.windows import part_boxes_unit, reference_histograms
+
+FORMAT_VERSION = 1
+"""Version of the database file layout written by ``save_database``."""
+
+
+@dataclass(frozen=True)
+class LearningImage:
+    """One learning-phase image of an object (a tuple of the first five fields also works)."""
+
+    colour: np.ndarray
+    """(H, W, 3) uint8 BGR."""
+    depth_m: np.ndarray
+    """(H, W) float32 depth registered to ``colour``, metres, NaN invalid."""
+    mask: np.ndarray
+    """(H, W) bool: pixels of the object."""
+    K: np.ndarray
+    """(3, 3) intrinsics of ``colour``, pixels."""
+    distance_m: float
+    """Nominal capture distance (groups images into scales), metres."""
+    view_deg: tuple[float, float] = (math.nan, math.nan)
+    """(azimuth, elevation) of the view, degrees (NaN unknown)."""
+
+
+@dataclass(frozen=True, eq=False)
+class ObjectModel:
+    """The learned references of one object: V views x S scales x P parts."""
+
+    name: str
+    """Object name."""
+    size_m: np.ndarray
+    """(2,) float64 width, height of the reference window, metres."""
+    depth_extent_m: float
+    """Learned depth extent 2k: the detection-time background filter range, metres."""
+    n_depth_bins: int
+    """HOD bins inside the range (the depth arrays have one more: the beyond bin)."""
+    view_deg: np.ndarray
+    """(V, 2) float64 (azimuth, elevation) of each view, degrees (NaN unknown)."""
+    scales_px: np.ndarray
+    """(S,) float64 reference window size of each scale: sqrt(w * h), pixels."""
+    scale_wh_px: np.ndarray
+    """(S, 2) float64 mean reference window width, height of each scale, pixels."""
+    scale_distance_m: np.ndarray
+    """(S,) float64 capture distance each scale stands for, metres."""
+    parts_grid: tuple[int, int]
+    """(gx, gy) grid of parts after the whole window (count)."""
+    parts_unit: np.ndarray
+    """(P, 4) float64 part boxes (x, y, w, h) in units of the window; part 0 = (0, 0, 1, 1)."""
+    colour: np.ndarray
+    """(V, S, P, 320) float32 L1-normalised HS histograms (rows of zeros: no object pixel)."""
+    texture: np.ndarray
+    """(V, S, P, 834) float32 L1-normalised CCT histograms."""
+    depth: np.ndarray
+    """(V, S, P, n_depth_bins + 1) float32 L1-normalised HOD, last column beyond the range."""
+    cct_radius: float
+    """CCT radius, pixels."""
+    cct_threshold: float
+    """CCT ternary threshold, 8-bit intensity units."""
+    object_fraction: np.ndarray
+    """(V, S, P) float32 fraction of each part's pixels that belong to the object."""
+
+    def __post_init__(self) -> None:
+        v, s, p = self.colour.shape[:3] if self.colour.ndim == 4 else (0, 0, 0)
+        expect = {
+            "size_m": (2,),
+            "view_deg": (v, 2),
+            "scales_px": (s,),
+            "scale_wh_px": (s, 2),
+            "scale_distance_m": (s,),
+            "parts_unit": (p, 4),
+            "colour": (v, s, p, N_HS),
+            "texture": (v, s, p, N_CCT),
+            "depth": (v, s, p, int(self.n_depth_bins) + 1),
+            "object_fraction": (v, s, p),
+        }
+        for name, shape in expect.items():
+            arr = getattr(self, name)
+            if not isinstance(arr, np.ndarray) or arr.shape != shape or min(shape) == 0:
+                got = getattr(arr, "shape", type(arr).__name__)
+                raise InputError(f"ObjectModel {self.name!r}: {name} must have shape {shape}, "
+                                 f"got {got}")
+            if not np.isfinite(arr).all() and name != "view_deg":
+                raise InputError(f"ObjectModel {self.name!r}: {name} has non-finite values")
+        if p != 1 + self.parts_grid[0] * self.parts_grid[1]:
+            raise InputError(f"ObjectModel {self.name!r}: {p} parts for grid {self.parts_grid}")
+        if not (self.depth_extent_m > 0 and self.cct_radius > 0 and self.cct_threshold >= 0):
+            raise InputError(f"ObjectModel {self.name!r}: depth_extent_m and cct_radius must "
+                             "be > 0, cct_threshold >= 0")
+
+    @property
+    def n_views(self) -> int:
+        return int(self.colour.shape[0])
+
+    @property
+    def n_scales(self) -> int:
+        return int(self.colour.shape[1])
+
+    @property
+    def n_parts(self) -> int:
+        return int(self.colour.shape[2])
+
+
+# ----------------------------------------------------------------------------- building
+@dataclass(frozen=True)
+class _ViewStats:
+    """What one learning image says about the object."""
+
+    box_xywh: np.ndarray
+    """(4,) int mask bounding box, pixels."""
+    z_med: float
+    """Median valid object depth, metres."""
+    extent: float
+    """2k of the view, metres."""
+    size_m: np.ndarray
+    """(2,) mask box width, height at z_med, metres."""
+
+
+def _as_image(view, i: int) -> LearningImage:
+    if isinstance(view, LearningImage):
+        img = view
+    else:
+        try:
+            img = LearningImage(*view)
+        except TypeError:
+            raise InputError(f"view {i}: expected (colour, depth_m, mask, K, distance_m"
+                             "[, view_deg]) or a LearningImage") from None
+    colour = _check_bgr(img.colour)
+    depth = _check_depth(img.depth_m)
+    mask = np.asarray(img.mask)
+    K = np.asarray(img.K, dtype=np.float64)
+    if depth.shape != colour.shape[:2] or mask.shape != colour.shape[:2]:
+        raise InputError(f"view {i}: colour {colour.shape[:2]}, depth {depth.shape} and mask "
+                         f"{mask.shape} must share one (H, W)")
+    if mask.dtype != np.bool_:
+        raise InputError(f"view {i}: mask must be bool, got {mask.dtype}")
+    if K.shape != (3, 3) or not (K[0, 0] > 0 and K[1, 1] > 0):
+        raise InputError(f"view {i}: K must be (3, 3) with positive focal lengths")
+    if not (np.isfinite(img.distance_m) and img.distance_m > 0):
+        raise InputError(f"view {i}: distance_m must be positive, got {img.distance_m}")
+    return LearningImage(colour, depth, mask, K, float(img.distance_m),
+                         tuple(float(a) for a in np.broadcast_to(img.view_deg, (2,))))
+
+
+def _view_stats(img: LearningImage, i: int, min_pixels: int) -> _ViewStats:
+    mask = img.mask
+    n = int(mask.sum())
+    if n < min_pixels:
+        raise InputError(f"view {i}: object mask has {n} pixels, need at least {min_pixels}")
+    inner = cv2.erode(mask.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+    use = inner if inner.sum() >= max(min_pixels // 2, 1) else mask
+    z = img.depth_m[use]
+    z = z[np.isfinite(z)].astype(np.float64)
+    if z.size < max(min_pixels // 4, 1):
+        raise InputError(f"view {i}: only {z.size} valid depths on the object")
+    z_bar = z.mean()
+    ys, xs = np.nonzero(mask)
+    box = np.array([xs.min(), ys.min(), xs.max() - xs.min() + 1, ys.max() - ys.min() + 1])
+    z_med = float(np.median(z))
+    f = np.array([img.K[0, 0], img.K[1, 1]])
+    return _ViewStats(box, z_med, float(2 * np.abs(z - z_bar).max()), box[2:] * z_med / f)
+
+
+def _resize(img: LearningImage, factor: float) -> LearningImage:
+    """The image shrunk by ``factor`` (<= 1): colour INTER_AREA, depth and mask nearest."""
+    if factor == 1.0:
+        return img
+    H, W = img.mask.shape
+    size = (max(round(W * factor), 1), max(round(H * factor), 1))
+    sx, sy = size[0] / W, size[1] / H
+    K = img.K.copy()
+    K[0, :] *= sx  # pixel centres: x' + 0.5 = s (x + 0.5)
+    K[1, :] *= sy
+    K[0, 2] += 0.5 * sx - 0.5
+    K[1, 2] += 0.5 * sy - 0.5
+    return LearningImage(
+        cv2.resize(img.colour, size, interpolation=cv2.INTER_AREA),
+        cv2.resize(img.depth_m, size, interpolation=cv2.INTER_NEAREST),
+        cv2.resize(img.mask.astype(np.uint8), size, interpolation=cv2.INTER_NEAREST) > 0,
+        K, img.distance_m / factor, img.view_deg,
+    )
+
+
+def build_object_model(
+    name: str,
+    views: Sequence,
+    *,
+    parts: tuple[int, int] = (2, 2),
+    n_depth_bins: int = DEFAULT_N_DEPTH_BINS,
+    cct_radius: float = DEFAULT_CCT_RADIUS,
+    cct_threshold: float = DEFAULT_CCT_THRESHOLD,
+    rescale_factors: Iterable[float] = (1.0,),
+    min_pixels: int = 50,
+) -> ObjectModel:
+    """Build one object's model from its learning images (see the module docstring).
+
+    ``views``: ``LearningImage``s or tuples (colour, depth_m, mask, K, distance_m[, view_deg]).
+    Images are grouped by ``distance_m`` (one scale each, rounded to 1 mm); every distance
+    must have the same number of views, taken in the order given. ``rescale_factors`` in
+    (0, 1] add scales by shrinking every image (1.0 = the captures as they are).
+    """
+    imgs = [_as_image(v, i) for i, v in enumerate(views)]
+    if not imgs:
+        raise InputError(f"object {name!r}: no learning images")
+    factors = sorted({float(f) for f in rescale_factors}, reverse=True)
+    if not factors or not all(0.05 <= f <= 1.0 for f in factors):
+        raise InputError(f"rescale_factors must be in [0.05, 1], got {factors}")
+    parts_unit = part_boxes_unit(parts)
+    stats = [_view_stats(img, i, min_pixels) for i, img in enumerate(imgs)]
+    size_m = np.median(np.stack([s.size_m for s in stats]), axis=0)
+    extent = float(max(max(s.extent for s in stats), 1e-3))
+
+    groups: dict[float, list[int]] = {}
+    for i, img in enumerate(imgs):
+        groups.setdefault(round(img.distance_m, 3), []).append(i)
+    n_views = {len(g) for g in groups.values()}
+    if len(n_views) != 1:
+        raise InputError(f"object {name!r}: every capture distance needs the same number of "
+                         f"views, got { {d: len(g) for d, g in groups.items()} }")
+    V = n_views.pop()
+    table = cct_class_table()
+    scale_keys = sorted((d / f, d, f) for d in groups for f in factors)
+    S, P = len(scale_keys), len(parts_unit)
+    hists = [np.zeros((V, S, P, n)) for n in (N_HS, N_CCT, int(n_depth_bins) + 1)]
+    frac = np.zeros((V, S, P))
+    wh = np.zeros((V, S, 2))
+    for s, (_, d, f) in enumerate(scale_keys):
+        for v, i in enumerate(groups[d]):
+            img = _resize(imgs[i], f)
+            st = stats[i]
+            fxy = np.array([img.K[0, 0], img.K[1, 1]])
+            win_wh = np.maximum(np.rint(fxy * size_m / st.z_med), 1).astype(np.int64)
+            centre = (st.box_xywh[:2] + st.box_xywh[2:] / 2 + 0.5) * f - 0.5  # box centre
+            xy0 = np.rint(centre - win_wh / 2).astype(np.int64)
+            res = reference_histograms(
+                img.colour, img.depth_m, img.mask, np.r_[xy0, win_wh], parts_unit, extent,
+                int(n_depth_bins), cct_radius, cct_threshold, table,
+            )
+            for arr, r in zip(hists, res[:3], strict=True):
+                arr[v, s] = r
+            frac[v, s] = res[3]
+            wh[v, s] = win_wh
+    first = groups[scale_keys[0][1]]
+    return ObjectModel(
+        name=str(name),
+        size_m=size_m.astype(np.float64),
+        depth_extent_m=extent,
+        n_depth_bins=int(n_depth_bins),
+        view_deg=np.array([imgs[i].view_deg for i in first], dtype=np.float64),
+        scales_px=np.sqrt(wh[..., 0] * wh[..., 1]).mean(axis=0),
+        scale_wh_px=wh.mean(axis=0),
+        scale_distance_m=np.array([k[0] for k in scale_keys], dtype=np.float64),
+        parts_grid=(int(parts[0]), int(parts[1])),
+        parts_unit=parts_unit,
+        colour=hists[0].astype(np.float32),
+        texture=hists[1].astype(np.float32),
+        depth=hists[2].astype(np.float32),
+        cct_radius=float(cct_radius),
+        cct_threshold=float(cct_threshold),
+        object_fraction=frac.astype(np.float32),
+    )
+
+
+# ----------------------------------------------------------------------------- database
+_ARRAYS = {  # field -> (dtype kind, ndim) as stored
+    "size_m": ("f", 1), "view_deg": ("f", 2), "scales_px": ("f", 1), "scale_wh_px": ("f", 2),
+    "scale_distance_m": ("f", 1), "parts_unit": ("f", 2), "colour": ("f", 4),
+    "texture": ("f", 4), "depth": ("f", 4), "object_fraction": ("f", 3),
+    "depth_extent_m": ("f", 0), "n_depth_bins": ("i", 0), "parts_grid": ("i", 1),
+    "cct_radius": ("f", 0), "cct_threshold": ("f", 0),
+}
+
+
+def save_database(path: str | Path, models: Mapping[str, ObjectModel] | Iterable[ObjectModel]):
+    """Write models to one compressed ``.npz`` (atomic; no pickled objects).
+
+    Keys: ``format_version``, ``names`` (unicode array) and ``<name>/<field>`` per model.
+    Returns the path written.
+    """
+    from scenes.fileio import atomic_write_bytes  # the project's one atomic writer
+
+    items = list(models.values()) if isinstance(models, Mapping) else list(models)
+    names = [m.name for m in items]
+    if len(set(names)) != len(names) or not names:
+        raise InputError(f"need one or more models with distinct names, got {names}")
+    arrays: dict[str, np.ndarray] = {
+        "format_version": np.array(FORMAT_VERSION, dtype=np.int64),
+        "names": np.array(names, dtype=np.str_),
+    }
+    for m in items:
+        for field in _ARRAYS:
+            arrays[f"{m.name}/{field}"] = np.asarray(getattr(m, field))
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **arrays)
+    return atomic_write_bytes(path, buf.getvalue())
+
+
+def _read(data, path: Path, key: str) -> np.ndarray:
+    if key not in data.files:
+        raise FileFormatError(path, "missing array", field=key)
+    try:
+        return data[key]
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile) as exc:
+        raise FileFormatError(path, f"array cannot be read ({exc})", field=key) from None
+
+
+def load_database(path: str | Path) -> dict[str, ObjectModel]:
+    """Read a database written by ``save_database`` -> name -> ObjectModel (in file order).
+
+    A missing or truncated file, another ``format_version``, or a missing or malformed array
+    raises FileFormatError naming the file and the field.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileFormatError(path, "file not found")
+    try:
+        data = np.load(path, allow_pickle=False)
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile) as exc:
+        raise FileFormatError(path, f"not a readable .npz database (truncated? {exc})") from None
+    with data:
+        if not hasattr(data, "files"):
+            raise FileFormatError(path, "not an .npz archive of arrays")
+        version = _read(data, path, "format_version")
+        if version.shape != () or int(version) != FORMAT_VERSION:
+            raise FileFormatError(path, f"format_version {version.tolist()} is not the "
+                                  f"supported {FORMAT_VERSION}", field="format_version")
+        names = _read(data, path, "names")
+        if names.ndim != 1 or names.dtype.kind != "U":
+            raise FileFormatError(path, "must be a 1-D array of names", field="names")
+        models = {}
+        for name in names.tolist():
+            kw = {}
+            for field, (kind, ndim) in _ARRAYS.items():
+                key = f"{name}/{field}"
+                arr = _read(data, path, key)
+                if arr.dtype.kind != kind or arr.ndim != ndim:
+                    raise FileFormatError(path, f"expected a {ndim}-D {'float' if kind == 'f' else 'integer'} "
+                                          f"array, got {arr.ndim}-D {arr.dtype}", field=key)
+                kw[field] = arr
+            for field in ("depth_extent_m", "cct_radius", "cct_threshold"):
+                kw[field] = float(kw[field])
+            kw["n_depth_bins"] = int(kw["n_depth_bins"])
+            kw["parts_grid"] = tuple(int(g) for g in kw["parts_grid"])
+            try:
+                models[name] = ObjectModel(name=name, **kw)
+            except InputError as exc:
+                raise FileFormatError(path, f"inconsistent arrays: {exc}", field=f"{name}/") from None
+    return models
