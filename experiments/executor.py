@@ -99,19 +99,18 @@ class LocalExecutor:
 
 
 def make_executor(name: str, *, workers: int = 1, address: str | None = None) -> Any:
-    """The executor called ``name`` (``local``; ``ray`` when the cluster extra is installed)."""
+    """The executor called ``name``: ``local`` (``workers`` processes) or ``ray`` (a local
+    instance of ``workers`` CPUs, or the cluster at ``address``; the cluster extra)."""
     if name == "local":
         if address is not None:
             raise InputError("--address is only for --executor ray")
         return LocalExecutor(workers=workers)
+    if workers < 1:
+        raise InputError(f"--workers must be at least 1, got {workers}")
     if name == "ray":
-        try:
-            import ray  # noqa: F401  (optional extra)
-        except ImportError as exc:
-            raise InputError(
-                "--executor ray needs Ray: pip install -e '.[cluster]' "
-                f"({type(exc).__name__}: {exc})") from None
-        raise InputError("--executor ray is not available in this version; use --executor local")
+        from experiments.ray_executor import RayExecutor  # Ray itself is imported lazily
+
+        return RayExecutor(address=address, num_cpus=None if address else workers)
     raise UnknownNameError("executor", name, EXECUTORS)
 
 

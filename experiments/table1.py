@@ -356,6 +356,9 @@ def run_table1(
             execute(tasks, writer, executor=executor, runner=runner, progress=bar)
     finally:
         bar.close()
+        shutdown = getattr(executor, "shutdown", None)
+        if shutdown is not None:
+            shutdown()
 
     records, _ = read_records(jsonl, RECORD_FIELDS)
     scored = score_records(records, scenes, methods, objects)

@@ -1,0 +1,77 @@
+"""``pfmf table1``: the paper's Table 1 on a scene set (resumable; local pool or Ray)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+HELP = ("Table 1: every scene x every database object x both methods, recall/precision/F "
+        "per condition (learns the database first when --db is not given)")
+
+
+def _names(text: str) -> tuple[str, ...]:
+    return tuple(t for t in (s.strip() for s in text.split(",")) if t)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from experiments.table1 import ABLATIONS, MAIN_METHODS
+
+    parser.add_argument("--scenes", required=True, metavar="DIR",
+                        help="scene set made by pfmf scenes (DIR/<condition>/<NNN>/)")
+    parser.add_argument("--db", metavar="DB.npz", default=None,
+                        help="object database (default: run the learning phase into OUT/db.npz)")
+    parser.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    parser.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
+    parser.add_argument("--executor", default="local", choices=("local", "ray"),
+                        help="where the work runs (default local)")
+    parser.add_argument("--address", default=None,
+                        help="Ray cluster address with --executor ray (default: a local one)")
+    parser.add_argument("--methods", type=_names, default=MAIN_METHODS, metavar="M,M",
+                        help=f"main methods, comma-separated (default {','.join(MAIN_METHODS)})")
+    parser.add_argument("--ablations", type=_names, default=(), metavar="A,A",
+                        help="ablations run beside them, comma-separated, or 'all' "
+                             f"({', '.join(ABLATIONS)})")
+    parser.add_argument("--objects", type=_names, default=None, metavar="O,O",
+                        help="objects queried, comma-separated (default: every database object)")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def learn_into(db_path: Path, *, seed: int, objects: tuple[str, ...] | None) -> Path:
+    """Run the learning phase (``experiments.learning.learn_database``) into ``db_path``."""
+    from experiments.learning import learn_database
+
+    print(f"pfmf table1: no --db given: learning the database into {db_path}", file=sys.stderr)
+    learn_database(db_path, objects=objects, rng_seed=seed)
+    return db_path
+
+
+def run(args: argparse.Namespace) -> int:
+    from detector.config import METHOD_ALIASES
+    from detector.errors import UnknownNameError
+    from experiments.table1 import ABLATIONS, MAIN_METHODS, Table1Run, run_table1
+
+    methods = tuple(METHOD_ALIASES.get(m, m) for m in args.methods)
+    for m in methods:
+        if m not in MAIN_METHODS:
+            raise UnknownNameError("method", m, MAIN_METHODS)
+    ablations = ABLATIONS if args.ablations == ("all",) else args.ablations
+    for a in ablations:
+        if a not in ABLATIONS:
+            raise UnknownNameError("ablation", a, (*ABLATIONS, "all"))
+    out = Path(args.out)
+    db = Path(args.db) if args.db else out / "db.npz"
+    if args.db is None and not db.is_file():
+        learn_into(db, seed=args.seed, objects=args.objects)
+    doc = run_table1(Table1Run(
+        scenes_dir=args.scenes, out_dir=str(out), db_path=str(db), methods=methods,
+        ablations=tuple(ablations), objects=args.objects, seed=args.seed,
+        workers=args.workers, executor=args.executor, address=args.address,
+        progress=not args.no_progress))
+    for c, per in doc["conditions"].items():
+        cells = "  ".join(f"{m}: F {v['f_measure']:.3f} (R {v['recall']:.3f} P "
+                          f"{v['precision']:.3f})" for m, v in per.items())
+        print(f"{c:17s} {cells}")
+    print(f"wrote {out / 'table1.json'}, {out / 'table1.md'}, {out / 'detections.jsonl'} "
+          f"and pr_<condition>.png")
+    return 0
