@@ -372,9 +372,14 @@ def detect_many(frame, models, *, config: DetectorConfig, rng: np.random.Generat
                        features=shared[key])
         dets.extend(d)
         traces[m.name] = tr
-    dets.sort(key=lambda d: -d.score)
-    if config.cross_object_iou < 1 and len(dets) > 1:
-        keep = nms(np.array([d.box_xywh for d in dets]), np.array([d.score for d in dets]),
-                   iou=config.cross_object_iou)
-        dets = [dets[i] for i in sorted(keep)]
-    return dets, traces
+    return suppress_across_objects(dets, iou=config.cross_object_iou), traces
+
+
+def suppress_across_objects(detections: list[Detection], *, iou: float) -> list[Detection]:
+    """Detections sorted by score (descending); of boxes of any objects overlapping more
+    than ``iou``, only the best-scoring is kept (``iou`` >= 1 keeps all)."""
+    dets = sorted(detections, key=lambda d: -d.score)
+    if iou >= 1 or len(dets) < 2:
+        return dets
+    keep = nms(np.array([d.box_xywh for d in dets]), np.array([d.score for d in dets]), iou=iou)
+    return [dets[i] for i in sorted(keep)]

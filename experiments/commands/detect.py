@@ -1,0 +1,99 @@
+"""``pfmf detect``: every database object (or one) searched in one scene directory."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+import numpy as np
+
+from detector.errors import FileFormatError
+
+HELP = "detect database objects in one rendered scene directory (--json: machine-readable)"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--scene", required=True, metavar="DIR",
+                        help="scene or frame directory (frame.json, colour.png, depth.png...)")
+    parser.add_argument("--db", required=True, metavar="DB.npz",
+                        help="object database written by pfmf learn")
+    parser.add_argument("--object", metavar="NAME", default=None,
+                        help="search only this object (default: every database object)")
+    parser.add_argument("--method", default="proposed", metavar="METHOD",
+                        help="proposed (default), colour (= colour_only), or an ablation "
+                             "preset: texture_only, depth_only, fixed_weights, no_parts, "
+                             "fixed_scale")
+    parser.add_argument("--json", action="store_true",
+                        help='print a JSON list of {"object", "box": [x, y, w, h], "score"}')
+
+
+def detections_json(dets) -> list[dict]:
+    """Detections as plain data (the ``--json`` output)."""
+    return [{"object": d.object, "box": [int(v) for v in d.box_xywh],
+             "score": round(float(d.score), 6)} for d in dets]
+
+
+def run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from detector.config import preset
+    from detector.detect import (
+        check_frame,
+        detect,
+        frame_features,
+        select_models,
+        suppress_across_objects,
+    )
+    from detector.model import load_database
+
+    config = preset(args.method)  # a bad method fails before anything is read
+    scene = Path(args.scene)
+    if not scene.is_dir():
+        raise FileFormatError(scene, "scene directory not found")
+    from experiments.recording import open_recording
+
+    rec = open_recording(args, application_id="pfmf-detect")  # bad --rrd fails here
+    from sim.io import read_frame
+
+    db = load_database(args.db)
+    models = select_models(db, None if args.object is None else [args.object])
+    frame = read_frame(scene)
+    colour, depth, _ = check_frame(frame, need_depth=config.depth_window)
+    observer = None
+    if rec is not None:
+        from experiments.recording import RerunObserver
+
+        observer = RerunObserver(rec)
+        observer.log_frame(frame, frame_index=0)
+    rng = np.random.default_rng(args.seed)
+    shared: dict = {}
+    dets = []
+    try:
+        for m in models:
+            key = (float(m.cct_radius), float(m.cct_threshold))
+            if key not in shared:
+                shared[key] = frame_features(colour, depth, m)
+            if observer is not None:
+                observer.begin_query(m.name, 0)
+            d, _ = detect(frame, m, config=config, rng=rng, observer=observer,
+                          features=shared[key])
+            dets.extend(d)
+        if observer is not None:
+            observer.send_blueprint()
+    finally:
+        if rec is not None:
+            from experiments.recording import close_recording
+
+            close_recording(rec)
+    dets = suppress_across_objects(dets, iou=config.cross_object_iou if len(models) > 1 else 1)
+    if args.json:
+        print(json.dumps(detections_json(dets)))
+    else:
+        if not dets:
+            print(f"no detection ({len(models)} object(s) searched, method {args.method})")
+        for d in dets:
+            x, y, w, h = d.box_xywh
+            print(f"{d.object:<20s} box {x:4d} {y:4d} {w:4d} {h:4d}  score {d.score:.3f}")
+    sys.stdout.flush()
+    return 0
