@@ -1,0 +1,133 @@
+"""Likelihood and eq. 5 weights: hand-computed cases, brute force and invariances."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from detector import likelihood as lk
+from detector.config import DetectorConfig
+
+LAM = {"colour": 8.0, "texture": 8.0, "depth": 8.0}
+
+
+def test_eq5_hand_cases():
+    d = {"colour": np.array([0.5, 0.6]),     # best lambda D^2 = 8 * 0.25 = 2  -> w = 1/2
+         "texture": np.array([0.1, 0.9]),    # best 0.08 <= 1                  -> w = 1
+         "depth": np.array([0.25, 0.3])}     # best 0.5                        -> w = 1
+    w = lk.adaptive_weights(d, LAM)
+    assert w == pytest.approx({"colour": 0.5, "texture": 1.0, "depth": 1.0})
+    d = {"colour": np.array([1.0, 1.0])}     # dark: best lambda D^2 = 8       -> w = 1/8
+    w = lk.adaptive_weights(d, {"colour": 8.0})
+    assert w == pytest.approx({"colour": 0.125, "texture": 0.0, "depth": 0.0})
+
+
+def test_eq5_large_best_distance_gives_small_weight():
+    rng = np.random.default_rng(0)
+    good = rng.uniform(0.05, 0.3, 50)
+    bad = rng.uniform(0.8, 1.0, 50)
+    w = lk.adaptive_weights({"colour": bad, "depth": good}, LAM)
+    assert w["colour"] == pytest.approx(1.0 / (8.0 * bad.min() ** 2))
+    assert w["colour"] < 0.2 and w["depth"] == 1.0
+
+
+def test_eq5_fixed_weights_and_zero_distance():
+    d = {"colour": np.array([0.9]), "depth": np.array([0.0])}
+    assert lk.adaptive_weights(d, LAM, adaptive=False) == {"colour": 1.0, "texture": 0.0,
+                                                            "depth": 1.0}
+    assert lk.adaptive_weights(d, LAM)["depth"] == 1.0  # 1 / 0 -> capped at 1
+
+
+def test_eq3_hand_case():
+    d = {"colour": np.array([0.5]), "depth": np.array([0.25])}
+    w = {"colour": 0.5, "texture": 0.0, "depth": 1.0}
+    expected = np.exp(-(0.5 * 8 * 0.25 + 1.0 * 8 * 0.0625))
+    assert lk.likelihood(d, w, LAM)[0] == pytest.approx(expected)
+
+
+def test_a_feature_every_particle_matches_equally_cannot_change_the_ranking():
+    rng = np.random.default_rng(1)
+    d = {"colour": rng.uniform(0, 1, 200), "depth": rng.uniform(0, 1, 200)}
+    with_flat = dict(d, texture=np.full(200, 0.7))
+    p0 = lk.likelihood(d, lk.adaptive_weights(d, LAM), LAM)
+    p1 = lk.likelihood(with_flat, lk.adaptive_weights(with_flat, LAM), LAM)
+    np.testing.assert_array_equal(np.argsort(p0), np.argsort(p1))
+    np.testing.assert_allclose(p0 / p0.sum(), p1 / p1.sum())  # cancels after normalising
+
+
+def test_eq5_is_recomputed_from_the_current_particles():
+    a = lk.adaptive_weights({"colour": np.array([0.9, 0.8])}, LAM)
+    b = lk.adaptive_weights({"colour": np.array([0.9, 0.1])}, LAM)
+    assert a["colour"] < 1.0 and b["colour"] == 1.0
+
+
+def _brute_depth_at(depth, xy, r):
+    h, w = depth.shape
+    out = []
+    for x, y in xy:
+        ix, iy = int(np.clip(round(x), 0, w - 1)), int(np.clip(round(y), 0, h - 1))
+        if np.isfinite(depth[iy, ix]):
+            out.append(depth[iy, ix])
+            continue
+        best, best_d = np.nan, np.inf
+        for dy in range(-r, r + 1):
+            for dx in range(-r, r + 1):
+                jx, jy = np.clip(ix + dx, 0, w - 1), np.clip(iy + dy, 0, h - 1)
+                dist = dx * dx + dy * dy
+                if np.isfinite(depth[jy, jx]) and dist < best_d:
+                    best, best_d = depth[jy, jx], dist
+        out.append(best)
+    return np.array(out)
+
+
+@pytest.mark.parametrize("hole_fraction", [0.0, 0.5, 0.9, 1.0])
+def test_depth_at_nearest_valid_matches_brute_force(hole_fraction):
+    rng = np.random.default_rng(2)
+    # a smooth surface, so equally near valid pixels (ties) carry nearly equal depths
+    yy, xx = np.mgrid[0:40, 0:50]
+    depth = (1.0 + 0.01 * xx + 0.02 * yy).astype(np.float32)
+    depth[rng.random(depth.shape) < hole_fraction] = np.nan
+    xy = rng.uniform(-2, 52, (300, 2))
+    got = lk.depth_at(depth, xy, radius_px=3)
+    want = _brute_depth_at(depth, xy, 3)
+    np.testing.assert_array_equal(np.isnan(got), np.isnan(want))
+    ok = ~np.isnan(want)
+    np.testing.assert_allclose(got[ok], want[ok], atol=0.02 * 3)  # ties within one ring
+
+
+def test_depth_at_hand_case():
+    depth = np.full((9, 9), np.nan, np.float32)
+    depth[4, 6] = 2.0   # 2 px right of the centre
+    depth[0, 0] = 9.0   # far corner
+    assert lk.depth_at(depth, np.array([[4.0, 4.0]]), radius_px=3)[0] == pytest.approx(2.0)
+    assert np.isnan(lk.depth_at(depth, np.array([[4.0, 4.0]]), radius_px=1)[0])
+
+
+def test_window_size_from_depth_hand_case():
+    K = np.array([[500.0, 0, 320], [0, 400.0, 240], [0, 0, 1]])
+    z = np.array([1.0, 2.0, np.nan, 0.01])
+    wh = lk.window_size_px(z, K=K, size_m=np.array([0.2, 0.1]), fallback_px=np.array([30, 40]),
+                           min_px=10, max_px=300)
+    np.testing.assert_allclose(wh, [[100, 40], [50, 20], [30, 40], [300, 300]])
+
+
+def test_nearest_scale_matches_brute_force():
+    scales = np.array([20.0, 40.0, 80.0, 160.0])
+    sizes = np.random.default_rng(3).uniform(5, 400, 500)
+    got = lk.nearest_scale(sizes, scales)
+    want = [int(np.argmin([abs(np.log(s / c)) for c in scales])) for s in sizes]
+    np.testing.assert_array_equal(got, want)
+
+
+def test_boxes_at_are_centred_and_inside_the_image():
+    xy = np.array([[50.0, 40.0], [0.0, 0.0], [99.0, 79.0]])
+    wh = np.array([[20.0, 10.0], [30.0, 30.0], [30.0, 30.0]])
+    b = lk.boxes_at(xy, wh, width=100, height=80)
+    np.testing.assert_array_equal(b[0], [40, 35, 20, 10])
+    assert (b[:, :2] >= 0).all() and (b[:, 0] + b[:, 2] <= 100).all()
+    assert (b[:, 1] + b[:, 3] <= 80).all() and (b[:, 2:] >= 1).all()
+
+
+def test_config_lambdas_feed_the_likelihood():
+    c = DetectorConfig(lambda_colour=2.0, lambda_texture=3.0, lambda_depth=4.0)
+    assert c.lambdas == {"colour": 2.0, "texture": 3.0, "depth": 4.0}
