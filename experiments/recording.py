@@ -33,9 +33,12 @@ image stays visible while scrubbing iterations.
 from __future__ import annotations
 
 import os
+import socket
+import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
+from urllib.parse import urlsplit
 
 import cv2
 import numpy as np
@@ -57,6 +60,7 @@ _DET_RGB = (255, 60, 40)
 _CAND_RGB = (255, 210, 0)
 _TRACK_RGB = (0, 200, 255)
 _UNSEEN_RGB = np.array([128, 128, 128], np.uint8)
+DEFAULT_GRPC_URL = "rerun+http://127.0.0.1:9876/proxy"
 _ADDRESS_FORMS = "'default', 'rerun+http://HOST:PORT/proxy', 'rerun+https://...', 'HOST:PORT'"
 
 
@@ -98,6 +102,20 @@ def grpc_url(address: str) -> str | None:
     raise InputError(f"--connect {address!r} is not a viewer address; valid forms: {_ADDRESS_FORMS}")
 
 
+def check_viewer_reachable(url: str | None, *, timeout_s: float = 2.0) -> None:
+    """Raise InputError unless something accepts TCP connections at the viewer's address."""
+    parts = urlsplit((url or DEFAULT_GRPC_URL).removeprefix("rerun+"))
+    host = parts.hostname or "127.0.0.1"
+    port = parts.port or (443 if parts.scheme == "https" else 80)
+    try:
+        socket.create_connection((host, port), timeout=timeout_s).close()
+    except OSError as exc:
+        raise InputError(
+            f"--connect {url or 'default'}: no rerun viewer is listening at {host}:{port} "
+            f"({exc.strerror or exc}); start one with `rerun` (or `rerun --port {port}`), "
+            "or use --rrd PATH") from exc
+
+
 def open_recording(
     args: Any, *, application_id: str = "pfmf", recording_id: str | None = None
 ) -> rr.RecordingStream | None:
@@ -113,7 +131,9 @@ def open_recording(
     if path is not None:
         sinks.append(rr.FileSink(str(check_rrd_path(path))))
     if connect is not None:
-        sinks.append(rr.GrpcSink(grpc_url(connect)))
+        url = grpc_url(connect)
+        check_viewer_reachable(url)
+        sinks.append(rr.GrpcSink(url))
     rec = rr.RecordingStream(application_id, recording_id=recording_id)
     rec.set_sinks(*sinks)
     return rec
@@ -123,7 +143,10 @@ def close_recording(rec: rr.RecordingStream | None) -> None:
     """Flush everything to the sinks and close them (the .rrd file is complete after this)."""
     if rec is None:
         return
-    rec.flush()
+    try:
+        rec.flush(timeout_sec=30.0)
+    except RuntimeError as exc:  # a viewer that went away must not fail a finished run
+        print(f"pfmf: warning: recording not fully delivered: {exc}", file=sys.stderr)
     rec.disconnect()
 
 
@@ -134,7 +157,7 @@ def subsample_indices(n: int, max_n: int | None) -> np.ndarray:
     """(k,) evenly strided indices of ``n`` items, k = min(n, max_n) (systematic sampling)."""
     if max_n is None or n <= max_n:
         return np.arange(n)
-    return np.floor(np.arange(max_n) * (n / max_n)).astype(np.int64)
+    return np.ceil(np.arange(max_n) * (n / max_n)).astype(np.int64)
 
 
 def likelihood_style(
@@ -162,7 +185,8 @@ def colourise_map(probability_map: np.ndarray) -> np.ndarray:
 def _box_of(item: Any) -> tuple[np.ndarray, str | None, float | None]:
     for attr in ("box_xywh", "box"):
         if hasattr(item, attr):
-            label = getattr(item, "object_name", None) or getattr(item, "name", None)
+            label = next((getattr(item, a) for a in ("object", "object_name", "name")
+                          if isinstance(getattr(item, a, None), str)), None)
             score = getattr(item, "score", None)
             return np.asarray(getattr(item, attr), np.float64).ravel()[:4], label, score
     if isinstance(item, Mapping):
@@ -446,6 +470,9 @@ class RerunObserver:
             colors=[_TRACK_RGB], radii=1.5, show_labels=True, draw_order=30.0))
         self._stats("plots", o, weights, lk)
         self.rec.log(f"plots/lost/{o}", rr.Scalars(1.0 if lost else 0.0))
+        # a re-detection inside the next step reports before that step: file it there
+        self._frame = int(frame_index) + 1
+        self._active = self._keep(self._frame)
 
     def send_blueprint(self, *, objects: Sequence[str] | None = None) -> None:
         """Send the default layout (objects: one probability-map tab each; default: seen)."""
