@@ -277,9 +277,9 @@ def _sofa_and_table(sup: list[Support], col: dict) -> list[_Body]:
         for sy_ in (-1, 1):
             table.box((0.025, 0.025, (h - 0.05) / 2), (tx + sx_ * (hx - 0.05), ty + sy_ * (hy - 0.05), (h - 0.05) / 2), "mat_wood_dark")
     # table decor: a white plate and a green glass-like vase (distractors)
-    table.cyl(0.11, 0.008, (tx + 0.2, ty - 0.35, h + 0.008), "mat_ceramic_white")
-    table.cyl(0.045, 0.09, (tx - 0.22, ty + 0.42, h + 0.09), "mat_pot_green")
-    sup.append(Support("coffee_table", h, (tx - hx + 0.06, ty - hy + 0.06, tx + hx - 0.06, ty + hy - 0.06)))
+    table.cyl(0.11, 0.008, (tx + 0.22, ty + 0.44, h + 0.008), "mat_ceramic_white")
+    table.cyl(0.045, 0.09, (tx - 0.26, ty + 0.47, h + 0.09), "mat_pot_green")
+    sup.append(Support("coffee_table", h, (tx - hx + 0.06, ty - hy + 0.06, tx + hx - 0.06, ty + 0.29)))
     rug = _Body("rug", col)
     rug.box((1.1, 1.5, 0.005), (-0.6, 0.0, 0.005), "mat_rug")
     return [sofa, table, rug]
@@ -344,7 +344,7 @@ def _shelf_and_side(sup: list[Support], col: dict) -> list[_Body]:
             x += step * 0.18
         lo, hi = (x + 0.02, x1 - 0.05) if left else (x0 + 0.05, x - 0.02)
         sup.append(Support(f"shelf_{k}", z, (lo, y0 + 0.04, hi, y1 - 0.06)))
-    sup.append(Support("shelf_top", top, (x0 + 0.05, y0 + 0.04, x1 - 0.05, y1 - 0.05)))
+    sup.append(Support("shelf_top", levels[-1], (x0 + 0.05, y0 + 0.04, x1 - 0.05, y1 - 0.05)))
     side = _Body("side_table", col)
     sxc, syc, h = -2.15, 1.55, 0.55
     side.cyl(0.25, 0.015, (sxc, syc, h - 0.015), "mat_wood_dark")

@@ -105,10 +105,11 @@ class SceneSpec:
             name = need(t, "name", where)
             if name not in OBJECT_NAMES:
                 raise UnknownNameError("object", name, OBJECT_NAMES)
+            raw = [need(t, k, where) for k in ("pos", "quat", "instance")]
             try:
-                pos = tuple(float(v) for v in need(t, "pos", where))
-                quat = tuple(float(v) for v in need(t, "quat", where))
-                inst = int(need(t, "instance", where))
+                pos = tuple(float(v) for v in raw[0])
+                quat = tuple(float(v) for v in raw[1])
+                inst = int(raw[2])
             except (TypeError, ValueError):
                 raise FileFormatError(source, "not numbers", field=f"{where}pos/quat/instance") from None
             if len(pos) != 3 or len(quat) != 4 or not np.all(np.isfinite(pos + quat)):
