@@ -1,0 +1,168 @@
+"""Batched window histograms against per-window features on the same pixels."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from detector import features as F
+from detector import windows as W
+from detector.errors import InputError
+
+H_IMG, W_IMG = 120, 160
+EXTENT = 0.15
+
+
+def _frame(seed: int) -> tuple[np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    img = rng.integers(0, 256, (H_IMG // 8, W_IMG // 8, 3), np.uint8)
+    img = cv2.resize(img, (W_IMG, H_IMG), interpolation=cv2.INTER_CUBIC)
+    img = np.clip(img + rng.normal(0, 8, img.shape), 0, 255).astype(np.uint8)
+    depth = rng.uniform(0.6, 2.5, (H_IMG // 10, W_IMG // 10)).astype(np.float32)
+    depth = cv2.resize(depth, (W_IMG, H_IMG), interpolation=cv2.INTER_NEAREST)
+    depth += rng.normal(0, 0.01, depth.shape).astype(np.float32)
+    depth[rng.random(depth.shape) < 0.05] = np.nan
+    depth[:30, :30] = np.nan  # a hole larger than some windows
+    return img, depth
+
+
+def _boxes(seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed + 100)
+    xy = rng.integers(-20, W_IMG, (40, 2))
+    wh = rng.integers(1, 70, (40, 2))
+    fixed = np.array([[0, 0, 20, 20],       # inside the depth hole: no valid depth
+                      [-30, -30, 10, 10],   # fully outside
+                      [150, 110, 40, 40],   # overhanging the corner
+                      [10, 10, 7, 50],      # thinner than the sampling grid
+                      [40, 30, 60, 60]])    # a typical particle window
+    return np.vstack([fixed, np.c_[xy, wh]])
+
+
+def _brute(ff, box, sl_y, sl_x):
+    """Per-window features of the pixels ff[sl_y, sl_x] with the one-image functions."""
+    hs = ff.hs_bins[sl_y, sl_x].ravel()
+    cc = ff.cct[sl_y, sl_x].ravel()
+    z = ff.depth_m[sl_y, sl_x]
+    n = hs.size
+    colour = np.bincount(hs, minlength=320) / max(n, 1)
+    texture = np.bincount(cc, minlength=834) / max(n, 1)
+    depth = F.hod_window(z, extent_m=EXTENT, n_bins=16) if z.size else np.zeros(17)
+    return colour, texture, depth, n, bool(np.isfinite(z).any())
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+@pytest.mark.parametrize("stride", [None, 1, 2, 3])
+def test_window_histograms_equal_brute_force_on_same_pixels(seed, stride):
+    img, depth = _frame(seed)
+    ff = W.precompute(img, depth, cct_radius=2.0, cct_threshold=5.0)
+    boxes = _boxes(seed)
+    wh = W.window_histograms(ff, boxes, depth_extent_m=EXTENT, n_depth_bins=16, stride=stride)
+    clipped = W.clip_boxes(boxes, ff.shape)
+    np.testing.assert_array_equal(wh.boxes_xywh, clipped)
+    grid = int(np.ceil(np.sqrt(W.DEFAULT_MIN_SAMPLES)))
+    for i, (x, y, w, h) in enumerate(clipped):
+        if stride is None:
+            xs, ys, xo, yo = W.grid_samples(clipped[i : i + 1], grid)
+            sl_y, sl_x = np.ix_(ys[0][yo[0]], xs[0][xo[0]])
+            if w and h:
+                assert np.unique(ys[0][yo[0]]).size == min(h, grid)  # distinct rows
+                assert ys[0][yo[0]].max() < y + h and xs[0][xo[0]].max() < x + w
+        else:
+            sl_y, sl_x = slice(y, y + h, stride), slice(x, x + w, stride)
+        colour, texture, dep, n, valid = _brute(ff, (x, y, w, h), sl_y, sl_x)
+        assert wh.n_samples[i] == n
+        assert wh.depth_valid[i] == valid
+        np.testing.assert_allclose(wh.colour[i], colour, atol=1e-6)
+        np.testing.assert_allclose(wh.texture[i], texture, atol=1e-6)
+        np.testing.assert_allclose(wh.depth[i], dep, atol=1e-6)
+    for arr in (wh.colour, wh.texture, wh.depth):
+        assert np.isfinite(arr).all()
+        sums = arr.sum(axis=1)
+        assert np.all((np.abs(sums - 1) < 1e-5) | (sums == 0))
+
+
+def test_automatic_grid_keeps_enough_pixels():
+    img, depth = _frame(2)
+    ff = W.precompute(img, depth)
+    boxes = np.array([[10, 10, 60, 60], [0, 0, 160, 120], [5, 5, 25, 30], [5, 5, 12, 9]])
+    wh = W.window_histograms(ff, boxes, depth_extent_m=0.1)
+    np.testing.assert_array_equal(wh.n_samples, [400, 400, 20 * 20, 12 * 9])
+
+
+def test_precompute_matches_the_feature_functions():
+    img, depth = _frame(3)
+    ff = W.precompute(img, depth, cct_radius=1.5, cct_threshold=3.0)
+    np.testing.assert_array_equal(ff.hs_bins, F.hs_bin_index(img))
+    gray = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
+    np.testing.assert_array_equal(ff.cct, F.cct_codes(gray, radius=1.5, threshold=3.0))
+    np.testing.assert_array_equal(np.isnan(ff.depth_m), np.isnan(depth))
+    assert ff.shape == (H_IMG, W_IMG) and ff.hs_bins.dtype == np.int16
+    assert ff.cct.dtype == np.int16 and ff.depth_m.dtype == np.float32
+
+
+def test_without_beyond_bin_matches_hod_window():
+    img, depth = _frame(4)
+    ff = W.precompute(img, depth)
+    boxes = np.array([[30, 30, 50, 40], [90, 60, 33, 21]])
+    wh = W.window_histograms(ff, boxes, depth_extent_m=EXTENT, n_depth_bins=8, stride=1,
+                             beyond_bin=False)
+    assert wh.depth.shape == (2, 8)
+    for i, (x, y, w, h) in enumerate(boxes):
+        ref = F.hod_window(depth[y : y + h, x : x + w], extent_m=EXTENT, n_bins=8,
+                           beyond_bin=False)
+        np.testing.assert_allclose(wh.depth[i], ref, atol=1e-6)
+
+
+def test_distances_by_matrix_product_equal_one_pair_function():
+    img, depth = _frame(5)
+    ff = W.precompute(img, depth)
+    rng = np.random.default_rng(0)
+    boxes = np.c_[rng.integers(0, 100, (30, 2)), rng.integers(20, 60, (30, 2))]
+    wh = W.window_histograms(ff, boxes, depth_extent_m=EXTENT)
+    refs = wh.texture[:6].astype(np.float64)
+    D = F.bhattacharyya_matrix(wh.texture, refs)
+    ref = np.array([[F.bhattacharyya(a, b) for b in refs] for a in wh.texture])
+    np.testing.assert_allclose(D, ref, atol=2e-3)
+    np.testing.assert_allclose(np.diag(D[:6]), 0, atol=2e-3)
+
+
+def test_empty_and_degenerate_windows_are_zero_not_nan():
+    img = np.zeros((40, 50, 3), np.uint8)
+    depth = np.full((40, 50), np.nan, np.float32)
+    ff = W.precompute(img, depth)
+    wh = W.window_histograms(ff, np.array([[0, 0, 10, 10], [60, 60, 5, 5], [3, 3, 0, 4]]),
+                             depth_extent_m=0.1)
+    assert wh.colour[0, 0] == 1 and wh.texture[0, 0] == 1  # black: bin 0, class 0
+    assert not wh.depth.any() and not wh.depth_valid.any()
+    assert not wh.colour[1:].any() and list(wh.n_samples) == [100, 0, 0]
+    none = W.window_histograms(ff, np.zeros((0, 4), np.int64), depth_extent_m=0.1)
+    assert none.colour.shape == (0, 320) and none.depth.shape == (0, 17)
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        dict(boxes_xywh=np.zeros((3, 3))),
+        dict(boxes_xywh=np.array([[0, 0, np.nan, 4]])),
+        dict(boxes_xywh=np.zeros((1, 4)), stride=0),
+        dict(boxes_xywh=np.zeros((1, 4)), depth_extent_m=0.0),
+        dict(boxes_xywh=np.zeros((1, 4)), n_depth_bins=0),
+    ],
+)
+def test_bad_window_arguments_raise_input_error(kwargs):
+    img, depth = _frame(0)
+    ff = W.precompute(img, depth)
+    kw = dict(depth_extent_m=0.1) | kwargs
+    with pytest.raises(InputError):
+        W.window_histograms(ff, **kw)
+
+
+def test_precompute_rejects_mismatched_or_wrong_inputs():
+    img, depth = _frame(0)
+    with pytest.raises(InputError):
+        W.precompute(img, depth[:, :-1])
+    with pytest.raises(InputError):
+        W.precompute(img.astype(np.float32), depth)
+    with pytest.raises(InputError):
+        W.precompute(img, np.zeros(depth.shape, np.uint16))
