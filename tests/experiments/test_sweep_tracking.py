@@ -1,0 +1,126 @@
+"""The sweep's tracking loop and summary on the synthetic rig frames (no MuJoCo).
+
+The synthetic target slides right while the light level falls from 1 to 0.05; every
+tracker gets the same frames; the summary is recomputed here from the per-frame rows."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from detector.model import LearningImage, build_object_model
+from experiments import metrics, sweep
+from experiments.recording_synthetic import SyntheticScene, synthetic_frame, target_box
+
+N = 12
+
+
+def _frames(seed=0):
+    rng = np.random.default_rng(seed)
+    for t in range(N):
+        level = 1.0 - 0.95 * t / (N - 1)
+        sc = SyntheticScene(target_centre_m=(0.05 + 0.01 * t, 0.25, 1.3))
+        f = synthetic_frame(rng, light_level=level, scene=sc)
+        yield sweep.SweepFrame(t, f, level, target_box(f))
+
+
+@pytest.fixture(scope="module")
+def model():
+    f = synthetic_frame(np.random.default_rng(5))
+    img = LearningImage(f.colour, f.depth, f.segmentation == 1, f.K, 1.3)
+    return build_object_model("target", [img])
+
+
+@pytest.fixture(scope="module")
+def run(model):
+    trackers, notices = sweep.make_trackers(sweep.DEFAULT_TRACKERS, model, seed=0)
+    doc = sweep.track_frames(_frames(), trackers)
+    doc["summary"] = sweep.summarise(doc, notices=notices)
+    return doc, notices
+
+
+def test_rows_and_peers_have_every_frame(run):
+    doc, notices = run
+    assert [r["t"] for r in doc["frames"]] == list(range(N))
+    assert doc["tracker"] == "proposed"
+    assert {"colour_only", "camshift", "mil"} <= set(doc["peers"])
+    for r in doc["frames"]:
+        assert set(r) >= {"t", "light_level", "weights", "box", "gt_box", "iou"}
+        assert set(r["weights"]) == {"colour", "texture", "depth"}
+        assert r["iou"] == pytest.approx(metrics.iou(r["box"], r["gt_box"]))
+    for name, p in doc["peers"].items():
+        assert len(p["iou"]) == N and len(p["box"]) == N, name
+        if name not in sweep.PF_TRACKERS:  # initialised on the true box
+            assert p["iou"][0] == pytest.approx(1.0)
+    assert len(notices) == 2 - sum(n in doc["peers"] for n in ("csrt", "kcf"))
+
+
+def test_summary_recomputed_independently(run):
+    doc, _ = run
+    s = doc["summary"]
+    ours = np.array([r["iou"] for r in doc["frames"]])[1:]
+    assert s["trackers"]["proposed"]["all"]["success_rate"] == pytest.approx(
+        np.mean(ours >= 0.5))
+    dark = np.array([r["iou"] for r in doc["frames"]])[N // 2:]
+    assert s["trackers"]["proposed"]["dark_half"]["success_rate"] == pytest.approx(
+        np.mean(dark >= 0.5))
+    for name, p in doc["peers"].items():
+        x = np.asarray(p["iou"][1:])
+        assert s["trackers"][name]["all"]["auc"] == pytest.approx(
+            np.mean([(x > t).mean() for t in np.linspace(0, 1, 101)]))
+    w = np.array([r["weights"]["colour"] for r in doc["frames"]])
+    assert s["weights"]["colour_start"] == pytest.approx(w[:1].mean())
+    assert s["weights"]["depth_min"] == pytest.approx(
+        min(r["weights"]["depth"] for r in doc["frames"]))
+
+
+def test_ours_follows_the_synthetic_target(run):
+    doc, _ = run
+    assert doc["summary"]["trackers"]["proposed"]["all"]["success_rate"] >= 0.8
+
+
+def test_figure_and_markdown(run, tmp_path):
+    from experiments import plots, report
+
+    doc, _ = run
+    doc = dict(doc, object="target", to="dark", motion="carry", **{"from": "normal"})
+    rows = doc["frames"]
+    ious = {"proposed": [r["iou"] for r in rows], **{k: v["iou"] for k, v in doc["peers"].items()}}
+    p = plots.sweep_figure(tmp_path / "s.png", t=[r["t"] for r in rows],
+                           light_level=[r["light_level"] for r in rows],
+                           weights={f: [r["weights"][f] for r in rows]
+                                    for f in ("colour", "texture", "depth")},
+                           ious=ious, title="synthetic")
+    assert p.stat().st_size > 10_000
+    md = report.sweep_markdown(doc)
+    assert "| proposed |" in md and "dark half" in md
+
+
+def test_config_errors():
+    from detector.errors import InputError, UnknownNameError
+
+    with pytest.raises(UnknownNameError, match="valid objects"):
+        sweep.SweepConfig(object="cat", frames=10)
+    with pytest.raises(InputError, match="frames"):
+        sweep.SweepConfig(object=_any_object(), frames=1)
+    with pytest.raises(UnknownNameError, match="dark, different_colour"):
+        sweep.SweepConfig(object=_any_object(), frames=10, to="night")
+    with pytest.raises(UnknownNameError, match="carry, pan"):
+        sweep.SweepConfig(object=_any_object(), frames=10, motion="fly")
+
+
+def _any_object():
+    from scenes.catalogue import OBJECT_NAMES
+
+    return OBJECT_NAMES[0]
+
+
+def test_paths_stay_on_the_table_and_move_slowly():
+    for motion in sweep.MOTIONS:
+        xy, yaw = sweep.object_path(200, motion)
+        assert np.all(np.abs(np.diff(xy, axis=0)).max() <= 0.0091)
+        assert np.all((xy[:, 1] > -0.54) & (xy[:, 1] < 0.54))
+        T = sweep.rig_path(200, motion)
+        assert T.shape == (200, 4, 4)
+        np.testing.assert_allclose(T[:, :3, :3] @ T[:, :3, :3].transpose(0, 2, 1),
+                                   np.broadcast_to(np.eye(3), (200, 3, 3)), atol=1e-9)
