@@ -8,7 +8,7 @@ world from it (the living room plus the targets at their settled poses), with no
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -135,9 +135,9 @@ class SceneSpec:
         from scenes.catalogue import get_object
         from scenes.room import living_room
 
-        parts = [get_object(t.name).world_fragment(t.instance, t.pos, t.quat)
-                 for t in self.targets]
-        return living_room().merged(*parts, name=f"scene_{self.seed}_{self.index:03d}")
+        return compose_world(living_room(), [(get_object(t.name), t.instance, t.pos, t.quat)
+                                             for t in self.targets],
+                             name=f"scene_{self.seed}_{self.index:03d}")
 
     def lighting_of(self, condition: str):
         """The ``sim.lighting.Lighting`` of ``condition``."""
@@ -147,6 +147,24 @@ class SceneSpec:
         if condition not in self.lighting:
             raise FileFormatError("spec", "missing field", field=f"lighting.{condition}")
         return Lighting.from_dict(self.lighting[condition])
+
+
+def compose_world(room: WorldDesc, targets, *, name: str) -> WorldDesc:
+    """``room`` with ``targets`` — (ObjectAsset, instance, pos, quat) tuples — added.
+    Geom names repeated within one object get a ``#k`` suffix, so that every geom name
+    is unique in the world."""
+    parts = []
+    for obj, inst, pos, quat in targets:
+        frag = obj.world_fragment(inst, pos, quat)
+        (body,) = frag.bodies
+        seen: dict[str, int] = {}
+        geoms = []
+        for g in body.geoms:
+            k = seen.get(g.name, 0)
+            seen[g.name] = k + 1
+            geoms.append(g if k == 0 else replace(g, name=f"{g.name}#{k}"))
+        parts.append(replace(frag, bodies=(replace(body, geoms=tuple(geoms)),)))
+    return room.merged(*parts, name=name)
 
 
 def save_spec(path: str | os.PathLike, spec: SceneSpec) -> None:

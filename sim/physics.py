@@ -244,12 +244,13 @@ class DropSettler:
         self.last_result: SettleResult | None = None
 
     def __call__(self, placement):
+        from scenes.spec import compose_world
         from scenes.synthesis import SettleOutcome
         from sim.world import build_world
 
         drops = placement.drops
-        parts = [self.objects[d.name].world_fragment(d.instance, d.pos, d.quat) for d in drops]
-        desc = self.room.merged(*parts, name="settling")
+        desc = compose_world(self.room, [(self.objects[d.name], d.instance, d.pos, d.quat)
+                                         for d in drops], name="settling")
         T_world_rig = self.viewpoints[placement.viewpoint]
         world = build_world(desc, rig=self.rig, T_world_rig=T_world_rig, quality="fast")
         res = settle_drops(world, drops, config=self.config)
