@@ -57,7 +57,10 @@ class SceneTask:
 
 
 def list_scenes(scenes_dir: str | os.PathLike) -> list[SceneRef]:
-    """Scene directories ``DIR/<condition>/<NNN>/`` holding a ``gt.json``, in table order."""
+    """Complete scene directories ``DIR/<condition>/<NNN>/`` (``gt.json`` and the set's
+    ``.complete`` marker, written last), in table order; incomplete ones are left out."""
+    from scenes.synthesis import COMPLETE_MARKER
+
     root = Path(scenes_dir)
     if not root.is_dir():
         raise FileFormatError(root, "scene set directory not found (make one with pfmf scenes)")
@@ -68,11 +71,12 @@ def list_scenes(scenes_dir: str | os.PathLike) -> list[SceneRef]:
         SceneRef(c, d.name, str(d.resolve()))
         for c in order
         for d in sorted((root / c).iterdir())
-        if d.is_dir() and (d / "gt.json").is_file()
+        if d.is_dir() and (d / "gt.json").is_file() and (d / COMPLETE_MARKER).is_file()
     ]
     if not refs:
-        raise FileFormatError(root, "no scene directories <condition>/<NNN>/gt.json found; "
-                              f"valid conditions: {', '.join(CONDITION_ORDER)}")
+        raise FileFormatError(root, "no complete scene directories <condition>/<NNN>/ (with "
+                              f"gt.json and {COMPLETE_MARKER}) found; valid conditions: "
+                              f"{', '.join(CONDITION_ORDER)}")
     return refs
 
 

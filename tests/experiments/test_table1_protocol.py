@@ -33,6 +33,7 @@ def make_scene_set(root: Path, n: int = 3, seed: int = 0) -> Path:
                              "box": [x, y, rng.uniform(20, 90), rng.uniform(20, 90)],
                              "visible_fraction": 0.9, "difficult": bool(i == 2 and k == 0)})
             atomic_write_json(root / c / f"{i:03d}" / "gt.json", {"objects": objs})
+            (root / c / f"{i:03d}" / ".complete").write_text("")
     return root
 
 
@@ -214,3 +215,12 @@ def test_missing_scene_set_is_refused(tmp_path):
     (tmp_path / "empty").mkdir()
     with pytest.raises(FileFormatError, match="valid conditions"):
         T.list_scenes(tmp_path / "empty")
+
+
+def test_incomplete_scene_directories_are_left_out(tmp_path):
+    make_scene_set(tmp_path / "scenes", n=2)
+    (tmp_path / "scenes" / "dark" / "001" / ".complete").unlink()
+    refs = T.list_scenes(tmp_path / "scenes")
+    assert [(r.condition, r.scene) for r in refs] == [
+        ("normal", "000"), ("normal", "001"), ("different_colour", "000"),
+        ("different_colour", "001"), ("dark", "000")]

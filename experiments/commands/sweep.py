@@ -1,0 +1,101 @@
+"""``pfmf sweep``: track an object while the light ramps (Figure 6), peers side by side; or,
+with ``--levels``, detection F-measure at fixed light levels."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+HELP = ("lighting sweep: track an object while the light ramps normal -> dark (or "
+        "different_colour) beside peer trackers; --levels: detection F per fixed light level")
+
+
+def _levels(text: str) -> tuple[float, ...]:
+    try:
+        return tuple(float(t) for t in text.split(",") if t.strip())
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"--levels takes comma-separated numbers such as 1,0.5,0.2,0.05; got {text!r}"
+        ) from None
+
+
+def _names(text: str) -> tuple[str, ...]:
+    return tuple(t for t in (s.strip() for s in text.split(",")) if t)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from experiments.sweep import DEFAULT_TRACKERS, MOTIONS, TARGETS
+
+    parser.add_argument("--object", required=True, help="target object (see pfmf objects)")
+    parser.add_argument("--frames", type=int, default=120,
+                        help="frames of the sequence (default 120); with --levels: frames per "
+                             "level (default 4)")
+    parser.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    parser.add_argument("--to", default="dark", choices=TARGETS,
+                        help="lighting at the end of the ramp (default dark)")
+    parser.add_argument("--motion", default="carry", choices=MOTIONS,
+                        help="carry: the object moves along the table; pan: the rig pans")
+    parser.add_argument("--levels", type=_levels, default=None, metavar="L,L",
+                        help="fixed light levels (1 = normal) for a detection sweep instead")
+    parser.add_argument("--db", metavar="DB.npz", default=None,
+                        help="object database (default: learn the target into OUT/db.npz)")
+    parser.add_argument("--trackers", type=_names, default=DEFAULT_TRACKERS, metavar="T,T",
+                        help=f"trackers, ours first (default {','.join(DEFAULT_TRACKERS)})")
+    parser.add_argument("--quality", default="fast", help="render quality preset (default fast)")
+    parser.add_argument("--workers", type=int, default=1,
+                        help="worker processes for --levels (default 1)")
+    parser.add_argument("--executor", default="local", choices=("local", "ray"),
+                        help="where --levels work runs (default local)")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def ensure_database(db: str | None, out: Path, objects: tuple[str, ...], seed: int) -> str:
+    """The database to use: ``db``, or OUT/db.npz learned for ``objects`` when missing."""
+    if db is not None:
+        return db
+    path = out / "db.npz"
+    if not path.is_file():
+        from experiments.commands.table1 import learn_into
+
+        learn_into(path, seed=seed, objects=objects)
+    return str(path)
+
+
+def run(args: argparse.Namespace) -> int:
+    from experiments import report, sweep
+    from scenes.fileio import atomic_write_text
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    frames = args.frames if args.levels is None or args.frames != 120 else 4
+    cfg = sweep.SweepConfig(object=args.object, frames=max(frames, 2), to=args.to,
+                            motion=args.motion, trackers=args.trackers, seed=args.seed,
+                            quality=args.quality)
+    db = ensure_database(args.db, out, (args.object,), args.seed)
+    if args.levels is not None:
+        doc = sweep.run_levels(cfg, args.levels, str(out), db, frames_per_level=frames,
+                               workers=args.workers, executor=args.executor,
+                               progress=not args.no_progress)
+        for r in doc["levels"]:
+            cells = "  ".join(f"{m}: F {c['f_measure']:.3f}" for m, c in r["counts"].items())
+            print(f"light level {r['level']:.3g}: {cells}")
+        print(f"wrote {out / 'levels.json'} and {out / 'levels.png'}")
+        return 0
+    from experiments.recording import RerunObserver, close_recording, open_recording
+
+    rec = open_recording(args, application_id="pfmf_sweep")
+    observer = RerunObserver(rec) if rec is not None else None
+    try:
+        doc = sweep.run_sweep(cfg, str(out), db, observer=observer,
+                              progress=not args.no_progress)
+    finally:
+        close_recording(rec)
+    atomic_write_text(out / "sweep.md", "# Lighting sweep\n\n" + report.sweep_markdown(doc))
+    for name, v in doc["summary"]["trackers"].items():
+        print(f"{name:12s} success {v['all']['success_rate']:.3f} AUC {v['all']['auc']:.3f}   "
+              f"dark half: success {v['dark_half']['success_rate']:.3f} "
+              f"AUC {v['dark_half']['auc']:.3f}")
+    print(f"wrote {out / 'sweep.json'}, {out / 'sweep.png'}, {out / 'success.png'}, "
+          f"{out / 'sweep.md'}", file=sys.stdout)
+    return 0
