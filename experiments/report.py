@@ -144,3 +144,44 @@ def sweep_markdown(doc: Mapping) -> str:
     if s.get("skipped"):
         lines.append("\n" + "\n".join(f"- {n}" for n in s["skipped"]) + "\n")
     return "\n".join(lines)
+
+
+def demo_report(out, *, timings: Mapping[str, float], rrd: str) -> str:
+    """DIR/report.md of the demo from DIR/table1/table1.json and DIR/sweep/sweep.json; images
+    linked relative to DIR."""
+    from pathlib import Path
+
+    from scenes.fileio import read_json
+
+    out = Path(out)
+    t1 = read_json(out / "table1" / "table1.json", required=("conditions", "methods"))
+    sw = read_json(out / "sweep" / "sweep.json", required=("frames", "summary"))
+    methods = [m for m in ("colour_only", "proposed") if m in t1["methods"]]
+    per_cond = t1.get("scenes_per_condition", {})
+    total = sum(timings.values())
+    parts = [
+        "# pfmf demo report\n",
+        f"Seed {t1['seed']}. Everything below was made by `pfmf demo` in {total:.0f} s "
+        f"({', '.join(f'{k} {v:.0f} s' for k, v in timings.items())}). The rerun recording "
+        f"of the sweep is `{rrd}` (`pfmf view {rrd}`).\n",
+        "## Detection: Table 1 on a small scene set\n",
+        f"{t1['scenes']} scenes ({', '.join(f'{n} {_cond(c)}' for c, n in per_cond.items())}) "
+        f"x {len(t1['objects'])} objects x {len(methods)} methods. {t1['match_rule']}. "
+        "With so few scenes the figures are rough; `pfmf table1` on `pfmf scenes --count "
+        "100` is the full protocol.\n",
+        cells_table(t1["conditions"], methods, t1.get("paper", PAPER_TABLE1)),
+        "\nLooser rule (centre of the detection inside the true box):\n",
+        cells_table(t1["centre_rule"]["conditions"], methods),
+        "\n![F-measure per condition](table1/table1_f.png)\n",
+        " ".join(f"![PR {c}](table1/pr_{c}.png)" for c in t1["conditions"]) + "\n",
+        "\n## Tracking: lighting sweep with peer trackers\n",
+        sweep_markdown(sw),
+        "\n![sweep](sweep/sweep.png)\n\n![success plot](sweep/success.png)\n",
+        "\n## Files\n",
+        "- `scenes/`: the scene set (`index.json`, `<condition>/<NNN>/`)\n"
+        "- `db.npz`: the object database of the learning phase\n"
+        "- `table1/`: `table1.json`, `table1.md`, `detections.jsonl`, `pr_curves.json`, PNGs\n"
+        "- `sweep/`: `sweep.json`, `sweep.md`, `sweep.png`, `success.png`\n"
+        f"- `{Path(rrd).name}`: rerun recording of the sweep\n",
+    ]
+    return "\n".join(parts)

@@ -1,0 +1,31 @@
+"""``pfmf demo --out DIR``: the main job, end to end, with a report."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+HELP = ("the main job: a small scene set, the database, Table 1 on it, a lighting sweep with "
+        "peers, DIR/report.md and DIR/demo.rrd")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    parser.add_argument("--scenes-per-condition", type=int, default=3,
+                        help="scenes synthesised, each in the three conditions (default 3)")
+    parser.add_argument("--object", default="mug", help="target of the sweep (default mug)")
+    parser.add_argument("--frames", type=int, default=60, help="sweep frames (default 60)")
+    parser.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+
+
+def run(args: argparse.Namespace) -> int:
+    from experiments.demo import DemoConfig, print_where, run_demo
+
+    cfg = DemoConfig(out_dir=args.out, seed=args.seed,
+                     scenes_per_condition=args.scenes_per_condition,
+                     sweep_object=args.object, sweep_frames=args.frames, workers=args.workers,
+                     progress=not args.no_progress)
+    timings = run_demo(cfg, rrd=args.rrd)
+    print_where(Path(args.out), timings)
+    return 0

@@ -1,0 +1,112 @@
+"""The demo: a small scene set, the database, Table 1 on it, one lighting sweep with peers,
+``DIR/report.md`` with the tables and plots, and ``DIR/demo.rrd``.
+
+Each stage writes into its own folder of DIR and is skipped when its outputs are already
+there (so a rerun after an interruption resumes): ``scenes/`` (``pfmf scenes``), ``db.npz``
+(``pfmf learn``), ``table1/`` (``pfmf table1``), ``sweep/`` (``pfmf sweep``, recorded into
+``demo.rrd``). Stages run through the same command-line entry points a user types.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from detector.errors import InputError, PfmfError
+
+
+@dataclass(frozen=True)
+class DemoConfig:
+    """What the demo runs (small enough for a few minutes on two cores)."""
+
+    out_dir: str
+    """Output directory."""
+    seed: int = 0
+    """Seed of every stage."""
+    scenes_per_condition: int = 3
+    """Scenes synthesised (each rendered in the three conditions), count."""
+    sweep_object: str = "mug"
+    """Target of the lighting sweep (catalogue name)."""
+    sweep_frames: int = 60
+    """Frames of the lighting sweep, count."""
+    workers: int = 2
+    """Worker processes for scenes and Table 1, count."""
+    progress: bool = True
+    """Show progress bars."""
+
+
+def _call(argv: list[str]) -> None:
+    """Run one ``pfmf`` command in this process; a failure stops the demo naming the stage."""
+    from experiments.cli import main
+
+    print(f"\n$ pfmf {' '.join(argv)}", flush=True)
+    code = main(argv)
+    if code != 0:
+        raise InputError(f"demo stage `pfmf {' '.join(argv)}` failed (exit {code})")
+
+
+def run_demo(cfg: DemoConfig, *, rrd: str | None = None) -> dict:
+    """Run every stage (skipping finished ones) and write report.md; -> stage timings."""
+    from experiments import report
+
+    if cfg.scenes_per_condition < 1 or cfg.sweep_frames < 2 or cfg.workers < 1:
+        raise InputError("scenes_per_condition and workers must be >= 1 and sweep_frames >= 2")
+    out = Path(cfg.out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    seed = ["--seed", str(cfg.seed)]
+    quiet = [] if cfg.progress else ["--no-progress"]
+    timings: dict[str, float] = {}
+
+    def stage(name: str, done: bool, argv: list[str]) -> None:
+        t0 = time.perf_counter()
+        if done:
+            print(f"demo: {name}: already done, kept", flush=True)
+        else:
+            _call(argv)
+        timings[name] = time.perf_counter() - t0
+
+    scenes, db = out / "scenes", out / "db.npz"
+    stage("scenes", _scenes_done(scenes, cfg.scenes_per_condition),
+          ["scenes", "--count", str(cfg.scenes_per_condition), "--out", str(scenes),
+           "--workers", str(cfg.workers), *seed])
+    stage("learn", db.is_file(), ["learn", "--out", str(db), *seed])
+    stage("table1", (out / "table1" / "table1.json").is_file(),
+          ["table1", "--scenes", str(scenes), "--db", str(db), "--out", str(out / "table1"),
+           "--workers", str(cfg.workers), *seed, *quiet])
+    rrd_path = rrd or str(out / "demo.rrd")
+    stage("sweep", (out / "sweep" / "sweep.json").is_file() and Path(rrd_path).is_file(),
+          ["sweep", "--object", cfg.sweep_object, "--frames", str(cfg.sweep_frames),
+           "--db", str(db), "--out", str(out / "sweep"), "--rrd", rrd_path, *seed, *quiet])
+    t0 = time.perf_counter()
+    text = report.demo_report(out, timings=timings, rrd=rrd_path)
+    from scenes.fileio import atomic_write_text
+
+    atomic_write_text(out / "report.md", text)
+    timings["report"] = time.perf_counter() - t0
+    return timings
+
+
+def _scenes_done(scenes: Path, count: int) -> bool:
+    try:
+        from scenes.synthesis import pending_indices
+
+        return scenes.is_dir() and not pending_indices(scenes, count)
+    except PfmfError:
+        return False
+
+
+def main_message(out: Path, timings: dict[str, float]) -> str:
+    total = sum(timings.values())
+    parts = ", ".join(f"{k} {v:.0f} s" for k, v in timings.items())
+    return (f"\ndemo finished in {total:.0f} s ({parts}).\n"
+            f"  report:     {out / 'report.md'}\n"
+            f"  recording:  {out / 'demo.rrd'}   (open with: pfmf view {out / 'demo.rrd'})\n"
+            f"  Table 1:    {out / 'table1'}/table1.md, table1.json, pr_<condition>.png\n"
+            f"  sweep:      {out / 'sweep'}/sweep.json, sweep.png, success.png\n"
+            f"  scene set:  {out / 'scenes'}   database: {out / 'db.npz'}")
+
+
+def print_where(out: Path, timings: dict[str, float]) -> None:
+    print(main_message(out, timings), file=sys.stdout, flush=True)
