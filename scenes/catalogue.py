@@ -161,7 +161,7 @@ def assemble(name: str, design: Design) -> ObjectAsset:
     density = design.mass_kg / total
     for g in design.collision:
         pos = tuple(float(x) for x in np.asarray(g.pos) - centre)
-        geoms.append(replace(g, name=pre + g.name, pos=pos, density=float(density),
+        geoms.append(replace(g, name=f"{pre}collide_{g.name}", pos=pos, density=float(density),
                              visual=False, collide=True))
     textures = []
     for key, rgb in design.textures.items():

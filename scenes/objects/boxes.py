@@ -135,7 +135,7 @@ def tissue_box(rng: np.random.Generator) -> Design:
     out; 24 x 12 x 9.5 cm plus the tissue."""
     size = (0.24, 0.12, 0.095)
     mesh, r = _box(size, 0.003, 0.002, 0.3)
-    img = tx.solid((512, 512), (0.75, 0.9, 0.85))
+    img = tx.solid((512, 512), (0.45, 0.8, 0.7))
     petals = ((0.95, 0.5, 0.6), (0.98, 0.85, 0.4), (0.7, 0.55, 0.9))
     for _ in range(140):
         u, v = rng.uniform(0, 1, 2)

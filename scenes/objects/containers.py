@@ -38,7 +38,7 @@ def white_dish(rng: np.random.Generator) -> Design:
                       [0.072, 0.003], [0.085, 0.009], [0.1, 0.015], [0.112, 0.019],
                       [0.12, 0.021]])
     body = revolve(shell_profile(outer, 0.0045), segments=64)
-    col = (prim("base", "cylinder", (0.07, 0.003), (0, 0, 0.004)),
+    col = (prim("base", "cylinder", (0.07, 0.003), (0, 0, 0.003)),
            *wall_boxes("rim", 0.07, 0.118, 0.004, 0.022, 0.005, n=14))
     return Design(tags=("textureless", "white", "concave", "similar_colour_pair:white_cup"),
                   parts=(Part("body", body, "glaze"),),
@@ -130,7 +130,7 @@ def teapot(rng: np.random.Generator) -> Design:
     plain = material("porcelain", (0.95, 0.95, 0.97), nir=0.8, specular=0.6, shininess=0.7)
     mat = material("painted", (1, 1, 1), nir=0.75, texture="painted", specular=0.6,
                    shininess=0.7)
-    col = (prim("belly", "cylinder", (0.066, 0.045), (0, 0, 0.047)),
+    col = (prim("belly", "cylinder", (0.066, 0.045), (0, 0, 0.045)),
            prim("top", "cylinder", (0.045, 0.022), (0, 0, 0.11)),
            prim("spout", "capsule", (0.011, 0.035), (0.082, 0, 0.067),
                 quat_axis((0, 1, 0), 0.71)),

@@ -10,6 +10,7 @@ import numpy as np
 
 from scenes import textures as tx
 from scenes.meshes import (
+    TriMesh,
     blob,
     box_side_u,
     ellipsoid,
@@ -68,6 +69,9 @@ def yellow_plush(rng: np.random.Generator) -> Design:
 def rubber_duck(rng: np.random.Generator) -> Design:
     """A yellow rubber duck with an orange beak, facing +x; about 11 cm long."""
     body = blob((0.055, 0.043, 0.033), rng=rng, amplitude=0.03).transformed(t=(0, 0, 0.033))
+    flat = body.vertices.copy()
+    flat[:, 2] = np.maximum(flat[:, 2], 0.006)  # a flat bottom, so it sits instead of rocking
+    body = TriMesh(flat, body.faces, body.texcoords)
     tail = ellipsoid((0.02, 0.018, 0.014)).transformed(R=rotation((0, 1, 0), 0.6),
                                                           t=(-0.047, 0, 0.045))
     head = ellipsoid((0.029, 0.027, 0.028)).transformed(t=(0.027, 0, 0.078))
@@ -75,7 +79,8 @@ def rubber_duck(rng: np.random.Generator) -> Design:
                                                           t=(0.054, 0, 0.072))
     eyes = [ellipsoid((0.0045,) * 3, segments=12, rings=6).transformed(
         t=(0.048, s * 0.013, 0.088)) for s in (-1, 1)]
-    col = (prim("body", "ellipsoid", (0.053, 0.041, 0.032), (0, 0, 0.033)),
+    col = (prim("body", "ellipsoid", (0.053, 0.041, 0.03), (0, 0, 0.036)),
+           prim("base", "box", (0.036, 0.027, 0.003), (0, 0, 0.009)),
            prim("head", "sphere", (0.027,), (0.027, 0, 0.078)))
     return Design(
         tags=("colourful", "similar_colour_pair:yellow_plush"),

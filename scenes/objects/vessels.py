@@ -32,12 +32,13 @@ def plastic_bottle(rng: np.random.Generator) -> Design:
     cap = revolve(np.array([[0.0, 0.196], [0.0152, 0.196], [0.0155, 0.213], [0.013, 0.2155],
                             [0.0, 0.2155]]), segments=24)
     shape = (256, 256)
-    img = tx.solid(shape, (0.72, 0.86, 0.95))
+    img = tx.solid(shape, (0.6, 0.8, 0.96))
     v0, v1 = _v_of(prof, 0.06), _v_of(prof, 0.115)
     tx.fill(img, (0, v0, 1, v1), (0.98, 0.98, 1.0))
     tx.fill(img, (0, v0 + 0.55 * (v1 - v0), 1, v1), (0.1, 0.35, 0.75))
-    tx.text(img, "AQUA", (0.05, v0 + 0.62 * (v1 - v0)), 24, (1, 1, 1), thickness=2)
-    tx.text(img, "AQUA", (0.55, v0 + 0.62 * (v1 - v0)), 24, (1, 1, 1), thickness=2)
+    for u in (0.07, 0.57):
+        tx.text(img, "AQUA", (u, v0 + 0.62 * (v1 - v0)), 24, (1, 1, 1), thickness=2,
+                width_px=0.3 * shape[1])
     tx.small_print(img, (0.05, v0 + 0.05 * (v1 - v0), 0.95, v0 + 0.5 * (v1 - v0)),
                    (0.1, 0.3, 0.6), rng=rng, line_px=7)
     col = (prim("body", "cylinder", (0.0325, 0.075), (0, 0, 0.075)),
@@ -67,8 +68,9 @@ def soda_can(rng: np.random.Generator) -> Design:
         wave = v0 + (v1 - v0) * (off + amp * np.sin(2 * np.pi * (2 * xx + 0.3 * k)))
         band = np.abs(np.arange(H)[:, None] - (1 - wave)[None] * H) < 4
         img[band] = [int(255 * q) for q in c]
-    tx.text(img, "FIZZ", (0.1, v0 + 0.62 * (v1 - v0)), 40, (1, 1, 1), thickness=3)
-    tx.text(img, "FIZZ", (0.6, v0 + 0.62 * (v1 - v0)), 40, (1, 1, 1), thickness=3)
+    for u in (0.08, 0.58):
+        tx.text(img, "FIZZ", (u, v0 + 0.62 * (v1 - v0)), 40, (1, 1, 1), thickness=3,
+                width_px=0.3 * W)
     tx.small_print(img, (0.35, v0 + 0.08 * (v1 - v0), 0.55, v0 + 0.3 * (v1 - v0)),
                    (1, 1, 1), rng=rng, line_px=6)
     col = (prim("body", "cylinder", (0.033, 0.061), (0, 0, 0.061)),)
@@ -97,7 +99,8 @@ def shampoo_bottle(rng: np.random.Generator) -> Design:
     for u0 in (0.12, 0.62):  # labels on the two broad faces (u 0.25: +y, 0.75: -y)
         rect = (u0, 0.3, u0 + 0.26, 0.72)
         tx.fill(img, rect, (0.95, 0.96, 1.0))
-        tx.text(img, "SILKA", (u0 + 0.02, 0.6), 20, (0.1, 0.25, 0.7), thickness=2)
+        tx.text(img, "SILKA", (u0 + 0.025, 0.6), 20, (0.1, 0.25, 0.7), thickness=2,
+                width_px=0.21 * shape[1])
         tx.fill(img, (u0 + 0.02, 0.5, u0 + 0.24, 0.52), (0.3, 0.7, 0.9))
         tx.small_print(img, (u0 + 0.02, 0.32, u0 + 0.24, 0.47), (0.2, 0.3, 0.5), rng=rng,
                        line_px=6)
