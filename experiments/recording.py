@@ -1,6 +1,6 @@
 """Rerun recordings of the detector and tracker: the observer and the sinks.
 
-``open_recording(args)`` turns the CLI's ``--rrd`` / ``--connect`` into an explicit
+``open_recording(args)`` (``recording_sinks``) turns the CLI's ``--rrd`` / ``--connect`` into an explicit
 ``rr.RecordingStream`` (never the global one), or ``None`` when recording is off.
 ``RerunObserver`` implements ``detector.observer.Observer`` and also logs rig frames.
 
@@ -32,20 +32,34 @@ image stays visible while scrubbing iterations.
 
 from __future__ import annotations
 
-import os
-import socket
-import sys
 from collections.abc import Mapping, Sequence
-from pathlib import Path
 from typing import Any
-from urllib.parse import urlsplit
 
-import cv2
 import numpy as np
 import rerun as rr
 
 from detector.errors import InputError
+from experiments.recording_helpers import (
+    boxes_and_labels,
+    boxes_from_segmentation,
+    colourise_map,
+    likelihood_style,
+    subsample_indices,
+)
+from experiments.recording_sinks import (
+    check_rrd_path,
+    check_viewer_reachable,
+    close_recording,
+    grpc_url,
+    open_recording,
+)
 from sim.frame import Frame
+
+__all__ = [
+    "RerunObserver", "open_recording", "close_recording", "check_rrd_path", "grpc_url",
+    "check_viewer_reachable", "boxes_and_labels", "boxes_from_segmentation", "colourise_map",
+    "likelihood_style", "subsample_indices", "FEATURES",
+]
 
 FEATURES = ("colour", "texture", "depth")
 #: Series colours (RGB) of the feature weights.
@@ -60,178 +74,6 @@ _DET_RGB = (255, 60, 40)
 _CAND_RGB = (255, 210, 0)
 _TRACK_RGB = (0, 200, 255)
 _UNSEEN_RGB = np.array([128, 128, 128], np.uint8)
-DEFAULT_GRPC_URL = "rerun+http://127.0.0.1:9876/proxy"
-_ADDRESS_FORMS = "'default', 'rerun+http://HOST:PORT/proxy', 'rerun+https://...', 'HOST:PORT'"
-
-
-# ----------------------------------------------------------------------------- sinks
-
-
-def check_rrd_path(path: str | os.PathLike) -> Path:
-    """Make sure ``path`` can be written (creating its folder); raise InputError naming it."""
-    p = Path(path).expanduser()
-    if p.is_dir():
-        raise InputError(f"--rrd {str(p)!r} is a directory; give a file path such as run.rrd")
-    parent = p.parent if str(p.parent) else Path(".")
-    try:
-        parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InputError(f"--rrd {str(p)!r}: cannot create folder {str(parent)!r} ({exc.strerror})"
-                         ) from exc
-    existed = p.exists()
-    try:  # really probe: os.access says yes to root even on read-only trees
-        with open(p, "ab"):
-            pass
-    except OSError as exc:
-        raise InputError(f"--rrd {str(p)!r} is not writable ({exc.strerror})") from exc
-    if not existed:
-        p.unlink(missing_ok=True)
-    return p
-
-
-def grpc_url(address: str) -> str | None:
-    """``--connect`` value -> gRPC url (None = rerun's default viewer address)."""
-    a = address.strip()
-    if a == "default":
-        return None
-    if a.startswith(("rerun+http://", "rerun+https://")):
-        return a
-    host, sep, port = a.rpartition(":")
-    if sep and host and port.isdigit() and "/" not in a:
-        return f"rerun+http://{host}:{port}/proxy"
-    raise InputError(f"--connect {address!r} is not a viewer address; valid forms: {_ADDRESS_FORMS}")
-
-
-def check_viewer_reachable(url: str | None, *, timeout_s: float = 2.0) -> None:
-    """Raise InputError unless something accepts TCP connections at the viewer's address."""
-    parts = urlsplit((url or DEFAULT_GRPC_URL).removeprefix("rerun+"))
-    host = parts.hostname or "127.0.0.1"
-    port = parts.port or (443 if parts.scheme == "https" else 80)
-    try:
-        socket.create_connection((host, port), timeout=timeout_s).close()
-    except OSError as exc:
-        raise InputError(
-            f"--connect {url or 'default'}: no rerun viewer is listening at {host}:{port} "
-            f"({exc.strerror or exc}); start one with `rerun` (or `rerun --port {port}`), "
-            "or use --rrd PATH") from exc
-
-
-def open_recording(
-    args: Any, *, application_id: str = "pfmf", recording_id: str | None = None
-) -> rr.RecordingStream | None:
-    """A recording stream for ``args.rrd`` (file) and/or ``args.connect`` (viewer), or None.
-
-    Everything is validated before the stream is made, so a bad path fails before the run.
-    """
-    path = getattr(args, "rrd", None)
-    connect = getattr(args, "connect", None)
-    if path is None and connect is None:
-        return None
-    sinks: list[Any] = []
-    if path is not None:
-        sinks.append(rr.FileSink(str(check_rrd_path(path))))
-    if connect is not None:
-        url = grpc_url(connect)
-        check_viewer_reachable(url)
-        sinks.append(rr.GrpcSink(url))
-    rec = rr.RecordingStream(application_id, recording_id=recording_id)
-    rec.set_sinks(*sinks)
-    return rec
-
-
-def close_recording(rec: rr.RecordingStream | None) -> None:
-    """Flush everything to the sinks and close them (the .rrd file is complete after this)."""
-    if rec is None:
-        return
-    try:
-        rec.flush(timeout_sec=30.0)
-    except RuntimeError as exc:  # a viewer that went away must not fail a finished run
-        print(f"pfmf: warning: recording not fully delivered: {exc}", file=sys.stderr)
-    rec.disconnect()
-
-
-# ----------------------------------------------------------------------------- pure helpers
-
-
-def subsample_indices(n: int, max_n: int | None) -> np.ndarray:
-    """(k,) evenly strided indices of ``n`` items, k = min(n, max_n) (systematic sampling)."""
-    if max_n is None or n <= max_n:
-        return np.arange(n)
-    return np.ceil(np.arange(max_n) * (n / max_n)).astype(np.int64)
-
-
-def likelihood_style(
-    likelihoods: np.ndarray, *, radius_px: tuple[float, float] = (1.5, 7.0)
-) -> tuple[np.ndarray, np.ndarray]:
-    """(N,) likelihoods -> (N,) radii in pixels and (N, 3) uint8 RGB (viridis), min-max scaled."""
-    lk = np.asarray(likelihoods, np.float64).ravel()
-    if lk.size == 0:
-        return np.zeros(0, np.float32), np.zeros((0, 3), np.uint8)
-    lo, hi = float(np.min(lk)), float(np.max(lk))
-    t = (lk - lo) / (hi - lo) if hi > lo else np.full(lk.shape, 0.5)
-    radii = (radius_px[0] + (radius_px[1] - radius_px[0]) * t).astype(np.float32)
-    u8 = np.round(t * 255.0).astype(np.uint8).reshape(-1, 1)
-    rgb = cv2.applyColorMap(u8, cv2.COLORMAP_VIRIDIS).reshape(-1, 3)[:, ::-1]
-    return radii, np.ascontiguousarray(rgb)
-
-
-def colourise_map(probability_map: np.ndarray) -> np.ndarray:
-    """(H, W) float map in [0, 1] -> (H, W, 3) uint8 BGR, OpenCV's viridis (NaN -> 0)."""
-    m = np.nan_to_num(np.asarray(probability_map, np.float32), nan=0.0)
-    u8 = np.round(np.clip(m, 0.0, 1.0) * 255.0).astype(np.uint8)
-    return cv2.applyColorMap(u8, cv2.COLORMAP_VIRIDIS)
-
-
-def _box_of(item: Any) -> tuple[np.ndarray, str | None, float | None]:
-    for attr in ("box_xywh", "box"):
-        if hasattr(item, attr):
-            label = next((getattr(item, a) for a in ("object", "object_name", "name")
-                          if isinstance(getattr(item, a, None), str)), None)
-            score = getattr(item, "score", None)
-            return np.asarray(getattr(item, attr), np.float64).ravel()[:4], label, score
-    if isinstance(item, Mapping):
-        return (np.asarray(item.get("box_xywh", item.get("box")), np.float64).ravel()[:4],
-                item.get("object_name"), item.get("score"))
-    return np.asarray(item, np.float64).ravel()[:4], None, None
-
-
-def boxes_and_labels(items: Sequence[Any], default_label: str) -> tuple[np.ndarray, list[str]]:
-    """Detection-likes (``box_xywh``/``box`` attribute, mapping, or 4 numbers) -> (M, 4), labels."""
-    boxes = np.zeros((len(items), 4), np.float64)
-    labels: list[str] = []
-    for i, item in enumerate(items):
-        box, label, score = _box_of(item)
-        boxes[i] = box
-        text = label or default_label
-        labels.append(text if score is None else f"{text} {float(score):.2f}")
-    return boxes, labels
-
-
-def boxes_from_segmentation(
-    segmentation: np.ndarray, instances: Mapping[int, str]
-) -> tuple[np.ndarray, list[str]]:
-    """Tight (x, y, w, h) pixel boxes of each listed instance visible in ``segmentation``."""
-    seg = np.asarray(segmentation)
-    ids = [i for i in sorted(instances) if i != 0]
-    if not ids:
-        return np.zeros((0, 4)), []
-    cols = np.zeros((len(ids), seg.shape[1]), bool)
-    rows = np.zeros((len(ids), seg.shape[0]), bool)
-    lut = np.full(int(max(int(seg.max(initial=0)), max(ids))) + 1, -1, np.int64)
-    lut[ids] = np.arange(len(ids))
-    k = lut[np.clip(seg, 0, None)]
-    yy, xx = np.nonzero(k >= 0)
-    kk = k[yy, xx]
-    cols[kk, xx] = True
-    rows[kk, yy] = True
-    seen = cols.any(axis=1)
-    x0 = np.argmax(cols, axis=1)
-    x1 = seg.shape[1] - np.argmax(cols[:, ::-1], axis=1)
-    y0 = np.argmax(rows, axis=1)
-    y1 = seg.shape[0] - np.argmax(rows[:, ::-1], axis=1)
-    boxes = np.stack([x0, y0, x1 - x0, y1 - y0], axis=1).astype(np.float64)[seen]
-    labels = [instances[i] for i, s in zip(ids, seen, strict=True) if s]
-    return boxes, labels
 
 
 def _transform(T: np.ndarray) -> rr.Transform3D:
@@ -274,6 +116,7 @@ class RerunObserver:
         self._frame = 0
         self._iteration = 0
         self._active = False
+        self._pending: str | None = None
         self._static_done: set[str] = set()
         self._last: dict[str, tuple[dict[str, float], np.ndarray]] = {}
 
@@ -294,11 +137,16 @@ class RerunObserver:
         return _part(object_name)
 
     def begin_query(self, object_name: str, frame_index: int) -> None:
-        """Start one object query on frame ``frame_index`` (sets the timelines)."""
+        """Start one object query (detection or track step) on frame ``frame_index``.
+
+        Sets the timelines; call it before ``detect`` / ``Tracker.step`` so everything they
+        report is filed under the sequence's frame index.
+        """
         self._object = object_name
         self._frame = int(frame_index)
         self._iteration = 0
         self._active = self._keep(self._frame)
+        self._pending = object_name
         if self._active:
             self._see(object_name)
             self._at(self._frame, 0)
@@ -354,6 +202,11 @@ class RerunObserver:
         rec = self.rec
         self._log_static_frame(frame)
         self._at(frame_index, 0)
+        for name in self.objects:  # last frame's query results must not linger on this one
+            o = _part(name)
+            for path in (f"{CCD}/{o}/candidates", f"{CCD}/{o}/detections", f"{CCD}/{o}/track",
+                         f"maps/{o}"):
+                rec.log(path, rr.Clear(recursive=True))
         rec.log(RIG, _transform(self._T_world_rig(frame)))
         rec.log(f"{CCD}/colour", rr.Image(frame.colour, color_model="BGR"))
         rec.log(f"{CCD}/depth", _depth_image(frame.depth))
@@ -443,9 +296,10 @@ class RerunObserver:
         self._at(self._frame, self._iteration)
         cb, cl = boxes_and_labels(list(candidates), "candidate")
         db, dl = boxes_and_labels(list(detections), object_name)
-        for path in (f"{CCD}/{o}/candidates", f"maps/{o}/candidates"):
+        for path, show in ((f"{CCD}/{o}/candidates", False), (f"maps/{o}/candidates", True)):
             self.rec.log(path, rr.Boxes2D(array=cb, array_format=rr.Box2DFormat.XYWH,
-                                          labels=cl, colors=[_CAND_RGB], radii=0.75))
+                                          labels=cl, colors=[_CAND_RGB], radii=0.75,
+                                          show_labels=show))
         self.rec.log(f"{CCD}/{o}/detections", rr.Boxes2D(
             array=db, array_format=rr.Box2DFormat.XYWH, labels=dl, colors=[_DET_RGB],
             radii=1.5, show_labels=True, draw_order=30.0))
@@ -457,10 +311,14 @@ class RerunObserver:
     def on_track_step(self, *, object_name: str, frame_index: int, particles_xy: np.ndarray,
                       likelihoods: np.ndarray, box_xywh: tuple[float, float, float, float] | None,
                       weights: dict[str, float], lost: bool) -> None:
+        """One track step; filed at the frame of a preceding ``begin_query`` for this object
+        (the sequence's frame index) when there was one, else at the tracker's own index."""
+        if self._pending == object_name:
+            frame_index = self._frame
+        self._pending = None
         if not self._keep(frame_index):
             return
         o = self._see(object_name)
-        self._object, self._frame = object_name, int(frame_index)
         self._at(frame_index, None)
         lk = np.asarray(likelihoods, np.float64).ravel()
         self._particles(f"{CCD}/{o}/particles", particles_xy, lk)
@@ -471,7 +329,7 @@ class RerunObserver:
         self._stats("plots", o, weights, lk)
         self.rec.log(f"plots/lost/{o}", rr.Scalars(1.0 if lost else 0.0))
         # a re-detection inside the next step reports before that step: file it there
-        self._frame = int(frame_index) + 1
+        self._object, self._frame = object_name, int(frame_index) + 1
         self._active = self._keep(self._frame)
 
     def send_blueprint(self, *, objects: Sequence[str] | None = None) -> None:

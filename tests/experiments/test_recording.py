@@ -354,7 +354,7 @@ def test_tracking_recording_reads_back_with_rate_limit(tmp_path):
     assert all(len(r["Points2D:positions"]) == 25 for r in rows[f"{CCD}/target/particles"])
     assert _frames_of(rows[f"{CCD}/colour"]) == kept
     assert _frames_of(rows["/world/rig"]) == kept
-    track = {r["frame"]: r for r in rows[f"{CCD}/target/track"]}
+    track = {r["frame"]: r for r in rows[f"{CCD}/target/track"] if "Boxes2D:half_sizes" in r}
     assert len(track[4]["Boxes2D:half_sizes"]) == 0 and len(track[2]["Boxes2D:half_sizes"]) == 1
     light = {r["frame"]: r["Scalars:scalars"][0] for r in rows["/plots/light_level"]
              if "Scalars:scalars" in r}
@@ -363,6 +363,33 @@ def test_tracking_recording_reads_back_with_rate_limit(tmp_path):
     assert lost == {0: 0.0, 2: 0.0, 4: 1.0, 6: 0.0}
     # static data once, however many frames
     assert len([r for r in rows["/world/rig/ccd_left"] if "Pinhole:resolution" in r]) == 1
+
+
+def test_stale_query_results_are_cleared_and_track_steps_follow_begin_query(tmp_path):
+    """A detection at frame 0 must not show at frame 1; a tracker counting its own steps
+    from 0 is filed at the sequence's frame given to begin_query."""
+    path = tmp_path / "clear.rrd"
+    rec = open_recording(_args(rrd=path))
+    obs = RerunObserver(rec)
+    rng = np.random.default_rng(3)
+    frames = [synthetic_frame(rng) for _ in range(3)]
+    obs.log_frame(frames[0], frame_index=0)
+    _synthetic_detection(obs, frames[0], 0, rng, n=30, iterations=2)
+    for k in (1, 2):
+        obs.log_frame(frames[k], frame_index=k)
+        obs.begin_query("target", k)
+        xy, lk = converging_particles(rng, target_box(frames[k]), 30, 3)
+        obs.on_track_step(object_name="target", frame_index=k - 1, particles_xy=xy,
+                          likelihoods=lk, box_xywh=target_box(frames[k]),
+                          weights={"colour": 1.0, "texture": 1.0, "depth": 1.0}, lost=False)
+    close_recording(rec)
+    rows = read_back(path)
+    dets = rows[f"{CCD}/target/detections"]
+    assert [r["frame"] for r in dets if "Boxes2D:half_sizes" in r] == [0]
+    assert sorted(r["frame"] for r in dets if "Clear:is_recursive" in r) == [1, 2]
+    assert sorted(r["frame"] for r in rows["/maps/target"] if "Clear:is_recursive" in r) == [1, 2]
+    track = [r["frame"] for r in rows[f"{CCD}/target/track"] if "Boxes2D:half_sizes" in r]
+    assert track == [1, 2]
 
 
 def test_file_and_viewer_sinks_together(tmp_path):

@@ -1,0 +1,90 @@
+"""Pure helpers of the rerun observer: styling, subsampling, boxes (numpy / OpenCV)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import cv2
+import numpy as np
+
+
+def subsample_indices(n: int, max_n: int | None) -> np.ndarray:
+    """(k,) evenly strided indices of ``n`` items, k = min(n, max_n) (systematic sampling)."""
+    if max_n is None or n <= max_n:
+        return np.arange(n)
+    return np.ceil(np.arange(max_n) * (n / max_n)).astype(np.int64)
+
+
+def likelihood_style(
+    likelihoods: np.ndarray, *, radius_px: tuple[float, float] = (1.5, 7.0)
+) -> tuple[np.ndarray, np.ndarray]:
+    """(N,) likelihoods -> (N,) radii in pixels and (N, 3) uint8 RGB (viridis), min-max scaled."""
+    lk = np.asarray(likelihoods, np.float64).ravel()
+    if lk.size == 0:
+        return np.zeros(0, np.float32), np.zeros((0, 3), np.uint8)
+    lo, hi = float(np.min(lk)), float(np.max(lk))
+    t = (lk - lo) / (hi - lo) if hi > lo else np.full(lk.shape, 0.5)
+    radii = (radius_px[0] + (radius_px[1] - radius_px[0]) * t).astype(np.float32)
+    u8 = np.round(t * 255.0).astype(np.uint8).reshape(-1, 1)
+    rgb = cv2.applyColorMap(u8, cv2.COLORMAP_VIRIDIS).reshape(-1, 3)[:, ::-1]
+    return radii, np.ascontiguousarray(rgb)
+
+
+def colourise_map(probability_map: np.ndarray) -> np.ndarray:
+    """(H, W) float map in [0, 1] -> (H, W, 3) uint8 BGR, OpenCV's viridis (NaN -> 0)."""
+    m = np.nan_to_num(np.asarray(probability_map, np.float32), nan=0.0)
+    u8 = np.round(np.clip(m, 0.0, 1.0) * 255.0).astype(np.uint8)
+    return cv2.applyColorMap(u8, cv2.COLORMAP_VIRIDIS)
+
+
+def _box_of(item: Any) -> tuple[np.ndarray, str | None, float | None]:
+    for attr in ("box_xywh", "box"):
+        if hasattr(item, attr):
+            label = next((getattr(item, a) for a in ("object", "object_name", "name")
+                          if isinstance(getattr(item, a, None), str)), None)
+            score = getattr(item, "score", None)
+            return np.asarray(getattr(item, attr), np.float64).ravel()[:4], label, score
+    if isinstance(item, Mapping):
+        return (np.asarray(item.get("box_xywh", item.get("box")), np.float64).ravel()[:4],
+                item.get("object_name"), item.get("score"))
+    return np.asarray(item, np.float64).ravel()[:4], None, None
+
+
+def boxes_and_labels(items: Sequence[Any], default_label: str) -> tuple[np.ndarray, list[str]]:
+    """Detection-likes (``box_xywh``/``box`` attribute, mapping, or 4 numbers) -> (M, 4), labels."""
+    boxes = np.zeros((len(items), 4), np.float64)
+    labels: list[str] = []
+    for i, item in enumerate(items):
+        box, label, score = _box_of(item)
+        boxes[i] = box
+        text = label or default_label
+        labels.append(text if score is None else f"{text} {float(score):.2f}")
+    return boxes, labels
+
+
+def boxes_from_segmentation(
+    segmentation: np.ndarray, instances: Mapping[int, str]
+) -> tuple[np.ndarray, list[str]]:
+    """Tight (x, y, w, h) pixel boxes of each listed instance visible in ``segmentation``."""
+    seg = np.asarray(segmentation)
+    ids = [i for i in sorted(instances) if i != 0]
+    if not ids:
+        return np.zeros((0, 4)), []
+    cols = np.zeros((len(ids), seg.shape[1]), bool)
+    rows = np.zeros((len(ids), seg.shape[0]), bool)
+    lut = np.full(int(max(int(seg.max(initial=0)), max(ids))) + 1, -1, np.int64)
+    lut[ids] = np.arange(len(ids))
+    k = lut[np.clip(seg, 0, None)]
+    yy, xx = np.nonzero(k >= 0)
+    kk = k[yy, xx]
+    cols[kk, xx] = True
+    rows[kk, yy] = True
+    seen = cols.any(axis=1)
+    x0 = np.argmax(cols, axis=1)
+    x1 = seg.shape[1] - np.argmax(cols[:, ::-1], axis=1)
+    y0 = np.argmax(rows, axis=1)
+    y1 = seg.shape[0] - np.argmax(rows[:, ::-1], axis=1)
+    boxes = np.stack([x0, y0, x1 - x0, y1 - y0], axis=1).astype(np.float64)[seen]
+    labels = [instances[i] for i, s in zip(ids, seen, strict=True) if s]
+    return boxes, labels
