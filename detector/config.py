@@ -34,6 +34,11 @@ class DetectorConfig:
     uniform_fraction: float = 0.15
     """Fraction of particles re-drawn uniformly over the image after each resampling, so that
     a second instance or object is still found (fraction in [0, 1))."""
+    local_fraction: float = 0.5
+    """Fraction of the resampled particles drawn inside their own image cell rather than
+    over the whole image, so that every mode keeps particles (fraction in [0, 1])."""
+    mode_cell_px: int = 80
+    """Side of the square image cells of the local resampling (pixels)."""
     # --- likelihood (eq. 3 and 5) --------------------------------------------------------
     features: tuple[str, ...] = FEATURES
     """Features enabled, a subset of ``colour``, ``texture``, ``depth``."""
@@ -65,6 +70,10 @@ class DetectorConfig:
     map_support: float = 0.5
     """Each particle adds to the map over the central part of its window of this relative
     side (fraction of the window's width and height, in (0, 1])."""
+    map_density_prior: float | None = 4.0
+    """None: the eq. 6 sum as written. A number c: the sum at each pixel divided by (the
+    number of particle supports covering it + c), so that a second instance holding few
+    particles is not drowned by the first (particles)."""
     map_threshold: float = 0.35
     """Candidate threshold on the eq. 6 map, normalised to [0, 1] (fraction of its peak)."""
     min_score: float = 0.4
@@ -124,6 +133,9 @@ def _validate(c: DetectorConfig) -> None:
         raise InputError(f"lambdas must be > 0, got {c.lambdas}")
     if not 0 <= c.uniform_fraction < 1:
         raise InputError(f"uniform_fraction must be in [0, 1), got {c.uniform_fraction}")
+    if not 0 <= c.local_fraction <= 1 or c.mode_cell_px < 1:
+        raise InputError(f"local_fraction must be in [0, 1] ({c.local_fraction}) and "
+                         f"mode_cell_px >= 1 ({c.mode_cell_px})")
     if not 0 < c.map_threshold < 1:
         raise InputError(f"map_threshold must be in (0, 1), got {c.map_threshold}")
     if not 0 < c.map_support <= 1:

@@ -134,24 +134,37 @@ def frame_features(colour: np.ndarray, depth_m: np.ndarray, model):
 
 
 # --- map, candidates, NMS --------------------------------------------------------------------
-def probability_map(boxes_xywh: np.ndarray, likelihoods: np.ndarray, *, width: int,
-                    height: int) -> np.ndarray:
-    """Eq. 6 map (H, W) float32 in [0, 1]: sum over particles of the min-max normalised
-    likelihood over each particle's support box (N, 4), divided by the map's peak."""
-    p = np.asarray(likelihoods, dtype=np.float64)
-    span = p.max() - p.min()
-    v = (p - p.min()) / span if span > 0 else np.ones_like(p)
+def _box_sum(boxes_xywh: np.ndarray, values: np.ndarray, width: int, height: int) -> np.ndarray:
+    """(H, W) float64: sum of ``values`` (N,) over each box (N, 4), by a summed-area table."""
     b = np.asarray(boxes_xywh, dtype=np.int64)
     x0 = np.clip(b[:, 0], 0, width)
     y0 = np.clip(b[:, 1], 0, height)
     x1 = np.clip(b[:, 0] + b[:, 2], 0, width)
     y1 = np.clip(b[:, 1] + b[:, 3], 0, height)
     acc = np.zeros((height + 1, width + 1), dtype=np.float64)
-    np.add.at(acc, (y0, x0), v)
-    np.add.at(acc, (y0, x1), -v)
-    np.add.at(acc, (y1, x0), -v)
-    np.add.at(acc, (y1, x1), v)
-    m = np.cumsum(np.cumsum(acc, axis=0), axis=1)[:height, :width]
+    np.add.at(acc, (y0, x0), values)
+    np.add.at(acc, (y0, x1), -values)
+    np.add.at(acc, (y1, x0), -values)
+    np.add.at(acc, (y1, x1), values)
+    return np.cumsum(np.cumsum(acc, axis=0), axis=1)[:height, :width]
+
+
+def probability_map(boxes_xywh: np.ndarray, likelihoods: np.ndarray, *, width: int,
+                    height: int, density_prior: float | None = None) -> np.ndarray:
+    """Eq. 6 map (H, W) float32 in [0, 1] from particle supports (N, 4) and likelihoods (N,).
+
+    Each particle adds its min-max normalised likelihood ``(P_n - P_min) / (P_max - P_min)``
+    over its support; the sum is divided by its peak. With ``density_prior`` c, the sum at
+    each pixel is first divided by (number of supports covering it + c): the map is then the
+    (shrunk) mean normalised likelihood there, and a mode holding few particles weighs as
+    much as one holding many.
+    """
+    p = np.asarray(likelihoods, dtype=np.float64)
+    span = p.max() - p.min()
+    v = (p - p.min()) / span if span > 0 else np.ones_like(p)
+    m = _box_sum(boxes_xywh, v, width, height)
+    if density_prior is not None:
+        m = m / (_box_sum(boxes_xywh, np.ones_like(v), width, height) + density_prior)
     peak = m.max()
     if peak <= 0:
         return np.zeros((height, width), dtype=np.float32)
@@ -187,6 +200,13 @@ def _support_boxes(boxes: np.ndarray, fraction: float) -> np.ndarray:
     cx, cy = b[:, 0] + b[:, 2] / 2, b[:, 1] + b[:, 3] / 2
     w, h = np.maximum(b[:, 2] * fraction, 1), np.maximum(b[:, 3] * fraction, 1)
     return np.rint(np.stack([cx - w / 2, cy - h / 2, w, h], axis=1)).astype(np.int64)
+
+
+def _cells(xy: np.ndarray, cell_px: int, width: int) -> np.ndarray:
+    """(N,) index of the square image cell of side ``cell_px`` holding each particle."""
+    cols = -(-width // cell_px)
+    c = np.floor(xy / cell_px).astype(np.int64)
+    return c[:, 1] * cols + c[:, 0]
 
 
 # --- the query -------------------------------------------------------------------------------
@@ -310,7 +330,13 @@ def detect(frame, model, *, config: DetectorConfig, rng: np.random.Generator,
             pooled_wh.append(tr.window_wh)
         if it == config.n_iterations - 1:
             break
-        xy = xy[pf.resample(rng, p, scheme=config.resampling)]
+        if config.local_fraction > 0:
+            cells = _cells(xy, config.mode_cell_px, w)
+            idx = pf.resample_mixture(rng, p, cells, local_fraction=config.local_fraction,
+                                      scheme=config.resampling)
+        else:
+            idx = pf.resample(rng, p, scheme=config.resampling)
+        xy = xy[idx]
         sigma = pf.annealed_sigma(config.diffusion_px, config.diffusion_final_px, it,
                                   config.n_iterations - 1)
         xy = pf.diffuse(rng, xy, sigma_px=sigma, width=w, height=h)
@@ -320,7 +346,8 @@ def detect(frame, model, *, config: DetectorConfig, rng: np.random.Generator,
             xy[which] = pf.init_uniform(rng, k, width=w, height=h)
     all_xy = np.concatenate(pooled_xy)
     all_p = np.concatenate(pooled_p)
-    pmap = probability_map(np.concatenate(pooled_boxes), all_p, width=w, height=h)
+    pmap = probability_map(np.concatenate(pooled_boxes), all_p, width=w, height=h,
+                           density_prior=config.map_density_prior)
     if observer is not None:
         observer.on_map(object_name=model.name, probability_map=pmap,
                         threshold=config.map_threshold)

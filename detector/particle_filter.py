@@ -133,6 +133,54 @@ def residual_indices(weights: np.ndarray, u: np.ndarray) -> np.ndarray:
     return np.concatenate([kept, extra])
 
 
+def grouped_indices(weights: np.ndarray, groups: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Pure kernel: systematic resampling *inside* each group -> (N,) indices.
+
+    ``groups`` (N,) int labels; ``u`` (N,) uniforms in [0, 1), of which the entry at each
+    group's first particle (in the order given) is that group's offset. Every group keeps
+    its particle count; within a group particles are drawn in proportion to their weights
+    (uniformly when they are all zero). Slots are filled group by group, ascending label.
+    """
+    w = np.asarray(weights, dtype=np.float64)
+    g = np.asarray(groups)
+    n = w.size
+    if g.shape != (n,) or np.shape(u) != (n,):
+        raise InputError(f"weights, groups and u must all be (N,), got {w.shape}, {g.shape}, "
+                         f"{np.shape(u)}")
+    w = np.where(np.isfinite(w) & (w > 0), w, 0.0)
+    order = np.argsort(g, kind="stable")
+    gs, ws = g[order], w[order]
+    labels, start, counts = np.unique(gs, return_index=True, return_counts=True)
+    rank = np.repeat(np.arange(labels.size), counts)
+    total = np.add.reduceat(ws, start)
+    flat = total <= 0
+    ws = np.where(flat[rank], 1.0, ws)
+    total = np.where(flat, counts, total)
+    within = np.cumsum(ws) - np.repeat(np.cumsum(ws)[start] - ws[start], counts)
+    cdf = rank + within / total[rank]
+    cdf[start + counts - 1] = rank[start + counts - 1] + 1.0  # each group ends exactly at +1
+    offsets = np.asarray(u, dtype=np.float64)[order][start]
+    j = np.arange(n) - np.repeat(start, counts)
+    targets = rank + (offsets[rank] + j) / counts[rank]
+    idx = np.minimum(np.searchsorted(cdf, targets, side="right"), n - 1)
+    return order[idx]
+
+
+def resample_mixture(rng: np.random.Generator, weights: np.ndarray, groups: np.ndarray, *,
+                     local_fraction: float, scheme: str = "systematic") -> np.ndarray:
+    """(N,) indices: each slot, with probability ``local_fraction``, from the resampling
+    inside its particle's group (``grouped_indices``: modes keep their particles), else from
+    the global resampling (``resample``: particles move to the best modes)."""
+    n = len(weights)
+    u_local = rng.random(n)
+    pick_local = rng.random(n) < local_fraction
+    glob = resample(rng, weights, scheme=scheme)
+    local = grouped_indices(weights, groups, u_local)
+    # slot k of the local draw belongs to the k-th particle in group order; pair it with
+    # the k-th global slot so that the mixture keeps N particles
+    return np.where(pick_local, local, glob)
+
+
 def resample(rng: np.random.Generator, weights: np.ndarray, *,
              scheme: str = "systematic") -> np.ndarray:
     """Indices (N,) of the particles kept, drawn with ``scheme`` (systematic or residual)."""

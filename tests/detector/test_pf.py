@@ -161,3 +161,33 @@ def test_annealed_sigma_endpoints_and_geometric_middle():
     assert pf.annealed_sigma(24, 4, 4, 5) == pytest.approx(4)
     assert pf.annealed_sigma(16, 4, 1, 3) == pytest.approx(8)
     assert pf.annealed_sigma(16, 4, 0, 1) == pytest.approx(4)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.floats(0.0, 5.0), st.integers(0, 4)), min_size=1, max_size=40),
+       st.integers(0, 2**31))
+def test_grouped_resampling_is_systematic_inside_each_group(items, seed):
+    w = np.array([a for a, _ in items])
+    g = np.array([b for _, b in items])
+    u = np.random.default_rng(seed).random(len(w))
+    idx = pf.grouped_indices(w, g, u)
+    assert idx.shape == w.shape
+    np.testing.assert_array_equal(np.sort(g[idx]), np.sort(g))  # every group keeps its count
+    for label in np.unique(g):
+        members = np.flatnonzero(g == label)
+        wg = w[members] if w[members].sum() > 0 else np.ones(members.size)
+        want = members[pf.systematic_indices(wg, u[members[0]])]
+        np.testing.assert_array_equal(np.sort(idx[g[idx] == label]), np.sort(want))
+
+
+def test_mixture_resampling_keeps_a_weak_mode_alive():
+    # 100 particles on a strong mode (group 0), 10 on a weak one (group 1)
+    w = np.r_[np.full(100, 1.0), np.full(10, 0.01)]
+    g = np.r_[np.zeros(100, int), np.ones(10, int)]
+    rng = np.random.default_rng(0)
+    glob = pf.resample(np.random.default_rng(0), w)
+    mixed = pf.resample_mixture(rng, w, g, local_fraction=0.5)
+    assert (g[glob] == 1).sum() == 0
+    assert (g[mixed] == 1).sum() >= 2
+    np.testing.assert_array_equal(
+        mixed, pf.resample_mixture(np.random.default_rng(0), w, g, local_fraction=0.5))

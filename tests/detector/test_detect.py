@@ -1,0 +1,296 @@
+"""Detection on synthetic RGB-D frames with planted objects (fixed seeds).
+
+Objects are drawn by code (stripes, discs, checks) with a dome-shaped depth profile in front
+of a textured background plane; models are learned with ``build_object_model`` from the
+object shown alone at several distances, as the learning phase does.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from types import SimpleNamespace
+
+import cv2
+import numpy as np
+import pytest
+
+from detector import detect as dt
+from detector.config import PRESETS, DetectorConfig, preset
+from detector.errors import InputError, UnknownNameError
+from detector.model import build_object_model
+
+H, W = 480, 640
+K = np.array([[525.0, 0, 319.5], [0, 525.0, 239.5], [0, 0, 1]])
+SIZES_M = {"stripes": (0.15, 0.20), "checks": (0.24, 0.12)}
+
+
+def _object_image(name: str, w: int, h: int):
+    yy, xx = np.mgrid[0:h, 0:w]
+    img = np.zeros((h, w, 3), np.uint8)
+    if name == "stripes":
+        img[...] = (30, 60, 210)
+        img[(xx // max(w // 6, 1)) % 2 == 1] = (40, 200, 230)
+        cv2.circle(img, (w // 2, h // 2), max(min(w, h) // 4, 1), (200, 50, 40), -1)
+    else:
+        cell = max(min(w, h) // 4, 1)
+        img[...] = (60, 170, 40)
+        img[((xx // cell) + (yy // cell)) % 2 == 1] = (230, 230, 230)
+    r2 = ((xx - w / 2) / (w / 2)) ** 2 + ((yy - h / 2) / (h / 2)) ** 2
+    return img, (-0.06 * np.sqrt(np.clip(1 - r2, 0, 1))).astype(np.float32)
+
+
+def make_frame(rng, placements, *, dark=False, background=True):
+    """Frame-like (colour, depth, K) with objects at (name, cx, cy, z); and their boxes."""
+    if background:
+        bg = cv2.resize(rng.integers(0, 255, (H // 8, W // 8, 3)).astype(np.uint8), (W, H))
+        colour = (cv2.GaussianBlur(bg, (0, 0), 3) * 0.5 + (70, 90, 60)).astype(np.uint8)
+    else:
+        colour = np.full((H, W, 3), 90, np.uint8)
+    depth = np.full((H, W), 2.6, np.float32) + np.linspace(0, 0.3, W, dtype=np.float32)
+    mask = np.zeros((H, W), bool)
+    boxes = []
+    for name, cx, cy, z in placements:
+        sw, sh = SIZES_M[name]
+        w, h = int(round(K[0, 0] * sw / z)), int(round(K[1, 1] * sh / z))
+        img, prof = _object_image(name, w, h)
+        x0, y0 = int(round(cx - w / 2)), int(round(cy - h / 2))
+        colour[y0:y0 + h, x0:x0 + w] = img
+        depth[y0:y0 + h, x0:x0 + w] = z + prof
+        mask[y0:y0 + h, x0:x0 + w] = True
+        boxes.append((name, (x0, y0, w, h)))
+    depth = depth + rng.normal(0, 0.004, depth.shape).astype(np.float32)
+    depth[rng.random(depth.shape) < 0.02] = np.nan  # sensor holes
+    if dark:
+        colour = np.clip(colour * 0.05 + rng.normal(0, 2, colour.shape), 0, 255).astype(np.uint8)
+    return SimpleNamespace(colour=colour, depth=depth, K=K), boxes, mask
+
+
+@pytest.fixture(scope="module")
+def models():
+    rng = np.random.default_rng(100)
+    out = {}
+    for name in SIZES_M:
+        views = []
+        for z in (0.8, 1.2, 1.8):
+            for _ in range(2):
+                fr, _, mask = make_frame(rng, [(name, 320, 240, z)], background=False)
+                views.append((fr.colour, fr.depth, mask, K, z))
+        out[name] = build_object_model(name, views)
+    return out
+
+
+def iou(a, b):
+    return float(dt.iou_matrix(np.array([a]), np.array([b]))[0, 0])
+
+
+def best_iou(dets, box, name):
+    return max((iou(d.box_xywh, box) for d in dets if d.object == name), default=0.0)
+
+
+@pytest.mark.parametrize("name", list(SIZES_M))
+def test_particles_concentrate_on_the_planted_object(models, name):
+    fr, boxes, _ = make_frame(np.random.default_rng(1), [(name, 220, 200, 1.1)])
+    _, trace = dt.detect(fr, models[name], config=preset("proposed"),
+                         rng=np.random.default_rng(0))
+    x, y, w, h = boxes[0][1]
+    area_share = w * h / (W * H)
+
+    def share(xy):
+        return np.mean((xy[:, 0] >= x) & (xy[:, 0] < x + w) & (xy[:, 1] >= y) & (xy[:, 1] < y + h))
+
+    first, last = trace.iterations[0].particles_xy, trace.iterations[-1].particles_xy
+    assert share(first) < 3 * area_share + 0.05       # uniform start
+    assert share(last) > 0.5 > 10 * area_share        # gathered on the object
+    assert trace.iterations[-1].ess > trace.iterations[0].ess  # most particles now match
+
+
+@pytest.mark.parametrize("method", ["proposed", "colour_only"])
+def test_several_instances_of_one_object(models, method):
+    fr, boxes, _ = make_frame(np.random.default_rng(2), [("stripes", 170, 160, 1.2),
+                                                         ("stripes", 470, 320, 0.9)])
+    dets, _ = dt.detect(fr, models["stripes"], config=preset(method),
+                        rng=np.random.default_rng(0))
+    for _, box in boxes:
+        assert best_iou(dets, box, "stripes") >= 0.5, (dets, boxes)
+
+
+def test_several_objects_in_one_scene(models):
+    fr, boxes, _ = make_frame(np.random.default_rng(3), [("stripes", 170, 300, 1.0),
+                                                         ("checks", 460, 180, 1.3)])
+    dets, traces = dt.detect_many(fr, models, config=preset("proposed"),
+                                  rng=np.random.default_rng(0))
+    assert set(traces) == set(SIZES_M)
+    for name, box in boxes:
+        assert best_iou(dets, box, name) >= 0.5, (name, dets)
+    wrong = [d for d in dets if all(iou(d.box_xywh, b) < 0.3 for n, b in boxes if n == d.object)]
+    assert not wrong
+
+
+def test_dark_frame_colour_weight_falls_depth_weight_stays(models):
+    placements = [("stripes", 250, 220, 1.0)]
+    normal, boxes, _ = make_frame(np.random.default_rng(4), placements)
+    dark, _, _ = make_frame(np.random.default_rng(4), placements, dark=True)
+    cfg = preset("proposed")
+    _, tn = dt.detect(normal, models["stripes"], config=cfg, rng=np.random.default_rng(0))
+    dets, td = dt.detect(dark, models["stripes"], config=cfg, rng=np.random.default_rng(0))
+    wn, wd = tn.iterations[-1].weights, td.iterations[-1].weights
+    assert wn["colour"] >= 0.8 and wn["depth"] >= 0.8
+    assert wd["colour"] < 0.5 * wn["colour"]
+    assert wd["depth"] >= 0.8
+    assert best_iou(dets, boxes[0][1], "stripes") >= 0.5
+    # colour alone finds nothing it can trust in the dark
+    dc, _ = dt.detect(dark, models["stripes"], config=preset("colour_only"),
+                      rng=np.random.default_rng(0))
+    assert best_iou(dc, boxes[0][1], "stripes") < 0.5
+
+
+def test_colour_only_and_proposed_differ_only_in_configuration():
+    a, b = PRESETS["proposed"], PRESETS["colour_only"]
+    diff = [f.name for f in dataclasses.fields(DetectorConfig)
+            if getattr(a, f.name) != getattr(b, f.name)]
+    assert diff == ["features"]
+    assert b.features == ("colour",)
+    assert preset("colour") is b
+
+
+@pytest.mark.parametrize("name", sorted(PRESETS))
+def test_every_preset_runs_and_reports_its_features(models, name):
+    fr, boxes, _ = make_frame(np.random.default_rng(5), [("checks", 300, 250, 1.0)])
+    cfg = preset(name).with_(n_particles=60, n_iterations=3)
+    dets, tr = dt.detect(fr, models["checks"], config=cfg, rng=np.random.default_rng(0))
+    w = tr.iterations[-1].weights
+    for f in ("colour", "texture", "depth"):
+        assert (w[f] > 0) == (f in cfg.features)
+        if not cfg.adaptive_weights and f in cfg.features:
+            assert w[f] == 1.0
+    assert set(tr.iterations[-1].distances) == set(cfg.features)
+
+
+def test_same_seed_same_particles_and_detections(models):
+    fr, _, _ = make_frame(np.random.default_rng(6), [("stripes", 300, 200, 1.0)])
+    runs = [dt.detect(fr, models["stripes"], config=preset("proposed"),
+                      rng=np.random.default_rng(s)) for s in (11, 11, 12)]
+    (d1, t1), (d2, t2), (_, t3) = runs
+    assert d1 == d2
+    for a, b in zip(t1.iterations, t2.iterations, strict=True):
+        np.testing.assert_array_equal(a.particles_xy, b.particles_xy)
+        np.testing.assert_array_equal(a.likelihoods, b.likelihoods)
+    np.testing.assert_array_equal(t1.probability_map, t2.probability_map)
+    assert not np.array_equal(t1.iterations[1].particles_xy, t3.iterations[1].particles_xy)
+
+
+def test_probability_map_matches_a_loop():
+    rng = np.random.default_rng(7)
+    boxes = np.column_stack([rng.integers(-5, 40, 30), rng.integers(-5, 30, 30),
+                             rng.integers(1, 15, 30), rng.integers(1, 15, 30)])
+    p = rng.random(30)
+    want = np.zeros((30, 40))
+    v = (p - p.min()) / (p.max() - p.min())
+    for (x, y, w, h), vi in zip(boxes, v, strict=True):
+        want[max(y, 0):max(y + h, 0), max(x, 0):max(x + w, 0)] += vi
+    want /= want.max()
+    got = dt.probability_map(boxes, p, width=40, height=30)
+    np.testing.assert_allclose(got, want, atol=1e-6)
+    assert got.dtype == np.float32 and got.max() == pytest.approx(1.0)
+
+
+def test_density_normalised_map_matches_a_loop():
+    rng = np.random.default_rng(8)
+    boxes = np.column_stack([rng.integers(0, 30, 40), rng.integers(0, 20, 40),
+                             rng.integers(1, 12, 40), rng.integers(1, 12, 40)])
+    p = rng.random(40)
+    v = (p - p.min()) / (p.max() - p.min())
+    total, count = np.zeros((30, 40)), np.zeros((30, 40))
+    for (x, y, w, h), vi in zip(boxes, v, strict=True):
+        total[y:y + h, x:x + w] += vi
+        count[y:y + h, x:x + w] += 1
+    want = total / (count + 4.0)
+    want /= want.max()
+    got = dt.probability_map(boxes, p, width=40, height=30, density_prior=4.0)
+    np.testing.assert_allclose(got, want, atol=1e-6)
+
+
+def test_iou_and_nms_hand_cases():
+    a = np.array([[0, 0, 10, 10], [5, 0, 10, 10], [20, 20, 5, 5]])
+    assert dt.iou_matrix(a[:1], a[1:2])[0, 0] == pytest.approx(50 / 150)
+    assert dt.iou_matrix(a[:1], a[2:])[0, 0] == 0
+    np.testing.assert_array_equal(dt.nms(a, np.array([0.5, 0.9, 0.1]), iou=0.4), [1, 0, 2])
+    np.testing.assert_array_equal(dt.nms(a, np.array([0.5, 0.9, 0.1]), iou=0.3), [1, 2])
+
+
+def test_detection_score_is_the_weighted_mean_similarity():
+    d = {"colour": np.array([1.0]), "depth": np.array([0.0])}
+    w = {"colour": 0.125, "texture": 0.0, "depth": 1.0}
+    lam = {"colour": 8.0, "texture": 8.0, "depth": 8.0}
+    want = (0.125 * np.exp(-8.0) + 1.0) / 1.125
+    assert dt.detection_score(d, w, lam)[0] == pytest.approx(want)
+
+
+class Recorder:
+    def __init__(self):
+        self.calls = []
+
+    def on_iteration(self, **kw):
+        self.calls.append(("iteration", kw))
+
+    def on_map(self, **kw):
+        self.calls.append(("map", kw))
+
+    def on_detections(self, **kw):
+        self.calls.append(("detections", kw))
+
+    def on_track_step(self, **kw):
+        self.calls.append(("track", kw))
+
+
+def test_observer_sees_every_iteration_and_does_not_change_results(models):
+    fr, _, _ = make_frame(np.random.default_rng(8), [("stripes", 300, 200, 1.0)])
+    cfg = preset("proposed")
+    obs = Recorder()
+    d1, t1 = dt.detect(fr, models["stripes"], config=cfg, rng=np.random.default_rng(0),
+                       observer=obs)
+    d2, _ = dt.detect(fr, models["stripes"], config=cfg, rng=np.random.default_rng(0))
+    assert d1 == d2
+    kinds = [k for k, _ in obs.calls]
+    assert kinds == ["iteration"] * cfg.n_iterations + ["map", "detections"]
+    it = obs.calls[0][1]
+    assert it["particles_xy"].shape == (cfg.n_particles, 2)
+    assert it["window_wh"].shape == (cfg.n_particles, 2)
+    assert obs.calls[-1][1]["detections"] == d1
+
+
+# --- bad input --------------------------------------------------------------------------------
+def test_unknown_object_lists_those_in_the_database(models):
+    with pytest.raises(UnknownNameError, match="checks, stripes"):
+        dt.select_models(models, ["teapot"])
+
+
+def test_zero_particles_is_refused():
+    with pytest.raises(InputError, match="n_particles"):
+        DetectorConfig(n_particles=0)
+    with pytest.raises(UnknownNameError, match="proposed"):
+        preset("best")
+
+
+def test_frame_without_depth_is_refused(models):
+    fr, _, _ = make_frame(np.random.default_rng(9), [])
+    no_depth = SimpleNamespace(colour=fr.colour, depth=None, K=K)
+    with pytest.raises(InputError, match="no depth"):
+        dt.detect(no_depth, models["stripes"], config=preset("proposed"),
+                  rng=np.random.default_rng(0))
+    all_nan = SimpleNamespace(colour=fr.colour, depth=np.full((H, W), np.nan, np.float32), K=K)
+    with pytest.raises(InputError, match="no valid depth"):
+        dt.detect(all_nan, models["stripes"], config=preset("proposed"),
+                  rng=np.random.default_rng(0))
+
+
+def test_frame_of_another_size_than_its_intrinsics_is_refused(models):
+    fr, _, _ = make_frame(np.random.default_rng(10), [])
+    small = SimpleNamespace(colour=np.ascontiguousarray(fr.colour[:144, :176]),
+                            depth=np.ascontiguousarray(fr.depth[:144, :176]), K=K)
+    with pytest.raises(InputError, match="176 x 144 does not match its intrinsics"):
+        dt.detect(small, models["stripes"], config=preset("proposed"),
+                  rng=np.random.default_rng(0))
+    mismatched = SimpleNamespace(colour=fr.colour, depth=fr.depth[:, :320], K=K)
+    with pytest.raises(InputError, match="frame.depth must be"):
+        dt.check_frame(mismatched)
