@@ -1,0 +1,95 @@
+"""End to end (slow): pfmf scenes + learn + table1 on a tiny set, kill-and-resume, worker
+counts; pfmf sweep on a short sequence; metrics recomputed here from the files."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import pytest
+from test_table1_protocol import brute_force
+
+from experiments.cli import main
+
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("e2e_experiments")]
+
+OBJECTS = "coffee_mug,ball,tea_box"
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    root = tmp_path_factory.mktemp("tiny")
+    assert main(["scenes", "--count", "1", "--out", str(root / "scenes"), "--objects", OBJECTS,
+                 "--seed", "3", "--no-progress"]) == 0
+    assert main(["learn", "--out", str(root / "db.npz"), "--seed", "0"]) == 0
+    return root
+
+
+def _table1(root: Path, out: str, *extra: str) -> dict:
+    argv = ["table1", "--scenes", str(root / "scenes"), "--db", str(root / "db.npz"),
+            "--out", str(root / out), "--objects", OBJECTS, "--no-progress", *extra]
+    assert main(argv) == 0
+    return json.loads((root / out / "table1.json").read_text())
+
+
+def test_table1_formats_and_independent_recount(tiny):
+    doc = _table1(tiny, "t1", "--workers", "2")
+    out = tiny / "t1"
+    assert set(doc) >= {"conditions", "match_rule", "scenes", "seed"}
+    assert set(doc["conditions"]) == {"normal", "different_colour", "dark"}
+    lines = (out / "detections.jsonl").read_text().splitlines()
+    assert len(lines) == 3 * 3 * 2
+    for line in lines:
+        rec = json.loads(line)
+        assert set(rec) >= {"condition", "scene", "method", "object", "detections"}
+        for d in rec["detections"]:
+            assert len(d["box"]) == 4 and 0 <= d["score"] <= 1
+    want = brute_force(out / "detections.jsonl", tiny / "scenes")
+    for c, per in doc["conditions"].items():
+        for m, cell in per.items():
+            assert [cell["true_detected"], cell["detected"], cell["true_regions"]] == want[c][m]
+            for k in ("recall", "precision", "f_measure"):
+                assert 0.0 <= cell[k] <= 1.0 and not math.isnan(cell[k])
+    for f in ("table1.md", "pr_normal.png", "pr_dark.png", "pr_different_colour.png"):
+        assert (out / f).stat().st_size > 0
+
+
+def test_table1_same_for_one_worker_and_after_a_kill(tiny):
+    full = _table1(tiny, "t1_one", "--workers", "1")
+    # an interrupted run: keep 7 complete lines and half of the 8th
+    src = (tiny / "t1_one" / "detections.jsonl").read_bytes().splitlines(keepends=True)
+    cut = tiny / "t1_cut"
+    cut.mkdir()
+    (cut / "detections.jsonl").write_bytes(b"".join(src[:7]) + src[7][: len(src[7]) // 2])
+    (cut / "run.json").write_bytes((tiny / "t1_one" / "run.json").read_bytes())
+    resumed = _table1(tiny, "t1_cut", "--workers", "2")
+    assert resumed == full
+    assert (tiny / "t1_cut" / "table1.json").read_bytes() == \
+        (tiny / "t1_one" / "table1.json").read_bytes()
+    two = tiny / "t1" / "table1.json"
+    if two.is_file():
+        assert two.read_bytes() == (tiny / "t1_one" / "table1.json").read_bytes()
+
+
+def test_sweep_short_sequence(tiny):
+    out = tiny / "sweep"
+    assert main(["sweep", "--object", "coffee_mug", "--frames", "12", "--db",
+                 str(tiny / "db.npz"), "--out", str(out), "--no-progress",
+                 "--rrd", str(out / "s.rrd")]) == 0
+    doc = json.loads((out / "sweep.json").read_text())
+    assert len(doc["frames"]) == 12
+    lv = [r["light_level"] for r in doc["frames"]]
+    assert lv[0] == pytest.approx(1.0) and lv[-1] < 0.1 and lv == sorted(lv, reverse=True)
+    from experiments import metrics
+
+    for r in doc["frames"]:
+        assert r["iou"] == pytest.approx(metrics.iou(r["box"], r["gt_box"]))
+        assert set(r["weights"]) == {"colour", "texture", "depth"}
+    ious = [r["iou"] for r in doc["frames"]][1:]
+    s = doc["summary"]["trackers"]
+    assert s["proposed"]["all"]["success_rate"] == pytest.approx(
+        sum(v >= 0.5 for v in ious) / len(ious))
+    assert {"colour_only", "camshift", "mil"} <= set(s)
+    for f in ("sweep.png", "success.png", "sweep.md", "s.rrd"):
+        assert (out / f).stat().st_size > 0
