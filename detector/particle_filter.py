@@ -156,8 +156,7 @@ def grouped_indices(weights: np.ndarray, groups: np.ndarray, u: np.ndarray) -> n
     flat = total <= 0
     ws = np.where(flat[rank], 1.0, ws)
     total = np.where(flat, counts, total)
-    within = np.cumsum(ws) - np.repeat(np.cumsum(ws)[start] - ws[start], counts)
-    cdf = rank + within / total[rank]
+    cdf = np.cumsum(ws / total[rank])  # each group's share sums to 1: cdf = rank + within
     cdf[start + counts - 1] = rank[start + counts - 1] + 1.0  # each group ends exactly at +1
     offsets = np.asarray(u, dtype=np.float64)[order][start]
     j = np.arange(n) - np.repeat(start, counts)
