@@ -79,8 +79,8 @@ def fur(shape: tuple[int, int], colour: Colour, *, rng: np.random.Generator,
     strands = cv2.blur(np.tile(fine.astype(np.float32), (3, 3)), (3, k))[shape[0]:2 * shape[0],
                                                                          shape[1]:2 * shape[1]]
     strands = (strands - strands.min()) / max(float(np.ptp(strands)), 1e-6)
-    img = modulate(solid(shape, colour), strands, 0.35)
-    return modulate(img, periodic_noise(shape, rng=rng, beta=3.0), 0.18)
+    img = modulate(solid(shape, colour), strands, 0.3)
+    return modulate(img, periodic_noise(shape, rng=rng, beta=3.0), 0.07)
 
 
 def wood(shape: tuple[int, int], colour: Colour, *, rng: np.random.Generator,
@@ -120,12 +120,14 @@ def fill(img: np.ndarray, rect_uv: tuple[float, float, float, float], colour: Co
 
 
 def disc(img: np.ndarray, centre_uv: tuple[float, float], radius_px: float,
-         colour: Colour, *, axes_ratio: float = 1.0) -> None:
-    """Paint a filled (elliptical when ``axes_ratio`` != 1) disc in place, anti-aliased."""
+         colour: Colour, *, axes_ratio: float = 1.0, arc_deg: tuple[float, float] = (0, 360)
+         ) -> None:
+    """Paint a filled (elliptical when ``axes_ratio`` != 1) disc in place, anti-aliased;
+    ``arc_deg`` limits it to a sector (image angles: 0 right, 90 down)."""
     H, W = img.shape[:2]
     c = (int(round(centre_uv[0] * (W - 1))), int(round((1 - centre_uv[1]) * (H - 1))))
-    cv2.ellipse(img, c, (max(int(radius_px), 1), max(int(radius_px * axes_ratio), 1)), 0, 0,
-                360, _u8(colour), -1, cv2.LINE_AA)
+    cv2.ellipse(img, c, (max(int(radius_px), 1), max(int(radius_px * axes_ratio), 1)), 0,
+                arc_deg[0], arc_deg[1], _u8(colour), -1, cv2.LINE_AA)
 
 
 def text(img: np.ndarray, words: str, origin_uv: tuple[float, float], height_px: float,

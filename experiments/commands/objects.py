@@ -16,8 +16,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print a JSON list instead of a table")
     parser.add_argument("--sheet", metavar="PNG", default=None,
                         help="also render a contact sheet of all objects to PNG")
-    parser.add_argument("--tile", type=int, default=240, metavar="PX",
-                        help="contact-sheet tile height in pixels (default 240)")
+    parser.add_argument("--tile", type=int, default=200, metavar="PX",
+                        help="contact-sheet tile height in pixels (default 200)")
 
 
 def table(rows: list[dict], build_ms: list[float]) -> str:
@@ -69,7 +69,8 @@ def look_at(eye: np.ndarray, target: np.ndarray) -> np.ndarray:
 def render_contact_sheet(assets: list, *, tile_h: int = 240, cols: int = 6,
                          azimuth_deg: float = -50.0, elevation_deg: float = 28.0) -> np.ndarray:
     """(H, W, 3) uint8 RGB sheet: every object standing on a grey floor, seen by the rig's
-    left CCD from the front-right and above, its name written in the tile corner.
+    left CCD from the front-right and above, framed to its own size (so tiles are not to
+    one scale), its name and size in cm written in the tile corner.
 
     All objects share one compiled world (so it also shows that instances coexist)."""
     import cv2
@@ -117,7 +118,8 @@ def render_contact_sheet(assets: list, *, tile_h: int = 240, cols: int = 6,
             world.set_rig_pose(look_at(centre + dist * view_dir, centre) @ T_cam_rig)
             renderer.update_scene(world.data, camera="ccd_left")
             img = renderer.render().copy()
-            cv2.putText(img, a.name, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (20, 20, 20), 1,
+            label = f"{a.name}  {' x '.join(f'{100 * x:.0f}' for x in a.size_m)} cm"
+            cv2.putText(img, label, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (20, 20, 20), 1,
                         cv2.LINE_AA)
             tiles.append(img)
     while len(tiles) % cols:

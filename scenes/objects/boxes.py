@@ -52,13 +52,18 @@ def cereal_box(rng: np.random.Generator) -> Design:
         tx.fill(img, _sub(f, 0, 0.78, 1, 0.97), (0.8, 0.1, 0.1))
         _title(img, _sub(f, 0, 0.78, 1, 0.97), "CRUNCHOS", (1, 0.95, 0.3), at=0.25,
                height=38)
-        u, v = 0.5 * (f[0] + f[2]), f[1] + 0.32 * (f[3] - f[1])
-        tx.disc(img, (u, v), 70, (0.95, 0.95, 0.95), axes_ratio=0.45)
-        for _ in range(40):
-            du, dv = rng.uniform(-1, 1, 2) * (0.08, 0.035)
-            tx.disc(img, (u + du, v + 0.02 + dv), rng.uniform(6, 11), (0.75, 0.45, 0.15))
-        tx.disc(img, (f[2] - 0.03, f[1] + 0.68 * (f[3] - f[1])), 22, (0.2, 0.6, 0.2))
-        tx.text(img, "NEW", (f[2] - 0.055, f[1] + 0.665 * (f[3] - f[1])), 11, (1, 1, 1))
+        u, v = 0.5 * (f[0] + f[2]), f[1] + 0.3 * (f[3] - f[1])
+        tx.disc(img, (u, v), 78, (0.15, 0.35, 0.8), axes_ratio=0.75, arc_deg=(0, 180))
+        tx.disc(img, (u, v), 78, (0.97, 0.97, 0.95), axes_ratio=0.22)  # milk in the bowl
+        for _ in range(70):  # a heap of flakes
+            a = rng.uniform(np.pi * 0.05, np.pi * 0.95)
+            rad = rng.uniform(0, 1) ** 0.5
+            du, dv = 0.11 * rad * np.cos(a), 0.07 * rad * np.sin(a)
+            shade = rng.uniform(0.8, 1.0)
+            tx.disc(img, (u + du, v + dv), rng.uniform(7, 11),
+                    (0.9 * shade, 0.62 * shade, 0.22 * shade), axes_ratio=0.6)
+        tx.disc(img, (f[2] - 0.065, f[1] + 0.66 * (f[3] - f[1])), 22, (0.2, 0.6, 0.2))
+        tx.text(img, "NEW", (f[2] - 0.09, f[1] + 0.645 * (f[3] - f[1])), 11, (1, 1, 1))
     tx.fill(img, _sub(r["+y"], 0.08, 0.05, 0.92, 0.2), (1, 1, 1))
     tx.small_print(img, _sub(r["+y"], 0.1, 0.06, 0.9, 0.19), (0.2, 0.2, 0.2), rng=rng,
                    line_px=6)
