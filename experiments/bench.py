@@ -1,0 +1,373 @@
+"""``pfmf bench``: what a run costs, measured side by side in one process (medians of repeats).
+
+- rig frame (``SensorRig.capture``: three renders, segmentation, noise, registration) vs the
+  bare MuJoCo render calls it makes (two CCD colour renders and one TOF depth render);
+- per-frame feature precompute, and 500 windows' histograms batched vs a plain loop
+  (``cv2.calcHist`` / ``np.bincount`` / ``features.hod_window`` per window);
+- a detection query of each method; a tracking step of ours vs ``cv2.TrackerMIL`` and
+  CamShift updates on the same frames;
+- Table-1 throughput: object queries per second on one core (precompute shared per scene);
+- growth: detection time against particle count and image size;
+- memory: peak RSS before and after a soak of ``--soak-frames`` rendered, tracked frames.
+
+Frames come from the sweep's stage (the living room, the target on the coffee table); the
+model is ``--db``'s, or one built from ten rendered views of the target at four scales.
+"""
+
+from __future__ import annotations
+
+import platform
+import resource
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+PARTICLES = (100, 200, 500, 1000, 2000)
+SIZES = ((320, 240), (640, 480), (960, 720), (1280, 960))
+
+
+@dataclass(frozen=True)
+class BenchConfig:
+    """What ``pfmf bench`` measures."""
+
+    object: str = "coffee_mug"
+    """Target object of the frames (catalogue name)."""
+    repeats: int = 7
+    """Repeats per figure (the median is reported), count."""
+    soak_frames: int = 200
+    """Frames of the memory soak, count (2000 for the long soak)."""
+    db_path: str | None = None
+    """Database to take the model from (None: build one from rendered views)."""
+    seed: int = 0
+    """Seed of the sensor noise and the filters."""
+
+
+def median_ms(fn: Callable[[], object], repeats: int, *, warmup: int = 1) -> float:
+    """Median wall time of ``fn()`` over ``repeats`` calls after ``warmup`` calls, ms."""
+    for _ in range(warmup):
+        fn()
+    t = []
+    for _ in range(max(1, repeats)):
+        t0 = time.perf_counter()
+        fn()
+        t.append(time.perf_counter() - t0)
+    return 1e3 * float(np.median(t))
+
+
+def peak_rss_mb() -> float:
+    """Peak resident set size of this process so far, MiB (Linux ru_maxrss is KiB)."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def current_rss_mb() -> float:
+    """Current resident set size, MiB (from /proc; peak where /proc is missing)."""
+    try:
+        with open("/proc/self/statm") as f:
+            pages = int(f.read().split()[1])
+        return pages * resource.getpagesize() / 2**20
+    except OSError:
+        return peak_rss_mb()
+
+
+def machine() -> dict:
+    import os
+
+    import cv2
+    import mujoco
+
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as f:
+            names = [ln.split(":", 1)[1].strip() for ln in f if ln.startswith("model name")]
+        cpu = names[0] if names else cpu
+    except OSError:
+        pass
+    return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(),
+            "numpy": np.__version__, "opencv": cv2.__version__, "mujoco": mujoco.__version__,
+            "platform": platform.platform()}
+
+
+def resize_frame(frame, width: int, height: int):
+    """The frame at another image size (colour area/linear, depth nearest, K scaled)."""
+    from dataclasses import replace
+
+    import cv2
+
+    sx, sy = width / frame.colour.shape[1], height / frame.colour.shape[0]
+    interp = cv2.INTER_AREA if sx < 1 else cv2.INTER_LINEAR
+    K = frame.K.copy()
+    K[0] *= sx
+    K[1] *= sy
+    return replace(frame, colour=cv2.resize(frame.colour, (width, height), interpolation=interp),
+                   depth=cv2.resize(frame.depth, (width, height),
+                                    interpolation=cv2.INTER_NEAREST),
+                   segmentation=cv2.resize(frame.segmentation, (width, height),
+                                           interpolation=cv2.INTER_NEAREST), K=K)
+
+
+def build_model(frames, name: str):
+    """A model of ten views of the target at four scales, from rendered frames."""
+    from detector.model import LearningImage, build_object_model
+
+    views = [LearningImage(f.frame.colour, f.frame.depth, f.frame.segmentation == 1, f.frame.K,
+                           1.0, (float(k), 0.0)) for k, f in enumerate(frames)]
+    return build_object_model(name, views, rescale_factors=(1.0, 0.8, 0.64, 0.5))
+
+
+def bench_rig(world, rig, repeats: int, rng) -> dict:
+    """SensorRig.capture against the bare renders it makes."""
+    import mujoco
+
+    ccd, tof = world.rig.ccd, world.rig.tof
+    r_ccd = mujoco.Renderer(world.model, ccd.height, ccd.width)
+    r_tof = mujoco.Renderer(world.model, tof.height, tof.width)
+    r_tof.enable_depth_rendering()
+
+    def bare():
+        for cam in ("ccd_left", "ccd_right"):
+            r_ccd.update_scene(world.data, camera=world.camera_ids[cam])
+            r_ccd.render()
+        r_tof.update_scene(world.data, camera=world.camera_ids["tof"])
+        r_tof.render()
+
+    try:
+        t_bare = median_ms(bare, repeats)
+        t_cap = median_ms(lambda: rig.capture(rng), repeats)
+    finally:
+        r_ccd.close()
+        r_tof.close()
+    return {"capture_ms": t_cap, "bare_render_ms": t_bare, "ratio": t_cap / t_bare}
+
+
+def bench_features(frame, model, repeats: int, rng, n_windows: int = 500) -> dict:
+    """Precompute, and n windows' three histograms batched vs a per-window loop."""
+    import cv2
+
+    from detector import features as F
+    from detector import windows as W
+    from detector.detect import frame_features
+
+    ff = frame_features(frame.colour, frame.depth, model)
+    t_pre = median_ms(lambda: frame_features(frame.colour, frame.depth, model), repeats)
+    h, w = frame.depth.shape
+    side = int(np.clip(np.median(model.scales_px), 16, 160))
+    xy = rng.integers(0, [w - side, h - side], (n_windows, 2))
+    boxes = np.c_[xy, np.full((n_windows, 2), side)]
+    ext, nd = model.depth_extent_m, model.n_depth_bins
+    hsv = cv2.cvtColor(frame.colour, cv2.COLOR_BGR2HSV)
+
+    def batched():
+        return W.window_histograms(ff, boxes, depth_extent_m=ext, n_depth_bins=nd)
+
+    def loop():
+        for x, y, bw, bh in W.clip_boxes(boxes, ff.shape):
+            cv2.calcHist([hsv[y:y + bh, x:x + bw]], [0, 1], None, [32, 10], [0, 180, 0, 256])
+            np.bincount(ff.cct[y:y + bh, x:x + bw].ravel(), minlength=F.N_CCT)
+            F.hod_window(ff.depth_m[y:y + bh, x:x + bw], extent_m=ext, n_bins=nd)
+
+    t_b = median_ms(batched, repeats)
+    t_l = median_ms(loop, max(3, repeats // 2))
+    return {"precompute_ms": t_pre, "windows": n_windows, "window_px": side,
+            "batched_ms": t_b, "loop_ms": t_l, "speedup": t_l / t_b}
+
+
+def bench_detect(frame, model, repeats: int, seed: int, *, particles=None) -> dict:
+    """One detection query per method (features shared, as Table 1 runs it), ms."""
+    from detector.config import preset
+    from detector.detect import detect, frame_features
+
+    ff = frame_features(frame.colour, frame.depth, model)
+    out = {}
+    for m in ("proposed", "colour_only"):
+        cfg = preset(m) if particles is None else preset(m).with_(n_particles=particles)
+        rng = np.random.default_rng(seed)
+        out[f"{m}_ms"] = median_ms(
+            lambda c=cfg, r=rng: detect(frame, model, config=c, rng=r, features=ff), repeats)
+    return out
+
+
+def bench_track(frames, model, seed: int) -> dict:
+    """Mean time per frame of a tracking step of ours and of two OpenCV peers, ms."""
+    from experiments import peers, sweep
+
+    first = frames[0]
+    out = {}
+    trackers = {"proposed": sweep.ParticleFilterTracker(
+        "proposed", model, rng=np.random.default_rng(seed)),
+        "colour_only": sweep.ParticleFilterTracker(
+        "colour_only", model, rng=np.random.default_rng(seed)),
+        "mil": peers.available_peers(("mil",))[0]["mil"](), "camshift": peers.CamShiftPeer()}
+    for name, tr in trackers.items():
+        tr.init(first.frame, first.gt_box)
+        t = []
+        for sf in frames[1:]:
+            t0 = time.perf_counter()
+            tr.update(sf.frame)
+            t.append(time.perf_counter() - t0)
+        out[f"{name}_ms"] = 1e3 * float(np.median(t))
+    out["proposed_vs_mil"] = out["proposed_ms"] / out["mil_ms"]
+    out["proposed_vs_camshift"] = out["proposed_ms"] / out["camshift_ms"]
+    return out
+
+
+def bench_throughput(frame, model, seed: int, n_objects: int = 18) -> dict:
+    """Table-1 object queries per second on one core (n queries on one frame, both methods,
+    one precompute) -- what a scene costs a worker, reading the scene excluded."""
+    from detector.config import preset
+    from detector.detect import detect, frame_features
+
+    t0 = time.perf_counter()
+    ff = frame_features(frame.colour, frame.depth, model)
+    rng = np.random.default_rng(seed)
+    for m in ("proposed", "colour_only"):
+        for _ in range(n_objects):
+            detect(frame, model, config=preset(m), rng=rng, features=ff)
+    dt = time.perf_counter() - t0
+    q = 2 * n_objects
+    return {"queries": q, "seconds": dt, "queries_per_s": q / dt,
+            "full_protocol_s_two_workers": 300 * q / (q / dt) / 2}
+
+
+def bench_growth(frame, model, repeats: int, seed: int) -> dict:
+    """Detection (proposed) time against particle count and image size, ms."""
+    from detector.config import preset
+    from detector.detect import detect
+
+    rows_p = []
+    for n in PARTICLES:
+        cfg = preset("proposed").with_(n_particles=n)
+        rng = np.random.default_rng(seed)
+        rows_p.append({"particles": n, "ms": median_ms(
+            lambda c=cfg, r=rng: detect(frame, model, config=c, rng=r), max(2, repeats // 2))})
+    rows_s = []
+    for w, h in SIZES:
+        f = resize_frame(frame, w, h)
+        rng = np.random.default_rng(seed)
+        rows_s.append({"width": w, "height": h, "ms": median_ms(
+            lambda f=f, r=rng: detect(f, model, config=preset("proposed"), rng=r),
+            max(2, repeats // 2))})
+    return {"particles": rows_p, "image_size": rows_s}
+
+
+def soak(cfg: BenchConfig, model, frames: int) -> dict:
+    """Render and track ``frames`` frames (ours + MIL + CamShift); RSS at start and end."""
+    from experiments import sweep
+
+    sc = sweep.SweepConfig(object=cfg.object, frames=frames, seed=cfg.seed,
+                           trackers=("proposed", "mil", "camshift"))
+    trackers, _ = sweep.make_trackers(sc.trackers, model, seed=cfg.seed)
+    t0 = time.perf_counter()
+
+    class _Probe:  # the RSS once the first frame is done (renderers and models allocated)
+        start_mb: float | None = None
+
+        def update(self, n: int) -> None:
+            if self.start_mb is None:
+                self.start_mb = current_rss_mb()
+
+    probe = _Probe()
+    doc = sweep.track_frames(sweep.render_sequence(sc, sweep.stream_seed(cfg.seed, "soak")),
+                             trackers, progress=probe)
+    return {"frames": frames, "seconds": time.perf_counter() - t0,
+            "rss_start_mb": probe.start_mb, "rss_end_mb": current_rss_mb(),
+            "peak_rss_mb": peak_rss_mb(),
+            "success_rate": sweep.summarise(doc)["trackers"]["proposed"]["all"]["success_rate"]}
+
+
+def run_bench(cfg: BenchConfig, *, progress: Callable[[str], None] = print) -> dict:
+    """Every figure of the module docstring -> the bench document."""
+    from experiments import sweep
+    from sim.rig import SensorRig
+
+    rng = np.random.default_rng(cfg.seed)
+    rss0 = current_rss_mb()
+    sc = sweep.SweepConfig(object=cfg.object, frames=12, seed=cfg.seed, to="dark")
+    progress("rendering the bench frames")
+    world, lamps, _ = sweep.build_stage(cfg.object, quality=sc.quality)
+    lights, _ = sweep.lighting_schedule(lamps, "dark", 1, levels=[1.0])
+    frames = list(sweep.render_sequence(sc, rng, lightings=lights, n=12))
+    model = (sweep.load_model(cfg.db_path, cfg.object) if cfg.db_path
+             else build_model(frames[:10], cfg.object))
+    frame = frames[0].frame
+    doc: dict = {"machine": machine(), "object": cfg.object, "repeats": cfg.repeats,
+                 "model": {"views": model.n_views, "scales": model.n_scales,
+                           "parts": model.n_parts, "from": cfg.db_path or "rendered views"}}
+    progress("rig")
+    with SensorRig(world, world.rig) as rig:
+        doc["rig"] = bench_rig(world, rig, cfg.repeats, rng)
+    progress("features")
+    doc["features"] = bench_features(frame, model, cfg.repeats, rng)
+    progress("detection")
+    doc["detect"] = bench_detect(frame, model, cfg.repeats, cfg.seed)
+    progress("tracking")
+    doc["track"] = bench_track(frames, model, cfg.seed)
+    progress("Table-1 throughput")
+    doc["table1"] = bench_throughput(frame, model, cfg.seed)
+    progress("growth with particles and image size")
+    doc["growth"] = bench_growth(frame, model, cfg.repeats, cfg.seed)
+    if cfg.soak_frames > 0:
+        progress(f"soak: {cfg.soak_frames} frames")
+        doc["soak"] = soak(cfg, model, cfg.soak_frames)
+    doc["rss_mb"] = {"start": rss0, "end": current_rss_mb(), "peak": peak_rss_mb()}
+    return doc
+
+
+def table(doc: dict) -> str:
+    """The figures as a Markdown table (figure, ours, baseline, ratio)."""
+    from experiments.report import markdown_table
+
+    r, f, d, t, q = doc["rig"], doc["features"], doc["detect"], doc["track"], doc["table1"]
+    rows = [
+        ["rig frame (capture)", f"{r['capture_ms']:.1f} ms",
+         f"bare renders {r['bare_render_ms']:.1f} ms", f"{r['ratio']:.2f}x"],
+        ["feature precompute 640x480", f"{f['precompute_ms']:.1f} ms", "-", "-"],
+        [f"{f['windows']} windows' histograms", f"{f['batched_ms']:.1f} ms",
+         f"plain loop {f['loop_ms']:.1f} ms", f"{f['speedup']:.1f}x faster"],
+        ["detection query, proposed", f"{d['proposed_ms']:.1f} ms",
+         f"colour only {d['colour_only_ms']:.1f} ms",
+         f"{d['proposed_ms'] / d['colour_only_ms']:.2f}x"],
+        ["tracking step, proposed", f"{t['proposed_ms']:.2f} ms",
+         f"TrackerMIL {t['mil_ms']:.2f} ms / CamShift {t['camshift_ms']:.2f} ms",
+         f"{t['proposed_vs_mil']:.2f}x / {t['proposed_vs_camshift']:.1f}x"],
+        ["Table-1 queries per second (1 core)", f"{q['queries_per_s']:.1f}",
+         f"300 scenes x 36 queries on 2 workers: {q['full_protocol_s_two_workers']:.0f} s", "-"],
+    ]
+    rows += [[f"detection, {g['particles']} particles", f"{g['ms']:.1f} ms", "", ""]
+             for g in doc["growth"]["particles"]]
+    rows += [[f"detection, {g['width']}x{g['height']}", f"{g['ms']:.1f} ms", "", ""]
+             for g in doc["growth"]["image_size"]]
+    if "soak" in doc:
+        s = doc["soak"]
+        rows.append([f"soak {s['frames']} frames: RSS start -> end",
+                     f"{s['rss_start_mb']:.0f} -> {s['rss_end_mb']:.0f} MiB",
+                     f"peak {s['peak_rss_mb']:.0f} MiB, {s['seconds']:.0f} s", ""])
+    return markdown_table(["figure", "ours", "baseline", "ratio"], rows)
+
+
+def growth_png(path, doc: dict) -> None:
+    """Detection time against particles and against image size (two panels)."""
+    import io
+
+    import matplotlib.pyplot as plt
+
+    from experiments import plots  # noqa: F401  (Agg backend before pyplot)
+    from scenes.fileio import atomic_write_bytes
+
+    g = doc["growth"]
+    fig, (a, b) = plt.subplots(1, 2, figsize=(8.5, 3.6))
+    a.plot([x["particles"] for x in g["particles"]], [x["ms"] for x in g["particles"]], "o-")
+    a.set(xlabel="particles", ylabel="detection query, ms", title="against particle count")
+    px = [x["width"] * x["height"] / 1e6 for x in g["image_size"]]
+    b.plot(px, [x["ms"] for x in g["image_size"]], "o-", color="tab:red")
+    for x, row in zip(px, g["image_size"], strict=True):
+        b.annotate(f"{row['width']}x{row['height']}", (x, row["ms"]), fontsize=7)
+    b.set(xlabel="megapixels", ylabel="detection query, ms", title="against image size")
+    for ax in (a, b):
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    plt.close(fig)
+    atomic_write_bytes(path, buf.getvalue())

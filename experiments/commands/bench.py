@@ -1,0 +1,46 @@
+"""``pfmf bench --out FILE.json``: costs side by side (medians), growth, memory."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+HELP = ("benchmarks: rig frame vs bare renders, features batched vs a loop, detection, "
+        "tracking vs MIL/CamShift, Table-1 throughput, growth, memory soak")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--out", required=True, metavar="FILE.json", help="bench results")
+    parser.add_argument("--object", default="coffee_mug", help="target object of the frames")
+    parser.add_argument("--repeats", type=int, default=7, help="repeats per figure (default 7)")
+    parser.add_argument("--soak-frames", type=int, default=200,
+                        help="frames of the memory soak (default 200; 0 = none)")
+    parser.add_argument("--db", default=None, metavar="DB.npz",
+                        help="take the model from this database (default: built from renders)")
+
+
+def run(args: argparse.Namespace) -> int:
+    import sys
+
+    import sim.gl  # noqa: F401  (offscreen backend before MuJoCo)
+    from detector.errors import InputError
+    from experiments import bench
+    from scenes.fileio import atomic_write_json, atomic_write_text
+
+    if args.repeats < 1 or args.soak_frames < 0:
+        raise InputError("--repeats must be >= 1 and --soak-frames >= 0")
+    out = Path(args.out)
+    cfg = bench.BenchConfig(object=args.object, repeats=args.repeats,
+                            soak_frames=args.soak_frames, db_path=args.db, seed=args.seed)
+    doc = bench.run_bench(cfg, progress=lambda s: print(f"bench: {s}", file=sys.stderr,
+                                                        flush=True))
+    atomic_write_json(out, doc)
+    md = bench.table(doc)
+    atomic_write_text(out.with_suffix(".md"), md)
+    bench.growth_png(out.with_suffix(".png"), doc)
+    m = doc["machine"]
+    print(f"machine: {m['cpu']}, {m['cores']} cores, Python {m['python']}, numpy {m['numpy']}, "
+          f"OpenCV {m['opencv']}, MuJoCo {m['mujoco']}\n")
+    print(md)
+    print(f"wrote {out}, {out.with_suffix('.md')}, {out.with_suffix('.png')}")
+    return 0
