@@ -35,6 +35,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="comma-separated base viewpoints to draw from (default: all 20)")
     p.add_argument("--conditions", default=None,
                    help="comma-separated conditions to render (default: all three)")
+    p.add_argument("--sheets", metavar="DIR", default=None,
+                   help="also write contact sheets DIR/scenes_<condition>.png of the first "
+                        "12 scenes with their ground-truth boxes")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -185,6 +188,10 @@ def run(args: argparse.Namespace) -> int:
                     viewpoints=viewpoints, conditions=conditions)
     stats = _run_pending(pending, settings, args.workers, not args.no_progress)
     index = write_set_files(out, header, args.count, conditions)
+    if args.sheets:
+        for c in conditions:
+            write_contact_sheet(out, c, Path(args.sheets) / f"scenes_{c}.png",
+                                indices=range(min(12, args.count)))
     n = len(stats)
     if n:
         tot = {k: sum(s[k] for s in stats) for k in ("physics", "render", "write")}
@@ -251,3 +258,37 @@ def write_set_files(out: Path, header: dict, count: int, conditions: tuple[str, 
     atomic_write_json(out / "annotations.json", coco_export(coco_in, OBJECT_NAMES), indent=None)
     atomic_write_json(out / "index.json", index)
     return index
+
+
+def write_contact_sheet(out: Path, condition: str, path: Path, *, indices, columns: int = 4,
+                        tile: tuple[int, int] = (320, 240)) -> Path:
+    """A PNG grid of the colour images of ``indices`` in ``condition`` with each target's
+    ground-truth box (green; red when ``difficult``) and name."""
+    import cv2
+    import numpy as np
+
+    from scenes.fileio import atomic_write_png, read_json, read_png
+    from scenes.synthesis import scene_dir
+
+    tiles = []
+    for i in indices:
+        d = scene_dir(out, condition, i)
+        img = read_png(d / "colour.png", channels=3).copy()
+        gt = read_json(d / "gt.json", required=("objects",))
+        for o in gt["objects"]:
+            x, y, w, h = o["box"]
+            if w <= 0:
+                continue
+            col = (40, 40, 255) if o["difficult"] else (60, 255, 60)
+            cv2.rectangle(img, (x, y), (x + w - 1, y + h - 1), col, 2)
+            cv2.putText(img, o["name"], (x, max(12, y - 4)), cv2.FONT_HERSHEY_SIMPLEX, 0.5,
+                        col, 1, cv2.LINE_AA)
+        cv2.putText(img, f"{i:03d} {gt.get('viewpoint', '')}", (6, 18),
+                    cv2.FONT_HERSHEY_SIMPLEX, 0.55, (255, 255, 255), 1, cv2.LINE_AA)
+        tiles.append(cv2.resize(img, tile, interpolation=cv2.INTER_AREA))
+    if not tiles:
+        raise InputError(f"no scenes to put on a contact sheet in {out}/{condition}")
+    while len(tiles) % columns:
+        tiles.append(np.zeros_like(tiles[0]))
+    rows = [np.hstack(tiles[k:k + columns]) for k in range(0, len(tiles), columns)]
+    return atomic_write_png(path, np.vstack(rows))
