@@ -7,8 +7,11 @@
   threshold T, ``N_CCT`` = 834 rotation-invariant classes ordered by their smallest rotation's
   code.
 - Depth: histogram of depth (HOD), the learning-phase range ``hod`` and the detection-time
-  window version ``hod_window`` (depths from the window's minimum to that plus the object's
-  learned extent), with an optional trailing "beyond the range" bin.
+  window version ``hod_window`` (depths from the window's near end to that plus the
+  object's learned extent), with an optional trailing "beyond the range" bin. The near end
+  is a low quantile (2 %) of the window's valid depths rather than the paper's minimum:
+  rendered TOF frames put a few isolated samples well in front of the object, and the
+  minimum follows them (measured: one view's histogram fell 99.8 % into the beyond bin).
 
 Conventions for degenerate input (never NaN): a histogram over zero pixels (empty mask,
 all-NaN depth) is the all-zero vector. Its Bhattacharyya distance to any histogram is 1, the
@@ -48,6 +51,8 @@ DEFAULT_CCT_THRESHOLD = 6.0
 """Default CCT ternary threshold, 8-bit intensity units."""
 DEFAULT_N_DEPTH_BINS = 16
 """Default number of HOD bins inside the range (the beyond bin comes on top)."""
+DEFAULT_DEPTH_FLOOR_QUANTILE = 0.02
+"""Default quantile of a window's valid depths taken as its near end (0 = the minimum)."""
 _WEIGHT_QUANTUM = 256
 """CCT bilinear weights are multiples of 1 / _WEIGHT_QUANTUM."""
 
@@ -313,6 +318,21 @@ def depth_range(depth: np.ndarray, mask: np.ndarray | None = None) -> tuple[floa
     return z_bar, float(np.abs(z - z_bar).max())
 
 
+def floor_index(n_valid: np.ndarray | int, floor_quantile: float) -> np.ndarray | int:
+    """Index into the sorted valid depths of the window's floor: floor(q * n_valid)."""
+    return np.floor(floor_quantile * np.asarray(n_valid, np.float64)).astype(np.int64)
+
+
+def depth_floor(z_valid: np.ndarray, floor_quantile: float = DEFAULT_DEPTH_FLOOR_QUANTILE) -> float:
+    """The window's near end: the floor(q n)-th smallest of n valid depths (q = 0: the
+    minimum, the paper's rule), metres. A few flying or noisy TOF samples in front of the
+    object would otherwise move the whole range."""
+    z = np.sort(np.asarray(z_valid).ravel())
+    if z.size == 0:
+        raise InputError("no valid depth: the window's floor is undefined")
+    return float(z[int(floor_index(z.size, floor_quantile))])
+
+
 def hod_window(
     depth: np.ndarray,
     *,
@@ -320,13 +340,15 @@ def hod_window(
     n_bins: int = DEFAULT_N_DEPTH_BINS,
     mask: np.ndarray | None = None,
     beyond_bin: bool = True,
+    floor_quantile: float = DEFAULT_DEPTH_FLOOR_QUANTILE,
 ) -> np.ndarray:
     """(n_bins + 1,) (or (n_bins,) without ``beyond_bin``) float64 detection-time HOD.
 
-    Keeps depths in [z_min, z_min + extent_m], z_min the smallest valid depth of the
-    (masked) window, histograms them over that range; the trailing bin counts the valid
-    pixels beyond it (background), so a window of wall differs from an object before a wall.
-    Zeros if no valid pixel.
+    Keeps depths in [z_lo, z_lo + extent_m], z_lo the window's floor (``depth_floor``: the
+    q-quantile of its valid depths, q = ``floor_quantile``; 0 = the minimum), and
+    histograms them over that range; the trailing bin counts the valid pixels outside it
+    (background behind, the few outliers in front), so a window of wall differs from an
+    object before a wall. Zeros if no valid pixel.
     """
     depth = _check_depth(depth)
     n_bins = _check_bins(n_bins)
@@ -338,8 +360,14 @@ def hod_window(
     n_out = n_bins + (1 if beyond_bin else 0)
     if z.size == 0:
         return np.zeros(n_out)
-    counts = hod_counts(z, float(z.min()), float(extent_m), n_bins, beyond_bin=beyond_bin)
-    return _normalise(counts)
+    _check_quantile(floor_quantile)
+    lo = depth_floor(z, floor_quantile)
+    return _normalise(hod_counts(z, lo, float(extent_m), n_bins, beyond_bin=beyond_bin))
+
+
+def _check_quantile(q: float) -> None:
+    if not (np.isfinite(q) and 0.0 <= q < 0.5):
+        raise InputError(f"floor_quantile must be in [0, 0.5), got {q}")
 
 
 # ----------------------------------------------------------------------------- distance

@@ -5,9 +5,13 @@ P parts of a reference window, with the window's physical size and the learned d
 
 How a model is built from learning images (colour, depth, mask, K, capture distance):
 
-- Depth range (PAPER.md): per view z_bar = mean object depth, k = max |z - z_bar| over the
-  object's pixels (the mask eroded by one pixel, so that flying pixels on the silhouette do
-  not set k); the model's ``depth_extent_m`` is the largest 2k over the views.
+- Depth range (PAPER.md: z_bar = mean object depth, k = max |z - z_bar|), made robust,
+  because a registered TOF depth has flying pixels on silhouettes and background samples
+  seen through gaps between the object's samples: per view, the object's depths are those
+  of the mask eroded by one pixel within the object's largest image-plane size (mask box at
+  the median depth) of the median; z_bar is their mean and k the ``k_percentile``-th
+  percentile (default 99; 100 = the paper's maximum) of |z - z_bar|. The model's
+  ``depth_extent_m`` is the median 2k over the views.
 - Reference window: ``size_m`` is the median over views of the mask's bounding box in metres
   (pixels times the object's median depth over f). Each view's window is that physical size
   at the view's median object depth, centred on the mask's box: the same window a particle
@@ -20,9 +24,9 @@ How a model is built from learning images (colour, depth, mask, K, capture dista
 - Parts: part 0 is the whole window, then a gx x gy grid in row-major order.
 - Colour and texture histograms of a part count the object's pixels (mask) in it; depth
   histograms (``features.hod_window`` conventions, trailing beyond bin) bin the object's
-  depths from their minimum over ``depth_extent_m`` and count every other pixel of the part
-  (background) in the beyond bin, as a window on the object in front of a background reads
-  at detection time.
+  depths from their floor (a low quantile, ``depth_floor_quantile``) over
+  ``depth_extent_m`` and count every other pixel of the part (background) in the beyond
+  bin, as a window on the object in front of a background reads at detection time.
 """
 
 from __future__ import annotations
@@ -41,6 +45,7 @@ from detector.errors import FileFormatError, InputError
 from detector.features import (
     DEFAULT_CCT_RADIUS,
     DEFAULT_CCT_THRESHOLD,
+    DEFAULT_DEPTH_FLOOR_QUANTILE,
     DEFAULT_N_DEPTH_BINS,
     N_CCT,
     N_HS,
@@ -108,6 +113,9 @@ class ObjectModel:
     """CCT ternary threshold, 8-bit intensity units."""
     object_fraction: np.ndarray
     """(V, S, P) float32 fraction of each part's pixels that belong to the object."""
+    depth_floor_quantile: float = DEFAULT_DEPTH_FLOOR_QUANTILE
+    """Quantile of a window's valid depths taken as its near end (pass it to
+    ``window_histograms``; 0 = the paper's minimum), fraction."""
 
     def __post_init__(self) -> None:
         v, s, p = self.colour.shape[:3] if self.colour.ndim == 4 else (0, 0, 0)
@@ -191,7 +199,8 @@ def _as_image(view, i: int) -> LearningImage:
                          tuple(float(a) for a in np.broadcast_to(img.view_deg, (2,))))
 
 
-def _view_stats(img: LearningImage, i: int, min_pixels: int) -> _ViewStats:
+def _view_stats(img: LearningImage, i: int, min_pixels: int, k_percentile: float
+                ) -> _ViewStats:
     mask = img.mask
     n = int(mask.sum())
     if n < min_pixels:
@@ -202,12 +211,14 @@ def _view_stats(img: LearningImage, i: int, min_pixels: int) -> _ViewStats:
     z = z[np.isfinite(z)].astype(np.float64)
     if z.size < max(min_pixels // 4, 1):
         raise InputError(f"view {i}: only {z.size} valid depths on the object")
-    z_bar = z.mean()
     ys, xs = np.nonzero(mask)
     box = np.array([xs.min(), ys.min(), xs.max() - xs.min() + 1, ys.max() - ys.min() + 1])
     z_med = float(np.median(z))
     f = np.array([img.K[0, 0], img.K[1, 1]])
-    return _ViewStats(box, z_med, float(2 * np.abs(z - z_bar).max()), box[2:] * z_med / f)
+    size_m = box[2:] * z_med / f
+    inliers = z[np.abs(z - z_med) <= size_m.max()]
+    dev = np.abs(inliers - inliers.mean())
+    return _ViewStats(box, z_med, float(2 * np.percentile(dev, k_percentile)), size_m)
 
 
 def _resize(img: LearningImage, factor: float) -> LearningImage:
@@ -240,6 +251,8 @@ def build_object_model(
     cct_threshold: float = DEFAULT_CCT_THRESHOLD,
     rescale_factors: Iterable[float] = (1.0,),
     min_pixels: int = 50,
+    k_percentile: float = 99.0,
+    depth_floor_quantile: float = DEFAULT_DEPTH_FLOOR_QUANTILE,
 ) -> ObjectModel:
     """Build one object's model from its learning images (see the module docstring).
 
@@ -255,9 +268,11 @@ def build_object_model(
     if not factors or not all(0.05 <= f <= 1.0 for f in factors):
         raise InputError(f"rescale_factors must be in [0.05, 1], got {factors}")
     parts_unit = part_boxes_unit(parts)
-    stats = [_view_stats(img, i, min_pixels) for i, img in enumerate(imgs)]
+    if not 50.0 <= k_percentile <= 100.0:
+        raise InputError(f"k_percentile must be in [50, 100], got {k_percentile}")
+    stats = [_view_stats(img, i, min_pixels, k_percentile) for i, img in enumerate(imgs)]
     size_m = np.median(np.stack([s.size_m for s in stats]), axis=0)
-    extent = float(max(max(s.extent for s in stats), 1e-3))
+    extent = float(max(np.median([s.extent for s in stats]), 1e-3))
 
     groups: dict[float, list[int]] = {}
     for i, img in enumerate(imgs):
@@ -283,7 +298,7 @@ def build_object_model(
             xy0 = np.rint(centre - win_wh / 2).astype(np.int64)
             res = reference_histograms(
                 img.colour, img.depth_m, img.mask, np.r_[xy0, win_wh], parts_unit, extent,
-                int(n_depth_bins), cct_radius, cct_threshold, table,
+                int(n_depth_bins), cct_radius, cct_threshold, table, depth_floor_quantile,
             )
             for arr, r in zip(hists, res[:3], strict=True):
                 arr[v, s] = r
@@ -307,6 +322,7 @@ def build_object_model(
         cct_radius=float(cct_radius),
         cct_threshold=float(cct_threshold),
         object_fraction=frac.astype(np.float32),
+        depth_floor_quantile=float(depth_floor_quantile),
     )
 
 
@@ -316,7 +332,7 @@ _ARRAYS = {  # field -> (dtype kind, ndim) as stored
     "scale_distance_m": ("f", 1), "parts_unit": ("f", 2), "colour": ("f", 4),
     "texture": ("f", 4), "depth": ("f", 4), "object_fraction": ("f", 3),
     "depth_extent_m": ("f", 0), "n_depth_bins": ("i", 0), "parts_grid": ("i", 1),
-    "cct_radius": ("f", 0), "cct_threshold": ("f", 0),
+    "cct_radius": ("f", 0), "cct_threshold": ("f", 0), "depth_floor_quantile": ("f", 0),
 }
 
 
@@ -386,7 +402,7 @@ def load_database(path: str | Path) -> dict[str, ObjectModel]:
                     raise FileFormatError(path, f"expected a {ndim}-D {'float' if kind == 'f' else 'integer'} "
                                           f"array, got {arr.ndim}-D {arr.dtype}", field=key)
                 kw[field] = arr
-            for field in ("depth_extent_m", "cct_radius", "cct_threshold"):
+            for field in ("depth_extent_m", "cct_radius", "cct_threshold", "depth_floor_quantile"):
                 kw[field] = float(kw[field])
             kw["n_depth_bins"] = int(kw["n_depth_bins"])
             kw["parts_grid"] = tuple(int(g) for g in kw["parts_grid"])

@@ -23,13 +23,17 @@ from detector.errors import InputError
 from detector.features import (
     DEFAULT_CCT_RADIUS,
     DEFAULT_CCT_THRESHOLD,
+    DEFAULT_DEPTH_FLOOR_QUANTILE,
     DEFAULT_N_DEPTH_BINS,
     N_CCT,
     N_HS,
     _check_bgr,
     _check_depth,
+    _check_quantile,
     cct_class_table,
     cct_codes,
+    depth_floor,
+    floor_index,
     hod_bin_index,
     hod_counts,
     hs_bin_index,
@@ -179,6 +183,7 @@ def window_histograms(
     stride: int | None = None,
     min_samples: int = DEFAULT_MIN_SAMPLES,
     beyond_bin: bool = True,
+    floor_quantile: float = DEFAULT_DEPTH_FLOOR_QUANTILE,
 ) -> WindowHistograms:
     """Colour, texture and depth histograms of N windows (x, y, w, h) at once.
 
@@ -186,8 +191,9 @@ def window_histograms(
     ceil(sqrt(min_samples)), with an even stride of w / G pixels (every pixel of a side
     shorter than G; see ``grid_samples``). An int samples every ``stride``-th pixel in x
     and y from the window's corner (1 = every pixel). The depth histogram of a window keeps
-    its valid depths in [min, min + depth_extent_m] (``features.hod_window``), with the
-    trailing beyond-the-range bin when ``beyond_bin``.
+    its valid depths in [floor, floor + depth_extent_m], the floor being the
+    ``floor_quantile`` quantile of its valid samples (``features.hod_window``), with the
+    trailing outside-the-range bin when ``beyond_bin``.
     """
     if not (np.isfinite(depth_extent_m) and depth_extent_m > 0):
         raise InputError(f"depth_extent_m must be positive and finite, got {depth_extent_m}")
@@ -195,6 +201,7 @@ def window_histograms(
         raise InputError(f"n_depth_bins must be an integer in [1, 1024], got {n_depth_bins}")
     if min_samples < 1:
         raise InputError(f"min_samples must be >= 1, got {min_samples}")
+    _check_quantile(floor_quantile)
     n_depth_bins = int(n_depth_bins)
     n_cols = n_depth_bins + (1 if beyond_bin else 0)
     boxes = clip_boxes(boxes_xywh, ff.shape)
@@ -213,8 +220,11 @@ def window_histograms(
         z = ff.depth_m.ravel()[flat]
         if ok is not None:
             z = np.where(ok, z, np.float32(np.nan))
-        with np.errstate(invalid="ignore"):
-            zmin = np.fmin.reduce(z, axis=1) if n else np.zeros(0, np.float32)  # NaN-skipping
+        zs = np.sort(z, axis=1)  # NaN sort last
+        n_valid = np.count_nonzero(np.isfinite(z), axis=1)
+        k = np.minimum(floor_index(n_valid, floor_quantile), grid * grid - 1)
+        zmin = np.take_along_axis(zs, k[:, None], axis=1)[:, 0] if n else np.zeros(0)
+        zmin = np.where(n_valid > 0, zmin, np.inf)
         strides = np.maximum(boxes[:, 2:].max(axis=1) / grid, 1.0)
     else:
         if int(stride) != stride or stride < 1:
@@ -222,7 +232,7 @@ def window_histograms(
         flat, counts = strided_samples(boxes, int(stride), width)
         win = np.repeat(np.arange(n, dtype=np.int64), counts)
         z = ff.depth_m.ravel()[flat]
-        zmin = _segment_min(z, counts)
+        zmin = _segment_floor(z, win, counts, floor_quantile)
         strides = np.full(n, float(stride))
     depth_valid = np.isfinite(zmin)
     zlo = np.where(depth_valid, zmin, 0.0)
@@ -245,14 +255,19 @@ def window_histograms(
     )
 
 
-def _segment_min(z: np.ndarray, counts: np.ndarray) -> np.ndarray:
-    """(N,) float32 smallest finite value of each consecutive segment of z; inf if none."""
-    zi = np.where(np.isfinite(z), z, np.float32(np.inf))
-    zmin = np.full(len(counts), np.inf, np.float32)
-    nonempty = counts > 0
-    if zi.size:
-        zmin[nonempty] = np.minimum.reduceat(zi, (np.cumsum(counts) - counts)[nonempty])
-    return zmin
+def _segment_floor(z: np.ndarray, win: np.ndarray, counts: np.ndarray, q: float
+                   ) -> np.ndarray:
+    """(N,) floor (``features.depth_floor``) of each consecutive segment of z; inf if none."""
+    valid = np.isfinite(z)
+    zv, wv = z[valid], win[valid]
+    order = np.lexsort((zv, wv))
+    zs = zv[order]
+    n_valid = np.bincount(wv, minlength=len(counts))
+    starts = np.cumsum(n_valid) - n_valid
+    out = np.full(len(counts), np.inf)
+    has = n_valid > 0
+    out[has] = zs[starts[has] + floor_index(n_valid[has], q)]
+    return out
 
 
 def _row_normalise(counts: np.ndarray, totals: np.ndarray | None = None) -> np.ndarray:
@@ -291,14 +306,15 @@ def part_pixel_boxes(window_wh: tuple[int, int], parts_unit: np.ndarray) -> np.n
 def reference_histograms(
     colour: np.ndarray, depth: np.ndarray, mask: np.ndarray, window: np.ndarray,
     parts_unit: np.ndarray, extent: float, n_bins: int, radius: float, threshold: float,
-    table: np.ndarray,
+    table: np.ndarray, floor_quantile: float = DEFAULT_DEPTH_FLOOR_QUANTILE,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Learning-side histograms of one reference window and its parts.
 
     colour (H, W, 3) uint8, depth (H, W) metres, mask (H, W) bool object pixels, ``window``
     (x, y, w, h) pixels (may overhang the image), ``parts_unit`` (P, 4). Colour and texture
-    count the object's pixels of each part; depth bins the object's depths from their
-    minimum over ``extent`` and counts every other pixel of the part in the beyond bin.
+    count the object's pixels of each part; depth bins the object's depths from their floor
+    (``features.depth_floor``) over ``extent`` and counts every other pixel of the part,
+    and the object's depths outside the range, in the beyond bin.
     The CCT is computed on a crop with a margin, so the window sees true neighbours.
     Returns (P, 320), (P, 834), (P, n_bins + 1) float64 normalised (zero rows when a part
     has no object pixel) and the object fraction (P,) of each part.
@@ -330,7 +346,8 @@ def reference_histograms(
         z = depth[sl][mk]
         z = z[np.isfinite(z)]
         if z.size:
-            out_d[p] = hod_counts(z, float(z.min()), extent, n_bins, beyond_bin=True)
+            lo = depth_floor(z, floor_quantile)
+            out_d[p] = hod_counts(z, lo, extent, n_bins, beyond_bin=True)
             out_d[p, n_bins] += (~mk).sum()
     norm = [a / np.maximum(a.sum(axis=1, keepdims=True), 1e-300) for a in (out_c, out_t, out_d)]
     return norm[0], norm[1], norm[2], frac

@@ -201,15 +201,29 @@ def test_hod_equals_brute_force_binning():
 def test_hod_window_beyond_bin_separates_wall_from_object_before_wall():
     z, mask = _object_depth(1.0)
     wall = np.full_like(z, 1.7)
-    h_obj = F.hod_window(z, extent_m=0.1, n_bins=8)
+    h_obj = F.hod_window(z, extent_m=0.1, n_bins=8, floor_quantile=0.0)
     h_wall = F.hod_window(wall, extent_m=0.1, n_bins=8)
     assert h_obj.shape == (9,)
     valid = np.isfinite(z)
     assert h_obj[8] == pytest.approx((valid & ~mask).sum() / valid.sum())
     assert h_wall[8] == 0 and h_wall[0] == 1
     assert F.bhattacharyya(h_obj, h_wall) > 0.5
-    without = F.hod_window(z, extent_m=0.1, n_bins=8, beyond_bin=False)
+    without = F.hod_window(z, extent_m=0.1, n_bins=8, beyond_bin=False, floor_quantile=0.0)
     np.testing.assert_allclose(without, h_obj[:8] / h_obj[:8].sum())
+
+
+def test_hod_window_floor_ignores_a_few_samples_in_front():
+    z, mask = _object_depth(1.0)
+    ref = F.hod_window(z, extent_m=0.1, n_bins=8)
+    spiky = z.copy()
+    spiky[20, 20:23] = 0.5  # three flying samples 0.4 m in front of the object
+    got = F.hod_window(spiky, extent_m=0.1, n_bins=8)
+    assert F.bhattacharyya(got, ref) < 0.05
+    naive = F.hod_window(spiky, extent_m=0.1, n_bins=8, floor_quantile=0.0)
+    assert naive[-1] > 0.99  # the minimum follows the spike: all but 3 samples "beyond"
+    valid = np.sort(z[np.isfinite(z)])
+    assert F.depth_floor(valid, 0.0) == valid[0]
+    assert F.depth_floor(valid, 0.02) == valid[int(0.02 * valid.size)]
 
 
 # ----------------------------------------------------------------------------- distance
@@ -270,6 +284,7 @@ def test_degenerate_inputs_give_zero_histograms_never_nan():
         lambda: F.hod(np.zeros((4, 4), np.float32), z_min=1, z_max=1),
         lambda: F.hod_window(np.zeros((4, 4), np.float32), extent_m=0.0),
         lambda: F.hod_window(np.zeros((4, 4), np.float32), extent_m=0.1, n_bins=0),
+        lambda: F.hod_window(np.zeros((4, 4), np.float32), extent_m=0.1, floor_quantile=0.7),
         lambda: F.bhattacharyya(np.ones(3), np.ones(4)),
         lambda: F.bhattacharyya(-np.ones(3), np.ones(3)),
         lambda: F.bhattacharyya_matrix(np.ones((2, 3)), np.ones((2, 4))),

@@ -106,9 +106,10 @@ def test_part_zero_equals_one_image_features_on_the_window(models):
     z = img.depth_m[sel]
     z = z[np.isfinite(z)].astype(np.float64)
     counts = np.zeros(m.n_depth_bins + 1)
-    for v in z:  # brute force: object depths from their minimum, the rest beyond
-        rel = (v - z.min()) * (m.n_depth_bins / m.depth_extent_m)
-        counts[min(int(rel), m.n_depth_bins - 1) if rel <= m.n_depth_bins else -1] += 1
+    lo = np.sort(z)[int(m.depth_floor_quantile * z.size)]
+    for v in z:  # brute force: object depths from their floor, the rest beyond
+        rel = (v - lo) * (m.n_depth_bins / m.depth_extent_m)
+        counts[min(int(rel), m.n_depth_bins - 1) if 0 <= rel <= m.n_depth_bins else -1] += 1
     counts[-1] += (win & ~img.mask).sum()
     np.testing.assert_allclose(m.depth[0, 0, 0], counts / counts.sum(), atol=1e-6)
 

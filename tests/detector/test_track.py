@@ -1,0 +1,130 @@
+"""The tracker on synthetic sequences: following, adapting weights, lost and re-found."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from test_detect import SIZES_M, K, iou, make_frame  # noqa: F401  (the synthetic frames)
+from test_detect import models as models  # noqa: F401  (module fixture)
+
+from detector.config import preset
+from detector.detect import Detection
+from detector.errors import InputError
+from detector.track import Tracker, init_state, track_step
+
+
+def sequence(seed, n, *, start=(200, 220), step=(6, 2), z=1.1, absent=(), dark=()):
+    rng = np.random.default_rng(seed)
+    frames, boxes = [], []
+    for i in range(n):
+        cx, cy = start[0] + step[0] * i, start[1] + step[1] * i
+        pl = [] if i in absent else [("stripes", cx, cy, z)]
+        fr, b, _ = make_frame(rng, pl, dark=i in dark)
+        frames.append(fr)
+        boxes.append(b[0][1] if b else None)
+    return frames, boxes
+
+
+def first_box(seed=0):
+    return make_frame(np.random.default_rng(seed), [("stripes", 200, 220, 1.1)])[1][0][1]
+
+
+@pytest.mark.parametrize("method", ["proposed", "colour_only"])
+def test_follows_a_moving_object(models, method):
+    frames, boxes = sequence(1, 12)
+    tr = Tracker(models["stripes"], boxes[0], config=preset(method),
+                 rng=np.random.default_rng(0), width=640, height=480)
+    for fr, box in zip(frames, boxes, strict=True):
+        r = tr.step(fr)
+        assert not r.lost and iou(r.box_xywh, box) >= 0.5, (r.frame_index, r.box_xywh, box)
+    assert len(tr.history) == 12
+
+
+def test_weights_follow_the_light(models):
+    frames, boxes = sequence(2, 10, step=(2, 0), dark=range(5, 10))
+    tr = Tracker(models["stripes"], boxes[0], config=preset("proposed"),
+                 rng=np.random.default_rng(0), width=640, height=480)
+    res = [tr.step(f) for f in frames]
+    light = np.mean([r.weights["colour"] for r in res[1:5]])
+    dark = np.mean([r.weights["colour"] for r in res[6:]])
+    assert light >= 0.8 and dark < 0.5 * light
+    assert all(r.weights["depth"] >= 0.8 for r in res)
+    assert all(iou(r.box_xywh, b) >= 0.5 for r, b in zip(res, boxes, strict=True))
+
+
+def test_lost_then_refound(models):
+    cfg = preset("proposed")
+    frames, boxes = sequence(3, 12, step=(0, 0), absent=range(3, 8))
+    tr = Tracker(models["stripes"], boxes[0], config=cfg, rng=np.random.default_rng(0),
+                 width=640, height=480)
+    res = [tr.step(f) for f in frames]
+    assert not any(r.lost for r in res[:3])
+    assert res[3 + cfg.lost_after - 1].lost and res[7].lost
+    assert res[7].box_xywh is None
+    refound = [r.frame_index for r in res if r.refound]
+    assert refound == [8]
+    assert not res[8].lost and iou(res[8].box_xywh, boxes[8]) >= 0.5
+    assert iou(res[11].box_xywh, boxes[11]) >= 0.5
+
+
+def test_same_seed_same_track(models):
+    frames, boxes = sequence(4, 6)
+
+    def run(seed):
+        tr = Tracker(models["stripes"], boxes[0], config=preset("proposed"),
+                     rng=np.random.default_rng(seed), width=640, height=480)
+        return [tr.step(f) for f in frames]
+
+    a, b = run(5), run(5)
+    assert [r.box_xywh for r in a] == [r.box_xywh for r in b]
+    for ra, rb in zip(a, b, strict=True):
+        np.testing.assert_array_equal(ra.particles_xy, rb.particles_xy)
+
+
+def test_pure_step_matches_the_class(models):
+    frames, boxes = sequence(5, 3)
+    cfg = preset("proposed")
+    tr = Tracker(models["stripes"], boxes[0], config=cfg, rng=np.random.default_rng(9),
+                 width=640, height=480)
+    rng = np.random.default_rng(9)
+    state = init_state(boxes[0], config=cfg, rng=rng, width=640, height=480)
+    for f in frames:
+        state, r = track_step(state, f, models["stripes"], config=cfg, rng=rng)
+        assert tr.step(f).box_xywh == r.box_xywh
+
+
+def test_initialised_from_a_detection(models):
+    box = first_box()
+    det = Detection(object="stripes", box_xywh=box, score=0.9)
+    cfg = preset("proposed")
+    s = init_state(det, config=cfg, rng=np.random.default_rng(0), width=640, height=480)
+    assert s.box_xywh == box and s.particles_xy.shape == (cfg.tracker_particles, 2)
+    centre = np.array(box[:2]) + np.array(box[2:]) / 2
+    assert np.linalg.norm(s.particles_xy.mean(axis=0) - centre) < 5
+
+
+class StepRecorder:
+    def __init__(self):
+        self.steps = []
+
+    def on_track_step(self, **kw):
+        self.steps.append(kw)
+
+
+def test_observer_sees_every_step(models):
+    frames, boxes = sequence(6, 4)
+    obs = StepRecorder()
+    tr = Tracker(models["stripes"], boxes[0], config=preset("proposed"),
+                 rng=np.random.default_rng(0), width=640, height=480, observer=obs)
+    res = [tr.step(f) for f in frames]
+    assert [s["frame_index"] for s in obs.steps] == [0, 1, 2, 3]
+    assert [s["box_xywh"] for s in obs.steps] == [r.box_xywh for r in res]
+    assert obs.steps[0]["particles_xy"].shape == (preset("proposed").tracker_particles, 2)
+
+
+@pytest.mark.parametrize("box", [(10, 10, 0, 20), (10, 10, 20, -1), (900, 10, 20, 20),
+                                 (np.nan, 1, 2, 3), (1, 2, 3)])
+def test_bad_initial_box(box):
+    with pytest.raises(InputError, match="box"):
+        init_state(box, config=preset("proposed"), rng=np.random.default_rng(0), width=640,
+                   height=480)
