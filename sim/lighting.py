@@ -197,3 +197,39 @@ def light_level(lighting: Lighting, *, reference: Lighting) -> float:
     if ref <= 0:
         raise InputError("reference lighting is black; light_level needs a lit reference")
     return _luma_total(lighting) / ref
+
+
+def current(model: mujoco.MjModel, *, name: str = "custom") -> Lighting:
+    """The Lighting a compiled model is set to now (inverse of ``apply``)."""
+    lamps = []
+    for i in range(model.nlight):
+        c = np.asarray(model.light_diffuse[i], dtype=np.float64) * float(model.light_active[i])
+        peak = float(c.max())
+        rgb = tuple(float(v) for v in (c / peak if peak > 0 else np.ones(3)))
+        lamps.append(LampSetting(model.light(i).name, peak, rgb))
+    hl = model.vis.headlight
+    on = float(hl.active)
+    return Lighting(lamps=tuple(lamps),
+                    ambient=tuple(float(v) * on for v in hl.ambient),
+                    headlight=tuple(float(v) * on for v in hl.diffuse), name=name)
+
+
+def peak_level(model: mujoco.MjModel) -> float:
+    """Largest colour channel of any light source of the model now (lamps and headlight)."""
+    act = model.light_active.astype(bool)
+    lamp = float((model.light_diffuse[act] + model.light_ambient[act]).max()) if act.any() else 0.0
+    hl = model.vis.headlight
+    head = float(max(np.max(hl.ambient), np.max(hl.diffuse))) if hl.active else 0.0
+    return max(lamp, head)
+
+
+def scale_model_lights(model: mujoco.MjModel, factor: float) -> None:
+    """Multiply every source of the model by ``factor`` in place (the renderer is linear in
+    them, so a render of a dim room can be made at full precision and scaled back)."""
+    model.light_diffuse[:] *= factor
+    model.light_ambient[:] *= factor
+    model.light_specular[:] *= factor
+    hl = model.vis.headlight
+    hl.ambient[:] = hl.ambient * factor
+    hl.diffuse[:] = hl.diffuse * factor
+    hl.specular[:] = hl.specular * factor

@@ -12,7 +12,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from detector.errors import UnknownNameError
+from detector.errors import InputError, UnknownNameError
+from sim import lighting, noise, registration
+from sim.frame import CameraInfo, Frame
 
 #: the rig's MuJoCo camera names, in render order
 CAMERA_NAMES: tuple[str, ...] = ("ccd_left", "ccd_right", "tof")
@@ -56,8 +58,9 @@ class CcdConfig:
     """Image width, pixels."""
     height: int = 480
     """Image height, pixels."""
-    hfov_deg: float = 60.0
-    """Horizontal field of view, degrees (square pixels, centred principal point)."""
+    hfov_deg: float = 40.0
+    """Horizontal field of view, degrees (square pixels, centred principal point); a little
+    narrower than the TOF's so that registered depth covers the image beyond ~1.4 m."""
     full_well_e: float = 6000.0
     """Electrons at the brightest linear level (saturation) at gain 1, electrons."""
     exposure: float = 1.0
@@ -93,7 +96,10 @@ def pinhole_K(width: int, height: int, hfov_deg: float, vfov_deg: float | None =
     gives square pixels."""
     fx = (width / 2.0) / math.tan(math.radians(hfov_deg) / 2.0)
     fy = fx if vfov_deg is None else (height / 2.0) / math.tan(math.radians(vfov_deg) / 2.0)
-    return np.array([[fx, 0.0, width / 2.0], [0.0, fy, height / 2.0], [0.0, 0.0, 1.0]])
+    # OpenCV convention: pixel centres at integer coordinates, so the image centre is at
+    # (W - 1) / 2, (H - 1) / 2
+    cx, cy = (width - 1) / 2.0, (height - 1) / 2.0
+    return np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
 
 
 def camera_K(config: RigConfig, name: str) -> np.ndarray:
@@ -126,3 +132,190 @@ def T_rig_cam(config: RigConfig, name: str) -> np.ndarray:
     sign = -1.0 if name == "ccd_left" else 1.0
     T[:3, 3] = (sign * config.baseline_m / 2.0, *config.ccd_offset_m)
     return T
+
+
+
+
+@dataclass(frozen=True, eq=False)
+class IdealCapture:
+    """Noise-free renders of the rig at one instant (the input of the sensor models)."""
+
+    raw_left: np.ndarray
+    """(H, W, 3) uint8 BGR render of the left CCD under the lights times ``boost``."""
+    raw_right: np.ndarray
+    """(H, W, 3) uint8 BGR render of the right CCD under the lights times ``boost``."""
+    boost: float
+    """Factor the lights were raised by for the colour renders (>= 1; dim rooms)."""
+    tof_depth: np.ndarray
+    """(h, w) float32 true planar depth at the TOF, metres; NaN where no surface."""
+    tof_nir_albedo: np.ndarray
+    """(h, w) float32 near-infrared albedo of the surface seen by each TOF pixel."""
+    segmentation: np.ndarray
+    """(H, W) int32 instance id seen by each left-CCD pixel (0 = room / nothing)."""
+
+    def radiance(self, camera: str, ccd: CcdConfig) -> np.ndarray:
+        """(H, W, 3) float32 linear BGR radiance of the true lighting at ``camera``."""
+        raw = {"ccd_left": self.raw_left, "ccd_right": self.raw_right}
+        if camera not in raw:
+            raise UnknownNameError("colour camera", camera, raw)
+        return noise.ccd_radiance(raw[camera], boost=self.boost,
+                                  table=noise.linearise_table(ccd.gamma), gamma=ccd.gamma)
+
+
+class SensorRig:
+    """Renders a World through the TOF + twin-CCD rig; ``capture`` gives Frames.
+
+    Holds two offscreen renderers (CCD and TOF size); ``close()`` frees them. The rig's
+    cameras follow ``world.set_rig_pose``; lighting is whatever the world's model is set
+    to (``sim.lighting.apply``).
+    """
+
+    def __init__(self, world, config: RigConfig | None = None):
+        import mujoco
+
+        config = world.rig if config is None else config
+        if config != world.rig:
+            raise InputError("the SensorRig config differs from the one the world's cameras "
+                             "were compiled with; build the world with this RigConfig")
+        self.world = world
+        self.config = config
+        m = world.model
+        self._ccd = mujoco.Renderer(m, config.ccd.height, config.ccd.width)
+        self._tof = mujoco.Renderer(m, config.tof.height, config.tof.width)
+        self._geom_type = int(mujoco.mjtObj.mjOBJ_GEOM)
+        self.K = {n: camera_K(config, n) for n in CAMERA_NAMES}
+        self._rays = noise.ray_norms(self.K["tof"], config.tof.width, config.tof.height)
+        self._normal_table = noise.normal_table()
+        self._lin_table = noise.linearise_table(config.ccd.gamma)
+        self._enc_table = noise.encode_table(config.ccd)
+        self._normal = lighting.preset("normal", world.desc.lamps)
+
+    # --- lifetime ---
+    def close(self) -> None:
+        """Free the renderers (idempotent)."""
+        for r in (self._ccd, self._tof):
+            r.close()
+
+    def __enter__(self) -> SensorRig:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # --- geometry ---
+    def T_cam_tof(self, name: str) -> np.ndarray:
+        """(4, 4) transform from the TOF frame to camera ``name`` (the rig calibration)."""
+        return np.linalg.inv(T_rig_cam(self.config, name))
+
+    def camera_info(self, name: str) -> CameraInfo:
+        """Intrinsics, size and current world pose of camera ``name``."""
+        w, h = camera_size(self.config, name)
+        return CameraInfo(name=name, K=self.K[name].copy(), width=w, height=h,
+                          T_world_cam=self.world.T_world_cam(name))
+
+    # --- ideal renders ---
+    def _segment(self, renderer) -> np.ndarray:
+        renderer.enable_segmentation_rendering()
+        try:
+            seg = renderer.render()
+        finally:
+            renderer.disable_segmentation_rendering()
+        ids = seg[:, :, 0]
+        return np.where((seg[:, :, 1] == self._geom_type) & (ids >= 0), ids, -1)
+
+    def _depth(self, renderer) -> np.ndarray:
+        renderer.enable_depth_rendering()
+        try:
+            d = renderer.render()
+        finally:
+            renderer.disable_depth_rendering()
+        zfar = self.world.model.vis.map.zfar * self.world.model.stat.extent
+        return np.where(d < 0.999 * zfar, d, np.nan).astype(np.float32)
+
+    def render_depth(self, camera: str) -> np.ndarray:
+        """(H, W) float32 true planar depth of any rig camera (NaN: nothing), for checks."""
+        if camera not in CAMERA_NAMES:
+            raise UnknownNameError("camera", camera, CAMERA_NAMES)
+        r = self._tof if camera == "tof" else self._ccd
+        r.update_scene(self.world.data, camera=camera)
+        return self._depth(r)
+
+    def render_ideal(self) -> IdealCapture:
+        """The noise-free renders the sensor models start from."""
+        m, data = self.world.model, self.world.data
+        peak = lighting.peak_level(m)
+        # render dim rooms with the lights raised, scale back in the camera model: the
+        # renderer is linear in the lights, and 8 bits would not resolve a dark room
+        boost = float(np.clip(0.5 / peak, 1.0, 256.0)) if peak > 0 else 1.0
+        if boost != 1.0:
+            lighting.scale_model_lights(m, boost)
+        try:
+            self._ccd.update_scene(data, camera="ccd_left")
+            left = self._ccd.render()[:, :, ::-1]
+            g = self._segment(self._ccd)
+            self._ccd.update_scene(data, camera="ccd_right")
+            right = self._ccd.render()[:, :, ::-1]
+        finally:
+            if boost != 1.0:
+                lighting.scale_model_lights(m, 1.0 / boost)
+        seg = self.world.geom_instance[np.maximum(g, 0)]
+        seg[g < 0] = 0
+        self._tof.update_scene(data, camera="tof")
+        tof_depth = self._depth(self._tof)
+        tg = self._segment(self._tof)
+        alb = self.world.geom_nir_albedo[np.maximum(tg, 0)]
+        alb[tg < 0] = 0.0
+        return IdealCapture(raw_left=left, raw_right=right, boost=boost, tof_depth=tof_depth,
+                            tof_nir_albedo=alb, segmentation=seg.astype(np.int32))
+
+    # --- sensor models ---
+    def sense(self, ideal: IdealCapture, *, rng: np.random.Generator, time: float = 0.0
+              ) -> Frame:
+        """Apply the TOF and CCD models to ``ideal`` (no noise when ``config.noise`` is
+        False; draws in order TOF, left CCD, right CCD) and register the depth."""
+        cfg = self.config
+        Kt = self.K["tof"]
+        d_true = ideal.tof_depth
+        d_fill = np.where(np.isfinite(d_true), d_true, np.float32(2.0 * cfg.tof.max_range_m))
+        cos_inc = noise.cos_incidence(d_fill, Kt)
+        amp = noise.tof_amplitude(d_true, ideal.tof_nir_albedo, cos_inc, self._rays)
+        table = noise.ccd_table(cfg.ccd, boost=ideal.boost, lin_table=self._lin_table,
+                                enc=self._enc_table, noise=cfg.noise)
+        if cfg.noise:
+            tof = noise.tof_noise(rng, d_true, amp, self._rays, cfg.tof, table=self._normal_table)
+            left = noise.ccd_noise(rng, ideal.raw_left, table)
+            right = noise.ccd_noise(rng, ideal.raw_right, table)
+        else:
+            tof = noise.tof_kernel(d_true, amp, self._rays, cfg.tof, z=None, u_fly=None,
+                                   mix=None)
+            left = noise.ccd_apply(ideal.raw_left, table, None)
+            right = noise.ccd_apply(ideal.raw_right, table, None)
+        size = (cfg.ccd.width, cfg.ccd.height)
+        jump = cfg.tof.flying_jump_m
+        T_l, T_r = self.T_cam_tof("ccd_left"), self.T_cam_tof("ccd_right")
+        depth, zb_left = registration.register(tof, Kt, self.K["ccd_left"], T_l, size,
+                                               jump_m=jump)
+        # the right CCD only colours what the left cannot see: a quarter-size z-buffer
+        K_r4 = registration.scaled_K(self.K["ccd_right"], 0.25)
+        size4 = (cfg.ccd.width // 4, cfg.ccd.height // 4)
+        _, zb_right = registration.register(tof, Kt, K_r4, T_r, size4, upsample=1,
+                                            jump_m=jump, fill=False)
+        ok = np.isfinite(tof)
+        pts = noise.backproject(np.where(ok, tof, 0.0), Kt)[ok]
+        colours, source = registration.colour_points(pts, views=[
+            (T_l, self.K["ccd_left"], left, self.K["ccd_left"], zb_left),
+            (T_r, self.K["ccd_right"], right, K_r4, zb_right)])
+        current = lighting.current(self.world.model)
+        return Frame(
+            colour=left, colour_right=right, depth=depth, tof_depth=tof,
+            K=self.K["ccd_left"].copy(),
+            cameras={n: self.camera_info(n) for n in CAMERA_NAMES},
+            segmentation=ideal.segmentation, points_tof=pts, points_colour=colours,
+            points_source=source, tof_amplitude=amp, instances=dict(self.world.instances),
+            lighting=current.to_dict(),
+            light_level=lighting.light_level(current, reference=self._normal),
+            time=float(time))
+
+    def capture(self, rng: np.random.Generator, *, time: float = 0.0) -> Frame:
+        """One Frame of the world as it is now (pose, lighting, objects)."""
+        return self.sense(self.render_ideal(), rng=rng, time=time)

@@ -289,7 +289,8 @@ def _add_camera(spec: mujoco.MjSpec, rig: RigConfig, name: str) -> None:
     cam.resolution = [w, h]
     cam.sensor_size = [w * _PIXEL_PITCH_M, h * _PIXEL_PITCH_M]
     cam.focal_pixel = [float(K[0, 0]), float(K[1, 1])]
-    cam.principal_pixel = [float(K[0, 2] - w / 2.0), float(K[1, 2] - h / 2.0)]
+    # MuJoCo's principal point offset is from the image centre, (W - 1) / 2 in OpenCV pixels
+    cam.principal_pixel = [float(K[0, 2] - (w - 1) / 2.0), float(K[1, 2] - (h - 1) / 2.0)]
 
 
 def build_world(desc: WorldDesc, *, rig: RigConfig, T_world_rig: np.ndarray,

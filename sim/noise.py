@@ -1,0 +1,220 @@
+"""Sensor models of the rig, apart from rendering: the CCD camera (linearise, exposure and
+gain, photon shot noise, read noise, 8-bit quantisation) and the TOF camera (amplitude from
+distance, near-infrared albedo and incidence angle; depth noise that grows as the amplitude
+falls; invalid pixels; flying pixels at depth steps).
+
+Each model is a draw function (random numbers from an explicit ``np.random.Generator``) and
+a pure kernel that takes those draws, so tests can feed fixed inputs. Standard normal draws
+come from 16-bit uniform integers through an inverse-CDF table (4x faster than
+``Generator.standard_normal`` here; tails truncated at 4.3 sigma).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import cv2
+import numpy as np
+
+if TYPE_CHECKING:  # sim.rig imports this module
+    from sim.rig import CcdConfig, TofConfig
+
+
+def _norm_ppf(p: np.ndarray) -> np.ndarray:
+    """Inverse standard normal CDF (Acklam's rational approximation, |rel. error| < 1.2e-9)."""
+    a = (-3.969683028665376e01, 2.209460984245205e02, -2.759285104469687e02,
+         1.383577518672690e02, -3.066479806614716e01, 2.506628277459239e00)
+    b = (-5.447609879822406e01, 1.615858368580409e02, -1.556989798598866e02,
+         6.680131188771972e01, -1.328068155288572e01)
+    c = (-7.784894002430293e-03, -3.223964580411365e-01, -2.400758277161838e00,
+         -2.549732539343734e00, 4.374664141464968e00, 2.938163982698783e00)
+    d = (7.784695709041462e-03, 3.224671290700398e-01, 2.445134137142996e00,
+         3.754408661907416e00)
+    p = np.asarray(p, dtype=np.float64)
+    x = np.empty_like(p)
+    lo, hi = p < 0.02425, p > 1 - 0.02425
+    mid = ~(lo | hi)
+    q = p[mid] - 0.5
+    r = q * q
+    x[mid] = ((((((a[0] * r + a[1]) * r + a[2]) * r + a[3]) * r + a[4]) * r + a[5]) * q
+              / (((((b[0] * r + b[1]) * r + b[2]) * r + b[3]) * r + b[4]) * r + 1))
+    for sel, sign, pp in ((lo, 1.0, p[lo]), (hi, -1.0, 1 - p[hi])):
+        q = np.sqrt(-2 * np.log(pp))
+        x[sel] = sign * ((((((c[0] * q + c[1]) * q + c[2]) * q + c[3]) * q + c[4]) * q + c[5])
+                         / ((((d[0] * q + d[1]) * q + d[2]) * q + d[3]) * q + 1))
+    return x
+
+
+def normal_table() -> np.ndarray:
+    """(65536,) float32 standard normal quantiles at the midpoints (k + 0.5) / 65536."""
+    return _norm_ppf((np.arange(65536) + 0.5) / 65536).astype(np.float32)
+
+
+def standard_normal(rng: np.random.Generator, shape, table: np.ndarray) -> np.ndarray:
+    """Standard normal draws of ``shape`` (float32) through ``table`` (``normal_table()``)."""
+    return table[rng.integers(0, 65536, size=shape, dtype=np.uint16)]
+
+
+# --- CCD -------------------------------------------------------------------------------------
+def linearise_table(gamma: float) -> np.ndarray:
+    """(256,) float32: 8-bit rendered value -> linear radiance in [0, 1] (display ^ gamma)."""
+    return ((np.arange(256) / 255.0) ** gamma).astype(np.float32)
+
+
+def encode_table(ccd: CcdConfig) -> np.ndarray:
+    """(65536,) uint8: linear signal quantised to 16 bits -> gamma-encoded 8-bit value."""
+    lin = np.arange(65536) / 65535.0
+    return np.clip(np.round(255.0 * lin ** (1.0 / ccd.gamma) + ccd.black_level_dn),
+                   0, 255).astype(np.uint8)
+
+
+def ccd_radiance(raw: np.ndarray, *, boost: float, table: np.ndarray,
+                 gamma: float) -> np.ndarray:
+    """(H, W, 3) uint8 render under lights scaled by ``boost`` -> (H, W, 3) float32 linear
+    radiance of the true lighting (the renderer is linear in the lights)."""
+    lin = table[raw]
+    if boost != 1.0:
+        lin *= np.float32(boost ** -gamma)
+    return lin
+
+
+def ccd_kernel(radiance: np.ndarray, z: np.ndarray | None, ccd: CcdConfig,
+               enc: np.ndarray) -> np.ndarray:
+    """Linear radiance (float32, any shape) and standard normals ``z`` (broadcastable, or
+    None for no noise) -> uint8 image values.
+
+    electrons = radiance * full_well * exposure; noise sigma = sqrt(electrons + read^2)
+    (Gaussian approximation of the Poisson shot noise plus the read noise); signal =
+    gain * electrons / full_well, clipped at saturation, gamma-encoded, quantised.
+    """
+    e = np.asarray(radiance, dtype=np.float32) * np.float32(ccd.full_well_e * ccd.exposure)
+    if z is not None:
+        sigma = np.sqrt(e + np.float32(ccd.read_noise_e ** 2))
+        e = e + sigma * z
+    s = e * np.float32(ccd.gain / ccd.full_well_e * 65535.0)
+    s = np.clip(s, 0.0, 65535.0)
+    return enc[(s + 0.5).astype(np.uint16)]
+
+
+#: number of quantiles of the standard normal in a CCD noise table (8 bits)
+CCD_Z_LEVELS = 256
+
+
+def ccd_table(ccd: CcdConfig, *, boost: float, lin_table: np.ndarray, enc: np.ndarray,
+              noise: bool) -> np.ndarray:
+    """``ccd_kernel`` tabulated over every rendered value (256) and, with ``noise``, every
+    one of ``CCD_Z_LEVELS`` normal quantiles: (256, L) or (256,) uint8. The camera model
+    is a function of (rendered value, normal draw) only, so a table look-up applies it
+    exactly to a whole image (the quantiles rescaled to unit variance; tails truncated at
+    2.8 sigma)."""
+    rad = ccd_radiance(np.arange(256, dtype=np.uint8), boost=boost, table=lin_table,
+                       gamma=ccd.gamma)
+    if not noise:
+        return ccd_kernel(rad, None, ccd, enc)
+    z = _norm_ppf((np.arange(CCD_Z_LEVELS) + 0.5) / CCD_Z_LEVELS)
+    z = (z / z.std()).astype(np.float32)
+    return ccd_kernel(rad[:, None], z[None, :], ccd, enc)
+
+
+def ccd_apply(raw: np.ndarray, table: np.ndarray, zi: np.ndarray | None) -> np.ndarray:
+    """(H, W, 3) uint8 render -> camera image through ``ccd_table``; ``zi`` (H, W, 3)
+    uint8 normal-quantile indices (None: the noise-free table)."""
+    if zi is None:
+        return cv2.LUT(np.ascontiguousarray(raw), table)
+    idx = raw.astype(np.uint16)
+    idx <<= 8
+    idx |= zi
+    return table.reshape(-1)[idx]  # fancy indexing: 3x faster than np.take here
+
+
+def ccd_noise(rng: np.random.Generator, raw: np.ndarray, table: np.ndarray) -> np.ndarray:
+    """The camera image of render ``raw`` with shot and read noise (uniform quantile
+    indices, one random byte per value drawn from ``rng``, then ``ccd_apply``)."""
+    zi = np.frombuffer(rng.bytes(raw.size), dtype=np.uint8).reshape(raw.shape)
+    return ccd_apply(raw, table, zi)
+
+
+# --- TOF -------------------------------------------------------------------------------------
+def ray_norms(K: np.ndarray, width: int, height: int) -> np.ndarray:
+    """(h, w) float32 length of the ray (x/z, y/z, 1) through each pixel centre."""
+    u = (np.arange(width) - K[0, 2]) / K[0, 0]
+    v = (np.arange(height) - K[1, 2]) / K[1, 1]
+    return np.sqrt(1.0 + u[None, :] ** 2 + v[:, None] ** 2).astype(np.float32)
+
+
+def backproject(depth: np.ndarray, K: np.ndarray) -> np.ndarray:
+    """(h, w) planar depth (metres) -> (h, w, 3) float32 points in the camera frame."""
+    pts = cv2.depthTo3d(np.ascontiguousarray(depth, dtype=np.float32), K.astype(np.float64))
+    return pts[:, :, :3]
+
+
+def cos_incidence(depth: np.ndarray, K: np.ndarray) -> np.ndarray:
+    """(h, w) float32 |cos| of the angle between the ray and the surface normal, the normal
+    from the cross product of the depth image's back-projected gradients (NaN-free input)."""
+    p = backproject(depth, K)
+    du = np.gradient(p, axis=1)
+    dv = np.gradient(p, axis=0)
+    n = np.cross(du, dv)
+    nn = np.linalg.norm(n, axis=2)
+    pn = np.linalg.norm(p, axis=2)
+    c = np.abs(np.einsum("hwk,hwk->hw", n, p)) / np.maximum(nn * pn, 1e-12)
+    return np.clip(c, 0.0, 1.0).astype(np.float32)
+
+
+def tof_amplitude(depth: np.ndarray, nir_albedo: np.ndarray, cos_inc: np.ndarray,
+                  rays: np.ndarray) -> np.ndarray:
+    """(h, w) float32 returned amplitude = albedo * cos(incidence) / range^2 (1 = white
+    facing the camera at 1 m); 0 where there is no surface (NaN depth)."""
+    r = depth * rays
+    a = nir_albedo * cos_inc / np.maximum(r * r, 1e-6)
+    return np.where(np.isfinite(depth), a, 0.0).astype(np.float32)
+
+
+def tof_sigma(amplitude: np.ndarray, tof: TofConfig) -> np.ndarray:
+    """(h, w) float32 depth noise standard deviation along the ray: sigma_ref * A_ref / A,
+    capped at sigma_max (the phase noise of a continuous-wave TOF is inversely
+    proportional to the returned amplitude at fixed background)."""
+    s = tof.sigma_ref_m * tof.amplitude_ref / np.maximum(amplitude, 1e-9)
+    return np.minimum(s, tof.sigma_max_m).astype(np.float32)
+
+
+def depth_steps(depth: np.ndarray, tof: TofConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(near, far, is_step): min and max of the 3 x 3 neighbourhood (far for no surface)
+    and whether they differ by more than ``flying_jump_m``."""
+    far_fill = np.float32(2.0 * tof.max_range_m)
+    d = np.where(np.isfinite(depth), depth, far_fill).astype(np.float32)
+    kernel = np.ones((3, 3), np.uint8)
+    near = cv2.erode(d, kernel)
+    far = cv2.dilate(d, kernel)
+    return near, far, (far - near) > tof.flying_jump_m
+
+
+def tof_kernel(depth: np.ndarray, amplitude: np.ndarray, rays: np.ndarray, tof: TofConfig, *,
+               z: np.ndarray | None, u_fly: np.ndarray | None,
+               mix: np.ndarray | None) -> np.ndarray:
+    """Ideal planar depth (h, w) (NaN: no surface) and draws (normals ``z``, uniforms
+    ``u_fly`` and ``mix``; all None = no noise) -> measured depth, NaN where invalid.
+
+    Flying pixels: at a depth step, with probability ``flying_fraction``, the pixel mixes
+    the near and far surfaces along its ray. Invalid: amplitude below ``min_amplitude`` or
+    range outside [min_range, max_range].
+    """
+    out = depth.astype(np.float32, copy=True)
+    if z is not None:
+        out += tof_sigma(amplitude, tof) * z / rays  # noise along the ray, as planar z
+        near, far, step = depth_steps(depth, tof)
+        fly = step & (u_fly < tof.flying_fraction) & (far < tof.max_range_m * 1.5)
+        out = np.where(fly, near + mix * (far - near), out)
+    r = out * rays
+    valid = (amplitude >= tof.min_amplitude) & (r >= tof.min_range_m) & (r <= tof.max_range_m)
+    return np.where(valid & np.isfinite(out), out, np.float32(np.nan)).astype(np.float32)
+
+
+def tof_noise(rng: np.random.Generator, depth: np.ndarray, amplitude: np.ndarray,
+              rays: np.ndarray, tof: TofConfig, *, table: np.ndarray) -> np.ndarray:
+    """Measured TOF depth with amplitude-dependent noise and flying pixels (draws from
+    ``rng``: normals, then two uniform fields)."""
+    z = standard_normal(rng, depth.shape, table)
+    u_fly = rng.random(depth.shape, dtype=np.float32)
+    mix = rng.random(depth.shape, dtype=np.float32)
+    return tof_kernel(depth, amplitude, rays, tof, z=z, u_fly=u_fly, mix=mix)
