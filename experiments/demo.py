@@ -27,7 +27,7 @@ class DemoConfig:
     """Seed of every stage."""
     scenes_per_condition: int = 3
     """Scenes synthesised (each rendered in the three conditions), count."""
-    sweep_object: str = "coffee_mug"
+    sweep_object: str = "cereal_box"
     """Target of the lighting sweep (catalogue name)."""
     sweep_frames: int = 60
     """Frames of the lighting sweep, count."""

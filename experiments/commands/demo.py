@@ -13,8 +13,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", required=True, metavar="DIR", help="output directory")
     parser.add_argument("--scenes-per-condition", type=int, default=3,
                         help="scenes synthesised, each in the three conditions (default 3)")
-    parser.add_argument("--object", default="coffee_mug",
-                        help="target of the sweep (default coffee_mug)")
+    parser.add_argument("--object", default="cereal_box",
+                        help="target of the sweep (default cereal_box)")
     parser.add_argument("--frames", type=int, default=60, help="sweep frames (default 60)")
     parser.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")

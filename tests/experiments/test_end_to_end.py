@@ -93,3 +93,12 @@ def test_sweep_short_sequence(tiny):
     assert {"colour_only", "camshift", "mil"} <= set(s)
     for f in ("sweep.png", "success.png", "sweep.md", "s.rrd"):
         assert (out / f).stat().st_size > 0
+
+
+def test_table1_on_ray_matches_the_local_run(tiny):
+    pytest.importorskip("ray")
+    local = _table1(tiny, "t1_local2", "--workers", "2")
+    on_ray = _table1(tiny, "t1_ray", "--executor", "ray", "--workers", "2")
+    assert on_ray == local
+    assert (tiny / "t1_ray" / "table1.json").read_bytes() == \
+        (tiny / "t1_local2" / "table1.json").read_bytes()
