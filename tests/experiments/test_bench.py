@@ -1,0 +1,52 @@
+"""Bench helpers (fast) and the bench command end to end (slow)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from experiments import bench
+from experiments.recording_synthetic import synthetic_frame
+
+
+def test_resize_frame_scales_intrinsics_with_the_image():
+    f = synthetic_frame(np.random.default_rng(0))
+    g = bench.resize_frame(f, 320, 240)
+    assert g.colour.shape == (240, 320, 3) and g.depth.shape == (240, 320)
+    # a 3-D point projects to half the pixel coordinates (pixel centres aside)
+    p = np.array([0.1, -0.05, 1.3])
+    uv_f = (f.K @ p)[:2] / p[2]
+    uv_g = (g.K @ p)[:2] / p[2]
+    np.testing.assert_allclose(uv_g, uv_f / 2, atol=1e-9)
+    # nearest-neighbour depth keeps only values that exist in the original
+    vals = set(np.unique(f.depth[np.isfinite(f.depth)]).tolist())
+    assert set(np.unique(g.depth[np.isfinite(g.depth)]).tolist()) <= vals
+
+
+def test_median_ms_counts_calls():
+    calls = []
+    t = bench.median_ms(lambda: calls.append(1), 5, warmup=2)
+    assert len(calls) == 7 and t >= 0
+
+
+def test_rss_figures_are_positive():
+    assert bench.current_rss_mb() > 10 and bench.peak_rss_mb() >= bench.current_rss_mb() * 0.5
+
+
+@pytest.mark.slow
+def test_bench_command(tmp_path):
+    from experiments.cli import main
+
+    out = tmp_path / "bench.json"
+    assert main(["bench", "--out", str(out), "--repeats", "1", "--soak-frames", "4"]) == 0
+    doc = json.loads(out.read_text())
+    for key in ("machine", "rig", "features", "detect", "track", "table1", "growth", "soak",
+                "rss_mb"):
+        assert key in doc, key
+    assert [g["particles"] for g in doc["growth"]["particles"]] == list(bench.PARTICLES)
+    assert [(g["width"], g["height"]) for g in doc["growth"]["image_size"]] == list(bench.SIZES)
+    assert doc["rig"]["capture_ms"] > 0 and doc["track"]["mil_ms"] > 0
+    assert out.with_suffix(".png").stat().st_size > 5000
+    assert "| rig frame" in out.with_suffix(".md").read_text()
