@@ -12,8 +12,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from detector.errors import InputError, UnknownNameError
-from sim import lighting, noise, registration
+from detector.errors import InputError, RenderBackendError, UnknownNameError
+from sim import gl, lighting, noise, registration
 from sim.frame import CameraInfo, Frame
 
 #: the rig's MuJoCo camera names, in render order
@@ -180,8 +180,12 @@ class SensorRig:
         self.world = world
         self.config = config
         m = world.model
-        self._ccd = mujoco.Renderer(m, config.ccd.height, config.ccd.width)
-        self._tof = mujoco.Renderer(m, config.tof.height, config.tof.width)
+        try:
+            self._ccd = mujoco.Renderer(m, config.ccd.height, config.ccd.width)
+            self._tof = mujoco.Renderer(m, config.tof.height, config.tof.width)
+        except Exception as exc:  # noqa: BLE001  (no GL context: say what to install)
+            raise RenderBackendError(f"cannot create offscreen renderers ({exc}); "
+                                     f"{gl.PACKAGES_HINT}") from None
         self._geom_type = int(mujoco.mjtObj.mjOBJ_GEOM)
         self.K = {n: camera_K(config, n) for n in CAMERA_NAMES}
         self._rays = noise.ray_norms(self.K["tof"], config.tof.width, config.tof.height)
