@@ -1,0 +1,75 @@
+"""``pfmf learn --out DB.npz [--objects A,B] [--views N] [--distances D,D] [--confusion]``."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+HELP = ("the learning phase in simulation: show each object to the rig at several distances "
+        "and views, write the object database (.npz)")
+
+
+def _floats(text: str) -> tuple[float, ...]:
+    try:
+        return tuple(float(t) for t in text.split(",") if t.strip())
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated metres, got {text!r}") from None
+
+
+def _names(text: str) -> tuple[str, ...]:
+    return tuple(t.strip() for t in text.split(",") if t.strip())
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--out", required=True, metavar="DB.npz", help="database file to write")
+    parser.add_argument("--objects", type=_names, default=None, metavar="A,B",
+                        help="objects to learn, comma-separated (default: all 18)")
+    parser.add_argument("--views", type=int, default=10, help="views per distance (default 10)")
+    parser.add_argument("--distances", type=_floats, default=None, metavar="D,D",
+                        help="capture distances in metres, one reference scale each "
+                             "(default: the capture's 0.5,0.7,1.0,1.5,2.2)")
+    parser.add_argument("--lighting", default="normal", help="capture lighting (default normal)")
+    parser.add_argument("--parts", default="2x2", metavar="GXxGY",
+                        help="grid of parts besides the whole window (default 2x2)")
+    parser.add_argument("--confusion", action="store_true",
+                        help="also print the objects' confusion on the learning views "
+                             "(combined distance, own references left one view out)")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _parts(text: str) -> tuple[int, int]:
+    from detector.errors import InputError
+
+    try:
+        gx, gy = (int(t) for t in text.lower().split("x"))
+    except ValueError:
+        raise InputError(f"--parts must look like 2x2 (columns x rows), got {text!r}") from None
+    return gx, gy
+
+
+def run(args: argparse.Namespace) -> int:
+    from experiments.learning import (
+        LearningConfig,
+        confusion,
+        format_confusion,
+        learn_to_file,
+    )
+
+    config = LearningConfig(views=args.views, distances_m=args.distances,
+                            lighting=args.lighting, parts=_parts(args.parts))
+    t0 = time.perf_counter()
+    path, models, queries = learn_to_file(args.out, objects=args.objects, seed=args.seed,
+                                          config=config, progress=not args.no_progress,
+                                          keep_queries=args.confusion)
+    m = next(iter(models.values()))
+    print(f"wrote {path}: {len(models)} objects x {m.n_views} views x {m.n_scales} scales x "
+          f"{m.n_parts} parts in {time.perf_counter() - t0:.0f} s", file=sys.stderr)
+    for name, mod in models.items():
+        print(f"{name:<15} size {100 * mod.size_m[0]:5.1f} x {100 * mod.size_m[1]:5.1f} cm  "
+              f"depth extent {100 * mod.depth_extent_m:5.1f} cm  scales px "
+              + " ".join(f"{s:.0f}" for s in mod.scales_px))
+    if args.confusion:
+        names, counts, _ = confusion(models, queries)
+        print(format_confusion(names, counts))
+    return 0

@@ -1,0 +1,255 @@
+"""The learning phase in simulation: show each object to the rig, build its ObjectModel.
+
+``learn_database`` captures every object with ``sim.capture.capture_object`` (10 views at
+each of several distances, against a plain backdrop) and builds one ``ObjectModel`` per
+object: one reference scale per capture distance, no rescaled copies by default (the
+captures already span the distances the detector meets). ``learn_to_file`` does that and
+writes the ``.npz`` database.
+
+``confusion`` checks discrimination on the learning frames themselves: each view of each
+object is cut into the window a particle at the object's centre would get for every model
+(``f * size_m / z``), its histograms are taken by the detector's own path (``precompute``
+and ``window_histograms``), and its combined distance ``sum_f min_v D_f^2`` to each model's
+whole-window references at the nearest scale is computed, leaving out the object's own
+reference of the same view (leave-one-view-out).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from detector.errors import InputError, UnknownNameError
+from detector.features import (
+    DEFAULT_CCT_RADIUS,
+    DEFAULT_CCT_THRESHOLD,
+    DEFAULT_N_DEPTH_BINS,
+    bhattacharyya_matrix,
+    cct_class_table,
+)
+from detector.model import LearningImage, ObjectModel, build_object_model, save_database
+from detector.windows import FrameFeatures, precompute, window_histograms
+
+FEATURES = ("colour", "texture", "depth")
+"""The three features, in eq. 3 order."""
+
+
+@dataclass(frozen=True)
+class LearningConfig:
+    """How objects are shown to the rig and how their models are built."""
+
+    views: int = 10
+    """Views per distance (the paper's 10 frames per object), count."""
+    distances_m: tuple[float, ...] | None = None
+    """Capture distances (one reference scale each), metres; None: ``sim.capture``'s."""
+    lighting: str = "normal"
+    """Lighting condition of the capture."""
+    quality: str = "fast"
+    """Render quality passed to the capture."""
+    parts: tuple[int, int] = (2, 2)
+    """Grid of parts after the whole window (gx, gy), count."""
+    n_depth_bins: int = DEFAULT_N_DEPTH_BINS
+    """HOD bins inside the depth range, count."""
+    cct_radius: float = DEFAULT_CCT_RADIUS
+    """CCT radius, pixels."""
+    cct_threshold: float = DEFAULT_CCT_THRESHOLD
+    """CCT ternary threshold, 8-bit intensity units."""
+    rescale_factors: tuple[float, ...] = (1.0,)
+    """Extra scales by shrinking every capture (1.0: the captures only), fractions."""
+    query_distance_m: float = 0.7
+    """Views at the capture distance nearest this are kept as confusion queries, metres."""
+
+
+@dataclass(frozen=True, eq=False)
+class QueryView:
+    """A learning view kept for the confusion check: per-pixel features of a crop."""
+
+    name: str
+    """Object shown."""
+    view_index: int
+    """Index of the view (matches the model's view axis)."""
+    features: FrameFeatures
+    """Per-pixel features of the crop around the object."""
+    centre_xy: np.ndarray
+    """(2,) float64 centre of the object's mask box in the crop, pixels."""
+    depth_m: float
+    """Median depth of the object, metres (the depth a particle at its centre reads)."""
+    K: np.ndarray
+    """(3, 3) intrinsics of the frame, pixels."""
+
+
+def learning_images(captures: Sequence) -> list[LearningImage]:
+    """``sim.capture.LearningView``s -> ``LearningImage``s (left CCD colour, registered depth)."""
+    return [LearningImage(c.frame.colour, c.frame.depth, c.mask, c.frame.K, float(c.distance_m),
+                          (float(c.yaw_deg), float(c.pitch_deg))) for c in captures]
+
+
+def query_views(name: str, images: Sequence[LearningImage], view_indices: Sequence[int], *,
+                cct_radius: float, cct_threshold: float, margin: float = 1.0,
+                class_table: np.ndarray | None = None) -> list[QueryView]:
+    """Crops (mask box grown by ``margin`` of its size on each side) and their features."""
+    out = []
+    for img, v in zip(images, view_indices, strict=True):
+        ys, xs = np.nonzero(img.mask)
+        if xs.size == 0:
+            continue
+        H, W = img.mask.shape
+        bw, bh = xs.max() - xs.min() + 1, ys.max() - ys.min() + 1
+        x0, y0 = max(int(xs.min() - margin * bw), 0), max(int(ys.min() - margin * bh), 0)
+        x1, y1 = min(int(xs.max() + 1 + margin * bw), W), min(int(ys.max() + 1 + margin * bh), H)
+        z = img.depth_m[img.mask]
+        z = z[np.isfinite(z)]
+        if z.size == 0:
+            continue
+        ff = precompute(np.ascontiguousarray(img.colour[y0:y1, x0:x1]),
+                        np.ascontiguousarray(img.depth_m[y0:y1, x0:x1]),
+                        cct_radius=cct_radius, cct_threshold=cct_threshold,
+                        class_table=class_table)
+        centre = np.array([(xs.min() + xs.max() + 1) / 2 - x0, (ys.min() + ys.max() + 1) / 2 - y0])
+        out.append(QueryView(name, int(v), ff, centre, float(np.median(z)), img.K))
+    return out
+
+
+def learn_object(name: str, *, rig_config, rng: np.random.Generator,
+                 config: LearningConfig = LearningConfig(),
+                 class_table: np.ndarray | None = None) -> tuple[ObjectModel, list[QueryView]]:
+    """Capture object ``name`` and build its model; also its confusion queries."""
+    from sim.capture import DEFAULT_DISTANCES_M, capture_object
+
+    distances = config.distances_m or DEFAULT_DISTANCES_M
+    caps = capture_object(name, rig_config=rig_config, rng=rng, views=config.views,
+                          distances=distances, lighting=config.lighting, quality=config.quality)
+    images = learning_images(caps)
+    model = build_object_model(name, images, parts=config.parts,
+                               n_depth_bins=config.n_depth_bins, cct_radius=config.cct_radius,
+                               cct_threshold=config.cct_threshold,
+                               rescale_factors=config.rescale_factors)
+    main = min({c.distance_m for c in caps}, key=lambda d: abs(d - config.query_distance_m))
+    keep = [i for i, c in enumerate(caps) if c.distance_m == main]
+    queries = query_views(name, [images[i] for i in keep], [caps[i].view_index for i in keep],
+                          cct_radius=config.cct_radius, cct_threshold=config.cct_threshold,
+                          class_table=class_table)
+    return model, queries
+
+
+def _check_names(names: Iterable[str]) -> list[str]:
+    from scenes.catalogue import OBJECT_NAMES
+
+    names = list(names)
+    for n in names:
+        if n not in OBJECT_NAMES:
+            raise UnknownNameError("object", n, OBJECT_NAMES)
+    if not names:
+        raise InputError(f"no objects to learn; valid objects: {', '.join(OBJECT_NAMES)}")
+    return names
+
+
+def learn_database(names: Iterable[str], *, rig_config, rng: np.random.Generator,
+                   config: LearningConfig = LearningConfig(), progress: bool = False,
+                   on_object: Callable[[ObjectModel, list[QueryView]], None] | None = None,
+                   ) -> dict[str, ObjectModel]:
+    """Learn every object of ``names`` (catalogue names), in order -> name -> ObjectModel.
+
+    Each object gets its own child generator (``rng.spawn``), so adding objects does not
+    change the others. ``on_object(model, queries)`` is called after each object (the
+    confusion queries are otherwise dropped); ``progress`` shows a bar.
+    """
+    names = _check_names(names)
+    children = rng.spawn(len(names))
+    table = cct_class_table()
+    models: dict[str, ObjectModel] = {}
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(names), desc="learning", unit="object")
+    try:
+        for name, child in zip(names, children, strict=True):
+            if bar is not None:
+                bar.set_postfix_str(name)
+            model, queries = learn_object(name, rig_config=rig_config, rng=child, config=config,
+                                          class_table=table)
+            models[name] = model
+            if on_object is not None:
+                on_object(model, queries)
+            if bar is not None:
+                bar.update(1)
+    finally:
+        if bar is not None:
+            bar.close()
+    return models
+
+
+def learn_to_file(path: str | Path, *, objects: Iterable[str] | None = None, seed: int = 0,
+                  config: LearningConfig = LearningConfig(), progress: bool = True,
+                  rig_config=None, keep_queries: bool = False
+                  ) -> tuple[Path, dict[str, ObjectModel], list[QueryView]]:
+    """Learn ``objects`` (default all 18) with ``np.random.default_rng(seed)`` and write the
+    database to ``path``. Returns (path, models, queries; queries only with keep_queries)."""
+    from scenes.catalogue import OBJECT_NAMES
+    from sim.rig import RigConfig
+
+    queries: list[QueryView] = []
+    models = learn_database(
+        OBJECT_NAMES if objects is None else objects, rig_config=rig_config or RigConfig(),
+        rng=np.random.default_rng(seed), config=config, progress=progress,
+        on_object=(lambda m, q: queries.extend(q)) if keep_queries else None)
+    return Path(save_database(path, models)), models, queries
+
+
+# ----------------------------------------------------------------------------- confusion
+def query_distances(query: QueryView, model: ObjectModel, *, leave_out: int | None = None
+                    ) -> dict[str, float]:
+    """Feature -> min over the model's views (part 0, nearest scale) of the Bhattacharyya
+    distance of the query's window sized for ``model``; ``leave_out`` skips one view."""
+    f = np.array([query.K[0, 0], query.K[1, 1]])
+    wh = np.maximum(np.rint(f * model.size_m / query.depth_m), 1)
+    box = np.r_[np.rint(query.centre_xy - wh / 2), wh][None].astype(np.int64)
+    hist = window_histograms(query.features, box, depth_extent_m=model.depth_extent_m,
+                             n_depth_bins=model.n_depth_bins,
+                             floor_quantile=model.depth_floor_quantile)
+    s = int(np.argmin(np.abs(np.log(np.sqrt(wh[0] * wh[1])) - np.log(model.scales_px))))
+    views = [v for v in range(model.n_views) if v != leave_out]
+    out = {}
+    for feat in FEATURES:
+        refs = getattr(model, feat)[views, s, 0].astype(np.float64)
+        out[feat] = float(bhattacharyya_matrix(getattr(hist, feat).astype(np.float64),
+                                               refs).min())
+    return out
+
+
+def confusion(models: dict[str, ObjectModel], queries: Sequence[QueryView], *,
+              features: Sequence[str] = FEATURES) -> tuple[list[str], np.ndarray, np.ndarray]:
+    """Confusion of the learning views: (names, counts (Q, M) int, cost (n_queries, M)).
+
+    counts[i, j]: views of object i whose smallest combined distance sum_f D_f^2 (``features``)
+    is model j's (leave-one-view-out for the own model); cost holds every query's distances.
+    """
+    names = list(models)
+    counts = np.zeros((len(names), len(names)), np.int64)
+    cost = np.zeros((len(queries), len(names)))
+    for qi, q in enumerate(queries):
+        for j, name in enumerate(names):
+            d = query_distances(q, models[name], leave_out=q.view_index if name == q.name else None)
+            cost[qi, j] = sum(d[f] ** 2 for f in features)
+        if q.name in models:
+            counts[names.index(q.name), int(np.argmin(cost[qi]))] += 1
+    return names, counts, cost
+
+
+def format_confusion(names: Sequence[str], counts: np.ndarray) -> str:
+    """The confusion matrix as text: rows = object shown, columns = nearest model."""
+    short = [n[:6] for n in names]
+    head = " " * 16 + " ".join(f"{s:>6}" for s in short) + "   own"
+    lines = [head]
+    for i, n in enumerate(names):
+        row = " ".join(f"{c:6d}" if c else f"{'.':>6}" for c in counts[i])
+        total = counts[i].sum()
+        lines.append(f"{n:<15} {row}   {counts[i, i]}/{total}")
+    diag = int(np.trace(counts))
+    lines.append(f"own references nearest for {diag}/{int(counts.sum())} views "
+                 f"({100.0 * diag / max(int(counts.sum()), 1):.1f} %)")
+    return "\n".join(lines)
