@@ -19,6 +19,7 @@ import numpy as np
 
 from detector.errors import InputError, UnknownNameError
 from scenes.description import BodyDesc, GeomDesc, MaterialDesc, MeshAsset, TextureAsset, WorldDesc
+from scenes.meshes import signed_volume
 from scenes.objects import boxes, containers, toys, vessels
 from scenes.objects.common import Design, volume
 
@@ -157,11 +158,21 @@ def assemble(name: str, design: Design) -> ObjectAsset:
         geoms.append(GeomDesc(name=pre + p.name, type="mesh", mesh=pre + p.name,
                               material=pre + p.material, visual=True, collide=False,
                               density=0.0))
-    total = sum(volume(g) for g in design.collision)
+    part_mesh = {p.name: p.mesh for p in design.parts}
+
+    def col_volume(g: GeomDesc) -> float:
+        if g.type == "mesh":  # a convex part colliding as itself
+            return signed_volume(part_mesh[g.mesh].vertices, part_mesh[g.mesh].faces)
+        return volume(g)
+
+    total = sum(col_volume(g) for g in design.collision)
     density = design.mass_kg / total
     for g in design.collision:
-        pos = tuple(float(x) for x in np.asarray(g.pos) - centre)
+        # a mesh part's vertices are already recentred; primitives move with the centre
+        pos = (0.0, 0.0, 0.0) if g.type == "mesh" else tuple(
+            float(x) for x in np.asarray(g.pos) - centre)
         geoms.append(replace(g, name=f"{pre}collide_{g.name}", pos=pos, density=float(density),
+                             mesh=None if g.mesh is None else pre + g.mesh,
                              visual=False, collide=True))
     textures = []
     for key, rgb in design.textures.items():

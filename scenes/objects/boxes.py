@@ -10,7 +10,7 @@ import numpy as np
 
 from scenes import textures as tx
 from scenes.meshes import TriMesh, blob, box_side_u, rounded_box
-from scenes.objects.common import Design, Part, material, prim
+from scenes.objects.common import Design, Part, covering_ellipsoid, material, prim
 
 
 def _box(size: tuple[float, float, float], radius: float, bevel: float, band: float
@@ -155,7 +155,8 @@ def tissue_box(rng: np.random.Generator) -> Design:
         t=(0, 0, size[2] + 0.012))
     paper = tx.fabric((128, 128), (0.97, 0.97, 0.97), rng=rng, threads=40)
     col = (prim("box", "box", tuple(0.5 * s for s in size), (0, 0, 0.5 * size[2])),
-           prim("tissue", "box", (0.04, 0.008, 0.015), (0, 0, size[2] + 0.015)))
+           covering_ellipsoid("tissue", tissue.vertices, (0, 0, size[2] + 0.012),
+                              (0.05, 0.012, 0.035)))
     return Design(tags=("colourful", "textured"),
                   parts=(Part("box", mesh, "card"), Part("tissue", tissue, "paper")),
                   materials=(material("card", (1, 1, 1), nir=0.65, texture="print",

@@ -126,3 +126,98 @@ def volume(g: GeomDesc) -> float:
     if g.type == "capsule":
         return np.pi * s[0] ** 2 * (2 * s[1] + 4 / 3 * s[0])
     raise ValueError(f"no volume for collision geom type {g.type!r}")
+
+
+def shell_walls(name: str, outer_rz: np.ndarray, thickness: float, *, n: int = 12
+                ) -> tuple[GeomDesc, ...]:
+    """Collision boxes for a revolved wall: for each segment of the coarse outer profile
+    ``outer_rz`` (r, z) a ring of ``n`` boxes whose outer faces lie on the segment's cone
+    (circumscribing it, so the visual wall never pokes through) and which reach
+    ``thickness`` inwards."""
+    p = np.asarray(outer_rz, float)
+    out = []
+    for i in range(len(p) - 1):
+        (r0, z0), (r1, z1) = p[i], p[i + 1]
+        length = float(np.hypot(r1 - r0, z1 - z0))
+        dr, dz = (r1 - r0) / length, (z1 - z0) / length
+        tilt = float(np.arctan2(dr, dz))  # lean of the segment away from the axis
+        mid = 0.5 * (p[i] + p[i + 1]) + 0.5 * thickness * np.array([-dz, dr])  # inwards
+        half_w = max(r0, r1) * np.tan(np.pi / n) * 1.02
+        for k in range(n):
+            phi = 2 * np.pi * k / n
+            q = _qmul(np.array(quat_axis((0, 0, 1), phi)), np.array(quat_axis((0, 1, 0), tilt)))
+            out.append(GeomDesc(
+                name=f"{name}{i}_{k}", type="box",
+                size=(0.5 * thickness, float(half_w), 0.5 * length + 0.5 * thickness),
+                pos=(float(mid[0] * np.cos(phi)), float(mid[0] * np.sin(phi)), float(mid[1])),
+                quat=tuple(float(x) for x in q), visual=False))
+    return tuple(out)
+
+
+def stacked_cylinders(name: str, profile_rz: np.ndarray, z_breaks: Sequence[float]
+                      ) -> tuple[GeomDesc, ...]:
+    """Cylinders covering a revolved solid between successive ``z_breaks``, each with the
+    largest radius of the profile (r, z) inside its slice."""
+    p = np.asarray(profile_rz, float)
+    out = []
+    for i, (za, zb) in enumerate(zip(z_breaks[:-1], z_breaks[1:], strict=True)):
+        zs = np.linspace(za, zb, 33)
+        inside = p[(p[:, 1] >= za) & (p[:, 1] <= zb), 0]
+        r = max(float(np.interp(zs, p[:, 1], p[:, 0]).max()),
+                float(inside.max()) if inside.size else 0.0)
+        out.append(prim(f"{name}{i}", "cylinder", (r, 0.5 * (zb - za)), (0, 0, 0.5 * (za + zb))))
+    return tuple(out)
+
+
+def tube_capsules(name: str, path: np.ndarray, radius: np.ndarray | float, *, n: int = 4
+                  ) -> tuple[GeomDesc, ...]:
+    """``n`` capsules along ``path`` (N, 3) of a tube of ``radius`` (N,) or scalar; each
+    takes the largest radius of its stretch."""
+    p = np.asarray(path, float)
+    rad = np.broadcast_to(np.asarray(radius, float), (len(p),))
+    idx = np.linspace(0, len(p) - 1, n + 1).round().astype(int)
+    out = []
+    for k, (a, b) in enumerate(zip(idx[:-1], idx[1:], strict=True)):
+        d = p[b] - p[a]
+        half = 0.5 * float(np.linalg.norm(d))
+        axis = np.cross([0.0, 0.0, 1.0], d / (2 * half))
+        s = float(np.linalg.norm(axis))
+        angle = float(np.arctan2(s, d[2] / (2 * half)))
+        q = quat_axis(axis if s > 1e-9 else (1, 0, 0), angle if s > 1e-9 else 0.0)
+        out.append(prim(f"{name}{k}", "capsule", (float(rad[a:b + 1].max()), half),
+                        0.5 * (p[a] + p[b]), q))
+    return tuple(out)
+
+
+def covering_ellipsoid(name: str, vertices: np.ndarray, centre: Sequence[float],
+                       radii: Sequence[float], R: np.ndarray | None = None) -> GeomDesc:
+    """An ellipsoid with axes ``radii`` (3,) about ``centre`` (rotated by ``R``) scaled up
+    just enough to contain every vertex (V, 3) of a blob."""
+    local = (np.asarray(vertices, float) - np.asarray(centre, float))
+    if R is not None:
+        local = local @ np.asarray(R, float)  # world -> ellipsoid axes
+    scale = float(np.sqrt(((local / np.asarray(radii, float)) ** 2).sum(axis=1)).max())
+    q = (1.0, 0.0, 0.0, 0.0) if R is None else mat_to_quat(R)
+    return prim(name, "ellipsoid", tuple(scale * np.asarray(radii, float)), centre, q)
+
+
+def mat_to_quat(R: np.ndarray) -> tuple[float, float, float, float]:
+    """(w, x, y, z) unit quaternion of the rotation matrix ``R`` (3, 3) (Shepperd's method)."""
+    R = np.asarray(R, float)
+    t = np.trace(R)
+    k = int(np.argmax([t, R[0, 0], R[1, 1], R[2, 2]]))
+    if k == 0:
+        w = 0.5 * np.sqrt(1 + t)
+        q = (w, (R[2, 1] - R[1, 2]) / (4 * w), (R[0, 2] - R[2, 0]) / (4 * w),
+             (R[1, 0] - R[0, 1]) / (4 * w))
+    else:
+        i, j, m = (k - 1), k % 3, (k + 1) % 3
+        s = 2 * np.sqrt(1 + R[i, i] - R[j, j] - R[m, m])
+        v = np.zeros(3)
+        v[i] = 0.25 * s
+        v[j] = (R[j, i] + R[i, j]) / s
+        v[m] = (R[m, i] + R[i, m]) / s
+        q = ((R[m, j] - R[j, m]) / s, *v)
+    q = np.asarray(q, float)
+    q = q / np.linalg.norm(q) * (1 if q[0] >= 0 else -1)
+    return tuple(float(x) for x in q)

@@ -10,15 +10,16 @@ from __future__ import annotations
 import numpy as np
 
 from scenes import textures as tx
+from scenes.description import GeomDesc
 from scenes.meshes import revolve, tube
 from scenes.objects.common import (
     Design,
     Part,
     material,
     prim,
-    quat_axis,
     shell_profile,
-    wall_boxes,
+    shell_walls,
+    tube_capsules,
 )
 
 _WHITE = (0.93, 0.93, 0.91)
@@ -38,8 +39,8 @@ def white_dish(rng: np.random.Generator) -> Design:
                       [0.072, 0.003], [0.085, 0.009], [0.1, 0.015], [0.112, 0.019],
                       [0.12, 0.021]])
     body = revolve(shell_profile(outer, 0.0045), segments=64)
-    col = (prim("base", "cylinder", (0.07, 0.003), (0, 0, 0.003)),
-           *wall_boxes("rim", 0.07, 0.118, 0.004, 0.022, 0.005, n=14))
+    col = (prim("base", "cylinder", (0.066, 0.003), (0, 0, 0.003)),
+           *shell_walls("rim", outer[[4, 6, 7, 9]], 0.0055, n=16))
     return Design(tags=("textureless", "white", "concave", "similar_colour_pair:white_cup"),
                   parts=(Part("body", body, "glaze"),),
                   materials=(material("glaze", _WHITE, nir=0.85, specular=0.6,
@@ -52,8 +53,8 @@ def white_cup(rng: np.random.Generator) -> Design:
     outer = np.array([[0.0, 0.0], [0.026, 0.0], [0.029, 0.002], [0.0305, 0.01],
                       [0.035, 0.05], [0.0395, 0.095]])
     body = revolve(shell_profile(outer, 0.0032), segments=48)
-    col = (prim("base", "cylinder", (0.029, 0.004), (0, 0, 0.004)),
-           *wall_boxes("wall", 0.0295, 0.0385, 0.004, 0.095, 0.004, n=10))
+    col = (prim("base", "cylinder", (0.0305, 0.004), (0, 0, 0.004)),
+           *shell_walls("wall", outer[[3, 4, 5]], 0.0037, n=12))
     return Design(tags=("textureless", "white", "concave", "similar_colour_pair:white_dish"),
                   parts=(Part("body", body, "glaze"),),
                   materials=(material("glaze", _WHITE, nir=0.85, specular=0.6,
@@ -66,13 +67,13 @@ def coffee_mug(rng: np.random.Generator) -> Design:
     outer = np.array([[0.0, 0.0], [0.037, 0.0], [0.0405, 0.003], [0.041, 0.01],
                       [0.041, 0.096]])
     body = revolve(shell_profile(outer, 0.0042), segments=48)
-    handle = tube(_arc((0.0405, 0.05), (0.03, 0.03), np.pi / 2 * 0.95, -np.pi / 2 * 0.95, 20),
-                  np.full(20, 0.0058), segments=12)
+    handle_path = _arc((0.0405, 0.05), (0.03, 0.03), np.pi / 2 * 0.95, -np.pi / 2 * 0.95, 20)
+    handle = tube(handle_path, 0.0058, segments=12)
     glaze = tx.modulate(tx.solid((64, 64), (0.12, 0.12, 0.13)),
                         tx.periodic_noise((64, 64), rng=rng, beta=2.0), 0.2)
-    col = (prim("base", "cylinder", (0.04, 0.004), (0, 0, 0.004)),
-           *wall_boxes("wall", 0.039, 0.039, 0.004, 0.096, 0.0045, n=10),
-           prim("handle", "box", (0.006, 0.006, 0.028), (0.066, 0, 0.05)))
+    col = (prim("base", "cylinder", (0.041, 0.004), (0, 0, 0.004)),
+           *shell_walls("wall", np.array([[0.041, 0.004], [0.041, 0.096]]), 0.0045, n=12),
+           *tube_capsules("handle", handle_path[2:-2], 0.0058, n=4))
     mat = material("glaze", (1, 1, 1), nir=0.07, texture="glaze", specular=0.5, shininess=0.6)
     return Design(tags=("dark", "concave", "similar_colour_pair:tv_remote"),
                   parts=(Part("body", body, "glaze"), Part("handle", handle, "glaze")),
@@ -94,8 +95,8 @@ def bowl(rng: np.random.Generator) -> Design:
     tx.fill(img, (0, 0.56, 1, 0.58), (0.95, 0.92, 0.8))
     for k in range(24):
         tx.disc(img, ((k + 0.5) / 24, 0.35), 3.5, (0.95, 0.92, 0.8))
-    col = (prim("base", "cylinder", (0.038, 0.003), (0, 0, 0.003)),
-           *wall_boxes("wall", 0.045, 0.074, 0.006, 0.066, 0.005, n=12))
+    col = (prim("base", "cylinder", (0.04, 0.003), (0, 0, 0.003)),
+           *shell_walls("wall", outer[[3, 5, 7, 9, 10]], 0.0055, n=14))
     mat = material("glaze", (1, 1, 1), nir=0.55, texture="glaze", specular=0.5, shininess=0.6)
     return Design(tags=("colourful", "textured", "concave"),
                   parts=(Part("body", body, "glaze"),), materials=(mat,),
@@ -113,8 +114,9 @@ def teapot(rng: np.random.Generator) -> Design:
     spout_path = np.column_stack([0.05 + 0.065 * s, np.zeros(16),
                                   0.03 + 0.02 * s + 0.055 * s ** 2])
     spout = tube(spout_path, 0.016 - 0.009 * s, segments=14)
-    handle = tube(_arc((-0.055, 0.058), (0.035, 0.034), np.pi / 2 * 0.9, 3 * np.pi / 2 * 1.03,
-                       20)[::-1], np.full(20, 0.0065), segments=12)
+    handle_path = _arc((-0.055, 0.058), (0.035, 0.034), np.pi / 2 * 0.9, 3 * np.pi / 2 * 1.03,
+                       20)[::-1]
+    handle = tube(handle_path, 0.0065, segments=12)
     shape = (256, 512)
     img = tx.solid(shape, (0.95, 0.95, 0.97))
     blue = (0.12, 0.22, 0.6)
@@ -130,11 +132,9 @@ def teapot(rng: np.random.Generator) -> Design:
     plain = material("porcelain", (0.95, 0.95, 0.97), nir=0.8, specular=0.6, shininess=0.7)
     mat = material("painted", (1, 1, 1), nir=0.75, texture="painted", specular=0.6,
                    shininess=0.7)
-    col = (prim("belly", "cylinder", (0.066, 0.045), (0, 0, 0.045)),
-           prim("top", "cylinder", (0.045, 0.022), (0, 0, 0.11)),
-           prim("spout", "capsule", (0.011, 0.035), (0.082, 0, 0.067),
-                quat_axis((0, 1, 0), 0.71)),
-           prim("handle", "box", (0.008, 0.008, 0.032), (-0.088, 0, 0.058)))
+    col = (GeomDesc(name="body", type="mesh", mesh="body", visual=False),  # convex hull
+           *tube_capsules("spout", spout_path[3:], 0.016 - 0.009 * s[3:], n=3),
+           *tube_capsules("handle", handle_path[2:-2], 0.0065, n=4))
     return Design(tags=("white", "textured"),
                   parts=(Part("body", body, "painted"), Part("spout", spout, "porcelain"),
                          Part("handle", handle, "porcelain")),

@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from scenes import textures as tx
+from scenes.description import GeomDesc
 from scenes.meshes import (
     TriMesh,
     blob,
@@ -25,35 +26,40 @@ from scenes.objects.common import Design, Part, material, prim, quat_axis
 _YELLOW = (0.96, 0.78, 0.12)
 
 
-def yellow_plush(rng: np.random.Generator) -> Design:
-    """A sitting yellow teddy bear in plush fur, facing +x; about 23 cm tall."""
-    def soft(radii, pos, amp=0.04, R=None):
-        m = blob(radii, rng=rng, amplitude=amp, segments=28, rings=14)
-        return m.transformed(R=R, t=pos)
+def hull(part: str) -> GeomDesc:
+    """Hidden collision geom: the convex hull of visual part ``part`` (MuJoCo's mesh
+    collision)."""
+    return GeomDesc(name=part, type="mesh", mesh=part, visual=False)
 
-    parts = [
-        Part("body", soft((0.052, 0.058, 0.068), (0, 0, 0.07)), "fur"),
-        Part("head", soft((0.05, 0.052, 0.047), (0.008, 0, 0.168), 0.03), "fur"),
-        Part("muzzle", soft((0.022, 0.026, 0.018), (0.05, 0, 0.158), 0.02), "muzzle"),
-    ]
+
+def yellow_plush(rng: np.random.Generator) -> Design:
+    """A sitting yellow teddy bear in plush fur, facing +x; about 23 cm tall. Each blob
+    collides as its own convex hull: faceted, so the bear comes to rest instead of rocking
+    on a single contact point as smooth ellipsoids do."""
+    parts, col = [], []
+
+    def soft(name, radii, pos, amp=0.04, R=None, mat="fur"):
+        """A fur blob part and the ellipsoid that just contains it (its collision)."""
+        m = blob(radii, rng=rng, amplitude=amp, segments=28, rings=14).transformed(R=R, t=pos)
+        parts.append(Part(name, m, mat))
+        col.append(hull(name))
+
+    soft("body", (0.052, 0.058, 0.068), (0, 0, 0.07))
+    soft("head", (0.05, 0.052, 0.047), (0.008, 0, 0.168), 0.03)
+    soft("muzzle", (0.022, 0.026, 0.018), (0.05, 0, 0.158), 0.02, mat="muzzle")
     for s in (-1, 1):
-        parts += [
-            Part(f"ear{'lr'[s > 0]}", soft((0.012, 0.02, 0.019), (0.0, s * 0.038, 0.208), 0.02),
-                 "fur"),
-            Part(f"arm{'lr'[s > 0]}", soft((0.02, 0.019, 0.045), (0.022, s * 0.058, 0.085), 0.03,
-                                           rotation((1, 0, 0), s * 0.35)), "fur"),
-            Part(f"leg{'lr'[s > 0]}", soft((0.045, 0.024, 0.023), (0.04, s * 0.034, 0.023),
-                                           0.03), "fur"),
-            Part(f"eye{'lr'[s > 0]}", ellipsoid((0.006, 0.006, 0.006), segments=12, rings=6)
-                 .transformed(t=(0.049, s * 0.019, 0.182)), "button"),
-        ]
+        side = "lr"[s > 0]
+        soft(f"ear{side}", (0.012, 0.02, 0.019), (0.0, s * 0.038, 0.208), 0.02)
+        soft(f"arm{side}", (0.02, 0.019, 0.045), (0.022, s * 0.058, 0.085), 0.03,
+             rotation((1, 0, 0), s * 0.35))
+        soft(f"leg{side}", (0.045, 0.024, 0.023), (0.04, s * 0.034, 0.023), 0.03)
+        parts.append(Part(f"eye{side}", ellipsoid((0.006, 0.006, 0.006), segments=12, rings=6)
+                          .transformed(t=(0.049, s * 0.019, 0.182)), "button"))
     parts.append(Part("nose", ellipsoid((0.007, 0.01, 0.006), segments=12, rings=6)
                       .transformed(t=(0.071, 0, 0.163)), "button"))
+    col.append(hull("nose"))
     fur = tx.fur((256, 256), _YELLOW, rng=rng)
     pale = tx.fur((128, 128), (0.98, 0.9, 0.6), rng=rng)
-    col = (prim("body", "ellipsoid", (0.05, 0.056, 0.066), (0, 0, 0.07)),
-           prim("head", "sphere", (0.047,), (0.008, 0, 0.168)),
-           prim("legs", "box", (0.04, 0.05, 0.02), (0.04, 0, 0.022)))
     return Design(
         tags=("plush", "colourful", "textured", "similar_colour_pair:rubber_duck"),
         parts=tuple(parts),
@@ -63,7 +69,7 @@ def yellow_plush(rng: np.random.Generator) -> Design:
                             shininess=0.05),
                    material("button", (0.05, 0.04, 0.04), nir=0.05, specular=0.8,
                             shininess=0.9)),
-        textures={"fur": fur, "muzzle": pale}, collision=col, mass_kg=0.2)
+        textures={"fur": fur, "muzzle": pale}, collision=tuple(col), mass_kg=0.2)
 
 
 def rubber_duck(rng: np.random.Generator) -> Design:
@@ -72,16 +78,13 @@ def rubber_duck(rng: np.random.Generator) -> Design:
     flat = body.vertices.copy()
     flat[:, 2] = np.maximum(flat[:, 2], 0.006)  # a flat bottom, so it sits instead of rocking
     body = TriMesh(flat, body.faces, body.texcoords)
-    tail = ellipsoid((0.02, 0.018, 0.014)).transformed(R=rotation((0, 1, 0), 0.6),
-                                                          t=(-0.047, 0, 0.045))
+    R_tail, R_beak = rotation((0, 1, 0), 0.6), rotation((0, 1, 0), -0.15)
+    tail = ellipsoid((0.02, 0.018, 0.014)).transformed(R=R_tail, t=(-0.047, 0, 0.045))
     head = ellipsoid((0.029, 0.027, 0.028)).transformed(t=(0.027, 0, 0.078))
-    beak = ellipsoid((0.02, 0.014, 0.006)).transformed(R=rotation((0, 1, 0), -0.15),
-                                                          t=(0.054, 0, 0.072))
+    beak = ellipsoid((0.02, 0.014, 0.006)).transformed(R=R_beak, t=(0.054, 0, 0.072))
     eyes = [ellipsoid((0.0045,) * 3, segments=12, rings=6).transformed(
         t=(0.048, s * 0.013, 0.088)) for s in (-1, 1)]
-    col = (prim("body", "ellipsoid", (0.053, 0.041, 0.03), (0, 0, 0.036)),
-           prim("base", "box", (0.036, 0.027, 0.003), (0, 0, 0.009)),
-           prim("head", "sphere", (0.027,), (0.027, 0, 0.078)))
+    col = tuple(hull(p) for p in ("body", "tail", "head", "beak"))  # faceted: no rocking
     return Design(
         tags=("colourful", "similar_colour_pair:yellow_plush"),
         parts=(Part("body", body, "rubber"), Part("tail", tail, "rubber"),

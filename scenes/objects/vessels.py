@@ -9,8 +9,9 @@ from __future__ import annotations
 import numpy as np
 
 from scenes import textures as tx
+from scenes.description import GeomDesc
 from scenes.meshes import loft, revolve
-from scenes.objects.common import Design, Part, material, prim, shell_profile
+from scenes.objects.common import Design, Part, material, prim, shell_profile, stacked_cylinders
 
 
 def _v_of(prof: np.ndarray, z: float) -> float:
@@ -41,8 +42,8 @@ def plastic_bottle(rng: np.random.Generator) -> Design:
                 width_px=0.3 * shape[1])
     tx.small_print(img, (0.05, v0 + 0.05 * (v1 - v0), 0.95, v0 + 0.5 * (v1 - v0)),
                    (0.1, 0.3, 0.6), rng=rng, line_px=7)
-    col = (prim("body", "cylinder", (0.0325, 0.075), (0, 0, 0.075)),
-           prim("neck", "cylinder", (0.02, 0.032), (0, 0, 0.182)))
+    col = (*stacked_cylinders("body", prof, (0.0, 0.145, 0.165, 0.18, 0.196)),
+           prim("cap", "cylinder", (0.0155, 0.00975), (0, 0, 0.20575)))
     return Design(
         tags=("colourful", "textured", "similar_colour_pair:shampoo_bottle"),
         parts=(Part("body", body, "plastic"), Part("cap", cap, "cap")),
@@ -73,7 +74,7 @@ def soda_can(rng: np.random.Generator) -> Design:
                 width_px=0.3 * W)
     tx.small_print(img, (0.35, v0 + 0.08 * (v1 - v0), 0.55, v0 + 0.3 * (v1 - v0)),
                    (1, 1, 1), rng=rng, line_px=6)
-    col = (prim("body", "cylinder", (0.033, 0.061), (0, 0, 0.061)),)
+    col = stacked_cylinders("body", prof, (0.0, 0.007, 0.016, 0.106, 0.117, 0.122))
     return Design(
         tags=("colourful", "textured", "similar_colour_pair:tea_box"),
         parts=(Part("body", body, "aluminium"),),
@@ -104,7 +105,7 @@ def shampoo_bottle(rng: np.random.Generator) -> Design:
         tx.fill(img, (u0 + 0.02, 0.5, u0 + 0.24, 0.52), (0.3, 0.7, 0.9))
         tx.small_print(img, (u0 + 0.02, 0.32, u0 + 0.24, 0.47), (0.2, 0.3, 0.5), rng=rng,
                        line_px=6)
-    col = (prim("body", "box", (0.034, 0.02, 0.077), (0, 0, 0.077)),
+    col = (GeomDesc(name="body", type="mesh", mesh="body", visual=False),  # convex: exact hull
            prim("cap", "cylinder", (0.0175, 0.0175), (0, 0, 0.1825)))
     return Design(
         tags=("colourful", "textured", "similar_colour_pair:plastic_bottle"),
@@ -129,9 +130,8 @@ def flower_vase(rng: np.random.Generator) -> Design:
     for k in range(16):
         tx.disc(img, ((k + 0.5) / 16, 0.19), 5, (0.95, 0.95, 0.92))
         tx.disc(img, ((k + 0.0) / 16, 0.36), 3, (0.95, 0.85, 0.3))
-    col = (prim("belly", "cylinder", (0.055, 0.07), (0, 0, 0.07)),
-           prim("shoulder", "cylinder", (0.042, 0.03), (0, 0, 0.17)),
-           prim("neck", "cylinder", (0.031, 0.025), (0, 0, 0.225)))
+    col = stacked_cylinders("body", outer, (0.0, 0.004, 0.04, 0.065, 0.1, 0.135, 0.165, 0.2,
+                                            0.232, 0.252))
     return Design(
         tags=("colourful", "textured"),
         parts=(Part("body", body, "glaze"),),

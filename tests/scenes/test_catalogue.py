@@ -36,7 +36,7 @@ def face_colours(asset) -> tuple[np.ndarray, np.ndarray]:
     meshes = {m.name: m for m in asset.meshes}
     cols, areas = [], []
     for g in asset.geoms:
-        if g.type != "mesh":
+        if not g.visual:
             continue
         m, mat = meshes[g.mesh], mats[g.material]
         v, f = m.vertices, m.faces
@@ -196,7 +196,8 @@ def test_two_instances_have_unique_names(assets, name):
             assert g.type == "mesh" and g.mesh in mesh_names and not g.collide
             assert g.material in mat_names
         else:
-            assert g.type != "mesh" and g.collide and g.density > 0
+            assert g.collide and g.density > 0
+            assert g.type != "mesh" or g.mesh in mesh_names  # a convex part as its hull
     assert all(m.texture in tex_names for m in w.materials if m.texture)
     n_col = sum(not g.visual for g in body.geoms)
     assert n_col >= (5 if "concave" in a.tags else 1)
@@ -225,7 +226,8 @@ def test_fragment_compiles_and_rests_on_its_collision_pieces(assets, name):
     world = _drop_world(a)
     m, d = world.model, world.data
     body = m.body(f"{name}_1")
-    assert m.body_mass[body.id] == pytest.approx(a.mass_kg, rel=1e-6)
+    # MuJoCo takes a colliding mesh's volume from its hull: within a few percent here
+    assert m.body_mass[body.id] == pytest.approx(a.mass_kg, rel=0.05)
     assert world.instances == {1: name}
     for _ in range(int(1.5 / m.opt.timestep)):
         mujoco.mj_step(m, d)
@@ -234,6 +236,27 @@ def test_fragment_compiles_and_rests_on_its_collision_pieces(assets, name):
     assert R[2, 2] > 0.95, "tipped over: collision pieces do not match the shape"
     lowest = min(float((mm.vertices @ R.T + d.xpos[body.id])[:, 2].min()) for mm in a.meshes)
     assert abs(lowest) < 0.003, f"visual mesh floats or sinks by {lowest * 1000:.1f} mm"
+
+
+@pytest.mark.parametrize("name", OBJECT_NAMES)
+def test_any_pose_rests_on_collision_pieces_that_cover_the_mesh(assets, name):
+    """Dropped lying or tilted, the visual mesh neither sinks into the floor nor floats:
+    the hidden convex pieces follow the visible surface in every direction."""
+    import mujoco
+
+    a = assets[name]
+    world = _drop_world(a)
+    m, d = world.model, world.data
+    body = m.body(f"{name}_1").id
+    rng = np.random.default_rng(7)
+    for _ in range(3):
+        q = rng.normal(size=4)
+        world.set_body_pose(f"{name}_1", (0.0, 0.0, 0.02 + 0.5 * np.linalg.norm(a.size_m)), q)
+        for _ in range(int(2.0 / m.opt.timestep)):
+            mujoco.mj_step(m, d)
+        R = d.xmat[body].reshape(3, 3)
+        lowest = min(float((mm.vertices @ R.T + d.xpos[body])[:, 2].min()) for mm in a.meshes)
+        assert -0.003 < lowest < 0.003, f"{name}: mesh {lowest * 1000:+.1f} mm from the floor"
 
 
 def test_command_table_and_json(capsys):
