@@ -90,6 +90,16 @@ class DetectorConfig:
     """Particles of the tracker (count)."""
     tracker_diffusion_px: float = 6.0
     """Std of the tracker's per-frame diffusion (pixels)."""
+    tracker_parts: bool = False
+    """The tracker also matches part references (False: whole window only; half-window
+    matches let its particles slide to a quarter of the target)."""
+    tracker_sharpness: float = 2.0
+    """Exponent on the eq. 3 likelihood for the tracker's estimate and resampling (>= 1)."""
+    tracker_motion_gain: float = 0.3
+    """Fraction of the smoothed box motion applied to the particles at prediction (0: a
+    pure random walk; 1: constant velocity) (in [0, 1])."""
+    tracker_velocity_smoothing: float = 0.5
+    """Weight of the previous velocity in the smoothed box motion (in [0, 1); 0: last move)."""
     tracker_roi_margin: float = 1.0
     """Features are computed only in the particles' bounding box grown by this many window
     sizes on each side (multiple of the window size)."""
@@ -148,6 +158,9 @@ def _validate(c: DetectorConfig) -> None:
                          f"got {c.map_first_iteration}")
     if c.diffusion_px < 0 or c.diffusion_final_px < 0 or c.tracker_diffusion_px < 0:
         raise InputError("diffusion std must be >= 0 pixels")
+    if c.tracker_sharpness <= 0 or not 0 <= c.tracker_velocity_smoothing < 1:
+        raise InputError(f"tracker_sharpness must be > 0 ({c.tracker_sharpness}) and "
+                         f"tracker_velocity_smoothing in [0, 1) ({c.tracker_velocity_smoothing})")
     if c.max_detections < 1 or c.lost_after < 1 or c.depth_search_radius_px < 0:
         raise InputError("max_detections and lost_after must be >= 1, depth_search_radius_px "
                          ">= 0")

@@ -2,13 +2,19 @@
 
 ``track_step`` is a pure function of (state, frame, rng); ``Tracker`` only holds the state.
 
-- **predict**: Gaussian diffusion of the particles (``tracker_diffusion_px``);
-- **update**: the likelihood of ``detector.likelihood`` with the eq. 5 weights recomputed
+- **predict**: the particles shifted by the box's smoothed motion of the previous frames
+  (``tracker_velocity_smoothing``; a constant-velocity prior, our addition: without it the
+  estimate lags a moving target by about its per-frame motion), then Gaussian diffusion
+  (``tracker_diffusion_px``);
+- **update**: the likelihood of ``detector.likelihood`` (whole window only unless
+  ``tracker_parts``) with the eq. 5 weights recomputed
   over this frame's particles (so the weights follow the light); features are computed only
   in a region around the particles (``tracker_roi_margin``), which keeps a step cheap;
-- **estimate**: the box centre is the likelihood-weighted mean of the particles, its size
-  the model's physical size at the depth there (``f * size_m / z``);
-- **resample** (``resampling`` scheme).
+- **estimate**: the box centre is the weighted mean of the particles, weights the eq. 3
+  likelihood raised to ``tracker_sharpness`` (eq. 3's lambdas are set for detection, where
+  a broad likelihood lets particles find the object; a frame-to-frame estimate needs a
+  sharper one), its size the model's physical size at the depth there (``f * size_m / z``);
+- **resample** (``resampling`` scheme) with those weights.
 
 A frame whose estimate scores below ``lost_score`` (``detect.detection_score``) is a miss;
 after ``lost_after`` consecutive misses the target is *lost*: from the next frame on, the
@@ -45,6 +51,8 @@ class TrackState:
     """True once ``lost_after`` consecutive misses happened, until re-found."""
     frame_index: int
     """Frames processed so far (frames)."""
+    velocity_px: tuple[float, float] = (0.0, 0.0)
+    """Smoothed motion of the box centre per frame (pixels / frame)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -129,8 +137,9 @@ def track_step(state: TrackState, frame, model, *, config: DetectorConfig,
         state, refound = found[0], True
         xy = state.particles_xy
     else:
-        xy = pf.diffuse(rng, state.particles_xy, sigma_px=config.tracker_diffusion_px,
-                        width=w, height=h)
+        moved = state.particles_xy + config.tracker_motion_gain * np.asarray(
+            state.velocity_px)[None, :]
+        xy = pf.diffuse(rng, moved, sigma_px=config.tracker_diffusion_px, width=w, height=h)
     x0, y0, x1, y1 = _roi(xy, state.size_px, config.tracker_roi_margin, w, h)
     crop_depth = depth[y0:y1, x0:x1]
     ff = frame_features(np.ascontiguousarray(colour[y0:y1, x0:x1]),
@@ -140,10 +149,13 @@ def track_step(state: TrackState, frame, model, *, config: DetectorConfig,
     K_crop[1, 2] -= y0
     refs = lk.references(model, config.features)
     local = xy - np.array([x0, y0], dtype=np.float64)
-    ev = lk.evaluate(ff, crop_depth, K_crop, model, refs, local, config)
+    step_cfg = config.with_(use_parts=config.use_parts and config.tracker_parts)
+    ev = lk.evaluate(ff, crop_depth, K_crop, model, refs, local, step_cfg)
     weights = lk.adaptive_weights(ev.distances, lam, adaptive=config.adaptive_weights)
     p = lk.likelihood(ev.distances, weights, lam)
-    pn = pf.normalise(p)
+    # the filter's posterior weights: the eq. 3 likelihood sharpened by an exponent
+    logp = lk.log_likelihood(ev.distances, weights, lam) * config.tracker_sharpness
+    pn = pf.normalise(np.exp(logp - logp.max()))
     centre = (pn[:, None] * local).sum(axis=0)
     est = lk.evaluate(ff, crop_depth, K_crop, model, refs, centre[None, :],
                       config.with_(use_parts=False))
@@ -159,9 +171,15 @@ def track_step(state: TrackState, frame, model, *, config: DetectorConfig,
             min_px=config.min_window_px, max_px=config.max_window_px)[0])
     misses = 0 if score >= config.lost_score else state.misses + 1
     lost = misses >= config.lost_after
-    xy_next = xy[pf.resample(rng, p, scheme=config.resampling)]
+    xy_next = xy[pf.resample(rng, pn, scheme=config.resampling)]
+    velocity = (0.0, 0.0)
+    if state.box_xywh is not None and not refound and not lost:
+        moved_px = (np.array(box[:2]) + np.array(box[2:]) / 2
+                    - np.array(state.box_xywh[:2]) - np.array(state.box_xywh[2:]) / 2)
+        a = config.tracker_velocity_smoothing
+        velocity = tuple(float(v) for v in a * np.asarray(state.velocity_px) + (1 - a) * moved_px)
     new = TrackState(particles_xy=xy_next, box_xywh=None if lost else box, size_px=size,
-                     misses=misses, lost=lost, frame_index=index + 1)
+                     misses=misses, lost=lost, frame_index=index + 1, velocity_px=velocity)
     res = StepResult(frame_index=index, box_xywh=None if lost else box, score=score,
                      weights=weights, lost=lost, refound=refound, particles_xy=xy,
                      likelihoods=p)
