@@ -148,17 +148,43 @@ def backproject(depth: np.ndarray, K: np.ndarray) -> np.ndarray:
     return pts[:, :, :3]
 
 
-def cos_incidence(depth: np.ndarray, K: np.ndarray) -> np.ndarray:
-    """(h, w) float32 |cos| of the angle between the ray and the surface normal, the normal
-    from the cross product of the depth image's back-projected gradients (NaN-free input)."""
-    p = backproject(depth, K)
-    du = np.gradient(p, axis=1)
-    dv = np.gradient(p, axis=0)
-    n = np.cross(du, dv)
-    nn = np.linalg.norm(n, axis=2)
-    pn = np.linalg.norm(p, axis=2)
-    c = np.abs(np.einsum("hwk,hwk->hw", n, p)) / np.maximum(nn * pn, 1e-12)
-    return np.clip(c, 0.0, 1.0).astype(np.float32)
+def depth_gradient(depth: np.ndarray, *, jump_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """(gx, gy) (h, w) float32 depth change per pixel along u and v: central differences,
+    one-sided next to a depth step (> ``jump_m``), 0 where neither side is smooth."""
+    out = []
+    for axis in (1, 0):
+        d = np.moveaxis(depth.astype(np.float32), axis, -1)
+        diff = d[..., 1:] - d[..., :-1]
+        nxt = np.full_like(d, np.inf)
+        prv = np.full_like(d, np.inf)
+        nxt[..., :-1] = diff
+        prv[..., 1:] = diff
+        ok_n = np.abs(nxt) < jump_m
+        ok_p = np.abs(prv) < jump_m
+        g = np.where(ok_n & ok_p, 0.5 * (nxt + prv),
+                     np.where(ok_n, nxt, np.where(ok_p, prv, 0.0)))
+        out.append(np.ascontiguousarray(np.moveaxis(g, -1, axis), dtype=np.float32))
+    return out[0], out[1]
+
+
+def cos_incidence(depth: np.ndarray, K: np.ndarray, *, jump_m: float = 0.08) -> np.ndarray:
+    """(h, w) float32 |cos| of the angle between each pixel's ray and the surface normal.
+
+    The normal is the cross product of the surface tangents dP/du = gx * ray + z * (1/fx,
+    0, 0) and dP/dv = gy * ray + z * (0, 1/fy, 0), from the depth gradient (one-sided at
+    depth steps, so an edge pixel keeps the normal of its own surface). NaN-free input.
+    """
+    h, w = depth.shape
+    gx, gy = depth_gradient(depth, jump_m=jump_m)
+    rx = ((np.arange(w) - K[0, 2]) / K[0, 0]).astype(np.float32)[None, :]
+    ry = ((np.arange(h) - K[1, 2]) / K[1, 1]).astype(np.float32)[:, None]
+    z = depth.astype(np.float32)
+    ax, ay, az = gx * rx + z / np.float32(K[0, 0]), gx * ry, gx   # dP/du
+    bx, by, bz = gy * rx, gy * ry + z / np.float32(K[1, 1]), gy   # dP/dv
+    nx, ny, nz = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
+    dot = np.abs(nx * rx + ny * ry + nz)
+    norm = np.sqrt(nx * nx + ny * ny + nz * nz) * np.sqrt(rx * rx + ry * ry + 1.0)
+    return np.clip(dot / np.maximum(norm, np.float32(1e-20)), 0.0, 1.0).astype(np.float32)
 
 
 def tof_amplitude(depth: np.ndarray, nir_albedo: np.ndarray, cos_inc: np.ndarray,
@@ -171,10 +197,11 @@ def tof_amplitude(depth: np.ndarray, nir_albedo: np.ndarray, cos_inc: np.ndarray
 
 
 def tof_sigma(amplitude: np.ndarray, tof: TofConfig) -> np.ndarray:
-    """(h, w) float32 depth noise standard deviation along the ray: sigma_ref * A_ref / A,
-    capped at sigma_max (the phase noise of a continuous-wave TOF is inversely
-    proportional to the returned amplitude at fixed background)."""
-    s = tof.sigma_ref_m * tof.amplitude_ref / np.maximum(amplitude, 1e-9)
+    """(h, w) float32 depth noise standard deviation along the ray:
+    sigma_ref * sqrt(A_ref / A), capped at sigma_max (the phase noise of a
+    continuous-wave TOF goes as sqrt(B) / A with B the collected light; with its own
+    active illumination dominating B ~ A)."""
+    s = tof.sigma_ref_m * np.sqrt(tof.amplitude_ref / np.maximum(amplitude, 1e-9))
     return np.minimum(s, tof.sigma_max_m).astype(np.float32)
 
 

@@ -37,7 +37,8 @@ class TofConfig:
     max_range_m: float = 5.0
     """Farthest valid distance (ambiguity range), metres."""
     sigma_ref_m: float = 0.004
-    """Depth noise standard deviation at the reference amplitude, metres."""
+    """Depth noise standard deviation at the reference amplitude, metres (it grows as
+    sqrt(A_ref / A): the returned signal's own shot noise dominates indoors)."""
     amplitude_ref: float = 0.6 / 1.5**2
     """Reference amplitude (albedo 0.6 facing the camera at 1.5 m), arbitrary units."""
     min_amplitude: float = 0.004
@@ -71,8 +72,10 @@ class CcdConfig:
     """Read noise standard deviation, electrons."""
     black_level_dn: float = 1.0
     """Offset added before quantisation, 8-bit digital numbers."""
-    gamma: float = 2.2
-    """Display gamma of the encoded 8-bit image (the renderer's output is taken as sRGB-ish)."""
+    gamma: float = 1.0
+    """Response exponent: the renderer's output is linearised as value ** gamma and the
+    camera encodes linear signal ** (1 / gamma). 1: a linear machine-vision CCD, and
+    MuJoCo's shading is linear in the lights (8-bit value proportional to irradiance)."""
 
 
 @dataclass(frozen=True)
@@ -281,7 +284,7 @@ class SensorRig:
         Kt = self.K["tof"]
         d_true = ideal.tof_depth
         d_fill = np.where(np.isfinite(d_true), d_true, np.float32(2.0 * cfg.tof.max_range_m))
-        cos_inc = noise.cos_incidence(d_fill, Kt)
+        cos_inc = noise.cos_incidence(d_fill, Kt, jump_m=cfg.tof.flying_jump_m)
         amp = noise.tof_amplitude(d_true, ideal.tof_nir_albedo, cos_inc, self._rays)
         table = noise.ccd_table(cfg.ccd, boost=ideal.boost, lin_table=self._lin_table,
                                 enc=self._enc_table, noise=cfg.noise)
