@@ -204,17 +204,18 @@ def _view_stats(img: LearningImage, i: int, min_pixels: int, k_percentile: float
     mask = img.mask
     n = int(mask.sum())
     if n < min_pixels:
-        raise InputError(f"view {i}: object mask has {n} pixels, need at least {min_pixels}")
+        raise InputError(f"view {i}: object mask has {n} pixels, need at least {min_pixels} "
+                         "(is the object in the image?)")
     inner = cv2.erode(mask.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
     use = inner if inner.sum() >= max(min_pixels // 2, 1) else mask
     z = img.depth_m[use]
     z = z[np.isfinite(z)].astype(np.float64)
-    if z.size < max(min_pixels // 4, 1):
-        raise InputError(f"view {i}: only {z.size} valid depths on the object")
     ys, xs = np.nonzero(mask)
     box = np.array([xs.min(), ys.min(), xs.max() - xs.min() + 1, ys.max() - ys.min() + 1])
-    z_med = float(np.median(z))
     f = np.array([img.K[0, 0], img.K[1, 1]])
+    if z.size < max(min_pixels // 4, 1):  # too little depth: sized later from the others
+        return _ViewStats(box, math.nan, math.nan, np.full(2, math.nan))
+    z_med = float(np.median(z))
     size_m = box[2:] * z_med / f
     inliers = z[np.abs(z - z_med) <= size_m.max()]
     dev = np.abs(inliers - inliers.mean())
@@ -250,7 +251,7 @@ def build_object_model(
     cct_radius: float = DEFAULT_CCT_RADIUS,
     cct_threshold: float = DEFAULT_CCT_THRESHOLD,
     rescale_factors: Iterable[float] = (1.0,),
-    min_pixels: int = 50,
+    min_pixels: int = 20,
     k_percentile: float = 99.0,
     depth_floor_quantile: float = DEFAULT_DEPTH_FLOOR_QUANTILE,
 ) -> ObjectModel:
@@ -261,7 +262,10 @@ def build_object_model(
     must have the same number of views, taken in the order given. ``rescale_factors`` in
     (0, 1] add scales by shrinking every image (1.0 = the captures as they are).
     """
-    imgs = [_as_image(v, i) for i, v in enumerate(views)]
+    try:
+        imgs = [_as_image(v, i) for i, v in enumerate(views)]
+    except InputError as exc:
+        raise InputError(f"object {name!r}: {exc}") from None
     if not imgs:
         raise InputError(f"object {name!r}: no learning images")
     factors = sorted({float(f) for f in rescale_factors}, reverse=True)
@@ -270,9 +274,22 @@ def build_object_model(
     parts_unit = part_boxes_unit(parts)
     if not 50.0 <= k_percentile <= 100.0:
         raise InputError(f"k_percentile must be in [50, 100], got {k_percentile}")
-    stats = [_view_stats(img, i, min_pixels, k_percentile) for i, img in enumerate(imgs)]
-    size_m = np.median(np.stack([s.size_m for s in stats]), axis=0)
-    extent = float(max(np.median([s.extent for s in stats]), 1e-3))
+    try:
+        stats = [_view_stats(img, i, min_pixels, k_percentile) for i, img in enumerate(imgs)]
+    except InputError as exc:
+        raise InputError(f"object {name!r}: {exc}") from None
+    good = [s for s in stats if np.isfinite(s.z_med)]
+    if not good:
+        raise InputError(f"object {name!r}: no learning image has {max(min_pixels // 4, 1)} "
+                         "valid depths on the object")
+    size_m = np.median(np.stack([s.size_m for s in good]), axis=0)
+    extent = float(max(np.median([s.extent for s in good]), 1e-3))
+    # a view without depth (dark, far, thin) takes the others' depth / distance ratio
+    ratio = float(np.median([s.z_med / img.distance_m
+                             for s, img in zip(stats, imgs, strict=True) if np.isfinite(s.z_med)]))
+    stats = [s if np.isfinite(s.z_med) else _ViewStats(s.box_xywh, ratio * img.distance_m,
+                                                       math.nan, s.size_m)
+             for s, img in zip(stats, imgs, strict=True)]
 
     groups: dict[float, list[int]] = {}
     for i, img in enumerate(imgs):

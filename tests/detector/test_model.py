@@ -144,6 +144,18 @@ def test_own_references_are_nearest_on_new_views(models, obj):
     assert wins == queries.n_views
 
 
+def test_a_view_without_depth_is_sized_from_the_others():
+    views = _views(2, n_views=3, distances=(0.6,))
+    ref = M.build_object_model("obj2", views)
+    v = views[1]
+    views[1] = M.LearningImage(v.colour, np.full_like(v.depth_m, np.nan), v.mask, v.K,
+                               v.distance_m, v.view_deg)
+    m = M.build_object_model("obj2", views)
+    np.testing.assert_allclose(m.scale_wh_px, ref.scale_wh_px, rtol=0.05)
+    assert not m.depth[1].any()  # no depth evidence: zero histograms (distance 1)
+    np.testing.assert_allclose(m.colour[1], ref.colour[1], atol=1e-6)
+
+
 # ----------------------------------------------------------------------------- errors
 def test_build_rejects_bad_views():
     good = _views(0, n_views=2)
