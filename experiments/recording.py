@@ -35,6 +35,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+import cv2
 import numpy as np
 import rerun as rr
 
@@ -82,8 +83,8 @@ def _transform(T: np.ndarray) -> rr.Transform3D:
 
 
 def _depth_image(depth_m: np.ndarray) -> rr.DepthImage:
-    d = np.asarray(depth_m, np.float32)
-    d = np.where(np.isfinite(d), d, np.float32(0.0))  # 0 = no data in rerun
+    d = np.array(depth_m, dtype=np.float32, order="C", copy=True)
+    cv2.patchNaNs(d, 0.0)  # 0 = no data in rerun; in place, one pass
     return rr.DepthImage(d, meter=1.0, depth_range=DEPTH_RANGE_M)
 
 
@@ -117,6 +118,7 @@ class RerunObserver:
         self._iteration = 0
         self._active = False
         self._pending: str | None = None
+        self._dirty: set[str] = set()
         self._static_done: set[str] = set()
         self._last: dict[str, tuple[dict[str, float], np.ndarray]] = {}
 
@@ -171,9 +173,17 @@ class RerunObserver:
             self.rec.log("plots/light_level", rr.SeriesLines(
                 colors=[[250, 230, 120]], names=["light level"], widths=[2.0]), static=True)
             self._static_done.add("world")
-        T_world_rig = self._T_world_rig(frame)
-        T_rig_world = np.linalg.inv(T_world_rig)
-        for name, cam in frame.cameras.items():
+        cams = getattr(frame, "cameras", None) or {}
+        if not cams and "ccd_left" not in self._static_done:  # a plain RGB-D frame
+            h, w = np.shape(frame.colour)[:2]
+            self.rec.log(CCD, rr.Pinhole(image_from_camera=np.asarray(frame.K, np.float64),
+                                         resolution=[w, h], camera_xyz=rr.ViewCoordinates.RDF,
+                                         image_plane_distance=0.25), static=True)
+            self._static_done.add("ccd_left")
+        if not cams:
+            return
+        T_rig_world = np.linalg.inv(self._T_world_rig(frame))
+        for name, cam in cams.items():
             if name in self._static_done:
                 continue
             base = f"{RIG}/{_part(name)}"
@@ -195,40 +205,44 @@ class RerunObserver:
         """Log one rig capture: rig pose, images, depth, point cloud, ground truth, light.
 
         ``gt_boxes``: mapping object name -> (x, y, w, h) (or list of boxes), a sequence of
-        Detection-likes, or None to take them from ``frame.segmentation``.
+        Detection-likes, or None to take them from ``frame.segmentation``. A plain RGB-D
+        frame (``colour``, ``depth``, ``K`` only) logs just its images and intrinsics.
         """
         if not self._keep(frame_index):
             return
         rec = self.rec
         self._log_static_frame(frame)
         self._at(frame_index, 0)
-        for name in self.objects:  # last frame's query results must not linger on this one
-            o = _part(name)
-            for path in (f"{CCD}/{o}/candidates", f"{CCD}/{o}/detections", f"{CCD}/{o}/track",
-                         f"maps/{o}"):
-                rec.log(path, rr.Clear(recursive=True))
-        rec.log(RIG, _transform(self._T_world_rig(frame)))
-        rec.log(f"{CCD}/colour", rr.Image(frame.colour, color_model="BGR"))
+        for path in sorted(self._dirty):  # last frame's query results must not linger
+            rec.log(path, rr.Clear(recursive=True))
+        self._dirty.clear()
+        if getattr(frame, "cameras", None):
+            rec.log(RIG, _transform(self._T_world_rig(frame)))
+        rec.log(f"{CCD}/colour", rr.Image(np.asarray(frame.colour), color_model="BGR"))
         rec.log(f"{CCD}/depth", _depth_image(frame.depth))
-        rec.log(f"{TOF}/sensor/depth", _depth_image(frame.tof_depth))
-        rgb = np.ascontiguousarray(np.asarray(frame.points_colour, np.uint8)[:, ::-1])
-        unseen = np.asarray(frame.points_source) < 0
-        if unseen.any():
-            rgb[unseen] = _UNSEEN_RGB
-        rec.log(f"{TOF}/points", rr.Points3D(np.asarray(frame.points_tof, np.float32),
-                                             colors=rgb, radii=0.004))
-        boxes, labels = self._gt(frame, gt_boxes)
-        rec.log(f"{CCD}/ground_truth", rr.Boxes2D(
-            array=boxes, array_format=rr.Box2DFormat.XYWH, labels=labels,
-            colors=[_GT_RGB], radii=1.0, show_labels=True))
-        self._at(frame_index, None)
-        level = frame.light_level if light_level is None else light_level
-        rec.log("plots/light_level", rr.Scalars(float(level)))
+        if getattr(frame, "tof_depth", None) is not None:
+            rec.log(f"{TOF}/sensor/depth", _depth_image(frame.tof_depth))
+        if getattr(frame, "points_tof", None) is not None:
+            rgb = np.ascontiguousarray(np.asarray(frame.points_colour, np.uint8)[:, ::-1])
+            unseen = np.asarray(frame.points_source) < 0
+            if unseen.any():
+                rgb[unseen] = _UNSEEN_RGB
+            rec.log(f"{TOF}/points", rr.Points3D(np.asarray(frame.points_tof, np.float32),
+                                                 colors=rgb, radii=0.004))
+        if gt_boxes is not None or getattr(frame, "segmentation", None) is not None:
+            boxes, labels = self._gt(frame, gt_boxes)
+            rec.log(f"{CCD}/ground_truth", rr.Boxes2D(
+                array=boxes, array_format=rr.Box2DFormat.XYWH, labels=labels,
+                colors=[_GT_RGB], radii=1.0, show_labels=True))
+        level = getattr(frame, "light_level", None) if light_level is None else light_level
+        if level is not None:
+            self._at(frame_index, None)
+            rec.log("plots/light_level", rr.Scalars(float(level)))
 
     @staticmethod
     def _gt(frame: Frame, gt_boxes: Any) -> tuple[np.ndarray, list[str]]:
         if gt_boxes is None:
-            return boxes_from_segmentation(frame.segmentation, frame.instances)
+            return boxes_from_segmentation(frame.segmentation, getattr(frame, "instances", {}))
         if isinstance(gt_boxes, Mapping):
             boxes, labels = [], []
             for name, b in gt_boxes.items():
@@ -282,6 +296,7 @@ class RerunObserver:
             return
         o = self._see(object_name)
         self._at(self._frame, self._iteration)
+        self._dirty.add(f"maps/{o}")
         self.rec.log(f"maps/{o}/probability", rr.Image(colourise_map(probability_map),
                                                        color_model="BGR"))
         self.rec.log(f"plots/iterations/threshold/{o}", rr.Scalars(float(threshold)))
@@ -294,6 +309,7 @@ class RerunObserver:
             return
         o = self._see(object_name)
         self._at(self._frame, self._iteration)
+        self._dirty.update((f"{CCD}/{o}/candidates", f"{CCD}/{o}/detections", f"maps/{o}"))
         cb, cl = boxes_and_labels(list(candidates), "candidate")
         db, dl = boxes_and_labels(list(detections), object_name)
         for path, show in ((f"{CCD}/{o}/candidates", False), (f"maps/{o}/candidates", True)):
@@ -322,6 +338,7 @@ class RerunObserver:
         self._at(frame_index, None)
         lk = np.asarray(likelihoods, np.float64).ravel()
         self._particles(f"{CCD}/{o}/particles", particles_xy, lk)
+        self._dirty.add(f"{CCD}/{o}/track")
         boxes = np.zeros((0, 4)) if box_xywh is None else np.asarray(box_xywh, float).reshape(1, 4)
         self.rec.log(f"{CCD}/{o}/track", rr.Boxes2D(
             array=boxes, array_format=rr.Box2DFormat.XYWH, labels=[object_name] * len(boxes),

@@ -68,23 +68,24 @@ def boxes_from_segmentation(
 ) -> tuple[np.ndarray, list[str]]:
     """Tight (x, y, w, h) pixel boxes of each listed instance visible in ``segmentation``."""
     seg = np.asarray(segmentation)
-    ids = [i for i in sorted(instances) if i != 0]
+    ids = [i for i in sorted(instances) if i > 0]
     if not ids:
         return np.zeros((0, 4)), []
-    cols = np.zeros((len(ids), seg.shape[1]), bool)
-    rows = np.zeros((len(ids), seg.shape[0]), bool)
-    lut = np.full(int(max(int(seg.max(initial=0)), max(ids))) + 1, -1, np.int64)
+    h, w = seg.shape
+    flat = seg.ravel()
+    fg = np.flatnonzero(flat > 0)  # only foreground pixels are looked at from here on
+    lut = np.full(max(ids) + 2, -1, np.int64)  # ids beyond the largest listed one -> -1
     lut[ids] = np.arange(len(ids))
-    k = lut[np.clip(seg, 0, None)]
-    yy, xx = np.nonzero(k >= 0)
-    kk = k[yy, xx]
-    cols[kk, xx] = True
-    rows[kk, yy] = True
+    k = lut[np.minimum(flat[fg], len(lut) - 1)]
+    listed = k >= 0
+    fg, k = fg[listed], k[listed]
+    ys, xs = np.divmod(fg, w)
+    n = len(ids)
+    cols = np.bincount(k * w + xs, minlength=n * w).reshape(n, w) > 0  # id x column present
+    rows = np.bincount(k * h + ys, minlength=n * h).reshape(n, h) > 0
+    x0, x1 = np.argmax(cols, axis=1), w - 1 - np.argmax(cols[:, ::-1], axis=1)
+    y0, y1 = np.argmax(rows, axis=1), h - 1 - np.argmax(rows[:, ::-1], axis=1)
     seen = cols.any(axis=1)
-    x0 = np.argmax(cols, axis=1)
-    x1 = seg.shape[1] - np.argmax(cols[:, ::-1], axis=1)
-    y0 = np.argmax(rows, axis=1)
-    y1 = seg.shape[0] - np.argmax(rows[:, ::-1], axis=1)
-    boxes = np.stack([x0, y0, x1 - x0, y1 - y0], axis=1).astype(np.float64)[seen]
+    boxes = np.stack([x0, y0, x1 - x0 + 1, y1 - y0 + 1], axis=1).astype(np.float64)[seen]
     labels = [instances[i] for i, s in zip(ids, seen, strict=True) if s]
     return boxes, labels

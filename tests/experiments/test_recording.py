@@ -386,8 +386,10 @@ def test_stale_query_results_are_cleared_and_track_steps_follow_begin_query(tmp_
     rows = read_back(path)
     dets = rows[f"{CCD}/target/detections"]
     assert [r["frame"] for r in dets if "Boxes2D:half_sizes" in r] == [0]
-    assert sorted(r["frame"] for r in dets if "Clear:is_recursive" in r) == [1, 2]
-    assert sorted(r["frame"] for r in rows["/maps/target"] if "Clear:is_recursive" in r) == [1, 2]
+    assert sorted(r["frame"] for r in dets if "Clear:is_recursive" in r) == [1]
+    assert sorted(r["frame"] for r in rows["/maps/target"] if "Clear:is_recursive" in r) == [1]
+    track_rows = rows[f"{CCD}/target/track"]
+    assert [r["frame"] for r in track_rows if "Clear:is_recursive" in r] == [2]
     track = [r["frame"] for r in rows[f"{CCD}/target/track"] if "Boxes2D:half_sizes" in r]
     assert track == [1, 2]
 
