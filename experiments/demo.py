@@ -71,7 +71,14 @@ def run_demo(cfg: DemoConfig, *, rrd: str | None = None) -> dict:
     stage("scenes", _scenes_done(scenes, cfg.scenes_per_condition),
           ["scenes", "--count", str(cfg.scenes_per_condition), "--out", str(scenes),
            "--workers", str(cfg.workers), *seed])
-    stage("learn", db.is_file(), ["learn", "--out", str(db), *seed])
+    t0 = time.perf_counter()
+    if db.is_file():
+        print("demo: learn: already done, kept", flush=True)
+    else:
+        print(f"\n$ (pfmf learn --out {db} --seed {cfg.seed}, on {cfg.workers} workers)",
+              flush=True)
+        learn_parallel(db, seed=cfg.seed, workers=cfg.workers, progress=cfg.progress)
+    timings["learn"] = time.perf_counter() - t0
     stage("table1", (out / "table1" / "table1.json").is_file(),
           ["table1", "--scenes", str(scenes), "--db", str(db), "--out", str(out / "table1"),
            "--workers", str(cfg.workers), *seed, *quiet])
@@ -86,6 +93,54 @@ def run_demo(cfg: DemoConfig, *, rrd: str | None = None) -> dict:
     atomic_write_text(out / "report.md", text)
     timings["report"] = time.perf_counter() - t0
     return timings
+
+
+@dataclass(frozen=True)
+class LearnTask:
+    """One object of the learning phase (a work item)."""
+
+    index: int
+    """Position of the object in the list learned."""
+    name: str
+    """Object name."""
+    count: int
+    """Objects learned in all (the random streams are spawned per position)."""
+    seed: int
+    """Seed of the learning phase."""
+
+
+def run_learn_task(task: LearnTask):
+    """Learn one object with the stream ``pfmf learn`` gives it (child ``index`` of
+    ``default_rng(seed).spawn(count)``), so the database equals ``pfmf learn``'s."""
+    import numpy as np
+
+    import sim.gl  # noqa: F401  (offscreen backend before MuJoCo renders)
+    from experiments.learning import learn_object
+    from sim.rig import RigConfig
+
+    child = np.random.default_rng(task.seed).spawn(task.count)[task.index]
+    model, _ = learn_object(task.name, rig_config=RigConfig(), rng=child)
+    return model
+
+
+def learn_parallel(path: str | Path, *, seed: int, workers: int,
+                   objects: tuple[str, ...] | None = None, progress: bool = True) -> Path:
+    """The learning phase over a process pool, written as one database (object order kept)."""
+    from tqdm import tqdm
+
+    from detector.model import save_database
+    from experiments.executor import make_executor
+    from scenes.catalogue import OBJECT_NAMES
+
+    names = list(OBJECT_NAMES if objects is None else objects)
+    tasks = [LearnTask(i, n, len(names), seed) for i, n in enumerate(names)]
+    models: dict[int, object] = {}
+    with tqdm(total=len(tasks), unit="object", desc="learning", disable=not progress) as bar:
+        for i, model in make_executor("local", workers=workers).map_unordered(
+                run_learn_task, tasks):
+            models[i] = model
+            bar.update(1)
+    return Path(save_database(path, [models[i] for i in range(len(tasks))]))
 
 
 def _scenes_done(scenes: Path, count: int) -> bool:

@@ -50,7 +50,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
-def ensure_database(db: str | None, out: Path, objects: tuple[str, ...], seed: int) -> str:
+def ensure_database(db: str | None, out: Path, objects: tuple[str, ...], seed: int,
+                    progress: bool = True) -> str:
     """The database to use: ``db``, or OUT/db.npz learned for ``objects`` when missing."""
     if db is not None:
         return db
@@ -58,11 +59,12 @@ def ensure_database(db: str | None, out: Path, objects: tuple[str, ...], seed: i
     if not path.is_file():
         from experiments.commands.table1 import learn_into
 
-        learn_into(path, seed=seed, objects=objects)
+        learn_into(path, seed=seed, objects=objects, progress=progress)
     return str(path)
 
 
 def run(args: argparse.Namespace) -> int:
+    import sim.gl  # noqa: F401  (offscreen backend before MuJoCo renders)
     from experiments import report, sweep
     from scenes.fileio import atomic_write_text
 
@@ -72,7 +74,7 @@ def run(args: argparse.Namespace) -> int:
     cfg = sweep.SweepConfig(object=args.object, frames=max(frames, 2), to=args.to,
                             motion=args.motion, trackers=args.trackers, seed=args.seed,
                             quality=args.quality)
-    db = ensure_database(args.db, out, (args.object,), args.seed)
+    db = ensure_database(args.db, out, (args.object,), args.seed, not args.no_progress)
     if args.levels is not None:
         doc = sweep.run_levels(cfg, args.levels, str(out), db, frames_per_level=frames,
                                workers=args.workers, executor=args.executor,

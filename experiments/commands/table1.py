@@ -37,12 +37,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
-def learn_into(db_path: Path, *, seed: int, objects: tuple[str, ...] | None) -> Path:
-    """Run the learning phase (``experiments.learning.learn_database``) into ``db_path``."""
-    from experiments.learning import learn_database
+def learn_into(db_path: Path, *, seed: int, objects: tuple[str, ...] | None,
+               progress: bool = True) -> Path:
+    """Run the learning phase (``experiments.learning.learn_to_file``) into ``db_path``."""
+    import sim.gl  # noqa: F401  (offscreen backend before MuJoCo renders)
+    from experiments.learning import learn_to_file
 
-    print(f"pfmf table1: no --db given: learning the database into {db_path}", file=sys.stderr)
-    learn_database(db_path, objects=objects, rng_seed=seed)
+    print(f"no --db given: learning the database into {db_path}", file=sys.stderr)
+    learn_to_file(db_path, objects=objects, seed=seed, progress=progress)
     return db_path
 
 
@@ -62,7 +64,7 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     db = Path(args.db) if args.db else out / "db.npz"
     if args.db is None and not db.is_file():
-        learn_into(db, seed=args.seed, objects=args.objects)
+        learn_into(db, seed=args.seed, objects=args.objects, progress=not args.no_progress)
     doc = run_table1(Table1Run(
         scenes_dir=args.scenes, out_dir=str(out), db_path=str(db), methods=methods,
         ablations=tuple(ablations), objects=args.objects, seed=args.seed,
