@@ -139,6 +139,24 @@ def get_object(name: str) -> ObjectAsset:
     return assemble(name, design)
 
 
+class Catalogue:
+    """Builds each object once and keeps it (the cache lives on this instance: make one per
+    run that places many objects)."""
+
+    def __init__(self) -> None:
+        self._built: dict[str, ObjectAsset] = {}
+
+    def get(self, name: str) -> ObjectAsset:
+        """``get_object(name)``, built on the first call only."""
+        if name not in self._built:
+            self._built[name] = get_object(name)
+        return self._built[name]
+
+    def all(self) -> tuple[ObjectAsset, ...]:
+        """All 18 objects in OBJECT_NAMES order."""
+        return tuple(self.get(n) for n in OBJECT_NAMES)
+
+
 def assemble(name: str, design: Design) -> ObjectAsset:
     """Turn a family's ``design`` into an ObjectAsset: recentre on the bounding box, prefix
     names, give the collision pieces the density that makes ``design.mass_kg``."""

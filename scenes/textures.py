@@ -41,27 +41,34 @@ def periodic_noise(shape: tuple[int, int], *, rng: np.random.Generator, beta: fl
     """(H, W) float noise in [0, 1], periodic in rows and columns, power spectrum 1/f^beta
     (beta 2: cloudy, 0: white); frequencies below ``cutoff`` (cycles per image) removed."""
     H, W = shape
+    if beta >= 2.0 and min(H, W) >= 128 and H % 4 == 0 and W % 4 == 0:
+        # cloudy noise has almost no fine detail: make it at a quarter of the size and
+        # enlarge it smoothly, wrapping round (tiled 3 x 3, the middle kept) to stay periodic
+        small = periodic_noise((H // 4, W // 4), rng=rng, beta=beta, cutoff=cutoff / 4)
+        big = cv2.resize(np.tile(small.astype(np.float32), (3, 3)), (3 * W, 3 * H),
+                         interpolation=cv2.INTER_CUBIC)
+        return np.clip(big[H:2 * H, W:2 * W], 0, 1).astype(np.float64)
     spec = np.fft.rfft2(rng.normal(size=shape))
     fy = np.fft.fftfreq(H)[:, None] * H
     fx = np.fft.rfftfreq(W)[None, :] * W
     f = np.hypot(fx, fy)
     gain = np.where(f > max(cutoff, 0.5), 1.0 / np.maximum(f, 1e-9) ** (beta / 2), 0.0)
     n = np.fft.irfft2(spec * gain, s=shape)
-    lo, hi = np.percentile(n, [1, 99])
-    return np.clip((n - lo) / max(hi - lo, 1e-12), 0, 1)
+    # +-2.3 standard deviations (about the 1st and 99th percentiles of a Gaussian) to [0, 1]
+    return np.clip(0.5 + (n - n.mean()) / max(4.6 * float(n.std()), 1e-12), 0, 1)
 
 
 def modulate(img: np.ndarray, amount: np.ndarray, strength: float) -> np.ndarray:
     """``img`` brightened/darkened by ``strength`` * (amount - 0.5) * 2, amount (H, W) in [0, 1]."""
-    f = 1.0 + strength * (2 * amount[..., None] - 1)
-    return np.clip(img.astype(np.float32) * f, 0, 255).astype(np.uint8)
+    f = (1.0 + strength * (2 * np.asarray(amount, np.float32) - 1))[..., None]
+    return np.clip(img * f, 0, 255).astype(np.uint8)
 
 
 def fabric(shape: tuple[int, int], colour: Colour, *, rng: np.random.Generator,
            threads: int = 96) -> np.ndarray:
     """Woven cloth: a fine over-under weave of ``threads`` per image and a cloudy tint."""
     H, W = shape
-    yy, xx = np.mgrid[0:H, 0:W] / np.array([H, W])[:, None, None]
+    xx, yy = np.arange(W)[None] / W, np.arange(H)[:, None] / H
     warp = 0.5 + 0.5 * np.sin(2 * np.pi * threads * xx)
     weft = 0.5 + 0.5 * np.sin(2 * np.pi * threads * yy)
     over = (np.floor(threads * xx) + np.floor(threads * yy)) % 2

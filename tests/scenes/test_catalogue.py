@@ -145,14 +145,19 @@ def test_catalogue_covers_the_papers_cases(assets):
     assert sum(t.startswith("similar_colour_pair:") for t in tags) >= 4
 
 
-@pytest.mark.parametrize("name", [n for n in EXPECTED_NAMES
-                                  if any(t.startswith("similar_colour_pair:")
-                                         for t in get_object(n).tags)])
-def test_similar_colour_pairs_are_mutual_and_similar(assets, name):
-    other = next(t.split(":", 1)[1] for t in assets[name].tags
-                 if t.startswith("similar_colour_pair:"))
-    assert other in OBJECT_NAMES and other != name
-    assert f"similar_colour_pair:{name}" in assets[other].tags
+PAIRS = (("yellow_plush", "rubber_duck"), ("white_dish", "white_cup"),
+         ("coffee_mug", "tv_remote"), ("soda_can", "tea_box"),
+         ("plastic_bottle", "shampoo_bottle"))
+
+
+def test_pair_tags_are_exactly_the_designed_pairs(assets):
+    tagged = {(n, t.split(":", 1)[1]) for n, a in assets.items() for t in a.tags
+              if t.startswith("similar_colour_pair:")}
+    assert tagged == set(PAIRS) | {(b, a) for a, b in PAIRS}
+
+
+@pytest.mark.parametrize("name,other", PAIRS)
+def test_similar_colour_pairs_are_similar(assets, name, other):
     ha, sa, va = colorsys.rgb_to_hsv(*mean_colour(assets[name]))
     hb, sb, vb = colorsys.rgb_to_hsv(*mean_colour(assets[other]))
     if min(sa, sb) > 0.25:  # chromatic pair: close hues
@@ -257,6 +262,32 @@ def test_any_pose_rests_on_collision_pieces_that_cover_the_mesh(assets, name):
         R = d.xmat[body].reshape(3, 3)
         lowest = min(float((mm.vertices @ R.T + d.xpos[body])[:, 2].min()) for mm in a.meshes)
         assert -0.003 < lowest < 0.003, f"{name}: mesh {lowest * 1000:+.1f} mm from the floor"
+
+
+def test_all_eighteen_share_one_world_and_its_xml_reloads():
+    import mujoco
+
+    from scenes.catalogue import Catalogue
+    from scenes.description import LampDesc, WorldDesc
+    from sim.rig import RigConfig
+    from sim.world import build_world
+
+    cat = Catalogue()
+    assert cat.get("ball") is cat.get("ball")
+    objs = cat.all()
+    desc = WorldDesc(name="all", bodies=(), lamps=(LampDesc(name="sun", pos=(0, 0, 3)),))
+    desc = desc.merged(*(a.world_fragment(i + 1, (0.5 * i, 0.0, 0.5))
+                         for i, a in enumerate(objs)), name="all")
+    world = build_world(desc, rig=RigConfig(), T_world_rig=np.eye(4))
+    assert world.instances == {i + 1: n for i, n in enumerate(OBJECT_NAMES)}
+    m = world.model
+    assert m.nmesh == sum(len(a.meshes) for a in objs)
+    assert m.ntex == sum(len(a.textures) for a in objs)
+    per_geom = np.bincount(world.geom_instance, minlength=19)[1:]
+    assert list(per_geom) == [len(a.geoms) for a in objs]
+    again = mujoco.MjModel.from_xml_string(world.to_xml(), world.texture_files())
+    assert (again.ngeom, again.nmesh, again.nbody) == (m.ngeom, m.nmesh, m.nbody)
+    assert np.allclose(again.body_mass, m.body_mass)
 
 
 def test_command_table_and_json(capsys):
