@@ -61,13 +61,6 @@ def linearise_table(gamma: float) -> np.ndarray:
     return ((np.arange(256) / 255.0) ** gamma).astype(np.float32)
 
 
-def encode_table(ccd: CcdConfig) -> np.ndarray:
-    """(65536,) uint8: linear signal quantised to 16 bits -> gamma-encoded 8-bit value."""
-    lin = np.arange(65536) / 65535.0
-    return np.clip(np.round(255.0 * lin ** (1.0 / ccd.gamma) + ccd.black_level_dn),
-                   0, 255).astype(np.uint8)
-
-
 def ccd_radiance(raw: np.ndarray, *, boost: float, table: np.ndarray,
                  gamma: float) -> np.ndarray:
     """(H, W, 3) uint8 render under lights scaled by ``boost`` -> (H, W, 3) float32 linear
@@ -78,8 +71,7 @@ def ccd_radiance(raw: np.ndarray, *, boost: float, table: np.ndarray,
     return lin
 
 
-def ccd_kernel(radiance: np.ndarray, z: np.ndarray | None, ccd: CcdConfig,
-               enc: np.ndarray) -> np.ndarray:
+def ccd_kernel(radiance: np.ndarray, z: np.ndarray | None, ccd: CcdConfig) -> np.ndarray:
     """Linear radiance (float32, any shape) and standard normals ``z`` (broadcastable, or
     None for no noise) -> uint8 image values.
 
@@ -91,16 +83,17 @@ def ccd_kernel(radiance: np.ndarray, z: np.ndarray | None, ccd: CcdConfig,
     if z is not None:
         sigma = np.sqrt(e + np.float32(ccd.read_noise_e ** 2))
         e = e + sigma * z
-    s = e * np.float32(ccd.gain / ccd.full_well_e * 65535.0)
-    s = np.clip(s, 0.0, 65535.0)
-    return enc[(s + 0.5).astype(np.uint16)]
+    s = np.clip(e * np.float32(ccd.gain / ccd.full_well_e), 0.0, 1.0)
+    if ccd.gamma != 1.0:
+        s = s ** np.float32(1.0 / ccd.gamma)
+    return np.clip(np.floor(255.0 * s + ccd.black_level_dn + 0.5), 0, 255).astype(np.uint8)
 
 
 #: number of quantiles of the standard normal in a CCD noise table (8 bits)
 CCD_Z_LEVELS = 256
 
 
-def ccd_table(ccd: CcdConfig, *, boost: float, lin_table: np.ndarray, enc: np.ndarray,
+def ccd_table(ccd: CcdConfig, *, boost: float, lin_table: np.ndarray,
               noise: bool) -> np.ndarray:
     """``ccd_kernel`` tabulated over every rendered value (256) and, with ``noise``, every
     one of ``CCD_Z_LEVELS`` normal quantiles: (256, L) or (256,) uint8. The camera model
@@ -110,10 +103,10 @@ def ccd_table(ccd: CcdConfig, *, boost: float, lin_table: np.ndarray, enc: np.nd
     rad = ccd_radiance(np.arange(256, dtype=np.uint8), boost=boost, table=lin_table,
                        gamma=ccd.gamma)
     if not noise:
-        return ccd_kernel(rad, None, ccd, enc)
+        return ccd_kernel(rad, None, ccd)
     z = _norm_ppf((np.arange(CCD_Z_LEVELS) + 0.5) / CCD_Z_LEVELS)
     z = (z / z.std()).astype(np.float32)
-    return ccd_kernel(rad[:, None], z[None, :], ccd, enc)
+    return ccd_kernel(rad[:, None], z[None, :], ccd)
 
 
 def ccd_apply(raw: np.ndarray, table: np.ndarray, zi: np.ndarray | None) -> np.ndarray:

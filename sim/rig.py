@@ -70,8 +70,8 @@ class CcdConfig:
     """Analogue gain (amplifies signal, shot and read noise alike), dimensionless."""
     read_noise_e: float = 12.0
     """Read noise standard deviation, electrons."""
-    black_level_dn: float = 1.0
-    """Offset added before quantisation, 8-bit digital numbers."""
+    black_level_dn: float = 0.0
+    """Offset added before quantisation, 8-bit digital numbers (0: black level removed)."""
     gamma: float = 1.0
     """Response exponent: the renderer's output is linearised as value ** gamma and the
     camera encodes linear signal ** (1 / gamma). 1: a linear machine-vision CCD, and
@@ -194,7 +194,6 @@ class SensorRig:
         self._rays = noise.ray_norms(self.K["tof"], config.tof.width, config.tof.height)
         self._normal_table = noise.normal_table()
         self._lin_table = noise.linearise_table(config.ccd.gamma)
-        self._enc_table = noise.encode_table(config.ccd)
         self._normal = lighting.preset("normal", world.desc.lamps)
 
     # --- lifetime ---
@@ -287,7 +286,7 @@ class SensorRig:
         cos_inc = noise.cos_incidence(d_fill, Kt, jump_m=cfg.tof.flying_jump_m)
         amp = noise.tof_amplitude(d_true, ideal.tof_nir_albedo, cos_inc, self._rays)
         table = noise.ccd_table(cfg.ccd, boost=ideal.boost, lin_table=self._lin_table,
-                                enc=self._enc_table, noise=cfg.noise)
+                                noise=cfg.noise)
         if cfg.noise:
             tof = noise.tof_noise(rng, d_true, amp, self._rays, cfg.tof, table=self._normal_table)
             left = noise.ccd_noise(rng, ideal.raw_left, table)
