@@ -119,18 +119,10 @@ class ObjectModel:
 
     def __post_init__(self) -> None:
         v, s, p = self.colour.shape[:3] if self.colour.ndim == 4 else (0, 0, 0)
-        expect = {
-            "size_m": (2,),
-            "view_deg": (v, 2),
-            "scales_px": (s,),
-            "scale_wh_px": (s, 2),
-            "scale_distance_m": (s,),
-            "parts_unit": (p, 4),
-            "colour": (v, s, p, N_HS),
-            "texture": (v, s, p, N_CCT),
-            "depth": (v, s, p, int(self.n_depth_bins) + 1),
-            "object_fraction": (v, s, p),
-        }
+        expect = {"size_m": (2,), "view_deg": (v, 2), "scales_px": (s,), "scale_wh_px": (s, 2),
+                  "scale_distance_m": (s,), "parts_unit": (p, 4), "colour": (v, s, p, N_HS),
+                  "texture": (v, s, p, N_CCT), "depth": (v, s, p, int(self.n_depth_bins) + 1),
+                  "object_fraction": (v, s, p)}
         for name, shape in expect.items():
             arr = getattr(self, name)
             if not isinstance(arr, np.ndarray) or arr.shape != shape or min(shape) == 0:
@@ -145,17 +137,9 @@ class ObjectModel:
             raise InputError(f"ObjectModel {self.name!r}: depth_extent_m and cct_radius must "
                              "be > 0, cct_threshold >= 0")
 
-    @property
-    def n_views(self) -> int:
-        return int(self.colour.shape[0])
-
-    @property
-    def n_scales(self) -> int:
-        return int(self.colour.shape[1])
-
-    @property
-    def n_parts(self) -> int:
-        return int(self.colour.shape[2])
+    n_views = property(lambda self: int(self.colour.shape[0]), doc="V, count.")
+    n_scales = property(lambda self: int(self.colour.shape[1]), doc="S, count.")
+    n_parts = property(lambda self: int(self.colour.shape[2]), doc="P (whole + grid), count.")
 
 
 # ----------------------------------------------------------------------------- building
