@@ -115,13 +115,22 @@ def toy_car(rng: np.random.Generator) -> Design:
     for i, (x, y) in enumerate(((0.036, 0.024), (0.036, -0.024), (-0.038, 0.024),
                                 (-0.038, -0.024))):
         parts.append(Part(f"wheel{i}", wheel.transformed(t=(x, y, 0.0125)), "tyre"))
-    paint = tx.solid((256, 256), (0.85, 0.08, 0.06))
+    paint = tx.solid((256, 512), (0.85, 0.08, 0.06))
     tx.fill(paint, (0.0, 0.78, 1.0, 0.82), (1, 1, 1))  # racing stripes over the bonnet
     tx.fill(paint, (0.0, 0.86, 1.0, 0.9), (1, 1, 1))
     sides = box_side_u((0.12, 0.052), 0.012)
-    for u in (0.5 * sum(sides["+y"]), 0.5 * sum(sides["-y"])):
-        tx.disc(paint, (u, 0.5), 12, (1, 1, 1))
-        tx.text(paint, "7", (u - 0.015, 0.47), 13, (0.1, 0.1, 0.1), thickness=2)
+    perimeter = 2 * (0.12 + 0.052) - 8 * 0.012 + 2 * np.pi * 0.012
+    tall = (256 * 0.4 / 0.022) / (512 / perimeter)  # texels per metre, v over u, on the sides
+    for u in (0.5 * sum(sides["+y"]), 0.5 * sum(sides["-y"])):  # roundels on the doors
+        tx.disc(paint, (u, 0.5), 9, (1, 1, 1), axes_ratio=tall)
+        tx.disc(paint, (u, 0.5), 5, (0.1, 0.1, 0.1), axes_ratio=tall)
+    for frac in (0.22, 0.78):  # headlights on the front (+x), tail lights at the back
+        u0, u1 = sides["+x"]
+        tx.disc(paint, (u0 + frac * (u1 - u0), 0.56), 4, (1.0, 0.95, 0.6), axes_ratio=tall)
+        u0, u1 = sides["-x"]
+        tx.disc(paint, (u0 + frac * (u1 - u0), 0.56), 4, (0.95, 0.55, 0.1),
+                axes_ratio=0.6 * tall)
+    tx.fill(paint, (sides["+x"][0], 0.36, sides["+x"][1], 0.42), (0.75, 0.75, 0.78))  # bumper
     glass = tx.solid((64, 64), (0.12, 0.18, 0.25))
     tx.fill(glass, (0, 0.0, 1, 0.2), (0.85, 0.08, 0.06))
     tx.fill(glass, (0, 0.85, 1, 1.0), (0.85, 0.08, 0.06))
