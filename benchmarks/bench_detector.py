@@ -1,0 +1,134 @@
+"""Benchmark: a detection query per method, a tracking step, and cv2.TrackerMIL, one core.
+
+Prints, in one run, medians over repeats (milliseconds) beside their targets:
+
+- a detection query (one object, default configuration, 640 x 480), ``proposed`` and
+  ``colour_only``, with the per-frame precompute included and with it shared (as
+  ``detect_many`` and Table 1 run it) -- target <= 100 ms;
+- a tracking step (``proposed``) on the same frames -- target <= 15 ms;
+- ``cv2.TrackerMIL.update`` on the same frames -- our step should be >= 4x faster.
+
+Frames: the real RGB-D clip (``shared/data/rgbd-clip-face``, 640 x 480 Kinect), the target
+model learned from its first frame and box; or, with ``--scene DIR --db DB.npz --object
+NAME``, a rendered scene and a learned database object for the detection queries.
+
+Run: ``python benchmarks/bench_detector.py [--repeats N] [--clip DIR]``.
+"""
+
+from __future__ import annotations
+
+import os
+
+# one core: a single BLAS / OpenCV thread (a user's own setting wins)
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import statistics  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import cv2  # noqa: E402
+import numpy as np  # noqa: E402
+
+from detector.config import preset  # noqa: E402
+from detector.detect import detect, frame_features  # noqa: E402
+from detector.track import Tracker  # noqa: E402
+from experiments.commands.track import target_model  # noqa: E402
+from experiments.rgbd_folder import RgbdFolder  # noqa: E402
+
+DEFAULT_CLIP = Path(__file__).resolve().parents[2] / "shared" / "data" / "rgbd-clip-face"
+
+
+def _ms(fn, repeats: int) -> float:
+    """Median wall time of ``fn()`` over ``repeats`` runs (after one warm-up), ms."""
+    fn()
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        fn()
+        times.append((time.perf_counter() - t) * 1000)
+    return statistics.median(times)
+
+
+def bench_detection(frames, model, repeats: int) -> dict[str, tuple[float, float]]:
+    """method -> (ms per query with precompute, ms per query with precompute shared)."""
+    out = {}
+    for method in ("proposed", "colour_only"):
+        cfg = preset(method)
+        full, shared = [], []
+        for i, fr in enumerate(frames):
+            ff = frame_features(fr.colour, fr.depth, model)
+            full.append(_ms(lambda f=fr, c=cfg, s=i: detect(
+                f, model, config=c, rng=np.random.default_rng(s)), repeats))
+            shared.append(_ms(lambda f=fr, c=cfg, s=i, g=ff: detect(
+                f, model, config=c, rng=np.random.default_rng(s), features=g), repeats))
+        out[method] = (statistics.median(full), statistics.median(shared))
+    return out
+
+
+def bench_tracking(frames, box, model, repeats: int) -> tuple[float, float]:
+    """(ms per tracking step of ours, ms per cv2.TrackerMIL update), medians."""
+    ours, mil = [], []
+    h, w = frames[0].depth.shape
+    for r in range(repeats):
+        tr = Tracker(model, box, config=preset("proposed"), rng=np.random.default_rng(r),
+                     width=w, height=h)
+        for fr in frames:
+            t = time.perf_counter()
+            tr.step(fr)
+            ours.append((time.perf_counter() - t) * 1000)
+        m = cv2.TrackerMIL.create()
+        m.init(frames[0].colour, tuple(int(v) for v in box))
+        for fr in frames[1:]:
+            t = time.perf_counter()
+            m.update(fr.colour)
+            mil.append((time.perf_counter() - t) * 1000)
+    return statistics.median(ours), statistics.median(mil)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=5, help="repeats per measurement")
+    ap.add_argument("--clip", default=str(DEFAULT_CLIP), help="RGB-D clip folder")
+    ap.add_argument("--scene", default=None, help="rendered scene directory (optional)")
+    ap.add_argument("--db", default=None, help="object database for --scene")
+    ap.add_argument("--object", default=None, help="database object for --scene")
+    args = ap.parse_args(argv)
+    cv2.setNumThreads(1)
+
+    folder = RgbdFolder(args.clip)
+    frames = [folder.frame(i) for i in range(len(folder))]
+    box = tuple(int(v) for v in folder.init_box_xywh)
+    face = target_model(frames[0], box, name="face")
+
+    if args.scene is not None:
+        from detector.model import load_database
+        from sim.io import read_frame
+
+        db = load_database(args.db)
+        model = db[args.object] if args.object else next(iter(db.values()))
+        det_frames, what = [read_frame(args.scene)], f"scene {args.scene}, {model.name}"
+    else:
+        model, det_frames, what = face, frames[1:], "clip frames 1-10, face model"
+    cfg = preset("proposed")
+    print(f"one core; {cfg.n_particles} particles x {cfg.n_iterations} iterations; "
+          f"tracker {cfg.tracker_particles} particles; {args.repeats} repeats")
+    print(f"detection query, 640 x 480 ({what}; {model.n_views} views x {model.n_scales} "
+          f"scales x {model.n_parts} parts):")
+    det = bench_detection(det_frames, model, args.repeats)
+    for method, (full, shared) in det.items():
+        print(f"  {method:<12s} {full:7.1f} ms with precompute  {shared:7.1f} ms shared  "
+              f"(target <= 100 ms)  {'OK' if full <= 100 else 'OVER'}")
+    ours, mil = bench_tracking(frames, box, face, args.repeats)
+    print("tracking, clip 640 x 480, 11 frames:")
+    print(f"  proposed step      {ours:7.2f} ms  (target <= 15 ms)  "
+          f"{'OK' if ours <= 15 else 'OVER'}")
+    print(f"  cv2.TrackerMIL     {mil:7.2f} ms per update")
+    print(f"  ratio MIL / ours   {mil / ours:7.1f} x  (target >= 4 x)  "
+          f"{'OK' if mil / ours >= 4 else 'UNDER'}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
