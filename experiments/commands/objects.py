@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 
@@ -40,11 +41,14 @@ def run(args: argparse.Namespace) -> int:
         assets.append(get_object(name))
         build_ms.append(1000 * (time.perf_counter() - t0))
     rows = [a.to_dict() for a in assets]
-    if args.json:
-        json.dump(rows, sys.stdout, indent=2, sort_keys=True)
-        sys.stdout.write("\n")
-    else:
-        print(table(rows, build_ms))
+    text = (json.dumps(rows, indent=2, sort_keys=True) if args.json
+            else table(rows, build_ms)) + "\n"
+    try:
+        sys.stdout.write(text)
+        sys.stdout.flush()
+    except BrokenPipeError:  # e.g. piped into head: not an error of ours
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     if args.sheet:
         from scenes.fileio import atomic_write_png
 
