@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from scenes.description import BodyDesc, GeomDesc
 from scenes.room import Support
 
 POSE_KINDS: tuple[str, ...] = ("upright", "lying", "tilted")
@@ -36,14 +37,52 @@ class CameraView:
     """(4, 4) camera pose in the world, OpenCV axes, metres."""
 
 
+CLUTTER: dict[str, tuple[str, tuple[float, ...], str]] = {
+    "magazine_a": ("box", (0.105, 0.14, 0.004), "mat_painting_a"),
+    "magazine_b": ("box", (0.1, 0.135, 0.005), "mat_painting_b"),
+    "yellow_jar": ("cylinder", (0.04, 0.06), "mat_yellow_plastic"),
+    "red_box": ("box", (0.06, 0.04, 0.03), "mat_red_plastic"),
+    "white_candle": ("cylinder", (0.03, 0.045), "mat_ceramic_white"),
+    "white_plate": ("cylinder", (0.1, 0.007), "mat_ceramic_white"),
+    "blue_case": ("box", (0.05, 0.08, 0.02), "mat_cushion_blue"),
+    "green_jar": ("cylinder", (0.035, 0.07), "mat_pot_green"),
+    "cream_pillow": ("box", (0.17, 0.17, 0.05), "mat_cushion_cream"),
+    "yellow_pillow": ("box", (0.15, 0.15, 0.05), "mat_cushion_yellow"),
+    "black_case": ("box", (0.03, 0.09, 0.012), "mat_black_plastic"),
+    "wooden_box": ("box", (0.08, 0.06, 0.05), "mat_wood_dark"),
+    "glass": ("cylinder", (0.035, 0.05), "mat_window"),
+    "red_cup": ("cylinder", (0.04, 0.05), "mat_red_plastic"),
+}
+"""Loose room items put down like the targets but not part of the ground truth (they
+occlude targets and share their colours): kind -> (geom type, MuJoCo size, room material)."""
+
+
+def clutter_size(kind: str) -> np.ndarray:
+    """(3,) bounding-box extents of a clutter item, metres."""
+    t, size, _ = CLUTTER[kind]
+    if t == "box":
+        return 2.0 * np.asarray(size, np.float64)
+    return np.array([2 * size[0], 2 * size[0], 2 * size[1]])
+
+
+def clutter_body(kind: str, pos, quat, rgba_of: Mapping[str, tuple]) -> BodyDesc:
+    """Free body ``f"clutter_{kind}"`` (instance 0: background) at ``pos``/``quat``;
+    ``rgba_of``: the room's material name -> rgba."""
+    t, size, mat = CLUTTER[kind]
+    g = GeomDesc(name=f"clutter_{kind}", type=t, size=tuple(size), material=mat,
+                 rgba=rgba_of[mat], density=400.0)
+    return BodyDesc(name=f"clutter_{kind}", geoms=(g,), pos=tuple(float(v) for v in pos),
+                    quat=tuple(float(v) for v in quat), free=True, instance=0)
+
+
 @dataclass(frozen=True)
 class Drop:
     """One object about to be dropped."""
 
     name: str
-    """Catalogue object name."""
+    """Catalogue object name, or clutter kind."""
     instance: int
-    """Instance id (> 0)."""
+    """Instance id (> 0), or 0 for a clutter item."""
     pos: tuple[float, float, float]
     """Start position of the body: x, y on the support, z = height of its lowest point
     above the support plus ``support_z`` (``sim.physics`` lifts the body to it), metres."""
@@ -56,6 +95,11 @@ class Drop:
     pose: str
     """Orientation family (``POSE_KINDS``)."""
 
+    @property
+    def body(self) -> str:
+        """Name of its body in the world."""
+        return f"{self.name}_{self.instance}" if self.instance > 0 else f"clutter_{self.name}"
+
 
 @dataclass(frozen=True)
 class Placement:
@@ -64,7 +108,16 @@ class Placement:
     viewpoint: str
     """Base viewpoint name."""
     drops: tuple[Drop, ...]
-    """The objects to drop, in instance order."""
+    """The objects to drop: clutter items (instance 0) first, then targets in instance
+    order."""
+
+    @property
+    def targets(self) -> tuple[Drop, ...]:
+        return tuple(d for d in self.drops if d.instance > 0)
+
+    @property
+    def clutter(self) -> tuple[Drop, ...]:
+        return tuple(d for d in self.drops if d.instance == 0)
 
 
 def project(points_world: np.ndarray, cam: CameraView) -> tuple[np.ndarray, np.ndarray]:
@@ -154,6 +207,8 @@ def draw_placement(
     supports: Sequence[Support],
     sizes: Mapping[str, np.ndarray],
     n_range: tuple[int, int] = (1, 5),
+    clutter_range: tuple[int, int] = (2, 6),
+    occluder_probability: float = 0.35,
     drop_gap_m: tuple[float, float] = (0.01, 0.05),
 ) -> Placement:
     """Draw one scene's drops.
@@ -161,8 +216,10 @@ def draw_placement(
     ``viewpoints``: (name, left-CCD view) pairs to draw the base viewpoint from;
     ``sizes``: object name -> (3,) bounding-box extents in metres (the objects to choose
     from, in a fixed order). 1-5 distinct objects go onto supports in view, chosen in
-    proportion to their visible area; objects that land close together are dropped one
-    above the other (they may end up stacked, leaning or hiding each other)."""
+    proportion to their visible area, after 2-6 clutter items (``CLUTTER``) put down the
+    same way; objects that land close together are dropped one above the other (they may
+    end up stacked, leaning or hiding each other). With ``occluder_probability`` a target
+    gets one more clutter item put down between it and the camera, partly hiding it."""
     names = tuple(sizes)
     while True:
         vi = int(rng.integers(len(viewpoints)))
@@ -175,30 +232,66 @@ def draw_placement(
     weights = np.array([len(vis[s]) for s in sup_names], np.float64)
     n = int(rng.integers(n_range[0], n_range[1] + 1))
     chosen = rng.choice(len(names), size=min(n, len(names)), replace=False)
+    kinds = tuple(CLUTTER)
+    n_clutter = int(rng.integers(clutter_range[0], clutter_range[1] + 1))
+    clutter = rng.choice(len(kinds), size=min(n_clutter, len(kinds)), replace=False)
+    items = [(kinds[int(c)], 0, clutter_size(kinds[int(c)])) for c in clutter]
+    items += [(names[int(oi)], k + 1, np.asarray(sizes[names[int(oi)]], np.float64))
+              for k, oi in enumerate(chosen)]
     drops: list[Drop] = []
     placed: list[tuple[np.ndarray, float, float]] = []  # (xy, radius, top z of its drop)
-    for k, oi in enumerate(chosen):
-        name = names[int(oi)]
-        size = np.asarray(sizes[name], np.float64)
-        radius = 0.5 * float(np.linalg.norm(size))
+    spare = [k for k in kinds if k not in {it[0] for it in items}]
+    eye_xy = cam.T_world_cam[:2, 3]
+    for name, instance, size in items:
         s = by_name[sup_names[int(rng.choice(len(sup_names), p=weights / weights.sum()))]]
-        pts = vis[s.name]
-        x0, y0, x1, y1 = s.rect
-        cell = np.array([(x1 - x0) / 8, (y1 - y0) / 8])
-        shrink = np.minimum(0.35 * float(np.sort(size)[1]), 0.45 * np.array([x1 - x0, y1 - y0]))
-        for _ in range(20):
-            xy = pts[int(rng.integers(len(pts)))][:2] + rng.uniform(-0.5, 0.5, 2) * cell
-            xy = np.clip(xy, [x0 + shrink[0], y0 + shrink[1]], [x1 - shrink[0], y1 - shrink[1]])
-            if in_view(np.array([[*xy, s.z + 0.5 * size[2]]]), cam, margin_px=4.0)[0]:
-                break
-        kind = POSE_KINDS[int(rng.choice(len(POSE_KINDS), p=POSE_PROBABILITIES))]
-        quat = random_orientation(rng, kind)
-        z = s.z + float(rng.uniform(*drop_gap_m))
-        for pxy, pr, ptop in placed:  # drop above anything it would overlap
-            if np.linalg.norm(pxy - xy) < pr + radius:
-                z = max(z, ptop + 0.01)
-        placed.append((xy, radius, z + 2 * radius))
-        drops.append(Drop(name=name, instance=k + 1, pos=(float(xy[0]), float(xy[1]), z),
-                          quat=tuple(float(v) for v in quat), support=s.name,
-                          support_z=float(s.z), pose=kind))
+        xy = _spot(rng, s, vis[s.name], size, cam)
+        drops.append(_drop(rng, name, instance, xy, size, s, placed, drop_gap_m))
+        if instance > 0 and spare and rng.random() < occluder_probability:
+            # one more item between this target and the camera, partly hiding it
+            kind = spare.pop(int(rng.integers(len(spare))))
+            osize = clutter_size(kind)
+            away = eye_xy - xy
+            away /= max(float(np.linalg.norm(away)), 1e-9)
+            gap = 0.5 * (float(np.linalg.norm(size[:2])) + float(np.linalg.norm(osize[:2])))
+            # (if the two still touch at the start, sim.physics lifts the later one)
+            oxy = xy + away * (gap + rng.uniform(0.0, 0.06)) + rng.normal(0.0, 0.02, 2)
+            x0, y0, x1, y1 = s.rect
+            oxy = np.clip(oxy, [x0, y0], [x1, y1])
+            drops.append(_drop(rng, kind, 0, oxy, osize, s, placed, drop_gap_m,
+                               pose="upright", stack=False))
+    drops.sort(key=lambda d: (d.instance > 0, d.instance))
     return Placement(viewpoint=vname, drops=tuple(drops))
+
+
+def _spot(rng: np.random.Generator, s: Support, pts: np.ndarray, size: np.ndarray,
+          cam: CameraView) -> np.ndarray:
+    """(2,) a point of support ``s`` near one of its visible grid points ``pts``, kept off
+    the edges by a part of the object's footprint, that projects into the image."""
+    x0, y0, x1, y1 = s.rect
+    cell = np.array([(x1 - x0) / 8, (y1 - y0) / 8])
+    shrink = np.minimum(0.35 * float(np.sort(size)[1]), 0.45 * np.array([x1 - x0, y1 - y0]))
+    for _ in range(20):
+        xy = pts[int(rng.integers(len(pts)))][:2] + rng.uniform(-0.5, 0.5, 2) * cell
+        xy = np.clip(xy, [x0 + shrink[0], y0 + shrink[1]], [x1 - shrink[0], y1 - shrink[1]])
+        if in_view(np.array([[*xy, s.z + 0.5 * size[2]]]), cam, margin_px=4.0)[0]:
+            break
+    return xy
+
+
+def _drop(rng: np.random.Generator, name: str, instance: int, xy: np.ndarray,
+          size: np.ndarray, s: Support, placed: list, gap: tuple[float, float], *,
+          pose: str | None = None, stack: bool = True) -> Drop:
+    """A drop at ``xy`` on ``s`` in a random orientation (of family ``pose`` if given);
+    with ``stack``, above anything already dropped whose bounding sphere it would overlap
+    (``placed``: (xy, radius, top z), appended to)."""
+    radius = 0.5 * float(np.linalg.norm(size))
+    kind = pose or POSE_KINDS[int(rng.choice(len(POSE_KINDS), p=POSE_PROBABILITIES))]
+    quat = random_orientation(rng, kind)
+    z = s.z + float(rng.uniform(*gap))
+    for pxy, pr, ptop in placed if stack else ():
+        if np.linalg.norm(pxy - xy) < pr + radius:
+            z = max(z, ptop + 0.01)
+    placed.append((np.asarray(xy, np.float64), radius, z + 2 * radius))
+    return Drop(name=name, instance=instance, pos=(float(xy[0]), float(xy[1]), z),
+                quat=tuple(float(v) for v in quat), support=s.name, support_z=float(s.z),
+                pose=kind)

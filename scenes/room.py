@@ -172,6 +172,8 @@ def _materials() -> tuple[MaterialDesc, ...]:
         m("mat_leaf", rgba=(0.2, 0.5, 0.18, 1), specular=0.3, nir_albedo=0.7),
         m("mat_pot_green", rgba=(0.15, 0.55, 0.3, 1), specular=0.5, nir_albedo=0.5),
         m("mat_soil", rgba=(0.2, 0.13, 0.08, 1), specular=0.0, nir_albedo=0.2),
+        m("mat_yellow_plastic", rgba=(0.98, 0.82, 0.1, 1), specular=0.5, nir_albedo=0.7),
+        m("mat_red_plastic", rgba=(0.8, 0.06, 0.05, 1), specular=0.5, nir_albedo=0.55),
         *(
             m(f"mat_book_{i}", texture="tex_spines", rgba=c, specular=0.2, nir_albedo=0.5)
             for i, c in enumerate(_BOOK_COLOURS)

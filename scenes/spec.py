@@ -41,6 +41,21 @@ class TargetPose:
 
 
 @dataclass(frozen=True)
+class ClutterPose:
+    """One loose room item (``scenes.placement.CLUTTER``) at its settled pose."""
+
+    kind: str
+    """Clutter kind."""
+    pos: tuple[float, float, float]
+    """Body position in the world, metres."""
+    quat: tuple[float, float, float, float]
+    """Body orientation (w, x, y, z), unit norm."""
+
+    def to_dict(self) -> dict:
+        return {"kind": self.kind, "pos": list(self.pos), "quat": list(self.quat)}
+
+
+@dataclass(frozen=True)
 class SceneSpec:
     """One synthesised scene (the same placement in every condition)."""
 
@@ -54,6 +69,8 @@ class SceneSpec:
     """The target objects at their settled poses."""
     lighting: dict
     """Condition -> lighting as plain data (``sim.lighting.Lighting.to_dict``)."""
+    clutter: tuple[ClutterPose, ...] = ()
+    """Loose room items (not ground truth) at their settled poses."""
 
     def __post_init__(self):
         get_viewpoint(self.viewpoint)
@@ -76,6 +93,7 @@ class SceneSpec:
             "index": self.index,
             "viewpoint": self.viewpoint,
             "targets": [t.to_dict() for t in self.targets],
+            "clutter": [c.to_dict() for c in self.clutter],
             "lighting": {c: self.lighting[c] for c in CONDITIONS if c in self.lighting},
         }
 
@@ -86,36 +104,49 @@ class SceneSpec:
         condition raises UnknownNameError listing the valid ones."""
         from detector.errors import UnknownNameError
         from scenes.catalogue import OBJECT_NAMES
+        from scenes.placement import CLUTTER
 
         def need(obj, key, where):
             if not isinstance(obj, dict) or key not in obj:
                 raise FileFormatError(source, "missing field", field=f"{where}{key}")
             return obj[key]
 
-        for key in ("version", "seed", "index", "viewpoint", "targets", "lighting"):
+        for key in ("version", "seed", "index", "viewpoint", "targets", "clutter", "lighting"):
             need(d, key, "")
         if d["version"] != SPEC_VERSION:
             raise FileFormatError(source, f"unsupported version {d['version']!r} "
                                   f"(this reader knows {SPEC_VERSION})", field="version")
-        targets = []
-        if not isinstance(d["targets"], list):
-            raise FileFormatError(source, "must be a list", field="targets")
+
+        def pose(t, where):
+            raw = [need(t, k, where) for k in ("pos", "quat")]
+            try:
+                pos, quat = tuple(float(v) for v in raw[0]), tuple(float(v) for v in raw[1])
+            except (TypeError, ValueError):
+                raise FileFormatError(source, "not numbers", field=f"{where}pos/quat") from None
+            if len(pos) != 3 or len(quat) != 4 or not np.all(np.isfinite(pos + quat)):
+                raise FileFormatError(source, "pos needs 3 and quat 4 finite numbers",
+                                      field=f"{where}pos/quat")
+            return pos, quat
+
+        for key in ("targets", "clutter"):
+            if not isinstance(d[key], list):
+                raise FileFormatError(source, "must be a list", field=key)
+        targets, clutter = [], []
         for i, t in enumerate(d["targets"]):
             where = f"targets[{i}]."
             name = need(t, "name", where)
             if name not in OBJECT_NAMES:
                 raise UnknownNameError("object", name, OBJECT_NAMES)
-            raw = [need(t, k, where) for k in ("pos", "quat", "instance")]
-            try:
-                pos = tuple(float(v) for v in raw[0])
-                quat = tuple(float(v) for v in raw[1])
-                inst = int(raw[2])
-            except (TypeError, ValueError):
-                raise FileFormatError(source, "not numbers", field=f"{where}pos/quat/instance") from None
-            if len(pos) != 3 or len(quat) != 4 or not np.all(np.isfinite(pos + quat)):
-                raise FileFormatError(source, "pos needs 3 and quat 4 finite numbers",
-                                      field=f"{where}pos/quat")
-            targets.append(TargetPose(name, inst, pos, quat))
+            inst = need(t, "instance", where)
+            if not isinstance(inst, int):
+                raise FileFormatError(source, "not an integer", field=f"{where}instance")
+            targets.append(TargetPose(name, inst, *pose(t, where)))
+        for i, c in enumerate(d["clutter"]):
+            where = f"clutter[{i}]."
+            kind = need(c, "kind", where)
+            if kind not in CLUTTER:
+                raise UnknownNameError("clutter kind", kind, CLUTTER)
+            clutter.append(ClutterPose(kind, *pose(c, where)))
         lighting = need(d, "lighting", "")
         if not isinstance(lighting, dict):
             raise FileFormatError(source, "must be an object", field="lighting")
@@ -124,19 +155,21 @@ class SceneSpec:
         try:
             return SceneSpec(seed=int(d["seed"]), index=int(d["index"]),
                              viewpoint=str(d["viewpoint"]), targets=tuple(targets),
-                             lighting={c: lighting[c] for c in lighting})
+                             lighting={c: lighting[c] for c in lighting},
+                             clutter=tuple(clutter))
         except (TypeError, ValueError) as exc:
             if isinstance(exc, InputError):
                 raise
             raise FileFormatError(source, f"malformed value ({exc})") from None
 
     def world_desc(self) -> WorldDesc:
-        """The living room with the targets at their poses (fixed order of instances)."""
+        """The living room with the targets and clutter at their poses."""
         from scenes.catalogue import get_object
         from scenes.room import living_room
 
         return compose_world(living_room(), [(get_object(t.name), t.instance, t.pos, t.quat)
                                              for t in self.targets],
+                             clutter=[(c.kind, c.pos, c.quat) for c in self.clutter],
                              name=f"scene_{self.seed}_{self.index:03d}")
 
     def lighting_of(self, condition: str):
@@ -149,11 +182,15 @@ class SceneSpec:
         return Lighting.from_dict(self.lighting[condition])
 
 
-def compose_world(room: WorldDesc, targets, *, name: str) -> WorldDesc:
-    """``room`` with ``targets`` — (ObjectAsset, instance, pos, quat) tuples — added.
-    Geom names repeated within one object get a ``#k`` suffix, so that every geom name
-    is unique in the world."""
-    parts = []
+def compose_world(room: WorldDesc, targets, *, clutter=(), name: str) -> WorldDesc:
+    """``room`` with ``targets`` — (ObjectAsset, instance, pos, quat) tuples — and
+    ``clutter`` items — (kind, pos, quat) — added. Geom names repeated within one object
+    get a ``#k`` suffix, so that every geom name is unique in the world."""
+    from scenes.placement import clutter_body
+
+    rgba = {m.name: m.rgba for m in room.materials}
+    parts = [WorldDesc("clutter", bodies=tuple(clutter_body(k, p, q, rgba)
+                                               for k, p, q in clutter), lamps=())]
     for obj, inst, pos, quat in targets:
         frag = obj.world_fragment(inst, pos, quat)
         (body,) = frag.bodies

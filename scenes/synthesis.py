@@ -24,7 +24,7 @@ from scenes.conditions import CONDITIONS, scene_lightings
 from scenes.description import LampDesc
 from scenes.placement import CameraView, Placement, draw_placement, in_view
 from scenes.room import Support
-from scenes.spec import SceneSpec, TargetPose
+from scenes.spec import ClutterPose, SceneSpec, TargetPose
 
 COMPLETE_MARKER = ".complete"
 """File written last into a finished scene directory."""
@@ -42,7 +42,7 @@ class SettleOutcome:
     reason: str
     """Why not (empty when ok)."""
     poses: dict
-    """Body name ``f"{name}_{instance}"`` -> (pos (3,), quat (4,))."""
+    """Body name (``Drop.body``) -> (pos (3,), quat (4,)), targets and clutter."""
     visible: dict
     """Body name -> fraction of sight lines from the reference CCD that reach it."""
 
@@ -83,7 +83,7 @@ def synthesise_spec(
             last = out.reason
             continue
         cam = cams[placement.viewpoint]
-        names = [f"{d.name}_{d.instance}" for d in placement.drops]
+        names = [d.body for d in placement.targets]
         centres = np.array([out.poses[n][0] for n in names])
         seen = in_view(centres, cam, depth_range=(0.3, 4.0), margin_px=0.0)
         if not seen.all() or min(out.visible[n] for n in names) <= 0.0:
@@ -93,9 +93,14 @@ def synthesise_spec(
             TargetPose(d.name, d.instance,
                        tuple(round(float(v), POSE_DECIMALS) for v in out.poses[n][0]),
                        _round_quat(out.poses[n][1]))
-            for d, n in zip(placement.drops, names, strict=True))
+            for d, n in zip(placement.targets, names, strict=True))
+        clutter = tuple(
+            ClutterPose(d.name, tuple(round(float(v), POSE_DECIMALS) for v in out.poses[d.body][0]),
+                        _round_quat(out.poses[d.body][1]))
+            for d in placement.clutter)
         spec = SceneSpec(seed=int(seed), index=int(index), viewpoint=placement.viewpoint,
-                         targets=targets, lighting=scene_lightings(lamps, rng_light))
+                         targets=targets, clutter=clutter,
+                         lighting=scene_lightings(lamps, rng_light))
         return spec, attempt
     raise InputError(f"scene {index} of seed {seed}: no acceptable placement in "
                      f"{max_attempts} attempts (last: {last})")

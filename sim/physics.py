@@ -185,22 +185,30 @@ def _pose_dict(names, data, qadr) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     return {n: (p[k], q[k] / np.linalg.norm(q[k])) for k, n in enumerate(names)}
 
 
-def settle_drops(world, drops: Sequence, *, config: SettleConfig = SettleConfig()) -> SettleResult:
-    """Put each drop (``scenes.placement.Drop``: body ``f"{name}_{instance}"``) in
-    ``world`` at its orientation with its lowest point at the drop height, reject drops
-    that start inside something, then ``settle``."""
+def settle_drops(world, drops: Sequence, *, config: SettleConfig = SettleConfig(),
+                 lift_step_m: float = 0.02, max_lifts: int = 15) -> SettleResult:
+    """Put each drop (``scenes.placement.Drop``, body ``drop.body``) in ``world`` at its
+    orientation with its lowest point at the drop height; a body that starts inside
+    something is lifted by ``lift_step_m`` until free (at most ``max_lifts`` times, then
+    the placement is rejected). Then ``settle``."""
     model, data = world.model, world.data
-    names = [f"{d.name}_{d.instance}" for d in drops]
+    names = [d.body for d in drops]
+    starts = []
     for d, body in zip(drops, names, strict=True):
         world.set_body_pose(body, d.pos, d.quat)
         dz = d.pos[2] - lowest_z(model, data, model.body(body).id)
-        world.set_body_pose(body, (d.pos[0], d.pos[1], d.pos[2] + dz), d.quat)
-    mujoco.mj_forward(model, data)
-    ids = np.array([model.body(n).id for n in names]) if names else np.zeros(0, int)
-    pen = penetration_depths(model, data, ids)
-    if pen.size and pen.max() > 0.002:
-        k = int(np.argmax(pen))
-        return SettleResult(False, f"{names[k]} starts inside something", 0.0)
+        starts.append(np.array([d.pos[0], d.pos[1], d.pos[2] + dz]))
+        world.set_body_pose(body, starts[-1], d.quat)
+    for d, body, p in zip(drops, names, starts, strict=True):
+        bid = np.array([model.body(body).id])
+        for _ in range(max_lifts):
+            mujoco.mj_forward(model, data)
+            if penetration_depths(model, data, bid)[0] <= 0.001:
+                break
+            p = p + [0.0, 0.0, lift_step_m]
+            world.set_body_pose(body, p, d.quat)
+        else:
+            return SettleResult(False, f"{body} starts inside something", 0.0)
     return settle(model, data, names, config=config)
 
 
@@ -250,7 +258,9 @@ class DropSettler:
 
         drops = placement.drops
         desc = compose_world(self.room, [(self.objects[d.name], d.instance, d.pos, d.quat)
-                                         for d in drops], name="settling")
+                                         for d in placement.targets],
+                             clutter=[(d.name, d.pos, d.quat) for d in placement.clutter],
+                             name="settling")
         T_world_rig = self.viewpoints[placement.viewpoint]
         world = build_world(desc, rig=self.rig, T_world_rig=T_world_rig, quality="fast")
         res = settle_drops(world, drops, config=self.config)
@@ -258,5 +268,6 @@ class DropSettler:
         if not res.ok:
             return SettleOutcome(False, res.reason, res.poses, {})
         eye = world.T_world_cam("ccd_left")[:3, 3]
-        visible = {n: ray_visible(world.model, world.data, n, eye) for n in res.poses}
+        visible = {d.body: ray_visible(world.model, world.data, d.body, eye)
+                   for d in placement.targets}
         return SettleOutcome(True, "", res.poses, visible)

@@ -52,16 +52,19 @@ def test_placements_are_deterministic_and_well_formed(synth):
         a = draw_placement(np.random.default_rng(seed), **kw)
         b = draw_placement(np.random.default_rng(seed), **kw)
         assert a == b
-        n = len(a.drops)
+        n = len(a.targets)
         counts.append(n)
         assert 1 <= n <= 5
-        assert len({d.name for d in a.drops}) == n
-        assert [d.instance for d in a.drops] == list(range(1, n + 1))
+        assert 2 <= len(a.clutter) <= 5 + 6
+        assert len({d.name for d in a.drops}) == len(a.drops)
+        assert [d.instance for d in a.targets] == list(range(1, n + 1))
+        assert a.drops == a.clutter + a.targets
         for d in a.drops:
             s = sup[d.support]
             x0, y0, x1, y1 = s.rect
             assert x0 <= d.pos[0] <= x1 and y0 <= d.pos[1] <= y1
             assert d.pos[2] >= s.z + 0.01 - 1e-12
+            assert d.body == (f"{d.name}_{d.instance}" if d.instance else f"clutter_{d.name}")
     assert set(counts) == {1, 2, 3, 4, 5}
 
 

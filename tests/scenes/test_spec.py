@@ -30,7 +30,7 @@ def test_round_trip_through_file_is_exact(tmp_path):
     assert json.dumps(back.to_dict(), sort_keys=True) == json.dumps(s.to_dict(), sort_keys=True)
 
 
-@pytest.mark.parametrize("field", ["version", "seed", "index", "viewpoint", "targets", "lighting"])
+@pytest.mark.parametrize("field", ["version", "seed", "index", "viewpoint", "targets", "clutter", "lighting"])
 def test_missing_top_level_field_is_named(tmp_path, field):
     d = _spec().to_dict()
     del d[field]
