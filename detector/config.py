@@ -74,6 +74,8 @@ class DetectorConfig:
     """None: the eq. 6 sum as written. A number c: the sum at each pixel divided by (the
     number of particle supports covering it + c), so that a second instance holding few
     particles is not drowned by the first (particles)."""
+    map_stride_px: int = 2
+    """The map is computed on a grid of this many pixels (1: every pixel) (pixels)."""
     map_threshold: float = 0.35
     """Candidate threshold on the eq. 6 map, normalised to [0, 1] (fraction of its peak)."""
     min_score: float = 0.4
@@ -148,6 +150,8 @@ def _validate(c: DetectorConfig) -> None:
                          f"mode_cell_px >= 1 ({c.mode_cell_px})")
     if not 0 < c.map_threshold < 1:
         raise InputError(f"map_threshold must be in (0, 1), got {c.map_threshold}")
+    if c.map_stride_px < 1:
+        raise InputError(f"map_stride_px must be >= 1, got {c.map_stride_px}")
     if not 0 < c.map_support <= 1:
         raise InputError(f"map_support must be in (0, 1], got {c.map_support}")
     if not 1 <= c.min_window_px <= c.max_window_px:

@@ -141,34 +141,47 @@ def _box_sum(boxes_xywh: np.ndarray, values: np.ndarray, width: int, height: int
     y0 = np.clip(b[:, 1], 0, height)
     x1 = np.clip(b[:, 0] + b[:, 2], 0, width)
     y1 = np.clip(b[:, 1] + b[:, 3], 0, height)
-    acc = np.zeros((height + 1, width + 1), dtype=np.float64)
-    np.add.at(acc, (y0, x0), values)
-    np.add.at(acc, (y0, x1), -values)
-    np.add.at(acc, (y1, x0), -values)
-    np.add.at(acc, (y1, x1), values)
+    stride = width + 1
+    flat = np.concatenate([y0 * stride + x0, y0 * stride + x1, y1 * stride + x0,
+                           y1 * stride + x1])
+    vals = np.concatenate([values, -values, -values, values])
+    acc = np.bincount(flat, weights=vals, minlength=(height + 1) * stride)
+    acc = acc.reshape(height + 1, stride)
     return np.cumsum(np.cumsum(acc, axis=0), axis=1)[:height, :width]
 
 
 def probability_map(boxes_xywh: np.ndarray, likelihoods: np.ndarray, *, width: int,
-                    height: int, density_prior: float | None = None) -> np.ndarray:
+                    height: int, density_prior: float | None = None,
+                    stride: int = 1) -> np.ndarray:
     """Eq. 6 map (H, W) float32 in [0, 1] from particle supports (N, 4) and likelihoods (N,).
 
     Each particle adds its min-max normalised likelihood ``(P_n - P_min) / (P_max - P_min)``
     over its support; the sum is divided by its peak. With ``density_prior`` c, the sum at
     each pixel is first divided by (number of supports covering it + c): the map is then the
     (shrunk) mean normalised likelihood there, and a mode holding few particles weighs as
-    much as one holding many.
+    much as one holding many. ``stride`` > 1 computes the map on a grid of that many pixels
+    (support corners rounded to it) and repeats each cell over its pixels.
     """
     p = np.asarray(likelihoods, dtype=np.float64)
     span = p.max() - p.min()
     v = (p - p.min()) / span if span > 0 else np.ones_like(p)
-    m = _box_sum(boxes_xywh, v, width, height)
+    s = max(int(stride), 1)
+    b = np.asarray(boxes_xywh, dtype=np.float64)
+    if s > 1:  # supports on a coarser grid: corners rounded to multiples of the stride
+        x0, y0 = np.rint(b[:, 0] / s), np.rint(b[:, 1] / s)
+        x1, y1 = np.rint((b[:, 0] + b[:, 2]) / s), np.rint((b[:, 1] + b[:, 3]) / s)
+        b = np.stack([x0, y0, np.maximum(x1 - x0, 1), np.maximum(y1 - y0, 1)], axis=1)
+    gw, gh = -(-width // s), -(-height // s)
+    m = _box_sum(b, v, gw, gh)
     if density_prior is not None:
-        m = m / (_box_sum(boxes_xywh, np.ones_like(v), width, height) + density_prior)
+        m = m / (_box_sum(b, np.ones_like(v), gw, gh) + density_prior)
     peak = m.max()
     if peak <= 0:
         return np.zeros((height, width), dtype=np.float32)
-    return np.clip(m / peak, 0.0, 1.0).astype(np.float32)
+    m = np.clip(m / peak, 0.0, 1.0).astype(np.float32)
+    if s > 1:
+        m = np.repeat(np.repeat(m, s, axis=0), s, axis=1)[:height, :width]
+    return np.ascontiguousarray(m)
 
 
 def iou_matrix(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -249,14 +262,19 @@ def _candidates(ff, depth, K, model, refs, config, pmap, xy, p, wh, weights):
     if n_lab <= 1:
         return []
     h, w = pmap.shape
+    # the regions with the highest peaks only: at most 2 x max_detections are re-scored
+    peak_of = np.zeros(n_lab)
+    for lab in range(1, n_lab):
+        x, y, bw, bh = (int(v) for v in stats[lab, :4])
+        peak_of[lab] = pmap[y:y + bh, x:x + bw][labels[y:y + bh, x:x + bw] == lab].max()
+    keep_labels = 1 + np.argsort(-peak_of[1:], kind="stable")[:2 * config.max_detections]
     ix = np.clip(np.rint(xy[:, 0]).astype(np.intp), 0, w - 1)
     iy = np.clip(np.rint(xy[:, 1]).astype(np.intp), 0, h - 1)
     lab_of = labels[iy, ix]
-    masked = np.where(labels > 0, pmap, -1.0)
     tries, regions, peaks = [], [], []
-    for lab in range(1, n_lab):
+    for lab in sorted(int(v) for v in keep_labels):
         x, y, bw, bh = (int(v) for v in stats[lab, :4])
-        sub = np.where(labels[y:y + bh, x:x + bw] == lab, masked[y:y + bh, x:x + bw], -1.0)
+        sub = np.where(labels[y:y + bh, x:x + bw] == lab, pmap[y:y + bh, x:x + bw], -1.0)
         pk = np.unravel_index(int(np.argmax(sub)), sub.shape)
         peak_xy = np.array([x + pk[1], y + pk[0]], dtype=np.float64)
         inside = np.flatnonzero(lab_of == lab)
@@ -347,7 +365,7 @@ def detect(frame, model, *, config: DetectorConfig, rng: np.random.Generator,
     all_xy = np.concatenate(pooled_xy)
     all_p = np.concatenate(pooled_p)
     pmap = probability_map(np.concatenate(pooled_boxes), all_p, width=w, height=h,
-                           density_prior=config.map_density_prior)
+                           density_prior=config.map_density_prior, stride=config.map_stride_px)
     if observer is not None:
         observer.on_map(object_name=model.name, probability_map=pmap,
                         threshold=config.map_threshold)

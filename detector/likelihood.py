@@ -147,6 +147,16 @@ class Evaluation:
     """Enabled feature -> (N,) best Bhattacharyya distance over (view, part) references."""
 
 
+class _Rows:
+    """A row range of a ``WindowHistograms``, feature arrays sliced on access."""
+
+    def __init__(self, wh, rows: slice):
+        self._wh, self._rows = wh, rows
+
+    def __getattr__(self, f: str) -> np.ndarray:
+        return getattr(self._wh, f)[self._rows]
+
+
 def _hist(wh, f: str) -> np.ndarray:
     return getattr(wh, f)
 
@@ -154,9 +164,13 @@ def _hist(wh, f: str) -> np.ndarray:
 def _best_distances(ff, model, refs: References, boxes: np.ndarray, half_boxes,
                     scale: np.ndarray, features: tuple[str, ...]) -> dict[str, np.ndarray]:
     kw = dict(depth_extent_m=float(model.depth_extent_m), n_depth_bins=int(model.n_depth_bins))
-    whole = window_histograms(ff, boxes, **kw)
-    part = window_histograms(ff, half_boxes, **kw) if half_boxes is not None else None
     n = boxes.shape[0]
+    if half_boxes is None:
+        whole, part = window_histograms(ff, boxes, **kw), None
+    else:  # one call for both window sets
+        both = window_histograms(ff, np.concatenate([boxes, half_boxes]), **kw)
+        whole = _Rows(both, slice(0, n))
+        part = _Rows(both, slice(n, 2 * n))
     out = {f: np.ones(n) for f in features}
     for s in np.unique(scale):
         sel = np.flatnonzero(scale == s)

@@ -210,6 +210,16 @@ def test_density_normalised_map_matches_a_loop():
     np.testing.assert_allclose(got, want, atol=1e-6)
 
 
+def test_coarse_map_equals_the_full_map_on_its_grid():
+    rng = np.random.default_rng(9)
+    boxes = 2 * np.column_stack([rng.integers(0, 20, 25), rng.integers(0, 15, 25),
+                                 rng.integers(1, 8, 25), rng.integers(1, 8, 25)])
+    p = rng.random(25)
+    full = dt.probability_map(boxes, p, width=40, height=30, density_prior=4.0)
+    coarse = dt.probability_map(boxes, p, width=40, height=30, density_prior=4.0, stride=2)
+    np.testing.assert_allclose(coarse, full, atol=1e-6)
+
+
 def test_iou_and_nms_hand_cases():
     a = np.array([[0, 0, 10, 10], [5, 0, 10, 10], [20, 20, 5, 5]])
     assert dt.iou_matrix(a[:1], a[1:2])[0, 0] == pytest.approx(50 / 150)
