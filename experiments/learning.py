@@ -222,22 +222,32 @@ def query_distances(query: QueryView, model: ObjectModel, *, leave_out: int | No
 
 
 def confusion(models: dict[str, ObjectModel], queries: Sequence[QueryView], *,
-              features: Sequence[str] = FEATURES) -> tuple[list[str], np.ndarray, np.ndarray]:
-    """Confusion of the learning views: (names, counts (Q, M) int, cost (n_queries, M)).
+              features: Sequence[str] = FEATURES
+              ) -> tuple[list[str], np.ndarray, dict[str, np.ndarray]]:
+    """Confusion of the learning views -> (names, counts (M, M) int, sq (feature -> (Q, M))).
 
-    counts[i, j]: views of object i whose smallest combined distance sum_f D_f^2 (``features``)
-    is model j's (leave-one-view-out for the own model); cost holds every query's distances.
+    counts[i, j]: views of object i whose smallest combined distance sum_f D_f^2 over
+    ``features`` is model j's (leave-one-view-out for the own model); ``sq[f][q, j]`` is
+    query q's squared distance D_f^2 to model j, for every feature.
     """
     names = list(models)
-    counts = np.zeros((len(names), len(names)), np.int64)
-    cost = np.zeros((len(queries), len(names)))
+    sq = {f: np.zeros((len(queries), len(names))) for f in FEATURES}
     for qi, q in enumerate(queries):
         for j, name in enumerate(names):
             d = query_distances(q, models[name], leave_out=q.view_index if name == q.name else None)
-            cost[qi, j] = sum(d[f] ** 2 for f in features)
-        if q.name in models:
-            counts[names.index(q.name), int(np.argmin(cost[qi]))] += 1
-    return names, counts, cost
+            for f in FEATURES:
+                sq[f][qi, j] = d[f] ** 2
+    return names, nearest_counts(names, queries, sum(sq[f] for f in features)), sq
+
+
+def nearest_counts(names: Sequence[str], queries: Sequence[QueryView], cost: np.ndarray
+                   ) -> np.ndarray:
+    """(M, M) counts of (object shown, model of smallest ``cost`` (Q, M)) over the queries."""
+    counts = np.zeros((len(names), len(names)), np.int64)
+    for qi, q in enumerate(queries):
+        if q.name in names:
+            counts[list(names).index(q.name), int(np.argmin(cost[qi]))] += 1
+    return counts
 
 
 def format_confusion(names: Sequence[str], counts: np.ndarray) -> str:

@@ -49,11 +49,15 @@ def _parts(text: str) -> tuple[int, int]:
 
 
 def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
     from experiments.learning import (
+        FEATURES,
         LearningConfig,
         confusion,
         format_confusion,
         learn_to_file,
+        nearest_counts,
     )
 
     config = LearningConfig(views=args.views, distances_m=args.distances,
@@ -70,6 +74,13 @@ def run(args: argparse.Namespace) -> int:
               f"depth extent {100 * mod.depth_extent_m:5.1f} cm  scales px "
               + " ".join(f"{s:.0f}" for s in mod.scales_px))
     if args.confusion:
-        names, counts, _ = confusion(models, queries)
+        names, counts, sq = confusion(models, queries)
+        print("confusion on the learning views (rows: object shown; columns: nearest model "
+              "by sum of squared colour, texture and depth distances):")
         print(format_confusion(names, counts))
+        rates = []
+        for f in FEATURES:
+            c = nearest_counts(names, queries, sq[f])
+            rates.append(f"{f} {100.0 * np.trace(c) / max(int(c.sum()), 1):.1f} %")
+        print("one feature alone, own references nearest: " + ", ".join(rates))
     return 0

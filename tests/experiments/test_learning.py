@@ -67,9 +67,12 @@ def test_query_window_of_own_view_matches_the_reference(synthetic):
 
 def test_confusion_is_diagonal_on_distinct_objects(synthetic):
     models, queries = synthetic
-    names, counts, cost = L.confusion(models, queries)
+    names, counts, sq = L.confusion(models, queries)
     assert names == ["o0", "o1", "o2"]
-    assert cost.shape == (15, 3) and np.isfinite(cost).all()
+    for f in L.FEATURES:
+        assert sq[f].shape == (15, 3) and np.isfinite(sq[f]).all()
+        assert np.all((sq[f] >= 0) & (sq[f] <= 1))
+    np.testing.assert_array_equal(L.nearest_counts(names, queries, sum(sq.values())), counts)
     np.testing.assert_array_equal(counts, np.diag([5, 5, 5]))
     text = L.format_confusion(names, counts)
     assert "15/15" in text and "100.0 %" in text
