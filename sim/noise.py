@@ -114,10 +114,10 @@ def ccd_apply(raw: np.ndarray, table: np.ndarray, zi: np.ndarray | None) -> np.n
     uint8 normal-quantile indices (None: the noise-free table)."""
     if zi is None:
         return cv2.LUT(np.ascontiguousarray(raw), table)
-    idx = raw.astype(np.uint16)
+    idx = np.ascontiguousarray(raw).astype(np.uint16)
     idx <<= 8
     idx |= zi
-    return table.reshape(-1)[idx]  # fancy indexing: 3x faster than np.take here
+    return np.take(table.reshape(-1), idx)  # contiguous idx: ~1.3 ms for 640 x 480 x 3
 
 
 def ccd_noise(rng: np.random.Generator, raw: np.ndarray, table: np.ndarray) -> np.ndarray:

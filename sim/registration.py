@@ -43,16 +43,16 @@ def project_xyz(x: np.ndarray, y: np.ndarray, z: np.ndarray, T_dst_src: np.ndarr
 
 
 def zbuffer(u: np.ndarray, v: np.ndarray, z: np.ndarray, size: tuple[int, int]) -> np.ndarray:
-    """Nearest depth per pixel: pixel coordinates and depths (any equal shapes) -> (H, W)
+    """Nearest depth per pixel: pixel coordinates and depths (broadcastable shapes) -> (H, W)
     float32, NaN where no point lands. ``size`` is (width, height)."""
     W, H = size
-    ui = np.rint(u.reshape(-1))
-    vi = np.rint(v.reshape(-1))
-    zf = z.reshape(-1)
-    ok = (ui >= 0) & (ui < W) & (vi >= 0) & (vi < H) & np.isfinite(zf)
-    key = vi[ok].astype(np.int32) * W + ui[ok].astype(np.int32)
+    u, v, z = np.broadcast_arrays(u, v, z)
+    ok = (u >= -0.5) & (u < W - 0.5) & (v >= -0.5) & (v < H - 0.5) & (z > 0)  # NaN: False
+    # u >= -0.5, so truncation of u + 0.5 is rounding to the nearest pixel
+    key = (v[ok] + np.float32(0.5)).astype(np.int32) * np.int32(W)
+    key += (u[ok] + np.float32(0.5)).astype(np.int32)
     buf = np.full(W * H, np.inf, dtype=np.float32)
-    np.minimum.at(buf, key, zf[ok])
+    np.minimum.at(buf, key, z[ok].astype(np.float32, copy=False))
     buf[buf == np.inf] = np.nan
     return buf.reshape(H, W)
 
@@ -63,18 +63,25 @@ def fill_sampling_holes(depth: np.ndarray, *, jump_m: float, rel: float = 0.04,
     ``min_neighbours`` are valid and they span less than ``jump_m + rel * depth`` (a gap
     between samples of one noisy surface, not an occlusion shadow or an edge). One pass."""
     valid = np.isfinite(depth)
+    holes = np.flatnonzero(~valid)
+    out = depth.astype(np.float32, copy=True)
+    if holes.size == 0:
+        return out
     d0 = np.where(valid, depth, np.float32(0.0))
     # at a NaN pixel the 3 x 3 box sums are the sums over its 8 neighbours
-    cnt = cv2.boxFilter(valid.astype(np.float32), -1, (3, 3), normalize=False,
-                        borderType=cv2.BORDER_CONSTANT)
-    tot = cv2.boxFilter(d0, -1, (3, 3), normalize=False, borderType=cv2.BORDER_CONSTANT)
+    cnt = cv2.boxFilter(valid.view(np.uint8), cv2.CV_16U, (3, 3), normalize=False,
+                        borderType=cv2.BORDER_CONSTANT).reshape(-1)[holes]
+    holes, cnt = holes[cnt >= min_neighbours], cnt[cnt >= min_neighbours]
+    if holes.size == 0:
+        return out
     kernel = np.ones((3, 3), np.uint8)
-    hi = cv2.dilate(d0, kernel)
-    lo = cv2.erode(np.where(valid, depth, np.float32(1e6)), kernel)
-    mean = tot / np.maximum(cnt, np.float32(1.0))
-    fill = (~valid) & (cnt >= min_neighbours - 0.5) & ((hi - lo) < jump_m + rel * mean)
-    out = depth.astype(np.float32, copy=True)
-    out[fill] = mean[fill]
+    tot = cv2.boxFilter(d0, -1, (3, 3), normalize=False,
+                        borderType=cv2.BORDER_CONSTANT).reshape(-1)[holes]
+    hi = cv2.dilate(d0, kernel).reshape(-1)[holes]
+    lo = cv2.erode(np.where(valid, depth, np.float32(1e6)), kernel).reshape(-1)[holes]
+    mean = tot / cnt
+    ok = (hi - lo) < jump_m + rel * mean
+    out.reshape(-1)[holes[ok]] = mean[ok]
     return out
 
 
@@ -127,8 +134,17 @@ def register(depth_tof: np.ndarray, K_tof: np.ndarray, K_dst: np.ndarray,
     hh, ww = d.shape
     xs = ((np.arange(ww, dtype=np.float32) - np.float32(Ku[0, 2])) / np.float32(Ku[0, 0]))
     ys = ((np.arange(hh, dtype=np.float32) - np.float32(Ku[1, 2])) / np.float32(Ku[1, 1]))
-    u, v, qz = project_xyz(xs[None, :] * d, ys[:, None] * d, d, T_dst_tof, K_dst)
-    zb = zbuffer(u, v, qz, size)  # NaN depths (invalid samples) are dropped there
+    R, t = T_dst_tof[:3, :3], T_dst_tof[:3, 3]
+    f32 = np.float32
+    if np.allclose(R, np.eye(3), atol=1e-12) and t[1] == 0.0 and t[2] == 0.0:
+        # rectified rig, baseline along x: u = fx (x/z + tx/z) + cx and v = fy y/z + cy,
+        # so rows keep their row and only the parallax fx tx / z depends on depth
+        u = (f32(K_dst[0, 0]) * xs + f32(K_dst[0, 2]))[None, :] + f32(K_dst[0, 0] * t[0]) / d
+        v = (f32(K_dst[1, 1]) * ys + f32(K_dst[1, 2]))[:, None]
+        zb = zbuffer(u, v, d, size)
+    else:
+        u, v, qz = project_xyz(xs[None, :] * d, ys[:, None] * d, d, T_dst_tof, K_dst)
+        zb = zbuffer(u, v, qz, size)  # NaN depths (invalid samples) are dropped there
     reg = fill_sampling_holes(zb, jump_m=jump_m) if fill else zb
     return reg, zb
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import cv2
 import numpy as np
 
 from detector.errors import InputError, RenderBackendError, UnknownNameError
@@ -257,10 +258,10 @@ class SensorRig:
             lighting.scale_model_lights(m, boost)
         try:
             self._ccd.update_scene(data, camera="ccd_left")
-            left = self._ccd.render()[:, :, ::-1]
+            left = cv2.cvtColor(self._ccd.render(), cv2.COLOR_RGB2BGR)
             g = self._segment(self._ccd)
             self._ccd.update_scene(data, camera="ccd_right")
-            right = self._ccd.render()[:, :, ::-1]
+            right = cv2.cvtColor(self._ccd.render(), cv2.COLOR_RGB2BGR)
         finally:
             if boost != 1.0:
                 lighting.scale_model_lights(m, 1.0 / boost)
