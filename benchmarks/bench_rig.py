@@ -93,21 +93,28 @@ def main(argv: list[str] | None = None) -> int:
            "rig frame": full}
     for f in fns.values():  # warm up
         f()
-    times = {k: [] for k in fns}
+    wall = {k: [] for k in fns}
+    cpu = {k: [] for k in fns}
     for _ in range(args.repeats):  # interleaved, so load changes hit all alike
         for k, f in fns.items():
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             f()
-            times[k].append((time.perf_counter() - t0) * 1000.0)
-    med = {k: float(np.median(v)) for k, v in times.items()}
+            wall[k].append((time.perf_counter() - t0) * 1000.0)
+            cpu[k].append((time.process_time() - c0) * 1000.0)
+    med = {k: float(np.median(v)) for k, v in wall.items()}
+    medc = {k: float(np.median(v)) for k, v in cpu.items()}
+    load = os.getloadavg()[0]
     print(f"room={args.room} quality={args.quality} cores={args.cores} "
-          f"repeats={args.repeats} (medians)")
-    for k, v in med.items():
-        print(f"  {k:<20s} {v:8.1f} ms")
-    ratio = med["rig frame"] / med["bare renders"]
-    fps = 1000.0 / med["rig frame"]
-    print(f"rig frame / bare renders = {ratio:.2f}x (target <= 1.3)")
-    print(f"rig frames per second    = {fps:.1f} (target >= 10 for fast on one core)")
+          f"repeats={args.repeats} load={load:.1f} (medians; CPU time counts this "
+          f"process's threads only, so it is the figure to trust on a shared machine)")
+    print(f"  {'':<20s} {'wall ms':>9s} {'CPU ms':>9s}")
+    for k in fns:
+        print(f"  {k:<20s} {med[k]:9.1f} {medc[k]:9.1f}")
+    for what, m in (("wall", med), ("CPU", medc)):
+        ratio = m["rig frame"] / m["bare renders"]
+        fps = 1000.0 / m["rig frame"]
+        print(f"{what:>4s}: rig frame / bare renders = {ratio:.2f}x (target <= 1.3); "
+              f"{fps:.1f} rig frames/s (target >= 10 for fast on one core)")
     rig.close()
     ccd.close()
     tof.close()

@@ -2,8 +2,8 @@
 project, keep the nearest surface per pixel (a z-buffer), fill only sampling holes.
 
 The TOF (176 x 144) is about 4 times coarser than a CCD (640 x 480), so each TOF pixel is
-split into 4 x 4 samples (bilinear inside a surface, nearest across depth steps) before
-projection, instead of one CCD pixel per TOF pixel. ``cv2.registerDepth`` does the point-wise projection (one pixel per
+split into 2 x 2 samples (bilinear inside a surface, nearest across depth steps), each
+z-buffered over a 2 x 2 pixel splat, instead of one CCD pixel per TOF pixel. ``cv2.registerDepth`` does the point-wise projection (one pixel per
 point; with ``depthDilation`` 2 x 2), leaves 3 of 4 CCD pixels empty at this ratio, crashes
 (segfault, OpenCV 5.1) when given an upsampled input larger than its output, and takes
 ~6 ms per call here; the z-buffer is therefore numpy (``np.minimum.at``) and the tests
@@ -119,16 +119,42 @@ def upsample_depth(depth: np.ndarray, factor: int, *, jump_m: float) -> np.ndarr
     return np.where(r.astype(bool), near, lin)
 
 
+def _splat(key_u: np.ndarray, key_v: np.ndarray, z: np.ndarray, size: tuple[int, int],
+           footprint: int) -> np.ndarray:
+    """Z-buffer of samples at integer pixel (key_u, key_v) (footprint 1) or at the
+    top-left pixel (floor) of a 2 x 2 footprint (footprint 2); (H, W), NaN empty."""
+    W, H = size
+    if footprint == 1:
+        buf = np.full(W * H, np.inf, dtype=np.float32)
+        np.minimum.at(buf, key_v * np.int32(W) + key_u, z)
+        buf = buf.reshape(H, W)
+    else:  # footprint 2: a padded buffer, then a 2 x 2 minimum (a z-buffered splat)
+        buf = np.full((H + 1) * (W + 1), np.inf, dtype=np.float32)
+        np.minimum.at(buf, (key_v + 1) * np.int32(W + 1) + key_u + 1, z)
+        buf = cv2.erode(buf.reshape(H + 1, W + 1), np.ones((2, 2), np.uint8),
+                        anchor=(1, 1), borderType=cv2.BORDER_CONSTANT,
+                        borderValue=np.inf)[1:, 1:]
+    buf = np.ascontiguousarray(buf)
+    buf[buf == np.inf] = np.nan
+    return buf
+
+
 def register(depth_tof: np.ndarray, K_tof: np.ndarray, K_dst: np.ndarray,
-             T_dst_tof: np.ndarray, size: tuple[int, int], *, upsample: int = 4,
-             jump_m: float = 0.08, fill: bool = True) -> tuple[np.ndarray, np.ndarray]:
+             T_dst_tof: np.ndarray, size: tuple[int, int], *, upsample: int = 2,
+             footprint: int = 2, jump_m: float = 0.08, fill: bool = True
+             ) -> tuple[np.ndarray, np.ndarray]:
     """TOF depth (h, w) (NaN invalid) -> (registered, zbuf): planar depth (H, W) float32
     in the destination camera (NaN unknown), sampling holes filled, and the z-buffer
     before filling (for visibility tests). ``size`` is (width, height).
 
-    Each TOF pixel is split into ``upsample`` x ``upsample`` samples (``upsample_depth``)
-    so that a surface covers every destination pixel it spans; each sample is
-    back-projected, moved by ``T_dst_tof``, projected and z-buffered."""
+    Each TOF pixel is split into ``upsample`` x ``upsample`` samples (``upsample_depth``:
+    bilinear inside a surface, nearest across steps); each sample is back-projected, moved
+    by ``T_dst_tof``, projected and z-buffered over a ``footprint`` x ``footprint`` pixel
+    splat (1 or 2) so that a surface covers every destination pixel it spans (the CCD has
+    about 4 x 4 pixels per TOF pixel: 2 x 2 samples, 2 x 2 splats)."""
+    if footprint not in (1, 2):
+        raise ValueError(f"footprint must be 1 or 2, got {footprint!r}")
+    W, H = size
     d = upsample_depth(depth_tof, upsample, jump_m=jump_m)
     Ku = scaled_K(K_tof, upsample)
     hh, ww = d.shape
@@ -136,15 +162,27 @@ def register(depth_tof: np.ndarray, K_tof: np.ndarray, K_dst: np.ndarray,
     ys = ((np.arange(hh, dtype=np.float32) - np.float32(Ku[1, 2])) / np.float32(Ku[1, 1]))
     R, t = T_dst_tof[:3, :3], T_dst_tof[:3, 3]
     f32 = np.float32
+    # pixel index = floor(coordinate + shift): nearest pixel (footprint 1) or the top-left
+    # pixel of the 2 x 2 splat; valid indices are [lo, W - 1]
+    shift, lo = (f32(0.5), 0) if footprint == 1 else (f32(0.0), -1)
     if np.allclose(R, np.eye(3), atol=1e-12) and t[1] == 0.0 and t[2] == 0.0:
         # rectified rig, baseline along x: u = fx (x/z + tx/z) + cx and v = fy y/z + cy,
         # so rows keep their row and only the parallax fx tx / z depends on depth
-        u = (f32(K_dst[0, 0]) * xs + f32(K_dst[0, 2]))[None, :] + f32(K_dst[0, 0] * t[0]) / d
-        v = (f32(K_dst[1, 1]) * ys + f32(K_dst[1, 2]))[:, None]
-        zb = zbuffer(u, v, d, size)
+        v = f32(K_dst[1, 1]) * ys + f32(K_dst[1, 2]) + shift
+        rows = np.flatnonzero((v >= lo) & (v < H))  # sample rows that land in the image
+        d = d[rows]
+        u = ((f32(K_dst[0, 0]) * xs + f32(K_dst[0, 2]) + shift)[None, :]
+             + f32(K_dst[0, 0] * t[0]) / d)
+        ok = (u >= lo) & (u < W)  # NaN (invalid depth) compares False
+        ku = np.floor(u[ok]).astype(np.int32)
+        kv = np.broadcast_to(np.floor(v[rows]).astype(np.int32)[:, None], u.shape)[ok]
+        zb = _splat(ku, kv, d[ok], size, footprint)
     else:
         u, v, qz = project_xyz(xs[None, :] * d, ys[:, None] * d, d, T_dst_tof, K_dst)
-        zb = zbuffer(u, v, qz, size)  # NaN depths (invalid samples) are dropped there
+        u, v = u + shift, v + shift
+        ok = (u >= lo) & (u < W) & (v >= lo) & (v < H) & (qz > 0)
+        zb = _splat(np.floor(u[ok]).astype(np.int32), np.floor(v[ok]).astype(np.int32),
+                    qz[ok], size, footprint)
     reg = fill_sampling_holes(zb, jump_m=jump_m) if fill else zb
     return reg, zb
 
@@ -154,16 +192,14 @@ def visible(points: np.ndarray, T_dst_src: np.ndarray, K_dst: np.ndarray, zbuf: 
             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Which of the (N, 3) source-frame points the destination camera sees: inside the
     image and not behind the z-buffer (within tol_m + tol_rel * z). Returns (seen (N,)
-    bool, column (N,) int, row (N,) int)."""
+    bool, column (N,) int, row (N,) int; columns and rows clipped into the image)."""
     H, W = zbuf.shape
     u, v, z = project_points(points, T_dst_src, K_dst)
-    ui = np.rint(np.nan_to_num(u, nan=-1.0)).astype(np.int64)
-    vi = np.rint(np.nan_to_num(v, nan=-1.0)).astype(np.int64)
-    inside = np.isfinite(z) & (z > 0) & (ui >= 0) & (ui < W) & (vi >= 0) & (vi < H)
-    uc = np.clip(ui, 0, W - 1)
-    vc = np.clip(vi, 0, H - 1)
+    inside = (u >= -0.5) & (u < W - 0.5) & (v >= -0.5) & (v < H - 0.5)  # NaN: False
+    uc = np.clip(np.where(inside, u, 0.0) + 0.5, 0, W - 1).astype(np.int32)
+    vc = np.clip(np.where(inside, v, 0.0) + 0.5, 0, H - 1).astype(np.int32)
     zb = zbuf[vc, uc]
-    seen = inside & np.isfinite(zb) & (z <= zb + tol_m + tol_rel * z)
+    seen = inside & (z <= zb + tol_m + tol_rel * z)  # NaN z-buffer: False
     return seen, uc, vc
 
 
@@ -177,13 +213,18 @@ def colour_points(points: np.ndarray, *, views: list[tuple]) -> tuple[np.ndarray
     n = len(points)
     colours = np.zeros((n, 3), np.uint8)
     source = np.full(n, -1, np.int8)
+    todo = np.arange(n)
     for k, (T, K, img, K_zb, zb) in enumerate(views):
-        seen, _, _ = visible(points, T, K_zb, zb)
-        take = np.flatnonzero(seen & (source < 0))
-        u, v, _ = project_points(points[take], T, K)
-        H, W = img.shape[:2]
-        uc = np.clip(np.rint(u), 0, W - 1).astype(np.int64)
-        vc = np.clip(np.rint(v), 0, H - 1).astype(np.int64)
+        seen, uc, vc = visible(points[todo], T, K_zb, zb)
+        take = todo[seen]
+        if zb.shape != img.shape[:2] or not np.array_equal(K, K_zb):
+            u, v, _ = project_points(points[take], T, K)
+            H, W = img.shape[:2]
+            uc = np.clip(u + 0.5, 0, W - 1).astype(np.int32)
+            vc = np.clip(v + 0.5, 0, H - 1).astype(np.int32)
+        else:
+            uc, vc = uc[seen], vc[seen]
         colours[take] = img[vc, uc]
         source[take] = k
+        todo = todo[~seen]
     return colours, source
