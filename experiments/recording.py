@@ -349,9 +349,12 @@ class RerunObserver:
         self._object, self._frame = object_name, int(frame_index) + 1
         self._active = self._keep(self._frame)
 
-    def send_blueprint(self, *, objects: Sequence[str] | None = None) -> None:
-        """Send the default layout (objects: one probability-map tab each; default: seen)."""
+    def send_blueprint(self, *, objects: Sequence[str] | None = None,
+                       play_state: str | None = None) -> None:
+        """Send the default layout (objects: one probability-map tab each; default: those
+        seen so far; play_state: ``paused`` / ``playing`` / ``following``)."""
         from experiments.recording_blueprint import build_blueprint
 
         names = list(objects) if objects is not None else list(self.objects)
-        self.rec.send_blueprint(build_blueprint([_part(n) for n in names]))
+        self.rec.send_blueprint(build_blueprint([_part(n) for n in names],
+                                                play_state=play_state))

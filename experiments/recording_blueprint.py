@@ -22,8 +22,10 @@ def _map_views(object_parts: Sequence[str]) -> rrb.Container | rrb.View:
     return views[0] if len(views) == 1 else rrb.Tabs(*views)
 
 
-def build_blueprint(object_parts: Sequence[str] = ()) -> rrb.Blueprint:
-    """The layout; ``object_parts`` are escaped entity-path parts of the queried objects."""
+def build_blueprint(object_parts: Sequence[str] = (), *, play_state: str | None = None
+                    ) -> rrb.Blueprint:
+    """The layout; ``object_parts`` are escaped entity-path parts of the queried objects;
+    ``play_state``: ``paused``, ``playing`` or ``following`` (None: the viewer's default)."""
     colour = rrb.Spatial2DView(
         name="Colour + particles + boxes", origin=CCD,
         contents=["+ $origin/**", f"- {CCD}/depth"])
@@ -60,5 +62,5 @@ def build_blueprint(object_parts: Sequence[str] = ()) -> rrb.Blueprint:
         ),
         rrb.BlueprintPanel(state="collapsed"),
         rrb.SelectionPanel(state="collapsed"),
-        rrb.TimePanel(state="collapsed", timeline="frame"),
+        rrb.TimePanel(state="collapsed", timeline="frame", play_state=play_state),
     )

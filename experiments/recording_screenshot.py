@@ -78,8 +78,13 @@ def _cdp(ws, method: str, counter: list[int], session: str | None = None, **para
             return reply.get("result", {})
 
 
-def screenshot(rrd: Path, out: Path, *, wait_s: float = 60.0, size=(1600, 1000)) -> Path:
-    """Serve ``rrd`` on loopback, load it in headless Chromium, write a PNG to ``out``."""
+def screenshot(rrd: Path, out: Path, *, wait_s: float = 60.0, size=(1600, 1000),
+               when: str | None = None, colours: int | None = 256) -> Path:
+    """Serve ``rrd`` on loopback, load it in headless Chromium, write a PNG to ``out``.
+
+    ``when``: time cursor as ``TIMELINE@VALUE`` (e.g. ``frame@8``); ``colours``: quantise the
+    PNG to this many palette colours (small files for the docs), None to keep it RGB.
+    """
     from websockets.sync.client import connect
 
     chromium = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -108,12 +113,17 @@ def screenshot(rrd: Path, out: Path, *, wait_s: float = 60.0, size=(1600, 1000))
             _cdp(ws, "Emulation.setDeviceMetricsOverride", n, session, width=size[0],
                  height=size[1], deviceScaleFactor=1, mobile=False)
             url = (f"http://127.0.0.1:{web}/?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A{grpc}"
-                   "%2Fproxy")
+                   "%2Fproxy" + (f"#when={when}" if when else ""))
             _cdp(ws, "Page.navigate", n, session, url=url)
             time.sleep(wait_s)
             png = _cdp(ws, "Page.captureScreenshot", n, session, format="png")["data"]
         out.parent.mkdir(parents=True, exist_ok=True)
         out.write_bytes(base64.b64decode(png))
+        if colours:
+            from PIL import Image
+
+            Image.open(out).convert("RGB").quantize(
+                colours, method=Image.Quantize.FASTOCTREE).save(out, optimize=True)
         return out
     finally:
         for proc in (browser, server):
@@ -131,8 +141,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("rrd", type=Path)
     p.add_argument("out", type=Path)
     p.add_argument("--wait", type=float, default=60.0, help="seconds to let the viewer draw")
+    p.add_argument("--when", default=None, help="time cursor, TIMELINE@VALUE (e.g. frame@8)")
     a = p.parse_args(argv)
-    print(screenshot(a.rrd, a.out, wait_s=a.wait))
+    print(screenshot(a.rrd, a.out, wait_s=a.wait, when=a.when))
     return 0
 
 
