@@ -9,7 +9,7 @@ projecting points of it into the reference (left) CCD.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -243,9 +243,24 @@ def draw_placement(
     spare = [k for k in kinds if k not in {it[0] for it in items}]
     eye_xy = cam.T_world_cam[:2, 3]
     for name, instance, size in items:
-        s = by_name[sup_names[int(rng.choice(len(sup_names), p=weights / weights.sum()))]]
-        xy = _spot(rng, s, vis[s.name], size, cam)
-        drops.append(_drop(rng, name, instance, xy, size, s, placed, drop_gap_m))
+        for _ in range(30):  # a support, an orientation and a spot where it fits
+            s = by_name[sup_names[int(rng.choice(len(sup_names), p=weights / weights.sum()))]]
+            kind = POSE_KINDS[int(rng.choice(len(POSE_KINDS), p=POSE_PROBABILITIES))]
+            quat = random_orientation(rng, kind)
+            ext = rotated_extents(size, quat)
+            xy = _spot(rng, s, vis[s.name], ext, cam)
+            if xy is None:
+                continue
+            d = _drop(rng, name, instance, xy, size, s, placed, drop_gap_m, pose=kind,
+                      quat=quat, height=float(ext[2]))
+            if d is not None:
+                break
+        else:
+            continue  # fits nowhere in view: leave it out
+        if instance > 0:  # targets are numbered 1, 2, ... in the order they are put down
+            instance = 1 + sum(d.instance > 0 for d in drops)
+            d = replace(d, instance=instance)
+        drops.append(d)
         if instance > 0 and spare and rng.random() < occluder_probability:
             # one more item between this target and the camera, partly hiding it
             kind = spare.pop(int(rng.integers(len(spare))))
@@ -256,41 +271,61 @@ def draw_placement(
             # (if the two still touch at the start, sim.physics lifts the later one)
             oxy = xy + away * (gap + rng.uniform(0.0, 0.06)) + rng.normal(0.0, 0.02, 2)
             x0, y0, x1, y1 = s.rect
-            oxy = np.clip(oxy, [x0, y0], [x1, y1])
-            drops.append(_drop(rng, kind, 0, oxy, osize, s, placed, drop_gap_m,
-                               pose="upright", stack=False))
+            oq = random_orientation(rng, "upright")
+            half = 0.5 * rotated_extents(osize, oq)[:2]
+            if np.all(np.array([x0, y0]) + half <= np.array([x1, y1]) - half):
+                oxy = np.clip(oxy, np.array([x0, y0]) + half, np.array([x1, y1]) - half)
+                od = _drop(rng, kind, 0, oxy, osize, s, placed, drop_gap_m, pose="upright",
+                           quat=oq, height=float(rotated_extents(osize, oq)[2]), stack=False)
+                if od is not None:
+                    drops.append(od)
     drops.sort(key=lambda d: (d.instance > 0, d.instance))
     return Placement(viewpoint=vname, drops=tuple(drops))
 
 
-def _spot(rng: np.random.Generator, s: Support, pts: np.ndarray, size: np.ndarray,
-          cam: CameraView) -> np.ndarray:
-    """(2,) a point of support ``s`` near one of its visible grid points ``pts``, kept off
-    the edges by a part of the object's footprint, that projects into the image."""
+def rotated_extents(size, quat) -> np.ndarray:
+    """(3,) world-axis extents of a box of extents ``size`` (3,) turned by ``quat``."""
+    w, x, y, z = quat
+    R = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                  [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                  [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+    return np.abs(R) @ np.asarray(size, np.float64)
+
+
+def _spot(rng: np.random.Generator, s: Support, pts: np.ndarray, ext: np.ndarray,
+          cam: CameraView) -> np.ndarray | None:
+    """(2,) a point of support ``s`` near one of its visible grid points ``pts`` where an
+    object of world extents ``ext`` (3,) fits inside the free area and projects into the
+    image; None when it does not fit."""
     x0, y0, x1, y1 = s.rect
+    half = 0.5 * ext[:2]
+    lo, hi = np.array([x0, y0]) + half, np.array([x1, y1]) - half
+    if np.any(lo > hi) or ext[2] > s.clearance:
+        return None
     cell = np.array([(x1 - x0) / 8, (y1 - y0) / 8])
-    shrink = np.minimum(0.35 * float(np.sort(size)[1]), 0.45 * np.array([x1 - x0, y1 - y0]))
     for _ in range(20):
         xy = pts[int(rng.integers(len(pts)))][:2] + rng.uniform(-0.5, 0.5, 2) * cell
-        xy = np.clip(xy, [x0 + shrink[0], y0 + shrink[1]], [x1 - shrink[0], y1 - shrink[1]])
-        if in_view(np.array([[*xy, s.z + 0.5 * size[2]]]), cam, margin_px=4.0)[0]:
+        xy = np.clip(xy, lo, hi)
+        if in_view(np.array([[*xy, s.z + 0.5 * ext[2]]]), cam, margin_px=4.0)[0]:
             break
     return xy
 
 
 def _drop(rng: np.random.Generator, name: str, instance: int, xy: np.ndarray,
           size: np.ndarray, s: Support, placed: list, gap: tuple[float, float], *,
-          pose: str | None = None, stack: bool = True) -> Drop:
-    """A drop at ``xy`` on ``s`` in a random orientation (of family ``pose`` if given);
-    with ``stack``, above anything already dropped whose bounding sphere it would overlap
-    (``placed``: (xy, radius, top z), appended to)."""
+          pose: str, quat: np.ndarray, height: float, stack: bool = True) -> Drop | None:
+    """A drop at ``xy`` on ``s`` in orientation ``quat`` (of family ``pose``, ``height``
+    metres tall); with ``stack``, above anything already dropped whose bounding sphere it
+    would overlap (``placed``: (xy, radius, top z), appended to). None when that leaves
+    no room under the surface above (``s.clearance``)."""
     radius = 0.5 * float(np.linalg.norm(size))
-    kind = pose or POSE_KINDS[int(rng.choice(len(POSE_KINDS), p=POSE_PROBABILITIES))]
-    quat = random_orientation(rng, kind)
+    kind = pose
     z = s.z + float(rng.uniform(*gap))
     for pxy, pr, ptop in placed if stack else ():
         if np.linalg.norm(pxy - xy) < pr + radius:
             z = max(z, ptop + 0.01)
+    if z + height > s.z + s.clearance:
+        return None
     placed.append((np.asarray(xy, np.float64), radius, z + 2 * radius))
     return Drop(name=name, instance=instance, pos=(float(xy[0]), float(xy[1]), z),
                 quat=tuple(float(v) for v in quat), support=s.name, support_z=float(s.z),

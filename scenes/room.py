@@ -31,13 +31,17 @@ class Support:
     """Height of the surface, metres."""
     rect: tuple[float, float, float, float]
     """Free area (x_min, y_min, x_max, y_max), metres."""
+    clearance: float = 1.0
+    """Free height above the surface (to the shelf or TV above), metres."""
 
     def to_dict(self) -> dict:
-        return {"name": self.name, "z": self.z, "rect": list(self.rect)}
+        return {"name": self.name, "z": self.z, "rect": list(self.rect),
+                "clearance": self.clearance}
 
     @staticmethod
     def from_dict(d: dict) -> Support:
-        return Support(str(d["name"]), float(d["z"]), tuple(float(v) for v in d["rect"]))
+        return Support(str(d["name"]), float(d["z"]), tuple(float(v) for v in d["rect"]),
+                       float(d.get("clearance", 1.0)))
 
 
 def supports_of(desc: WorldDesc) -> tuple[Support, ...]:
@@ -282,6 +286,8 @@ def _sofa_and_table(sup: list[Support], col: dict) -> list[_Body]:
     table.cyl(0.11, 0.008, (tx + 0.22, ty + 0.44, h + 0.008), "mat_ceramic_white")
     table.cyl(0.045, 0.09, (tx - 0.26, ty + 0.47, h + 0.09), "mat_pot_green")
     sup.append(Support("coffee_table", h, (tx - hx + 0.06, ty - hy + 0.06, tx + hx - 0.06, ty + 0.29)))
+    # the lower shelf, half hidden under the top
+    sup.append(Support("coffee_table_shelf", 0.152, (tx - hx + 0.1, ty - hy + 0.1, tx + hx - 0.1, ty + hy - 0.1), clearance=0.24))
     rug = _Body("rug", col)
     rug.box((1.1, 1.5, 0.005), (-0.6, 0.0, 0.005), "mat_rug")
     return [sofa, table, rug]
@@ -296,8 +302,9 @@ def _media_wall(sup: list[Support], col: dict) -> list[_Body]:
     tv.box((0.015, 0.03, 0.12), (2.32, 0, h + 0.13), "mat_black_plastic")
     tv.box((0.03, 0.62, 0.36), (2.33, 0, h + 0.55), "mat_black_plastic")
     tv.box((0.004, 0.59, 0.33), (2.298, 0, h + 0.55), "mat_tv_screen", collide=False)
-    sup.append(Support("tv_stand_left", h, (sx0 + 0.05, sy0 + 0.05, sx1 - 0.06, -0.2)))
-    sup.append(Support("tv_stand_right", h, (sx0 + 0.05, 0.2, sx1 - 0.06, sy1 - 0.05)))
+    # beside the TV's foot, under its panel; the vase and the speaker stand at the ends
+    sup.append(Support("tv_stand_left", h, (sx0 + 0.05, -0.68, sx1 - 0.06, -0.2), clearance=0.18))
+    sup.append(Support("tv_stand_right", h, (sx0 + 0.05, 0.2, sx1 - 0.06, 0.68), clearance=0.18))
     # a white ceramic vase and a black speaker on the stand
     tv.cyl(0.06, 0.13, (2.25, -0.8, h + 0.13), "mat_ceramic_white")
     tv.box((0.07, 0.07, 0.15), (2.3, 0.8, h + 0.15), "mat_black_plastic")
@@ -345,8 +352,8 @@ def _shelf_and_side(sup: list[Support], col: dict) -> list[_Body]:
             books.cyl(0.07, 0.035, (x + step * 0.1, y1 - 0.18, z + 0.035), "mat_ceramic_white")
             x += step * 0.18
         lo, hi = (x + 0.02, x1 - 0.05) if left else (x0 + 0.05, x - 0.02)
-        sup.append(Support(f"shelf_{k}", z, (lo, y0 + 0.04, hi, y1 - 0.06)))
-    sup.append(Support("shelf_top", levels[-1], (x0 + 0.05, y0 + 0.04, x1 - 0.05, y1 - 0.05)))
+        sup.append(Support(f"shelf_{k}", z, (lo, y0 + 0.01, hi, y1 - 0.03), clearance=0.36))
+    sup.append(Support("shelf_top", levels[-1], (x0 + 0.05, y0 + 0.04, x1 - 0.05, y1 - 0.05), clearance=0.6))
     side = _Body("side_table", col)
     sxc, syc, h = -2.15, 1.55, 0.55
     side.cyl(0.25, 0.015, (sxc, syc, h - 0.015), "mat_wood_dark")

@@ -78,6 +78,9 @@ def synthesise_spec(
     for attempt in range(1, max_attempts + 1):
         placement = draw_placement(rng_place, viewpoints=viewpoints, supports=supports,
                                    sizes=sizes)
+        if not placement.targets:
+            last = "no target fits in view"
+            continue
         out = settle(placement)
         if not out.ok:
             last = out.reason

@@ -24,7 +24,7 @@ _CORNERS = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in 
 class SettleConfig:
     """When bodies count as settled."""
 
-    max_time_s: float = 4.0
+    max_time_s: float = 3.0
     """Longest simulated time allowed to come to rest, seconds."""
     rest_speed_m_s: float = 0.004
     """Largest linear speed of a body at rest, metres per second."""
@@ -38,6 +38,24 @@ class SettleConfig:
     """Largest displacement of a body's bounding-sphere point during ``verify_s``, metres."""
     max_penetration_m: float = 0.004
     """Largest interpenetration with anything after settling, metres."""
+
+
+def settling_physics(model: mujoco.MjModel, bodies: Sequence[str], *,
+                     torsional: float = 0.01, rolling: float = 0.008,
+                     noslip_iterations: int = 0, impratio: float = 10.0) -> None:
+    """The contact model of settling, set in place: the colliding geoms of ``bodies`` get
+    6-D contacts with torsional and rolling friction (metres), as real objects on cloth,
+    carpet and wood have (a lying can or a ball comes to rest instead of rolling for
+    ever); elliptic friction cones with a high ``impratio`` keep soft contacts from
+    creeping (the no-slip solver does too, at several times the cost)."""
+    ids = np.array([model.body(b).id for b in bodies], int)
+    geoms = np.flatnonzero(np.isin(model.geom_bodyid, ids) & (model.geom_contype > 0))
+    model.geom_condim[geoms] = 6
+    model.geom_friction[geoms, 1] = torsional
+    model.geom_friction[geoms, 2] = rolling
+    model.opt.noslip_iterations = int(noslip_iterations)
+    model.opt.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    model.opt.impratio = float(impratio)
 
 
 @dataclass(frozen=True)
@@ -193,6 +211,7 @@ def settle_drops(world, drops: Sequence, *, config: SettleConfig = SettleConfig(
     the placement is rejected). Then ``settle``."""
     model, data = world.model, world.data
     names = [d.body for d in drops]
+    settling_physics(model, names)
     starts = []
     for d, body in zip(drops, names, strict=True):
         world.set_body_pose(body, d.pos, d.quat)

@@ -54,7 +54,7 @@ def test_placements_are_deterministic_and_well_formed(synth):
         assert a == b
         n = len(a.targets)
         counts.append(n)
-        assert 1 <= n <= 5
+        assert 0 <= n <= 5  # 0 when no drawn object fits in view (synthesis redraws)
         assert 2 <= len(a.clutter) <= 5 + 6
         assert len({d.name for d in a.drops}) == len(a.drops)
         assert [d.instance for d in a.targets] == list(range(1, n + 1))
@@ -65,7 +65,7 @@ def test_placements_are_deterministic_and_well_formed(synth):
             assert x0 <= d.pos[0] <= x1 and y0 <= d.pos[1] <= y1
             assert d.pos[2] >= s.z + 0.01 - 1e-12
             assert d.body == (f"{d.name}_{d.instance}" if d.instance else f"clutter_{d.name}")
-    assert set(counts) == {1, 2, 3, 4, 5}
+    assert {1, 2, 3, 4, 5} <= set(counts) and counts.count(0) <= 4
 
 
 def test_different_seeds_differ(synth):

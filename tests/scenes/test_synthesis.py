@@ -8,7 +8,7 @@ import pytest
 
 from scenes.spec import SceneSpec
 from scenes.synthesis import pending_indices, scene_dir, scene_streams, synthesise_spec
-from sim.physics import penetration_depths
+from sim.physics import penetration_depths, settling_physics
 from sim.world import build_world
 
 
@@ -24,6 +24,7 @@ def _check_at_rest(synth, spec):
     m, d = world.model, world.data
     bodies = [f"{t.name}_{t.instance}" for t in spec.targets]
     ids = np.array([m.body(b).id for b in bodies])
+    settling_physics(m, bodies + [f"clutter_{c.kind}" for c in spec.clutter])
     mujoco.mj_forward(m, d)
     pen0 = penetration_depths(m, d, ids)
     assert pen0.max() < 0.004, dict(zip(bodies, pen0, strict=True))
