@@ -94,7 +94,7 @@ def test_support_is_a_free_solid_surface(world, support):
     surface at the support's height: the surface exists and nothing stands on it."""
     m, d = world.model, world.data
     gid = np.zeros(1, np.int32)
-    for p in support_grid(support, 6):
+    for p in support_grid(support, 14):
         start = p + [0, 0, 0.04]
         dist = mujoco.mj_ray(m, d, start, np.array([0.0, 0.0, -1.0]), None, 1, -1, gid)
         assert dist > 0, f"nothing below {p}"
@@ -102,3 +102,15 @@ def test_support_is_a_free_solid_surface(world, support):
         assert abs((0.04 - dist) - 0.0) < 0.012, (
             f"{support.name}: surface at {start[2] - dist:.3f} m, expected {support.z} m "
             f"(hit {m.geom(gid[0]).name})")
+
+
+@pytest.mark.parametrize("support", SUPPORTS, ids=[s.name for s in SUPPORTS])
+def test_support_clearance_is_free(world, support):
+    """A ray cast up from just above each grid point meets nothing before the clearance."""
+    m, d = world.model, world.data
+    gid = np.zeros(1, np.int32)
+    for p in support_grid(support, 14):
+        start = p + [0, 0, 0.005]
+        dist = mujoco.mj_ray(m, d, start, np.array([0.0, 0.0, 1.0]), None, 1, -1, gid)
+        assert dist < 0 or dist >= support.clearance - 0.005, (
+            f"{support.name}: {m.geom(gid[0]).name} only {dist:.3f} m above {p}")
