@@ -110,8 +110,8 @@ def ccd_table(ccd: CcdConfig, *, boost: float, lin_table: np.ndarray,
 
 
 def ccd_apply(raw: np.ndarray, table: np.ndarray, zi: np.ndarray | None) -> np.ndarray:
-    """(H, W, 3) uint8 render -> camera image through ``ccd_table``; ``zi`` (H, W, 3)
-    uint8 normal-quantile indices (None: the noise-free table)."""
+    """uint8 render (H, W, 3) or mosaic (H, W) -> camera values through ``ccd_table``;
+    ``zi`` (same shape) uint8 normal-quantile indices (None: the noise-free table)."""
     if zi is None:
         return cv2.LUT(np.ascontiguousarray(raw), table)
     idx = np.ascontiguousarray(raw).astype(np.uint16)
@@ -125,6 +125,23 @@ def ccd_noise(rng: np.random.Generator, raw: np.ndarray, table: np.ndarray) -> n
     indices, one random byte per value drawn from ``rng``, then ``ccd_apply``)."""
     zi = np.frombuffer(rng.bytes(raw.size), dtype=np.uint8).reshape(raw.shape)
     return ccd_apply(raw, table, zi)
+
+
+def bayer_mosaic(bgr: np.ndarray) -> np.ndarray:
+    """(H, W, 3) uint8 BGR -> (H, W) uint8 RGGB Bayer mosaic: each photosite keeps the one
+    colour its filter passes (R at even rows and columns, B at odd ones, G elsewhere)."""
+    m = np.empty(bgr.shape[:2], np.uint8)
+    m[0::2, 0::2] = bgr[0::2, 0::2, 2]
+    m[0::2, 1::2] = bgr[0::2, 1::2, 1]
+    m[1::2, 0::2] = bgr[1::2, 0::2, 1]
+    m[1::2, 1::2] = bgr[1::2, 1::2, 0]
+    return m
+
+
+def demosaic(mosaic: np.ndarray) -> np.ndarray:
+    """(H, W) uint8 RGGB mosaic -> (H, W, 3) uint8 BGR (OpenCV's edge-aware demosaicing;
+    OpenCV names this layout ``BayerBG``)."""
+    return cv2.cvtColor(mosaic, cv2.COLOR_BayerBG2BGR_EA)
 
 
 # --- TOF -------------------------------------------------------------------------------------

@@ -73,6 +73,9 @@ class CcdConfig:
     """Read noise standard deviation, electrons."""
     black_level_dn: float = 0.0
     """Offset added before quantisation, 8-bit digital numbers (0: black level removed)."""
+    bayer: bool = True
+    """An RGGB Bayer colour filter: one colour (and one noise draw) per photosite, then
+    demosaiced (edge-aware) to BGR; False: three independent values per pixel."""
     gamma: float = 1.0
     """Response exponent: the renderer's output is linearised as value ** gamma and the
     camera encodes linear signal ** (1 / gamma). 1: a linear machine-vision CCD, and
@@ -196,6 +199,9 @@ class SensorRig:
         self._normal_table = noise.normal_table()
         self._lin_table = noise.linearise_table(config.ccd.gamma)
         self._normal = lighting.preset("normal", world.desc.lamps)
+        # look-up tables indexed by geom id + 1 (index 0: nothing hit)
+        self._inst_lut = np.concatenate([[0], world.geom_instance]).astype(np.int32)
+        self._nir_lut = np.concatenate([[0.0], world.geom_nir_albedo]).astype(np.float32)
 
     # --- lifetime ---
     def close(self) -> None:
@@ -227,8 +233,9 @@ class SensorRig:
             seg = renderer.render()
         finally:
             renderer.disable_segmentation_rendering()
-        ids = seg[:, :, 0]
-        return np.where((seg[:, :, 1] == self._geom_type) & (ids >= 0), ids, -1)
+        ids = seg[:, :, 0].copy()
+        ids[seg[:, :, 1] != self._geom_type] = -1  # nothing (-1, -1) or not a geom
+        return ids
 
     def _depth(self, renderer) -> np.ndarray:
         renderer.enable_depth_rendering()
@@ -265,15 +272,13 @@ class SensorRig:
         finally:
             if boost != 1.0:
                 lighting.scale_model_lights(m, 1.0 / boost)
-        seg = self.world.geom_instance[np.maximum(g, 0)]
-        seg[g < 0] = 0
+        seg = self._inst_lut[g + 1]  # geom id -> instance id, -1 (nothing) -> 0
         self._tof.update_scene(data, camera="tof")
         tof_depth = self._depth(self._tof)
         tg = self._segment(self._tof)
-        alb = self.world.geom_nir_albedo[np.maximum(tg, 0)]
-        alb[tg < 0] = 0.0
+        alb = self._nir_lut[tg + 1]
         return IdealCapture(raw_left=left, raw_right=right, boost=boost, tof_depth=tof_depth,
-                            tof_nir_albedo=alb, segmentation=seg.astype(np.int32))
+                            tof_nir_albedo=alb, segmentation=seg)
 
     # --- sensor models ---
     def sense(self, ideal: IdealCapture, *, rng: np.random.Generator, time: float = 0.0
@@ -290,13 +295,11 @@ class SensorRig:
                                 noise=cfg.noise)
         if cfg.noise:
             tof = noise.tof_noise(rng, d_true, amp, self._rays, cfg.tof, table=self._normal_table)
-            left = noise.ccd_noise(rng, ideal.raw_left, table)
-            right = noise.ccd_noise(rng, ideal.raw_right, table)
         else:
             tof = noise.tof_kernel(d_true, amp, self._rays, cfg.tof, z=None, u_fly=None,
                                    mix=None)
-            left = noise.ccd_apply(ideal.raw_left, table, None)
-            right = noise.ccd_apply(ideal.raw_right, table, None)
+        left, right = (self._ccd_image(raw, table, rng)
+                       for raw in (ideal.raw_left, ideal.raw_right))
         size = (cfg.ccd.width, cfg.ccd.height)
         jump = cfg.tof.flying_jump_m
         T_l, T_r = self.T_cam_tof("ccd_left"), self.T_cam_tof("ccd_right")
@@ -322,6 +325,14 @@ class SensorRig:
             lighting=current.to_dict(),
             light_level=lighting.light_level(current, reference=self._normal),
             time=float(time))
+
+    def _ccd_image(self, raw: np.ndarray, table: np.ndarray,
+                   rng: np.random.Generator) -> np.ndarray:
+        """One CCD's image of render ``raw`` (BGR) through the camera model ``table``."""
+        ccd = self.config.ccd
+        x = noise.bayer_mosaic(raw) if ccd.bayer else raw
+        x = noise.ccd_noise(rng, x, table) if self.config.noise else noise.ccd_apply(x, table, None)
+        return noise.demosaic(x) if ccd.bayer else x
 
     def capture(self, rng: np.random.Generator, *, time: float = 0.0) -> Frame:
         """One Frame of the world as it is now (pose, lighting, objects)."""
