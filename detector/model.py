@@ -238,6 +238,7 @@ def build_object_model(
     min_pixels: int = 20,
     k_percentile: float = 99.0,
     depth_floor_quantile: float = DEFAULT_DEPTH_FLOOR_QUANTILE,
+    reference_pixels: str = "object",
 ) -> ObjectModel:
     """Build one object's model from its learning images (see the module docstring).
 
@@ -300,6 +301,7 @@ def build_object_model(
             res = reference_histograms(
                 img.colour, img.depth_m, img.mask, np.r_[xy0, win_wh], parts_unit, extent,
                 int(n_depth_bins), cct_radius, cct_threshold, table, depth_floor_quantile,
+                reference_pixels,
             )
             for arr, r in zip(hists, res[:3], strict=True):
                 arr[v, s] = r

@@ -184,6 +184,7 @@ def window_histograms(
     min_samples: int = DEFAULT_MIN_SAMPLES,
     beyond_bin: bool = True,
     floor_quantile: float = DEFAULT_DEPTH_FLOOR_QUANTILE,
+    foreground: bool = False,
 ) -> WindowHistograms:
     """Colour, texture and depth histograms of N windows (x, y, w, h) at once.
 
@@ -193,7 +194,10 @@ def window_histograms(
     and y from the window's corner (1 = every pixel). The depth histogram of a window keeps
     its valid depths in [floor, floor + depth_extent_m], the floor being the
     ``floor_quantile`` quantile of its valid samples (``features.hod_window``), with the
-    trailing outside-the-range bin when ``beyond_bin``.
+    trailing outside-the-range bin when ``beyond_bin``. With ``foreground``, colour and
+    texture count only the samples inside that depth range or without a valid depth (the
+    background behind the object removed from them too, as the model's references count
+    only the object's pixels).
     """
     if not (np.isfinite(depth_extent_m) and depth_extent_m > 0):
         raise InputError(f"depth_extent_m must be positive and finite, got {depth_extent_m}")
@@ -242,11 +246,15 @@ def window_histograms(
         np.where(keep, win * n_cols + b, n * n_cols).ravel(), minlength=(n + 1) * n_cols
     )
     flat, win = flat.ravel(), win.ravel()
+    totals = counts
+    if foreground:  # colour and texture of the pixels in the depth range (or without depth)
+        win = np.where(np.isfinite(z) & (b >= n_depth_bins), n, win).ravel()
+        totals = None
     colour = np.bincount(win * N_HS + ff.hs_bins.ravel()[flat], minlength=(n + 1) * N_HS)
     texture = np.bincount(win * N_CCT + ff.cct.ravel()[flat], minlength=(n + 1) * N_CCT)
     return WindowHistograms(
-        colour=_row_normalise(colour[: n * N_HS].reshape(n, N_HS), counts),
-        texture=_row_normalise(texture[: n * N_CCT].reshape(n, N_CCT), counts),
+        colour=_row_normalise(colour[: n * N_HS].reshape(n, N_HS), totals),
+        texture=_row_normalise(texture[: n * N_CCT].reshape(n, N_CCT), totals),
         depth=_row_normalise(depth[: n * n_cols].reshape(n, n_cols)),
         depth_valid=depth_valid,
         n_samples=counts,
@@ -307,6 +315,7 @@ def reference_histograms(
     colour: np.ndarray, depth: np.ndarray, mask: np.ndarray, window: np.ndarray,
     parts_unit: np.ndarray, extent: float, n_bins: int, radius: float, threshold: float,
     table: np.ndarray, floor_quantile: float = DEFAULT_DEPTH_FLOOR_QUANTILE,
+    pixels: str = "object",
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Learning-side histograms of one reference window and its parts.
 
@@ -316,9 +325,13 @@ def reference_histograms(
     (``features.depth_floor``) over ``extent`` and counts every other pixel of the part,
     and the object's depths outside the range, in the beyond bin.
     The CCT is computed on a crop with a margin, so the window sees true neighbours.
-    Returns (P, 320), (P, 834), (P, n_bins + 1) float64 normalised (zero rows when a part
-    has no object pixel) and the object fraction (P,) of each part.
+    With ``pixels="window"`` every pixel of the part counts instead, as at detection time
+    (``window_histograms`` without ``foreground``). Returns (P, 320), (P, 834),
+    (P, n_bins + 1) float64 normalised (zero rows when a part has no object pixel) and the
+    object fraction (P,) of each part.
     """
+    if pixels not in ("object", "window"):
+        raise InputError(f"pixels must be 'object' or 'window', got {pixels!r}")
     H, W = mask.shape
     x, y, w, h = (int(v) for v in window)
     m = math.ceil(radius) + 1
@@ -339,8 +352,8 @@ def reference_histograms(
             continue
         sl = (slice(ay0, ay1), slice(ax0, ax1))
         cl = (slice(ay0 - cy0, ay1 - cy0), slice(ax0 - cx0, ax1 - cx0))
-        mk = mask[sl]
-        frac[p] = mk.mean()
+        frac[p] = mask[sl].mean()
+        mk = mask[sl] if pixels == "object" else np.ones(mask[sl].shape, bool)
         out_c[p] = np.bincount(hs[cl][mk], minlength=N_HS)
         out_t[p] = np.bincount(cct[cl][mk], minlength=N_CCT)
         z = depth[sl][mk]
@@ -348,6 +361,6 @@ def reference_histograms(
         if z.size:
             lo = depth_floor(z, floor_quantile)
             out_d[p] = hod_counts(z, lo, extent, n_bins, beyond_bin=True)
-            out_d[p, n_bins] += (~mk).sum()
+            out_d[p, n_bins] += (~mk).sum()  # background pixels of the part (none: window)
     norm = [a / np.maximum(a.sum(axis=1, keepdims=True), 1e-300) for a in (out_c, out_t, out_d)]
     return norm[0], norm[1], norm[2], frac

@@ -201,8 +201,8 @@ def learn_to_file(path: str | Path, *, objects: Iterable[str] | None = None, see
 
 
 # ----------------------------------------------------------------------------- confusion
-def query_distances(query: QueryView, model: ObjectModel, *, leave_out: int | None = None
-                    ) -> dict[str, float]:
+def query_distances(query: QueryView, model: ObjectModel, *, leave_out: int | None = None,
+                    foreground: bool = False) -> dict[str, float]:
     """Feature -> min over the model's views (part 0, nearest scale) of the Bhattacharyya
     distance of the query's window sized for ``model``; ``leave_out`` skips one view."""
     f = np.array([query.K[0, 0], query.K[1, 1]])
@@ -210,7 +210,7 @@ def query_distances(query: QueryView, model: ObjectModel, *, leave_out: int | No
     box = np.r_[np.rint(query.centre_xy - wh / 2), wh][None].astype(np.int64)
     hist = window_histograms(query.features, box, depth_extent_m=model.depth_extent_m,
                              n_depth_bins=model.n_depth_bins,
-                             floor_quantile=model.depth_floor_quantile)
+                             floor_quantile=model.depth_floor_quantile, foreground=foreground)
     s = int(np.argmin(np.abs(np.log(np.sqrt(wh[0] * wh[1])) - np.log(model.scales_px))))
     views = [v for v in range(model.n_views) if v != leave_out]
     out = {}
@@ -222,7 +222,7 @@ def query_distances(query: QueryView, model: ObjectModel, *, leave_out: int | No
 
 
 def confusion(models: dict[str, ObjectModel], queries: Sequence[QueryView], *,
-              features: Sequence[str] = FEATURES
+              features: Sequence[str] = FEATURES, foreground: bool = False
               ) -> tuple[list[str], np.ndarray, dict[str, np.ndarray]]:
     """Confusion of the learning views -> (names, counts (M, M) int, sq (feature -> (Q, M))).
 
@@ -234,7 +234,8 @@ def confusion(models: dict[str, ObjectModel], queries: Sequence[QueryView], *,
     sq = {f: np.zeros((len(queries), len(names))) for f in FEATURES}
     for qi, q in enumerate(queries):
         for j, name in enumerate(names):
-            d = query_distances(q, models[name], leave_out=q.view_index if name == q.name else None)
+            d = query_distances(q, models[name], foreground=foreground,
+                                leave_out=q.view_index if name == q.name else None)
             for f in FEATURES:
                 sq[f][qi, j] = d[f] ** 2
     return names, nearest_counts(names, queries, sum(sq[f] for f in features)), sq
