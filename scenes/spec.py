@@ -162,13 +162,17 @@ class SceneSpec:
                 raise
             raise FileFormatError(source, f"malformed value ({exc})") from None
 
-    def world_desc(self) -> WorldDesc:
-        """The living room with the targets and clutter at their poses."""
+    def world_desc(self, objects=None, room: WorldDesc | None = None) -> WorldDesc:
+        """The living room with the targets and clutter at their poses. ``objects``
+        (name -> ``scenes.catalogue.ObjectAsset``) and ``room`` may be given to reuse
+        ones already built (they are deterministic, so the world is the same)."""
         from scenes.catalogue import get_object
         from scenes.room import living_room
 
-        return compose_world(living_room(), [(get_object(t.name), t.instance, t.pos, t.quat)
-                                             for t in self.targets],
+        objects = objects or {}
+        assets = [(objects[t.name] if t.name in objects else get_object(t.name), t.instance,
+                   t.pos, t.quat) for t in self.targets]
+        return compose_world(room or living_room(), assets,
                              clutter=[(c.kind, c.pos, c.quat) for c in self.clutter],
                              name=f"scene_{self.seed}_{self.index:03d}")
 

@@ -100,7 +100,7 @@ class SceneSetWriter:
             supports=self.supports, sizes=self.sizes, lamps=self.room.lamps)
         spec = SceneSpec.from_dict(spec.to_dict())  # render exactly what the file holds
         t1 = time.perf_counter()
-        world = build_world(spec.world_desc(), rig=self.rig, T_world_rig=spec.view.T_world_rig,
+        world = build_world(spec.world_desc(self.objects, self.room), rig=self.rig, T_world_rig=spec.view.T_world_rig,
                             quality=self.quality)
         seg_r = segmentation_renderer(world)
         try:
