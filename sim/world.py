@@ -55,8 +55,9 @@ class QualityPreset:
 
     name: str
     """Preset name."""
-    shadows: bool
-    """Lamps cast shadows."""
+    shadow_lamps: int
+    """How many lamps cast shadows (the brightest ``castshadow`` lamps; 0: none). Each
+    shadow map costs ~60 ms per 640 x 480 render on one CPU core."""
     shadowsize: int
     """Shadow map size, texels per side."""
     offsamples: int
@@ -64,10 +65,11 @@ class QualityPreset:
 
 
 def quality_preset(name: str) -> QualityPreset:
-    """The ``fast`` (no shadows, no multisampling) or ``quality`` (shadows, 4x MSAA) preset."""
+    """The ``fast`` (no shadows, no multisampling) or ``quality`` (shadows of the two
+    brightest lamps, 1024^2 maps, 4x MSAA) preset."""
     presets = {
-        "fast": QualityPreset("fast", shadows=False, shadowsize=0, offsamples=0),
-        "quality": QualityPreset("quality", shadows=True, shadowsize=2048, offsamples=4),
+        "fast": QualityPreset("fast", shadow_lamps=0, shadowsize=0, offsamples=0),
+        "quality": QualityPreset("quality", shadow_lamps=2, shadowsize=1024, offsamples=4),
     }
     if name not in presets:
         raise UnknownNameError("quality preset", name, presets)
@@ -271,12 +273,12 @@ def _add_body(spec: mujoco.MjSpec, b: BodyDesc, meshes: set[str], materials: set
         _add_geom(body, g, meshes, materials)
 
 
-def _add_lamp(spec: mujoco.MjSpec, lamp: LampDesc, quality: QualityPreset) -> None:
+def _add_lamp(spec: mujoco.MjSpec, lamp: LampDesc, shadow: bool) -> None:
     spec.worldbody.add_light(
         name=lamp.name, pos=list(lamp.pos), dir=list(lamp.dir),
         type=(mujoco.mjtLightType.mjLIGHT_DIRECTIONAL if lamp.directional
               else mujoco.mjtLightType.mjLIGHT_SPOT),
-        castshadow=bool(lamp.castshadow and quality.shadows),
+        castshadow=bool(shadow),
         cutoff=float(lamp.cutoff_deg), exponent=1.0,
         attenuation=list(lamp.attenuation), diffuse=list(lamp.diffuse),
         ambient=[0.0, 0.0, 0.0], specular=[0.1, 0.1, 0.1])
@@ -351,8 +353,11 @@ def build_world(desc: WorldDesc, *, rig: RigConfig, T_world_rig: np.ndarray,
     mat_names = {m.name for m in desc.materials}
     for b in desc.bodies:
         _add_body(spec, b, mesh_names, mat_names)
+    casters = sorted((lp for lp in desc.lamps if lp.castshadow),
+                     key=lambda lp: -float(np.dot(lp.diffuse, (0.299, 0.587, 0.114))))
+    shadowed = {lp.name for lp in casters[:preset.shadow_lamps]}
     for lamp in desc.lamps:
-        _add_lamp(spec, lamp, preset)
+        _add_lamp(spec, lamp, lamp.name in shadowed)
     for name in CAMERA_NAMES:
         _add_camera(spec, rig, name)
     try:

@@ -120,7 +120,8 @@ def test_quality_presets():
     fast = build_world(desc, rig=RigConfig(), T_world_rig=T, quality="fast")
     good = build_world(desc, rig=RigConfig(), T_world_rig=T, quality="quality")
     assert not fast.model.light_castshadow.any() and fast.model.vis.quality.offsamples == 0
-    assert good.model.light_castshadow.all() and good.model.vis.quality.offsamples == 4
+    assert good.model.light_castshadow.sum() == 2 and good.model.vis.quality.offsamples == 4
+    assert good.model.vis.quality.shadowsize == 1024
     with pytest.raises(UnknownNameError, match="fast, quality"):
         build_world(desc, rig=RigConfig(), T_world_rig=T, quality="ultra")
 
