@@ -6,7 +6,8 @@
 
 Entity tree (mirrors the frame tree; the rig frame is the TOF's optical centre)::
 
-    world                                  ViewCoordinates (z up), static; the room (static)
+    world                                  ViewCoordinates (z up), static
+    world/room/...                         the fixed room (log_world), static
     world/rig                              Transform3D T_world_rig, per frame
     world/rig/<cam>                        Transform3D T_rig_cam + Pinhole (static), CCDs
     world/rig/ccd_left/colour              Image (BGR)
@@ -348,6 +349,12 @@ class RerunObserver:
         # a re-detection inside the next step reports before that step: file it there
         self._object, self._frame = object_name, int(frame_index) + 1
         self._active = self._keep(self._frame)
+
+    def log_world(self, desc: Any) -> int:
+        """Log the fixed room of a ``scenes.description.WorldDesc`` (static, once)."""
+        from experiments.recording_world import log_world
+
+        return log_world(self.rec, desc)
 
     def send_blueprint(self, *, objects: Sequence[str] | None = None,
                        play_state: str | None = None) -> None:

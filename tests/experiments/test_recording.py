@@ -503,3 +503,85 @@ def test_web_viewer_serves_a_recording_on_loopback(tmp_path):
     finally:
         server.terminate()
         server.wait(timeout=10)
+
+
+# ----------------------------------------------------------------------------- the room
+
+
+def _rotz(deg: float) -> tuple[float, float, float, float]:
+    h = np.radians(deg) / 2
+    return (float(np.cos(h)), 0.0, 0.0, float(np.sin(h)))
+
+
+def test_room_primitives_compose_body_and_geom_poses():
+    from experiments.recording_world import world_primitives
+    from scenes.description import BodyDesc, GeomDesc, MaterialDesc, TextureAsset, WorldDesc
+
+    tex = TextureAsset("t", np.full((4, 4, 3), 128, np.uint8))
+    desc = WorldDesc(
+        name="tiny",
+        bodies=(
+            BodyDesc("b", geoms=(
+                GeomDesc("g_box", "box", size=(0.1, 0.2, 0.3), pos=(1.0, 0.0, 0.0),
+                         quat=_rotz(90), material="m"),
+                GeomDesc("g_cyl", "cylinder", size=(0.05, 0.4), pos=(0.0, 0.0, 1.0)),
+                GeomDesc("g_ball", "sphere", size=(0.2,), pos=(0.0, 1.0, 0.0)),
+                GeomDesc("g_wall", "box", size=(2.0, 0.02, 1.3)),
+                GeomDesc("g_mesh", "mesh", mesh="x"),  # not drawn
+            ), pos=(0.5, 0.5, 0.0), quat=_rotz(90)),
+            BodyDesc("free", geoms=(GeomDesc("obj", "box", size=(0.1, 0.1, 0.1)),), free=True),
+        ),
+        lamps=(), textures=(tex,), materials=(MaterialDesc("m", rgba=(1.0, 0.5, 1.0, 1.0),
+                                                           texture="t"),))
+    prims = world_primitives(desc)
+    boxes = prims["boxes"]
+    assert boxes["names"] == ["g_box", "g_wall"]  # free bodies and meshes are left out
+    # body turned 90 deg about z: its +x axis points along world +y
+    np.testing.assert_allclose(boxes["centres"][0], [0.5, 1.5, 0.0], atol=1e-12)
+    # geom turned another 90 deg: 180 deg about z in all, xyzw = (0, 0, 1, 0)
+    np.testing.assert_allclose(np.abs(boxes["quats_xyzw"][0]), [0, 0, 1, 0], atol=1e-12)
+    np.testing.assert_array_equal(boxes["rgba"][0], [128, 64, 128, 255])
+    assert list(boxes["shell"]) == [False, True]
+    np.testing.assert_allclose(prims["ellipsoids"]["centres"][0], [-0.5, 0.5, 0.0], atol=1e-12)
+    np.testing.assert_allclose(prims["ellipsoids"]["sizes"][0], [0.2, 0.2, 0.2])
+    np.testing.assert_allclose(prims["cylinders"]["sizes"][0], [0.05, 0.4])
+
+
+def test_quaternion_helpers_match_rotation_matrices():
+    from experiments.recording_world import quat_mul, quat_rotate
+
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        a, b = (q / np.linalg.norm(q) for q in rng.normal(size=(2, 4)))
+        v = rng.normal(size=3)
+        np.testing.assert_allclose(quat_rotate(quat_mul(a, b), v),
+                                   quat_rotate(a, quat_rotate(b, v)), atol=1e-12)
+        # against the axis-angle rotation matrix (Rodrigues) of a
+        angle = 2 * np.arccos(np.clip(a[0], -1, 1))
+        axis = a[1:] / np.linalg.norm(a[1:])
+        K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+        R = np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * K @ K
+        np.testing.assert_allclose(quat_rotate(a, v), R @ v, atol=1e-12)
+
+
+@pytest.mark.slow
+def test_living_room_is_logged_statically(tmp_path):
+    from scenes.room import living_room
+
+    room = living_room()
+    path = tmp_path / "room.rrd"
+    rec = open_recording(_args(rrd=path))
+    n = RerunObserver(rec).log_world(room)
+    close_recording(rec)
+    rrd_verify(path)
+    rows = read_back(path)
+    drawn = {"box", "ellipsoid", "sphere", "cylinder"}
+    expect = sum(1 for b in room.bodies if not b.free for g in b.geoms
+                 if g.type in drawn and g.visual)
+    assert n == expect > 0
+    room_rows = {k: v for k, v in rows.items() if k.startswith("/world/room/")}
+    assert room_rows and all(r["_static"] for v in room_rows.values() for r in v)
+    counted = sum(len(r.get("Boxes3D:half_sizes", r.get("Ellipsoids3D:half_sizes",
+                                                            r.get("Cylinders3D:lengths", []))))
+                  for v in room_rows.values() for r in v)
+    assert counted == expect
