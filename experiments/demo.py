@@ -70,7 +70,7 @@ def run_demo(cfg: DemoConfig, *, rrd: str | None = None) -> dict:
     scenes, db = out / "scenes", out / "db.npz"
     stage("scenes", _scenes_done(scenes, cfg.scenes_per_condition),
           ["scenes", "--count", str(cfg.scenes_per_condition), "--out", str(scenes),
-           "--workers", str(cfg.workers), *seed])
+           "--workers", str(cfg.workers), *seed, *quiet])
     t0 = time.perf_counter()
     if db.is_file():
         print("demo: learn: already done, kept", flush=True)

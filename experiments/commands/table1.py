@@ -48,10 +48,40 @@ def learn_into(db_path: Path, *, seed: int, objects: tuple[str, ...] | None,
     return db_path
 
 
+def record_examples(rec, scenes_dir: str, db: Path, seed: int) -> None:
+    """With --rrd / --connect: the first scene of each condition, every object of its ground
+    truth queried with the proposed method, logged to ``rec`` (frame index = condition in
+    table order). The caller closes the recording."""
+    import numpy as np
+
+    from detector.config import preset
+    from detector.detect import detect
+    from detector.model import load_database
+    from experiments.recording import RerunObserver
+    from experiments.table1 import item_seed, list_scenes, load_ground_truth
+    from sim.io import read_frame
+
+    obs = RerunObserver(rec)
+    models = load_database(db)
+    firsts: dict = {}
+    for s in list_scenes(scenes_dir):
+        firsts.setdefault(s.condition, s)
+    for k, s in enumerate(firsts.values()):
+        frame = read_frame(s.path)
+        obs.log_frame(frame, frame_index=k)
+        for obj in load_ground_truth(s):
+            if obj in models:
+                obs.begin_query(obj, k)
+                rng = np.random.default_rng(item_seed(seed, s.condition, s.scene, "proposed",
+                                                      obj))
+                detect(frame, models[obj], config=preset("proposed"), rng=rng, observer=obs)
+    obs.send_blueprint()
+
+
 def run(args: argparse.Namespace) -> int:
     from detector.config import METHOD_ALIASES
     from detector.errors import UnknownNameError
-    from experiments.table1 import ABLATIONS, MAIN_METHODS, Table1Run, run_table1
+    from experiments.table1 import ABLATIONS, MAIN_METHODS
 
     methods = tuple(METHOD_ALIASES.get(m, m) for m in args.methods)
     for m in methods:
@@ -61,6 +91,20 @@ def run(args: argparse.Namespace) -> int:
     for a in ablations:
         if a not in ABLATIONS:
             raise UnknownNameError("ablation", a, (*ABLATIONS, "all"))
+    from experiments.recording import open_recording
+
+    rec = open_recording(args, application_id="pfmf-table1")  # a bad --rrd fails here
+    try:
+        return _run(args, methods, ablations, rec)
+    finally:
+        from experiments.recording import close_recording
+
+        close_recording(rec)
+
+
+def _run(args: argparse.Namespace, methods, ablations, rec) -> int:
+    from experiments.table1 import Table1Run, run_table1
+
     out = Path(args.out)
     db = Path(args.db) if args.db else out / "db.npz"
     if args.db is None and not db.is_file():
@@ -70,6 +114,8 @@ def run(args: argparse.Namespace) -> int:
         ablations=tuple(ablations), objects=args.objects, seed=args.seed,
         workers=args.workers, executor=args.executor, address=args.address,
         progress=not args.no_progress))
+    if rec is not None:
+        record_examples(rec, args.scenes, db, args.seed)
     for c, per in doc["conditions"].items():
         cells = "  ".join(f"{m}: F {v['f_measure']:.3f} (R {v['recall']:.3f} P "
                           f"{v['precision']:.3f})" for m, v in per.items())
