@@ -46,8 +46,8 @@ CLUTTER: dict[str, tuple[str, tuple[float, ...], str]] = {
     "white_plate": ("cylinder", (0.1, 0.007), "mat_ceramic_white"),
     "blue_case": ("box", (0.05, 0.08, 0.02), "mat_cushion_blue"),
     "green_jar": ("cylinder", (0.035, 0.07), "mat_pot_green"),
-    "cream_pillow": ("box", (0.17, 0.17, 0.05), "mat_cushion_cream"),
-    "yellow_pillow": ("box", (0.15, 0.15, 0.05), "mat_cushion_yellow"),
+    "cream_pillow": ("ellipsoid", (0.17, 0.17, 0.06), "mat_cushion_cream"),
+    "yellow_pillow": ("ellipsoid", (0.15, 0.15, 0.055), "mat_cushion_yellow"),
     "black_case": ("box", (0.03, 0.09, 0.012), "mat_black_plastic"),
     "wooden_box": ("box", (0.08, 0.06, 0.05), "mat_wood_dark"),
     "glass": ("cylinder", (0.035, 0.05), "mat_window"),
@@ -60,7 +60,7 @@ occlude targets and share their colours): kind -> (geom type, MuJoCo size, room 
 def clutter_size(kind: str) -> np.ndarray:
     """(3,) bounding-box extents of a clutter item, metres."""
     t, size, _ = CLUTTER[kind]
-    if t == "box":
+    if t in ("box", "ellipsoid"):
         return 2.0 * np.asarray(size, np.float64)
     return np.array([2 * size[0], 2 * size[0], 2 * size[1]])
 
