@@ -161,3 +161,31 @@ def test_tof_noise_grows_as_amplitude_falls():
                               tof, table=noise.normal_table())
         stds.append(np.nanstd(out))
     assert stds[0] < stds[1] < stds[2]
+
+
+@pytest.mark.parametrize("bgr", [(30, 120, 200), (0, 0, 0), (255, 255, 255), (10, 250, 90)])
+def test_bayer_mosaic_and_demosaic_keep_a_flat_colour(bgr):
+    img = np.zeros((48, 64, 3), np.uint8)
+    img[:] = bgr
+    m = noise.bayer_mosaic(img)
+    assert m.shape == (48, 64)
+    assert m[0, 0] == bgr[2] and m[0, 1] == bgr[1] and m[1, 0] == bgr[1] and m[1, 1] == bgr[0]
+    np.testing.assert_array_equal(noise.demosaic(m)[4:-4, 4:-4], img[4:-4, 4:-4])
+
+
+def test_bayer_noise_is_one_draw_per_photosite():
+    """Demosaicing spreads a photosite's noise to its neighbours: the noise of adjacent
+    pixels of one channel is correlated, unlike three independent draws per pixel."""
+    ccd = CcdConfig()
+    tab = noise.ccd_table(ccd, boost=1.0, lin_table=noise.linearise_table(ccd.gamma),
+                          noise=True)
+    raw = np.full((200, 200, 3), 60, np.uint8)
+    rng = np.random.default_rng(0)
+    mosaic = noise.demosaic(noise.ccd_noise(rng, noise.bayer_mosaic(raw), tab)).astype(float)
+    plain = noise.ccd_noise(rng, raw, tab).astype(float)
+
+    def neighbour_corr(img):
+        g = img[10:-10, 10:-10, 1] - img[10:-10, 10:-10, 1].mean()
+        return float((g[:, 1:] * g[:, :-1]).mean() / g.var())
+    assert neighbour_corr(mosaic) > 0.2
+    assert abs(neighbour_corr(plain)) < 0.05
