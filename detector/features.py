@@ -47,7 +47,7 @@ CCT_P = 8
 """Number of CCT neighbours."""
 DEFAULT_CCT_RADIUS = 2.0
 """Default CCT radius, pixels."""
-DEFAULT_CCT_THRESHOLD = 6.0
+DEFAULT_CCT_THRESHOLD = 3.0
 """Default CCT ternary threshold, 8-bit intensity units."""
 DEFAULT_N_DEPTH_BINS = 16
 """Default number of HOD bins inside the range (the beyond bin comes on top)."""

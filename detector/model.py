@@ -116,6 +116,10 @@ class ObjectModel:
     depth_floor_quantile: float = DEFAULT_DEPTH_FLOOR_QUANTILE
     """Quantile of a window's valid depths taken as its near end (pass it to
     ``window_histograms``; 0 = the paper's minimum), fraction."""
+    query_foreground: bool = True
+    """Compare with ``window_histograms(..., foreground=query_foreground)``: True when the
+    references count only the object's pixels of a segmentation mask (the learning phase),
+    False when they were learned from whole boxes (a tracker's first-frame box)."""
 
     def __post_init__(self) -> None:
         v, s, p = self.colour.shape[:3] if self.colour.ndim == 4 else (0, 0, 0)
@@ -239,6 +243,7 @@ def build_object_model(
     k_percentile: float = 99.0,
     depth_floor_quantile: float = DEFAULT_DEPTH_FLOOR_QUANTILE,
     reference_pixels: str = "object",
+    query_foreground: bool | None = None,
 ) -> ObjectModel:
     """Build one object's model from its learning images (see the module docstring).
 
@@ -246,6 +251,9 @@ def build_object_model(
     Images are grouped by ``distance_m`` (one scale each, rounded to 1 mm); every distance
     must have the same number of views, taken in the order given. ``rescale_factors`` in
     (0, 1] add scales by shrinking every image (1.0 = the captures as they are).
+    ``reference_pixels`` "object" counts the mask's pixels, "window" every pixel of the
+    reference window. ``query_foreground`` None: True unless every mask is a filled
+    rectangle (a box, not a segmentation) or the references count whole windows.
     """
     try:
         imgs = [_as_image(v, i) for i, v in enumerate(views)]
@@ -326,7 +334,16 @@ def build_object_model(
         cct_threshold=float(cct_threshold),
         object_fraction=frac.astype(np.float32),
         depth_floor_quantile=float(depth_floor_quantile),
+        query_foreground=bool(query_foreground if query_foreground is not None else
+                              reference_pixels == "object" and not all(_is_box(i.mask)
+                                                                       for i in imgs)),
     )
+
+
+def _is_box(mask: np.ndarray) -> bool:
+    """True when the mask is exactly its filled bounding box."""
+    ys, xs = np.nonzero(mask)
+    return bool(xs.size) and xs.size == (xs.max() - xs.min() + 1) * (ys.max() - ys.min() + 1)
 
 
 # ----------------------------------------------------------------------------- database
@@ -336,6 +353,7 @@ _ARRAYS = {  # field -> (dtype kind, ndim) as stored
     "texture": ("f", 4), "depth": ("f", 4), "object_fraction": ("f", 3),
     "depth_extent_m": ("f", 0), "n_depth_bins": ("i", 0), "parts_grid": ("i", 1),
     "cct_radius": ("f", 0), "cct_threshold": ("f", 0), "depth_floor_quantile": ("f", 0),
+    "query_foreground": ("b", 0),
 }
 
 
@@ -402,12 +420,14 @@ def load_database(path: str | Path) -> dict[str, ObjectModel]:
                 key = f"{name}/{field}"
                 arr = _read(data, path, key)
                 if arr.dtype.kind != kind or arr.ndim != ndim:
-                    raise FileFormatError(path, f"expected a {ndim}-D {'float' if kind == 'f' else 'integer'} "
-                                          f"array, got {arr.ndim}-D {arr.dtype}", field=key)
+                    what = {"f": "float", "i": "integer", "b": "bool"}[kind]
+                    raise FileFormatError(path, f"expected a {ndim}-D {what} array, got "
+                                          f"{arr.ndim}-D {arr.dtype}", field=key)
                 kw[field] = arr
             for field in ("depth_extent_m", "cct_radius", "cct_threshold", "depth_floor_quantile"):
                 kw[field] = float(kw[field])
             kw["n_depth_bins"] = int(kw["n_depth_bins"])
+            kw["query_foreground"] = bool(kw["query_foreground"])
             kw["parts_grid"] = tuple(int(g) for g in kw["parts_grid"])
             try:
                 models[name] = ObjectModel(name=name, **kw)

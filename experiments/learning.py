@@ -202,15 +202,17 @@ def learn_to_file(path: str | Path, *, objects: Iterable[str] | None = None, see
 
 # ----------------------------------------------------------------------------- confusion
 def query_distances(query: QueryView, model: ObjectModel, *, leave_out: int | None = None,
-                    foreground: bool = False) -> dict[str, float]:
+                    foreground: bool | None = None) -> dict[str, float]:
     """Feature -> min over the model's views (part 0, nearest scale) of the Bhattacharyya
-    distance of the query's window sized for ``model``; ``leave_out`` skips one view."""
+    distance of the query's window sized for ``model``; ``leave_out`` skips one view;
+    ``foreground`` None: as the model says (``model.query_foreground``)."""
     f = np.array([query.K[0, 0], query.K[1, 1]])
     wh = np.maximum(np.rint(f * model.size_m / query.depth_m), 1)
     box = np.r_[np.rint(query.centre_xy - wh / 2), wh][None].astype(np.int64)
     hist = window_histograms(query.features, box, depth_extent_m=model.depth_extent_m,
                              n_depth_bins=model.n_depth_bins,
-                             floor_quantile=model.depth_floor_quantile, foreground=foreground)
+                             floor_quantile=model.depth_floor_quantile,
+                             foreground=model.query_foreground if foreground is None else foreground)
     s = int(np.argmin(np.abs(np.log(np.sqrt(wh[0] * wh[1])) - np.log(model.scales_px))))
     views = [v for v in range(model.n_views) if v != leave_out]
     out = {}
@@ -222,7 +224,7 @@ def query_distances(query: QueryView, model: ObjectModel, *, leave_out: int | No
 
 
 def confusion(models: dict[str, ObjectModel], queries: Sequence[QueryView], *,
-              features: Sequence[str] = FEATURES, foreground: bool = False
+              features: Sequence[str] = FEATURES, foreground: bool | None = None
               ) -> tuple[list[str], np.ndarray, dict[str, np.ndarray]]:
     """Confusion of the learning views -> (names, counts (M, M) int, sq (feature -> (Q, M))).
 

@@ -39,38 +39,50 @@ def _boxes(seed: int) -> np.ndarray:
     return np.vstack([fixed, np.c_[xy, wh]])
 
 
-def _brute(ff, box, sl_y, sl_x):
-    """Per-window features of the pixels ff[sl_y, sl_x] with the one-image functions."""
-    hs = ff.hs_bins[sl_y, sl_x].ravel()
-    cc = ff.cct[sl_y, sl_x].ravel()
-    z = ff.depth_m[sl_y, sl_x]
-    n = hs.size
-    colour = np.bincount(hs, minlength=320) / max(n, 1)
-    texture = np.bincount(cc, minlength=834) / max(n, 1)
+def _brute(ff, sl, sl_t, *, foreground=False):
+    """Per-window features with the one-image functions: colour and depth of the pixels
+    ff[sl], texture of ff[sl_t]; with ``foreground`` colour and texture keep the pixels in
+    the window's depth range (or without depth)."""
+    z = ff.depth_m[sl]
     depth = F.hod_window(z, extent_m=EXTENT, n_bins=16) if z.size else np.zeros(17)
+    hs, cc, zt = ff.hs_bins[sl].ravel(), ff.cct[sl_t].ravel(), ff.depth_m[sl_t].ravel()
+    n = hs.size
+    if foreground and np.isfinite(z).any():
+        lo = F.depth_floor(z[np.isfinite(z)])
+        keep = ~np.isfinite(z.ravel()) | (F.hod_bin_index(z.ravel(), lo, EXTENT, 16) < 16)
+        keep_t = ~np.isfinite(zt) | (F.hod_bin_index(zt, lo, EXTENT, 16) < 16)
+        hs, cc = hs[keep], cc[keep_t]
+    colour = np.bincount(hs, minlength=320) / max(hs.size, 1)
+    texture = np.bincount(cc, minlength=834) / max(cc.size, 1)
     return colour, texture, depth, n, bool(np.isfinite(z).any())
+
+
+def _grid_slices(box, samples):
+    xs, ys, xo, yo = W.grid_samples(box[None], int(np.ceil(np.sqrt(samples))))
+    return np.ix_(ys[0][yo[0]], xs[0][xo[0]])
 
 
 @pytest.mark.parametrize("seed", [0, 1])
 @pytest.mark.parametrize("stride", [None, 1, 2, 3])
-def test_window_histograms_equal_brute_force_on_same_pixels(seed, stride):
+@pytest.mark.parametrize("foreground", [False, True])
+def test_window_histograms_equal_brute_force_on_same_pixels(seed, stride, foreground):
     img, depth = _frame(seed)
     ff = W.precompute(img, depth, cct_radius=2.0, cct_threshold=5.0)
     boxes = _boxes(seed)
-    wh = W.window_histograms(ff, boxes, depth_extent_m=EXTENT, n_depth_bins=16, stride=stride)
+    wh = W.window_histograms(ff, boxes, depth_extent_m=EXTENT, n_depth_bins=16, stride=stride,
+                             foreground=foreground)
     clipped = W.clip_boxes(boxes, ff.shape)
     np.testing.assert_array_equal(wh.boxes_xywh, clipped)
-    grid = int(np.ceil(np.sqrt(W.DEFAULT_MIN_SAMPLES)))
     for i, (x, y, w, h) in enumerate(clipped):
         if stride is None:
-            xs, ys, xo, yo = W.grid_samples(clipped[i : i + 1], grid)
-            sl_y, sl_x = np.ix_(ys[0][yo[0]], xs[0][xo[0]])
+            sl = _grid_slices(clipped[i], W.DEFAULT_MIN_SAMPLES)
+            sl_t = _grid_slices(clipped[i], W.DEFAULT_TEXTURE_SAMPLES)
             if w and h:
-                assert np.unique(ys[0][yo[0]]).size == min(h, grid)  # distinct rows
-                assert ys[0][yo[0]].max() < y + h and xs[0][xo[0]].max() < x + w
+                assert np.unique(sl[0]).size == min(h, 20)  # distinct rows
+                assert sl[0].max() < y + h and sl[1].max() < x + w
         else:
-            sl_y, sl_x = slice(y, y + h, stride), slice(x, x + w, stride)
-        colour, texture, dep, n, valid = _brute(ff, (x, y, w, h), sl_y, sl_x)
+            sl = sl_t = (slice(y, y + h, stride), slice(x, x + w, stride))
+        colour, texture, dep, n, valid = _brute(ff, sl, sl_t, foreground=foreground)
         assert wh.n_samples[i] == n
         assert wh.depth_valid[i] == valid
         np.testing.assert_allclose(wh.colour[i], colour, atol=1e-6)
@@ -82,12 +94,30 @@ def test_window_histograms_equal_brute_force_on_same_pixels(seed, stride):
         assert np.all((np.abs(sums - 1) < 1e-5) | (sums == 0))
 
 
+def test_foreground_drops_the_background_behind_the_object():
+    img = np.zeros((60, 80, 3), np.uint8)
+    img[..., 2] = 200  # red wall
+    img[20:40, 30:50] = (200, 0, 0)  # a blue object in front
+    depth = np.full((60, 80), 2.0, np.float32)
+    depth[20:40, 30:50] = 1.0
+    ff = W.precompute(img, depth)
+    box = np.array([[20, 10, 40, 40]])
+    plain = W.window_histograms(ff, box, depth_extent_m=0.2, stride=1)
+    fg = W.window_histograms(ff, box, depth_extent_m=0.2, stride=1, foreground=True)
+    obj = F.hs_histogram(img[20:40, 30:50])
+    assert F.bhattacharyya(fg.colour[0], obj) < 1e-3
+    assert F.bhattacharyya(plain.colour[0], obj) > 0.5
+    np.testing.assert_allclose(fg.depth, plain.depth)
+
+
 def test_automatic_grid_keeps_enough_pixels():
     img, depth = _frame(2)
     ff = W.precompute(img, depth)
     boxes = np.array([[10, 10, 60, 60], [0, 0, 160, 120], [5, 5, 25, 30], [5, 5, 12, 9]])
     wh = W.window_histograms(ff, boxes, depth_extent_m=0.1)
     np.testing.assert_array_equal(wh.n_samples, [400, 400, 20 * 20, 12 * 9])
+    rows = [W._grid(ff, W.clip_boxes(boxes, ff.shape), W.DEFAULT_TEXTURE_SAMPLES)[2]]
+    np.testing.assert_array_equal(rows[0], [32 * 32, 32 * 32, 25 * 30, 12 * 9])
 
 
 def test_precompute_matches_the_feature_functions():
