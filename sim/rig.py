@@ -8,13 +8,14 @@ looking along the rig's z axis (a calibrated, rectified rig).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
 
 from detector.errors import InputError, RenderBackendError, UnknownNameError
 from sim import gl, lighting, noise, registration
+from sim import lighting as _lighting
 from sim.frame import CameraInfo, Frame
 
 #: the rig's MuJoCo camera names, in render order
@@ -334,6 +335,13 @@ class SensorRig:
         x = noise.ccd_noise(rng, x, table) if self.config.noise else noise.ccd_apply(x, table, None)
         return noise.demosaic(x) if ccd.bayer else x
 
-    def capture(self, rng: np.random.Generator, *, time: float = 0.0) -> Frame:
-        """One Frame of the world as it is now (pose, lighting, objects)."""
-        return self.sense(self.render_ideal(), rng=rng, time=time)
+    def capture(self, rng: np.random.Generator, *, time: float = 0.0,
+                lighting: lighting.Lighting | None = None) -> Frame:
+        """One Frame of the world as it is now (pose, objects); with ``lighting`` given it
+        is applied first and recorded under its own name in the Frame."""
+        if lighting is not None:
+            _lighting.apply(self.world.model, lighting)
+        frame = self.sense(self.render_ideal(), rng=rng, time=time)
+        if lighting is None:
+            return frame
+        return replace(frame, lighting=lighting.to_dict())

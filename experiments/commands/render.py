@@ -191,8 +191,8 @@ def run(args: argparse.Namespace) -> int:
     frames = {}
     with SensorRig(world) as rig:
         for c in (CONDITIONS if args.sheet else (args.condition,)):
-            lighting.apply(world.model, _lighting(c, desc.lamps, args.seed))
-            frames[c] = rig.capture(np.random.default_rng(args.seed))
+            frames[c] = rig.capture(np.random.default_rng(args.seed),
+                                    lighting=_lighting(c, desc.lamps, args.seed))
         lighting.apply(world.model, _lighting(args.condition, desc.lamps, args.seed))
     frame = frames[args.condition]
     write_frame(out, frame, world)
