@@ -33,6 +33,8 @@ class DemoConfig:
     """Frames of the lighting sweep, count."""
     workers: int = 2
     """Worker processes for scenes and Table 1, count."""
+    log_every: int = 3
+    """Every how many sweep frames go into demo.rrd (frames)."""
     progress: bool = True
     """Show progress bars."""
 
@@ -85,7 +87,8 @@ def run_demo(cfg: DemoConfig, *, rrd: str | None = None) -> dict:
     rrd_path = rrd or str(out / "demo.rrd")
     stage("sweep", (out / "sweep" / "sweep.json").is_file() and Path(rrd_path).is_file(),
           ["sweep", "--object", cfg.sweep_object, "--frames", str(cfg.sweep_frames),
-           "--db", str(db), "--out", str(out / "sweep"), "--rrd", rrd_path, *seed, *quiet])
+           "--db", str(db), "--out", str(out / "sweep"), "--rrd", rrd_path,
+           "--log-every", str(cfg.log_every), *seed, *quiet])
     t0 = time.perf_counter()
     text = report.demo_report(out, timings=timings, rrd=rrd_path)
     from scenes.fileio import atomic_write_text

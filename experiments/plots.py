@@ -140,7 +140,9 @@ def table1_bars(
     paper: Mapping[str, Mapping[str, Mapping[str, float]]],
 ) -> Path:
     """F-measure per condition: ours and the paper's, both methods, as grouped bars."""
-    conds = list(conditions)
+    from experiments.report import ordered
+
+    conds = ordered(conditions)
     methods = ["colour_only", "proposed"]
     fig, ax = plt.subplots(figsize=(6.4, 3.6))
     x = np.arange(len(conds))

@@ -26,12 +26,26 @@ METRICS = ("recall", "precision", "f_measure")
 METHOD_LABEL = {"proposed": "proposed", "colour_only": "colour only (previous)"}
 
 
+CONDITION_ORDER = ("normal", "different_colour", "dark")
+TRACKER_ORDER = ("proposed", "colour_only", "camshift", "mil", "csrt", "kcf")
+
+
+def ordered(mapping: Mapping, order: Sequence[str] = CONDITION_ORDER) -> list:
+    """The keys of ``mapping`` in ``order`` first, then the rest sorted (JSON files sort
+    their keys)."""
+    return [k for k in order if k in mapping] + sorted(k for k in mapping if k not in order)
+
+
 def _f(v: object) -> str:
     return "-" if v is None else f"{float(v):.3f}"
 
 
 def _cond(c: str) -> str:
     return c.replace("_", " ")
+
+
+def _per_condition(per_cond: Mapping[str, int]) -> str:
+    return ", ".join(f"{per_cond[c]} {_cond(c)}" for c in ordered(per_cond))
 
 
 def markdown_table(header: Sequence[str], rows: Sequence[Sequence[object]]) -> str:
@@ -50,7 +64,8 @@ def cells_table(conditions: Mapping[str, Mapping[str, Mapping]], methods: Sequen
         header += [m.replace("_", "-"), "paper"] if paper is not None else [m.replace("_", "-")]
     header += ["true detected", "detected", "true regions"]
     rows = []
-    for c, per in conditions.items():
+    for c in ordered(conditions):
+        per = conditions[c]
         for m in methods:
             if m not in per:
                 continue
@@ -71,7 +86,7 @@ def table1_markdown(doc: Mapping) -> str:
     per_cond = doc.get("scenes_per_condition", {})
     parts = [
         "# Table 1: detection rate in the three kinds of scenes\n",
-        f"{doc['scenes']} scenes ({', '.join(f'{n} {_cond(c)}' for c, n in per_cond.items())})"
+        f"{doc['scenes']} scenes ({_per_condition(per_cond)})"
         f" x {len(doc['objects'])} objects x {len(methods)} methods, seed {doc['seed']}. "
         f"Match rule: {doc['match_rule']}. The paper's figures (Attamimi et al. 2018, "
         "Table 1) are beside ours.\n",
@@ -90,7 +105,7 @@ def table1_markdown(doc: Mapping) -> str:
 
 def ablation_table(doc: Mapping, abl: Mapping) -> str:
     """F-measure (recall / precision) per condition of each ablation beside proposed."""
-    conds = list(doc["conditions"])
+    conds = ordered(doc["conditions"])
     names = [m for m in ("proposed", "colour_only") if m in doc["methods"]] + list(abl["methods"])
     rows = []
     for m in names:
@@ -105,7 +120,7 @@ def ablation_table(doc: Mapping, abl: Mapping) -> str:
 
 
 def per_object_table(doc: Mapping) -> str:
-    conds = list(doc["per_object"])
+    conds = ordered(doc["per_object"])
     methods = [m for m in ("proposed", "colour_only") if m in doc["methods"]]
     header = ["object"] + [f"{_cond(c)} {METHOD_LABEL.get(m, m).split(' ')[0]}"
                            for c in conds for m in methods]
@@ -125,7 +140,8 @@ def sweep_markdown(doc: Mapping) -> str:
     """Summary of one sweep: success rate and AUC per tracker, whole sweep and dark half."""
     s = doc["summary"]
     rows = []
-    for name, v in s["trackers"].items():
+    for name in ordered(s["trackers"], TRACKER_ORDER):
+        v = s["trackers"][name]
         rows.append([METHOD_LABEL.get(name, name), _f(v["all"]["success_rate"]),
                      _f(v["all"]["auc"]), _f(v["dark_half"]["success_rate"]),
                      _f(v["dark_half"]["auc"])])
@@ -165,7 +181,7 @@ def demo_report(out, *, timings: Mapping[str, float], rrd: str) -> str:
         f"({', '.join(f'{k} {v:.0f} s' for k, v in timings.items())}). The rerun recording "
         f"of the sweep is `{rrd}` (`pfmf view {rrd}`).\n",
         "## Detection: Table 1 on a small scene set\n",
-        f"{t1['scenes']} scenes ({', '.join(f'{n} {_cond(c)}' for c, n in per_cond.items())}) "
+        f"{t1['scenes']} scenes ({_per_condition(per_cond)}) "
         f"x {len(t1['objects'])} objects x {len(methods)} methods. {t1['match_rule']}. "
         "With so few scenes the figures are rough; `pfmf table1` on `pfmf scenes --count "
         "100` is the full protocol.\n",
@@ -173,7 +189,7 @@ def demo_report(out, *, timings: Mapping[str, float], rrd: str) -> str:
         "\nLooser rule (centre of the detection inside the true box):\n",
         cells_table(t1["centre_rule"]["conditions"], methods),
         "\n![F-measure per condition](table1/table1_f.png)\n",
-        " ".join(f"![PR {c}](table1/pr_{c}.png)" for c in t1["conditions"]) + "\n",
+        " ".join(f"![PR {c}](table1/pr_{c}.png)" for c in ordered(t1["conditions"])) + "\n",
         "\n## Tracking: lighting sweep with peer trackers\n",
         sweep_markdown(sw),
         "\n![sweep](sweep/sweep.png)\n\n![success plot](sweep/success.png)\n",

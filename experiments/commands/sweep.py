@@ -47,6 +47,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="worker processes for --levels (default 1)")
     parser.add_argument("--executor", default="local", choices=("local", "ray"),
                         help="where --levels work runs (default local)")
+    parser.add_argument("--log-every", type=int, default=1, metavar="N",
+                        help="with --rrd/--connect: record every N-th frame (default 1)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -87,7 +89,7 @@ def run(args: argparse.Namespace) -> int:
     from experiments.recording import RerunObserver, close_recording, open_recording
 
     rec = open_recording(args, application_id="pfmf_sweep")
-    observer = RerunObserver(rec) if rec is not None else None
+    observer = RerunObserver(rec, log_every=args.log_every) if rec is not None else None
     try:
         doc = sweep.run_sweep(cfg, str(out), db, observer=observer,
                               progress=not args.no_progress)
