@@ -585,3 +585,33 @@ def test_living_room_is_logged_statically(tmp_path):
                                                             r.get("Cylinders3D:lengths", []))))
                   for v in room_rows.values() for r in v)
     assert counted == expect
+
+
+def test_plain_rgbd_frame_logs_images_and_intrinsics(tmp_path):
+    f = synthetic_frame(np.random.default_rng(0))
+    plain = types.SimpleNamespace(colour=f.colour, depth=f.depth, K=f.K)
+    path = tmp_path / "plain.rrd"
+    rec = open_recording(_args(rrd=path))
+    obs = RerunObserver(rec)
+    for k in range(2):
+        obs.log_frame(plain, frame_index=k)
+    close_recording(rec)
+    rows = read_back(path)
+    assert _frames_of(rows[f"{CCD}/colour"]) == [0, 1]
+    assert _frames_of(rows[f"{CCD}/depth"]) == [0, 1]
+    pin = [r for r in rows[CCD] if "Pinhole:image_from_camera" in r]
+    assert len(pin) == 1 and pin[0]["_static"]
+    np.testing.assert_allclose(np.reshape(pin[0]["Pinhole:image_from_camera"][0], (3, 3)).T, f.K)
+    assert "/world/rig/tof/points" not in rows and f"{CCD}/ground_truth" not in rows
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["view", "/nonexistent/run.rrd"], "does not exist"),
+    (["view", str(Path(__file__).resolve().parents[2] / "pyproject.toml")],
+     "not a rerun recording"),
+])
+def test_pfmf_view_errors_through_the_cli(argv, needle, capsys):
+    from experiments.cli import main
+
+    assert main(argv) == 2
+    assert needle in capsys.readouterr().err
