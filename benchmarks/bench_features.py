@@ -5,7 +5,8 @@ Prints, in one run, medians over repeats (milliseconds) and the speed-up ratios:
 - precompute at 640 x 480 (HSV bins, CCT classes, depth) -- target <= 10 ms;
 - 500 windows of about 60 x 60: colour, texture and depth histograms and the Bhattacharyya
   distances to one object's references (10 views x 5 parts at the window's nearest scale,
-  as the likelihood uses them; and to every scale) -- target <= 10 ms;
+  as the likelihood uses them; and to every scale; and with the depth foreground that
+  database models ask for) -- target <= 10 ms;
 - the plain loop: per window ``cv2.calcHist`` on the HSV crop, ``np.bincount`` of the CCT
   crop, ``features.hod_window`` of the depth crop, then the distances of that window.
 
@@ -97,8 +98,9 @@ def main() -> None:
     extent, nd = model.depth_extent_m, model.n_depth_bins
     ms = args.min_samples
 
-    def fast_nearest_scale():
-        wh = W.window_histograms(ff, boxes, depth_extent_m=extent, n_depth_bins=nd, min_samples=ms)
+    def fast_nearest_scale(foreground=False):
+        wh = W.window_histograms(ff, boxes, depth_extent_m=extent, n_depth_bins=nd, min_samples=ms,
+                                 foreground=foreground)
         out = {}
         for f in feats:
             a = np.sqrt(getattr(wh, f))
@@ -130,6 +132,7 @@ def main() -> None:
 
     t_fast = _median_ms(fast_nearest_scale, args.repeats)
     t_fast_all = _median_ms(fast_all_scales, args.repeats)
+    t_fast_fg = _median_ms(lambda: fast_nearest_scale(True), args.repeats)
     t_hist = _median_ms(
         lambda: W.window_histograms(ff, boxes, depth_extent_m=extent, n_depth_bins=nd,
                                    min_samples=ms),
@@ -141,7 +144,8 @@ def main() -> None:
     err = {f: float(np.median(np.abs(exact[f] - approx[f]))) for f in feats}
     rank = {f: float(np.corrcoef(_ranks(exact[f]), _ranks(approx[f]))[0, 1]) for f in feats}
     print(f"model: {model.n_views} views x {model.n_scales} scales x {model.n_parts} parts; "
-          f"{n} windows of {boxes[:, 2].min()}-{boxes[:, 2].max()} px, {ms} samples each; "
+          f"{n} windows of {boxes[:, 2].min()}-{boxes[:, 2].max()} px, {ms} samples each "
+          f"({W.DEFAULT_TEXTURE_SAMPLES} for texture); "
           f"medians of {args.repeats} repeats, one thread; wall / CPU ms")
 
     def row(label, t, note=""):
@@ -151,6 +155,7 @@ def main() -> None:
     row(f"{n} windows: histograms only", t_hist)
     row(f"{n} windows + distances, nearest scale (V x P refs)", t_fast, "(target <= 10 ms)")
     row(f"{n} windows + distances, all scales (V x S x P)", t_fast_all)
+    row(f"{n} windows + distances, nearest scale, foreground", t_fast_fg)
     row("plain loop: calcHist + bincount per window, all px", t_plain, "(baseline)")
     print(f"  speed-up over the plain loop: x{t_plain[0] / t_fast[0]:.1f} wall, "
           f"x{t_plain[1] / t_fast[1]:.1f} CPU")

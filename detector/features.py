@@ -257,12 +257,23 @@ def hod_bin_index(z: np.ndarray, z_lo: np.ndarray | float, extent_m: float, n_bi
 
     bin = floor((z - z_lo) * (n_bins / extent)), the top edge z_lo + extent falling in the
     last bin; depths below z_lo or above the top get n_bins. ``z_lo`` broadcasts with z
-    (per-window minima). The one kernel shared by ``hod_window`` and ``window_histograms``.
+    (per-window floors). The one kernel shared by ``hod_window`` and ``window_histograms``.
     """
-    rel = (np.asarray(z, np.float64) - z_lo) * (n_bins / extent_m)
+    rel = _hod_rel(z, z_lo, extent_m, n_bins)
     inside = (rel >= 0) & (rel <= n_bins)
     b = np.floor(np.fmax(np.fmin(rel, n_bins - 1), 0)).astype(np.int64)  # fmin: NaN -> n - 1
     return np.where(inside, b, n_bins)
+
+
+def hod_in_range(z: np.ndarray, z_lo: np.ndarray | float, extent_m: float, n_bins: int
+                 ) -> np.ndarray:
+    """bool: depth z inside [z_lo, z_lo + extent] exactly as ``hod_bin_index`` decides it."""
+    rel = _hod_rel(z, z_lo, extent_m, n_bins)
+    return (rel >= 0) & (rel <= n_bins)
+
+
+def _hod_rel(z, z_lo, extent_m: float, n_bins: int) -> np.ndarray:
+    return (np.asarray(z, np.float64) - z_lo) * (n_bins / extent_m)
 
 
 def hod_counts(

@@ -36,6 +36,7 @@ from detector.features import (
     floor_index,
     hod_bin_index,
     hod_counts,
+    hod_in_range,
     hs_bin_index,
 )
 
@@ -232,7 +233,9 @@ def window_histograms(
         strides = np.full(n, float(stride))
     depth_valid = np.isfinite(zmin)
     zlo = np.where(depth_valid, zmin, 0.0)
-    b = hod_bin_index(z, zlo[np.minimum(win, max(n - 1, 0))], depth_extent_m, n_depth_bins)
+    # per-sample floor: broadcast on the grid's (N, G*G) rows, gathered for strided samples
+    zlo_s = zlo[:, None] if stride is None else zlo[np.minimum(win, max(n - 1, 0))]
+    b = hod_bin_index(z, zlo_s, depth_extent_m, n_depth_bins)
     keep = np.isfinite(z) if beyond_bin else np.isfinite(z) & (b < n_depth_bins)
     depth = np.bincount(
         np.where(keep, win * n_cols + b, n * n_cols).ravel(), minlength=(n + 1) * n_cols
@@ -248,9 +251,8 @@ def window_histograms(
         flat_t, win_t, counts_t, z_t = _grid(ff, boxes, texture_samples)
         totals_t = None if foreground else counts_t
         if foreground:
-            b_t = hod_bin_index(z_t, zlo[np.minimum(win_t, max(n - 1, 0))], depth_extent_m,
-                                n_depth_bins)
-            win_t = np.where(np.isfinite(z_t) & (b_t >= n_depth_bins), n, win_t)
+            out_t = ~hod_in_range(z_t, zlo[:, None], depth_extent_m, n_depth_bins)
+            win_t = np.where(np.isfinite(z_t) & out_t, n, win_t)
         flat_t, win_t = flat_t.ravel(), win_t.ravel()
     else:
         flat_t, win_t, totals_t = flat.ravel(), win_c, totals
