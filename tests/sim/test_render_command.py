@@ -35,3 +35,16 @@ def test_render_writes_a_frame(tmp_path, room, view, condition):
         assert f.colour.mean() <= 12
     m = mujoco.MjModel.from_xml_path(str(out / "scene.xml"))
     assert m.camera("tof").id >= 0
+
+
+def test_falls_back_to_the_calibration_room_without_the_living_room(monkeypatch):
+    import sys
+
+    from experiments.commands import render
+
+    monkeypatch.setitem(sys.modules, "scenes.viewpoints", None)  # import -> ImportError
+    desc, views, room = render._room("living")
+    assert room == "calibration" and desc.name == "calibration_room" and len(views) == 5
+    monkeypatch.undo()
+    desc, views, room = render._room("living")
+    assert room == "living" and len(views) == 20
