@@ -2,10 +2,11 @@
 
 Per frame, ``precompute`` turns the image into per-pixel bins once (HS bin, CCT class, valid
 depth). Per particle set, ``window_histograms`` gathers each window's pixels on a sub-sampled
-grid (a step chosen from the window size so that every window keeps about
-``min_samples`` pixels, all of them when smaller), and builds all windows' histograms with one ``np.bincount`` per
-feature over ``window * n_bins + bin``. Distances to references are then one matrix product
-of square roots (``features.bhattacharyya_matrix``).
+grid (a step chosen from the window size so that every window keeps about ``min_samples``
+pixels, ``texture_samples`` for the 834-bin texture, all of them when smaller), and builds
+all windows' histograms with one ``np.bincount`` per feature over ``window * n_bins + bin``.
+Distances to references are then one matrix product of square roots
+(``features.bhattacharyya_matrix``).
 
 Windows are clipped to the image. A window with no pixel left, or no valid depth, gets an
 all-zero histogram (distance 1 to everything) and ``depth_valid`` False.
