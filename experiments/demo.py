@@ -14,7 +14,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from detector.errors import InputError, PfmfError
+from detector.errors import InputError, PfmfError, UnknownNameError
 
 
 @dataclass(frozen=True)
@@ -33,6 +33,8 @@ class DemoConfig:
     """Frames of the lighting sweep, count."""
     workers: int = 2
     """Worker processes for scenes and Table 1, count."""
+    objects: tuple[str, ...] | None = None
+    """Objects learned and queried (None: all 18; the sweep target is added)."""
     log_every: int = 3
     """Every how many sweep frames go into demo.rrd (frames)."""
     progress: bool = True
@@ -55,6 +57,16 @@ def run_demo(cfg: DemoConfig, *, rrd: str | None = None) -> dict:
 
     if cfg.scenes_per_condition < 1 or cfg.sweep_frames < 2 or cfg.workers < 1:
         raise InputError("scenes_per_condition and workers must be >= 1 and sweep_frames >= 2")
+    objects = None
+    if cfg.objects is not None:
+        from scenes.catalogue import OBJECT_NAMES
+
+        wanted = set(cfg.objects) | {cfg.sweep_object}
+        unknown = sorted(wanted - set(OBJECT_NAMES))
+        if unknown:
+            raise UnknownNameError("object", unknown[0], OBJECT_NAMES)
+        objects = tuple(o for o in OBJECT_NAMES if o in wanted)
+    only = [] if objects is None else ["--objects", ",".join(objects)]
     out = Path(cfg.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     seed = ["--seed", str(cfg.seed)]
@@ -79,11 +91,12 @@ def run_demo(cfg: DemoConfig, *, rrd: str | None = None) -> dict:
     else:
         print(f"\n$ (pfmf learn --out {db} --seed {cfg.seed}, on {cfg.workers} workers)",
               flush=True)
-        learn_parallel(db, seed=cfg.seed, workers=cfg.workers, progress=cfg.progress)
+        learn_parallel(db, seed=cfg.seed, workers=cfg.workers, objects=objects,
+                       progress=cfg.progress)
     timings["learn"] = time.perf_counter() - t0
     stage("table1", (out / "table1" / "table1.json").is_file(),
           ["table1", "--scenes", str(scenes), "--db", str(db), "--out", str(out / "table1"),
-           "--workers", str(cfg.workers), *seed, *quiet])
+           "--workers", str(cfg.workers), *only, *seed, *quiet])
     rrd_path = rrd or str(out / "demo.rrd")
     stage("sweep", (out / "sweep" / "sweep.json").is_file() and Path(rrd_path).is_file(),
           ["sweep", "--object", cfg.sweep_object, "--frames", str(cfg.sweep_frames),

@@ -17,6 +17,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="target of the sweep (default cereal_box)")
     parser.add_argument("--frames", type=int, default=60, help="sweep frames (default 60)")
     parser.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
+    parser.add_argument("--objects", default=None, metavar="O,O",
+                        help="learn and query only these objects (default: all 18)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
 
 
@@ -26,6 +28,8 @@ def run(args: argparse.Namespace) -> int:
     cfg = DemoConfig(out_dir=args.out, seed=args.seed,
                      scenes_per_condition=args.scenes_per_condition,
                      sweep_object=args.object, sweep_frames=args.frames, workers=args.workers,
+                     objects=None if args.objects is None else tuple(
+                         o.strip() for o in args.objects.split(",") if o.strip()),
                      progress=not args.no_progress)
     timings = run_demo(cfg, rrd=args.rrd)
     print_where(Path(args.out), timings)

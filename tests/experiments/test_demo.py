@@ -1,0 +1,41 @@
+"""pfmf demo end to end (slow), on a reduced set: outputs, formats, an independent recount."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from test_table1_protocol import brute_force
+
+from experiments.cli import main
+
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("e2e_demo")]
+
+
+def test_demo_end_to_end(tmp_path, capsys):
+    out = tmp_path / "demo"
+    assert main(["demo", "--out", str(out), "--scenes-per-condition", "1", "--frames", "8",
+                 "--objects", "ball,coffee_mug,tea_box,bowl", "--object", "cereal_box",
+                 "--no-progress"]) == 0
+    said = capsys.readouterr().out
+    assert str(out / "report.md") in said and str(out / "demo.rrd") in said
+    report = (out / "report.md").read_text()
+    assert "| normal | proposed |" in report and "| proposed |" in report
+    for rel in ("table1/table1_f.png", "table1/pr_normal.png", "sweep/sweep.png",
+                "sweep/success.png"):
+        assert f"({rel})" in report and (out / rel).stat().st_size > 5000, rel
+    assert (out / "demo.rrd").read_bytes()[:3] == b"RRF"
+    t1 = json.loads((out / "table1" / "table1.json").read_text())
+    assert t1["objects"] == ["coffee_mug", "cereal_box", "bowl", "ball", "tea_box"] or \
+        set(t1["objects"]) == {"coffee_mug", "cereal_box", "bowl", "ball", "tea_box"}
+    want = brute_force(out / "table1" / "detections.jsonl", out / "scenes")
+    for c, per in t1["conditions"].items():
+        for m, cell in per.items():
+            assert [cell["true_detected"], cell["detected"], cell["true_regions"]] == want[c][m]
+    sw = json.loads((out / "sweep" / "sweep.json").read_text())
+    assert len(sw["frames"]) == 8 and sw["object"] == "cereal_box"
+    # a second run keeps every stage and rewrites the report only
+    assert main(["demo", "--out", str(out), "--scenes-per-condition", "1", "--frames", "8",
+                 "--objects", "ball,coffee_mug,tea_box,bowl", "--object", "cereal_box",
+                 "--no-progress"]) == 0
+    assert capsys.readouterr().out.count("already done, kept") == 4
