@@ -67,8 +67,9 @@ def run_demo(cfg: DemoConfig, *, rrd: str | None = None) -> dict:
             raise UnknownNameError("object", unknown[0], OBJECT_NAMES)
         objects = tuple(o for o in OBJECT_NAMES if o in wanted)
     only = [] if objects is None else ["--objects", ",".join(objects)]
-    out = Path(cfg.out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    from experiments.executor import ensure_out_dir
+
+    out = ensure_out_dir(cfg.out_dir)
     seed = ["--seed", str(cfg.seed)]
     quiet = [] if cfg.progress else ["--no-progress"]
     timings: dict[str, float] = {}

@@ -192,3 +192,19 @@ def check_run_file(out_dir: Path, run: dict) -> None:
                 "use another --out, or delete its detections.jsonl and run.json to start over")
         return
     atomic_write_json(path, run)
+
+
+def ensure_out_dir(path: str | os.PathLike, *, flag: str = "--out") -> Path:
+    """Create the output directory and check a file can be written in it; InputError names
+    the flag and the path otherwise (before any work is done)."""
+    import tempfile
+
+    p = Path(path)
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=p, prefix=".write-probe-"):
+            pass
+    except OSError as exc:
+        raise InputError(f"{flag} {str(p)!r} cannot be written ({exc.strerror or exc}); "
+                         "give a writable directory") from None
+    return p

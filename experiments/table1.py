@@ -110,11 +110,10 @@ def run_scene_task(task: SceneTask) -> list[dict]:
 
     The per-frame feature precompute is shared by every query with the same CCT parameters
     (it does not depend on the method), as ``detect_many`` does."""
-    from sim.io import read_frame
-
     from detector.config import preset
     from detector.detect import check_frame, detect, frame_features
     from detector.model import load_database
+    from sim.io import read_frame
 
     frame = read_frame(task.scene.path)
     db = load_database(task.db_path)
@@ -330,10 +329,9 @@ def run_table1(
     ``runner`` and ``db_objects`` let a test drive the protocol without the detector."""
     from tqdm import tqdm
 
-    from experiments.executor import make_executor
+    from experiments.executor import ensure_out_dir, make_executor
 
-    out = Path(run.out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = ensure_out_dir(run.out_dir)
     scenes = list_scenes(run.scenes_dir)
     if not Path(run.db_path).is_file():
         raise FileFormatError(run.db_path, "database not found (make one with pfmf learn)")

@@ -29,7 +29,10 @@ def run(args: argparse.Namespace) -> int:
 
     if args.repeats < 1 or args.soak_frames < 0:
         raise InputError("--repeats must be >= 1 and --soak-frames >= 0")
+    from experiments.executor import ensure_out_dir
+
     out = Path(args.out)
+    ensure_out_dir(out.parent if str(out.parent) else ".")
     cfg = bench.BenchConfig(object=args.object, repeats=args.repeats,
                             soak_frames=args.soak_frames, db_path=args.db, seed=args.seed)
     doc = bench.run_bench(cfg, progress=lambda s: print(f"bench: {s}", file=sys.stderr,

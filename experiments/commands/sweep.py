@@ -68,10 +68,10 @@ def ensure_database(db: str | None, out: Path, objects: tuple[str, ...], seed: i
 def run(args: argparse.Namespace) -> int:
     import sim.gl  # noqa: F401  (offscreen backend before MuJoCo renders)
     from experiments import report, sweep
+    from experiments.executor import ensure_out_dir
     from scenes.fileio import atomic_write_text
 
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = ensure_out_dir(args.out)
     frames = args.frames if args.levels is None or args.frames != 120 else 4
     cfg = sweep.SweepConfig(object=args.object, frames=max(frames, 2), to=args.to,
                             motion=args.motion, trackers=args.trackers, seed=args.seed,

@@ -103,9 +103,10 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace, methods, ablations, rec) -> int:
+    from experiments.executor import ensure_out_dir
     from experiments.table1 import Table1Run, run_table1
 
-    out = Path(args.out)
+    out = ensure_out_dir(args.out)
     db = Path(args.db) if args.db else out / "db.npz"
     if args.db is None and not db.is_file():
         learn_into(db, seed=args.seed, objects=args.objects, progress=not args.no_progress)
