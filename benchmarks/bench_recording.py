@@ -9,7 +9,9 @@ B. The worst case: the tracker alone (detection on frame 0, then steps) on synth
    made before timing (``experiments.recording_synthetic``), so only filter work is left to
    compare the logging against.
 
-Repeats are interleaved (load drift hits both alike); ratio = median of paired ratios.
+Repeats are interleaved (load drift hits both alike); ratio = median of paired ratios, in
+wall time and in this process's CPU time (all its threads: rerun's encoder and writer, Mesa's
+rasteriser), the latter being far less sensitive to other work on a shared machine.
 
     python benchmarks/bench_recording.py [--frames 30] [--rig-frames 12] [--repeats 5]
 """
@@ -63,8 +65,8 @@ def tracking_run(model, seq, cfg, *, observer=None) -> None:
         tracker.step(seq[k])
 
 
-def rig_run(n_frames: int, *, rrd: Path | None) -> float:
-    """Seconds for frames 1..n-1 of a rendered sweep (render + track [+ log])."""
+def rig_run(n_frames: int, *, rrd: Path | None) -> tuple[float, float]:
+    """(wall s, CPU s) for frames 1..n-1 of a rendered sweep (render + track [+ log])."""
     from experiments.commands.track import target_model
     from experiments.sweep import SweepConfig, render_sequence
 
@@ -77,7 +79,7 @@ def rig_run(n_frames: int, *, rrd: Path | None) -> float:
     obs = None if rec is None else RerunObserver(rec)
     tracker = Tracker(model, first.gt_box, config=preset("proposed"),
                       rng=np.random.default_rng(1), width=640, height=480, observer=obs)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for sf in frames:
         if obs is not None:
             obs.log_frame(sf.frame, frame_index=sf.t, light_level=sf.light_level)
@@ -86,13 +88,27 @@ def rig_run(n_frames: int, *, rrd: Path | None) -> float:
     if rec is not None:
         obs.send_blueprint()
         close_recording(rec)
-    return time.perf_counter() - t0
+    return time.perf_counter() - t0, time.process_time() - c0
 
 
-def once(fn) -> float:
-    t0 = time.perf_counter()
+def once(fn) -> tuple[float, float]:
+    t0, c0 = time.perf_counter(), time.process_time()
     fn()
-    return time.perf_counter() - t0
+    return time.perf_counter() - t0, time.process_time() - c0
+
+
+HEADER = (f"{'variant':32s} {'wall s':>7s} {'ms/frame':>9s} {'ratio':>6s} {'CPU s':>7s} "
+          f"{'CPU ratio':>9s} {'MB/frame':>9s}")
+
+
+def row(label: str, runs: list, base: list, n: int, mb: float | None) -> str:
+    wall = statistics.median(r[0] for r in runs)
+    cpu = statistics.median(r[1] for r in runs)
+    rw = statistics.median(r[0] / b[0] for r, b in zip(runs, base, strict=True))
+    rc = statistics.median(r[1] / b[1] for r, b in zip(runs, base, strict=True))
+    size = "-" if mb is None else f"{mb:.2f}"
+    return (f"{label:32s} {wall:7.3f} {1e3 * wall / n:9.1f} {rw:6.2f} {cpu:7.3f} {rc:9.2f} "
+            f"{size:>9s}")
 
 
 def main() -> None:
@@ -103,20 +119,19 @@ def main() -> None:
     a = ap.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix="pfmf-bench-rec-"))
     if a.rig_frames >= 2:
-        plain_t, rec_t = [], []
-        for _ in range(max(1, a.repeats // 2 + 1)):
-            plain_t.append(rig_run(a.rig_frames, rrd=None))
-            rec_t.append(rig_run(a.rig_frames, rrd=tmp / "rig.rrd"))
+        plain, recorded_rig = [], []
+        reps = max(1, a.repeats // 2 + 1)
+        for _ in range(reps):
+            plain.append(rig_run(a.rig_frames, rrd=None))
+            recorded_rig.append(rig_run(a.rig_frames, rrd=tmp / "rig.rrd"))
         n = a.rig_frames - 1
-        p, r = statistics.median(plain_t), statistics.median(rec_t)
-        ratio = statistics.median(x / y for x, y in zip(rec_t, plain_t, strict=True))
-        size = (tmp / "rig.rrd").stat().st_size / 1e6 / n
-        print(f"A. rendered sweep (render + track), {n} timed frames, {len(plain_t)} repeats")
-        print(f"{'variant':32s} {'median s':>9s} {'ms/frame':>9s} {'ratio':>6s} {'MB/frame':>9s}")
-        print(f"{'no recording (baseline)':32s} {p:9.3f} {1e3 * p / n:9.1f} {1.0:6.2f} {'-':>9s}")
-        print(f"{'recording, every frame':32s} {r:9.3f} {1e3 * r / n:9.1f} {ratio:6.2f} "
-              f"{size:9.2f}")
+        mb = (tmp / "rig.rrd").stat().st_size / 1e6 / n
+        print(f"A. rendered sweep (render + track), {n} timed frames, {reps} repeats")
+        print(HEADER)
+        print(row("no recording (baseline)", plain, plain, n, None))
+        print(row("recording, every frame", recorded_rig, plain, n, mb))
         print()
+
     model, seq = make_inputs(a.frames)
     cfg = preset("proposed")
 
@@ -130,46 +145,24 @@ def main() -> None:
         return run
 
     variants = (("recording, every frame", {}),
-                ("recording, max_particles=100", {"max_particles": 100}),
+                ("recording, max_particles=50", {"max_particles": 50}),
                 ("recording, log_every=5", {"log_every": 5}))
     tracking_run(model, seq, cfg)  # warm up
-    base_t: list[float] = []
-    var_t: dict[str, list[float]] = {label: [] for label, _ in variants}
+    base: list = []
+    runs: dict[str, list] = {label: [] for label, _ in variants}
     sizes: dict[str, float] = {}
     for _ in range(a.repeats):  # interleaved, so load drift hits every variant alike
-        base_t.append(once(lambda: tracking_run(model, seq, cfg)))
+        base.append(once(lambda: tracking_run(model, seq, cfg)))
         for label, kw in variants:
-            var_t[label].append(once(recorded(**kw)))
-            sizes[label] = (tmp / "run.rrd").stat().st_size / 1e6
-    base = statistics.median(base_t)
+            runs[label].append(once(recorded(**kw)))
+            sizes[label] = (tmp / "run.rrd").stat().st_size / 1e6 / a.frames
     print(f"B. tracker only, {a.frames} frames of 640 x 480 (+ TOF 176 x 144), "
           f"{cfg.n_particles} detection / {cfg.tracker_particles} tracking particles, "
-          f"median of {a.repeats} interleaved repeats; ratio = median of paired ratios")
-    print(f"{'variant':32s} {'median s':>9s} {'ms/frame':>9s} {'ratio':>6s} {'MB/frame':>9s}")
-    print(f"{'no recording (baseline)':32s} {base:9.3f} {1e3 * base / a.frames:9.1f} "
-          f"{1.0:6.2f} {'-':>9s}")
+          f"{a.repeats} interleaved repeats")
+    print(HEADER)
+    print(row("no recording (baseline)", base, base, a.frames, None))
     for label, _ in variants:
-        med = statistics.median(var_t[label])
-        ratio = statistics.median(v / b for v, b in zip(var_t[label], base_t, strict=True))
-        print(f"{label:32s} {med:9.3f} {1e3 * med / a.frames:9.1f} {ratio:6.2f} "
-              f"{sizes[label] / a.frames:9.2f}")
-    def logging_only():
-        rec = open_recording(types.SimpleNamespace(rrd=str(tmp / "log.rrd"), connect=None))
-        obs = RerunObserver(rec)
-        rng = np.random.default_rng(0)
-        xy = rng.uniform(0, (640, 480), (cfg.tracker_particles, 2))
-        lk = rng.random(cfg.tracker_particles)
-        w = {"colour": 1.0, "texture": 1.0, "depth": 1.0}
-        for k, f in enumerate(seq):
-            obs.log_frame(f, frame_index=k)
-            obs.begin_query("target", k)
-            obs.on_track_step(object_name="target", frame_index=k, particles_xy=xy,
-                              likelihoods=lk, box_xywh=(1, 2, 30, 40), weights=w, lost=False)
-        close_recording(rec)
-
-    only = statistics.median(once(logging_only) for _ in range(a.repeats))
-    print(f"{'observer calls alone (no filter)':32s} {only:9.3f} {1e3 * only / a.frames:9.1f} "
-          f"{'':6s} {'':>9s}")
+        print(row(label, runs[label], base, a.frames, sizes[label]))
     print("target: ratio <= 1.5 for the every-frame recording")
 
 
