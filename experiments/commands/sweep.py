@@ -73,7 +73,7 @@ def run(args: argparse.Namespace) -> int:
 
     out = ensure_out_dir(args.out)
     frames = args.frames if args.levels is None or args.frames != 120 else 4
-    cfg = sweep.SweepConfig(object=args.object, frames=max(frames, 2), to=args.to,
+    cfg = sweep.SweepConfig(object=args.object, frames=frames, to=args.to,
                             motion=args.motion, trackers=args.trackers, seed=args.seed,
                             quality=args.quality)
     db = ensure_database(args.db, out, (args.object,), args.seed, not args.no_progress)

@@ -1,0 +1,121 @@
+"""Bad input to table1 / sweep / demo / bench: one clear error (exit 2) naming what is
+wrong and what is valid, and nothing already written lost."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from test_table1_protocol import OBJECTS, fake_runner, make_scene_set
+
+from experiments import table1 as T
+from experiments.cli import main
+
+
+def _err(capsys, argv) -> str:
+    code = main(argv)
+    err = capsys.readouterr().err
+    assert code == 2, err
+    return err
+
+
+@pytest.fixture()
+def scene_set(tmp_path):
+    return make_scene_set(tmp_path / "scenes", n=1)
+
+
+def test_table1_missing_scene_set(tmp_path, capsys):
+    err = _err(capsys, ["table1", "--scenes", str(tmp_path / "none"), "--db", "x.npz",
+                        "--out", str(tmp_path / "o")])
+    assert "scene set directory not found" in err and "pfmf scenes" in err
+
+
+def test_table1_missing_and_truncated_database(tmp_path, scene_set, capsys):
+    err = _err(capsys, ["table1", "--scenes", str(scene_set), "--db", str(tmp_path / "no.npz"),
+                        "--out", str(tmp_path / "o")])
+    assert "no.npz" in err and "pfmf learn" in err
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"PK\x03\x04 truncated")
+    err = _err(capsys, ["table1", "--scenes", str(scene_set), "--db", str(bad),
+                        "--out", str(tmp_path / "o")])
+    assert "bad.npz" in err
+
+
+@pytest.mark.parametrize("flag,value,valid", [
+    ("--methods", "best", "colour_only, proposed"),
+    ("--ablations", "no_colour", "depth_only"),
+    ("--executor", "dask", "local"),
+])
+def test_table1_unknown_names(tmp_path, scene_set, capsys, flag, value, valid):
+    argv = ["table1", "--scenes", str(scene_set), "--db", "x.npz", "--out", str(tmp_path / "o"),
+            flag, value]
+    if flag == "--executor":  # argparse choice
+        with pytest.raises(SystemExit) as exc:
+            main(argv)
+        assert exc.value.code == 2 and valid in capsys.readouterr().err
+        return
+    assert valid in _err(capsys, argv)
+
+
+def test_table1_zero_workers_and_unwritable_out(tmp_path, scene_set, capsys):
+    db = tmp_path / "db.npz"
+    db.write_bytes(b"x")
+    run = T.Table1Run(scenes_dir=str(scene_set), out_dir=str(tmp_path / "o"), db_path=str(db),
+                      workers=0, progress=False)
+    with pytest.raises(T.InputError, match="--workers must be at least 1"):
+        T.run_table1(run, runner=fake_runner, db_objects=OBJECTS)
+    blocker = tmp_path / "file"
+    blocker.write_text("not a directory")
+    run = T.Table1Run(scenes_dir=str(scene_set), out_dir=str(blocker / "o"), db_path=str(db),
+                      progress=False)
+    with pytest.raises(T.InputError, match="cannot be written"):
+        T.run_table1(run, runner=fake_runner, db_objects=OBJECTS)
+
+
+def test_malformed_gt_names_file_and_field(tmp_path, scene_set):
+    db = tmp_path / "db.npz"
+    db.write_bytes(b"x")
+    gt = scene_set / "dark" / "000" / "gt.json"
+    run = T.Table1Run(scenes_dir=str(scene_set), out_dir=str(tmp_path / "o"), db_path=str(db),
+                      progress=False)
+    T.run_table1(run, runner=fake_runner, db_objects=OBJECTS)
+    gt.write_text(json.dumps({"objects": [{"name": "mug"}]}))
+    with pytest.raises(T.FileFormatError, match=r"gt.json \(field 'objects\[0\]'\)"):
+        T.run_table1(run, runner=fake_runner, db_objects=OBJECTS)
+    # the lines already written survive and are reused by the next run
+    lines = (tmp_path / "o" / "detections.jsonl").read_text().splitlines()
+    assert len(lines) == 3 * 3 * 2
+    gt.write_text("{ not json")
+    with pytest.raises(T.FileFormatError, match="not valid JSON"):
+        T.run_table1(run, runner=fake_runner, db_objects=OBJECTS)
+    assert (tmp_path / "o" / "detections.jsonl").read_text().splitlines() == lines
+
+
+@pytest.mark.parametrize("argv,needle", [
+    (["--object", "cat", "--frames", "10"], "valid objects"),
+    (["--object", "ball", "--frames", "1"], "--frames must be an integer >= 2"),
+    (["--object", "ball", "--frames", "10", "--trackers", "proposed,siamrpn"], "camshift"),
+    (["--object", "ball", "--frames", "10", "--levels", "1,7"], "--levels must be"),
+])
+def test_sweep_bad_input(tmp_path, capsys, argv, needle):
+    db = tmp_path / "db.npz"
+    db.write_bytes(b"x")
+    full = ["sweep", *argv, "--out", str(tmp_path / "o"), "--db", str(db), "--no-progress"]
+    assert needle in _err(capsys, full)
+
+
+def test_sweep_levels_not_numbers(tmp_path, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["sweep", "--object", "ball", "--out", str(tmp_path), "--levels", "bright"])
+    assert exc.value.code == 2 and "comma-separated numbers" in capsys.readouterr().err
+
+
+def test_demo_and_bench_counts(tmp_path, capsys):
+    assert "must be >= 1" in _err(capsys, ["demo", "--out", str(tmp_path / "d"),
+                                           "--scenes-per-condition", "0"])
+    assert "valid objects" in _err(capsys, ["demo", "--out", str(tmp_path / "d"),
+                                            "--objects", "ball,unicorn"])
+    assert "--repeats must be >= 1" in _err(capsys, ["bench", "--out",
+                                                     str(tmp_path / "b.json"), "--repeats", "0"])
+    assert not Path(tmp_path / "b.json").exists()
