@@ -50,6 +50,9 @@ class DetectorConfig:
     """lambda_s of eq. 3: scale of the squared depth distance (dimensionless)."""
     adaptive_weights: bool = True
     """Eq. 5 feature weights recomputed every round / frame; False: every weight fixed to 1."""
+    scene_weights: bool = True
+    """In ``detect_many``, eq. 5 over the particles of every object queried in the frame
+    (False: over each object's own particles, as ``detect`` always does)."""
     use_parts: bool = True
     """Also match a half-size window at the particle against the model's part references;
     False: whole window against part 0 only."""

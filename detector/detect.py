@@ -60,6 +60,8 @@ class Candidate:
     """``detection_score`` there (in [0, 1])."""
     peak: float
     """Largest map value in the region (in (0, 1])."""
+    distances: dict[str, float]
+    """Enabled feature -> Bhattacharyya distance of the box (with parts)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -306,7 +308,8 @@ def _candidates(ff, depth, K, model, refs, config, pmap, xy, p, wh, weights):
         c = allc[chosen[k]]
         out.append(Candidate(region_xywh=reg, centre_xy=(float(c[0]), float(c[1])),
                              box_xywh=tuple(int(v) for v in ev_whole.boxes_xywh[chosen[k]]),
-                             score=float(score[k]), peak=peak))
+                             score=float(score[k]), peak=peak,
+                             distances={f: float(d[k]) for f, d in dist.items()}))
     return out
 
 
@@ -318,70 +321,99 @@ def detect(frame, model, *, config: DetectorConfig, rng: np.random.Generator,
     to share between queries (``detect_many`` does); computed here when None.
     """
     colour, depth, K = check_frame(frame, need_depth=config.depth_window)
-    h, w = depth.shape
     if features is None:
         features = frame_features(colour, depth, model)
-    refs = lk.references(model, config.features)
+    (dets, trace), = _run(depth, K, [model], [features], config=config, rng=rng,
+                          observer=observer, scene_weights=False)
+    return dets, trace
+
+
+def _scene_eq5(evs, config) -> dict[str, float]:
+    """Eq. 5 over the particles of every query of the frame (all objects together)."""
+    joint = {f: np.concatenate([ev.distances[f] for ev in evs]) for f in config.features}
+    return lk.adaptive_weights(joint, config.lambdas, adaptive=config.adaptive_weights)
+
+
+def _run(depth, K, models, features, *, config, rng, observer, scene_weights: bool):
+    """The filter for one or several models in lock-step -> [(detections, trace)] per model.
+
+    With ``scene_weights`` the eq. 5 weights of a round are computed over the particles of
+    all models (the scene's particles) and shared; otherwise per model. Random draws go
+    model by model within each round (one model: the plain single-query order).
+    """
+    h, w = depth.shape
     lam = config.lambdas
     n = config.n_particles
-    xy = pf.init_uniform(rng, n, width=w, height=h)
-    iters: list[IterationTrace] = []
-    pooled_boxes, pooled_p, pooled_xy, pooled_wh = [], [], [], []
-    weights: dict[str, float] = {}
+    refs = [lk.references(m, config.features) for m in models]
+    xys = [pf.init_uniform(rng, n, width=w, height=h) for _ in models]
+    iters = [[] for _ in models]
+    pooled = [([], [], [], []) for _ in models]  # supports, likelihoods, positions, sizes
+    weights = [{} for _ in models]
     for it in range(config.n_iterations):
-        ev = lk.evaluate(features, depth, K, model, refs, xy, config)
-        weights = lk.adaptive_weights(ev.distances, lam, adaptive=config.adaptive_weights)
-        p = lk.likelihood(ev.distances, weights, lam)
-        tr = IterationTrace(particles_xy=xy, likelihoods=p,
-                            window_wh=ev.boxes_xywh[:, 2:].astype(np.float64),
-                            weights=weights, distances=ev.distances,
-                            ess=pf.effective_sample_size(p))
-        iters.append(tr)
+        evs = [lk.evaluate(ff, depth, K, m, r, xy, config)
+               for ff, m, r, xy in zip(features, models, refs, xys, strict=True)]
+        shared = _scene_eq5(evs, config) if scene_weights else None
+        for q, (m, ev) in enumerate(zip(models, evs, strict=True)):
+            xy = xys[q]
+            wq = shared if shared is not None else lk.adaptive_weights(
+                ev.distances, lam, adaptive=config.adaptive_weights)
+            weights[q] = wq
+            p = lk.likelihood(ev.distances, wq, lam)
+            tr = IterationTrace(particles_xy=xy, likelihoods=p,
+                                window_wh=ev.boxes_xywh[:, 2:].astype(np.float64),
+                                weights=wq, distances=ev.distances,
+                                ess=pf.effective_sample_size(p))
+            iters[q].append(tr)
+            if observer is not None:
+                observer.on_iteration(object_name=m.name, iteration=it, particles_xy=xy,
+                                      likelihoods=p, window_wh=tr.window_wh, weights=wq,
+                                      distances=ev.distances)
+            if it >= config.map_first_iteration:
+                for lst, v in zip(pooled[q], (_support_boxes(ev.boxes_xywh, config.map_support),
+                                              p, xy, tr.window_wh), strict=True):
+                    lst.append(v)
+            if it < config.n_iterations - 1:
+                xys[q] = _next_particles(rng, xy, p, it, config, w, h)
+    out = []
+    for q, m in enumerate(models):
+        sup, ps, xy_all, wh_all = (np.concatenate(v) for v in pooled[q])
+        pmap = probability_map(sup, ps, width=w, height=h, density_prior=config.map_density_prior,
+                               stride=config.map_stride_px)
         if observer is not None:
-            observer.on_iteration(object_name=model.name, iteration=it, particles_xy=xy,
-                                  likelihoods=p, window_wh=tr.window_wh, weights=weights,
-                                  distances=ev.distances)
-        if it >= config.map_first_iteration:
-            pooled_boxes.append(_support_boxes(ev.boxes_xywh, config.map_support))
-            pooled_p.append(p)
-            pooled_xy.append(xy)
-            pooled_wh.append(tr.window_wh)
-        if it == config.n_iterations - 1:
-            break
-        if config.local_fraction > 0:
-            cells = _cells(xy, config.mode_cell_px, w)
-            idx = pf.resample_mixture(rng, p, cells, local_fraction=config.local_fraction,
-                                      scheme=config.resampling)
-        else:
-            idx = pf.resample(rng, p, scheme=config.resampling)
-        xy = xy[idx]
-        sigma = pf.annealed_sigma(config.diffusion_px, config.diffusion_final_px, it,
-                                  config.n_iterations - 1)
-        xy = pf.diffuse(rng, xy, sigma_px=sigma, width=w, height=h)
-        k = int(round(config.uniform_fraction * n))
-        if k:
-            which = rng.choice(n, size=k, replace=False)
-            xy[which] = pf.init_uniform(rng, k, width=w, height=h)
-    all_xy = np.concatenate(pooled_xy)
-    all_p = np.concatenate(pooled_p)
-    pmap = probability_map(np.concatenate(pooled_boxes), all_p, width=w, height=h,
-                           density_prior=config.map_density_prior, stride=config.map_stride_px)
-    if observer is not None:
-        observer.on_map(object_name=model.name, probability_map=pmap,
-                        threshold=config.map_threshold)
-    cands = _candidates(features, depth, K, model, refs, config, pmap, all_xy, all_p,
-                        np.concatenate(pooled_wh), weights)
-    kept = [c for c in cands if c.score >= config.min_score]
-    dets: list[Detection] = []
-    if kept:
-        boxes = np.array([c.box_xywh for c in kept])
-        keep = nms(boxes, np.array([c.score for c in kept]), iou=config.nms_iou)
-        dets = [Detection(object=model.name, box_xywh=kept[i].box_xywh, score=kept[i].score)
-                for i in keep[:config.max_detections]]
-    if observer is not None:
-        observer.on_detections(object_name=model.name, candidates=cands, detections=dets)
-    return dets, Trace(object=model.name, iterations=tuple(iters), probability_map=pmap,
-                       candidates=tuple(cands))
+            observer.on_map(object_name=m.name, probability_map=pmap,
+                            threshold=config.map_threshold)
+        cands = _candidates(features[q], depth, K, m, refs[q], config, pmap, xy_all, ps,
+                            wh_all, weights[q])
+        kept = [c for c in cands if c.score >= config.min_score]
+        dets: list[Detection] = []
+        if kept:
+            keep = nms(np.array([c.box_xywh for c in kept]), np.array([c.score for c in kept]),
+                       iou=config.nms_iou)
+            dets = [Detection(object=m.name, box_xywh=kept[i].box_xywh, score=kept[i].score)
+                    for i in keep[:config.max_detections]]
+        if observer is not None:
+            observer.on_detections(object_name=m.name, candidates=cands, detections=dets)
+        out.append((dets, Trace(object=m.name, iterations=tuple(iters[q]),
+                                probability_map=pmap, candidates=tuple(cands))))
+    return out
+
+
+def _next_particles(rng, xy, p, it, config, w, h):
+    """Resample (mixture of in-cell and global), diffuse, re-draw a uniform fraction."""
+    n = len(xy)
+    if config.local_fraction > 0:
+        idx = pf.resample_mixture(rng, p, _cells(xy, config.mode_cell_px, w),
+                                  local_fraction=config.local_fraction, scheme=config.resampling)
+    else:
+        idx = pf.resample(rng, p, scheme=config.resampling)
+    sigma = pf.annealed_sigma(config.diffusion_px, config.diffusion_final_px, it,
+                              config.n_iterations - 1)
+    xy = pf.diffuse(rng, xy[idx], sigma_px=sigma, width=w, height=h)
+    k = int(round(config.uniform_fraction * n))
+    if k:
+        which = rng.choice(n, size=k, replace=False)
+        xy[which] = pf.init_uniform(rng, k, width=w, height=h)
+    return xy
 
 
 def select_models(models, names=None) -> list:
@@ -400,23 +432,28 @@ def detect_many(frame, models, *, config: DetectorConfig, rng: np.random.Generat
                 observer=None) -> tuple[list[Detection], dict[str, Trace]]:
     """``detect`` for several models on one frame, sharing the per-frame precompute.
 
+    With ``config.scene_weights`` the models' filters run in lock-step and eq. 5 takes its
+    minimum over the particles of all of them: a feature is turned down when it matches
+    badly *everywhere in the scene for every object* (colour in the dark), not merely
+    because the object queried is absent (PAPER.md 4.1: "the distances of all particles").
+
     Boxes of different objects overlapping more than ``cross_object_iou`` keep only the
     best-scoring one (one place holds one object). Returns (detections sorted by score
     descending, object -> trace).
     """
     models = select_models(models)
-    colour, depth, _ = check_frame(frame, need_depth=config.depth_window)
+    colour, depth, K = check_frame(frame, need_depth=config.depth_window)
     shared: dict[tuple[float, float], object] = {}
-    dets: list[Detection] = []
-    traces: dict[str, Trace] = {}
+    feats = []
     for m in models:
         key = (float(m.cct_radius), float(m.cct_threshold))
         if key not in shared:
             shared[key] = frame_features(colour, depth, m)
-        d, tr = detect(frame, m, config=config, rng=rng, observer=observer,
-                       features=shared[key])
-        dets.extend(d)
-        traces[m.name] = tr
+        feats.append(shared[key])
+    res = _run(depth, K, models, feats, config=config, rng=rng, observer=observer,
+               scene_weights=config.scene_weights)
+    dets = [d for ds, _ in res for d in ds]
+    traces = {m.name: tr for m, (_, tr) in zip(models, res, strict=True)}
     return suppress_across_objects(dets, iou=config.cross_object_iou), traces
 
 
