@@ -102,3 +102,21 @@ def test_table1_on_ray_matches_the_local_run(tiny):
     assert on_ray == local
     assert (tiny / "t1_ray" / "table1.json").read_bytes() == \
         (tiny / "t1_local2" / "table1.json").read_bytes()
+
+
+def test_sweep_levels_and_resume(tiny):
+    out = tiny / "levels"
+    argv = ["sweep", "--object", "coffee_mug", "--levels", "1,0.1", "--frames", "2", "--db",
+            str(tiny / "db.npz"), "--out", str(out), "--no-progress"]
+    assert main(argv) == 0
+    doc = json.loads((out / "levels.json").read_text())
+    assert [r["level"] for r in doc["levels"]] == [1.0, 0.1]
+    for r in doc["levels"]:
+        for m, c in r["counts"].items():
+            assert m in ("proposed", "colour_only")
+            assert c["true_regions"] <= 2 and 0 <= c["f_measure"] <= 1
+    lines = (out / "levels.jsonl").read_text().splitlines()
+    (out / "levels.jsonl").write_text(lines[0] + "\n" + lines[1][:10])  # killed mid-line
+    assert main(argv) == 0
+    assert json.loads((out / "levels.json").read_text()) == doc
+    assert (out / "levels.png").stat().st_size > 5000
