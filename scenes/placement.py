@@ -209,6 +209,7 @@ def draw_placement(
     n_range: tuple[int, int] = (1, 5),
     clutter_range: tuple[int, int] = (2, 6),
     occluder_probability: float = 0.35,
+    max_cover: float = 0.6,
     drop_gap_m: tuple[float, float] = (0.01, 0.05),
 ) -> Placement:
     """Draw one scene's drops.
@@ -216,10 +217,11 @@ def draw_placement(
     ``viewpoints``: (name, left-CCD view) pairs to draw the base viewpoint from;
     ``sizes``: object name -> (3,) bounding-box extents in metres (the objects to choose
     from, in a fixed order). 1-5 distinct objects go onto supports in view, chosen in
-    proportion to their visible area, after 2-6 clutter items (``CLUTTER``) put down the
+    proportion to their visible area, then 2-6 clutter items (``CLUTTER``) put down the
     same way; objects that land close together are dropped one above the other (they may
     end up stacked, leaning or hiding each other). With ``occluder_probability`` a target
-    gets one more clutter item put down between it and the camera, partly hiding it."""
+    gets one more clutter item put down between it and the camera, partly hiding it.
+    Items go elsewhere once their footprints would cover ``max_cover`` of a support."""
     names = tuple(sizes)
     while True:
         vi = int(rng.integers(len(viewpoints)))
@@ -235,25 +237,31 @@ def draw_placement(
     kinds = tuple(CLUTTER)
     n_clutter = int(rng.integers(clutter_range[0], clutter_range[1] + 1))
     clutter = rng.choice(len(kinds), size=min(n_clutter, len(kinds)), replace=False)
-    items = [(kinds[int(c)], 0, clutter_size(kinds[int(c)])) for c in clutter]
-    items += [(names[int(oi)], k + 1, np.asarray(sizes[names[int(oi)]], np.float64))
-              for k, oi in enumerate(chosen)]
+    # targets first, so that clutter never crowds them out of a small surface
+    items = [(names[int(oi)], k + 1, np.asarray(sizes[names[int(oi)]], np.float64))
+             for k, oi in enumerate(chosen)]
+    items += [(kinds[int(c)], 0, clutter_size(kinds[int(c)])) for c in clutter]
     drops: list[Drop] = []
     placed: list[tuple[np.ndarray, float, float]] = []  # (xy, radius, top z of its drop)
     spare = [k for k in kinds if k not in {it[0] for it in items}]
     eye_xy = cam.T_world_cam[:2, 3]
+    used = dict.fromkeys(sup_names, 0.0)  # footprint put down on each support, m^2
     for name, instance, size in items:
         for _ in range(30):  # a support, an orientation and a spot where it fits
             s = by_name[sup_names[int(rng.choice(len(sup_names), p=weights / weights.sum()))]]
             kind = POSE_KINDS[int(rng.choice(len(POSE_KINDS), p=POSE_PROBABILITIES))]
             quat = random_orientation(rng, kind)
             ext = rotated_extents(size, quat)
+            area = (s.rect[2] - s.rect[0]) * (s.rect[3] - s.rect[1])
+            if used[s.name] > 0 and used[s.name] + ext[0] * ext[1] > max_cover * area:
+                continue  # crowded: things would only fall off
             xy = _spot(rng, s, vis[s.name], ext, cam)
             if xy is None:
                 continue
             d = _drop(rng, name, instance, xy, size, s, placed, drop_gap_m, pose=kind,
                       quat=quat, height=float(ext[2]))
             if d is not None:
+                used[s.name] += ext[0] * ext[1]
                 break
         else:
             continue  # fits nowhere in view: leave it out

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -45,6 +45,8 @@ class SettleOutcome:
     """Body name (``Drop.body``) -> (pos (3,), quat (4,)), targets and clutter."""
     visible: dict
     """Body name -> fraction of sight lines from the reference CCD that reach it."""
+    culprit: str = ""
+    """The body that made it fail, when known."""
 
 
 def scene_streams(seed: int, index: int) -> tuple[np.random.Generator, ...]:
@@ -66,22 +68,36 @@ def synthesise_spec(
     sizes: dict[str, np.ndarray],
     lamps: Sequence[LampDesc],
     max_attempts: int = 40,
+    viewpoint_attempts: int = 12,
 ) -> tuple[SceneSpec, int]:
     """The spec of scene ``index`` of set ``seed`` and the number of placements drawn.
 
     A placement is kept when ``settle`` accepts it and every target's centre is in view
     (0.3-4 m, inside the image) with at least one clear sight line from the reference CCD.
+    A clutter item that will not settle is taken out and the rest settled again; any
+    other failure draws a new placement. The base viewpoint is drawn once per scene (so
+    every viewpoint is as likely), and again only after ``viewpoint_attempts`` failures.
     """
     rng_place, rng_light, _ = scene_streams(seed, index)
     cams = dict(viewpoints)
     last = ""
+    vi = int(rng_place.integers(len(viewpoints)))
     for attempt in range(1, max_attempts + 1):
-        placement = draw_placement(rng_place, viewpoints=viewpoints, supports=supports,
+        if attempt % viewpoint_attempts == 0:
+            vi = int(rng_place.integers(len(viewpoints)))
+        placement = draw_placement(rng_place, viewpoints=[viewpoints[vi]], supports=supports,
                                    sizes=sizes)
         if not placement.targets:
             last = "no target fits in view"
             continue
         out = settle(placement)
+        for _ in range(3):
+            gone = [d for d in placement.clutter if d.body == out.culprit]
+            if out.ok or not gone:
+                break
+            placement = replace(placement, drops=tuple(d for d in placement.drops
+                                                       if d is not gone[0]))
+            out = settle(placement)
         if not out.ok:
             last = out.reason
             continue

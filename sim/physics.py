@@ -76,6 +76,8 @@ class SettleResult:
     """Deepest contact penetration involving a settled body at the end, metres."""
     steps: int = 0
     """Physics steps taken."""
+    culprit: str = ""
+    """The body that made it fail (empty when ok or unknown)."""
 
 
 def _free_dofs(model: mujoco.MjModel, body_ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -175,7 +177,8 @@ def settle(model: mujoco.MjModel, data: mujoco.MjData, bodies: Sequence[str], *,
         lin, _ = _speeds(data, dofs)
         worst = names[int(np.argmax(lin))]
         return SettleResult(False, f"{worst} not at rest after {config.max_time_s} s",
-                            config.max_time_s, poses=_pose_dict(names, data, qadr), steps=steps)
+                            config.max_time_s, poses=_pose_dict(names, data, qadr), steps=steps,
+                            culprit=worst)
     p0, q0 = _poses(data, qadr)
     n_verify = int(round(config.verify_s / dt))
     mujoco.mj_step(model, data, nstep=n_verify)
@@ -191,10 +194,11 @@ def settle(model: mujoco.MjModel, data: mujoco.MjData, bodies: Sequence[str], *,
     if drift.max() > config.max_drift_m:
         k = int(np.argmax(drift))
         return SettleResult(False, f"{names[k]} moved {drift[k] * 1000:.1f} mm in the "
-                            f"{config.verify_s} s after rest", **result)
+                            f"{config.verify_s} s after rest", culprit=names[k], **result)
     if pen.max() > config.max_penetration_m:
         k = int(np.argmax(pen))
-        return SettleResult(False, f"{names[k]} penetrates {pen[k] * 1000:.1f} mm", **result)
+        return SettleResult(False, f"{names[k]} penetrates {pen[k] * 1000:.1f} mm",
+                            culprit=names[k], **result)
     return SettleResult(True, "", **result)
 
 
@@ -227,7 +231,7 @@ def settle_drops(world, drops: Sequence, *, config: SettleConfig = SettleConfig(
             p = p + [0.0, 0.0, lift_step_m]
             world.set_body_pose(body, p, d.quat)
         else:
-            return SettleResult(False, f"{body} starts inside something", 0.0)
+            return SettleResult(False, f"{body} starts inside something", 0.0, culprit=body)
     return settle(model, data, names, config=config)
 
 
@@ -285,7 +289,7 @@ class DropSettler:
         res = settle_drops(world, drops, config=self.config)
         self.last_result = res
         if not res.ok:
-            return SettleOutcome(False, res.reason, res.poses, {})
+            return SettleOutcome(False, res.reason, res.poses, {}, culprit=res.culprit)
         eye = world.T_world_cam("ccd_left")[:3, 3]
         visible = {d.body: ray_visible(world.model, world.data, d.body, eye)
                    for d in placement.targets}

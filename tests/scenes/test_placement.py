@@ -55,7 +55,7 @@ def test_placements_are_deterministic_and_well_formed(synth):
         n = len(a.targets)
         counts.append(n)
         assert 0 <= n <= 5  # 0 when no drawn object fits in view (synthesis redraws)
-        assert 2 <= len(a.clutter) <= 5 + 6
+        assert len(a.clutter) <= 5 + 6  # some may find no room left
         assert len({d.name for d in a.drops}) == len(a.drops)
         assert [d.instance for d in a.targets] == list(range(1, n + 1))
         assert a.drops == a.clutter + a.targets
