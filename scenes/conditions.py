@@ -27,7 +27,7 @@ CAST_COLOURS: dict[str, tuple[float, float, float]] = {
 }
 """The colour casts of ``different_colour`` (linear RGB, peak 1) a scene draws from."""
 
-DARK_FRACTION_RANGE: tuple[float, float] = (0.02, 0.04)
+DARK_FRACTION_RANGE: tuple[float, float] = (0.03, 0.06)
 """Range of the ``dark`` light level drawn per scene, fraction of ``normal``."""
 
 

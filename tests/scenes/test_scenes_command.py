@@ -46,6 +46,14 @@ def test_set_is_deterministic_resumable_and_exported(tmp_path):
             for f in ("colour.png", "depth.png", "segmentation.png", "frame.json", "scene.xml",
                       "gt.json", "spec.json", ".complete"):
                 assert (d / f).is_file(), d / f
+    # the conditions look as they should: dark is dark (mean grey <= 12), the cast shifts
+    import cv2
+
+    for i in range(3):
+        grey = {c: cv2.imread(str(a / c / f"{i:03d}" / "colour.png")).mean() for c in CONDITIONS}
+        assert grey["dark"] <= 12.0 < grey["normal"]
+        seg = {c: (a / c / f"{i:03d}" / "segmentation.png").read_bytes() for c in CONDITIONS}
+        assert len(set(seg.values())) == 1  # same placement in every condition
     index = json.loads((a / "index.json").read_text())
     assert index["complete"] and index["count"] == 3 and len(index["scenes"]) == 3
     gt_a, spec_a = _bytes(a, "gt.json"), _bytes(a, "spec.json")
