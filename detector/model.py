@@ -116,10 +116,12 @@ class ObjectModel:
     depth_floor_quantile: float = DEFAULT_DEPTH_FLOOR_QUANTILE
     """Quantile of a window's valid depths taken as its near end (pass it to
     ``window_histograms``; 0 = the paper's minimum), fraction."""
-    query_foreground: bool = True
-    """Compare with ``window_histograms(..., foreground=query_foreground)``: True when the
-    references count only the object's pixels of a segmentation mask (the learning phase),
-    False when they were learned from whole boxes (a tracker's first-frame box)."""
+    query_foreground: bool = False
+    """Compare with ``window_histograms(..., foreground=query_foreground)``. False by
+    default: on rendered living-room scenes whole windows matched better (own model nearest
+    for 87.5 % of 80 true windows against 75 % with the depth foreground, which cuts
+    objects where a support surface sets the window's near end), although on the learning
+    views the foreground matched better (99.4 % against 96.1 %)."""
 
     def __post_init__(self) -> None:
         v, s, p = self.colour.shape[:3] if self.colour.ndim == 4 else (0, 0, 0)
@@ -243,7 +245,7 @@ def build_object_model(
     k_percentile: float = 99.0,
     depth_floor_quantile: float = DEFAULT_DEPTH_FLOOR_QUANTILE,
     reference_pixels: str = "object",
-    query_foreground: bool | None = None,
+    query_foreground: bool = False,
 ) -> ObjectModel:
     """Build one object's model from its learning images (see the module docstring).
 
@@ -252,8 +254,8 @@ def build_object_model(
     must have the same number of views, taken in the order given. ``rescale_factors`` in
     (0, 1] add scales by shrinking every image (1.0 = the captures as they are).
     ``reference_pixels`` "object" counts the mask's pixels, "window" every pixel of the
-    reference window. ``query_foreground`` None: True unless every mask is a filled
-    rectangle (a box, not a segmentation) or the references count whole windows.
+    reference window. ``query_foreground`` is stored in the model (see its field); it can
+    only be True for references of object pixels from a segmentation mask (not a box).
     """
     try:
         imgs = [_as_image(v, i) for i, v in enumerate(views)]
@@ -334,9 +336,8 @@ def build_object_model(
         cct_threshold=float(cct_threshold),
         object_fraction=frac.astype(np.float32),
         depth_floor_quantile=float(depth_floor_quantile),
-        query_foreground=bool(query_foreground if query_foreground is not None else
-                              reference_pixels == "object" and not all(_is_box(i.mask)
-                                                                       for i in imgs)),
+        query_foreground=bool(query_foreground) and reference_pixels == "object"
+        and not all(_is_box(i.mask) for i in imgs),
     )
 
 

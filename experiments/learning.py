@@ -61,6 +61,8 @@ class LearningConfig:
     """Extra scales by shrinking every capture (1.0: the captures only), fractions."""
     query_distance_m: float = 0.7
     """Views at the capture distance nearest this are kept as confusion queries, metres."""
+    query_foreground: bool = False
+    """Models ask for depth-foreground windows (``ObjectModel.query_foreground``)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -126,7 +128,8 @@ def learn_object(name: str, *, rig_config, rng: np.random.Generator,
     model = build_object_model(name, images, parts=config.parts,
                                n_depth_bins=config.n_depth_bins, cct_radius=config.cct_radius,
                                cct_threshold=config.cct_threshold,
-                               rescale_factors=config.rescale_factors)
+                               rescale_factors=config.rescale_factors,
+                               query_foreground=config.query_foreground)
     main = min({c.distance_m for c in caps}, key=lambda d: abs(d - config.query_distance_m))
     keep = [i for i, c in enumerate(caps) if c.distance_m == main]
     queries = query_views(name, [images[i] for i in keep], [caps[i].view_index for i in keep],

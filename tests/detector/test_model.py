@@ -114,14 +114,17 @@ def test_part_zero_equals_one_image_features_on_the_window(models):
     np.testing.assert_allclose(m.depth[0, 0, 0], counts / counts.sum(), atol=1e-6)
 
 
-def test_query_foreground_is_off_for_box_masks(models):
-    assert models["obj0"].query_foreground
+def test_query_foreground_only_for_segmentation_masks(models):
+    assert not models["obj0"].query_foreground  # whole windows by default
     img = _views(0, n_views=1)[0]
+    assert M.build_object_model("s", [img], query_foreground=True).query_foreground
     box = np.zeros_like(img.mask)
     box[40:120, 60:200] = True
-    boxed = M.build_object_model("b", [M.LearningImage(img.colour, img.depth_m, box, img.K, 0.6)])
+    boxed = M.build_object_model("b", [M.LearningImage(img.colour, img.depth_m, box, img.K, 0.6)],
+                                 query_foreground=True)
     assert not boxed.query_foreground
-    assert not M.build_object_model("w", [img], reference_pixels="window").query_foreground
+    assert not M.build_object_model("w", [img], reference_pixels="window",
+                                    query_foreground=True).query_foreground
 
 
 def test_parts_cover_the_window_quarters(models):
