@@ -163,7 +163,9 @@ def _hist(wh, f: str) -> np.ndarray:
 
 def _best_distances(ff, model, refs: References, boxes: np.ndarray, half_boxes,
                     scale: np.ndarray, features: tuple[str, ...]) -> dict[str, np.ndarray]:
-    kw = dict(depth_extent_m=float(model.depth_extent_m), n_depth_bins=int(model.n_depth_bins))
+    kw = dict(depth_extent_m=float(model.depth_extent_m), n_depth_bins=int(model.n_depth_bins),
+              floor_quantile=float(model.depth_floor_quantile),
+              foreground=bool(model.query_foreground))
     n = boxes.shape[0]
     if half_boxes is None:
         whole, part = window_histograms(ff, boxes, **kw), None
