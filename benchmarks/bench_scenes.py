@@ -11,6 +11,7 @@ projection assumes two workers scale linearly (each scene is independent).
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import tempfile
 import time
@@ -33,6 +34,7 @@ def main() -> None:
     from scenes.conditions import CONDITIONS
     from scenes.viewpoints import VIEWPOINT_NAMES
 
+    load0 = os.getloadavg()[0]
     with tempfile.TemporaryDirectory(prefix="pfmf_bench_scenes_") as out:
         t = time.perf_counter()
         writer = SceneSetWriter(out, args.seed, args.quality, OBJECT_NAMES, VIEWPOINT_NAMES,
@@ -40,19 +42,22 @@ def main() -> None:
         setup = time.perf_counter() - t
         stats = []
         for i in range(args.scenes):
-            t = time.perf_counter()
+            t, c = time.perf_counter(), time.process_time()
             s = writer.write_scene(i)
             s["total"] = time.perf_counter() - t
+            s["cpu"] = time.process_time() - c
             stats.append(s)
     med = {k: statistics.median(s[k] for s in stats)
-           for k in ("total", "physics", "render", "write", "attempts")}
+           for k in ("total", "cpu", "physics", "render", "write", "attempts")}
     tot = {k: sum(s[k] for s in stats) for k in ("total", "physics", "render", "write")}
     projected = setup + 100 * tot["total"] / len(stats) / 2.0
     print(f"scene synthesis, {args.scenes} scenes x {len(CONDITIONS)} conditions, "
-          f"quality={args.quality}, one process")
+          f"quality={args.quality}, one process; load average before/after "
+          f"{load0:.1f}/{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
     print(f"  per-process setup (catalogue, room)      {setup:6.2f} s")
     print(f"  seconds per scene (3 conditions), median {med['total']:6.2f} s "
           f"(mean {tot['total'] / len(stats):.2f} s)")
+    print(f"  CPU seconds per scene (all threads), med {med['cpu']:6.2f} s")
     print(f"  placement attempts per scene, median     {med['attempts']:6.1f}")
     for k in ("physics", "render", "write"):
         print(f"  {k:<8} share {100 * tot[k] / tot['total']:5.1f} %   median {med[k]:.3f} s")

@@ -108,11 +108,10 @@ class SceneSetWriter:
         finally:
             seg_r.close()
         _, _, rng_noise = scene_streams(self.seed, index)
-        t_render, t_write = time.perf_counter() - t1, 0.0
+        t_write = 0.0
         spec_text = _json(spec.to_dict())
         with SensorRig(world, self.rig) as sensor:
             for condition in self.conditions:
-                ta = time.perf_counter()
                 lighting.apply(world.model, spec.lighting_of(condition))
                 frame = sensor.capture(rng_noise)
                 objects = scene_objects(frame.segmentation, world.instances, alone)
@@ -126,10 +125,11 @@ class SceneSetWriter:
                     "scene": index, "seed": self.seed, "condition": condition,
                     "viewpoint": spec.viewpoint, "objects": objects})
                 atomic_write_text(d / COMPLETE_MARKER, f"{index}\n")
-                t_render += tb - ta
                 t_write += time.perf_counter() - tb
+        total = time.perf_counter() - t0
+        # rendering: compiling the world, the renderers, the alone counts and the captures
         return {"index": index, "attempts": attempts, "physics": t1 - t0,
-                "render": t_render, "write": t_write}
+                "render": total - (t1 - t0) - t_write, "write": t_write}
 
 
 def _json(obj) -> str:
