@@ -40,19 +40,25 @@ from experiments.rgbd_folder import RgbdFolder  # noqa: E402
 DEFAULT_CLIP = Path(__file__).resolve().parents[2] / "shared" / "data" / "rgbd-clip-face"
 
 
-def _ms(fn, repeats: int) -> float:
-    """Median wall time of ``fn()`` over ``repeats`` runs (after one warm-up), ms."""
+def _ms(fn, repeats: int) -> tuple[float, float]:
+    """Median wall and CPU (this process) time of ``fn()`` over ``repeats`` runs, after one
+    warm-up, ms. On a shared machine the CPU time is the fairer one-core figure."""
     fn()
-    times = []
+    wall, cpu = [], []
     for _ in range(repeats):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         fn()
-        times.append((time.perf_counter() - t) * 1000)
-    return statistics.median(times)
+        wall.append((time.perf_counter() - t) * 1000)
+        cpu.append((time.process_time() - c) * 1000)
+    return statistics.median(wall), statistics.median(cpu)
 
 
-def bench_detection(frames, model, repeats: int) -> dict[str, tuple[float, float]]:
-    """method -> (ms per query with precompute, ms per query with precompute shared)."""
+def _med(pairs) -> tuple[float, float]:
+    return (statistics.median(p[0] for p in pairs), statistics.median(p[1] for p in pairs))
+
+
+def bench_detection(frames, model, repeats: int) -> dict:
+    """method -> ((wall, cpu) ms per query with precompute, (wall, cpu) with it shared)."""
     out = {}
     for method in ("proposed", "colour_only"):
         cfg = preset(method)
@@ -63,28 +69,28 @@ def bench_detection(frames, model, repeats: int) -> dict[str, tuple[float, float
                 f, model, config=c, rng=np.random.default_rng(s)), repeats))
             shared.append(_ms(lambda f=fr, c=cfg, s=i, g=ff: detect(
                 f, model, config=c, rng=np.random.default_rng(s), features=g), repeats))
-        out[method] = (statistics.median(full), statistics.median(shared))
+        out[method] = (_med(full), _med(shared))
     return out
 
 
-def bench_tracking(frames, box, model, repeats: int) -> tuple[float, float]:
-    """(ms per tracking step of ours, ms per cv2.TrackerMIL update), medians."""
+def bench_tracking(frames, box, model, repeats: int):
+    """((wall, cpu) ms per tracking step of ours, (wall, cpu) ms per MIL update), medians."""
     ours, mil = [], []
     h, w = frames[0].depth.shape
     for r in range(repeats):
         tr = Tracker(model, box, config=preset("proposed"), rng=np.random.default_rng(r),
                      width=w, height=h)
         for fr in frames:
-            t = time.perf_counter()
+            t, c = time.perf_counter(), time.process_time()
             tr.step(fr)
-            ours.append((time.perf_counter() - t) * 1000)
+            ours.append(((time.perf_counter() - t) * 1000, (time.process_time() - c) * 1000))
         m = cv2.TrackerMIL.create()
         m.init(frames[0].colour, tuple(int(v) for v in box))
         for fr in frames[1:]:
-            t = time.perf_counter()
+            t, c = time.perf_counter(), time.process_time()
             m.update(fr.colour)
-            mil.append((time.perf_counter() - t) * 1000)
-    return statistics.median(ours), statistics.median(mil)
+            mil.append(((time.perf_counter() - t) * 1000, (time.process_time() - c) * 1000))
+    return _med(ours), _med(mil)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -116,17 +122,21 @@ def main(argv: list[str] | None = None) -> int:
           f"tracker {cfg.tracker_particles} particles; {args.repeats} repeats")
     print(f"detection query, 640 x 480 ({what}; {model.n_views} views x {model.n_scales} "
           f"scales x {model.n_parts} parts):")
+    print(f"  load average now {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores "
+          "(wall times suffer when it exceeds 1; CPU times less)")
     det = bench_detection(det_frames, model, args.repeats)
+    print(f"  {'method':<12s} {'with precompute':>24s} {'precompute shared':>24s}")
     for method, (full, shared) in det.items():
-        print(f"  {method:<12s} {full:7.1f} ms with precompute  {shared:7.1f} ms shared  "
-              f"(target <= 100 ms)  {'OK' if full <= 100 else 'OVER'}")
+        print(f"  {method:<12s} {full[0]:8.1f} wall {full[1]:6.1f} cpu ms "
+              f"{shared[0]:8.1f} wall {shared[1]:6.1f} cpu ms  (target <= 100 ms)  "
+              f"{'OK' if full[1] <= 100 else 'OVER'} (cpu)")
     ours, mil = bench_tracking(frames, box, face, args.repeats)
     print("tracking, clip 640 x 480, 11 frames:")
-    print(f"  proposed step      {ours:7.2f} ms  (target <= 15 ms)  "
-          f"{'OK' if ours <= 15 else 'OVER'}")
-    print(f"  cv2.TrackerMIL     {mil:7.2f} ms per update")
-    print(f"  ratio MIL / ours   {mil / ours:7.1f} x  (target >= 4 x)  "
-          f"{'OK' if mil / ours >= 4 else 'UNDER'}")
+    print(f"  proposed step      {ours[0]:7.2f} wall {ours[1]:7.2f} cpu ms  (target <= 15 ms)  "
+          f"{'OK' if ours[1] <= 15 else 'OVER'} (cpu)")
+    print(f"  cv2.TrackerMIL     {mil[0]:7.2f} wall {mil[1]:7.2f} cpu ms per update")
+    print(f"  ratio MIL / ours   {mil[0] / ours[0]:7.1f} x wall {mil[1] / ours[1]:5.1f} x cpu  "
+          f"(target >= 4 x)  {'OK' if mil[1] / ours[1] >= 4 else 'UNDER'} (cpu)")
     return 0
 
 
