@@ -249,7 +249,7 @@ def window_histograms(
     colour = np.bincount(win_c * N_HS + ff.hs_bins.ravel()[flat.ravel()],
                          minlength=(n + 1) * N_HS)
     if stride is None and texture_samples != min_samples:  # texture on its own, denser grid
-        flat_t, win_t, counts_t, z_t = _grid(ff, boxes, texture_samples)
+        flat_t, win_t, counts_t, z_t = _grid(ff, boxes, texture_samples, with_depth=foreground)
         totals_t = None if foreground else counts_t
         if foreground:
             out_t = ~hod_in_range(z_t, zlo[:, None], depth_extent_m, n_depth_bins)
@@ -269,20 +269,21 @@ def window_histograms(
     )
 
 
-def _grid(ff: FrameFeatures, boxes: np.ndarray, samples: int
-          ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def _grid(ff: FrameFeatures, boxes: np.ndarray, samples: int, *, with_depth: bool = True
+          ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
     """(N, G*G) flat indices, window index (N = dump for unused cells), (N,) counts and
-    (N, G*G) depths (NaN in unused cells) of the automatic grid."""
+    (N, G*G) depths (NaN in unused cells; None without ``with_depth``) of the grid."""
     n, width = len(boxes), ff.shape[1]
     grid = math.ceil(math.sqrt(samples))
     xs, ys, xs_ok, ys_ok = grid_samples(boxes, grid)
     flat = (ys[:, :, None] * width + xs[:, None, :]).reshape(n, grid * grid)
     win = np.broadcast_to(np.arange(n)[:, None], flat.shape)
-    z = ff.depth_m.ravel()[flat]
+    z = ff.depth_m.ravel()[flat] if with_depth else None
     if not (xs_ok.all() and ys_ok.all()):  # some window is smaller than the grid
         ok = (ys_ok[:, :, None] & xs_ok[:, None, :]).reshape(n, grid * grid)
         win = np.where(ok, win, n)
-        z = np.where(ok, z, np.float32(np.nan))
+        if with_depth:
+            z = np.where(ok, z, np.float32(np.nan))
     counts = (xs_ok.sum(axis=1) * ys_ok.sum(axis=1)).astype(np.int64)
     return flat, win, counts, z
 
