@@ -261,7 +261,7 @@ def write_set_files(out: Path, header: dict, count: int, conditions: tuple[str, 
 
 
 def write_contact_sheet(out: Path, condition: str, path: Path, *, indices, columns: int = 4,
-                        tile: tuple[int, int] = (320, 240)) -> Path:
+                        tile: tuple[int, int] = (192, 144)) -> Path:
     """A PNG grid of the colour images of ``indices`` in ``condition`` with each target's
     ground-truth box (green; red when ``difficult``) and name."""
     import cv2
