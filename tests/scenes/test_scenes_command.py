@@ -70,8 +70,9 @@ def test_set_is_deterministic_resumable_and_exported(tmp_path):
     assert (b / "normal" / "000" / "colour.png").stat().st_mtime_ns == before  # not redone
     assert (b / "dark" / "001" / "gt.json").is_file()
 
-    # same seed elsewhere: byte-identical ground truth and specs; another seed differs
-    _run(c, count=3)
+    # same seed elsewhere, two workers: byte-identical ground truth, specs and export
+    _run(c, "--workers", "2", count=3)
+    assert (c / "annotations.json").read_bytes() == (a / "annotations.json").read_bytes()
     assert _bytes(c, "gt.json") == gt_a and _bytes(c, "spec.json") == spec_a
     d = tmp_path / "d"
     _run(d, seed=1, count=3)
