@@ -47,18 +47,23 @@ def scene_objects(segmentation: np.ndarray, instances: Mapping[int, str],
                   min_fraction: float = MIN_VISIBLE_FRACTION,
                   min_box_px: int = MIN_BOX_PX) -> list[dict]:
     """The ``objects`` of gt.json: for every target instance (ascending id) ``{"name",
-    "instance", "box": [x, y, w, h], "visible_pixels", "visible_fraction", "difficult"}``.
-    ``alone_pixels``: instance id -> its pixel count when rendered alone."""
+    "instance", "box": [x, y, w, h], "visible_pixels", "visible_fraction", "difficult",
+    "truncated"}``. ``alone_pixels``: instance id -> its pixel count when rendered alone
+    (from the same camera, so the image border cuts both alike: ``truncated`` says the
+    box touches the border)."""
     boxes = instance_boxes(segmentation, sorted(instances))
+    H, W = np.asarray(segmentation).shape
     out = []
     for i in sorted(instances):
         box, n = boxes[i]
         alone = int(alone_pixels.get(i, 0))
         frac = 0.0 if alone <= 0 else min(1.0, n / alone)
         difficult = frac < min_fraction or min(box[2], box[3]) < min_box_px
+        x, y, w, h = box
+        truncated = n > 0 and (x == 0 or y == 0 or x + w == W or y + h == H)
         out.append({"name": instances[i], "instance": int(i), "box": box,
                     "visible_pixels": n, "visible_fraction": round(frac, 4),
-                    "difficult": bool(difficult)})
+                    "difficult": bool(difficult), "truncated": bool(truncated)})
     return out
 
 
@@ -111,6 +116,7 @@ def coco_export(scenes: Iterable[Mapping], categories: Iterable[str]) -> dict:
                    "bbox": [float(v) for v in o["box"]], "area": float(o["visible_pixels"]),
                    "iscrowd": 0, "difficult": bool(o["difficult"]),
                    "visible_fraction": float(o["visible_fraction"]),
+                   "truncated": bool(o.get("truncated", False)),
                    "instance": int(o["instance"])}
             if int(o["instance"]) in masks:
                 ann["segmentation"] = masks[int(o["instance"])]

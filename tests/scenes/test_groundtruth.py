@@ -41,7 +41,7 @@ def test_visible_fraction_and_difficult_flags():
     seg = np.zeros((100, 100), np.int32)
     seg[10:50, 10:50] = 1     # 1600 px of 2000 alone -> 0.8, box 40 px
     seg[60:70, 60:90] = 2     # 300 px, box 10 px high -> difficult (small)
-    seg[5:45, 60:100] = 3     # 1600 px of 8000 alone -> 0.2 -> difficult (occluded)
+    seg[5:45, 60:100] = 3     # 1600 px of 8000 alone -> 0.2 -> difficult (occluded), at the border
     objs = scene_objects(seg, {1: "ball", 2: "book", 3: "bowl", 4: "teapot"},
                          {1: 2000, 2: 300, 3: 8000, 4: 500})
     by = {o["instance"]: o for o in objs}
@@ -51,6 +51,7 @@ def test_visible_fraction_and_difficult_flags():
     assert by[2]["box"][3] < MIN_BOX_PX
     assert by[3]["visible_fraction"] == pytest.approx(0.2) and by[3]["difficult"]
     assert by[4]["visible_pixels"] == 0 and by[4]["difficult"]
+    assert [by[i]["truncated"] for i in (1, 2, 3, 4)] == [False, False, True, False]
     assert [o["instance"] for o in objs] == [1, 2, 3, 4]
 
 
