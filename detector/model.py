@@ -53,7 +53,12 @@ from detector.features import (
     _check_depth,
     cct_class_table,
 )
-from detector.windows import part_boxes_unit, reference_histograms
+from detector.windows import (
+    FOREGROUND_MODES,
+    foreground_mode,
+    part_boxes_unit,
+    reference_histograms,
+)
 
 FORMAT_VERSION = 1
 """Version of the database file layout written by ``save_database``."""
@@ -117,11 +122,15 @@ class ObjectModel:
     """Quantile of a window's valid depths taken as its near end (pass it to
     ``window_histograms``; 0 = the paper's minimum), fraction."""
     query_foreground: bool = False
-    """Compare with ``window_histograms(..., foreground=query_foreground)``. False by
-    default: on rendered living-room scenes whole windows matched better (own model nearest
-    for 87.5 % of 80 true windows against 75 % with the depth foreground, which cuts
-    objects where a support surface sets the window's near end), although on the learning
-    views the foreground matched better (99.4 % against 96.1 %)."""
+    """Compare with foreground windows (``window_histograms(..., foreground=
+    foreground_mode)`` when True, whole windows when False). False by default: on rendered
+    living-room scenes whole windows matched better than the "floor" foreground (own model
+    nearest for 87.5 % of 80 true windows against 75 %: a support surface in front sets the
+    window's near end and cuts the object), though on the learning views the foreground
+    matched better (99.4 % against 96.1 %). Only possible for references of object pixels
+    from a segmentation mask (not a box)."""
+    foreground_mode: str = "floor"
+    """The foreground mode meant when ``query_foreground`` (``windows.FOREGROUND_MODES``)."""
 
     def __post_init__(self) -> None:
         v, s, p = self.colour.shape[:3] if self.colour.ndim == 4 else (0, 0, 0)
@@ -137,6 +146,9 @@ class ObjectModel:
                                  f"got {got}")
             if not np.isfinite(arr).all() and name != "view_deg":
                 raise InputError(f"ObjectModel {self.name!r}: {name} has non-finite values")
+        if self.foreground_mode not in FOREGROUND_MODES[1:]:
+            raise InputError(f"ObjectModel {self.name!r}: foreground_mode must be one of "
+                             f"{', '.join(FOREGROUND_MODES[1:])}, got {self.foreground_mode!r}")
         if p != 1 + self.parts_grid[0] * self.parts_grid[1]:
             raise InputError(f"ObjectModel {self.name!r}: {p} parts for grid {self.parts_grid}")
         if not (self.depth_extent_m > 0 and self.cct_radius > 0 and self.cct_threshold >= 0):
@@ -245,7 +257,7 @@ def build_object_model(
     k_percentile: float = 99.0,
     depth_floor_quantile: float = DEFAULT_DEPTH_FLOOR_QUANTILE,
     reference_pixels: str = "object",
-    query_foreground: bool = False,
+    query_foreground: bool | str = False,
 ) -> ObjectModel:
     """Build one object's model from its learning images (see the module docstring).
 
@@ -254,8 +266,9 @@ def build_object_model(
     must have the same number of views, taken in the order given. ``rescale_factors`` in
     (0, 1] add scales by shrinking every image (1.0 = the captures as they are).
     ``reference_pixels`` "object" counts the mask's pixels, "window" every pixel of the
-    reference window. ``query_foreground`` is stored in the model (see its field); it can
-    only be True for references of object pixels from a segmentation mask (not a box).
+    reference window. ``query_foreground``: False, True ("floor") or a foreground mode,
+    stored as the model's ``query_foreground`` and ``foreground_mode``; it stays off for
+    references of whole windows or of boxes (every mask a filled rectangle).
     """
     try:
         imgs = [_as_image(v, i) for i, v in enumerate(views)]
@@ -318,6 +331,9 @@ def build_object_model(
             frac[v, s] = res[3]
             wh[v, s] = win_wh
     first = groups[scale_keys[0][1]]
+    fg_mode = foreground_mode(query_foreground)
+    if reference_pixels != "object" or all(_is_box(i.mask) for i in imgs):
+        fg_mode = "none"  # references of whole windows or boxes: compare whole windows
     return ObjectModel(
         name=str(name),
         size_m=size_m.astype(np.float64),
@@ -336,8 +352,8 @@ def build_object_model(
         cct_threshold=float(cct_threshold),
         object_fraction=frac.astype(np.float32),
         depth_floor_quantile=float(depth_floor_quantile),
-        query_foreground=bool(query_foreground) and reference_pixels == "object"
-        and not all(_is_box(i.mask) for i in imgs),
+        query_foreground=fg_mode != "none",
+        foreground_mode=fg_mode if fg_mode != "none" else "floor",
     )
 
 
@@ -354,7 +370,7 @@ _ARRAYS = {  # field -> (dtype kind, ndim) as stored
     "texture": ("f", 4), "depth": ("f", 4), "object_fraction": ("f", 3),
     "depth_extent_m": ("f", 0), "n_depth_bins": ("i", 0), "parts_grid": ("i", 1),
     "cct_radius": ("f", 0), "cct_threshold": ("f", 0), "depth_floor_quantile": ("f", 0),
-    "query_foreground": ("b", 0),
+    "query_foreground": ("b", 0), "foreground_mode": ("U", 0),
 }
 
 
@@ -421,7 +437,7 @@ def load_database(path: str | Path) -> dict[str, ObjectModel]:
                 key = f"{name}/{field}"
                 arr = _read(data, path, key)
                 if arr.dtype.kind != kind or arr.ndim != ndim:
-                    what = {"f": "float", "i": "integer", "b": "bool"}[kind]
+                    what = {"f": "float", "i": "integer", "b": "bool", "U": "text"}[kind]
                     raise FileFormatError(path, f"expected a {ndim}-D {what} array, got "
                                           f"{arr.ndim}-D {arr.dtype}", field=key)
                 kw[field] = arr
@@ -429,6 +445,7 @@ def load_database(path: str | Path) -> dict[str, ObjectModel]:
                 kw[field] = float(kw[field])
             kw["n_depth_bins"] = int(kw["n_depth_bins"])
             kw["query_foreground"] = bool(kw["query_foreground"])
+            kw["foreground_mode"] = str(kw["foreground_mode"])
             kw["parts_grid"] = tuple(int(g) for g in kw["parts_grid"])
             try:
                 models[name] = ObjectModel(name=name, **kw)

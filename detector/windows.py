@@ -43,6 +43,8 @@ from detector.features import (
 
 DEFAULT_MIN_SAMPLES = 400
 """The automatic grid samples ceil(sqrt(this))^2 pixels per window (fewer if smaller)."""
+FOREGROUND_MODES = ("none", "floor", "centre")
+"""How ``window_histograms`` keeps colour and texture samples (see there)."""
 DEFAULT_TEXTURE_SAMPLES = 1024
 """Pixels sampled per window for the texture histogram (834 bins), the same way."""
 
@@ -188,7 +190,7 @@ def window_histograms(
     min_samples: int = DEFAULT_MIN_SAMPLES,
     beyond_bin: bool = True,
     floor_quantile: float = DEFAULT_DEPTH_FLOOR_QUANTILE,
-    foreground: bool = False,
+    foreground: bool | str = False,
     texture_samples: int = DEFAULT_TEXTURE_SAMPLES,
 ) -> WindowHistograms:
     """Colour, texture and depth histograms of N windows (x, y, w, h) at once.
@@ -201,11 +203,12 @@ def window_histograms(
     and y from the window's corner (1 = every pixel). The depth histogram of a window keeps
     its valid depths in [floor, floor + depth_extent_m], the floor being the
     ``floor_quantile`` quantile of its valid samples (``features.hod_window``), with the
-    trailing outside-the-range bin when ``beyond_bin``. With ``foreground`` (default),
-    colour and texture count only the samples inside that depth range or without a valid
-    depth: the background behind the object is removed from them too, as the model's
-    references count only the object's pixels (measured on the learning views, own-object
-    nearest by texture alone: 9 % of views with whole windows, 87 % with foreground).
+    trailing outside-the-range bin when ``beyond_bin``. ``foreground`` removes background
+    from colour and texture (the model's references count only the object's pixels; see
+    ``FOREGROUND_MODES``): "none" (False) whole windows; "floor" (True) the samples whose
+    depth is in the depth histogram's range; "centre" the samples within depth_extent_m of
+    the window's centre depth (lower median of the valid depths in its central third);
+    samples without depth are always kept.
     """
     if not (np.isfinite(depth_extent_m) and depth_extent_m > 0):
         raise InputError(f"depth_extent_m must be positive and finite, got {depth_extent_m}")
@@ -241,19 +244,24 @@ def window_histograms(
     depth = np.bincount(
         np.where(keep, win * n_cols + b, n * n_cols).ravel(), minlength=(n + 1) * n_cols
     )
-    totals = None if foreground else counts
-    if foreground:  # colour and texture of the pixels in the depth range (or without depth)
-        win_c = np.where(np.isfinite(z) & (b >= n_depth_bins), n, win).ravel()
+    mode = foreground_mode(foreground)
+    totals = None if mode != "none" else counts
+    if mode != "none":  # colour and texture of the pixels in the depth range (or without depth)
+        ref = zlo if mode == "floor" else _centre_depths(z, flat, win, boxes, width, n)
+        ref_s = ref[:, None] if stride is None else ref[np.minimum(win, max(n - 1, 0))]
+        win_c = np.where(~_in_foreground(z, ref_s, mode, depth_extent_m, n_depth_bins), n, win)
     else:
-        win_c = win.ravel()
+        win_c = win
+    win_c = win_c.ravel()
     colour = np.bincount(win_c * N_HS + ff.hs_bins.ravel()[flat.ravel()],
                          minlength=(n + 1) * N_HS)
     if stride is None and texture_samples != min_samples:  # texture on its own, denser grid
-        flat_t, win_t, counts_t, z_t = _grid(ff, boxes, texture_samples, with_depth=foreground)
-        totals_t = None if foreground else counts_t
-        if foreground:
-            out_t = ~hod_in_range(z_t, zlo[:, None], depth_extent_m, n_depth_bins)
-            win_t = np.where(np.isfinite(z_t) & out_t, n, win_t)
+        flat_t, win_t, counts_t, z_t = _grid(ff, boxes, texture_samples,
+                                             with_depth=mode != "none")
+        totals_t = None if mode != "none" else counts_t
+        if mode != "none":
+            keep_t = _in_foreground(z_t, ref[:, None], mode, depth_extent_m, n_depth_bins)
+            win_t = np.where(keep_t, win_t, n)
         flat_t, win_t = flat_t.ravel(), win_t.ravel()
     else:
         flat_t, win_t, totals_t = flat.ravel(), win_c, totals
@@ -267,6 +275,54 @@ def window_histograms(
         boxes_xywh=boxes,
         strides=strides,
     )
+
+
+def foreground_mode(foreground: bool | str | None) -> str:
+    """``foreground`` argument -> one of ``FOREGROUND_MODES`` (True = "floor")."""
+    if foreground is None or foreground is False:
+        return "none"
+    if foreground is True:
+        return "floor"
+    if foreground not in FOREGROUND_MODES:
+        raise InputError(f"foreground must be a bool or one of {', '.join(FOREGROUND_MODES)}, "
+                         f"got {foreground!r}")
+    return str(foreground)
+
+
+def _in_foreground(z: np.ndarray, ref: np.ndarray, mode: str, extent: float, n_bins: int
+                   ) -> np.ndarray:
+    """bool: sample kept by the foreground ``mode`` (depth NaN: kept; ref NaN: all kept)."""
+    if mode == "floor":
+        inside = hod_in_range(z, ref, extent, n_bins)
+    else:
+        inside = np.abs(np.asarray(z, np.float64) - ref) <= extent
+    return ~np.isfinite(z) | ~np.isfinite(ref) | inside
+
+
+def _centre_depths(z: np.ndarray, flat: np.ndarray, win: np.ndarray, boxes: np.ndarray,
+                   width: int, n: int) -> np.ndarray:
+    """(N,) lower median of the valid sampled depths in each window's central third; NaN
+    if none. z, flat, win: (N, M) grid rows or (T,) concatenated samples."""
+    x, y = flat % width, flat // width
+    b = boxes[:, None, :] if z.ndim == 2 else boxes[np.minimum(win, max(n - 1, 0))]
+    dx, dy = x - b[..., 0], y - b[..., 1]
+    central = ((3 * dx >= b[..., 2]) & (3 * dx < 2 * b[..., 2]) & (3 * dy >= b[..., 3])
+               & (3 * dy < 2 * b[..., 3]) & np.isfinite(z) & (win < n))
+    out = np.full(n, np.nan)
+    if z.ndim == 2:
+        if n:
+            zs = np.sort(np.where(central, z, np.nan), axis=1)
+            nv = central.sum(axis=1)
+            mid = np.take_along_axis(zs, np.maximum((nv - 1) // 2, 0)[:, None], axis=1)[:, 0]
+            out = np.where(nv > 0, mid, np.nan)
+        return out
+    zv, wv = z[central], win[central]
+    order = np.lexsort((zv, wv))
+    nv = np.bincount(wv, minlength=n)
+    has = nv > 0
+    starts = np.cumsum(nv) - nv
+    out[has] = zv[order][starts[has] + (nv[has] - 1) // 2]
+    return out
 
 
 def _grid(ff: FrameFeatures, boxes: np.ndarray, samples: int, *, with_depth: bool = True

@@ -61,8 +61,8 @@ class LearningConfig:
     """Extra scales by shrinking every capture (1.0: the captures only), fractions."""
     query_distance_m: float = 0.7
     """Views at the capture distance nearest this are kept as confusion queries, metres."""
-    query_foreground: bool = False
-    """Models ask for depth-foreground windows (``ObjectModel.query_foreground``)."""
+    query_foreground: bool | str = False
+    """Models ask for foreground windows: False, True ("floor") or a mode."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -205,7 +205,7 @@ def learn_to_file(path: str | Path, *, objects: Iterable[str] | None = None, see
 
 # ----------------------------------------------------------------------------- confusion
 def query_distances(query: QueryView, model: ObjectModel, *, leave_out: int | None = None,
-                    foreground: bool | None = None) -> dict[str, float]:
+                    foreground: bool | str | None = None) -> dict[str, float]:
     """Feature -> min over the model's views (part 0, nearest scale) of the Bhattacharyya
     distance of the query's window sized for ``model``; ``leave_out`` skips one view;
     ``foreground`` None: as the model says (``model.query_foreground``)."""
@@ -215,7 +215,8 @@ def query_distances(query: QueryView, model: ObjectModel, *, leave_out: int | No
     hist = window_histograms(query.features, box, depth_extent_m=model.depth_extent_m,
                              n_depth_bins=model.n_depth_bins,
                              floor_quantile=model.depth_floor_quantile,
-                             foreground=model.query_foreground if foreground is None else foreground)
+                             foreground=(model.foreground_mode if model.query_foreground else False)
+                             if foreground is None else foreground)
     s = int(np.argmin(np.abs(np.log(np.sqrt(wh[0] * wh[1])) - np.log(model.scales_px))))
     views = [v for v in range(model.n_views) if v != leave_out]
     out = {}
@@ -227,7 +228,7 @@ def query_distances(query: QueryView, model: ObjectModel, *, leave_out: int | No
 
 
 def confusion(models: dict[str, ObjectModel], queries: Sequence[QueryView], *,
-              features: Sequence[str] = FEATURES, foreground: bool | None = None
+              features: Sequence[str] = FEATURES, foreground: bool | str | None = None
               ) -> tuple[list[str], np.ndarray, dict[str, np.ndarray]]:
     """Confusion of the learning views -> (names, counts (M, M) int, sq (feature -> (Q, M))).
 

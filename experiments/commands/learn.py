@@ -32,9 +32,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--lighting", default="normal", help="capture lighting (default normal)")
     parser.add_argument("--parts", default="2x2", metavar="GXxGY",
                         help="grid of parts besides the whole window (default 2x2)")
-    parser.add_argument("--foreground", action="store_true",
-                        help="models ask the detector for depth-foreground windows "
-                             "(colour and texture of the pixels in the depth range)")
+    parser.add_argument("--foreground", choices=("none", "floor", "centre"), default="none",
+                        help="foreground mode the models ask windows for: colour and "
+                             "texture of the pixels in the depth range (floor) or near the "
+                             "centre depth (centre); default none (whole windows)")
     parser.add_argument("--confusion", action="store_true",
                         help="also print the objects' confusion on the learning views "
                              "(combined distance, own references left one view out)")
@@ -65,7 +66,7 @@ def run(args: argparse.Namespace) -> int:
 
     config = LearningConfig(views=args.views, distances_m=args.distances,
                             lighting=args.lighting, parts=_parts(args.parts),
-                            query_foreground=args.foreground)
+                            query_foreground=False if args.foreground == "none" else args.foreground)
     t0 = time.perf_counter()
     path, models, queries = learn_to_file(args.out, objects=args.objects, seed=args.seed,
                                           config=config, progress=not args.no_progress,
@@ -79,7 +80,7 @@ def run(args: argparse.Namespace) -> int:
               + " ".join(f"{s:.0f}" for s in mod.scales_px))
     if args.confusion:
         names, counts, sq = confusion(models, queries)
-        how = "depth-foreground" if args.foreground else "whole"
+        how = "whole" if args.foreground == "none" else f"{args.foreground}-foreground"
         print(f"confusion on the learning views, {how} windows (rows: object shown; columns: "
               "nearest model by sum of squared colour, texture and depth distances):")
         print(format_confusion(names, counts))

@@ -117,7 +117,10 @@ def test_part_zero_equals_one_image_features_on_the_window(models):
 def test_query_foreground_only_for_segmentation_masks(models):
     assert not models["obj0"].query_foreground  # whole windows by default
     img = _views(0, n_views=1)[0]
-    assert M.build_object_model("s", [img], query_foreground=True).query_foreground
+    m = M.build_object_model("s", [img], query_foreground=True)
+    assert m.query_foreground and m.foreground_mode == "floor"
+    m = M.build_object_model("s", [img], query_foreground="centre")
+    assert m.query_foreground and m.foreground_mode == "centre"
     box = np.zeros_like(img.mask)
     box[40:120, 60:200] = True
     boxed = M.build_object_model("b", [M.LearningImage(img.colour, img.depth_m, box, img.K, 0.6)],

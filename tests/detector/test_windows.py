@@ -39,32 +39,44 @@ def _boxes(seed: int) -> np.ndarray:
     return np.vstack([fixed, np.c_[xy, wh]])
 
 
-def _brute(ff, sl, sl_t, *, foreground=False):
-    """Per-window features with the one-image functions: colour and depth of the pixels
-    ff[sl], texture of ff[sl_t]; with ``foreground`` colour and texture keep the pixels in
-    the window's depth range (or without depth)."""
+def _brute(ff, box, rc, rc_t, *, foreground="none"):
+    """Per-window features with the one-image functions: colour and depth of the pixels at
+    rows x columns rc = (ys, xs), texture of rc_t; a foreground mode keeps colour and
+    texture pixels in the window's depth range ("floor") or near its centre depth."""
+    sl, sl_t = np.ix_(*rc), np.ix_(*rc_t)
     z = ff.depth_m[sl]
     depth = F.hod_window(z, extent_m=EXTENT, n_bins=16) if z.size else np.zeros(17)
     hs, cc, zt = ff.hs_bins[sl].ravel(), ff.cct[sl_t].ravel(), ff.depth_m[sl_t].ravel()
     n = hs.size
-    if foreground and np.isfinite(z).any():
-        lo = F.depth_floor(z[np.isfinite(z)])
-        keep = ~np.isfinite(z.ravel()) | (F.hod_bin_index(z.ravel(), lo, EXTENT, 16) < 16)
-        keep_t = ~np.isfinite(zt) | (F.hod_bin_index(zt, lo, EXTENT, 16) < 16)
+    if foreground != "none" and np.isfinite(z).any():
+        x0, y0, w, h = box
+        if foreground == "floor":
+            lo = F.depth_floor(z[np.isfinite(z)])
+            keep = ~np.isfinite(z.ravel()) | (F.hod_bin_index(z.ravel(), lo, EXTENT, 16) < 16)
+            keep_t = ~np.isfinite(zt) | (F.hod_bin_index(zt, lo, EXTENT, 16) < 16)
+        else:
+            ys, xs = rc
+            cy = (3 * (ys - y0) >= h) & (3 * (ys - y0) < 2 * h)
+            cx = (3 * (xs - x0) >= w) & (3 * (xs - x0) < 2 * w)
+            zc = z[np.ix_(cy, cx)]
+            zc = np.sort(zc[np.isfinite(zc)])
+            ref = zc[(zc.size - 1) // 2] if zc.size else np.nan
+            keep = ~np.isfinite(z.ravel()) | ~np.isfinite(ref) | (np.abs(z.ravel() - ref) <= EXTENT)
+            keep_t = ~np.isfinite(zt) | ~np.isfinite(ref) | (np.abs(zt - ref) <= EXTENT)
         hs, cc = hs[keep], cc[keep_t]
     colour = np.bincount(hs, minlength=320) / max(hs.size, 1)
     texture = np.bincount(cc, minlength=834) / max(cc.size, 1)
     return colour, texture, depth, n, bool(np.isfinite(z).any())
 
 
-def _grid_slices(box, samples):
+def _grid_rc(box, samples):
     xs, ys, xo, yo = W.grid_samples(box[None], int(np.ceil(np.sqrt(samples))))
-    return np.ix_(ys[0][yo[0]], xs[0][xo[0]])
+    return ys[0][yo[0]], xs[0][xo[0]]
 
 
 @pytest.mark.parametrize("seed", [0, 1])
 @pytest.mark.parametrize("stride", [None, 1, 2, 3])
-@pytest.mark.parametrize("foreground", [False, True])
+@pytest.mark.parametrize("foreground", W.FOREGROUND_MODES)
 def test_window_histograms_equal_brute_force_on_same_pixels(seed, stride, foreground):
     img, depth = _frame(seed)
     ff = W.precompute(img, depth, cct_radius=2.0, cct_threshold=5.0)
@@ -75,14 +87,15 @@ def test_window_histograms_equal_brute_force_on_same_pixels(seed, stride, foregr
     np.testing.assert_array_equal(wh.boxes_xywh, clipped)
     for i, (x, y, w, h) in enumerate(clipped):
         if stride is None:
-            sl = _grid_slices(clipped[i], W.DEFAULT_MIN_SAMPLES)
-            sl_t = _grid_slices(clipped[i], W.DEFAULT_TEXTURE_SAMPLES)
+            rc = _grid_rc(clipped[i], W.DEFAULT_MIN_SAMPLES)
+            rc_t = _grid_rc(clipped[i], W.DEFAULT_TEXTURE_SAMPLES)
             if w and h:
-                assert np.unique(sl[0]).size == min(h, 20)  # distinct rows
-                assert sl[0].max() < y + h and sl[1].max() < x + w
+                assert np.unique(rc[0]).size == min(h, 20)  # distinct rows
+                assert rc[0].max() < y + h and rc[1].max() < x + w
         else:
-            sl = sl_t = (slice(y, y + h, stride), slice(x, x + w, stride))
-        colour, texture, dep, n, valid = _brute(ff, sl, sl_t, foreground=foreground)
+            rc = rc_t = (np.arange(y, y + h, stride), np.arange(x, x + w, stride))
+        colour, texture, dep, n, valid = _brute(ff, (x, y, w, h), rc, rc_t,
+                                                foreground=foreground)
         assert wh.n_samples[i] == n
         assert wh.depth_valid[i] == valid
         np.testing.assert_allclose(wh.colour[i], colour, atol=1e-6)
@@ -103,11 +116,12 @@ def test_foreground_drops_the_background_behind_the_object():
     ff = W.precompute(img, depth)
     box = np.array([[20, 10, 40, 40]])
     plain = W.window_histograms(ff, box, depth_extent_m=0.2, stride=1)
-    fg = W.window_histograms(ff, box, depth_extent_m=0.2, stride=1, foreground=True)
     obj = F.hs_histogram(img[20:40, 30:50])
-    assert F.bhattacharyya(fg.colour[0], obj) < 1e-3
     assert F.bhattacharyya(plain.colour[0], obj) > 0.5
-    np.testing.assert_allclose(fg.depth, plain.depth)
+    for mode in ("floor", "centre", True):
+        fg = W.window_histograms(ff, box, depth_extent_m=0.2, stride=1, foreground=mode)
+        assert F.bhattacharyya(fg.colour[0], obj) < 1e-3
+        np.testing.assert_allclose(fg.depth, plain.depth)
 
 
 def test_automatic_grid_keeps_enough_pixels():
@@ -178,6 +192,7 @@ def test_empty_and_degenerate_windows_are_zero_not_nan():
         dict(boxes_xywh=np.zeros((1, 4)), stride=0),
         dict(boxes_xywh=np.zeros((1, 4)), depth_extent_m=0.0),
         dict(boxes_xywh=np.zeros((1, 4)), n_depth_bins=0),
+        dict(boxes_xywh=np.zeros((1, 4)), foreground="middle"),
     ],
 )
 def test_bad_window_arguments_raise_input_error(kwargs):
