@@ -67,12 +67,22 @@ def _palette(t: np.ndarray, a: tuple, b: tuple) -> np.ndarray:
     return np.clip(a_ + (b_ - a_) * t[..., None], 0, 255).astype(np.uint8)
 
 
+def _streaks(rng: np.random.Generator, n: int, cells_x: int, cells_y: int) -> np.ndarray:
+    """(n, n) noise in [0, 1] that varies fast down the rows and slowly along them."""
+    import cv2
+
+    grid = rng.random((cells_y, cells_x)).astype(np.float32)
+    return np.clip(cv2.resize(grid, (n, n), interpolation=cv2.INTER_CUBIC), 0.0, 1.0)
+
+
 def _wood(rng: np.random.Generator, n: int, dark: tuple, light: tuple, planks: int) -> np.ndarray:
-    """Wood grain: stretched rings along x, perturbed by noise; ``planks`` > 0 adds seams."""
+    """Wood grain: long growth lines along x, gently bent, with fibres; ``planks`` > 0
+    adds seams between boards."""
     y, x = np.mgrid[0:n, 0:n].astype(np.float32) / n
-    warp = _smooth_noise(rng, n, n, 4) * 1.2 + _smooth_noise(rng, n, n, 32) * 0.25
-    rings = 0.5 + 0.5 * np.sin(2 * np.pi * (y * 24 + warp + 0.15 * np.sin(2 * np.pi * x)))
-    t = 0.55 * rings**3 + 0.45 * _smooth_noise(rng, n, n, 32)
+    bend = 0.8 * _smooth_noise(rng, n, n, 3) + 0.25 * _streaks(rng, n, 3, 24)
+    rings = 0.5 + 0.5 * np.sin(2 * np.pi * (y * 18 + bend + 0.1 * np.sin(2 * np.pi * x)))
+    fibres = _streaks(rng, n, 4, n // 2)
+    t = 0.55 * rings**2 + 0.3 * fibres + 0.15 * _smooth_noise(rng, n, n, 8)
     img = _palette(t, dark, light)
     if planks:
         rows = (np.arange(n) % (n // planks)) < 2
