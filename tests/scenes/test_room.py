@@ -49,7 +49,8 @@ def test_textures_have_structure(tex):
     assert rgb.dtype == np.uint8 and rgb.ndim == 3 and rgb.shape[2] == 3
     grey = rgb.astype(float).mean(axis=2)
     assert grey.std() > 4.0
-    assert np.abs(np.diff(grey, axis=1)).mean() > 0.3
+    edges = max(np.abs(np.diff(grey, axis=a)).mean() for a in (0, 1))  # grain runs one way
+    assert edges > 0.3
 
 
 def test_every_material_has_a_valid_nir_albedo_and_textures_exist():
