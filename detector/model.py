@@ -60,8 +60,9 @@ from detector.windows import (
     reference_histograms,
 )
 
-FORMAT_VERSION = 1
-"""Version of the database file layout written by ``save_database``."""
+FORMAT_VERSION = 2
+"""Version of the database file layout written by ``save_database`` (2: with the depth floor
+quantile and the foreground fields)."""
 
 
 @dataclass(frozen=True)
@@ -426,7 +427,8 @@ def load_database(path: str | Path) -> dict[str, ObjectModel]:
         version = _read(data, path, "format_version")
         if version.shape != () or int(version) != FORMAT_VERSION:
             raise FileFormatError(path, f"format_version {version.tolist()} is not the "
-                                  f"supported {FORMAT_VERSION}", field="format_version")
+                                  f"supported {FORMAT_VERSION} (run pfmf learn again)",
+                                  field="format_version")
         names = _read(data, path, "names")
         if names.ndim != 1 or names.dtype.kind != "U":
             raise FileFormatError(path, "must be a 1-D array of names", field="names")
