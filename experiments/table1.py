@@ -139,9 +139,13 @@ def plan(
     scenes: Sequence[SceneRef], methods: Sequence[str], objects: Sequence[str], seed: int,
     db_path: str, done: set[Key],
 ) -> list[SceneTask]:
-    """One task per scene with the queries not in ``done``; scenes with none left dropped."""
+    """One task per scene with the queries not in ``done``; scenes with none left dropped.
+
+    Tasks go scene by scene across the conditions (000 normal, 000 different colour, 000
+    dark, 001 ...), so a run stopped early has covered every condition alike."""
+    rank = {c: i for i, c in enumerate(dict.fromkeys(s.condition for s in scenes))}
     tasks = []
-    for s in scenes:
+    for s in sorted(scenes, key=lambda s: (s.scene, rank[s.condition])):
         q = tuple(
             (m, o, item_seed(seed, s.condition, s.scene, m, o))
             for m in methods for o in objects if (s.condition, s.scene, m, o) not in done
