@@ -124,12 +124,12 @@ class ObjectModel:
     ``window_histograms``; 0 = the paper's minimum), fraction."""
     query_foreground: bool = False
     """Compare with foreground windows (``window_histograms(..., foreground=
-    foreground_mode)`` when True, whole windows when False). False by default: on rendered
-    living-room scenes whole windows matched better than the "floor" foreground (own model
-    nearest for 87.5 % of 80 true windows against 75 %: a support surface in front sets the
-    window's near end and cuts the object), though on the learning views the foreground
-    matched better (99.4 % against 96.1 %). Only possible for references of object pixels
-    from a segmentation mask (not a box)."""
+    foreground_mode)``) when True, whole windows when False (default). Measured on 30
+    rendered normal scenes (50 true boxes, the particle-filter detector, IoU >= 0.5): whole
+    windows found 27, "floor" 16, "centre" 21 (colour only: 15, 6, 8); the foreground makes
+    off-centre windows look like the object. On true windows alone (80, own model nearest)
+    "centre" was best (91 % against 87.5 % whole, 75 % "floor"). Only possible for
+    references of object pixels from a segmentation mask (not a box)."""
     foreground_mode: str = "floor"
     """The foreground mode meant when ``query_foreground`` (``windows.FOREGROUND_MODES``)."""
 
