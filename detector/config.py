@@ -81,7 +81,7 @@ class DetectorConfig:
     """The map is computed on a grid of this many pixels (1: every pixel) (pixels)."""
     map_threshold: float = 0.35
     """Candidate threshold on the eq. 6 map, normalised to [0, 1] (fraction of its peak)."""
-    min_score: float = 0.4
+    min_score: float = 0.35
     """Smallest detection score kept (``detect.detection_score``, in [0, 1])."""
     nms_iou: float = 0.3
     """Boxes of one object overlapping more than this are merged, the best kept (IoU)."""
@@ -108,7 +108,7 @@ class DetectorConfig:
     tracker_roi_margin: float = 1.0
     """Features are computed only in the particles' bounding box grown by this many window
     sizes on each side (multiple of the window size)."""
-    lost_score: float = 0.25
+    lost_score: float = 0.15
     """A frame whose best particle scores below this counts as a miss (in [0, 1])."""
     lost_after: int = 3
     """Consecutive misses after which the target is declared lost (frames)."""

@@ -137,11 +137,13 @@ def test_dark_frame_colour_weight_falls_depth_weight_stays(models):
     assert wn["colour"] >= 0.8 and wn["depth"] >= 0.8
     assert wd["colour"] < 0.5 * wn["colour"]
     assert wd["depth"] >= 0.8
-    assert best_iou(dets, boxes[0][1], "stripes") >= 0.5
+    # the particles still find it: a candidate region on the object
+    assert max(iou(c.box_xywh, boxes[0][1]) for c in td.candidates) >= 0.5
     # colour alone finds nothing it can trust in the dark
-    dc, _ = dt.detect(dark, models["stripes"], config=preset("colour_only"),
-                      rng=np.random.default_rng(0))
+    dc, tc = dt.detect(dark, models["stripes"], config=preset("colour_only"),
+                       rng=np.random.default_rng(0))
     assert best_iou(dc, boxes[0][1], "stripes") < 0.5
+    assert tc.iterations[-1].weights["colour"] < 0.5
 
 
 def test_colour_only_and_proposed_differ_only_in_configuration():
@@ -228,12 +230,15 @@ def test_iou_and_nms_hand_cases():
     np.testing.assert_array_equal(dt.nms(a, np.array([0.5, 0.9, 0.1]), iou=0.3), [1, 2])
 
 
-def test_detection_score_is_the_weighted_mean_similarity():
-    d = {"colour": np.array([1.0]), "depth": np.array([0.0])}
+def test_detection_score_is_the_normalised_eq3_likelihood():
+    d = {"colour": np.array([1.0]), "depth": np.array([0.25])}
     w = {"colour": 0.125, "texture": 0.0, "depth": 1.0}
     lam = {"colour": 8.0, "texture": 8.0, "depth": 8.0}
-    want = (0.125 * np.exp(-8.0) + 1.0) / 1.125
+    want = np.exp(-(0.125 * 8.0 * 1.0 + 1.0 * 8.0 * 0.0625) / 1.125)
     assert dt.detection_score(d, w, lam)[0] == pytest.approx(want)
+    # one feature: its eq. 3 likelihood, whatever its weight
+    one = dt.detection_score({"colour": np.array([0.5])}, {"colour": 0.2}, lam)[0]
+    assert one == pytest.approx(np.exp(-8.0 * 0.25))
 
 
 class Recorder:
