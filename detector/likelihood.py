@@ -165,7 +165,8 @@ def _best_distances(ff, model, refs: References, boxes: np.ndarray, half_boxes,
                     scale: np.ndarray, features: tuple[str, ...]) -> dict[str, np.ndarray]:
     kw = dict(depth_extent_m=float(model.depth_extent_m), n_depth_bins=int(model.n_depth_bins),
               floor_quantile=float(model.depth_floor_quantile),
-              foreground=bool(model.query_foreground))
+              foreground=(getattr(model, "foreground_mode", True)
+                          if model.query_foreground else False))
     n = boxes.shape[0]
     if half_boxes is None:
         whole, part = window_histograms(ff, boxes, **kw), None
