@@ -77,6 +77,8 @@ def main() -> None:
     ap.add_argument("--windows", type=int, default=500)
     ap.add_argument("--min-samples", type=int, default=W.DEFAULT_MIN_SAMPLES,
                     help="pixels sampled per window by the batched path")
+    ap.add_argument("--texture-samples", type=int, default=W.DEFAULT_TEXTURE_SAMPLES,
+                    help="pixels sampled per window for texture by the batched path")
     args = ap.parse_args()
     cv2.setNumThreads(1)  # single-threaded figures, as in the experiments' worker processes
     rng = np.random.default_rng(0)
@@ -96,11 +98,11 @@ def main() -> None:
     refs_s = {f: r.reshape(r.shape[0], -1, r.shape[-1]) for f, r in refs.items()}
     refs_all = {f: r.reshape(-1, r.shape[-1]) for f, r in refs.items()}
     extent, nd = model.depth_extent_m, model.n_depth_bins
-    ms = args.min_samples
+    ms, ts = args.min_samples, args.texture_samples
 
     def fast_nearest_scale(foreground=False):
         wh = W.window_histograms(ff, boxes, depth_extent_m=extent, n_depth_bins=nd, min_samples=ms,
-                                 foreground=foreground)
+                                 foreground=foreground, texture_samples=ts)
         out = {}
         for f in feats:
             a = np.sqrt(getattr(wh, f))
@@ -112,7 +114,8 @@ def main() -> None:
         return out
 
     def fast_all_scales():
-        wh = W.window_histograms(ff, boxes, depth_extent_m=extent, n_depth_bins=nd, min_samples=ms)
+        wh = W.window_histograms(ff, boxes, depth_extent_m=extent, n_depth_bins=nd, min_samples=ms,
+                                 texture_samples=ts)
         return {f: F.bhattacharyya_from_sqrt(np.sqrt(getattr(wh, f)), refs_all[f]).min(axis=1)
                 for f in feats}
 
@@ -135,7 +138,7 @@ def main() -> None:
     t_fast_fg = _median_ms(lambda: fast_nearest_scale(True), args.repeats)
     t_hist = _median_ms(
         lambda: W.window_histograms(ff, boxes, depth_extent_m=extent, n_depth_bins=nd,
-                                   min_samples=ms),
+                                   min_samples=ms, texture_samples=ts),
         args.repeats)
     t_plain = _median_ms(plain_loop, max(3, args.repeats // 3))
     # accuracy of the sub-sampled fast path against the all-pixel plain loop
@@ -145,7 +148,7 @@ def main() -> None:
     rank = {f: float(np.corrcoef(_ranks(exact[f]), _ranks(approx[f]))[0, 1]) for f in feats}
     print(f"model: {model.n_views} views x {model.n_scales} scales x {model.n_parts} parts; "
           f"{n} windows of {boxes[:, 2].min()}-{boxes[:, 2].max()} px, {ms} samples each "
-          f"({W.DEFAULT_TEXTURE_SAMPLES} for texture); "
+          f"({ts} for texture); "
           f"medians of {args.repeats} repeats, one thread; wall / CPU ms")
 
     def row(label, t, note=""):

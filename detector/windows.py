@@ -45,8 +45,10 @@ DEFAULT_MIN_SAMPLES = 400
 """The automatic grid samples ceil(sqrt(this))^2 pixels per window (fewer if smaller)."""
 FOREGROUND_MODES = ("none", "floor", "centre")
 """How ``window_histograms`` keeps colour and texture samples (see there)."""
-DEFAULT_TEXTURE_SAMPLES = 1024
-"""Pixels sampled per window for the texture histogram (834 bins), the same way."""
+DEFAULT_TEXTURE_SAMPLES = 400
+"""Pixels sampled per window for the texture histogram (834 bins), the same way; more
+helps texture (1024: own-object texture matches 10 -> 15 % of 80 true scene windows,
+67 -> 87 % of foreground learning views) at about twice the cost of all windows."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -197,9 +199,8 @@ def window_histograms(
 
     ``stride`` None (the fast path) samples each window on a G x G grid, G =
     ceil(sqrt(min_samples)), with an even stride of w / G pixels (every pixel of a side
-    shorter than G; see ``grid_samples``); texture on a denser grid of
-    ``texture_samples``, as its 834 bins need more samples (measured on the learning views:
-    own-object texture matches 67 % with 400 samples, 89 % with 1600). An int samples every ``stride``-th pixel in x
+    shorter than G; see ``grid_samples``); texture on its own grid of ``texture_samples``
+    when that differs (its 834 bins gain from more samples; see DEFAULT_TEXTURE_SAMPLES). An int samples every ``stride``-th pixel in x
     and y from the window's corner (1 = every pixel). The depth histogram of a window keeps
     its valid depths in [floor, floor + depth_extent_m], the floor being the
     ``floor_quantile`` quantile of its valid samples (``features.hod_window``), with the

@@ -77,18 +77,20 @@ def _grid_rc(box, samples):
 @pytest.mark.parametrize("seed", [0, 1])
 @pytest.mark.parametrize("stride", [None, 1, 2, 3])
 @pytest.mark.parametrize("foreground", W.FOREGROUND_MODES)
-def test_window_histograms_equal_brute_force_on_same_pixels(seed, stride, foreground):
+@pytest.mark.parametrize("texture_samples", [400, 1024])
+def test_window_histograms_equal_brute_force_on_same_pixels(seed, stride, foreground,
+                                                            texture_samples):
     img, depth = _frame(seed)
     ff = W.precompute(img, depth, cct_radius=2.0, cct_threshold=5.0)
     boxes = _boxes(seed)
     wh = W.window_histograms(ff, boxes, depth_extent_m=EXTENT, n_depth_bins=16, stride=stride,
-                             foreground=foreground)
+                             foreground=foreground, texture_samples=texture_samples)
     clipped = W.clip_boxes(boxes, ff.shape)
     np.testing.assert_array_equal(wh.boxes_xywh, clipped)
     for i, (x, y, w, h) in enumerate(clipped):
         if stride is None:
             rc = _grid_rc(clipped[i], W.DEFAULT_MIN_SAMPLES)
-            rc_t = _grid_rc(clipped[i], W.DEFAULT_TEXTURE_SAMPLES)
+            rc_t = _grid_rc(clipped[i], texture_samples)
             if w and h:
                 assert np.unique(rc[0]).size == min(h, 20)  # distinct rows
                 assert rc[0].max() < y + h and rc[1].max() < x + w
@@ -130,8 +132,8 @@ def test_automatic_grid_keeps_enough_pixels():
     boxes = np.array([[10, 10, 60, 60], [0, 0, 160, 120], [5, 5, 25, 30], [5, 5, 12, 9]])
     wh = W.window_histograms(ff, boxes, depth_extent_m=0.1)
     np.testing.assert_array_equal(wh.n_samples, [400, 400, 20 * 20, 12 * 9])
-    rows = [W._grid(ff, W.clip_boxes(boxes, ff.shape), W.DEFAULT_TEXTURE_SAMPLES)[2]]
-    np.testing.assert_array_equal(rows[0], [32 * 32, 32 * 32, 25 * 30, 12 * 9])
+    counts_t = W._grid(ff, W.clip_boxes(boxes, ff.shape), 1024)[2]
+    np.testing.assert_array_equal(counts_t, [32 * 32, 32 * 32, 25 * 30, 12 * 9])
 
 
 def test_precompute_matches_the_feature_functions():
