@@ -38,13 +38,7 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from detector.config import preset
-    from detector.detect import (
-        check_frame,
-        detect,
-        frame_features,
-        select_models,
-        suppress_across_objects,
-    )
+    from detector.detect import check_frame, detect_many, select_models
     from detector.model import load_database
 
     config = preset(args.method)  # a bad method fails before anything is read
@@ -59,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
     db = load_database(args.db)
     models = select_models(db, None if args.object is None else [args.object])
     frame = read_frame(scene)
-    colour, depth, _ = check_frame(frame, need_depth=config.depth_window)
+    check_frame(frame, need_depth=config.depth_window)
     observer = None
     if rec is not None:
         from experiments.recording import RerunObserver
@@ -67,18 +61,10 @@ def run(args: argparse.Namespace) -> int:
         observer = RerunObserver(rec)
         observer.log_frame(frame, frame_index=0)
     rng = np.random.default_rng(args.seed)
-    shared: dict = {}
-    dets = []
     try:
-        for m in models:
-            key = (float(m.cct_radius), float(m.cct_threshold))
-            if key not in shared:
-                shared[key] = frame_features(colour, depth, m)
-            if observer is not None:
-                observer.begin_query(m.name, 0)
-            d, _ = detect(frame, m, config=config, rng=rng, observer=observer,
-                          features=shared[key])
-            dets.extend(d)
+        # every object in lock-step: eq. 5 over the whole scene's particles (scene_weights),
+        # overlapping boxes of different objects resolved by score (cross_object_iou)
+        dets, _ = detect_many(frame, models, config=config, rng=rng, observer=observer)
         if observer is not None:
             observer.send_blueprint()
     finally:
@@ -86,7 +72,6 @@ def run(args: argparse.Namespace) -> int:
             from experiments.recording import close_recording
 
             close_recording(rec)
-    dets = suppress_across_objects(dets, iou=config.cross_object_iou if len(models) > 1 else 1)
     if args.json:
         print(json.dumps(detections_json(dets)))
     else:
