@@ -262,8 +262,11 @@ def hod_bin_index(z: np.ndarray, z_lo: np.ndarray | float, extent_m: float, n_bi
     """
     rel = _hod_rel(z, z_lo, extent_m, n_bins)
     inside = (rel >= 0) & (rel <= n_bins)
-    b = np.floor(np.fmax(np.fmin(rel, n_bins - 1), 0)).astype(np.int64)  # fmin: NaN -> n - 1
-    return np.where(inside, b, n_bins)
+    with np.errstate(invalid="ignore"):  # NaN / inf casts land outside ``inside``
+        b = rel.astype(np.int64)  # truncation = floor where inside (rel >= 0)
+    np.minimum(b, n_bins - 1, out=b)
+    b[~inside] = n_bins
+    return b
 
 
 def hod_in_range(z: np.ndarray, z_lo: np.ndarray | float, extent_m: float, n_bins: int
@@ -274,7 +277,9 @@ def hod_in_range(z: np.ndarray, z_lo: np.ndarray | float, extent_m: float, n_bin
 
 
 def _hod_rel(z, z_lo, extent_m: float, n_bins: int) -> np.ndarray:
-    return (np.asarray(z, np.float64) - z_lo) * (n_bins / extent_m)
+    rel = np.subtract(np.asarray(z, np.float64), z_lo)  # a new float64 array, then in place
+    rel *= n_bins / extent_m
+    return rel
 
 
 def hod_counts(
