@@ -53,15 +53,22 @@ def instance_segmentation(world, renderer: mujoco.Renderer, camera: str = "ccd_l
     return out
 
 
-def alone_pixel_counts(world, renderer: mujoco.Renderer, camera: str = "ccd_left") -> dict[int, int]:
+def alone_pixel_counts(world, render_depth, camera: str = "ccd_left") -> dict[int, int]:
     """Instance id -> pixels the target covers in ``camera`` when rendered with every
-    other geom (room and other targets) hidden."""
-    visual = world.model.geom_group == 0
+    other geom (room and other targets) hidden. ``render_depth(camera) -> (H, W)`` depth
+    with NaN where nothing is hit (``SensorRig.render_depth``): with only the target
+    drawn, its pixels are the finite ones, so no renderer of our own is needed."""
+    model = world.model
+    visual = model.geom_group == 0
+    saved = model.geom_group.copy()
     out = {}
-    for inst in sorted(world.instances):
-        seg = instance_segmentation(world, renderer, camera,
-                                    visible_geoms=visual & (world.geom_instance == inst))
-        out[int(inst)] = int(np.count_nonzero(seg == inst))
+    try:
+        for inst in sorted(world.instances):
+            model.geom_group[:] = saved
+            model.geom_group[visual & (world.geom_instance != inst)] = _HIDDEN_GROUP
+            out[int(inst)] = int(np.count_nonzero(np.isfinite(render_depth(camera))))
+    finally:
+        model.geom_group[:] = saved
     return out
 
 

@@ -90,7 +90,7 @@ class SceneSetWriter:
         from scenes.synthesis import COMPLETE_MARKER, scene_dir, scene_streams, synthesise_spec
         from sim import io as sim_io
         from sim import lighting
-        from sim.capture import alone_pixel_counts, segmentation_renderer
+        from sim.capture import alone_pixel_counts
         from sim.rig import SensorRig
         from sim.world import build_world
 
@@ -102,15 +102,11 @@ class SceneSetWriter:
         t1 = time.perf_counter()
         world = build_world(spec.world_desc(self.objects, self.room), rig=self.rig, T_world_rig=spec.view.T_world_rig,
                             quality=self.quality)
-        seg_r = segmentation_renderer(world)
-        try:
-            alone = alone_pixel_counts(world, seg_r)
-        finally:
-            seg_r.close()
         _, _, rng_noise = scene_streams(self.seed, index)
         t_write = 0.0
         spec_text = _json(spec.to_dict())
         with SensorRig(world, self.rig) as sensor:
+            alone = alone_pixel_counts(world, sensor.render_depth)
             for condition in self.conditions:
                 lighting.apply(world.model, spec.lighting_of(condition))
                 frame = sensor.capture(rng_noise)

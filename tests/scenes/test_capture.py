@@ -74,3 +74,29 @@ def test_capture_rejects_bad_distances():
     with pytest.raises(InputError, match="distances"):
         capture_object("ball", rig_config=RigConfig(), rng=np.random.default_rng(0),
                        distances=(0.1,))
+
+
+def test_alone_counts_match_a_segmentation_render_with_the_rest_hidden(synth):
+    """Depth-based counts (the rig's renderer) equal a separate segmentation render of
+    each target with every other geom hidden, and are >= its pixels in the full scene."""
+    from scenes.synthesis import synthesise_spec
+    from sim.capture import alone_pixel_counts, instance_segmentation, segmentation_renderer
+    from sim.rig import SensorRig
+    from sim.world import build_world
+
+    spec, _ = synthesise_spec(0, 1, **synth["kwargs"])
+    world = build_world(spec.world_desc(synth["objects"], synth["room"]), rig=synth["rig"],
+                        T_world_rig=spec.view.T_world_rig)
+    with SensorRig(world, synth["rig"]) as sensor:
+        alone = alone_pixel_counts(world, sensor.render_depth)
+    r = segmentation_renderer(world)
+    try:
+        full = instance_segmentation(world, r)
+        visual = world.model.geom_group == 0
+        for inst, n in alone.items():
+            seg = instance_segmentation(world, r, visible_geoms=visual & (world.geom_instance == inst))
+            assert n == int((seg == inst).sum()) > 0
+            assert n >= int((full == inst).sum())
+    finally:
+        r.close()
+    assert np.all(world.model.geom_group[world.model.geom_group != 3] == 0)  # restored
