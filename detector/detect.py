@@ -5,19 +5,28 @@
 1. particles uniformly over the image (PAPER.md "Detection");
 2. ``n_iterations`` rounds of weighting (eq. 3 with the eq. 5 weights of the round),
    resampling, diffusion (annealed from ``diffusion_px`` to ``diffusion_final_px``), and
-   re-drawing ``uniform_fraction`` of the particles uniformly so that other instances and
-   objects keep being explored;
+   re-drawing ``uniform_fraction`` of the particles uniformly. Resampling is a mixture
+   (our choice): a ``local_fraction`` of the slots is resampled inside the particle's own
+   ``mode_cell_px`` image cell, the rest over the whole image, so that a second instance
+   keeps particles instead of losing them all to the best one;
 3. the eq. 6 probability map over the particles of the rounds from ``map_first_iteration``
    on: particle n adds ``(P_n - P_min) / (P_max - P_min)`` over its support, the central
    ``map_support`` fraction of its window. The 1 / P_max factor of eq. 6 is one constant
    over the map; we divide by the map's peak instead, so the map lies in [0, 1] and the
-   threshold is a fraction of the peak whatever the number of particles;
+   threshold is a fraction of the peak. With ``map_density_prior`` the sum is divided by the
+   (shrunk) number of supports covering each pixel, so the map reads likelihood, not
+   particle count (a weaker instance with few particles still forms a region);
 4. candidates: connected components of the map above ``map_threshold``
-   (``cv2.connectedComponentsWithStats``). Each candidate is re-scored at its best particle
-   and at the likelihood-weighted mean of its particles; the better position wins and its
-   box is the depth-sized window of the model there (not the blob's extent);
-5. candidates scoring below ``min_score`` are dropped, overlaps merged by non-maximum
-   suppression, at most ``max_detections`` kept.
+   (``cv2.connectedComponentsWithStats``); the 2 x ``max_detections`` regions with the
+   highest peaks are re-scored at 12 positions (best particle, weighted mean, map peak, a
+   3 x 3 grid around the best); the position where the whole window fits best wins and the
+   box is the depth-sized model window there (not the blob's extent);
+5. the score is ``detection_score`` (eq. 3 with the weights normalised to sum 1);
+   candidates below ``min_score`` are dropped, overlaps merged by non-maximum suppression,
+   at most ``max_detections`` kept.
+
+``detect_many`` runs several models in lock-step; with ``scene_weights`` eq. 5 takes its
+minimum over all their particles.
 """
 
 from __future__ import annotations
