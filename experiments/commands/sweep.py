@@ -93,6 +93,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         doc = sweep.run_sweep(cfg, str(out), db, observer=observer,
                               progress=not args.no_progress)
+        if observer is not None:
+            observer.send_blueprint(objects=[cfg.object])
     finally:
         close_recording(rec)
     atomic_write_text(out / "sweep.md", "# Lighting sweep\n\n" + report.sweep_markdown(doc))
