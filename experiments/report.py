@@ -90,6 +90,7 @@ def table1_markdown(doc: Mapping) -> str:
         f" x {len(doc['objects'])} objects x {len(methods)} methods, seed {doc['seed']}. "
         f"Match rule: {doc['match_rule']}. The paper's figures (Attamimi et al. 2018, "
         "Table 1) are beside ours.\n",
+        _partial_note(doc),
         cells_table(doc["conditions"], methods, doc.get("paper", PAPER_TABLE1)),
         "\n## Looser rule: centre of the detection inside the true box\n",
         cells_table(doc["centre_rule"]["conditions"], methods),
@@ -101,6 +102,14 @@ def table1_markdown(doc: Mapping) -> str:
     if doc.get("per_object") and "proposed" in methods:
         parts += ["\n## F-measure per object (IoU rule)\n", per_object_table(doc)]
     return "\n".join(parts)
+
+
+def _partial_note(doc: Mapping) -> str:
+    p = doc.get("partial")
+    if not p:
+        return ""
+    return (f"**Partial run:** {p['scenes_scored']} of the set's {p['scenes_in_set']} scenes "
+            "have every query done and are scored here.\n")
 
 
 def ablation_table(doc: Mapping, abl: Mapping) -> str:

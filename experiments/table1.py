@@ -320,6 +320,9 @@ class Table1Run:
     """Ray cluster address (``--executor ray`` only)."""
     progress: bool = True
     """Show a progress bar on stderr."""
+    score_only: bool = False
+    """Run nothing: score the scenes whose every query is already in detections.jsonl
+    (``table1.json`` then says ``partial``)."""
 
 
 def run_table1(
@@ -354,6 +357,9 @@ def run_table1(
     done = {record_key(r) for r in records
             if r["seed"] == item_seed(run.seed, *record_key(r))}
     tasks = plan(scenes, methods, objects, run.seed, str(Path(run.db_path).resolve()), done)
+    if run.score_only:
+        return score_partial(out, run, scenes, methods, objects, digest,
+                             {t.scene for t in tasks})
     executor = make_executor(run.executor, workers=run.workers, address=run.address)
     bar = tqdm(total=len(scenes), initial=len(scenes) - len(tasks), unit="scene",
                desc="table1", disable=not run.progress, dynamic_ncols=True)
@@ -370,6 +376,22 @@ def run_table1(
     scored = score_records(records, scenes, methods, objects)
     doc = table1_json(scored, scenes=scenes, methods=methods, ablations=list(run.ablations),
                       objects=objects, seed=run.seed, database_sha256=digest)
+    write_outputs(out, doc, scored)
+    return doc
+
+
+def score_partial(out: Path, run: Table1Run, scenes: Sequence[SceneRef], methods, objects,
+                  digest: str, unfinished: set[SceneRef]) -> dict:
+    """Score only the scenes with every query done; the document says how many."""
+    done = [s for s in scenes if s not in unfinished]
+    if not done:
+        raise InputError(f"{out / 'detections.jsonl'}: no scene has all its queries yet; "
+                         "nothing to score")
+    records, _ = read_records(out / "detections.jsonl", RECORD_FIELDS)
+    scored = score_records(records, done, methods, objects)
+    doc = table1_json(scored, scenes=done, methods=methods, ablations=list(run.ablations),
+                      objects=objects, seed=run.seed, database_sha256=digest)
+    doc["partial"] = {"scenes_scored": len(done), "scenes_in_set": len(scenes)}
     write_outputs(out, doc, scored)
     return doc
 

@@ -34,6 +34,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              f"({', '.join(ABLATIONS)})")
     parser.add_argument("--objects", type=_names, default=None, metavar="O,O",
                         help="objects queried, comma-separated (default: every database object)")
+    parser.add_argument("--score-only", action="store_true",
+                        help="run nothing: score the scenes already complete in OUT "
+                             "(table1.json marked partial)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -114,7 +117,7 @@ def _run(args: argparse.Namespace, methods, ablations, rec) -> int:
         scenes_dir=args.scenes, out_dir=str(out), db_path=str(db), methods=methods,
         ablations=tuple(ablations), objects=args.objects, seed=args.seed,
         workers=args.workers, executor=args.executor, address=args.address,
-        progress=not args.no_progress))
+        progress=not args.no_progress, score_only=args.score_only))
     if rec is not None:
         record_examples(rec, args.scenes, db, args.seed)
     for c, per in doc["conditions"].items():

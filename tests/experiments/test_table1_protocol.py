@@ -224,3 +224,16 @@ def test_incomplete_scene_directories_are_left_out(tmp_path):
     assert [(r.condition, r.scene) for r in refs] == [
         ("normal", "000"), ("normal", "001"), ("different_colour", "000"),
         ("different_colour", "001"), ("dark", "000")]
+
+
+def test_score_only_scores_the_finished_scenes(tmp_path):
+    make_scene_set(tmp_path / "scenes")
+    runner, _ = dying_runner(4)
+    with pytest.raises(TaskError):
+        _run(tmp_path, "p", runner=runner)
+    doc = _run(tmp_path, "p", runner=dying_runner(0)[0], score_only=True)
+    assert doc["partial"] == {"scenes_scored": 4, "scenes_in_set": 9}
+    assert doc["scenes"] == 4
+    # interleaved order: the first four scenes cover every condition
+    assert set(doc["scenes_per_condition"]) == set(CONDS)
+    assert "Partial run" in (tmp_path / "p" / "table1.md").read_text()
