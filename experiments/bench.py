@@ -190,13 +190,13 @@ def bench_detect(frame, model, repeats: int, seed: int, *, particles=None) -> di
 
 def bench_track(frames, model, seed: int) -> dict:
     """Mean time per frame of a tracking step of ours and of two OpenCV peers, ms."""
-    from experiments import peers, sweep
+    from experiments import peers
 
     first = frames[0]
     out = {}
-    trackers = {"proposed": sweep.ParticleFilterTracker(
+    trackers = {"proposed": peers.ParticleFilterTracker(
         "proposed", model, rng=np.random.default_rng(seed)),
-        "colour_only": sweep.ParticleFilterTracker(
+        "colour_only": peers.ParticleFilterTracker(
         "colour_only", model, rng=np.random.default_rng(seed)),
         "mil": peers.available_peers(("mil",))[0]["mil"](), "camshift": peers.CamShiftPeer()}
     for name, tr in trackers.items():

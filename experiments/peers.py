@@ -9,8 +9,8 @@ it reports the target lost). ``frame`` is a ``sim.frame.Frame`` (its ``colour`` 
 - ``mil``: ``cv2.TrackerMIL`` (main wheel).
 - ``csrt``, ``kcf``: only in the contrib build of OpenCV; skipped with a notice otherwise.
 
-The colour-only particle filter, also a peer in the sweeps, is the project's own tracker
-with the ``colour_only`` preset and is wrapped in ``experiments/sweep.py``.
+``ParticleFilterTracker`` puts the project's own tracker (``proposed``, and the colour-only
+particle filter that is also a peer in the sweeps) behind the same interface.
 """
 
 from __future__ import annotations
@@ -119,7 +119,11 @@ class CamShiftPeer:
 
 
 class OpenCVTrackerPeer:
-    """A ``cv2.Tracker`` (MIL, CSRT, KCF) behind the peer interface."""
+    """A ``cv2.Tracker`` (MIL, CSRT, KCF) behind the peer interface.
+
+    MIL draws its samples from a process-wide generator inside OpenCV that ``cv2.setRNGSeed``
+    does not reach (measured): one sweep per process repeats exactly, but a second MIL run
+    in the same process differs from the first."""
 
     def __init__(self, name: str, create: Callable[[], object]):
         self.name = name
@@ -181,3 +185,34 @@ def available_peers(
         else:
             raise UnknownNameError("peer tracker", name, PEER_NAMES)
     return factories, notices
+
+
+class ParticleFilterTracker:
+    """The project's tracker with a preset (``proposed`` or ``colour_only``), peer-shaped.
+
+    ``last`` holds the latest ``detector.track.StepResult`` (weights, score, lost); it is
+    also stepped on the frame it starts on (``steps_on_first_frame``), so its weights exist
+    there."""
+
+    steps_on_first_frame = True
+
+    def __init__(self, name: str, model, *, rng: np.random.Generator, observer=None):
+        self.name = name
+        self.model = model
+        self.rng = rng
+        self.observer = observer
+        self._tracker = None
+        self.last = None
+
+    def init(self, frame, box_xywh) -> None:
+        from detector.config import preset
+        from detector.track import Tracker
+
+        w, h = frame.size
+        self._tracker = Tracker(self.model, box_xywh, config=preset(self.name), rng=self.rng,
+                                width=w, height=h, observer=self.observer)
+
+    def update(self, frame):
+        self.last = self._tracker.step(frame)
+        return None if self.last.box_xywh is None else tuple(float(v) for v in
+                                                             self.last.box_xywh)

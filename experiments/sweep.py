@@ -187,34 +187,9 @@ def stream_seed(seed: int, *names: str) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence(words))
 
 
-class ParticleFilterTracker:
-    """The project's tracker with a preset (``proposed`` or ``colour_only``), peer-shaped."""
-
-    def __init__(self, name: str, model, *, rng: np.random.Generator, observer=None):
-        self.name = name
-        self.model = model
-        self.rng = rng
-        self.observer = observer
-        self._tracker = None
-        self.last = None
-
-    def init(self, frame, box_xywh) -> None:
-        from detector.config import preset
-        from detector.track import Tracker
-
-        w, h = frame.size
-        self._tracker = Tracker(self.model, box_xywh, config=preset(self.name), rng=self.rng,
-                                width=w, height=h, observer=self.observer)
-
-    def update(self, frame):
-        self.last = self._tracker.step(frame)
-        return None if self.last.box_xywh is None else tuple(float(v) for v in
-                                                             self.last.box_xywh)
-
-
 def make_trackers(names: Sequence[str], model, *, seed: int, observer=None):
     """Name -> tracker (peer interface) for every available one, and the skip notices."""
-    from experiments.peers import available_peers
+    from experiments.peers import ParticleFilterTracker, available_peers
 
     peer_names = tuple(n for n in names if n not in PF_TRACKERS)
     factories, notices = available_peers(peer_names)
@@ -251,7 +226,7 @@ def track_frames(frames, trackers: dict, *, observer=None, progress=None) -> dic
                 tr.init(sf.frame, sf.gt_box)
                 boxes[n] = sf.gt_box
         for n, tr in trackers.items():
-            if sf.t > 0 or isinstance(tr, ParticleFilterTracker):
+            if sf.t > 0 or getattr(tr, "steps_on_first_frame", False):
                 boxes[n] = tr.update(sf.frame)
         gt = sf.gt_box
         iou = {n: (metrics.iou(b, gt) if gt is not None else float("nan"))

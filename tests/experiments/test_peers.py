@@ -35,12 +35,36 @@ def test_mil_and_camshift_are_always_there():
         assert (name in FACTORIES) != any(name in n for n in NOTICES)
 
 
+_REPEAT = """
+import sys
+sys.path.insert(0, {here!r})
+from test_peers import FACTORIES, _sequence
+frames, boxes = _sequence()
+tr = FACTORIES[{name!r}]()
+tr.init(frames[0], boxes[0])
+print([tr.update(f) for f in frames[1:]])
+"""
+
+
+def _fresh_runs(name, n):
+    """Box lists of ``n`` runs, each in a fresh process (MIL's sampling state is
+    process-wide, so only a fresh process repeats exactly)."""
+    import ast
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    code = _REPEAT.format(here=str(Path(__file__).parent), name=name)
+    return [ast.literal_eval(subprocess.run([sys.executable, "-c", code], capture_output=True,
+                                            text=True, check=True).stdout) for _ in range(n)]
+
+
 @pytest.mark.parametrize("name", sorted(FACTORIES))
-def test_peer_tracks_a_moving_patch(name):
-    frames, boxes = _sequence()
-    tr = FACTORIES[name]()
-    tr.init(frames[0], boxes[0])
-    ious = [metrics.iou(tr.update(f), b) for f, b in zip(frames[1:], boxes[1:], strict=True)]
+def test_peer_tracks_a_moving_patch_and_repeats(name):
+    a, b = _fresh_runs(name, 2)
+    assert a == b
+    _, boxes = _sequence()
+    ious = [metrics.iou(box, gt) for box, gt in zip(a, boxes[1:], strict=True)]
     assert metrics.success_rate(ious) >= 0.8, ious
 
 
