@@ -22,7 +22,8 @@ def tiny(tmp_path_factory):
     root = tmp_path_factory.mktemp("tiny")
     assert main(["scenes", "--count", "1", "--out", str(root / "scenes"), "--objects", OBJECTS,
                  "--seed", "3", "--no-progress"]) == 0
-    assert main(["learn", "--out", str(root / "db.npz"), "--seed", "0"]) == 0
+    assert main(["learn", "--out", str(root / "db.npz"), "--seed", "0", "--objects", OBJECTS,
+                 "--no-progress"]) == 0
     return root
 
 
