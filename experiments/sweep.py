@@ -2,8 +2,9 @@
 
 The sequence: the living room, the target object on the coffee table, the rig about a metre
 away. Motion ``carry``: the object is carried to and fro along the table (one sinusoidal
-cycle over the sweep, at most ~1 cm per frame, turning slowly about its vertical axis);
-``pan``: the object stands still and the rig pans across it. The lighting ramps linearly
+cycle over the sweep, at most ~1 cm per frame, turning to and fro by 20 degrees about its
+vertical axis, its front towards the rig); ``pan``: the object stands still (turning by
+11 degrees) and the rig pans across it. The lighting ramps linearly
 from ``normal`` to ``dark`` (or ``different_colour``) over the frames (``sim.lighting.ramp``).
 Ground truth is the tight box of the target's pixels in the segmentation.
 
@@ -31,6 +32,8 @@ DEFAULT_TRACKERS = ("proposed", "colour_only", "camshift", "mil", "csrt", "kcf")
 #: the sweep's stage: the coffee table seen from about a metre east of it
 TABLE_CENTRE = (-0.75, 0.0)
 RIG_EYE = (0.25, 0.0, 1.05)
+#: yaw that turns the catalogue objects' body y axis (the front of the boxes) to the rig
+BASE_YAW = np.pi / 2
 INSTANCE = 1
 
 
@@ -78,10 +81,10 @@ def object_path(n: int, motion: str) -> tuple[np.ndarray, np.ndarray]:
     t = np.arange(n) / max(n - 1, 1)
     if motion == "pan":
         xy = np.tile(np.asarray(TABLE_CENTRE, float), (n, 1))
-        return xy, 0.4 * t
+        return xy, BASE_YAW + 0.2 * np.sin(2 * np.pi * t)
     amp = min(0.28, 0.009 * max(n - 1, 1) / (2 * np.pi))  # <= 9 mm per frame
     xy = np.c_[np.full(n, TABLE_CENTRE[0]), TABLE_CENTRE[1] + amp * np.sin(2 * np.pi * t)]
-    return xy, 1.2 * t
+    return xy, BASE_YAW + 0.35 * np.sin(2 * np.pi * t)
 
 
 def rig_path(n: int, motion: str) -> np.ndarray:
@@ -132,7 +135,8 @@ def build_stage(obj: str, *, quality: str):
     table = next(s for s in supports_of(room) if s.name == "coffee_table")
     asset = get_object(obj)
     z = table.z - float(asset.rest_height_m) + 0.002
-    frag = asset.world_fragment(INSTANCE, (TABLE_CENTRE[0], TABLE_CENTRE[1], z), yaw_quat(0.0))
+    frag = asset.world_fragment(INSTANCE, (TABLE_CENTRE[0], TABLE_CENTRE[1], z),
+                                yaw_quat(BASE_YAW))
     desc = room.merged(frag, name=f"sweep_{obj}")
     world = build_world(desc, rig=RigConfig(), T_world_rig=rig_path(1, "carry")[0],
                         quality=quality)
