@@ -5,13 +5,21 @@
   with ``[32, 10]`` flattened).
 - Texture: circular census transform (CCT), P = 8 bilinear neighbours at radius R, ternary
   threshold T, ``N_CCT`` = 834 rotation-invariant classes ordered by their smallest rotation's
-  code.
+  code. The paper fixes T in intensity units; we make it T = T_abs + r * (local mean grey)
+  with T_abs = 0 and r = 0.015 by default (``DEFAULT_CCT_RELATIVE``): a fixed T turns
+  dimmed or shadowed texture into "flat" codes, while d and a relative T scale together
+  (texture AUC of ``benchmarks/feature_auc.py`` on the tuning scenes, normal / different
+  colour / dark: 0.77 / 0.71 / 0.53 with T = 3, 0.88 / 0.83 / 0.78 relative).
 - Depth: histogram of depth (HOD), the learning-phase range ``hod`` and the detection-time
   window version ``hod_window`` (depths from the window's near end to that plus the
   object's learned extent), with an optional trailing "beyond the range" bin. The near end
   is a low quantile (2 %) of the window's valid depths rather than the paper's minimum:
   rendered TOF frames put a few isolated samples well in front of the object, and the
   minimum follows them (measured: one view's histogram fell 99.8 % into the beyond bin).
+  The detector itself now anchors the range on the window's centre instead
+  (``windows.DEFAULT_DEPTH_ANCHOR``): in scenes the table top in front of an object is the
+  nearest thing in its window, so any floor rule slid the object's depths out of range.
+  8 bins (``DEFAULT_N_DEPTH_BINS``) rather than 16: a window has ~400 samples.
 
 Conventions for degenerate input (never NaN): a histogram over zero pixels (empty mask,
 all-NaN depth) is the all-zero vector. Its Bhattacharyya distance to any histogram is 1, the
@@ -47,11 +55,26 @@ CCT_P = 8
 """Number of CCT neighbours."""
 DEFAULT_CCT_RADIUS = 2.0
 """Default CCT radius, pixels."""
-DEFAULT_CCT_THRESHOLD = 3.0
-"""Default CCT ternary threshold, 8-bit intensity units (on the rendered learning views,
-own-object nearest by texture alone: 87 % of views at T = 3, 81 % at 4, 72 % at 6)."""
-DEFAULT_N_DEPTH_BINS = 16
-"""Default number of HOD bins inside the range (the beyond bin comes on top)."""
+DEFAULT_CCT_THRESHOLD = 0.0
+"""Default absolute part of the CCT ternary threshold, 8-bit intensity units (0: the
+threshold is relative to the local intensity alone, ``DEFAULT_CCT_RELATIVE``). Before, an
+absolute T = 3 (own-object nearest by texture alone on the learning views: 87 % at T = 3,
+81 % at 4, 72 % at 6) but on rendered scenes it lost texture as light dimmed: AUC of the
+texture distance (``benchmarks/feature_auc.py``, tuning set) 0.77 normal / 0.53 dark at
+T = 3, 0.81 / 0.56 at T = 2."""
+DEFAULT_CCT_RELATIVE = 0.015
+"""Default CCT threshold part relative to local intensity: a fraction of the mean grey of
+the (2 ceil(R) + 1)^2 box around the pixel (0 = the absolute threshold alone, the paper's
+fixed T). Read at call time when ``relative=None``. A brightness-relative threshold keeps
+the same codes when the light dims or a shadow falls (d and T scale together). Texture AUC
+on the tuning scenes (normal / different colour / dark), T = 0 and relative 0.01: 0.87 /
+0.83 / 0.76; 0.015: 0.88 / 0.83 / 0.78; 0.02: 0.86 / 0.81 / 0.77; 0.03: 0.82 / 0.77 / 0.76
+(absolute T = 3: 0.77 / 0.71 / 0.53)."""
+DEFAULT_N_DEPTH_BINS = 8
+"""Default number of HOD bins inside the range (the beyond bin comes on top). Depth AUC on
+the tuning scenes (normal / different colour / dark, centre-anchored window references):
+16 bins 0.77 / 0.79 / 0.76, 8 bins 0.80 / 0.81 / 0.78, 6 bins 0.80 / 0.80 / 0.79, 4 bins
+0.77 / 0.78 / 0.77 (the window's ~400 samples fill fewer bins more reliably)."""
 DEFAULT_DEPTH_FLOOR_QUANTILE = 0.02
 """Default quantile of a window's valid depths taken as its near end (0 = the minimum)."""
 _WEIGHT_QUANTUM = 256
@@ -196,15 +219,24 @@ def cct_raw_codes(
     *,
     radius: float = DEFAULT_CCT_RADIUS,
     threshold: float = DEFAULT_CCT_THRESHOLD,
+    relative: float | None = None,
 ) -> np.ndarray:
     """(H, W) grey -> (H, W) int16 raw ternary codes sum_p digit_p 3^p in [0, 6561).
 
     digit 0 if |d| <= T, 1 if d < -T, 2 if d > T, d = I(p) - I(c); borders replicated.
+    T = threshold + relative * (mean grey of the (2 ceil(R) + 1)^2 box around the pixel)
+    (``relative`` None: DEFAULT_CCT_RELATIVE), so a relative part follows dimming.
     """
     gray = _check_gray(gray)
     _check_cct_params(radius, threshold)
+    rel = float(DEFAULT_CCT_RELATIVE if relative is None else relative)
+    if not (np.isfinite(rel) and 0.0 <= rel <= 1.0):
+        raise InputError(f"CCT relative threshold must be in [0, 1], got {rel}")
     img = gray.astype(np.float32, copy=False)
     t = np.float32(threshold)
+    if rel > 0:
+        k = 2 * math.ceil(radius) + 1
+        t = t + np.float32(rel) * cv2.blur(img, (k, k), borderType=cv2.BORDER_REPLICATE)
     code = np.zeros(img.shape, np.int16)
     for p, k in enumerate(cct_kernels(radius)):
         d = cv2.filter2D(img, cv2.CV_32F, k, borderType=cv2.BORDER_REPLICATE)
@@ -220,13 +252,14 @@ def cct_codes(
     radius: float = DEFAULT_CCT_RADIUS,
     threshold: float = DEFAULT_CCT_THRESHOLD,
     class_table: np.ndarray | None = None,
+    relative: float | None = None,
 ) -> np.ndarray:
     """(H, W) grey -> (H, W) int16 CCT class in [0, 834) per pixel.
 
     ``class_table`` (from ``cct_class_table()``) may be passed to skip rebuilding it.
     """
     table = cct_class_table() if class_table is None else class_table
-    return table[cct_raw_codes(gray, radius=radius, threshold=threshold)]
+    return table[cct_raw_codes(gray, radius=radius, threshold=threshold, relative=relative)]
 
 
 def cct_histogram(
@@ -235,12 +268,13 @@ def cct_histogram(
     *,
     radius: float = DEFAULT_CCT_RADIUS,
     threshold: float = DEFAULT_CCT_THRESHOLD,
+    relative: float | None = None,
 ) -> np.ndarray:
     """(834,) float64 L1-normalised CCT class histogram of the (masked) pixels; zeros if none.
 
     The codes are computed on the whole image, so masked pixels see their true neighbours.
     """
-    cls = cct_codes(gray, radius=radius, threshold=threshold)
+    cls = cct_codes(gray, radius=radius, threshold=threshold, relative=relative)
     m = _check_mask(mask, cls.shape)
     sel = cls.ravel() if m is None else cls[m]
     return _normalise(np.bincount(sel, minlength=N_CCT))

@@ -22,11 +22,17 @@ How a model is built from learning images (colour, depth, mask, K, capture dista
   The CCT is computed on the (resized) image around the window, as detection computes it
   on the frame. ``scales_px`` is the geometric mean of the window's width and height.
 - Parts: part 0 is the whole window, then a gx x gy grid in row-major order.
-- Colour and texture histograms of a part count the object's pixels (mask) in it; depth
-  histograms (``features.hod_window`` conventions, trailing beyond bin) bin the object's
-  depths from their floor (a low quantile, ``depth_floor_quantile``) over
-  ``depth_extent_m`` and count every other pixel of the part (background) in the beyond
-  bin, as a window on the object in front of a background reads at detection time.
+- Colour and texture histograms of a part count the object's pixels (mask) in it. Depth
+  histograms (``depth_reference`` "window", the default) are made exactly as
+  ``windows.window_histograms`` makes a detection window's: every valid depth of the part,
+  the range anchored as ``depth_anchor`` says (default "centre": half the extent either
+  side of the central third's median depth), the rest in the trailing beyond bin. The
+  former rule ("object", "floor": the object's depths from their floor, every background
+  pixel in the beyond bin, valid or not) read differently from scene windows, whose floor
+  is the table in front of the object: depth AUC on rendered scenes 0.59 (below chance
+  against some negatives) against 0.80 now (``benchmarks/feature_auc.py``).
+- The CCT threshold has a part relative to local intensity (``cct_relative``); the
+  references and ``windows.precompute`` use the same one.
 """
 
 from __future__ import annotations
@@ -44,6 +50,7 @@ import numpy as np
 from detector.errors import FileFormatError, InputError
 from detector.features import (
     DEFAULT_CCT_RADIUS,
+    DEFAULT_CCT_RELATIVE,
     DEFAULT_CCT_THRESHOLD,
     DEFAULT_DEPTH_FLOOR_QUANTILE,
     DEFAULT_N_DEPTH_BINS,
@@ -54,15 +61,18 @@ from detector.features import (
     cct_class_table,
 )
 from detector.windows import (
+    DEPTH_ANCHORS,
+    DEPTH_REFERENCE_MODES,
     FOREGROUND_MODES,
     foreground_mode,
     part_boxes_unit,
     reference_histograms,
 )
 
-FORMAT_VERSION = 2
+FORMAT_VERSION = 3
 """Version of the database file layout written by ``save_database`` (2: with the depth floor
-quantile and the foreground fields)."""
+quantile and the foreground fields; 3: with ``depth_region`` and ``depth_reference``).
+Version 2 files still load, their depth references read as made ("object", 1.0)."""
 
 
 @dataclass(frozen=True)
@@ -132,6 +142,19 @@ class ObjectModel:
     references of object pixels from a segmentation mask (not a box)."""
     foreground_mode: str = "floor"
     """The foreground mode meant when ``query_foreground`` (``windows.FOREGROUND_MODES``)."""
+    depth_region: float = 1.0
+    """Central fraction of a window's side whose depths make its depth histogram (pass it
+    to ``window_histograms``; the references were made with it), fraction."""
+    depth_reference: str = "window"
+    """How the depth references were made (``windows.DEPTH_REFERENCE_MODES``): "object"
+    the object's depths plus background in the beyond bin, "window" every valid depth of
+    the reference window exactly as detection reads a window."""
+    cct_relative: float = DEFAULT_CCT_RELATIVE
+    """CCT threshold part relative to local grey (``features.cct_raw_codes``; pass it to
+    ``precompute`` as ``cct_relative``), fraction."""
+    depth_anchor: str = "centre"
+    """Where the depth range of a window (and of the references) starts
+    (``windows.DEPTH_ANCHORS``; pass it to ``window_histograms``)."""
 
     def __post_init__(self) -> None:
         v, s, p = self.colour.shape[:3] if self.colour.ndim == 4 else (0, 0, 0)
@@ -150,6 +173,13 @@ class ObjectModel:
         if self.foreground_mode not in FOREGROUND_MODES[1:]:
             raise InputError(f"ObjectModel {self.name!r}: foreground_mode must be one of "
                              f"{', '.join(FOREGROUND_MODES[1:])}, got {self.foreground_mode!r}")
+        if (self.depth_reference not in DEPTH_REFERENCE_MODES or not 0 < self.depth_region <= 1
+                or self.depth_anchor not in DEPTH_ANCHORS):
+            raise InputError(f"ObjectModel {self.name!r}: depth_reference must be one of "
+                             f"{', '.join(DEPTH_REFERENCE_MODES)}, depth_region in (0, 1], "
+                             f"depth_anchor one of {', '.join(DEPTH_ANCHORS)}, got "
+                             f"{self.depth_reference!r}, {self.depth_region}, "
+                             f"{self.depth_anchor!r}")
         if p != 1 + self.parts_grid[0] * self.parts_grid[1]:
             raise InputError(f"ObjectModel {self.name!r}: {p} parts for grid {self.parts_grid}")
         if not (self.depth_extent_m > 0 and self.cct_radius > 0 and self.cct_threshold >= 0):
@@ -259,6 +289,10 @@ def build_object_model(
     depth_floor_quantile: float = DEFAULT_DEPTH_FLOOR_QUANTILE,
     reference_pixels: str = "object",
     query_foreground: bool | str = False,
+    depth_reference: str = "window",
+    depth_region: float = 1.0,
+    depth_anchor: str = "centre",
+    cct_relative: float = DEFAULT_CCT_RELATIVE,
 ) -> ObjectModel:
     """Build one object's model from its learning images (see the module docstring).
 
@@ -325,7 +359,7 @@ def build_object_model(
             res = reference_histograms(
                 img.colour, img.depth_m, img.mask, np.r_[xy0, win_wh], parts_unit, extent,
                 int(n_depth_bins), cct_radius, cct_threshold, table, depth_floor_quantile,
-                reference_pixels,
+                reference_pixels, depth_reference, depth_region, depth_anchor, cct_relative,
             )
             for arr, r in zip(hists, res[:3], strict=True):
                 arr[v, s] = r
@@ -355,6 +389,10 @@ def build_object_model(
         depth_floor_quantile=float(depth_floor_quantile),
         query_foreground=fg_mode != "none",
         foreground_mode=fg_mode if fg_mode != "none" else "floor",
+        depth_region=float(depth_region),
+        depth_reference=str(depth_reference),
+        depth_anchor=str(depth_anchor),
+        cct_relative=float(cct_relative),
     )
 
 
@@ -371,8 +409,15 @@ _ARRAYS = {  # field -> (dtype kind, ndim) as stored
     "texture": ("f", 4), "depth": ("f", 4), "object_fraction": ("f", 3),
     "depth_extent_m": ("f", 0), "n_depth_bins": ("i", 0), "parts_grid": ("i", 1),
     "cct_radius": ("f", 0), "cct_threshold": ("f", 0), "depth_floor_quantile": ("f", 0),
-    "query_foreground": ("b", 0), "foreground_mode": ("U", 0),
+    "query_foreground": ("b", 0), "foreground_mode": ("U", 0), "depth_region": ("f", 0),
+    "depth_reference": ("U", 0), "depth_anchor": ("U", 0),
+    "cct_relative": ("f", 0),
 }
+
+
+_ADDED_IN_3 = {"depth_region": 1.0, "depth_reference": "object", "depth_anchor": "floor",
+               "cct_relative": 0.0}
+"""Fields that format 2 files lack, read as the values their references were made with."""
 
 
 def save_database(path: str | Path, models: Mapping[str, ObjectModel] | Iterable[ObjectModel]):
@@ -425,7 +470,7 @@ def load_database(path: str | Path) -> dict[str, ObjectModel]:
         if not hasattr(data, "files"):
             raise FileFormatError(path, "not an .npz archive of arrays")
         version = _read(data, path, "format_version")
-        if version.shape != () or int(version) != FORMAT_VERSION:
+        if version.shape != () or int(version) not in (2, FORMAT_VERSION):
             raise FileFormatError(path, f"format_version {version.tolist()} is not the "
                                   f"supported {FORMAT_VERSION} (run pfmf learn again)",
                                   field="format_version")
@@ -437,17 +482,23 @@ def load_database(path: str | Path) -> dict[str, ObjectModel]:
             kw = {}
             for field, (kind, ndim) in _ARRAYS.items():
                 key = f"{name}/{field}"
+                if field in _ADDED_IN_3 and key not in data.files and int(version) == 2:
+                    kw[field] = np.asarray(_ADDED_IN_3[field])
+                    continue
                 arr = _read(data, path, key)
                 if arr.dtype.kind != kind or arr.ndim != ndim:
                     what = {"f": "float", "i": "integer", "b": "bool", "U": "text"}[kind]
                     raise FileFormatError(path, f"expected a {ndim}-D {what} array, got "
                                           f"{arr.ndim}-D {arr.dtype}", field=key)
                 kw[field] = arr
-            for field in ("depth_extent_m", "cct_radius", "cct_threshold", "depth_floor_quantile"):
+            for field in ("depth_extent_m", "cct_radius", "cct_threshold", "depth_floor_quantile",
+                          "depth_region", "cct_relative"):
                 kw[field] = float(kw[field])
             kw["n_depth_bins"] = int(kw["n_depth_bins"])
             kw["query_foreground"] = bool(kw["query_foreground"])
             kw["foreground_mode"] = str(kw["foreground_mode"])
+            kw["depth_reference"] = str(kw["depth_reference"])
+            kw["depth_anchor"] = str(kw["depth_anchor"])
             kw["parts_grid"] = tuple(int(g) for g in kw["parts_grid"])
             try:
                 models[name] = ObjectModel(name=name, **kw)

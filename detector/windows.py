@@ -10,6 +10,22 @@ Distances to references are then one matrix product of square roots
 
 Windows are clipped to the image. A window with no pixel left, or no valid depth, gets an
 all-zero histogram (distance 1 to everything) and ``depth_valid`` False.
+
+Depth histogram of a window (paper: depths from the window's minimum over the object's
+learned extent). We anchor the range on the window's centre by default
+(``DEFAULT_DEPTH_ANCHOR`` "centre"): from half the extent in front of the lower median of
+the valid samples in the window's central third, to half the extent behind it (windows
+without a valid central depth fall back to the floor rule); every other valid depth goes
+to the beyond bin. Why: on a table the nearest surface in an object's window is the table
+top in front of it, so the floor slid the object out of its own range (depth AUC of
+``benchmarks/feature_auc.py`` on the tuning scenes, normal / different colour / dark: 0.59
+/ 0.61 / 0.61 floor-anchored with object-only references, 0.63 / 0.63 / 0.64 floor with
+window references, 0.77 / 0.79 / 0.76 centre, 0.80 / 0.81 / 0.79 centre with 8 bins). The
+references (``reference_histograms``, ``depth_pixels="window"``) are made by the same rule
+on the reference window: every valid depth of it, same anchor, same beyond bin, invalid
+depths not counted, so a correct window and its reference read alike. A central
+``depth_region`` (depths of the window's central part only) was measured and is off (1.0):
+0.6 gave 0.65 / 0.65 / 0.60, 0.4 worse.
 """
 
 from __future__ import annotations
@@ -43,6 +59,18 @@ from detector.features import (
 
 DEFAULT_MIN_SAMPLES = 400
 """The automatic grid samples ceil(sqrt(this))^2 pixels per window (fewer if smaller)."""
+DEFAULT_DEPTH_REGION = 1.0
+"""Side of the central region of a window whose depths make its depth histogram, as a
+fraction of the window's side (1 = the whole window). Read at call time when
+``window_histograms(depth_region=None)``."""
+DEFAULT_DEPTH_ANCHOR = "centre"
+"""Where a window's depth range starts (read at call time when ``depth_anchor=None``):
+"floor" at the low quantile of its valid depths, "centre" half the extent in front of the
+lower median depth of its central third (``_centre_depths``)."""
+DEPTH_ANCHORS = ("floor", "centre")
+"""The choices of ``depth_anchor``."""
+DEPTH_REFERENCE_MODES = ("object", "window")
+"""What a reference's depth histogram counts (``reference_histograms``)."""
 FOREGROUND_MODES = ("none", "floor", "centre")
 """How ``window_histograms`` keeps colour and texture samples (see there)."""
 DEFAULT_TEXTURE_SAMPLES = 400
@@ -96,6 +124,7 @@ def precompute(
     cct_radius: float = DEFAULT_CCT_RADIUS,
     cct_threshold: float = DEFAULT_CCT_THRESHOLD,
     class_table: np.ndarray | None = None,
+    cct_relative: float | None = None,
 ) -> FrameFeatures:
     """(H, W, 3) uint8 BGR and (H, W) float depth (metres, NaN invalid) -> FrameFeatures.
 
@@ -112,7 +141,8 @@ def precompute(
     table = cct_class_table() if class_table is None else class_table
     return FrameFeatures(
         hs_bins=hs_bin_index(colour),
-        cct=cct_codes(gray, radius=cct_radius, threshold=cct_threshold, class_table=table),
+        cct=cct_codes(gray, radius=cct_radius, threshold=cct_threshold, class_table=table,
+                      relative=cct_relative),
         depth_m=np.ascontiguousarray(depth_m, dtype=np.float32),
         shape=(int(colour.shape[0]), int(colour.shape[1])),
         cct_radius=float(cct_radius),
@@ -162,6 +192,25 @@ def grid_samples(
     return xs, ys, xs_ok, ys_ok
 
 
+def central_boxes(boxes_xywh: np.ndarray, fraction: float) -> np.ndarray:
+    """(N, 4) int64 central part of integer boxes: each side ``fraction`` of the box's side
+    (rounded, at least 1 pixel of a non-empty side), centred (the extra pixel of an odd
+    margin goes after). ``fraction`` 1 returns the boxes."""
+    b = np.asarray(boxes_xywh, np.int64)
+    if fraction >= 1.0:
+        return b
+    wh = b[:, 2:]
+    cwh = np.where(wh > 0, np.maximum(np.rint(wh * fraction).astype(np.int64), 1), 0)
+    return np.concatenate([b[:, :2] + (wh - cwh) // 2, cwh], axis=1)
+
+
+def _check_region(region: float) -> float:
+    region = float(region)
+    if not (np.isfinite(region) and 0.0 < region <= 1.0):
+        raise InputError(f"depth_region must be in (0, 1], got {region}")
+    return region
+
+
 def strided_samples(
     boxes_xywh: np.ndarray, stride: int, width: int
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -194,6 +243,8 @@ def window_histograms(
     floor_quantile: float = DEFAULT_DEPTH_FLOOR_QUANTILE,
     foreground: bool | str = False,
     texture_samples: int = DEFAULT_TEXTURE_SAMPLES,
+    depth_region: float | None = None,
+    depth_anchor: str | None = None,
 ) -> WindowHistograms:
     """Colour, texture and depth histograms of N windows (x, y, w, h) at once.
 
@@ -209,7 +260,10 @@ def window_histograms(
     ``FOREGROUND_MODES``): "none" (False) whole windows; "floor" (True) the samples whose
     depth is in the depth histogram's range; "centre" the samples within depth_extent_m of
     the window's centre depth (lower median of the valid depths in its central third);
-    samples without depth are always kept.
+    samples without depth are always kept. ``depth_region`` (None: DEFAULT_DEPTH_REGION)
+    takes the depth histogram (its samples, floor and ``depth_valid``) from the window's
+    central ``central_boxes`` region only, sampled the same way; the foreground's floor
+    stays the whole window's.
     """
     if not (np.isfinite(depth_extent_m) and depth_extent_m > 0):
         raise InputError(f"depth_extent_m must be positive and finite, got {depth_extent_m}")
@@ -236,14 +290,34 @@ def window_histograms(
         z = ff.depth_m.ravel()[flat]
         zmin = _segment_floor(z, win, counts, floor_quantile)
         strides = np.full(n, float(stride))
-    depth_valid = np.isfinite(zmin)
-    zlo = np.where(depth_valid, zmin, 0.0)
+    region = _check_region(DEFAULT_DEPTH_REGION if depth_region is None else depth_region)
+    if region < 1.0:  # the depth histogram from the central region's own samples
+        dboxes = central_boxes(boxes, region)
+        if stride is None:
+            dflat, dwin, _, dz = _grid(ff, dboxes, min_samples)
+            dmin = _grid_floor(dz, floor_quantile)
+        else:
+            dflat, dcounts = strided_samples(dboxes, int(stride), width)
+            dwin = np.repeat(np.arange(n, dtype=np.int64), dcounts)
+            dz = ff.depth_m.ravel()[dflat]
+            dmin = _segment_floor(dz, dwin, dcounts, floor_quantile)
+    else:
+        dboxes, dflat, dwin, dz, dmin = boxes, flat, win, z, zmin
+    anchor = DEFAULT_DEPTH_ANCHOR if depth_anchor is None else depth_anchor
+    if anchor not in DEPTH_ANCHORS:
+        raise InputError(f"depth_anchor must be one of {', '.join(DEPTH_ANCHORS)}, got {anchor!r}")
+    if anchor == "centre":  # windows without a valid depth in their central third: floor
+        c = _centre_depths(dz, dflat, dwin, dboxes, width, n).astype(np.float64)
+        dmin = np.where(np.isfinite(c), c - 0.5 * depth_extent_m, dmin)
+    depth_valid = np.isfinite(dmin)
+    zlo = np.where(np.isfinite(zmin), zmin, 0.0)
+    dlo = np.where(depth_valid, dmin, 0.0)
     # per-sample floor: broadcast on the grid's (N, G*G) rows, gathered for strided samples
-    zlo_s = zlo[:, None] if stride is None else zlo[np.minimum(win, max(n - 1, 0))]
-    b = hod_bin_index(z, zlo_s, depth_extent_m, n_depth_bins)
-    keep = np.isfinite(z) if beyond_bin else np.isfinite(z) & (b < n_depth_bins)
+    dlo_s = dlo[:, None] if stride is None else dlo[np.minimum(dwin, max(n - 1, 0))]
+    b = hod_bin_index(dz, dlo_s, depth_extent_m, n_depth_bins)
+    keep = np.isfinite(dz) if beyond_bin else np.isfinite(dz) & (b < n_depth_bins)
     depth = np.bincount(
-        np.where(keep, win * n_cols + b, n * n_cols).ravel(), minlength=(n + 1) * n_cols
+        np.where(keep, dwin * n_cols + b, n * n_cols).ravel(), minlength=(n + 1) * n_cols
     )
     mode = foreground_mode(foreground)
     totals = None if mode != "none" else counts
@@ -408,7 +482,8 @@ def reference_histograms(
     colour: np.ndarray, depth: np.ndarray, mask: np.ndarray, window: np.ndarray,
     parts_unit: np.ndarray, extent: float, n_bins: int, radius: float, threshold: float,
     table: np.ndarray, floor_quantile: float = DEFAULT_DEPTH_FLOOR_QUANTILE,
-    pixels: str = "object",
+    pixels: str = "object", depth_pixels: str = "window", depth_region: float = 1.0,
+    depth_anchor: str = "centre", cct_relative: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Learning-side histograms of one reference window and its parts.
 
@@ -421,17 +496,26 @@ def reference_histograms(
     With ``pixels="window"`` every pixel of the part counts instead, as at detection time
     (``window_histograms`` without ``foreground``). Returns (P, 320), (P, 834),
     (P, n_bins + 1) float64 normalised (zero rows when a part has no object pixel) and the
-    object fraction (P,) of each part.
+    object fraction (P,) of each part. ``depth_pixels="window"`` makes the depth histogram
+    exactly as ``window_histograms`` makes a detection window's: every valid depth of the
+    part's central ``depth_region`` (``central_boxes`` of the part clipped to the image),
+    floor from those depths, the ones outside the range in the beyond bin (invalid depths
+    not counted).
     """
     if pixels not in ("object", "window"):
         raise InputError(f"pixels must be 'object' or 'window', got {pixels!r}")
+    if depth_pixels not in DEPTH_REFERENCE_MODES:
+        raise InputError(f"depth_pixels must be one of {', '.join(DEPTH_REFERENCE_MODES)}, "
+                         f"got {depth_pixels!r}")
+    depth_region = _check_region(depth_region)
     H, W = mask.shape
     x, y, w, h = (int(v) for v in window)
     m = math.ceil(radius) + 1
     cx0, cy0 = max(x - m, 0), max(y - m, 0)
     cx1, cy1 = min(x + w + m, W), min(y + h + m, H)
     gray = cv2.cvtColor(np.ascontiguousarray(colour[cy0:cy1, cx0:cx1]), cv2.COLOR_BGR2GRAY)
-    cct = cct_codes(gray, radius=radius, threshold=threshold, class_table=table)
+    cct = cct_codes(gray, radius=radius, threshold=threshold, class_table=table,
+                    relative=cct_relative)
     hs = hs_bin_index(np.ascontiguousarray(colour[cy0:cy1, cx0:cx1]))
     p_count = len(parts_unit)
     out_c = np.zeros((p_count, N_HS))
@@ -449,6 +533,24 @@ def reference_histograms(
         mk = mask[sl] if pixels == "object" else np.ones(mask[sl].shape, bool)
         out_c[p] = np.bincount(hs[cl][mk], minlength=N_HS)
         out_t[p] = np.bincount(cct[cl][mk], minlength=N_CCT)
+        if depth_pixels == "window":
+            dx, dy, dw, dh = central_boxes(np.array([[ax0, ay0, ax1 - ax0, ay1 - ay0]]),
+                                           depth_region)[0]
+            z = depth[dy:dy + dh, dx:dx + dw].ravel()
+            z = z[np.isfinite(z)]
+            if depth_anchor == "centre":
+                # the central third (3 dx >= w, 3 dx < 2 w) of the region, as detection takes it
+                zc = depth[dy + -(-dh // 3): dy + -(-2 * dh // 3),
+                           dx + -(-dw // 3): dx + -(-2 * dw // 3)].ravel()
+                zc = np.sort(zc[np.isfinite(zc)])
+                if zc.size and z.size:
+                    lo = float(zc[(zc.size - 1) // 2]) - 0.5 * extent
+                    out_d[p] = hod_counts(z, lo, extent, n_bins, beyond_bin=True)
+                    continue
+            if z.size:
+                lo = depth_floor(z, floor_quantile)
+                out_d[p] = hod_counts(z, lo, extent, n_bins, beyond_bin=True)
+            continue
         z = depth[sl][mk]
         z = z[np.isfinite(z)]
         if z.size:

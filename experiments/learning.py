@@ -25,6 +25,7 @@ import numpy as np
 from detector.errors import InputError, UnknownNameError
 from detector.features import (
     DEFAULT_CCT_RADIUS,
+    DEFAULT_CCT_RELATIVE,
     DEFAULT_CCT_THRESHOLD,
     DEFAULT_N_DEPTH_BINS,
     bhattacharyya_matrix,
@@ -56,7 +57,9 @@ class LearningConfig:
     cct_radius: float = DEFAULT_CCT_RADIUS
     """CCT radius, pixels."""
     cct_threshold: float = DEFAULT_CCT_THRESHOLD
-    """CCT ternary threshold, 8-bit intensity units."""
+    """CCT ternary threshold (absolute part), 8-bit intensity units."""
+    cct_relative: float = DEFAULT_CCT_RELATIVE
+    """CCT ternary threshold part relative to the local mean grey, fraction."""
     rescale_factors: tuple[float, ...] = (1.0,)
     """Extra scales by shrinking every capture (1.0: the captures only), fractions."""
     query_distance_m: float = 0.7
@@ -91,7 +94,8 @@ def learning_images(captures: Sequence) -> list[LearningImage]:
 
 def query_views(name: str, images: Sequence[LearningImage], view_indices: Sequence[int], *,
                 cct_radius: float, cct_threshold: float, margin: float = 1.0,
-                class_table: np.ndarray | None = None) -> list[QueryView]:
+                class_table: np.ndarray | None = None,
+                cct_relative: float | None = None) -> list[QueryView]:
     """Crops (mask box grown by ``margin`` of its size on each side) and their features."""
     out = []
     for img, v in zip(images, view_indices, strict=True):
@@ -109,7 +113,7 @@ def query_views(name: str, images: Sequence[LearningImage], view_indices: Sequen
         ff = precompute(np.ascontiguousarray(img.colour[y0:y1, x0:x1]),
                         np.ascontiguousarray(img.depth_m[y0:y1, x0:x1]),
                         cct_radius=cct_radius, cct_threshold=cct_threshold,
-                        class_table=class_table)
+                        class_table=class_table, cct_relative=cct_relative)
         centre = np.array([(xs.min() + xs.max() + 1) / 2 - x0, (ys.min() + ys.max() + 1) / 2 - y0])
         out.append(QueryView(name, int(v), ff, centre, float(np.median(z)), img.K))
     return out
@@ -129,12 +133,13 @@ def learn_object(name: str, *, rig_config, rng: np.random.Generator,
                                n_depth_bins=config.n_depth_bins, cct_radius=config.cct_radius,
                                cct_threshold=config.cct_threshold,
                                rescale_factors=config.rescale_factors,
-                               query_foreground=config.query_foreground)
+                               query_foreground=config.query_foreground,
+                               cct_relative=config.cct_relative)
     main = min({c.distance_m for c in caps}, key=lambda d: abs(d - config.query_distance_m))
     keep = [i for i, c in enumerate(caps) if c.distance_m == main]
     queries = query_views(name, [images[i] for i in keep], [caps[i].view_index for i in keep],
                           cct_radius=config.cct_radius, cct_threshold=config.cct_threshold,
-                          class_table=class_table)
+                          class_table=class_table, cct_relative=config.cct_relative)
     return model, queries
 
 
@@ -215,6 +220,7 @@ def query_distances(query: QueryView, model: ObjectModel, *, leave_out: int | No
     hist = window_histograms(query.features, box, depth_extent_m=model.depth_extent_m,
                              n_depth_bins=model.n_depth_bins,
                              floor_quantile=model.depth_floor_quantile,
+                             depth_region=model.depth_region, depth_anchor=model.depth_anchor,
                              foreground=(model.foreground_mode if model.query_foreground else False)
                              if foreground is None else foreground)
     s = int(np.argmin(np.abs(np.log(np.sqrt(wh[0] * wh[1])) - np.log(model.scales_px))))

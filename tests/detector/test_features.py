@@ -83,14 +83,20 @@ def test_class_table_has_834_classes_covering_all_codes():
     np.testing.assert_array_equal(table, expected)
 
 
-def _brute_cct(gray: np.ndarray, radius: float, threshold: float, weights) -> np.ndarray:
-    """Per-pixel loop: bilinear neighbours (weights 'exact' or the quantised taps)."""
+def _brute_cct(gray: np.ndarray, radius: float, threshold: float, weights,
+               relative: float = 0.0) -> np.ndarray:
+    """Per-pixel loop: bilinear neighbours (weights 'exact' or the quantised taps); the
+    threshold plus ``relative`` times the mean of the (2 ceil(R) + 1)^2 box (replicated)."""
     g = gray.astype(np.float64)
     H, W = g.shape
     out = np.zeros((H, W), np.int64)
     offs = F.cct_offsets(radius)
+    half = int(np.ceil(radius))
     for y, x in itertools.product(range(H), range(W)):
         code = 0
+        rows = np.clip(np.arange(y - half, y + half + 1), 0, H - 1)
+        cols = np.clip(np.arange(x - half, x + half + 1), 0, W - 1)
+        t = threshold + relative * g[np.ix_(rows, cols)].mean()
         for p, (dx, dy) in enumerate(offs):
             if weights == "exact":
                 x0, y0 = np.floor(x + dx), np.floor(y + dy)
@@ -101,18 +107,23 @@ def _brute_cct(gray: np.ndarray, radius: float, threshold: float, weights) -> np
                 taps = [(x + ix, y + iy, w) for ix, iy, w in F._bilinear_taps(dx, dy)]
             d = sum(w * (g[int(np.clip(ty, 0, H - 1)), int(np.clip(tx, 0, W - 1))] - g[y, x])
                     for tx, ty, w in taps)
-            code += (1 if d < -threshold else 2 if d > threshold else 0) * 3**p
+            code += (1 if d < -t else 2 if d > t else 0) * 3**p
         out[y, x] = code
     return out
 
 
 @pytest.mark.parametrize("radius", RADII)
 @pytest.mark.parametrize("threshold", [0.0, 5.0])
-def test_cct_raw_codes_equal_a_per_pixel_loop(radius, threshold):
+@pytest.mark.parametrize("relative", [0.0, 0.02])
+def test_cct_raw_codes_equal_a_per_pixel_loop(radius, threshold, relative):
     gray = cv2.cvtColor(_image(3, (20, 24)), cv2.COLOR_BGR2GRAY)
-    got = F.cct_raw_codes(gray, radius=radius, threshold=threshold)
-    np.testing.assert_array_equal(got, _brute_cct(gray, radius, threshold, "quantised"))
-    exact = _brute_cct(gray, radius, threshold, "exact")
+    got = F.cct_raw_codes(gray, radius=radius, threshold=threshold, relative=relative)
+    brute = _brute_cct(gray, radius, threshold, "quantised", relative)
+    if relative == 0:
+        np.testing.assert_array_equal(got, brute)
+    else:  # float32 box mean against float64: a digit may flip where |d| is at T
+        assert (got == brute).mean() > 0.99
+    exact = _brute_cct(gray, radius, threshold, "exact", relative)
     # the 1/256 weight rounding moves a digit only where |d| is within ~1 grey level of T
     assert (got == exact).mean() > 0.9
 
@@ -139,9 +150,25 @@ def test_cct_histogram_invariant_under_added_constant(seed, offset):
     gray = cv2.cvtColor(_image(seed), cv2.COLOR_BGR2GRAY)
     gray = (gray.astype(np.int64) * 150 // 255 + 50).astype(np.uint8)  # room for the offset
     brighter = (gray.astype(np.int64) + offset).astype(np.uint8)
-    for r, t in [(1.0, 0.0), (2.0, 6.0), (3.0, 10.0)]:
-        np.testing.assert_array_equal(F.cct_histogram(brighter, radius=r, threshold=t),
-                                      F.cct_histogram(gray, radius=r, threshold=t))
+    for r, t in [(1.0, 0.0), (2.0, 6.0), (3.0, 10.0)]:  # the absolute threshold alone
+        np.testing.assert_array_equal(
+            F.cct_histogram(brighter, radius=r, threshold=t, relative=0.0),
+            F.cct_histogram(gray, radius=r, threshold=t, relative=0.0))
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_relative_cct_threshold_follows_dimming(seed):
+    # a threshold relative to the local mean alone: doubling every intensity doubles d and
+    # T exactly (float32 sums of 8-bit values), so the codes stay the same
+    gray = (cv2.cvtColor(_image(seed), cv2.COLOR_BGR2GRAY) // 2).astype(np.uint8)
+    bright = (gray.astype(np.int64) * 2).astype(np.uint8)
+    for r in (1.0, 2.0, 3.0):
+        np.testing.assert_array_equal(
+            F.cct_raw_codes(bright, radius=r, threshold=0.0, relative=0.02),
+            F.cct_raw_codes(gray, radius=r, threshold=0.0, relative=0.02))
+    # an absolute threshold does not survive it
+    assert not np.array_equal(F.cct_raw_codes(bright, radius=2.0, threshold=3.0, relative=0.0),
+                              F.cct_raw_codes(gray, radius=2.0, threshold=3.0, relative=0.0))
 
 
 def test_cct_flat_and_black_images_are_class_zero():

@@ -86,9 +86,12 @@ def test_learned_size_and_depth_extent_match_the_object(models, obj):
     assert px08 / px06 == pytest.approx(0.75, rel=0.06)
 
 
-def test_part_zero_equals_one_image_features_on_the_window(models):
+@pytest.mark.parametrize("depth_rule", [("window", "centre"), ("object", "floor")])
+def test_part_zero_equals_one_image_features_on_the_window(models, depth_rule):
     views = _views(3)
-    m = M.build_object_model("obj3", views, rescale_factors=(1.0,))
+    m = M.build_object_model("obj3", views, rescale_factors=(1.0,),
+                             depth_reference=depth_rule[0], depth_anchor=depth_rule[1])
+    assert (m.depth_reference, m.depth_anchor) == depth_rule
     img = views[0]
     size = np.rint(np.array([img.K[0, 0], img.K[1, 1]]) * m.size_m
                    / np.median(img.depth_m[img.mask & np.isfinite(img.depth_m)]))
@@ -101,8 +104,24 @@ def test_part_zero_equals_one_image_features_on_the_window(models):
     sel = win & img.mask
     np.testing.assert_allclose(m.colour[0, 0, 0], F.hs_histogram(img.colour, sel), atol=1e-6)
     gray = cv2.cvtColor(img.colour, cv2.COLOR_BGR2GRAY)
-    ref_t = F.cct_histogram(gray, sel, radius=m.cct_radius, threshold=m.cct_threshold)
+    ref_t = F.cct_histogram(gray, sel, radius=m.cct_radius, threshold=m.cct_threshold,
+                            relative=m.cct_relative)
     np.testing.assert_allclose(m.texture[0, 0, 0], ref_t, atol=1e-6)
+    if depth_rule[0] == "window":  # every valid depth of the window, range from its centre
+        ys0, ys1 = max(y0, 0), min(y0 + int(size[1]), img.mask.shape[0])
+        xs0, xs1 = max(x0, 0), min(x0 + int(size[0]), img.mask.shape[1])
+        zw = img.depth_m[ys0:ys1, xs0:xs1]
+        h, w = zw.shape
+        zc = np.array([zw[r, c] for r in range(h) for c in range(w)
+                       if h <= 3 * r < 2 * h and w <= 3 * c < 2 * w])
+        zc = np.sort(zc[np.isfinite(zc)])
+        lo = float(zc[(zc.size - 1) // 2]) - m.depth_extent_m / 2
+        counts = np.zeros(m.n_depth_bins + 1)
+        for v in zw[np.isfinite(zw)].astype(np.float64):
+            rel = (v - lo) * (m.n_depth_bins / m.depth_extent_m)
+            counts[min(int(rel), m.n_depth_bins - 1) if 0 <= rel <= m.n_depth_bins else -1] += 1
+        np.testing.assert_allclose(m.depth[0, 0, 0], counts / counts.sum(), atol=1e-6)
+        return
     z = img.depth_m[sel]
     z = z[np.isfinite(z)].astype(np.float64)
     counts = np.zeros(m.n_depth_bins + 1)
@@ -215,6 +234,21 @@ def _rewrite(src, dst, *, drop=(), replace=None):
         arrays = {k: data[k] for k in data.files if k not in drop}
     arrays.update(replace or {})
     np.savez_compressed(dst, **arrays)
+
+
+def test_version_2_database_loads_with_the_depth_rules_it_was_made_with(models, tmp_path):
+    path = M.save_database(tmp_path / "db.npz", {"obj0": models["obj0"]})
+    old = tmp_path / "v2.npz"
+    _rewrite(path, old, drop=tuple(f"obj0/{f}" for f in M._ADDED_IN_3),
+             replace={"format_version": np.array(2)})
+    m = M.load_database(old)["obj0"]
+    assert (m.depth_region, m.depth_reference, m.depth_anchor, m.cct_relative) == \
+        (1.0, "object", "floor", 0.0)
+    np.testing.assert_array_equal(m.depth, models["obj0"].depth)
+    bad = tmp_path / "bad.npz"  # a version 3 file must have them
+    _rewrite(path, bad, drop=("obj0/depth_anchor",))
+    with pytest.raises(FileFormatError, match="obj0/depth_anchor"):
+        M.load_database(bad)
 
 
 def test_database_refuses_other_version_missing_array_and_truncation(models, tmp_path):

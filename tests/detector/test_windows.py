@@ -39,13 +39,24 @@ def _boxes(seed: int) -> np.ndarray:
     return np.vstack([fixed, np.c_[xy, wh]])
 
 
-def _brute(ff, box, rc, rc_t, *, foreground="none"):
+def _brute(ff, box, rc, rc_t, *, foreground="none", anchor="floor"):
     """Per-window features with the one-image functions: colour and depth of the pixels at
     rows x columns rc = (ys, xs), texture of rc_t; a foreground mode keeps colour and
     texture pixels in the window's depth range ("floor") or near its centre depth."""
     sl, sl_t = np.ix_(*rc), np.ix_(*rc_t)
     z = ff.depth_m[sl]
     depth = F.hod_window(z, extent_m=EXTENT, n_bins=16) if z.size else np.zeros(17)
+    if anchor == "centre":  # range from half the extent before the central third's median
+        ys, xs = rc
+        x0, y0, w, h = box
+        cy = (3 * (ys - y0) >= h) & (3 * (ys - y0) < 2 * h)
+        cx = (3 * (xs - x0) >= w) & (3 * (xs - x0) < 2 * w)
+        zc = z[np.ix_(cy, cx)]
+        zc = np.sort(zc[np.isfinite(zc)])
+        if zc.size:  # else the floor, as without a centre
+            c = F.hod_counts(z, float(zc[(zc.size - 1) // 2]) - EXTENT / 2, EXTENT, 16,
+                             beyond_bin=True)
+            depth = c / c.sum()
     hs, cc, zt = ff.hs_bins[sl].ravel(), ff.cct[sl_t].ravel(), ff.depth_m[sl_t].ravel()
     n = hs.size
     if foreground != "none" and np.isfinite(z).any():
@@ -78,13 +89,15 @@ def _grid_rc(box, samples):
 @pytest.mark.parametrize("stride", [None, 1, 2, 3])
 @pytest.mark.parametrize("foreground", W.FOREGROUND_MODES)
 @pytest.mark.parametrize("texture_samples", [400, 1024])
+@pytest.mark.parametrize("anchor", W.DEPTH_ANCHORS)
 def test_window_histograms_equal_brute_force_on_same_pixels(seed, stride, foreground,
-                                                            texture_samples):
+                                                            texture_samples, anchor):
     img, depth = _frame(seed)
     ff = W.precompute(img, depth, cct_radius=2.0, cct_threshold=5.0)
     boxes = _boxes(seed)
     wh = W.window_histograms(ff, boxes, depth_extent_m=EXTENT, n_depth_bins=16, stride=stride,
-                             foreground=foreground, texture_samples=texture_samples)
+                             foreground=foreground, texture_samples=texture_samples,
+                             depth_anchor=anchor)
     clipped = W.clip_boxes(boxes, ff.shape)
     np.testing.assert_array_equal(wh.boxes_xywh, clipped)
     for i, (x, y, w, h) in enumerate(clipped):
@@ -97,7 +110,7 @@ def test_window_histograms_equal_brute_force_on_same_pixels(seed, stride, foregr
         else:
             rc = rc_t = (np.arange(y, y + h, stride), np.arange(x, x + w, stride))
         colour, texture, dep, n, valid = _brute(ff, (x, y, w, h), rc, rc_t,
-                                                foreground=foreground)
+                                                foreground=foreground, anchor=anchor)
         assert wh.n_samples[i] == n
         assert wh.depth_valid[i] == valid
         np.testing.assert_allclose(wh.colour[i], colour, atol=1e-6)
@@ -152,7 +165,7 @@ def test_without_beyond_bin_matches_hod_window():
     ff = W.precompute(img, depth)
     boxes = np.array([[30, 30, 50, 40], [90, 60, 33, 21]])
     wh = W.window_histograms(ff, boxes, depth_extent_m=EXTENT, n_depth_bins=8, stride=1,
-                             beyond_bin=False)
+                             beyond_bin=False, depth_anchor="floor")
     assert wh.depth.shape == (2, 8)
     for i, (x, y, w, h) in enumerate(boxes):
         ref = F.hod_window(depth[y : y + h, x : x + w], extent_m=EXTENT, n_bins=8,
@@ -183,7 +196,7 @@ def test_empty_and_degenerate_windows_are_zero_not_nan():
     assert not wh.depth.any() and not wh.depth_valid.any()
     assert not wh.colour[1:].any() and list(wh.n_samples) == [100, 0, 0]
     none = W.window_histograms(ff, np.zeros((0, 4), np.int64), depth_extent_m=0.1)
-    assert none.colour.shape == (0, 320) and none.depth.shape == (0, 17)
+    assert none.colour.shape == (0, 320) and none.depth.shape == (0, F.DEFAULT_N_DEPTH_BINS + 1)
 
 
 @pytest.mark.parametrize(
