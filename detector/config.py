@@ -81,8 +81,17 @@ class DetectorConfig:
     """The map is computed on a grid of this many pixels (1: every pixel) (pixels)."""
     map_threshold: float = 0.35
     """Candidate threshold on the eq. 6 map, normalised to [0, 1] (fraction of its peak)."""
-    min_score: float = 0.35
-    """Smallest detection score kept (``detect.detection_score``, in [0, 1])."""
+    score_background_quantile: float | None = 0.05
+    """A number q: the detection score is the geometric mean of ``detect.detection_score``
+    and ``likelihood.relative_score`` against the q-th quantile of each feature's distances
+    over the first round's (uniform) particles, the frame's background for the object.
+    None: ``detect.detection_score`` alone (absolute)."""
+    box_shapes: bool = True
+    """Candidate boxes also try the model window turned by 90 degrees and a square of the
+    same area (lying or turned objects); the best whole-window fit wins. False: the model
+    window's shape only."""
+    min_score: float = 0.5
+    """Smallest detection score kept (in [0, 1]; see ``score_background_quantile``)."""
     nms_iou: float = 0.3
     """Boxes of one object overlapping more than this are merged, the best kept (IoU)."""
     cross_object_iou: float = 0.5
@@ -168,6 +177,9 @@ def _validate(c: DetectorConfig) -> None:
     if c.tracker_sharpness <= 0 or not 0 <= c.tracker_velocity_smoothing < 1:
         raise InputError(f"tracker_sharpness must be > 0 ({c.tracker_sharpness}) and "
                          f"tracker_velocity_smoothing in [0, 1) ({c.tracker_velocity_smoothing})")
+    q = c.score_background_quantile
+    if q is not None and not 0 <= q <= 1:
+        raise InputError(f"score_background_quantile must be None or in [0, 1], got {q}")
     if c.max_detections < 1 or c.lost_after < 1 or c.depth_search_radius_px < 0:
         raise InputError("max_detections and lost_after must be >= 1, depth_search_radius_px "
                          ">= 0")

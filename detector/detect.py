@@ -21,9 +21,14 @@
    highest peaks are re-scored at 12 positions (best particle, weighted mean, map peak, a
    3 x 3 grid around the best); the position where the whole window fits best wins and the
    box is the depth-sized model window there (not the blob's extent);
-5. the score is ``detection_score`` (eq. 3 with the weights normalised to sum 1);
+5. the score is the geometric mean of ``detection_score`` (eq. 3 with the weights
+   normalised to sum 1: how well the box matches) and ``likelihood.relative_score`` (how
+   far its distances lie below the frame's background, the ``score_background_quantile``
+   of the first round's uniform particles: whether it stands out of the scene);
    candidates below ``min_score`` are dropped, overlaps merged by non-maximum suppression,
-   at most ``max_detections`` kept.
+   at most ``max_detections`` kept. Candidate boxes try the model window, the same turned
+   by 90 degrees and a square of its area (``box_shapes``; lying objects) and keep the
+   best whole-window fit.
 
 ``detect_many`` runs several models in lock-step; with ``scene_weights`` eq. 5 takes its
 minimum over all their particles.
@@ -52,7 +57,8 @@ class Detection:
     box_xywh: tuple[int, int, int, int]
     """Box x, y (top-left), width, height in reference-CCD pixels."""
     score: float
-    """``detection_score`` of the box with the final round's weights (in [0, 1])."""
+    """Detection score of the box with the final round's weights (in [0, 1]; module doc,
+    step 5)."""
 
 
 @dataclass(frozen=True)
@@ -66,7 +72,7 @@ class Candidate:
     box_xywh: tuple[int, int, int, int]
     """Model window at that position, sized from depth, pixels."""
     score: float
-    """``detection_score`` there (in [0, 1])."""
+    """Detection score there (in [0, 1]; module doc, step 5)."""
     peak: float
     """Largest map value in the region (in (0, 1])."""
     distances: dict[str, float]
@@ -266,11 +272,23 @@ def _refine_positions(best: np.ndarray, mean: np.ndarray, peak: np.ndarray,
     return np.concatenate([best[None], mean[None], peak[None], grid])
 
 
-def _candidates(ff, depth, K, model, refs, config, pmap, xy, p, wh, weights):
+def _shapes(model, config) -> list[np.ndarray]:
+    """Physical window shapes (2,) tried for candidate boxes: the model's, and with
+    ``box_shapes`` the same turned by 90 degrees and a square of the same area."""
+    size = np.asarray(model.size_m, dtype=np.float64)
+    if not config.box_shapes:
+        return [size]
+    sq = np.full(2, np.sqrt(size[0] * size[1]))
+    return [size, size[::-1].copy(), sq]
+
+
+def _candidates(ff, depth, K, model, refs, config, pmap, xy, p, wh, weights,
+                background=None):
     """Candidates of the thresholded map. A candidate's position is, among its refinement
     positions, the one where the *whole* window fits best (eq. 3 without parts: parts let
-    particles find partial views, but half-window matches are offset from the centre); its
-    score is ``detection_score`` of the full configuration there."""
+    particles find partial views, but half-window matches are offset from the centre), over
+    the window shapes of ``_shapes``; its score (module doc, step 5) uses the distances of
+    the full configuration there."""
     thr = config.map_threshold
     binary = (pmap >= thr).astype(np.uint8)
     n_lab, labels, stats, _ = cv2.connectedComponentsWithStats(binary, connectivity=8)
@@ -303,24 +321,39 @@ def _candidates(ff, depth, K, model, refs, config, pmap, xy, p, wh, weights):
         tries.append(_refine_positions(best, mean, peak_xy, size))
         regions.append((x, y, bw, bh))
         peaks.append(float(sub.max()))
-    allc = np.concatenate(tries)
+    pos = np.concatenate(tries)
     lam = config.lambdas
     whole_cfg = config.with_(use_parts=False) if config.use_parts else config
-    ev_whole = lk.evaluate(ff, depth, K, model, refs, allc, whole_cfg)
-    fit = lk.log_likelihood(ev_whole.distances, weights, lam)
+    shapes = _shapes(model, config)
+    evs = [lk.evaluate(ff, depth, K, model, refs, pos, whole_cfg, size_m=sz) for sz in shapes]
+    # (shape, position) pairs of each candidate, flattened shape-major
+    fit = np.stack([lk.log_likelihood(e.distances, weights, lam) for e in evs])
     per = len(tries[0])
-    chosen = np.array([k * per + int(np.argmax(fit[k * per:(k + 1) * per]))
-                       for k in range(len(tries))])
-    ev = ev_whole if whole_cfg is config else lk.evaluate(ff, depth, K, model, refs,
-                                                          allc[chosen], config)
-    dist = {f: d[chosen] for f, d in ev.distances.items()} if whole_cfg is config \
-        else ev.distances
+    chosen = []
+    for k in range(len(tries)):
+        blk = fit[:, k * per:(k + 1) * per]
+        si, pi = np.unravel_index(int(np.argmax(blk)), blk.shape)
+        chosen.append((int(si), k * per + int(pi)))
+    boxes = np.array([evs[si].boxes_xywh[j] for si, j in chosen])
+    if whole_cfg is config:
+        dist = {f: np.array([evs[si].distances[f][j] for si, j in chosen])
+                for f in config.features}
+    else:  # the full configuration (parts) at the chosen position and shape
+        dist = {f: np.zeros(len(chosen)) for f in config.features}
+        for si in {si for si, _ in chosen}:
+            ks = [k for k, (s_, _) in enumerate(chosen) if s_ == si]
+            ev = lk.evaluate(ff, depth, K, model, refs, pos[[chosen[k][1] for k in ks]],
+                             config, size_m=shapes[si])
+            for f in config.features:
+                dist[f][ks] = ev.distances[f]
     score = detection_score(dist, weights, lam)
+    if background is not None:  # how well it matches x how far it stands out of the frame
+        score = np.sqrt(score * lk.relative_score(dist, background, weights))
     out = []
     for k, (reg, peak) in enumerate(zip(regions, peaks, strict=True)):
-        c = allc[chosen[k]]
+        c = pos[chosen[k][1]]
         out.append(Candidate(region_xywh=reg, centre_xy=(float(c[0]), float(c[1])),
-                             box_xywh=tuple(int(v) for v in ev_whole.boxes_xywh[chosen[k]]),
+                             box_xywh=tuple(int(v) for v in boxes[k]),
                              score=float(score[k]), peak=peak,
                              distances={f: float(d[k]) for f, d in dist.items()}))
     return out
@@ -395,8 +428,11 @@ def _run(depth, K, models, features, *, config, rng, observer, scene_weights: bo
         if observer is not None:
             observer.on_map(object_name=m.name, probability_map=pmap,
                             threshold=config.map_threshold)
+        bq = config.score_background_quantile
+        background = None if bq is None else {
+            f: float(np.quantile(d, bq)) for f, d in iters[q][0].distances.items()}
         cands = _candidates(features[q], depth, K, m, refs[q], config, pmap, xy_all, ps,
-                            wh_all, weights[q])
+                            wh_all, weights[q], background)
         kept = [c for c in cands if c.score >= config.min_score]
         dets: list[Detection] = []
         if kept:

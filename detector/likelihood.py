@@ -188,14 +188,18 @@ def _best_distances(ff, model, refs: References, boxes: np.ndarray, half_boxes,
 
 
 def evaluate(ff, depth_m: np.ndarray, K: np.ndarray, model, refs: References,
-             xy: np.ndarray, config: DetectorConfig) -> Evaluation:
-    """Windows, scales and best per-feature distances of particles xy (N, 2)."""
+             xy: np.ndarray, config: DetectorConfig, *,
+             size_m: np.ndarray | None = None) -> Evaluation:
+    """Windows, scales and best per-feature distances of particles xy (N, 2).
+
+    ``size_m``: (2,) physical window width, height to use instead of ``model.size_m``
+    (candidate boxes try the swapped and square shapes of a lying or turned object)."""
     h, w = depth_m.shape
     xy = np.asarray(xy, dtype=np.float64)
     if xy.ndim != 2 or xy.shape[1] != 2 or xy.shape[0] == 0:
         raise InputError(f"particles must be (N, 2) with N >= 1, got shape {xy.shape}")
     z = depth_at(depth_m, xy, radius_px=config.depth_search_radius_px)
-    size_m = np.asarray(model.size_m, dtype=np.float64)
+    size_m = np.asarray(model.size_m if size_m is None else size_m, dtype=np.float64)
     aspect = size_m / np.sqrt(size_m[0] * size_m[1])
     mid = refs.scales_px[len(refs.scales_px) // 2]
     lo, hi = config.min_window_px, config.max_window_px
@@ -260,3 +264,26 @@ def likelihood(distances: dict[str, np.ndarray], weights: dict[str, float],
                lambdas: dict[str, float]) -> np.ndarray:
     """Eq. 3: ``P_n = exp(-sum_f w_f lambda_f D_f,n^2)`` -> (N,) in (0, 1]."""
     return np.exp(log_likelihood(distances, weights, lambdas))
+
+
+
+def relative_score(distances: dict[str, np.ndarray], background: dict[str, float],
+                   weights: dict[str, float]) -> np.ndarray:
+    """Scene-relative score (N,) in [0, 1] of boxes: ``(1 + g) / 2`` with ``g`` the
+    eq. 5-weighted mean over the features of ``background_f - D_f``, how far below the
+    frame's background distance (a low quantile of the distances of uniformly drawn
+    particles, ``background``) each box's distance lies.
+
+    A feature that matches everywhere equally (depth and texture in a room) gives gaps
+    near 0 for every box and does not lift absent objects; a feature matching nowhere
+    (colour in the dark) has both a small eq. 5 weight and a background that moved with
+    it, so one threshold serves lit and dark frames.
+    """
+    num, den = 0.0, 0.0
+    for f, d in distances.items():
+        num = num + weights[f] * (background[f] - np.asarray(d, dtype=np.float64))
+        den += weights[f]
+    n = len(next(iter(distances.values())))
+    if den <= 0:
+        return np.zeros(n)
+    return np.clip((1.0 + np.asarray(num) / den) / 2.0, 0.0, 1.0) * np.ones(n)

@@ -123,12 +123,12 @@ def residual_indices(weights: np.ndarray, u: np.ndarray) -> np.ndarray:
     """
     w = normalise(weights)
     n = w.size
-    copies = np.floor(n * w).astype(np.int64)
+    copies = np.floor(n * w + 1e-9).astype(np.int64)  # N w = 0.999... of equal weights
     kept = np.repeat(np.arange(n), copies)
     r = n - kept.size
     if r == 0:
         return kept
-    residual = n * w - copies
+    residual = np.maximum(n * w - copies, 0.0)
     extra = inverse_cdf(residual, np.sort(np.asarray(u, dtype=np.float64)[:r]))
     return np.concatenate([kept, extra])
 

@@ -40,7 +40,8 @@ def _object_image(name: str, w: int, h: int):
 
 
 def make_frame(rng, placements, *, dark=False, background=True):
-    """Frame-like (colour, depth, K) with objects at (name, cx, cy, z); and their boxes."""
+    """Frame-like (colour, depth, K) with objects at (name, cx, cy, z[, turned]); and their
+    boxes (``turned``: the object lies on its side, width and height swapped)."""
     if background:
         bg = cv2.resize(rng.integers(0, 255, (H // 8, W // 8, 3)).astype(np.uint8), (W, H))
         colour = (cv2.GaussianBlur(bg, (0, 0), 3) * 0.5 + (70, 90, 60)).astype(np.uint8)
@@ -49,8 +50,8 @@ def make_frame(rng, placements, *, dark=False, background=True):
     depth = np.full((H, W), 2.6, np.float32) + np.linspace(0, 0.3, W, dtype=np.float32)
     mask = np.zeros((H, W), bool)
     boxes = []
-    for name, cx, cy, z in placements:
-        sw, sh = SIZES_M[name]
+    for name, cx, cy, z, *turned in placements:
+        sw, sh = SIZES_M[name][::-1] if turned and turned[0] else SIZES_M[name]
         w, h = int(round(K[0, 0] * sw / z)), int(round(K[1, 1] * sh / z))
         img, prof = _object_image(name, w, h)
         x0, y0 = int(round(cx - w / 2)), int(round(cy - h / 2))
@@ -144,6 +145,31 @@ def test_dark_frame_colour_weight_falls_depth_weight_stays(models):
                        rng=np.random.default_rng(0))
     assert best_iou(dc, boxes[0][1], "stripes") < 0.5
     assert tc.iterations[-1].weights["colour"] < 0.5
+
+
+def test_a_turned_object_gets_a_turned_box(models):
+    fr, boxes, _ = make_frame(np.random.default_rng(9), [("checks", 300, 240, 1.0, True)])
+    box = boxes[0][1]
+    got = {}
+    for shapes in (True, False):
+        cfg = preset("proposed").with_(box_shapes=shapes)
+        _, tr = dt.detect(fr, models["checks"], config=cfg, rng=np.random.default_rng(0))
+        got[shapes] = max(tr.candidates, key=lambda c: iou(c.box_xywh, box))
+    assert got[True].box_xywh[3] > got[True].box_xywh[2]  # taller than wide, as placed
+    assert iou(got[True].box_xywh, box) >= 0.5 > iou(got[False].box_xywh, box)
+
+
+@pytest.mark.parametrize("method", ["proposed", "colour_only"])
+def test_absent_object_scores_below_a_present_one(models, method):
+    fr, _, _ = make_frame(np.random.default_rng(10), [("stripes", 250, 220, 1.0)])
+    cfg = preset(method)
+    best = {}
+    for name in SIZES_M:
+        _, tr = dt.detect(fr, models[name], config=cfg, rng=np.random.default_rng(0))
+        best[name] = max((c.score for c in tr.candidates), default=0.0)
+    assert best["stripes"] >= cfg.min_score
+    # (the absent checks' best box lies on the stripes, whose dome depth and edges it shares)
+    assert best["stripes"] > best["checks"] + 0.15
 
 
 def test_colour_only_and_proposed_differ_only_in_configuration():

@@ -131,3 +131,44 @@ def test_boxes_at_are_centred_and_inside_the_image():
 def test_config_lambdas_feed_the_likelihood():
     c = DetectorConfig(lambda_colour=2.0, lambda_texture=3.0, lambda_depth=4.0)
     assert c.lambdas == {"colour": 2.0, "texture": 3.0, "depth": 4.0}
+
+
+def test_relative_score_hand_case_and_range():
+    d = {"colour": np.array([0.2, 0.8, 1.0]), "depth": np.array([0.1, 0.1, 0.1])}
+    bg = {"colour": 0.8, "depth": 0.1}
+    w = {"colour": 0.5, "texture": 0.0, "depth": 1.0}
+    got = lk.relative_score(d, bg, w)
+    # colour gap 0.6, 0, -0.2 weighted 0.5 against depth's 0 weighted 1
+    np.testing.assert_allclose(got, (1 + np.array([0.3, 0.0, -0.1]) / 1.5) / 2)
+    assert np.all((got >= 0) & (got <= 1))
+
+
+def test_relative_score_a_feature_matching_everywhere_adds_nothing():
+    d = {"colour": np.array([0.3, 0.6])}
+    bg = {"colour": 0.7}
+    w = {"colour": 1.0, "texture": 0.0, "depth": 0.0}
+    alone = lk.relative_score(d, bg, w)
+    # depth at the background level everywhere: the ranking stays, the scale halves the gap
+    both = lk.relative_score({**d, "depth": np.array([0.2, 0.2])}, {**bg, "depth": 0.2},
+                             {**w, "depth": 1.0})
+    assert np.argmax(both) == np.argmax(alone) == 0
+    np.testing.assert_allclose(both - 0.5, (alone - 0.5) / 2)
+    # the score does not depend on the weights' overall scale
+    np.testing.assert_allclose(lk.relative_score(d, bg, {**w, "colour": 0.1}), alone)
+
+
+def test_relative_score_follows_a_background_that_moves_with_the_light():
+    # the same gap below the frame's background scores the same in lit and dark frames
+    lit = lk.relative_score({"colour": np.array([0.3])}, {"colour": 0.7},
+                            {"colour": 1.0, "texture": 0.0, "depth": 0.0})
+    dark = lk.relative_score({"colour": np.array([0.55])}, {"colour": 0.95},
+                             {"colour": 1.0, "texture": 0.0, "depth": 0.0})
+    np.testing.assert_allclose(lit, dark)
+
+
+def test_config_rejects_a_bad_background_quantile():
+    from detector.errors import InputError
+
+    with pytest.raises(InputError, match="score_background_quantile"):
+        DetectorConfig(score_background_quantile=1.5)
+    assert DetectorConfig(score_background_quantile=None).score_background_quantile is None

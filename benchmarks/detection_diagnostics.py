@@ -1,0 +1,225 @@
+"""Decision-side diagnostics of detection: every candidate of every query, offline re-scoring.
+
+``collect`` runs ``detect`` for each (scene, object, method) of a scene set and writes one
+JSON line per query: the candidates (box, score, per-feature distances, map peak, IoU with
+each true box of the object), the final round's eq. 5 weights and the per-feature
+distance quantiles of the first round's uniformly drawn particles (the frame's background
+distribution for that object). ``analyse`` re-scores the candidates offline with several
+score forms and reports, per condition and method, the best F-measure over one global
+threshold (the Table 1 IoU >= 0.5 rule) and the threshold reaching it, so a decision
+change can be judged without re-running the filter.
+
+    python benchmarks/detection_diagnostics.py collect --scenes /tmp/pf/eval/tune \
+        --db /tmp/pf/eval/db3.npz --per-condition 8 --out /tmp/pf/diag.jsonl
+    python benchmarks/detection_diagnostics.py analyse /tmp/pf/diag.jsonl
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+QUANTILES = (0.05, 0.25, 0.5)
+
+
+def _query(frame, model, features, method: str, seed: int, gt) -> dict:
+    from detector.config import preset
+    from detector.detect import detect
+    from experiments.metrics import iou_matrix
+
+    cfg = preset(method)
+    dets, trace = detect(frame, model, config=cfg, rng=np.random.default_rng(seed),
+                         features=features)
+    gb, gd = gt.get(model.name, (np.zeros((0, 4)), np.zeros(0, bool)))
+    first = trace.iterations[0].distances
+    cands = []
+    for c in trace.candidates:
+        ious = iou_matrix(np.asarray(c.box_xywh, float)[None], gb)[0] if len(gb) else []
+        cands.append({"box": list(c.box_xywh), "score": c.score, "peak": c.peak,
+                      "distances": c.distances, "iou": [float(v) for v in ious]})
+    return {"object": model.name, "method": method, "n_true": int((~gd).sum()),
+            "difficult": [bool(v) for v in gd], "weights": trace.iterations[-1].weights,
+            "background": {f: [float(np.quantile(d, q)) for q in QUANTILES]
+                           for f, d in first.items()},
+            "candidates": cands, "detections": [list(d.box_xywh) for d in dets]}
+
+
+def _scene(args) -> list[dict]:
+    path, condition, scene, db_path, methods, objects = args
+    from detector.detect import check_frame, frame_features
+    from detector.model import load_database
+    from experiments.table1 import SceneRef, item_seed, load_ground_truth
+    from sim.io import read_frame
+
+    frame = read_frame(path)
+    db = load_database(db_path)
+    colour, depth, _ = check_frame(frame, need_depth=False)
+    gt = load_ground_truth(SceneRef(condition, scene, path))
+    out, shared = [], {}
+    for name in objects or list(db):
+        model = db[name]
+        key = (float(model.cct_radius), float(model.cct_threshold))
+        if key not in shared:
+            shared[key] = frame_features(colour, depth, model)
+        for method in methods:
+            rec = _query(frame, model, shared[key], method,
+                         item_seed(101, condition, scene, method, name), gt)
+            rec.update(condition=condition, scene=scene)
+            out.append(rec)
+    return out
+
+
+def collect(args) -> None:
+    from experiments.table1 import list_scenes
+
+    refs = list_scenes(args.scenes)
+    per: dict[str, int] = {}
+    chosen = []
+    for r in refs:
+        if args.conditions and r.condition not in args.conditions.split(","):
+            continue
+        i = per.get(r.condition, 0)
+        per[r.condition] = i + 1
+        if args.skip <= i < args.skip + args.per_condition:
+            chosen.append(r)
+    objects = args.objects.split(",") if args.objects else None
+    methods = args.methods.split(",")
+    jobs = [(r.path, r.condition, r.scene, args.db, methods, objects) for r in chosen]
+    with open(args.out, "w") as fh, ProcessPoolExecutor(args.workers) as ex:
+        for recs in ex.map(_scene, jobs):
+            for rec in recs:
+                fh.write(json.dumps(rec) + "\n")
+            fh.flush()
+
+
+# --- offline scoring -------------------------------------------------------------------------
+def _lambdas(method: str) -> dict[str, float]:
+    from detector.config import preset
+
+    return preset(method).lambdas
+
+
+def score_forms(rec: dict) -> dict[str, np.ndarray]:
+    """Form name -> (K,) score of each candidate of the query ``rec``."""
+    from detector.likelihood import relative_score
+
+    lam = _lambdas(rec["method"])
+    w = rec["weights"]
+    feats = list(rec["background"])
+    k = len(rec["candidates"])
+    d = {f: np.array([c["distances"][f] for c in rec["candidates"]]) for f in feats}
+    bg = {f: np.asarray(rec["background"][f]) for f in feats}
+    out = {"current": np.array([c["score"] for c in rec["candidates"]])}
+    if k == 0:
+        return {n: np.zeros(0) for n in (*out, "relative", "colour")}
+    # relative: against the frame's background (first quantile, as detect's relative score)
+    out["relative"] = relative_score(d, {f: bg[f][0] for f in feats}, w)
+    out["colour"] = (np.exp(-lam["colour"] * d["colour"] ** 2) if "colour" in d
+                     else out["current"])
+    return out
+
+
+def best_f(items) -> tuple[float, float, float, float]:
+    """(F, threshold, recall, precision) at the best global threshold; items are
+    (score, status, n_true) with status 1 true, 0 false, -1 ignored per detection."""
+    scores = np.concatenate([s for s, _, _ in items]) if items else np.zeros(0)
+    status = np.concatenate([t for _, t, _ in items]) if items else np.zeros(0)
+    n_true = sum(n for _, _, n in items)
+    if scores.size == 0 or n_true == 0:
+        return 0.0, 0.0, 0.0, 0.0
+    order = np.argsort(-scores)
+    s, st = scores[order], status[order]
+    tp = np.cumsum(st == 1)
+    fp = np.cumsum(st == 0)
+    r = tp / n_true
+    p = tp / np.maximum(tp + fp, 1)
+    f = np.where(r + p > 0, 2 * r * p / np.maximum(r + p, 1e-12), 0)
+    i = int(np.argmax(f))
+    return float(f[i]), float(s[i]), float(r[i]), float(p[i])
+
+
+def _status(rec: dict, scores: np.ndarray, nms_iou: float = 0.3) -> tuple:
+    """Greedy Table 1 matching of all candidates (after per-object NMS), by score."""
+    from detector.detect import nms
+    from experiments.metrics import score_query
+
+    cands = rec["candidates"]
+    if not cands:
+        return np.zeros(0), np.zeros(0, np.int8), rec["n_true"]
+    boxes = np.array([c["box"] for c in cands], float)
+    keep = nms(boxes, scores, iou=nms_iou)[:4]
+    gt_boxes = rec.get("gt_boxes")
+    if gt_boxes is None:  # reconstruct matches from stored IoUs
+        ious = np.array([cands[i]["iou"] for i in keep]).reshape(len(keep), -1)
+        diff = np.asarray(rec["difficult"], bool)
+        st = np.full(len(keep), 0, np.int8)
+        used = np.zeros(ious.shape[1], bool)
+        for j in np.argsort(-scores[keep], kind="stable"):
+            ok = np.flatnonzero((ious[j] >= 0.5) & ~used) if ious.shape[1] else []
+            if len(ok):
+                g = ok[np.argmax(ious[j, ok])]
+                used[g] = True
+                st[j] = -1 if diff[g] else 1
+        return scores[keep], st, rec["n_true"]
+    c, st = score_query(boxes[keep], scores[keep], gt_boxes, rec["difficult"], rule="iou")
+    return scores[keep], st, rec["n_true"]
+
+
+def analyse(args) -> None:
+    recs = [json.loads(line) for line in open(args.file)]
+    groups: dict = {}
+    for r in recs:
+        groups.setdefault((r["condition"], r["method"]), []).append(r)
+    forms = list(score_forms(recs[0]))
+    print(f"{'condition':18s} {'method':12s} " + " ".join(f"{f:>26s}" for f in forms))
+    for (cond, method), rs in sorted(groups.items()):
+        row = []
+        for form in forms:
+            items = [_status(r, score_forms(r)[form]) for r in rs]
+            f, t, rc, p = best_f(items)
+            row.append(f"F{f:.3f} t{t:+.3f} R{rc:.2f} P{p:.2f}")
+        print(f"{cond:18s} {method:12s} " + " ".join(f"{x:>26s}" for x in row))
+    if args.weights:
+        for (cond, method), rs in sorted(groups.items()):
+            w = {f: np.mean([r["weights"][f] for r in rs]) for f in rs[0]["weights"]}
+            print(cond, method, {f: round(v, 3) for f, v in w.items()})
+    if args.upper:  # recall ceiling: any candidate with IoU >= 0.5
+        for (cond, method), rs in sorted(groups.items()):
+            hit = sum(min(r["n_true"], sum(1 for c in r["candidates"]
+                                           if c["iou"] and max(c["iou"]) >= 0.5))
+                      for r in rs)
+            print(cond, method, "candidate recall ceiling",
+                  round(hit / max(sum(r["n_true"] for r in rs), 1), 3))
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    c = sub.add_parser("collect")
+    c.add_argument("--scenes", required=True)
+    c.add_argument("--db", required=True)
+    c.add_argument("--out", required=True)
+    c.add_argument("--per-condition", type=int, default=8)
+    c.add_argument("--skip", type=int, default=0, help="scenes skipped per condition")
+    c.add_argument("--conditions", default="")
+    c.add_argument("--objects", default="")
+    c.add_argument("--methods", default="proposed,colour_only")
+    c.add_argument("--workers", type=int, default=2)
+    a = sub.add_parser("analyse")
+    a.add_argument("file")
+    a.add_argument("--weights", action="store_true")
+    a.add_argument("--upper", action="store_true")
+    args = ap.parse_args(argv)
+    (collect if args.cmd == "collect" else analyse)(args)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
