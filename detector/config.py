@@ -82,10 +82,17 @@ class DetectorConfig:
     map_threshold: float = 0.35
     """Candidate threshold on the eq. 6 map, normalised to [0, 1] (fraction of its peak)."""
     score_background_quantile: float | None = 0.05
-    """A number q: the detection score is the geometric mean of ``detect.detection_score``
-    and ``likelihood.relative_score`` against the q-th quantile of each feature's distances
-    over the first round's (uniform) particles, the frame's background for the object.
-    None: ``detect.detection_score`` alone (absolute)."""
+    """A number q: the detection score is ``detect.detection_score ** (1 - a) *
+    likelihood.relative_score ** a`` (a: ``score_relative_weight``), the relative score
+    against the q-th quantile of each feature's distances over the first round's (uniform)
+    particles, the frame's background for the object. None: ``detect.detection_score``
+    alone (absolute)."""
+    score_relative_weight: float = 0.75
+    """Exponent a of the relative score in the detection score (in [0, 1]). Measured on the
+    seed-101 tune set (7 scenes per condition, best single threshold per cell): the
+    relative score's best thresholds lie at 0.51-0.65 in every condition and method, the
+    absolute score's at 0.02-0.43 (no one threshold serves lit and dark frames); a = 0.75
+    with ``min_score`` 0.5 gave normal-light F 0.51 (proposed) / 0.44 (colour only)."""
     box_shapes: bool = True
     """Candidate boxes also try the model window turned by 90 degrees and a square of the
     same area (lying or turned objects); the best whole-window fit wins. False: the model
@@ -180,6 +187,9 @@ def _validate(c: DetectorConfig) -> None:
     q = c.score_background_quantile
     if q is not None and not 0 <= q <= 1:
         raise InputError(f"score_background_quantile must be None or in [0, 1], got {q}")
+    if not 0 <= c.score_relative_weight <= 1:
+        raise InputError(f"score_relative_weight must be in [0, 1], got "
+                         f"{c.score_relative_weight}")
     if c.max_detections < 1 or c.lost_after < 1 or c.depth_search_radius_px < 0:
         raise InputError("max_detections and lost_after must be >= 1, depth_search_radius_px "
                          ">= 0")

@@ -21,10 +21,11 @@
    highest peaks are re-scored at 12 positions (best particle, weighted mean, map peak, a
    3 x 3 grid around the best); the position where the whole window fits best wins and the
    box is the depth-sized model window there (not the blob's extent);
-5. the score is the geometric mean of ``detection_score`` (eq. 3 with the weights
-   normalised to sum 1: how well the box matches) and ``likelihood.relative_score`` (how
-   far its distances lie below the frame's background, the ``score_background_quantile``
-   of the first round's uniform particles: whether it stands out of the scene);
+5. the score is a weighted geometric mean (``score_relative_weight``) of
+   ``detection_score`` (eq. 3 with the weights normalised to sum 1: how well the box
+   matches) and ``likelihood.relative_score`` (how far its distances lie below the
+   frame's background, the ``score_background_quantile`` of the first round's uniform
+   particles: whether it stands out of the scene);
    candidates below ``min_score`` are dropped, overlaps merged by non-maximum suppression,
    at most ``max_detections`` kept. Candidate boxes try the model window, the same turned
    by 90 degrees and a square of its area (``box_shapes``; lying objects) and keep the
@@ -348,7 +349,8 @@ def _candidates(ff, depth, K, model, refs, config, pmap, xy, p, wh, weights,
                 dist[f][ks] = ev.distances[f]
     score = detection_score(dist, weights, lam)
     if background is not None:  # how well it matches x how far it stands out of the frame
-        score = np.sqrt(score * lk.relative_score(dist, background, weights))
+        a = config.score_relative_weight
+        score = score ** (1 - a) * lk.relative_score(dist, background, weights) ** a
     out = []
     for k, (reg, peak) in enumerate(zip(regions, peaks, strict=True)):
         c = pos[chosen[k][1]]

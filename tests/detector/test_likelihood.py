@@ -171,4 +171,6 @@ def test_config_rejects_a_bad_background_quantile():
 
     with pytest.raises(InputError, match="score_background_quantile"):
         DetectorConfig(score_background_quantile=1.5)
+    with pytest.raises(InputError, match="score_relative_weight"):
+        DetectorConfig(score_relative_weight=-0.1)
     assert DetectorConfig(score_background_quantile=None).score_background_quantile is None
