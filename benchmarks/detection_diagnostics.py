@@ -107,23 +107,26 @@ def _lambdas(method: str) -> dict[str, float]:
 
 
 def score_forms(rec: dict) -> dict[str, np.ndarray]:
-    """Form name -> (K,) score of each candidate of the query ``rec``."""
+    """Form name -> (K,) score of each candidate of the query ``rec``: as collected
+    (``current``), the weight-normalised eq. 3 likelihood (``absolute``), the scene-relative
+    score (``relative``) and their blend with the present configuration (``detector``)."""
+    from detector.config import preset
+    from detector.detect import detection_score
     from detector.likelihood import relative_score
 
-    lam = _lambdas(rec["method"])
+    cfg = preset(rec["method"])
     w = rec["weights"]
     feats = list(rec["background"])
-    k = len(rec["candidates"])
+    if not rec["candidates"]:
+        return {n: np.zeros(0) for n in ("current", "absolute", "relative", "detector")}
     d = {f: np.array([c["distances"][f] for c in rec["candidates"]]) for f in feats}
-    bg = {f: np.asarray(rec["background"][f]) for f in feats}
-    out = {"current": np.array([c["score"] for c in rec["candidates"]])}
-    if k == 0:
-        return {n: np.zeros(0) for n in (*out, "relative", "colour")}
-    # relative: against the frame's background (first quantile, as detect's relative score)
-    out["relative"] = relative_score(d, {f: bg[f][0] for f in feats}, w)
-    out["colour"] = (np.exp(-lam["colour"] * d["colour"] ** 2) if "colour" in d
-                     else out["current"])
-    return out
+    q = QUANTILES.index(cfg.score_background_quantile or QUANTILES[0])
+    absolute = detection_score(d, w, cfg.lambdas)
+    relative = relative_score(d, {f: rec["background"][f][q] for f in feats}, w)
+    a = cfg.score_relative_weight if cfg.score_background_quantile is not None else 0.0
+    return {"current": np.array([c["score"] for c in rec["candidates"]]),
+            "absolute": absolute, "relative": relative,
+            "detector": absolute ** (1 - a) * relative ** a}
 
 
 def best_f(items) -> tuple[float, float, float, float]:
@@ -186,6 +189,16 @@ def analyse(args) -> None:
             f, t, rc, p = best_f(items)
             row.append(f"F{f:.3f} t{t:+.3f} R{rc:.2f} P{p:.2f}")
         print(f"{cond:18s} {method:12s} " + " ".join(f"{x:>26s}" for x in row))
+        from detector.config import preset
+
+        t = preset(method).min_score
+        items = [_status(r, score_forms(r)["detector"]) for r in rs]
+        tp = sum(int((s_ >= t)[st == 1].sum()) for s_, st, _ in items)
+        fp = sum(int((s_ >= t)[st == 0].sum()) for s_, st, _ in items)
+        nt = sum(n for _, _, n in items)
+        rc, p = tp / max(nt, 1), tp / max(tp + fp, 1)
+        print(f"{'':31s} detector at min_score {t}: F {2 * rc * p / max(rc + p, 1e-12):.3f} "
+              f"R {rc:.2f} P {p:.2f}")
     if args.weights:
         for (cond, method), rs in sorted(groups.items()):
             w = {f: np.mean([r["weights"][f] for r in rs]) for f in rs[0]["weights"]}
