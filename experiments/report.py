@@ -95,6 +95,10 @@ def table1_markdown(doc: Mapping) -> str:
         "\n## Looser rule: centre of the detection inside the true box\n",
         cells_table(doc["centre_rule"]["conditions"], methods),
     ]
+    if doc.get("exclusive"):
+        parts += ["\n## One label per region (IoU rule, clashing objects resolved by score)\n",
+                  f"Match rule: {doc['exclusive']['match_rule']}.\n",
+                  cells_table(doc["exclusive"]["conditions"], methods)]
     abl = doc.get("ablations")
     if abl:
         parts += ["\n## Ablations (IoU rule; `proposed` with one thing changed)\n",

@@ -210,6 +210,31 @@ def load_ground_truth(scene: SceneRef) -> dict[str, tuple[np.ndarray, np.ndarray
             in out.items()}
 
 
+#: IoU above which detections of different objects in one scene compete for one region
+EXCLUSIVE_IOU = 0.5
+
+
+def exclusive_records(records: Sequence[dict], *, iou: float = EXCLUSIVE_IOU) -> list[dict]:
+    """The records with one object label per image region: of the detections of every
+    object in one (condition, scene, method) whose boxes overlap more than ``iou``, only the
+    best-scoring survives (the paper queries each object on its own; a robot that asks for
+    every object at once would resolve such clashes this way). Pure: detections.jsonl is
+    not changed, only how it is scored."""
+    from detector.detect import nms
+
+    groups: dict[tuple[str, str, str], list[tuple[int, int]]] = {}
+    for i, rec in enumerate(records):
+        for j in range(len(rec["detections"])):
+            groups.setdefault((rec["condition"], rec["scene"], rec["method"]), []).append((i, j))
+    keep: set[tuple[int, int]] = set()
+    for members in groups.values():
+        boxes = np.asarray([records[i]["detections"][j]["box"] for i, j in members], float)
+        scores = np.asarray([records[i]["detections"][j]["score"] for i, j in members], float)
+        keep.update(members[k] for k in nms(boxes.reshape(-1, 4), scores, iou=iou))
+    return [{**rec, "detections": [d for j, d in enumerate(rec["detections"]) if (i, j) in keep]}
+            for i, rec in enumerate(records)]
+
+
 def score_records(
     records: Sequence[dict], scenes: Sequence[SceneRef], methods: Sequence[str],
     objects: Sequence[str],
@@ -256,9 +281,10 @@ def score_records(
 def table1_json(
     scored: dict, *, scenes: Sequence[SceneRef], methods: Sequence[str],
     ablations: Sequence[str], objects: Sequence[str], seed: int, database_sha256: str,
+    exclusive: dict | None = None,
 ) -> dict:
     """The table1.json document (DESIGN.md keys, plus the centre rule, ablations, per-object
-    cells and what the run was made of)."""
+    cells, the exclusive-label scoring and what the run was made of)."""
     from experiments.report import PAPER_TABLE1
 
     def cells(rule: str, keep: Sequence[str]) -> dict:
@@ -286,6 +312,14 @@ def table1_json(
                        for c, per in scored["per_object"].items()},
         "paper": PAPER_TABLE1,
     }
+    if exclusive is not None:
+        doc["exclusive"] = {
+            "match_rule": f"as match_rule, after keeping one object label per region (of "
+                          f"detections of different objects overlapping by IoU > "
+                          f"{EXCLUSIVE_IOU}, the best-scoring)",
+            "conditions": {c: {m: per[m].to_dict() for m in main if m in per}
+                           for c, per in exclusive["counts"]["iou"].items()},
+        }
     if ablations:
         doc["ablations"] = {"methods": list(ablations), "conditions": cells("iou", ablations),
                             "centre_rule": cells("centre", ablations)}
@@ -373,9 +407,16 @@ def run_table1(
             shutdown()
 
     records, _ = read_records(jsonl, RECORD_FIELDS)
+    return _score_and_write(out, run, records, scenes, methods, objects, digest)
+
+
+def _score_and_write(out: Path, run: Table1Run, records: Sequence[dict],
+                     scenes: Sequence[SceneRef], methods, objects, digest: str) -> dict:
     scored = score_records(records, scenes, methods, objects)
+    exclusive = score_records(exclusive_records(records), scenes, methods, objects)
     doc = table1_json(scored, scenes=scenes, methods=methods, ablations=list(run.ablations),
-                      objects=objects, seed=run.seed, database_sha256=digest)
+                      objects=objects, seed=run.seed, database_sha256=digest,
+                      exclusive=exclusive)
     write_outputs(out, doc, scored)
     return doc
 
@@ -388,12 +429,21 @@ def score_partial(out: Path, run: Table1Run, scenes: Sequence[SceneRef], methods
         raise InputError(f"{out / 'detections.jsonl'}: no scene has all its queries yet; "
                          "nothing to score")
     records, _ = read_records(out / "detections.jsonl", RECORD_FIELDS)
-    scored = score_records(records, done, methods, objects)
-    doc = table1_json(scored, scenes=done, methods=methods, ablations=list(run.ablations),
-                      objects=objects, seed=run.seed, database_sha256=digest)
+    keep = {(s.condition, s.scene) for s in done}
+    records = [r for r in records if (r["condition"], r["scene"]) in keep]
+    doc = _score_and_write(out, run, records, done, methods, objects, digest)
     doc["partial"] = {"scenes_scored": len(done), "scenes_in_set": len(scenes)}
-    write_outputs(out, doc, scored)
+    write_outputs_json_only(out, doc)
     return doc
+
+
+def write_outputs_json_only(out: Path, doc: dict) -> None:
+    """Rewrite table1.json and table1.md after a change to ``doc`` (no plots)."""
+    from experiments import report
+    from scenes.fileio import atomic_write_text
+
+    atomic_write_json(out / "table1.json", doc)
+    atomic_write_text(out / "table1.md", report.table1_markdown(doc))
 
 
 def write_outputs(out: Path, doc: dict, scored: dict) -> None:
