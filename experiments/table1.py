@@ -432,8 +432,9 @@ def score_partial(out: Path, run: Table1Run, scenes: Sequence[SceneRef], methods
     keep = {(s.condition, s.scene) for s in done}
     records = [r for r in records if (r["condition"], r["scene"]) in keep]
     doc = _score_and_write(out, run, records, done, methods, objects, digest)
-    doc["partial"] = {"scenes_scored": len(done), "scenes_in_set": len(scenes)}
-    write_outputs_json_only(out, doc)
+    if len(done) < len(scenes):
+        doc["partial"] = {"scenes_scored": len(done), "scenes_in_set": len(scenes)}
+        write_outputs_json_only(out, doc)
     return doc
 
 
