@@ -145,10 +145,19 @@ def check_frame(frame, *, need_depth: bool = True) -> tuple[np.ndarray, np.ndarr
     return colour, depth.astype(np.float32, copy=False), K
 
 
+def features_key(model) -> tuple[float, float, float | None]:
+    """What the per-frame precompute depends on: ``model``'s CCT radius, threshold and
+    relative threshold (models sharing a key share one ``frame_features``)."""
+    relative = getattr(model, "cct_relative", None)
+    return (float(model.cct_radius), float(model.cct_threshold),
+            None if relative is None else float(relative))
+
+
 def frame_features(colour: np.ndarray, depth_m: np.ndarray, model):
-    """Per-frame precompute for ``model``'s CCT parameters."""
-    return precompute(colour, depth_m, cct_radius=float(model.cct_radius),
-                      cct_threshold=float(model.cct_threshold))
+    """Per-frame precompute for ``model``'s CCT parameters (as its references were made)."""
+    radius, threshold, relative = features_key(model)
+    return precompute(colour, depth_m, cct_radius=radius, cct_threshold=threshold,
+                      cct_relative=relative)
 
 
 # --- map, candidates, NMS --------------------------------------------------------------------
@@ -494,10 +503,10 @@ def detect_many(frame, models, *, config: DetectorConfig, rng: np.random.Generat
     """
     models = select_models(models)
     colour, depth, K = check_frame(frame, need_depth=config.depth_window)
-    shared: dict[tuple[float, float], object] = {}
+    shared: dict[tuple, object] = {}
     feats = []
     for m in models:
-        key = (float(m.cct_radius), float(m.cct_threshold))
+        key = features_key(m)
         if key not in shared:
             shared[key] = frame_features(colour, depth, m)
         feats.append(shared[key])

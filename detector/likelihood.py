@@ -165,6 +165,8 @@ def _best_distances(ff, model, refs: References, boxes: np.ndarray, half_boxes,
                     scale: np.ndarray, features: tuple[str, ...]) -> dict[str, np.ndarray]:
     kw = dict(depth_extent_m=float(model.depth_extent_m), n_depth_bins=int(model.n_depth_bins),
               floor_quantile=float(model.depth_floor_quantile),
+              depth_anchor=getattr(model, "depth_anchor", None),
+              depth_region=getattr(model, "depth_region", None),
               foreground=(getattr(model, "foreground_mode", True)
                           if model.query_foreground else False))
     n = boxes.shape[0]

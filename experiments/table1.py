@@ -111,20 +111,20 @@ def run_scene_task(task: SceneTask) -> list[dict]:
     The per-frame feature precompute is shared by every query with the same CCT parameters
     (it does not depend on the method), as ``detect_many`` does."""
     from detector.config import preset
-    from detector.detect import check_frame, detect, frame_features
+    from detector.detect import check_frame, detect, features_key, frame_features
     from detector.model import load_database
     from sim.io import read_frame
 
     frame = read_frame(task.scene.path)
     db = load_database(task.db_path)
     colour, depth, _ = check_frame(frame, need_depth=False)
-    shared: dict[tuple[float, float], object] = {}
+    shared: dict[tuple, object] = {}
     out = []
     for method, obj, seed in task.queries:
         if obj not in db:
             raise UnknownNameError("database object", obj, db)
         model = db[obj]
-        key = (float(model.cct_radius), float(model.cct_threshold))
+        key = features_key(model)
         if key not in shared:
             shared[key] = frame_features(colour, depth, model)
         dets, _ = detect(frame, model, config=preset(method), rng=np.random.default_rng(seed),
