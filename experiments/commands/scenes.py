@@ -159,8 +159,8 @@ def run(args: argparse.Namespace) -> int:
     from scenes.viewpoints import VIEWPOINT_NAMES
     from sim.world import quality_preset
 
-    if args.count < 0:
-        raise InputError(f"--count must be >= 0, got {args.count}")
+    if args.count < 1:
+        raise InputError(f"--count must be >= 1 (scenes per condition), got {args.count}")
     if args.workers < 1:
         raise InputError(f"--workers must be >= 1, got {args.workers}")
     if args.seed < 0:

@@ -10,7 +10,8 @@ from experiments.cli import main
 
 
 @pytest.mark.parametrize("argv,needle", [
-    (["--count", "-1"], "--count must be >= 0"),
+    (["--count", "-1"], "--count must be >= 1"),
+    (["--count", "0"], "--count must be >= 1"),
     (["--count", "1", "--objects", "banana"], "yellow_plush"),
     (["--count", "1", "--viewpoints", "garage"], "table_from_east"),
     (["--count", "1", "--conditions", "sunset"], "different_colour"),
