@@ -411,12 +411,15 @@ def run_table1(
 
 
 def _score_and_write(out: Path, run: Table1Run, records: Sequence[dict],
-                     scenes: Sequence[SceneRef], methods, objects, digest: str) -> dict:
+                     scenes: Sequence[SceneRef], methods, objects, digest: str,
+                     partial: dict | None = None) -> dict:
     scored = score_records(records, scenes, methods, objects)
     exclusive = score_records(exclusive_records(records), scenes, methods, objects)
     doc = table1_json(scored, scenes=scenes, methods=methods, ablations=list(run.ablations),
                       objects=objects, seed=run.seed, database_sha256=digest,
                       exclusive=exclusive)
+    if partial is not None:
+        doc["partial"] = partial
     write_outputs(out, doc, scored)
     return doc
 
@@ -431,20 +434,9 @@ def score_partial(out: Path, run: Table1Run, scenes: Sequence[SceneRef], methods
     records, _ = read_records(out / "detections.jsonl", RECORD_FIELDS)
     keep = {(s.condition, s.scene) for s in done}
     records = [r for r in records if (r["condition"], r["scene"]) in keep]
-    doc = _score_and_write(out, run, records, done, methods, objects, digest)
-    if len(done) < len(scenes):
-        doc["partial"] = {"scenes_scored": len(done), "scenes_in_set": len(scenes)}
-        write_outputs_json_only(out, doc)
-    return doc
-
-
-def write_outputs_json_only(out: Path, doc: dict) -> None:
-    """Rewrite table1.json and table1.md after a change to ``doc`` (no plots)."""
-    from experiments import report
-    from scenes.fileio import atomic_write_text
-
-    atomic_write_json(out / "table1.json", doc)
-    atomic_write_text(out / "table1.md", report.table1_markdown(doc))
+    partial = ({"scenes_scored": len(done), "scenes_in_set": len(scenes)}
+               if len(done) < len(scenes) else None)
+    return _score_and_write(out, run, records, done, methods, objects, digest, partial)
 
 
 def write_outputs(out: Path, doc: dict, scored: dict) -> None:
