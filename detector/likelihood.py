@@ -168,7 +168,8 @@ def _best_distances(ff, model, refs: References, boxes: np.ndarray, half_boxes,
               depth_anchor=getattr(model, "depth_anchor", None),
               depth_region=getattr(model, "depth_region", None),
               foreground=(getattr(model, "foreground_mode", True)
-                          if model.query_foreground else False))
+                          if model.query_foreground else False),
+              features=tuple(features))  # the disabled features' histograms are not built
     n = boxes.shape[0]
     if half_boxes is None:
         whole, part = window_histograms(ff, boxes, **kw), None
@@ -177,14 +178,16 @@ def _best_distances(ff, model, refs: References, boxes: np.ndarray, half_boxes,
         whole = _Rows(both, slice(0, n))
         part = _Rows(both, slice(n, 2 * n))
     out = {f: np.ones(n) for f in features}
-    for s in np.unique(scale):
-        sel = np.flatnonzero(scale == s)
-        for f in features:
-            a = np.sqrt(_hist(whole, f)[sel].astype(np.float32, copy=False))
-            d = bhattacharyya_from_sqrt(a, refs.whole[f][s]).min(axis=1)
-            if part is not None and refs.parts[f].shape[1] > 0:
-                ap = np.sqrt(_hist(part, f)[sel].astype(np.float32, copy=False))
-                d = np.minimum(d, bhattacharyya_from_sqrt(ap, refs.parts[f][s]).min(axis=1))
+    sels = [(s, np.flatnonzero(scale == s)) for s in np.unique(scale)]
+    for f in features:  # square roots once per window set; rows of a scale gathered from them
+        a_all = np.sqrt(_hist(whole, f).astype(np.float32, copy=False))
+        use_parts = part is not None and refs.parts[f].shape[1] > 0
+        ap_all = np.sqrt(_hist(part, f).astype(np.float32, copy=False)) if use_parts else None
+        for s, sel in sels:
+            d = bhattacharyya_from_sqrt(a_all[sel], refs.whole[f][s]).min(axis=1)
+            if use_parts:
+                dp = bhattacharyya_from_sqrt(ap_all[sel], refs.parts[f][s]).min(axis=1)
+                d = np.minimum(d, dp)
             out[f][sel] = d
     return out
 

@@ -6,7 +6,12 @@ grid (a step chosen from the window size so that every window keeps about ``min_
 pixels, ``texture_samples`` for the 834-bin texture, all of them when smaller), and builds
 all windows' histograms with one ``np.bincount`` per feature over ``window * n_bins + bin``.
 Distances to references are then one matrix product of square roots
-(``features.bhattacharyya_matrix``).
+(``features.bhattacharyya_matrix``). On the grid, the cells a window smaller than the grid
+leaves unused point into a margin of ``FrameFeatures.padded`` (bins past the last, NaN
+depth), so no gather needs a mask; a window's centre depth comes from the central block of
+its grid only (its central third is a contiguous range of grid rows and columns), and its
+floor only where the depth range falls back to it. ``features`` leaves out the histograms
+not needed (the colour-only method builds colour alone).
 
 Windows are clipped to the image. A window with no pixel left, or no valid depth, gets an
 all-zero histogram (distance 1 to everything) and ``depth_valid`` False.
@@ -32,6 +37,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import cv2
 import numpy as np
@@ -73,6 +79,8 @@ DEPTH_REFERENCE_MODES = ("object", "window")
 """What a reference's depth histogram counts (``reference_histograms``)."""
 FOREGROUND_MODES = ("none", "floor", "centre")
 """How ``window_histograms`` keeps colour and texture samples (see there)."""
+WINDOW_FEATURES = ("colour", "texture", "depth")
+"""The histograms ``window_histograms`` can build (its ``features``)."""
 DEFAULT_TEXTURE_SAMPLES = 400
 """Pixels sampled per window for the texture histogram (834 bins), the same way; more
 helps texture (1024: own-object texture matches 10 -> 15 % of 80 true scene windows,
@@ -96,19 +104,34 @@ class FrameFeatures:
     cct_threshold: float = DEFAULT_CCT_THRESHOLD
     """CCT threshold used, 8-bit intensity units."""
 
+    @cached_property
+    def padded(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """((H + 1) * (W + 1),) flattened int16 HS bins, int16 CCT classes and float32
+        depth (metres) of the image with one more row and column holding N_HS, N_CCT and
+        NaN: the sampling grid's unused cells point into that margin, so a gather needs no
+        mask (``_grid_cells``). Made on first use, kept on the instance."""
+        h, w = self.shape
+        out = []
+        for a, fill in ((self.hs_bins, N_HS), (self.cct, N_CCT), (self.depth_m, np.nan)):
+            p = np.full((h + 1, w + 1), fill, dtype=a.dtype)
+            p[:h, :w] = a
+            out.append(p.ravel())
+        return tuple(out)
+
 
 @dataclass(frozen=True, eq=False)
 class WindowHistograms:
-    """The three L1-normalised histograms of N windows (rows of zeros for empty windows)."""
+    """The L1-normalised histograms of N windows (rows of zeros for empty windows); a
+    feature not asked of ``window_histograms`` (its ``features``) holds None."""
 
-    colour: np.ndarray
+    colour: np.ndarray | None
     """(N, 320) float32 HS histograms."""
-    texture: np.ndarray
+    texture: np.ndarray | None
     """(N, 834) float32 CCT histograms."""
-    depth: np.ndarray
+    depth: np.ndarray | None
     """(N, Nd + 1) float32 HOD (last column: valid pixels beyond the range), or (N, Nd)."""
-    depth_valid: np.ndarray
-    """(N,) bool: the window had at least one valid depth."""
+    depth_valid: np.ndarray | None
+    """(N,) bool: the window had at least one valid depth (None with ``depth``)."""
     n_samples: np.ndarray
     """(N,) int64 pixels sampled per window (after clipping and striding)."""
     boxes_xywh: np.ndarray
@@ -245,6 +268,7 @@ def window_histograms(
     texture_samples: int = DEFAULT_TEXTURE_SAMPLES,
     depth_region: float | None = None,
     depth_anchor: str | None = None,
+    features: tuple[str, ...] | None = None,
 ) -> WindowHistograms:
     """Colour, texture and depth histograms of N windows (x, y, w, h) at once.
 
@@ -263,7 +287,10 @@ def window_histograms(
     samples without depth are always kept. ``depth_region`` (None: DEFAULT_DEPTH_REGION)
     takes the depth histogram (its samples, floor and ``depth_valid``) from the window's
     central ``central_boxes`` region only, sampled the same way; the foreground's floor
-    stays the whole window's.
+    stays the whole window's. ``features`` (None: all of ``WINDOW_FEATURES``) names the
+    histograms to build; the others are not computed and hold None in the result, as does
+    ``depth_valid`` without "depth". The histograms built are the same either way (a
+    foreground still reads the depths it needs).
     """
     if not (np.isfinite(depth_extent_m) and depth_extent_m > 0):
         raise InputError(f"depth_extent_m must be positive and finite, got {depth_extent_m}")
@@ -273,83 +300,189 @@ def window_histograms(
         raise InputError(f"min_samples and texture_samples must be >= 1, got {min_samples}, "
                          f"{texture_samples}")
     _check_quantile(floor_quantile)
-    n_depth_bins = int(n_depth_bins)
-    n_cols = n_depth_bins + (1 if beyond_bin else 0)
-    boxes = clip_boxes(boxes_xywh, ff.shape)
-    n = len(boxes)
-    width = ff.shape[1]
-    if stride is None:
-        flat, win, counts, z = _grid(ff, boxes, min_samples)
-        zmin = _grid_floor(z, floor_quantile)
-        strides = np.maximum(boxes[:, 2:].max(axis=1) / math.ceil(math.sqrt(min_samples)), 1.0)
-    else:
-        if int(stride) != stride or stride < 1:
-            raise InputError(f"stride must be a positive integer or None, got {stride}")
-        flat, counts = strided_samples(boxes, int(stride), width)
-        win = np.repeat(np.arange(n, dtype=np.int64), counts)
-        z = ff.depth_m.ravel()[flat]
-        zmin = _segment_floor(z, win, counts, floor_quantile)
-        strides = np.full(n, float(stride))
+    if stride is not None and (int(stride) != stride or stride < 1):
+        raise InputError(f"stride must be a positive integer or None, got {stride}")
     region = _check_region(DEFAULT_DEPTH_REGION if depth_region is None else depth_region)
-    if region < 1.0:  # the depth histogram from the central region's own samples
-        dboxes = central_boxes(boxes, region)
-        if stride is None:
-            dflat, dwin, _, dz = _grid(ff, dboxes, min_samples)
-            dmin = _grid_floor(dz, floor_quantile)
-        else:
-            dflat, dcounts = strided_samples(dboxes, int(stride), width)
-            dwin = np.repeat(np.arange(n, dtype=np.int64), dcounts)
-            dz = ff.depth_m.ravel()[dflat]
-            dmin = _segment_floor(dz, dwin, dcounts, floor_quantile)
-    else:
-        dboxes, dflat, dwin, dz, dmin = boxes, flat, win, z, zmin
     anchor = DEFAULT_DEPTH_ANCHOR if depth_anchor is None else depth_anchor
     if anchor not in DEPTH_ANCHORS:
         raise InputError(f"depth_anchor must be one of {', '.join(DEPTH_ANCHORS)}, got {anchor!r}")
-    if anchor == "centre":  # windows without a valid depth in their central third: floor
-        c = _centre_depths(dz, dflat, dwin, dboxes, width, n).astype(np.float64)
-        dmin = np.where(np.isfinite(c), c - 0.5 * depth_extent_m, dmin)
-    depth_valid = np.isfinite(dmin)
-    zlo = np.where(np.isfinite(zmin), zmin, 0.0)
-    dlo = np.where(depth_valid, dmin, 0.0)
-    # per-sample floor: broadcast on the grid's (N, G*G) rows, gathered for strided samples
-    dlo_s = dlo[:, None] if stride is None else dlo[np.minimum(dwin, max(n - 1, 0))]
-    b = hod_bin_index(dz, dlo_s, depth_extent_m, n_depth_bins)
-    keep = np.isfinite(dz) if beyond_bin else np.isfinite(dz) & (b < n_depth_bins)
-    depth = np.bincount(
-        np.where(keep, dwin * n_cols + b, n * n_cols).ravel(), minlength=(n + 1) * n_cols
-    )
-    mode = foreground_mode(foreground)
-    totals = None if mode != "none" else counts
-    if mode != "none":  # colour and texture of the pixels in the depth range (or without depth)
-        ref = zlo if mode == "floor" else _centre_depths(z, flat, win, boxes, width, n)
-        ref_s = ref[:, None] if stride is None else ref[np.minimum(win, max(n - 1, 0))]
-        win_c = np.where(~_in_foreground(z, ref_s, mode, depth_extent_m, n_depth_bins), n, win)
-    else:
-        win_c = win
-    win_c = win_c.ravel()
-    colour = np.bincount(win_c * N_HS + ff.hs_bins.ravel()[flat.ravel()],
-                         minlength=(n + 1) * N_HS)
-    if stride is None and texture_samples != min_samples:  # texture on its own, denser grid
-        flat_t, win_t, counts_t, z_t = _grid(ff, boxes, texture_samples,
-                                             with_depth=mode != "none")
-        totals_t = None if mode != "none" else counts_t
-        if mode != "none":
-            keep_t = _in_foreground(z_t, ref[:, None], mode, depth_extent_m, n_depth_bins)
-            win_t = np.where(keep_t, win_t, n)
-        flat_t, win_t = flat_t.ravel(), win_t.ravel()
-    else:
-        flat_t, win_t, totals_t = flat.ravel(), win_c, totals
-    texture = np.bincount(win_t * N_CCT + ff.cct.ravel()[flat_t], minlength=(n + 1) * N_CCT)
-    return WindowHistograms(
-        colour=_row_normalise(colour[: n * N_HS].reshape(n, N_HS), totals),
-        texture=_row_normalise(texture[: n * N_CCT].reshape(n, N_CCT), totals_t),
-        depth=_row_normalise(depth[: n * n_cols].reshape(n, n_cols)),
-        depth_valid=depth_valid,
-        n_samples=counts,
-        boxes_xywh=boxes,
-        strides=strides,
-    )
+    opts = _Options(extent=depth_extent_m, n_bins=int(n_depth_bins),
+                    beyond_bin=bool(beyond_bin), quantile=float(floor_quantile),
+                    mode=foreground_mode(foreground), region=region, anchor=anchor,
+                    features=_check_features(features))
+    boxes = clip_boxes(boxes_xywh, ff.shape)
+    if stride is None:
+        return _grid_histograms(ff, boxes, opts, min_samples, texture_samples)
+    return _strided_histograms(ff, boxes, opts, int(stride))
+
+
+@dataclass(frozen=True)
+class _Options:
+    """The checked options of one ``window_histograms`` call."""
+
+    extent: float
+    """Depth extent of the range, metres (as given: its type enters the arithmetic)."""
+    n_bins: int
+    """Depth bins in the range."""
+    beyond_bin: bool
+    """Whether the depth histogram has the trailing outside-the-range bin."""
+    quantile: float
+    """Floor quantile of the valid depths."""
+    mode: str
+    """Foreground mode (``FOREGROUND_MODES``)."""
+    region: float
+    """Side of the depth histogram's central region, fraction of the window's."""
+    anchor: str
+    """Depth anchor (``DEPTH_ANCHORS``)."""
+    features: tuple[str, ...]
+    """Histograms to build (``WINDOW_FEATURES``)."""
+
+
+def _check_features(features: tuple[str, ...] | None) -> tuple[str, ...]:
+    if features is None:
+        return WINDOW_FEATURES
+    if isinstance(features, str) or any(f not in WINDOW_FEATURES for f in features):
+        raise InputError(f"features must be a tuple of names from {', '.join(WINDOW_FEATURES)}"
+                         f" (or None for all), got {features!r}")
+    return tuple(features)
+
+
+def _grid_histograms(ff: FrameFeatures, boxes: np.ndarray, o: _Options, min_samples: int,
+                     texture_samples: int) -> WindowHistograms:
+    """``window_histograms`` on the automatic grid; boxes (N, 4) already clipped."""
+    hs_p, cct_p, z_p = ff.padded
+    want_c, want_t = "colour" in o.features, "texture" in o.features
+    want_d = "depth" in o.features
+    fg = o.mode != "none" and (want_c or want_t)
+    xs, ys, flat, counts = _grid_cells(boxes, min_samples, ff.shape)
+    z = z_p[flat] if fg or (want_d and o.region >= 1.0) else None
+    ref = centre = zmin = None  # zmin, centre: of the whole windows, when computed
+    if fg:  # colour and texture of the samples in the depth range (or without depth)
+        if o.mode == "floor":
+            zmin = _grid_floor(z, o.quantile)
+            ref = np.where(np.isfinite(zmin), zmin, 0.0)
+        else:
+            ref = centre = _grid_centre_depths(z_p, xs, ys, boxes, ff.shape)
+    depth = depth_valid = None
+    if want_d:
+        if o.region < 1.0:  # the depth histogram from the central region's own samples
+            dboxes = central_boxes(boxes, o.region)
+            dxs, dys, dflat, _ = _grid_cells(dboxes, min_samples, ff.shape)
+            dz = z_p[dflat]
+            c, floor = None, None
+        else:
+            dboxes, dxs, dys, dz, c, floor = boxes, xs, ys, z, centre, zmin
+        if o.anchor == "centre":  # windows without a valid depth in their central third: floor
+            if c is None:
+                c = _grid_centre_depths(z_p, dxs, dys, dboxes, ff.shape)
+            dmin = c.astype(np.float64) - 0.5 * o.extent
+            missing = np.flatnonzero(~np.isfinite(c))  # the floor of these rows only
+            if missing.size:
+                dmin[missing] = floor[missing] if floor is not None else \
+                    _grid_floor(dz[missing], o.quantile)
+        else:
+            dmin = floor if floor is not None else _grid_floor(dz, o.quantile)
+        depth_valid = np.isfinite(dmin)
+        dlo = np.where(depth_valid, dmin, 0.0)
+        depth = _grid_depth_histograms(dz, dlo, o)
+    strides = np.maximum(boxes[:, 2:].max(axis=1) / math.ceil(math.sqrt(min_samples)), 1.0)
+    colour = texture = None
+    if want_c:
+        keep = _in_foreground(z, ref[:, None], o.mode, o.extent, o.n_bins) if fg else None
+        colour = _grid_counts(hs_p[flat], N_HS, keep)
+        colour = _row_normalise(colour, None if fg else counts)
+    if want_t:
+        if texture_samples != min_samples:  # texture on its own, denser grid
+            flat_t, counts_t = _grid_cells(boxes, texture_samples, ff.shape)[2:]
+            z_t = z_p[flat_t] if fg else None
+        else:
+            flat_t, counts_t, z_t = flat, counts, z
+        keep_t = _in_foreground(z_t, ref[:, None], o.mode, o.extent, o.n_bins) if fg else None
+        texture = _grid_counts(cct_p[flat_t], N_CCT, keep_t)
+        texture = _row_normalise(texture, None if fg else counts_t)
+    return WindowHistograms(colour=colour, texture=texture, depth=depth,
+                            depth_valid=depth_valid, n_samples=counts, boxes_xywh=boxes,
+                            strides=strides)
+
+
+def _grid_counts(bins: np.ndarray, n_bins: int, keep: np.ndarray | None) -> np.ndarray:
+    """(N, M) per-sample bins in [0, n_bins] (n_bins: not counted) -> (N, n_bins) int64
+    counts per row; ``keep`` (N, M) bool drops the samples where False."""
+    n = bins.shape[0]
+    if keep is not None:
+        bins = np.where(keep, bins, n_bins)
+    idx = bins + (np.arange(n, dtype=np.int64) * (n_bins + 1))[:, None]
+    out = np.bincount(idx.ravel(), minlength=n * (n_bins + 1))
+    return out.reshape(n, n_bins + 1)[:, :n_bins]
+
+
+def _grid_depth_histograms(z: np.ndarray, lo: np.ndarray, o: _Options) -> np.ndarray:
+    """(N, M) grid depths (NaN invalid or unused) and (N,) range starts -> (N, n_cols)
+    normalised depth histograms (``hod_bin_index``; invalid depths not counted)."""
+    b = hod_bin_index(z, lo[:, None], o.extent, o.n_bins)  # NaN: n_bins
+    if o.beyond_bin:  # n_bins is the beyond column; invalid depths to the column after it
+        b[~np.isfinite(z)] = o.n_bins + 1
+    n_cols = o.n_bins + (1 if o.beyond_bin else 0)
+    return _row_normalise(_grid_counts(b, n_cols, None))
+
+
+def _strided_histograms(ff: FrameFeatures, boxes: np.ndarray, o: _Options, stride: int
+                        ) -> WindowHistograms:
+    """``window_histograms`` on every ``stride``-th pixel; boxes (N, 4) already clipped."""
+    n, width = len(boxes), ff.shape[1]
+    want_c, want_t = "colour" in o.features, "texture" in o.features
+    want_d = "depth" in o.features
+    fg = o.mode != "none" and (want_c or want_t)
+    flat, counts = strided_samples(boxes, stride, width)
+    win = np.repeat(np.arange(n, dtype=np.int64), counts)
+    z = ff.depth_m.ravel()[flat] if fg or want_d else None
+    need_floor = (fg and o.mode == "floor") or (want_d and o.region >= 1.0)
+    zmin = _segment_floor(z, win, counts, o.quantile) if need_floor else None
+    centre = None
+    depth = depth_valid = None
+    if want_d:
+        if o.region < 1.0:  # the depth histogram from the central region's own samples
+            dboxes = central_boxes(boxes, o.region)
+            dflat, dcounts = strided_samples(dboxes, stride, width)
+            dwin = np.repeat(np.arange(n, dtype=np.int64), dcounts)
+            dz = ff.depth_m.ravel()[dflat]
+            dmin = _segment_floor(dz, dwin, dcounts, o.quantile)
+        else:
+            dboxes, dflat, dwin, dz, dmin = boxes, flat, win, z, zmin
+        if o.anchor == "centre":  # windows without a valid depth in their central third: floor
+            c = _centre_depths(dz, dflat, dwin, dboxes, width, n).astype(np.float64)
+            if dboxes is boxes:
+                centre = c
+            dmin = np.where(np.isfinite(c), c - 0.5 * o.extent, dmin)
+        depth_valid = np.isfinite(dmin)
+        dlo = np.where(depth_valid, dmin, 0.0)
+        n_cols = o.n_bins + (1 if o.beyond_bin else 0)
+        b = hod_bin_index(dz, dlo[np.minimum(dwin, max(n - 1, 0))], o.extent, o.n_bins)
+        keep = np.isfinite(dz) if o.beyond_bin else np.isfinite(dz) & (b < o.n_bins)
+        depth = np.bincount(np.where(keep, dwin * n_cols + b, n * n_cols),
+                            minlength=(n + 1) * n_cols)
+        depth = _row_normalise(depth[: n * n_cols].reshape(n, n_cols))
+    win_c = win
+    if fg:  # colour and texture of the samples in the depth range (or without depth)
+        if o.mode == "floor":
+            ref = np.where(np.isfinite(zmin), zmin, 0.0)
+        else:
+            ref = centre if centre is not None else \
+                _centre_depths(z, flat, win, boxes, width, n)
+        ref_s = ref[np.minimum(win, max(n - 1, 0))]
+        win_c = np.where(~_in_foreground(z, ref_s, o.mode, o.extent, o.n_bins), n, win)
+    totals = None if fg else counts
+    colour = texture = None
+    if want_c:
+        colour = np.bincount(win_c * N_HS + ff.hs_bins.ravel()[flat], minlength=(n + 1) * N_HS)
+        colour = _row_normalise(colour[: n * N_HS].reshape(n, N_HS), totals)
+    if want_t:
+        texture = np.bincount(win_c * N_CCT + ff.cct.ravel()[flat],
+                              minlength=(n + 1) * N_CCT)
+        texture = _row_normalise(texture[: n * N_CCT].reshape(n, N_CCT), totals)
+    return WindowHistograms(colour=colour, texture=texture, depth=depth,
+                            depth_valid=depth_valid, n_samples=counts, boxes_xywh=boxes,
+                            strides=np.full(n, float(stride)))
 
 
 def foreground_mode(foreground: bool | str | None) -> str:
@@ -377,20 +510,14 @@ def _in_foreground(z: np.ndarray, ref: np.ndarray, mode: str, extent: float, n_b
 def _centre_depths(z: np.ndarray, flat: np.ndarray, win: np.ndarray, boxes: np.ndarray,
                    width: int, n: int) -> np.ndarray:
     """(N,) lower median of the valid sampled depths in each window's central third; NaN
-    if none. z, flat, win: (N, M) grid rows or (T,) concatenated samples."""
+    if none. z, flat, win: (T,) concatenated samples of ``strided_samples`` (the grid's
+    are ``_grid_centre_depths``)."""
     x, y = flat % width, flat // width
-    b = boxes[:, None, :] if z.ndim == 2 else boxes[np.minimum(win, max(n - 1, 0))]
-    dx, dy = x - b[..., 0], y - b[..., 1]
-    central = ((3 * dx >= b[..., 2]) & (3 * dx < 2 * b[..., 2]) & (3 * dy >= b[..., 3])
-               & (3 * dy < 2 * b[..., 3]) & np.isfinite(z) & (win < n))
+    b = boxes[np.minimum(win, max(n - 1, 0))]
+    dx, dy = x - b[:, 0], y - b[:, 1]
+    central = ((3 * dx >= b[:, 2]) & (3 * dx < 2 * b[:, 2]) & (3 * dy >= b[:, 3])
+               & (3 * dy < 2 * b[:, 3]) & np.isfinite(z))
     out = np.full(n, np.nan)
-    if z.ndim == 2:
-        if n:
-            zs = np.sort(np.where(central, z, np.nan), axis=1)
-            nv = central.sum(axis=1)
-            mid = np.take_along_axis(zs, np.maximum((nv - 1) // 2, 0)[:, None], axis=1)[:, 0]
-            out = np.where(nv > 0, mid, np.nan)
-        return out
     zv, wv = z[central], win[central]
     order = np.lexsort((zv, wv))
     nv = np.bincount(wv, minlength=n)
@@ -400,10 +527,61 @@ def _centre_depths(z: np.ndarray, flat: np.ndarray, win: np.ndarray, boxes: np.n
     return out
 
 
+def _grid_cells(boxes: np.ndarray, samples: int, shape: tuple[int, int]
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The grid of ``grid_samples`` (G = ceil(sqrt(samples))) in ``FrameFeatures.padded``
+    terms: xs, ys (N, G) int64 columns and rows (W, resp. H, in unused ones), flat
+    (N, G*G) int64 indices into the (H + 1, W + 1) padded image (an unused cell lands in
+    its margin) and (N,) int64 counts of used cells."""
+    h, w = shape
+    grid = math.ceil(math.sqrt(samples))
+    xs, ys, xs_ok, ys_ok = grid_samples(boxes, grid)
+    xs = np.where(xs_ok, xs, w)
+    ys = np.where(ys_ok, ys, h)
+    flat = ((ys * (w + 1))[:, :, None] + xs[:, None, :]).reshape(len(boxes), grid * grid)
+    counts = (np.count_nonzero(xs_ok, axis=1) * np.count_nonzero(ys_ok, axis=1)).astype(np.int64)
+    return xs, ys, flat, counts
+
+
+def _grid_centre_depths(z_padded: np.ndarray, xs: np.ndarray, ys: np.ndarray,
+                        boxes: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """(N,) float32 lower median of the valid grid depths in each window's central third
+    (NaN if none), as ``_centre_depths`` takes it, from the central block of the grid only.
+
+    xs, ys (N, G) of ``_grid_cells``: columns grow with their index and unused ones (W)
+    fall outside every third, so the central columns of a window are the contiguous range
+    [#(3 dx < w), #(3 dx < 2 w)) of column indices (dx = x - x0), and alike for rows."""
+    n = len(boxes)
+    h, w = shape
+    out = np.full(n, np.nan, np.float32)
+    if n == 0:
+        return out
+    ranges = []
+    for v, origin, size, pad in ((xs, boxes[:, 0], boxes[:, 2], w),
+                                 (ys, boxes[:, 1], boxes[:, 3], h)):
+        d3 = 3 * (v - origin[:, None])
+        lo = np.count_nonzero(d3 < size[:, None], axis=1)
+        hi = np.count_nonzero(d3 < 2 * size[:, None], axis=1)
+        k = int((hi - lo).max())
+        idx = lo[:, None] + np.arange(k)
+        sel = np.take_along_axis(v, np.minimum(idx, v.shape[1] - 1), axis=1)
+        ranges.append(np.where(idx < hi[:, None], sel, pad))  # outside the range: margin
+    cx, cy = ranges
+    if cx.shape[1] == 0 or cy.shape[1] == 0:
+        return out
+    zc = z_padded[((cy * (w + 1))[:, :, None] + cx[:, None, :]).reshape(n, -1)]
+    ok = np.isfinite(zc)
+    zs = np.sort(np.where(ok, zc, np.float32(np.nan)), axis=1)  # NaN sort last
+    nv = np.count_nonzero(ok, axis=1)
+    mid = np.take_along_axis(zs, np.maximum((nv - 1) // 2, 0)[:, None], axis=1)[:, 0]
+    return np.where(nv > 0, mid, out)
+
+
 def _grid(ff: FrameFeatures, boxes: np.ndarray, samples: int, *, with_depth: bool = True
           ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
     """(N, G*G) flat indices, window index (N = dump for unused cells), (N,) counts and
-    (N, G*G) depths (NaN in unused cells; None without ``with_depth``) of the grid."""
+    (N, G*G) depths (NaN in unused cells; None without ``with_depth``) of the grid, in
+    plain image terms (the histograms use ``_grid_cells``; this form is for checks)."""
     n, width = len(boxes), ff.shape[1]
     grid = math.ceil(math.sqrt(samples))
     xs, ys, xs_ok, ys_ok = grid_samples(boxes, grid)
