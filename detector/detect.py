@@ -145,19 +145,20 @@ def check_frame(frame, *, need_depth: bool = True) -> tuple[np.ndarray, np.ndarr
     return colour, depth.astype(np.float32, copy=False), K
 
 
-def features_key(model) -> tuple[float, float, float | None]:
-    """What the per-frame precompute depends on: ``model``'s CCT radius, threshold and
-    relative threshold (models sharing a key share one ``frame_features``)."""
+def features_key(model) -> tuple[float, float, float | None, float]:
+    """What the per-frame precompute depends on: ``model``'s CCT radius, threshold,
+    relative threshold and smoothing (models sharing a key share one ``frame_features``)."""
     relative = getattr(model, "cct_relative", None)
     return (float(model.cct_radius), float(model.cct_threshold),
-            None if relative is None else float(relative))
+            None if relative is None else float(relative),
+            float(getattr(model, "cct_smooth", 0.0)))
 
 
 def frame_features(colour: np.ndarray, depth_m: np.ndarray, model):
     """Per-frame precompute for ``model``'s CCT parameters (as its references were made)."""
-    radius, threshold, relative = features_key(model)
+    radius, threshold, relative, smooth = features_key(model)
     return precompute(colour, depth_m, cct_radius=radius, cct_threshold=threshold,
-                      cct_relative=relative)
+                      cct_relative=relative, cct_smooth=smooth)
 
 
 # --- map, candidates, NMS --------------------------------------------------------------------

@@ -10,6 +10,15 @@
   dimmed or shadowed texture into "flat" codes, while d and a relative T scale together
   (texture AUC of ``benchmarks/feature_auc.py`` on the tuning scenes, normal / different
   colour / dark: 0.77 / 0.71 / 0.53 with T = 3, 0.88 / 0.83 / 0.78 relative).
+- Texture noise: the detector smooths the grey image with a Gaussian of
+  ``DEFAULT_CCT_SMOOTH`` pixels before the census (``smooth`` of ``cct_raw_codes``; the
+  feature functions themselves default to 0, the paper's CCT on raw pixels). In a dark
+  frame the CCD's shot and read noise, amplified by the gain, is larger than any relative
+  threshold and turns the codes into noise: the texture distance of one window between
+  normal light and dark (same scene and pose) was 0.585, as far as random windows
+  (0.575); with sigma 1.5 it is 0.298 against 0.605 (AUC 0.51 -> 0.99; different colour
+  0.302 -> 0.193, AUC 0.97 -> 0.997; normal light unchanged at 1.0), measured by
+  ``benchmarks/texture_light.py`` on the tuning scenes.
 - Depth: histogram of depth (HOD), the learning-phase range ``hod`` and the detection-time
   window version ``hod_window`` (depths from the window's near end to that plus the
   object's learned extent), with an optional trailing "beyond the range" bin. The near end
@@ -62,6 +71,9 @@ absolute T = 3 (own-object nearest by texture alone on the learning views: 87 % 
 81 % at 4, 72 % at 6) but on rendered scenes it lost texture as light dimmed: AUC of the
 texture distance (``benchmarks/feature_auc.py``, tuning set) 0.77 normal / 0.53 dark at
 T = 3, 0.81 / 0.56 at T = 2."""
+DEFAULT_CCT_SMOOTH = 1.5
+"""Std (pixels) of the Gaussian the detector and the learning phase apply to the grey image
+before the CCT (module doc, "Texture noise"); ``cct_raw_codes`` itself defaults to 0."""
 DEFAULT_CCT_RELATIVE = 0.015
 """Default CCT threshold part relative to local intensity: a fraction of the mean grey of
 the (2 ceil(R) + 1)^2 box around the pixel (0 = the absolute threshold alone, the paper's
@@ -214,18 +226,33 @@ def _check_cct_params(radius: float, threshold: float) -> None:
         raise InputError(f"CCT threshold must be >= 0 (intensity units), got {threshold}")
 
 
+def check_cct_smooth(smooth: float) -> float:
+    """``smooth`` as a float in [0, 8] pixels; raises InputError otherwise."""
+    try:
+        value = float(smooth)
+    except (TypeError, ValueError):
+        raise InputError(f"CCT smoothing must be a number of pixels, got {smooth!r}") from None
+    if not (np.isfinite(value) and 0.0 <= value <= 8.0):
+        raise InputError(f"CCT smoothing must be in [0, 8] pixels, got {smooth}")
+    return value
+
+
 def cct_raw_codes(
     gray: np.ndarray,
     *,
     radius: float = DEFAULT_CCT_RADIUS,
     threshold: float = DEFAULT_CCT_THRESHOLD,
     relative: float | None = None,
+    smooth: float = 0.0,
 ) -> np.ndarray:
     """(H, W) grey -> (H, W) int16 raw ternary codes sum_p digit_p 3^p in [0, 6561).
 
     digit 0 if |d| <= T, 1 if d < -T, 2 if d > T, d = I(p) - I(c); borders replicated.
     T = threshold + relative * (mean grey of the (2 ceil(R) + 1)^2 box around the pixel)
     (``relative`` None: DEFAULT_CCT_RELATIVE), so a relative part follows dimming.
+    ``smooth`` > 0: I is the grey image smoothed by ``cv2.GaussianBlur`` of that std in
+    pixels (borders replicated) first (module doc, "Texture noise"); the exactness of the
+    module doc then no longer holds.
     """
     gray = _check_gray(gray)
     _check_cct_params(radius, threshold)
@@ -233,6 +260,10 @@ def cct_raw_codes(
     if not (np.isfinite(rel) and 0.0 <= rel <= 1.0):
         raise InputError(f"CCT relative threshold must be in [0, 1], got {rel}")
     img = gray.astype(np.float32, copy=False)
+    smooth = check_cct_smooth(smooth)
+    if smooth > 0:
+        img = cv2.GaussianBlur(img, (0, 0), sigmaX=smooth, sigmaY=smooth,
+                               borderType=cv2.BORDER_REPLICATE)
     t = np.float32(threshold)
     if rel > 0:
         k = 2 * math.ceil(radius) + 1
@@ -253,13 +284,16 @@ def cct_codes(
     threshold: float = DEFAULT_CCT_THRESHOLD,
     class_table: np.ndarray | None = None,
     relative: float | None = None,
+    smooth: float = 0.0,
 ) -> np.ndarray:
-    """(H, W) grey -> (H, W) int16 CCT class in [0, 834) per pixel.
+    """(H, W) grey -> (H, W) int16 CCT class in [0, 834) per pixel (``smooth``: as in
+    ``cct_raw_codes``).
 
     ``class_table`` (from ``cct_class_table()``) may be passed to skip rebuilding it.
     """
     table = cct_class_table() if class_table is None else class_table
-    return table[cct_raw_codes(gray, radius=radius, threshold=threshold, relative=relative)]
+    return table[cct_raw_codes(gray, radius=radius, threshold=threshold, relative=relative,
+                               smooth=smooth)]
 
 
 def cct_histogram(
@@ -269,12 +303,13 @@ def cct_histogram(
     radius: float = DEFAULT_CCT_RADIUS,
     threshold: float = DEFAULT_CCT_THRESHOLD,
     relative: float | None = None,
+    smooth: float = 0.0,
 ) -> np.ndarray:
     """(834,) float64 L1-normalised CCT class histogram of the (masked) pixels; zeros if none.
 
     The codes are computed on the whole image, so masked pixels see their true neighbours.
     """
-    cls = cct_codes(gray, radius=radius, threshold=threshold, relative=relative)
+    cls = cct_codes(gray, radius=radius, threshold=threshold, relative=relative, smooth=smooth)
     m = _check_mask(mask, cls.shape)
     sel = cls.ravel() if m is None else cls[m]
     return _normalise(np.bincount(sel, minlength=N_CCT))

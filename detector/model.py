@@ -31,8 +31,9 @@ How a model is built from learning images (colour, depth, mask, K, capture dista
   pixel in the beyond bin, valid or not) read differently from scene windows, whose floor
   is the table in front of the object: depth AUC on rendered scenes 0.59 (below chance
   against some negatives) against 0.80 now (``benchmarks/feature_auc.py``).
-- The CCT threshold has a part relative to local intensity (``cct_relative``); the
-  references and ``windows.precompute`` use the same one.
+- The CCT threshold has a part relative to local intensity (``cct_relative``) and the grey
+  image is smoothed before the census (``cct_smooth``); the references and
+  ``windows.precompute`` use the same ones.
 """
 
 from __future__ import annotations
@@ -51,6 +52,7 @@ from detector.errors import FileFormatError, InputError
 from detector.features import (
     DEFAULT_CCT_RADIUS,
     DEFAULT_CCT_RELATIVE,
+    DEFAULT_CCT_SMOOTH,
     DEFAULT_CCT_THRESHOLD,
     DEFAULT_DEPTH_FLOOR_QUANTILE,
     DEFAULT_N_DEPTH_BINS,
@@ -59,6 +61,7 @@ from detector.features import (
     _check_bgr,
     _check_depth,
     cct_class_table,
+    check_cct_smooth,
 )
 from detector.windows import (
     DEPTH_ANCHORS,
@@ -69,10 +72,11 @@ from detector.windows import (
     reference_histograms,
 )
 
-FORMAT_VERSION = 3
+FORMAT_VERSION = 4
 """Version of the database file layout written by ``save_database`` (2: with the depth floor
-quantile and the foreground fields; 3: with ``depth_region`` and ``depth_reference``).
-Version 2 files still load, their depth references read as made ("object", 1.0)."""
+quantile and the foreground fields; 3: with ``depth_region`` and ``depth_reference``; 4: with
+``cct_smooth``). Version 2 and 3 files still load, their references read as made (version 2:
+depth "object", 1.0; both: no CCT smoothing)."""
 
 
 @dataclass(frozen=True)
@@ -152,6 +156,9 @@ class ObjectModel:
     cct_relative: float = DEFAULT_CCT_RELATIVE
     """CCT threshold part relative to local grey (``features.cct_raw_codes``; pass it to
     ``precompute`` as ``cct_relative``), fraction."""
+    cct_smooth: float = DEFAULT_CCT_SMOOTH
+    """Std of the Gaussian smoothing of the grey image before the CCT
+    (``features.cct_raw_codes``; pass it to ``precompute`` as ``cct_smooth``), pixels."""
     depth_anchor: str = "centre"
     """Where the depth range of a window (and of the references) starts
     (``windows.DEPTH_ANCHORS``; pass it to ``window_histograms``)."""
@@ -293,6 +300,7 @@ def build_object_model(
     depth_region: float = 1.0,
     depth_anchor: str = "centre",
     cct_relative: float = DEFAULT_CCT_RELATIVE,
+    cct_smooth: float = DEFAULT_CCT_SMOOTH,
 ) -> ObjectModel:
     """Build one object's model from its learning images (see the module docstring).
 
@@ -360,6 +368,7 @@ def build_object_model(
                 img.colour, img.depth_m, img.mask, np.r_[xy0, win_wh], parts_unit, extent,
                 int(n_depth_bins), cct_radius, cct_threshold, table, depth_floor_quantile,
                 reference_pixels, depth_reference, depth_region, depth_anchor, cct_relative,
+                cct_smooth=cct_smooth,
             )
             for arr, r in zip(hists, res[:3], strict=True):
                 arr[v, s] = r
@@ -393,6 +402,7 @@ def build_object_model(
         depth_reference=str(depth_reference),
         depth_anchor=str(depth_anchor),
         cct_relative=float(cct_relative),
+        cct_smooth=check_cct_smooth(cct_smooth),
     )
 
 
@@ -411,13 +421,16 @@ _ARRAYS = {  # field -> (dtype kind, ndim) as stored
     "cct_radius": ("f", 0), "cct_threshold": ("f", 0), "depth_floor_quantile": ("f", 0),
     "query_foreground": ("b", 0), "foreground_mode": ("U", 0), "depth_region": ("f", 0),
     "depth_reference": ("U", 0), "depth_anchor": ("U", 0),
-    "cct_relative": ("f", 0),
+    "cct_relative": ("f", 0), "cct_smooth": ("f", 0),
 }
 
 
 _ADDED_IN_3 = {"depth_region": 1.0, "depth_reference": "object", "depth_anchor": "floor",
                "cct_relative": 0.0}
 """Fields that format 2 files lack, read as the values their references were made with."""
+_ADDED_IN_4 = {"cct_smooth": 0.0}
+"""Fields that format 2 and 3 files lack, read as the values their references were made
+with."""
 
 
 def save_database(path: str | Path, models: Mapping[str, ObjectModel] | Iterable[ObjectModel]):
@@ -470,7 +483,7 @@ def load_database(path: str | Path) -> dict[str, ObjectModel]:
         if not hasattr(data, "files"):
             raise FileFormatError(path, "not an .npz archive of arrays")
         version = _read(data, path, "format_version")
-        if version.shape != () or int(version) not in (2, FORMAT_VERSION):
+        if version.shape != () or int(version) not in (2, 3, FORMAT_VERSION):
             raise FileFormatError(path, f"format_version {version.tolist()} is not the "
                                   f"supported {FORMAT_VERSION} (run pfmf learn again)",
                                   field="format_version")
@@ -485,6 +498,9 @@ def load_database(path: str | Path) -> dict[str, ObjectModel]:
                 if field in _ADDED_IN_3 and key not in data.files and int(version) == 2:
                     kw[field] = np.asarray(_ADDED_IN_3[field])
                     continue
+                if field in _ADDED_IN_4 and key not in data.files and int(version) < 4:
+                    kw[field] = np.asarray(_ADDED_IN_4[field])
+                    continue
                 arr = _read(data, path, key)
                 if arr.dtype.kind != kind or arr.ndim != ndim:
                     what = {"f": "float", "i": "integer", "b": "bool", "U": "text"}[kind]
@@ -492,7 +508,7 @@ def load_database(path: str | Path) -> dict[str, ObjectModel]:
                                           f"{arr.ndim}-D {arr.dtype}", field=key)
                 kw[field] = arr
             for field in ("depth_extent_m", "cct_radius", "cct_threshold", "depth_floor_quantile",
-                          "depth_region", "cct_relative"):
+                          "depth_region", "cct_relative", "cct_smooth"):
                 kw[field] = float(kw[field])
             kw["n_depth_bins"] = int(kw["n_depth_bins"])
             kw["query_foreground"] = bool(kw["query_foreground"])

@@ -148,6 +148,7 @@ def precompute(
     cct_threshold: float = DEFAULT_CCT_THRESHOLD,
     class_table: np.ndarray | None = None,
     cct_relative: float | None = None,
+    cct_smooth: float = 0.0,
 ) -> FrameFeatures:
     """(H, W, 3) uint8 BGR and (H, W) float depth (metres, NaN invalid) -> FrameFeatures.
 
@@ -165,7 +166,7 @@ def precompute(
     return FrameFeatures(
         hs_bins=hs_bin_index(colour),
         cct=cct_codes(gray, radius=cct_radius, threshold=cct_threshold, class_table=table,
-                      relative=cct_relative),
+                      relative=cct_relative, smooth=cct_smooth),
         depth_m=np.ascontiguousarray(depth_m, dtype=np.float32),
         shape=(int(colour.shape[0]), int(colour.shape[1])),
         cct_radius=float(cct_radius),
@@ -662,6 +663,7 @@ def reference_histograms(
     table: np.ndarray, floor_quantile: float = DEFAULT_DEPTH_FLOOR_QUANTILE,
     pixels: str = "object", depth_pixels: str = "window", depth_region: float = 1.0,
     depth_anchor: str = "centre", cct_relative: float | None = None,
+    cct_smooth: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Learning-side histograms of one reference window and its parts.
 
@@ -693,7 +695,7 @@ def reference_histograms(
     cx1, cy1 = min(x + w + m, W), min(y + h + m, H)
     gray = cv2.cvtColor(np.ascontiguousarray(colour[cy0:cy1, cx0:cx1]), cv2.COLOR_BGR2GRAY)
     cct = cct_codes(gray, radius=radius, threshold=threshold, class_table=table,
-                    relative=cct_relative)
+                    relative=cct_relative, smooth=cct_smooth)
     hs = hs_bin_index(np.ascontiguousarray(colour[cy0:cy1, cx0:cx1]))
     p_count = len(parts_unit)
     out_c = np.zeros((p_count, N_HS))

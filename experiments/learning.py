@@ -26,6 +26,7 @@ from detector.errors import InputError, UnknownNameError
 from detector.features import (
     DEFAULT_CCT_RADIUS,
     DEFAULT_CCT_RELATIVE,
+    DEFAULT_CCT_SMOOTH,
     DEFAULT_CCT_THRESHOLD,
     DEFAULT_N_DEPTH_BINS,
     bhattacharyya_matrix,
@@ -60,6 +61,8 @@ class LearningConfig:
     """CCT ternary threshold (absolute part), 8-bit intensity units."""
     cct_relative: float = DEFAULT_CCT_RELATIVE
     """CCT ternary threshold part relative to the local mean grey, fraction."""
+    cct_smooth: float = DEFAULT_CCT_SMOOTH
+    """Std of the Gaussian smoothing of the grey image before the CCT, pixels."""
     rescale_factors: tuple[float, ...] = (1.0,)
     """Extra scales by shrinking every capture (1.0: the captures only), fractions."""
     query_distance_m: float = 0.7
@@ -95,7 +98,8 @@ def learning_images(captures: Sequence) -> list[LearningImage]:
 def query_views(name: str, images: Sequence[LearningImage], view_indices: Sequence[int], *,
                 cct_radius: float, cct_threshold: float, margin: float = 1.0,
                 class_table: np.ndarray | None = None,
-                cct_relative: float | None = None) -> list[QueryView]:
+                cct_relative: float | None = None,
+                cct_smooth: float = DEFAULT_CCT_SMOOTH) -> list[QueryView]:
     """Crops (mask box grown by ``margin`` of its size on each side) and their features."""
     out = []
     for img, v in zip(images, view_indices, strict=True):
@@ -113,7 +117,8 @@ def query_views(name: str, images: Sequence[LearningImage], view_indices: Sequen
         ff = precompute(np.ascontiguousarray(img.colour[y0:y1, x0:x1]),
                         np.ascontiguousarray(img.depth_m[y0:y1, x0:x1]),
                         cct_radius=cct_radius, cct_threshold=cct_threshold,
-                        class_table=class_table, cct_relative=cct_relative)
+                        class_table=class_table, cct_relative=cct_relative,
+                        cct_smooth=cct_smooth)
         centre = np.array([(xs.min() + xs.max() + 1) / 2 - x0, (ys.min() + ys.max() + 1) / 2 - y0])
         out.append(QueryView(name, int(v), ff, centre, float(np.median(z)), img.K))
     return out
@@ -134,12 +139,14 @@ def learn_object(name: str, *, rig_config, rng: np.random.Generator,
                                cct_threshold=config.cct_threshold,
                                rescale_factors=config.rescale_factors,
                                query_foreground=config.query_foreground,
-                               cct_relative=config.cct_relative)
+                               cct_relative=config.cct_relative,
+                               cct_smooth=config.cct_smooth)
     main = min({c.distance_m for c in caps}, key=lambda d: abs(d - config.query_distance_m))
     keep = [i for i, c in enumerate(caps) if c.distance_m == main]
     queries = query_views(name, [images[i] for i in keep], [caps[i].view_index for i in keep],
                           cct_radius=config.cct_radius, cct_threshold=config.cct_threshold,
-                          class_table=class_table, cct_relative=config.cct_relative)
+                          class_table=class_table, cct_relative=config.cct_relative,
+                          cct_smooth=config.cct_smooth)
     return model, queries
 
 

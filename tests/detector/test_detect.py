@@ -168,8 +168,9 @@ def test_absent_object_scores_below_a_present_one(models, method):
         _, tr = dt.detect(fr, models[name], config=cfg, rng=np.random.default_rng(0))
         best[name] = max((c.score for c in tr.candidates), default=0.0)
     assert best["stripes"] >= cfg.min_score
-    # (the absent checks' best box lies on the stripes, whose dome depth and edges it shares)
-    assert best["stripes"] > best["checks"] + 0.15
+    # (the absent checks' best box lies on the stripes, whose dome depth and edges it shares;
+    # the census smoothing of the models, sigma 1.5, narrows the gap from 0.17 to 0.14 here)
+    assert best["stripes"] > best["checks"] + 0.12
 
 
 def test_colour_only_and_proposed_differ_only_in_configuration():

@@ -128,6 +128,58 @@ def test_cct_raw_codes_equal_a_per_pixel_loop(radius, threshold, relative):
     assert (got == exact).mean() > 0.9
 
 
+def _gauss_blur_reference(g: np.ndarray, sigma: float) -> np.ndarray:
+    """Separable Gaussian (taps to 4 sigma, normalised), replicated borders, in numpy."""
+    half = int(np.ceil(4 * sigma))
+    taps = np.exp(-0.5 * (np.arange(-half, half + 1) / sigma) ** 2)
+    taps /= taps.sum()
+    out = g.astype(np.float64)
+    for axis in (0, 1):
+        idx = np.clip(np.arange(out.shape[axis])[:, None] + np.arange(-half, half + 1)[None],
+                      0, out.shape[axis] - 1)
+        out = (np.take(out, idx, axis=axis) * (taps if axis == 1 else taps[:, None])
+               ).sum(axis=axis + 1)
+    return out
+
+
+@pytest.mark.parametrize("sigma", [0.8, 1.5, 2.5])
+@pytest.mark.parametrize("relative", [0.0, 0.02])
+def test_smoothed_cct_equals_a_per_pixel_loop_on_a_numpy_blur(sigma, relative):
+    gray = cv2.cvtColor(_image(5, (20, 24)), cv2.COLOR_BGR2GRAY)
+    got = F.cct_raw_codes(gray, radius=2.0, threshold=1.0, relative=relative, smooth=sigma)
+    brute = _brute_cct(_gauss_blur_reference(gray, sigma), 2.0, 1.0, "quantised", relative)
+    # float32 OpenCV blur against float64: a digit may flip where |d| is at T
+    assert (got == brute).mean() > 0.97
+    assert not np.array_equal(got, F.cct_raw_codes(gray, radius=2.0, threshold=1.0,
+                                                   relative=relative))
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_smoothing_keeps_texture_through_a_dark_noisy_exposure(seed):
+    # the same scene at 5 % of the light, gain back x20 with shot-like noise and 8-bit
+    # quantisation: unsmoothed codes follow the noise, smoothed ones the texture
+    rng = np.random.default_rng(seed)
+    gray = cv2.cvtColor(_image(seed, (96, 128)), cv2.COLOR_BGR2GRAY).astype(np.float64)
+    gray = cv2.GaussianBlur(gray, (0, 0), 1.0)
+    dark = np.clip(np.rint(gray * 0.05 + rng.normal(0, 0.6, gray.shape)), 0, 255)
+    dark = np.clip(dark * 20, 0, 255).astype(np.uint8)
+    bright = np.clip(np.rint(gray), 0, 255).astype(np.uint8)
+
+    def dist(smooth):
+        kw = dict(radius=2.0, threshold=0.0, relative=0.015, smooth=smooth)
+        return F.bhattacharyya(F.cct_histogram(bright, **kw), F.cct_histogram(dark, **kw))
+
+    raw, smooth = dist(0.0), dist(F.DEFAULT_CCT_SMOOTH)
+    assert smooth < raw - 0.1, (raw, smooth)
+
+
+def test_cct_smoothing_out_of_range_is_refused():
+    gray = np.zeros((8, 8), np.uint8)
+    for bad in (-1.0, float("nan"), 9.0, "x"):
+        with pytest.raises(InputError, match="smoothing"):
+            F.cct_raw_codes(gray, smooth=bad)
+
+
 @pytest.mark.parametrize("seed", SEEDS)
 @pytest.mark.parametrize("radius", RADII)
 @pytest.mark.parametrize("threshold", THRESHOLDS)

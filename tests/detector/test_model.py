@@ -105,7 +105,7 @@ def test_part_zero_equals_one_image_features_on_the_window(models, depth_rule):
     np.testing.assert_allclose(m.colour[0, 0, 0], F.hs_histogram(img.colour, sel), atol=1e-6)
     gray = cv2.cvtColor(img.colour, cv2.COLOR_BGR2GRAY)
     ref_t = F.cct_histogram(gray, sel, radius=m.cct_radius, threshold=m.cct_threshold,
-                            relative=m.cct_relative)
+                            relative=m.cct_relative, smooth=m.cct_smooth)
     np.testing.assert_allclose(m.texture[0, 0, 0], ref_t, atol=1e-6)
     if depth_rule[0] == "window":  # every valid depth of the window, range from its centre
         ys0, ys1 = max(y0, 0), min(y0 + int(size[1]), img.mask.shape[0])
@@ -239,15 +239,28 @@ def _rewrite(src, dst, *, drop=(), replace=None):
 def test_version_2_database_loads_with_the_depth_rules_it_was_made_with(models, tmp_path):
     path = M.save_database(tmp_path / "db.npz", {"obj0": models["obj0"]})
     old = tmp_path / "v2.npz"
-    _rewrite(path, old, drop=tuple(f"obj0/{f}" for f in M._ADDED_IN_3),
+    _rewrite(path, old, drop=tuple(f"obj0/{f}" for f in (*M._ADDED_IN_3, *M._ADDED_IN_4)),
              replace={"format_version": np.array(2)})
     m = M.load_database(old)["obj0"]
-    assert (m.depth_region, m.depth_reference, m.depth_anchor, m.cct_relative) == \
-        (1.0, "object", "floor", 0.0)
+    assert (m.depth_region, m.depth_reference, m.depth_anchor, m.cct_relative,
+            m.cct_smooth) == (1.0, "object", "floor", 0.0, 0.0)
     np.testing.assert_array_equal(m.depth, models["obj0"].depth)
-    bad = tmp_path / "bad.npz"  # a version 3 file must have them
+    bad = tmp_path / "bad.npz"  # a version 3 or 4 file must have them
     _rewrite(path, bad, drop=("obj0/depth_anchor",))
     with pytest.raises(FileFormatError, match="obj0/depth_anchor"):
+        M.load_database(bad)
+
+
+def test_version_3_database_loads_without_cct_smoothing(models, tmp_path):
+    path = M.save_database(tmp_path / "db.npz", {"obj0": models["obj0"]})
+    assert models["obj0"].cct_smooth == F.DEFAULT_CCT_SMOOTH > 0
+    old = tmp_path / "v3.npz"
+    _rewrite(path, old, drop=("obj0/cct_smooth",), replace={"format_version": np.array(3)})
+    m = M.load_database(old)["obj0"]
+    assert m.cct_smooth == 0.0 and m.depth_anchor == models["obj0"].depth_anchor
+    bad = tmp_path / "bad.npz"  # a version 4 file must have it
+    _rewrite(path, bad, drop=("obj0/cct_smooth",))
+    with pytest.raises(FileFormatError, match="obj0/cct_smooth"):
         M.load_database(bad)
 
 
