@@ -41,13 +41,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def learn_into(db_path: Path, *, seed: int, objects: tuple[str, ...] | None,
-               progress: bool = True) -> Path:
-    """Run the learning phase (``experiments.learning.learn_to_file``) into ``db_path``."""
+               progress: bool = True, workers: int = 1) -> Path:
+    """Run the learning phase into ``db_path``: ``experiments.learning.learn_to_file``, or
+    with ``workers`` > 1 ``experiments.demo.learn_parallel`` (the same database, objects
+    learned side by side)."""
     import sim.gl  # noqa: F401  (offscreen backend before MuJoCo renders)
-    from experiments.learning import learn_to_file
 
     print(f"no --db given: learning the database into {db_path}", file=sys.stderr)
-    learn_to_file(db_path, objects=objects, seed=seed, progress=progress)
+    if workers > 1:
+        from experiments.demo import learn_parallel
+
+        learn_parallel(db_path, seed=seed, workers=workers, objects=objects, progress=progress)
+    else:
+        from experiments.learning import learn_to_file
+
+        learn_to_file(db_path, objects=objects, seed=seed, progress=progress)
     return db_path
 
 
@@ -112,7 +120,8 @@ def _run(args: argparse.Namespace, methods, ablations, rec) -> int:
     out = ensure_out_dir(args.out)
     db = Path(args.db) if args.db else out / "db.npz"
     if args.db is None and not db.is_file():
-        learn_into(db, seed=args.seed, objects=args.objects, progress=not args.no_progress)
+        learn_into(db, seed=args.seed, objects=args.objects, progress=not args.no_progress,
+                   workers=args.workers if args.executor == "local" else 1)
     doc = run_table1(Table1Run(
         scenes_dir=args.scenes, out_dir=str(out), db_path=str(db), methods=methods,
         ablations=tuple(ablations), objects=args.objects, seed=args.seed,
