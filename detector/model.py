@@ -63,13 +63,15 @@ from detector.features import (
     cct_class_table,
     check_cct_smooth,
 )
-from detector.windows import (
-    DEPTH_ANCHORS,
+from detector.reference_windows import (
     DEPTH_REFERENCE_MODES,
-    FOREGROUND_MODES,
-    foreground_mode,
     part_boxes_unit,
     reference_histograms,
+)
+from detector.windows import (
+    DEPTH_ANCHORS,
+    FOREGROUND_MODES,
+    foreground_mode,
 )
 
 FORMAT_VERSION = 4
@@ -150,7 +152,7 @@ class ObjectModel:
     """Central fraction of a window's side whose depths make its depth histogram (pass it
     to ``window_histograms``; the references were made with it), fraction."""
     depth_reference: str = "window"
-    """How the depth references were made (``windows.DEPTH_REFERENCE_MODES``): "object"
+    """How the depth references were made (``reference_windows.DEPTH_REFERENCE_MODES``): "object"
     the object's depths plus background in the beyond bin, "window" every valid depth of
     the reference window exactly as detection reads a window."""
     cct_relative: float = DEFAULT_CCT_RELATIVE

@@ -11,7 +11,7 @@ import pytest
 from detector import features as F
 from detector import model as M
 from detector.errors import FileFormatError, InputError
-from detector.windows import part_boxes_unit
+from detector.reference_windows import part_boxes_unit
 
 N_OBJECTS = 6
 DISTANCES = (0.6, 0.9)
