@@ -97,12 +97,8 @@ class DetectorConfig:
     """Candidate boxes also try the model window turned by 90 degrees and a square of the
     same area (lying or turned objects); the best whole-window fit wins. False: the model
     window's shape only."""
-    min_score: float = 0.51
-    """Smallest detection score kept (in [0, 1]; see ``score_background_quantile``). The
-    score is compressed around 0.5 (its relative part is ``(1 + g) / 2`` of a small gap g),
-    so a hundredth moves it: on the seed-101 tuning scenes (20 per condition, 1024 texture
-    samples) the mean F over the three conditions was 0.225 / 0.271 / 0.303 / 0.266 at
-    0.49 / 0.50 / 0.51 / 0.52."""
+    min_score: float = 0.5
+    """Smallest detection score kept (in [0, 1]; see ``score_background_quantile``)."""
     nms_iou: float = 0.3
     """Boxes of one object overlapping more than this are merged, the best kept (IoU)."""
     cross_object_iou: float = 0.5

@@ -77,14 +77,10 @@ FOREGROUND_MODES = ("none", "floor", "centre")
 """How ``window_histograms`` keeps colour and texture samples (see there)."""
 WINDOW_FEATURES = ("colour", "texture", "depth")
 """The histograms ``window_histograms`` can build (its ``features``)."""
-DEFAULT_TEXTURE_SAMPLES = 1024
-"""Pixels sampled per window for the texture histogram (834 bins), the same way. 400
-samples leave an 834-bin histogram sparse and its distances noisy. Measured with
-``benchmarks/detection_diagnostics.py`` on the seed-101 tuning scenes (20 per condition,
-census smoothed), best-threshold F normal / different colour / dark: 400 samples 0.635 /
-0.160 / 0.211, 1024 0.703 / 0.187 / 0.278, 1600 0.659 / 0.220 / 0.240; a proposed query
-costs about 1.5x the CPU time of 400 (earlier, unsmoothed: own-object texture matches 10 ->
-15 % of 80 true scene windows, 67 -> 87 % of foreground learning views)."""
+DEFAULT_TEXTURE_SAMPLES = 400
+"""Pixels sampled per window for the texture histogram (834 bins), the same way; more
+helps texture (1024: own-object texture matches 10 -> 15 % of 80 true scene windows,
+67 -> 87 % of foreground learning views) at about twice the cost of all windows."""
 
 
 @dataclass(frozen=True, eq=False)

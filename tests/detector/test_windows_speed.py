@@ -109,8 +109,8 @@ def _old_row_normalise(counts, totals=None):
 
 def _old_window_histograms(ff, boxes_xywh, *, depth_extent_m, n_depth_bins=8, stride=None,
                            min_samples=400, beyond_bin=True, floor_quantile=0.02,
-                           foreground=False, texture_samples=W.DEFAULT_TEXTURE_SAMPLES,
-                           depth_region=None, depth_anchor=None):
+                           foreground=False, texture_samples=400, depth_region=None,
+                           depth_anchor=None):
     n_cols = n_depth_bins + (1 if beyond_bin else 0)
     boxes = W.clip_boxes(boxes_xywh, ff.shape)
     n, width = len(boxes), ff.shape[1]
