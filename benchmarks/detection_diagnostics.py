@@ -12,6 +12,10 @@ change can be judged without re-running the filter.
     python benchmarks/detection_diagnostics.py collect --scenes /tmp/pf/eval/tune \
         --db /tmp/pf/eval/db3.npz --per-condition 8 --out /tmp/pf/diag.jsonl
     python benchmarks/detection_diagnostics.py analyse /tmp/pf/diag.jsonl
+
+``collect --set NAME=VALUE`` (repeatable; VALUE read as JSON, else as text) changes a field
+of every method's configuration, e.g. ``--set lambda_depth=16 --set min_score=0.52``; the
+changes are stored in each line and ``analyse`` re-scores with them.
 """
 
 from __future__ import annotations
@@ -29,12 +33,48 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 QUANTILES = (0.05, 0.25, 0.5)
 
 
-def _query(frame, model, features, method: str, seed: int, gt) -> dict:
+def config_of(method: str, overrides: dict | None = None):
+    """The configuration of ``method`` with the ``--set`` changes."""
     from detector.config import preset
+
+    return preset(method).with_(**(overrides or {}))
+
+
+def parse_overrides(items) -> dict:
+    """``NAME=VALUE`` strings -> {name: value} (VALUE as JSON, else as text)."""
+    out = {}
+    for item in items or ():
+        name, sep, value = item.partition("=")
+        if not sep or not name:
+            raise SystemExit(f"--set wants NAME=VALUE, got {item!r}")
+        try:
+            out[name] = json.loads(value)
+        except json.JSONDecodeError:
+            out[name] = value
+        if isinstance(out[name], list):
+            out[name] = tuple(out[name])
+    from dataclasses import fields
+
+    from detector.config import DetectorConfig
+    from detector.errors import InputError
+
+    names = [f.name for f in fields(DetectorConfig)]
+    for name in out:
+        if name not in names:
+            raise SystemExit(f"--set: unknown configuration field {name!r}; valid: "
+                             f"{', '.join(names)}")
+    try:
+        config_of("proposed", out)  # a bad value fails here, before any work
+    except InputError as exc:
+        raise SystemExit(f"--set: {exc}") from None
+    return out
+
+
+def _query(frame, model, features, method: str, seed: int, gt, overrides=None) -> dict:
     from detector.detect import detect
     from experiments.metrics import iou_matrix
 
-    cfg = preset(method)
+    cfg = config_of(method, overrides)
     dets, trace = detect(frame, model, config=cfg, rng=np.random.default_rng(seed),
                          features=features)
     gb, gd = gt.get(model.name, (np.zeros((0, 4)), np.zeros(0, bool)))
@@ -48,11 +88,12 @@ def _query(frame, model, features, method: str, seed: int, gt) -> dict:
             "difficult": [bool(v) for v in gd], "weights": trace.iterations[-1].weights,
             "background": {f: [float(np.quantile(d, q)) for q in QUANTILES]
                            for f, d in first.items()},
-            "candidates": cands, "detections": [list(d.box_xywh) for d in dets]}
+            "candidates": cands, "detections": [list(d.box_xywh) for d in dets],
+            "overrides": dict(overrides or {})}
 
 
 def _scene(args) -> list[dict]:
-    path, condition, scene, db_path, methods, objects = args
+    path, condition, scene, db_path, methods, objects, overrides = args
     from detector.detect import check_frame, frame_features
     from detector.model import load_database
     from experiments.table1 import SceneRef, item_seed, load_ground_truth
@@ -70,7 +111,7 @@ def _scene(args) -> list[dict]:
             shared[key] = frame_features(colour, depth, model)
         for method in methods:
             rec = _query(frame, model, shared[key], method,
-                         item_seed(101, condition, scene, method, name), gt)
+                         item_seed(101, condition, scene, method, name), gt, overrides)
             rec.update(condition=condition, scene=scene)
             out.append(rec)
     return out
@@ -91,7 +132,9 @@ def collect(args) -> None:
             chosen.append(r)
     objects = args.objects.split(",") if args.objects else None
     methods = args.methods.split(",")
-    jobs = [(r.path, r.condition, r.scene, args.db, methods, objects) for r in chosen]
+    overrides = parse_overrides(args.set)
+    jobs = [(r.path, r.condition, r.scene, args.db, methods, objects, overrides)
+            for r in chosen]
     with open(args.out, "w") as fh, ProcessPoolExecutor(args.workers) as ex:
         for recs in ex.map(_scene, jobs):
             for rec in recs:
@@ -100,21 +143,14 @@ def collect(args) -> None:
 
 
 # --- offline scoring -------------------------------------------------------------------------
-def _lambdas(method: str) -> dict[str, float]:
-    from detector.config import preset
-
-    return preset(method).lambdas
-
-
 def score_forms(rec: dict) -> dict[str, np.ndarray]:
     """Form name -> (K,) score of each candidate of the query ``rec``: as collected
     (``current``), the weight-normalised eq. 3 likelihood (``absolute``), the scene-relative
     score (``relative``) and their blend with the present configuration (``detector``)."""
-    from detector.config import preset
     from detector.detect import detection_score
     from detector.likelihood import relative_score
 
-    cfg = preset(rec["method"])
+    cfg = config_of(rec["method"], rec.get("overrides"))
     w = rec["weights"]
     feats = list(rec["background"])
     if not rec["candidates"]:
@@ -189,9 +225,7 @@ def analyse(args) -> None:
             f, t, rc, p = best_f(items)
             row.append(f"F{f:.3f} t{t:+.3f} R{rc:.2f} P{p:.2f}")
         print(f"{cond:18s} {method:12s} " + " ".join(f"{x:>26s}" for x in row))
-        from detector.config import preset
-
-        t = preset(method).min_score
+        t = config_of(method, rs[0].get("overrides")).min_score
         items = [_status(r, score_forms(r)["detector"]) for r in rs]
         tp = sum(int((s_ >= t)[st == 1].sum()) for s_, st, _ in items)
         fp = sum(int((s_ >= t)[st == 0].sum()) for s_, st, _ in items)
@@ -225,6 +259,8 @@ def main(argv=None) -> int:
     c.add_argument("--objects", default="")
     c.add_argument("--methods", default="proposed,colour_only")
     c.add_argument("--workers", type=int, default=2)
+    c.add_argument("--set", action="append", metavar="NAME=VALUE",
+                   help="change a configuration field of every method (repeatable)")
     a = sub.add_parser("analyse")
     a.add_argument("file")
     a.add_argument("--weights", action="store_true")
