@@ -94,7 +94,7 @@ def _query(frame, model, features, method: str, seed: int, gt, overrides=None) -
 
 def _scene(args) -> list[dict]:
     path, condition, scene, db_path, methods, objects, overrides = args
-    from detector.detect import check_frame, frame_features
+    from detector.detect import check_frame, shared_frame_features
     from detector.model import load_database
     from experiments.table1 import SceneRef, item_seed, load_ground_truth
     from sim.io import read_frame
@@ -103,14 +103,13 @@ def _scene(args) -> list[dict]:
     db = load_database(db_path)
     colour, depth, _ = check_frame(frame, need_depth=False)
     gt = load_ground_truth(SceneRef(condition, scene, path))
-    out, shared = [], {}
-    for name in objects or list(db):
+    names = list(objects or db)
+    out = []
+    for name, ff in zip(names, shared_frame_features(colour, depth, [db[n] for n in names]),
+                        strict=True):
         model = db[name]
-        key = (float(model.cct_radius), float(model.cct_threshold))
-        if key not in shared:
-            shared[key] = frame_features(colour, depth, model)
         for method in methods:
-            rec = _query(frame, model, shared[key], method,
+            rec = _query(frame, model, ff, method,
                          item_seed(101, condition, scene, method, name), gt, overrides)
             rec.update(condition=condition, scene=scene)
             out.append(rec)

@@ -145,13 +145,11 @@ def check_frame(frame, *, need_depth: bool = True) -> tuple[np.ndarray, np.ndarr
     return colour, depth.astype(np.float32, copy=False), K
 
 
-def features_key(model) -> tuple[float, float, float | None, float]:
+def features_key(model) -> tuple[float, float, float, float]:
     """What the per-frame precompute depends on: ``model``'s CCT radius, threshold,
     relative threshold and smoothing (models sharing a key share one ``frame_features``)."""
-    relative = getattr(model, "cct_relative", None)
-    return (float(model.cct_radius), float(model.cct_threshold),
-            None if relative is None else float(relative),
-            float(getattr(model, "cct_smooth", 0.0)))
+    return (float(model.cct_radius), float(model.cct_threshold), float(model.cct_relative),
+            float(model.cct_smooth))
 
 
 def frame_features(colour: np.ndarray, depth_m: np.ndarray, model):
@@ -159,6 +157,19 @@ def frame_features(colour: np.ndarray, depth_m: np.ndarray, model):
     radius, threshold, relative, smooth = features_key(model)
     return precompute(colour, depth_m, cct_radius=radius, cct_threshold=threshold,
                       cct_relative=relative, cct_smooth=smooth)
+
+
+def shared_frame_features(colour: np.ndarray, depth_m: np.ndarray, models) -> list:
+    """``frame_features`` for each of ``models``, computed once per distinct
+    ``features_key`` (a database's models usually share one)."""
+    done: dict[tuple, object] = {}
+    out = []
+    for m in models:
+        key = features_key(m)
+        if key not in done:
+            done[key] = frame_features(colour, depth_m, m)
+        out.append(done[key])
+    return out
 
 
 # --- map, candidates, NMS --------------------------------------------------------------------
@@ -264,12 +275,10 @@ def detection_score(distances: dict[str, np.ndarray], weights: dict[str, float],
     this form raised the normal-light F-measure from 0.09 to 0.36 with per-query weights,
     because depth and texture, similar everywhere in a room, no longer lift every box.)
     """
-    num, den = 0.0, 0.0
-    for f, d in distances.items():
-        num = num + weights[f] * lambdas[f] * np.asarray(d, dtype=np.float64) ** 2
-        den += weights[f]
-    n = len(next(iter(distances.values())))
-    return np.exp(-np.asarray(num) / den) if den > 0 else np.zeros(n)
+    if sum(weights[f] for f in distances) <= 0:
+        return np.zeros(len(next(iter(distances.values()))))
+    cost = {f: lambdas[f] * np.asarray(d, dtype=np.float64) ** 2 for f, d in distances.items()}
+    return np.exp(-lk.weighted_mean(cost, weights))
 
 
 def _refine_positions(best: np.ndarray, mean: np.ndarray, peak: np.ndarray,
@@ -504,14 +513,7 @@ def detect_many(frame, models, *, config: DetectorConfig, rng: np.random.Generat
     """
     models = select_models(models)
     colour, depth, K = check_frame(frame, need_depth=config.depth_window)
-    shared: dict[tuple, object] = {}
-    feats = []
-    for m in models:
-        key = features_key(m)
-        if key not in shared:
-            shared[key] = frame_features(colour, depth, m)
-        feats.append(shared[key])
-    res = _run(depth, K, models, feats, config=config, rng=rng, observer=observer,
+    res = _run(depth, K, models, shared_frame_features(colour, depth, models), config=config, rng=rng, observer=observer,
                scene_weights=config.scene_weights)
     dets = [d for ds, _ in res for d in ds]
     traces = {m.name: tr for m, (_, tr) in zip(models, res, strict=True)}

@@ -161,15 +161,19 @@ def _hist(wh, f: str) -> np.ndarray:
     return getattr(wh, f)
 
 
+def window_rules(model) -> dict:
+    """Keyword arguments of ``windows.window_histograms`` that read a window as ``model``'s
+    references were made: depth range and bins, floor quantile, anchor, region, foreground."""
+    return dict(depth_extent_m=float(model.depth_extent_m), n_depth_bins=int(model.n_depth_bins),
+                floor_quantile=float(model.depth_floor_quantile),
+                depth_anchor=model.depth_anchor, depth_region=model.depth_region,
+                foreground=model.foreground_mode if model.query_foreground else False)
+
+
 def _best_distances(ff, model, refs: References, boxes: np.ndarray, half_boxes,
                     scale: np.ndarray, features: tuple[str, ...]) -> dict[str, np.ndarray]:
-    kw = dict(depth_extent_m=float(model.depth_extent_m), n_depth_bins=int(model.n_depth_bins),
-              floor_quantile=float(model.depth_floor_quantile),
-              depth_anchor=getattr(model, "depth_anchor", None),
-              depth_region=getattr(model, "depth_region", None),
-              foreground=(getattr(model, "foreground_mode", True)
-                          if model.query_foreground else False),
-              features=tuple(features))  # the disabled features' histograms are not built
+    # the disabled features' histograms are not built
+    kw = dict(window_rules(model), features=tuple(features))
     n = boxes.shape[0]
     if half_boxes is None:
         whole, part = window_histograms(ff, boxes, **kw), None
@@ -255,6 +259,18 @@ def adaptive_weights(distances: dict[str, np.ndarray], lambdas: dict[str, float]
     return out
 
 
+def weighted_mean(values: dict[str, np.ndarray], weights: dict[str, float]) -> np.ndarray:
+    """(N,) eq. 5-weighted mean over the features of per-feature values (N,):
+    ``sum_f w_f v_f / sum_f w_f``; zeros when every weight is 0."""
+    num, den = 0.0, 0.0
+    for f, v in values.items():
+        num = num + weights[f] * np.asarray(v, dtype=np.float64)
+        den += weights[f]
+    if den <= 0:
+        return np.zeros(len(next(iter(values.values()))))
+    return np.asarray(num) / den
+
+
 def log_likelihood(distances: dict[str, np.ndarray], weights: dict[str, float],
                    lambdas: dict[str, float]) -> np.ndarray:
     """Eq. 3 exponent: ``-sum_f w_f lambda_f D_f,n^2`` -> (N,)."""
@@ -271,7 +287,6 @@ def likelihood(distances: dict[str, np.ndarray], weights: dict[str, float],
     return np.exp(log_likelihood(distances, weights, lambdas))
 
 
-
 def relative_score(distances: dict[str, np.ndarray], background: dict[str, float],
                    weights: dict[str, float]) -> np.ndarray:
     """Scene-relative score (N,) in [0, 1] of boxes: ``(1 + g) / 2`` with ``g`` the
@@ -284,11 +299,7 @@ def relative_score(distances: dict[str, np.ndarray], background: dict[str, float
     (colour in the dark) has both a small eq. 5 weight and a background that moved with
     it, so one threshold serves lit and dark frames.
     """
-    num, den = 0.0, 0.0
-    for f, d in distances.items():
-        num = num + weights[f] * (background[f] - np.asarray(d, dtype=np.float64))
-        den += weights[f]
-    n = len(next(iter(distances.values())))
-    if den <= 0:
-        return np.zeros(n)
-    return np.clip((1.0 + np.asarray(num) / den) / 2.0, 0.0, 1.0) * np.ones(n)
+    if sum(weights[f] for f in distances) <= 0:
+        return np.zeros(len(next(iter(distances.values()))))
+    gaps = {f: background[f] - np.asarray(d, dtype=np.float64) for f, d in distances.items()}
+    return np.clip((1.0 + weighted_mean(gaps, weights)) / 2.0, 0.0, 1.0)

@@ -32,6 +32,7 @@ from detector.features import (
     bhattacharyya_matrix,
     cct_class_table,
 )
+from detector.likelihood import window_rules
 from detector.model import LearningImage, ObjectModel, build_object_model, save_database
 from detector.windows import FrameFeatures, precompute, window_histograms
 
@@ -224,12 +225,10 @@ def query_distances(query: QueryView, model: ObjectModel, *, leave_out: int | No
     f = np.array([query.K[0, 0], query.K[1, 1]])
     wh = np.maximum(np.rint(f * model.size_m / query.depth_m), 1)
     box = np.r_[np.rint(query.centre_xy - wh / 2), wh][None].astype(np.int64)
-    hist = window_histograms(query.features, box, depth_extent_m=model.depth_extent_m,
-                             n_depth_bins=model.n_depth_bins,
-                             floor_quantile=model.depth_floor_quantile,
-                             depth_region=model.depth_region, depth_anchor=model.depth_anchor,
-                             foreground=(model.foreground_mode if model.query_foreground else False)
-                             if foreground is None else foreground)
+    rules = window_rules(model)
+    if foreground is not None:
+        rules["foreground"] = foreground
+    hist = window_histograms(query.features, box, **rules)
     s = int(np.argmin(np.abs(np.log(np.sqrt(wh[0] * wh[1])) - np.log(model.scales_px))))
     views = [v for v in range(model.n_views) if v != leave_out]
     out = {}

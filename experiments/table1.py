@@ -111,24 +111,23 @@ def run_scene_task(task: SceneTask) -> list[dict]:
     The per-frame feature precompute is shared by every query with the same CCT parameters
     (it does not depend on the method), as ``detect_many`` does."""
     from detector.config import preset
-    from detector.detect import check_frame, detect, features_key, frame_features
+    from detector.detect import check_frame, detect, shared_frame_features
     from detector.model import load_database
     from sim.io import read_frame
 
     frame = read_frame(task.scene.path)
     db = load_database(task.db_path)
     colour, depth, _ = check_frame(frame, need_depth=False)
-    shared: dict[tuple, object] = {}
-    out = []
-    for method, obj, seed in task.queries:
+    for _, obj, _ in task.queries:
         if obj not in db:
             raise UnknownNameError("database object", obj, db)
-        model = db[obj]
-        key = features_key(model)
-        if key not in shared:
-            shared[key] = frame_features(colour, depth, model)
-        dets, _ = detect(frame, model, config=preset(method), rng=np.random.default_rng(seed),
-                         features=shared[key])
+    names = list(dict.fromkeys(obj for _, obj, _ in task.queries))
+    features = dict(zip(names, shared_frame_features(colour, depth, [db[o] for o in names]),
+                        strict=True))
+    out = []
+    for method, obj, seed in task.queries:
+        dets, _ = detect(frame, db[obj], config=preset(method),
+                         rng=np.random.default_rng(seed), features=features[obj])
         out.append({"condition": task.scene.condition, "scene": task.scene.scene,
                     "method": method, "object": obj, "seed": seed,
                     "detections": detections_to_json(dets)})
