@@ -574,26 +574,6 @@ def _grid_centre_depths(z_padded: np.ndarray, xs: np.ndarray, ys: np.ndarray,
     return np.where(nv > 0, mid, out)
 
 
-def _grid(ff: FrameFeatures, boxes: np.ndarray, samples: int, *, with_depth: bool = True
-          ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
-    """(N, G*G) flat indices, window index (N = dump for unused cells), (N,) counts and
-    (N, G*G) depths (NaN in unused cells; None without ``with_depth``) of the grid, in
-    plain image terms (the histograms use ``_grid_cells``; this form is for checks)."""
-    n, width = len(boxes), ff.shape[1]
-    grid = math.ceil(math.sqrt(samples))
-    xs, ys, xs_ok, ys_ok = grid_samples(boxes, grid)
-    flat = (ys[:, :, None] * width + xs[:, None, :]).reshape(n, grid * grid)
-    win = np.broadcast_to(np.arange(n)[:, None], flat.shape)
-    z = ff.depth_m.ravel()[flat] if with_depth else None
-    if not (xs_ok.all() and ys_ok.all()):  # some window is smaller than the grid
-        ok = (ys_ok[:, :, None] & xs_ok[:, None, :]).reshape(n, grid * grid)
-        win = np.where(ok, win, n)
-        if with_depth:
-            z = np.where(ok, z, np.float32(np.nan))
-    counts = (xs_ok.sum(axis=1) * ys_ok.sum(axis=1)).astype(np.int64)
-    return flat, win, counts, z
-
-
 def _grid_floor(z: np.ndarray, q: float) -> np.ndarray:
     """(N,) floor (``features.depth_floor``) of each row of z (N, M); inf if no valid depth."""
     if z.shape[0] == 0:

@@ -2,7 +2,9 @@
 
 ``_old_window_histograms`` below is the per-window-set code as it was before the grid path
 was made faster (whole-row sorts for the floor and the centre depth, every feature always
-built, unused grid cells masked by a dump window). The fast ``window_histograms`` must give
+built, unused grid cells masked by a dump window); the helpers that did not change
+(``windows._segment_floor``, ``_in_foreground``, ``_row_normalise``, the strided
+``_centre_depths``) are called, not copied. The fast ``window_histograms`` must give
 the same arrays, bit for bit and dtype for dtype, for every option, and ``features`` must
 only leave histograms out, never change the others. A per-window brute force checks the
 centre depth (lower median of the central third) on its own.
@@ -56,55 +58,23 @@ def _old_grid_floor(z, q):
     return np.where(n_valid > 0, zmin, np.inf)
 
 
-def _old_segment_floor(z, win, counts, q):
-    valid = np.isfinite(z)
-    zv, wv = z[valid], win[valid]
-    zs = zv[np.lexsort((zv, wv))]
-    n_valid = np.bincount(wv, minlength=len(counts))
-    starts = np.cumsum(n_valid) - n_valid
-    out = np.full(len(counts), np.inf)
-    has = n_valid > 0
-    out[has] = zs[starts[has] + F.floor_index(n_valid[has], q)]
-    return out
-
-
 def _old_centre_depths(z, flat, win, boxes, width, n):
+    if z.ndim == 1:  # strided samples: that code is unchanged (windows._centre_depths)
+        return W._centre_depths(z, flat, win, boxes, width, n)
     x, y = flat % width, flat // width
-    b = boxes[:, None, :] if z.ndim == 2 else boxes[np.minimum(win, max(n - 1, 0))]
+    b = boxes[:, None, :]
     dx, dy = x - b[..., 0], y - b[..., 1]
     central = ((3 * dx >= b[..., 2]) & (3 * dx < 2 * b[..., 2]) & (3 * dy >= b[..., 3])
                & (3 * dy < 2 * b[..., 3]) & np.isfinite(z) & (win < n))
     out = np.full(n, np.nan)
-    if z.ndim == 2:
-        if n:
-            zs = np.sort(np.where(central, z, np.nan), axis=1)
-            nv = central.sum(axis=1)
-            mid = np.take_along_axis(zs, np.maximum((nv - 1) // 2, 0)[:, None], axis=1)[:, 0]
-            out = np.where(nv > 0, mid, np.nan)
-        return out
-    zv, wv = z[central], win[central]
-    order = np.lexsort((zv, wv))
-    nv = np.bincount(wv, minlength=n)
-    has = nv > 0
-    starts = np.cumsum(nv) - nv
-    out[has] = zv[order][starts[has] + (nv[has] - 1) // 2]
+    if n:
+        zs = np.sort(np.where(central, z, np.nan), axis=1)
+        nv = central.sum(axis=1)
+        mid = np.take_along_axis(zs, np.maximum((nv - 1) // 2, 0)[:, None], axis=1)[:, 0]
+        out = np.where(nv > 0, mid, np.nan)
     return out
 
 
-def _old_in_foreground(z, ref, mode, extent, n_bins):
-    if mode == "floor":
-        inside = F.hod_in_range(z, ref, extent, n_bins)
-    else:
-        inside = np.abs(np.asarray(z, np.float64) - ref) <= extent
-    return ~np.isfinite(z) | ~np.isfinite(ref) | inside
-
-
-def _old_row_normalise(counts, totals=None):
-    c = counts.astype(np.float32)
-    total = c.sum(axis=1) if totals is None else totals
-    inv = np.divide(1.0, total, out=np.zeros(len(c)), where=total > 0).astype(np.float32)
-    c *= inv[:, None]
-    return c
 
 
 def _old_window_histograms(ff, boxes_xywh, *, depth_extent_m, n_depth_bins=8, stride=None,
@@ -122,7 +92,7 @@ def _old_window_histograms(ff, boxes_xywh, *, depth_extent_m, n_depth_bins=8, st
         flat, counts = W.strided_samples(boxes, stride, width)
         win = np.repeat(np.arange(n, dtype=np.int64), counts)
         z = ff.depth_m.ravel()[flat]
-        zmin = _old_segment_floor(z, win, counts, floor_quantile)
+        zmin = W._segment_floor(z, win, counts, floor_quantile)
         strides = np.full(n, float(stride))
     region = W.DEFAULT_DEPTH_REGION if depth_region is None else depth_region
     if region < 1.0:
@@ -134,7 +104,7 @@ def _old_window_histograms(ff, boxes_xywh, *, depth_extent_m, n_depth_bins=8, st
             dflat, dcounts = W.strided_samples(dboxes, stride, width)
             dwin = np.repeat(np.arange(n, dtype=np.int64), dcounts)
             dz = ff.depth_m.ravel()[dflat]
-            dmin = _old_segment_floor(dz, dwin, dcounts, floor_quantile)
+            dmin = W._segment_floor(dz, dwin, dcounts, floor_quantile)
     else:
         dboxes, dflat, dwin, dz, dmin = boxes, flat, win, z, zmin
     anchor = W.DEFAULT_DEPTH_ANCHOR if depth_anchor is None else depth_anchor
@@ -155,7 +125,7 @@ def _old_window_histograms(ff, boxes_xywh, *, depth_extent_m, n_depth_bins=8, st
     if mode != "none":
         ref = zlo if mode == "floor" else _old_centre_depths(z, flat, win, boxes, width, n)
         ref_s = ref[:, None] if stride is None else ref[np.minimum(win, max(n - 1, 0))]
-        keep_c = _old_in_foreground(z, ref_s, mode, depth_extent_m, n_depth_bins)
+        keep_c = W._in_foreground(z, ref_s, mode, depth_extent_m, n_depth_bins)
         win_c = np.where(~keep_c, n, win)
     else:
         win_c = win
@@ -167,16 +137,16 @@ def _old_window_histograms(ff, boxes_xywh, *, depth_extent_m, n_depth_bins=8, st
                                                  with_depth=mode != "none")
         totals_t = None if mode != "none" else counts_t
         if mode != "none":
-            keep_t = _old_in_foreground(z_t, ref[:, None], mode, depth_extent_m, n_depth_bins)
+            keep_t = W._in_foreground(z_t, ref[:, None], mode, depth_extent_m, n_depth_bins)
             win_t = np.where(keep_t, win_t, n)
         flat_t, win_t = flat_t.ravel(), win_t.ravel()
     else:
         flat_t, win_t, totals_t = flat.ravel(), win_c, totals
     texture = np.bincount(win_t * F.N_CCT + ff.cct.ravel()[flat_t], minlength=(n + 1) * F.N_CCT)
     return SimpleNamespace(
-        colour=_old_row_normalise(colour[: n * F.N_HS].reshape(n, F.N_HS), totals),
-        texture=_old_row_normalise(texture[: n * F.N_CCT].reshape(n, F.N_CCT), totals_t),
-        depth=_old_row_normalise(depth[: n * n_cols].reshape(n, n_cols)),
+        colour=W._row_normalise(colour[: n * F.N_HS].reshape(n, F.N_HS), totals),
+        texture=W._row_normalise(texture[: n * F.N_CCT].reshape(n, F.N_CCT), totals_t),
+        depth=W._row_normalise(depth[: n * n_cols].reshape(n, n_cols)),
         depth_valid=depth_valid, n_samples=counts, boxes_xywh=boxes, strides=strides)
 
 
