@@ -427,12 +427,12 @@ _ARRAYS = {  # field -> (dtype kind, ndim) as stored
 }
 
 
-_ADDED_IN_3 = {"depth_region": 1.0, "depth_reference": "object", "depth_anchor": "floor",
-               "cct_relative": 0.0}
-"""Fields that format 2 files lack, read as the values their references were made with."""
-_ADDED_IN_4 = {"cct_smooth": 0.0}
-"""Fields that format 2 and 3 files lack, read as the values their references were made
-with."""
+_ADDED = {"depth_region": (3, 1.0), "depth_reference": (3, "object"),
+          "depth_anchor": (3, "floor"), "cct_relative": (3, 0.0), "cct_smooth": (4, 0.0)}
+"""Field -> (format version that added it, the value files of older versions were made
+with): an older file lacking the field reads as that value."""
+_SCALAR = {"f": float, "i": int, "b": bool, "U": str}
+"""Stored dtype kind -> the Python type of a 0-D field."""
 
 
 def save_database(path: str | Path, models: Mapping[str, ObjectModel] | Iterable[ObjectModel]):
@@ -497,26 +497,16 @@ def load_database(path: str | Path) -> dict[str, ObjectModel]:
             kw = {}
             for field, (kind, ndim) in _ARRAYS.items():
                 key = f"{name}/{field}"
-                if field in _ADDED_IN_3 and key not in data.files and int(version) == 2:
-                    kw[field] = np.asarray(_ADDED_IN_3[field])
-                    continue
-                if field in _ADDED_IN_4 and key not in data.files and int(version) < 4:
-                    kw[field] = np.asarray(_ADDED_IN_4[field])
+                added, before = _ADDED.get(field, (0, None))
+                if int(version) < added and key not in data.files:
+                    kw[field] = _SCALAR[kind](before)
                     continue
                 arr = _read(data, path, key)
                 if arr.dtype.kind != kind or arr.ndim != ndim:
                     what = {"f": "float", "i": "integer", "b": "bool", "U": "text"}[kind]
                     raise FileFormatError(path, f"expected a {ndim}-D {what} array, got "
                                           f"{arr.ndim}-D {arr.dtype}", field=key)
-                kw[field] = arr
-            for field in ("depth_extent_m", "cct_radius", "cct_threshold", "depth_floor_quantile",
-                          "depth_region", "cct_relative", "cct_smooth"):
-                kw[field] = float(kw[field])
-            kw["n_depth_bins"] = int(kw["n_depth_bins"])
-            kw["query_foreground"] = bool(kw["query_foreground"])
-            kw["foreground_mode"] = str(kw["foreground_mode"])
-            kw["depth_reference"] = str(kw["depth_reference"])
-            kw["depth_anchor"] = str(kw["depth_anchor"])
+                kw[field] = _SCALAR[kind](arr) if ndim == 0 else arr
             kw["parts_grid"] = tuple(int(g) for g in kw["parts_grid"])
             try:
                 models[name] = ObjectModel(name=name, **kw)

@@ -239,7 +239,7 @@ def _rewrite(src, dst, *, drop=(), replace=None):
 def test_version_2_database_loads_with_the_depth_rules_it_was_made_with(models, tmp_path):
     path = M.save_database(tmp_path / "db.npz", {"obj0": models["obj0"]})
     old = tmp_path / "v2.npz"
-    _rewrite(path, old, drop=tuple(f"obj0/{f}" for f in (*M._ADDED_IN_3, *M._ADDED_IN_4)),
+    _rewrite(path, old, drop=tuple(f"obj0/{f}" for f in M._ADDED),
              replace={"format_version": np.array(2)})
     m = M.load_database(old)["obj0"]
     assert (m.depth_region, m.depth_reference, m.depth_anchor, m.cct_relative,
