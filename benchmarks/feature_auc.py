@@ -118,17 +118,6 @@ def main(argv: list[str] | None = None) -> int:
     if args.objects:
         keep = args.objects.split(",")
         models = {n: m for n, m in models.items() if n in keep}
-    import detector.features as feat
-    import detector.windows as win
-
-    for m in models.values():  # detection takes these from the code's defaults
-        if (m.depth_anchor, m.depth_region, m.cct_relative) != (
-                win.DEFAULT_DEPTH_ANCHOR, win.DEFAULT_DEPTH_REGION, feat.DEFAULT_CCT_RELATIVE):
-            print(f"warning: {m.name}'s references were made with depth_anchor "
-                  f"{m.depth_anchor!r}, depth_region {m.depth_region}, cct_relative "
-                  f"{m.cct_relative}, unlike the detector's defaults: learn the database "
-                  "again", file=sys.stderr)
-            break
     config = preset("proposed")
     refs = {n: references(m, FEATURES) for n, m in models.items()}
     rng = np.random.default_rng(args.seed)

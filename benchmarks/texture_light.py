@@ -29,6 +29,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from benchmarks.feature_auc import auc  # noqa: E402  (tie-aware, smaller distance = closer)
+
 CONDITIONS = ("normal", "dark", "different_colour")
 
 
@@ -89,9 +91,8 @@ def main(argv=None) -> None:
         cells = []
         for cond in CONDITIONS:
             same, other = np.array(res[cond][0]), np.array(res[cond][1])
-            auc = float((same[:, None] < other[None, :]).mean()) if same.size else float("nan")
             cells.append(f"{cond}: same {np.median(same):.3f} other {np.median(other):.3f} "
-                         f"AUC {auc:.3f}")
+                         f"AUC {auc(same, other):.3f}")
         print(f"sigma {sigma:4.2f} | " + " | ".join(cells), flush=True)
 
 

@@ -26,8 +26,7 @@ def test_demo_end_to_end(tmp_path, capsys):
         assert f"({rel})" in report and (out / rel).stat().st_size > 5000, rel
     assert (out / "demo.rrd").read_bytes()[:3] == b"RRF"
     t1 = json.loads((out / "table1" / "table1.json").read_text())
-    assert t1["objects"] == ["coffee_mug", "cereal_box", "bowl", "ball", "tea_box"] or \
-        set(t1["objects"]) == {"coffee_mug", "cereal_box", "bowl", "ball", "tea_box"}
+    assert set(t1["objects"]) == {"coffee_mug", "cereal_box", "bowl", "ball", "tea_box"}
     want = brute_force(out / "table1" / "detections.jsonl", out / "scenes")
     for c, per in t1["conditions"].items():
         for m, cell in per.items():
