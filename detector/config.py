@@ -109,18 +109,27 @@ class DetectorConfig:
     # --- tracking (section 4.5) ----------------------------------------------------------
     tracker_particles: int = 100
     """Particles of the tracker (count)."""
-    tracker_diffusion_px: float = 6.0
+    tracker_diffusion_px: float = 10.0
     """Std of the tracker's per-frame diffusion (pixels)."""
     tracker_parts: bool = False
     """The tracker also matches part references (False: whole window only; half-window
     matches let its particles slide to a quarter of the target)."""
-    tracker_sharpness: float = 2.0
+    tracker_sharpness: float = 4.0
     """Exponent on the eq. 3 likelihood for the tracker's estimate and resampling (>= 1)."""
-    tracker_motion_gain: float = 0.3
+    tracker_motion_gain: float = 1.0
     """Fraction of the smoothed box motion applied to the particles at prediction (0: a
     pure random walk; 1: constant velocity) (in [0, 1])."""
-    tracker_velocity_smoothing: float = 0.5
-    """Weight of the previous velocity in the smoothed box motion (in [0, 1); 0: last move)."""
+    tracker_velocity_smoothing: float = 0.3
+    """Weight of the previous velocity in the smoothed box motion (in [0, 1); 0: last move).
+    The four tracker defaults above (diffusion 10 px, sharpness 4, gain 1, smoothing 0.3,
+    with ``tracker_box_from_init``) were chosen on carry sweeps to dark of 14 objects (seed
+    0): mean dark-half success-plot AUC 0.77 -> 0.85 (``cv2.TrackerMIL`` 0.84); checked on
+    held-out sweeps (seed 1, 7 objects): pan to dark 0.61 -> 0.85 (MIL 0.85), carry to
+    different colour 0.71 -> 0.80 (MIL 0.86)."""
+    tracker_box_from_init: bool = True
+    """The tracker's window keeps the shape and physical size of the box it starts from
+    (its pixel size times the depth at its centre over f), sized from depth frame by frame;
+    False: the model's physical size (``size_m``)."""
     tracker_roi_margin: float = 1.0
     """Features are computed only in the particles' bounding box grown by this many window
     sizes on each side (multiple of the window size)."""

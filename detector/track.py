@@ -13,7 +13,10 @@
 - **estimate**: the box centre is the weighted mean of the particles, weights the eq. 3
   likelihood raised to ``tracker_sharpness`` (eq. 3's lambdas are set for detection, where
   a broad likelihood lets particles find the object; a frame-to-frame estimate needs a
-  sharper one), its size the model's physical size at the depth there (``f * size_m / z``);
+  sharper one), its size the target's physical size at the depth there (``f * size_m / z``;
+  with ``tracker_box_from_init`` the physical size is the initial box's at the depth of its
+  centre, so a tracker started on a box keeps that box's shape, else the model's
+  ``size_m``);
 - **resample** (``resampling`` scheme) with those weights.
 
 A frame whose estimate scores below ``lost_score`` (``detect.detection_score``) is a miss;
@@ -53,6 +56,10 @@ class TrackState:
     """Frames processed so far (frames)."""
     velocity_px: tuple[float, float] = (0.0, 0.0)
     """Smoothed motion of the box centre per frame (pixels / frame)."""
+    size_m: tuple[float, float] | None = None
+    """Physical window width, height of the target (metres); None: not yet measured (the
+    first step takes it from the initial box with ``tracker_box_from_init``, else from the
+    model)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -98,6 +105,19 @@ def init_state(box_xywh, *, config: DetectorConfig, rng: np.random.Generator, wi
                       misses=0, lost=False, frame_index=0)
 
 
+def _target_size_m(state: TrackState, depth, K, model, config) -> np.ndarray:
+    """(2,) physical window size of the target: with ``tracker_box_from_init`` the state's
+    box at the depth of its centre (``f`` times metres over depth = pixels, inverted),
+    else (or without a valid depth there) the model's ``size_m``."""
+    if config.tracker_box_from_init and state.box_xywh is not None:
+        b = np.asarray(state.box_xywh, dtype=np.float64)
+        z = lk.depth_at(depth, (b[:2] + b[2:] / 2)[None, :],
+                        radius_px=config.depth_search_radius_px)[0]
+        if np.isfinite(z) and z > 0:
+            return b[2:] * z / np.array([K[0, 0], K[1, 1]])
+    return np.asarray(model.size_m, dtype=np.float64)
+
+
 def _roi(xy: np.ndarray, size_px, margin: float, width: int, height: int):
     m = np.asarray(size_px) * (0.5 + margin)
     x0 = int(max(0, np.floor(xy[:, 0].min() - m[0])))
@@ -140,6 +160,8 @@ def track_step(state: TrackState, frame, model, *, config: DetectorConfig,
         moved = state.particles_xy + config.tracker_motion_gain * np.asarray(
             state.velocity_px)[None, :]
         xy = pf.diffuse(rng, moved, sigma_px=config.tracker_diffusion_px, width=w, height=h)
+    size_m = state.size_m if state.size_m is not None else _target_size_m(
+        state, depth, K, model, config)
     x0, y0, x1, y1 = _roi(xy, state.size_px, config.tracker_roi_margin, w, h)
     crop_depth = depth[y0:y1, x0:x1]
     ff = frame_features(np.ascontiguousarray(colour[y0:y1, x0:x1]),
@@ -150,15 +172,16 @@ def track_step(state: TrackState, frame, model, *, config: DetectorConfig,
     refs = lk.references(model, config.features)
     local = xy - np.array([x0, y0], dtype=np.float64)
     step_cfg = config.with_(use_parts=config.use_parts and config.tracker_parts)
-    ev = lk.evaluate(ff, crop_depth, K_crop, model, refs, local, step_cfg)
+    ev = lk.evaluate(ff, crop_depth, K_crop, model, refs, local, step_cfg, size_m=size_m)
     weights = lk.adaptive_weights(ev.distances, lam, adaptive=config.adaptive_weights)
     p = lk.likelihood(ev.distances, weights, lam)
     # the filter's posterior weights: the eq. 3 likelihood sharpened by an exponent
     logp = lk.log_likelihood(ev.distances, weights, lam) * config.tracker_sharpness
     pn = pf.normalise(np.exp(logp - logp.max()))
     centre = (pn[:, None] * local).sum(axis=0)
-    est = lk.evaluate(ff, crop_depth, K_crop, model, refs, centre[None, :],
-                      config.with_(use_parts=False))
+    whole_cfg = config.with_(use_parts=False)
+    est = lk.evaluate(ff, crop_depth, K_crop, model, refs, centre[None, :], whole_cfg,
+                      size_m=size_m)
     score = float(detection_score(est.distances, weights, lam)[0])
     bx, by, bw, bh = (int(v) for v in est.boxes_xywh[0])
     box = (bx + x0, by + y0, bw, bh)
@@ -167,7 +190,7 @@ def track_step(state: TrackState, frame, model, *, config: DetectorConfig,
     size = state.size_px
     if np.isfinite(z):
         size = tuple(float(v) for v in lk.window_size_px(
-            np.array([z]), K=K, size_m=np.asarray(model.size_m), fallback_px=np.array(size),
+            np.array([z]), K=K, size_m=size_m, fallback_px=np.array(size),
             min_px=config.min_window_px, max_px=config.max_window_px)[0])
     misses = 0 if score >= config.lost_score else state.misses + 1
     lost = misses >= config.lost_after
@@ -179,7 +202,8 @@ def track_step(state: TrackState, frame, model, *, config: DetectorConfig,
         a = config.tracker_velocity_smoothing
         velocity = tuple(float(v) for v in a * np.asarray(state.velocity_px) + (1 - a) * moved_px)
     new = TrackState(particles_xy=xy_next, box_xywh=None if lost else box, size_px=size,
-                     misses=misses, lost=lost, frame_index=index + 1, velocity_px=velocity)
+                     misses=misses, lost=lost, frame_index=index + 1, velocity_px=velocity,
+                     size_m=tuple(float(v) for v in size_m))
     res = StepResult(frame_index=index, box_xywh=None if lost else box, score=score,
                      weights=weights, lost=lost, refound=refound, particles_xy=xy,
                      likelihoods=p)

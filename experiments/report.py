@@ -170,6 +170,12 @@ def sweep_markdown(doc: Mapping) -> str:
             f"\nWeights: colour {w['colour_start']:.2f} at the start -> {w['colour_end']:.2f} "
             f"at the end (ratio {w['colour_ratio']:.2f}); depth min {w['depth_min']:.2f}; "
             f"texture {w['texture_start']:.2f} -> {w['texture_end']:.2f}.\n")
+    if "ahead_of_every_peer_dark_half" in s:
+        behind = s.get("not_ahead_dark_half", [])
+        verdict = ("ahead of every peer" if s["ahead_of_every_peer_dark_half"] else
+                   "not ahead of " + ", ".join(METHOD_LABEL.get(n, n) for n in behind))
+        lines.append(f"\nDark half: {METHOD_LABEL.get(doc['tracker'], doc['tracker'])} is "
+                     f"{verdict} (higher success rate, or the same and a higher AUC).\n")
     if s.get("skipped"):
         lines.append("\n" + "\n".join(f"- {n}" for n in s["skipped"]) + "\n")
     return "\n".join(lines)

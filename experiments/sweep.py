@@ -17,7 +17,7 @@ its second, darker half.
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -252,6 +252,15 @@ def track_frames(frames, trackers: dict, *, observer=None, progress=None) -> dic
     return {"tracker": ours_name, "frames": rows, "peers": peers}
 
 
+def ahead(ours: Mapping, peer: Mapping) -> bool:
+    """Whether tracking summary ``ours`` is ahead of ``peer``'s: a higher success rate, or
+    the same success rate and a higher success-plot AUC (the tie-break that matters once
+    both track every frame)."""
+    if ours["success_rate"] != peer["success_rate"]:
+        return bool(ours["success_rate"] > peer["success_rate"])
+    return bool(ours["auc"] > peer["auc"])
+
+
 def summarise(doc: dict, *, notices: Sequence[str] = ()) -> dict:
     """Success rate and AUC per tracker (whole sweep, dark half), and the weight figures."""
     rows = doc["frames"]
@@ -265,7 +274,9 @@ def summarise(doc: dict, *, notices: Sequence[str] = ()) -> dict:
     w = {f: np.array([r["weights"][f] for r in rows]) for f in ("colour", "texture", "depth")}
     k = max(1, n // 10)
     colour_start, colour_end = float(w["colour"][:k].mean()), float(w["colour"][-k:].mean())
-    ours = trackers[doc["tracker"]]["dark_half"]["success_rate"]
+    ours = trackers[doc["tracker"]]["dark_half"]
+    behind = sorted(kk for kk, v in trackers.items()
+                    if kk != doc["tracker"] and not ahead(ours, v["dark_half"]))
     return {
         "trackers": trackers,
         "weights": {"colour_start": colour_start, "colour_end": colour_end,
@@ -273,9 +284,8 @@ def summarise(doc: dict, *, notices: Sequence[str] = ()) -> dict:
                     "depth_min": float(w["depth"].min()),
                     "texture_start": float(w["texture"][:k].mean()),
                     "texture_end": float(w["texture"][-k:].mean())},
-        "ahead_of_every_peer_dark_half": bool(all(
-            ours > v["dark_half"]["success_rate"] for kk, v in trackers.items()
-            if kk != doc["tracker"])),
+        "ahead_of_every_peer_dark_half": not behind,
+        "not_ahead_dark_half": behind,
         "skipped": list(notices),
         "scored_frames": "1..N-1 (frame 0 initialises every tracker); dark half: "
                          f"frames {max(half, 1)}..{n - 1}",

@@ -128,3 +128,31 @@ def test_bad_initial_box(box):
     with pytest.raises(InputError, match="box"):
         init_state(box, config=preset("proposed"), rng=np.random.default_rng(0), width=640,
                    height=480)
+
+
+@pytest.mark.parametrize("from_init", [True, False])
+def test_box_shape_from_the_initial_box(models, from_init):
+    """The tracked box keeps the initial box's shape and physical size, scaled by depth
+    (hand computation: init_px * z0 / z), or with ``tracker_box_from_init`` off the model's
+    physical size (f * size_m / z). The object recedes from 1.1 m to 1.4 m."""
+    rng = np.random.default_rng(11)
+    zs = np.linspace(1.1, 1.4, 8)
+    frames = [make_frame(rng, [("stripes", 260, 230, float(z))])[0] for z in zs]
+    x, y, w, h = first_box()
+    x, y = x + 60, y + 10  # the first box of the sequence (centre 260, 230)
+    init = (x - 12, y, w + 24, h)  # 24 px wider than the object: a loose hand-drawn box
+    cfg = preset("proposed").with_(tracker_box_from_init=from_init)
+    tr = Tracker(models["stripes"], init, config=cfg, rng=np.random.default_rng(0),
+                 width=640, height=480)
+    res = [tr.step(f) for f in frames]
+    # the depth the tracker reads at a centre is the object's surface: z plus the dome's
+    # offset there (the same every frame), plus noise
+    z_centre = float(np.nanmedian(frames[0].depth[228:233, 258:263]))
+    dome = z_centre - zs[0]
+    for r, z in zip(res, zs, strict=True):
+        if from_init:
+            want = np.array(init[2:]) * z_centre / (z + dome)
+        else:
+            want = K[[0, 1], [0, 1]] * np.array(SIZES_M["stripes"]) / (z + dome)
+        np.testing.assert_allclose(r.box_xywh[2:], want, rtol=0.05, atol=1.5)
+    assert res[-1].box_xywh[2] < res[0].box_xywh[2]  # smaller as it recedes

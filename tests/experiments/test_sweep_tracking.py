@@ -124,3 +124,30 @@ def test_paths_stay_on_the_table_and_move_slowly():
         assert T.shape == (200, 4, 4)
         np.testing.assert_allclose(T[:, :3, :3] @ T[:, :3, :3].transpose(0, 2, 1),
                                    np.broadcast_to(np.eye(3), (200, 3, 3)), atol=1e-9)
+
+
+def test_ahead_is_recomputed_from_the_dark_half(run):
+    """``ahead_of_every_peer_dark_half``: for every peer a higher dark-half success rate, or
+    the same and a higher AUC; the peers not beaten are listed."""
+    doc, _ = run
+    s = doc["summary"]
+    ours = s["trackers"]["proposed"]["dark_half"]
+    behind = sorted(
+        n for n, v in s["trackers"].items() if n != "proposed"
+        and (v["dark_half"]["success_rate"], v["dark_half"]["auc"])
+        >= (ours["success_rate"], ours["auc"]))
+    assert s["not_ahead_dark_half"] == behind
+    assert s["ahead_of_every_peer_dark_half"] == (not behind)
+
+
+@pytest.mark.parametrize("ours, peer, want", [
+    ((1.0, 0.80), (0.9, 0.95), True),    # higher success rate wins whatever the AUC
+    ((0.9, 0.95), (1.0, 0.80), False),
+    ((1.0, 0.85), (1.0, 0.84), True),    # the same success rate: the AUC decides
+    ((1.0, 0.84), (1.0, 0.85), False),
+    ((1.0, 0.85), (1.0, 0.85), False),   # a tie is not ahead
+])
+def test_ahead_rule(ours, peer, want):
+    def summary(v):
+        return {"success_rate": v[0], "auc": v[1]}
+    assert sweep.ahead(summary(ours), summary(peer)) is want
