@@ -14,6 +14,7 @@ from detector.errors import InputError, UnknownNameError
 #: the three features, in the order used everywhere (eq. 3: c, t, s)
 FEATURES: tuple[str, ...] = ("colour", "texture", "depth")
 RESAMPLERS: tuple[str, ...] = ("systematic", "residual")
+PART_MATCHING: tuple[str, ...] = ("best", "layout")
 
 
 @dataclass(frozen=True)
@@ -56,6 +57,12 @@ class DetectorConfig:
     use_parts: bool = True
     """Also match a half-size window at the particle against the model's part references;
     False: whole window against part 0 only."""
+    part_matching: str = "best"
+    """How parts are matched (with ``use_parts``): ``best``, a half-size window at the particle
+    against every part reference, the smallest distance of whole and parts kept (a part
+    alone can match); ``layout``, each grid part of the particle's window against the same
+    part of the same view, the root mean square of the whole's and the parts' distances
+    kept per view (the parts' arrangement must match too)."""
     # --- window size (section 4.2) -------------------------------------------------------
     depth_window: bool = True
     """Window size from the depth at the particle (f * size_m / z); False: search every
@@ -161,6 +168,8 @@ def _validate(c: DetectorConfig) -> None:
         raise InputError(f"n_iterations must be at least 1, got {c.n_iterations}")
     if c.resampling not in RESAMPLERS:
         raise UnknownNameError("resampling scheme", c.resampling, RESAMPLERS)
+    if c.part_matching not in PART_MATCHING:
+        raise UnknownNameError("part matching", c.part_matching, PART_MATCHING)
     if not c.features:
         raise InputError(f"at least one feature must be enabled; valid features: "
                          f"{', '.join(FEATURES)}")

@@ -19,7 +19,10 @@ For each particle (x, y):
    histograms to every view's reference of that scale. Parts (section 4.3): the whole
    window is compared with part 0 (the whole reference); a half-size window centred at the
    particle is compared with every other part (a 2 x 2 grid: the quarters). Per feature the
-   smallest distance over all (view, part) references is kept.
+   smallest distance over all (view, part) references is kept. With ``part_matching``
+   "layout" instead, each grid part of the particle's window is compared with the same
+   part of the same view, and per view the root mean square of the whole's and the parts'
+   distances is taken before the minimum over views.
 5. **Weights** (eq. 5): ``w_f = min(1 / min_n(lambda_f D_f,n^2), 1)`` over the current
    particles, recomputed at every call.
 6. **Likelihood** (eq. 3): ``P_n = exp(-sum_f w_f lambda_f D_f,n^2)``.
@@ -170,11 +173,48 @@ def window_rules(model) -> dict:
                 foreground=model.foreground_mode if model.query_foreground else False)
 
 
+def layout_boxes(xy: np.ndarray, wh: np.ndarray, parts_unit: np.ndarray, *, width: int,
+                 height: int) -> np.ndarray:
+    """(N * K, 4) boxes of the K grid parts ``parts_unit`` (K, 4) (unit x, y, w, h inside
+    the window) of the windows of size wh (N, 2) centred at xy (N, 2), particle-major; laid
+    out on the unclipped window, each part then clipped like ``boxes_at``."""
+    u = np.asarray(parts_unit, dtype=np.float64)
+    top_left = xy - wh / 2
+    centres = top_left[:, None, :] + (u[None, :, :2] + u[None, :, 2:] / 2) * wh[:, None, :]
+    sizes = u[None, :, 2:] * wh[:, None, :]
+    return boxes_at(centres.reshape(-1, 2), sizes.reshape(-1, 2), width=width, height=height)
+
+
+def _layout_distances(a_whole, a_parts, refs: References, f: str, s: int) -> np.ndarray:
+    """(n,) per-view root mean square of the whole's and each part's distance to the same
+    part of that view, minimum over views. a_whole (n, M), a_parts (n, K, M) square roots."""
+    ref_w = refs.whole[f][s]  # (V, M)
+    v = ref_w.shape[0]
+    k = a_parts.shape[1]
+    ref_p = refs.parts[f][s].reshape(v, k, -1)  # (V, K, M), view-major as ``references``
+    sq = bhattacharyya_from_sqrt(a_whole, ref_w) ** 2  # (n, V)
+    for j in range(k):
+        sq = sq + bhattacharyya_from_sqrt(a_parts[:, j], ref_p[:, j]) ** 2
+    return np.sqrt(sq / (k + 1)).min(axis=1)
+
+
 def _best_distances(ff, model, refs: References, boxes: np.ndarray, half_boxes,
-                    scale: np.ndarray, features: tuple[str, ...]) -> dict[str, np.ndarray]:
+                    scale: np.ndarray, features: tuple[str, ...], *,
+                    layout: bool = False) -> dict[str, np.ndarray]:
     # the disabled features' histograms are not built
     kw = dict(window_rules(model), features=tuple(features))
     n = boxes.shape[0]
+    if layout:  # half_boxes: (n * K, 4) grid parts, particle-major
+        both = window_histograms(ff, np.concatenate([boxes, half_boxes]), **kw)
+        k = half_boxes.shape[0] // max(n, 1)
+        out = {f: np.ones(n) for f in features}
+        for f in features:
+            h = np.sqrt(_hist(both, f).astype(np.float32, copy=False))
+            a_w, a_p = h[:n], h[n:].reshape(n, k, -1)
+            for s in np.unique(scale):
+                sel = np.flatnonzero(scale == s)
+                out[f][sel] = _layout_distances(a_w[sel], a_p[sel], refs, f, int(s))
+        return out
     if half_boxes is None:
         whole, part = window_histograms(ff, boxes, **kw), None
     else:  # one call for both window sets
@@ -194,6 +234,19 @@ def _best_distances(ff, model, refs: References, boxes: np.ndarray, half_boxes,
                 d = np.minimum(d, dp)
             out[f][sel] = d
     return out
+
+
+def _part_windows(xy, wh, model, refs: References, config: DetectorConfig, width: int,
+                  height: int):
+    """(part boxes or None, layout?) for ``_best_distances``: none without ``use_parts`` or
+    part references; the half-size window at the particle (``best``); the grid parts of the
+    window (``layout``)."""
+    if not config.use_parts or not any(p.shape[1] for p in refs.parts.values()):
+        return None, False
+    if config.part_matching == "layout":
+        return layout_boxes(xy, wh, np.asarray(model.parts_unit)[1:], width=width,
+                            height=height), True
+    return boxes_at(xy, wh / 2, width=width, height=height), False
 
 
 def evaluate(ff, depth_m: np.ndarray, K: np.ndarray, model, refs: References,
@@ -218,8 +271,8 @@ def evaluate(ff, depth_m: np.ndarray, K: np.ndarray, model, refs: References,
                             max_px=hi)
         scale = nearest_scale(_window_size_scalar(wh), refs.scales_px)
         boxes = boxes_at(xy, wh, width=w, height=h)
-        half = boxes_at(xy, wh / 2, width=w, height=h) if config.use_parts else None
-        d = _best_distances(ff, model, refs, boxes, half, scale, feats)
+        half, layout = _part_windows(xy, wh, model, refs, config, w, h)
+        d = _best_distances(ff, model, refs, boxes, half, scale, feats, layout=layout)
         return Evaluation(boxes_xywh=boxes, scale=scale, depth_m=z, distances=d)
     # fixed-scale search: every scale's own window size at every particle
     n, n_scales = xy.shape[0], refs.scales_px.size
@@ -230,8 +283,8 @@ def evaluate(ff, depth_m: np.ndarray, K: np.ndarray, model, refs: References,
         wh = np.clip(np.broadcast_to(refs.scales_px[s] * aspect, (n, 2)), lo, hi)
         scale = np.full(n, s, dtype=np.intp)
         boxes = boxes_at(xy, wh, width=w, height=h)
-        half = boxes_at(xy, wh / 2, width=w, height=h) if config.use_parts else None
-        d = _best_distances(ff, model, refs, boxes, half, scale, feats)
+        half, layout = _part_windows(xy, wh, model, refs, config, w, h)
+        d = _best_distances(ff, model, refs, boxes, half, scale, feats, layout=layout)
         cost = sum(lam[f] * d[f] ** 2 for f in feats)
         better = cost < best_cost
         best_cost = np.where(better, cost, best_cost)

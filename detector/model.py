@@ -97,6 +97,9 @@ class LearningImage:
     """Nominal capture distance (groups images into scales), metres."""
     view_deg: tuple[float, float] = (math.nan, math.nan)
     """(azimuth, elevation) of the view, degrees (NaN unknown)."""
+    lying: bool = False
+    """The object lies on its side in this view: its reference window is the model window
+    turned by 90 degrees, and the view does not count towards the physical size."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -238,7 +241,8 @@ def _as_image(view, i: int) -> LearningImage:
     if not (np.isfinite(img.distance_m) and img.distance_m > 0):
         raise InputError(f"view {i}: distance_m must be positive, got {img.distance_m}")
     return LearningImage(colour, depth, mask, K, float(img.distance_m),
-                         tuple(float(a) for a in np.broadcast_to(img.view_deg, (2,))))
+                         tuple(float(a) for a in np.broadcast_to(img.view_deg, (2,))),
+                         bool(getattr(img, "lying", False)))
 
 
 def _view_stats(img: LearningImage, i: int, min_pixels: int, k_percentile: float
@@ -280,7 +284,7 @@ def _resize(img: LearningImage, factor: float) -> LearningImage:
         cv2.resize(img.colour, size, interpolation=cv2.INTER_AREA),
         cv2.resize(img.depth_m, size, interpolation=cv2.INTER_NEAREST),
         cv2.resize(img.mask.astype(np.uint8), size, interpolation=cv2.INTER_NEAREST) > 0,
-        K, img.distance_m / factor, img.view_deg,
+        K, img.distance_m / factor, img.view_deg, img.lying,
     )
 
 
@@ -335,8 +339,11 @@ def build_object_model(
     if not good:
         raise InputError(f"object {name!r}: no learning image has {max(min_pixels // 4, 1)} "
                          "valid depths on the object")
-    size_m = np.median(np.stack([s.size_m for s in good]), axis=0)
-    extent = float(max(np.median([s.extent for s in good]), 1e-3))
+    # the physical size and depth extent from the upright views (all, if every one lies)
+    upright = [s for s, img in zip(stats, imgs, strict=True)
+               if np.isfinite(s.z_med) and not img.lying] or good
+    size_m = np.median(np.stack([s.size_m for s in upright]), axis=0)
+    extent = float(max(np.median([s.extent for s in upright]), 1e-3))
     # a view without depth (dark, far, thin) takes the others' depth / distance ratio
     ratio = float(np.median([s.z_med / img.distance_m
                              for s, img in zip(stats, imgs, strict=True) if np.isfinite(s.z_med)]))
@@ -363,7 +370,8 @@ def build_object_model(
             img = _resize(imgs[i], f)
             st = stats[i]
             fxy = np.array([img.K[0, 0], img.K[1, 1]])
-            win_wh = np.maximum(np.rint(fxy * size_m / st.z_med), 1).astype(np.int64)
+            shape_m = size_m[::-1] if img.lying else size_m
+            win_wh = np.maximum(np.rint(fxy * shape_m / st.z_med), 1).astype(np.int64)
             centre = (st.box_xywh[:2] + st.box_xywh[2:] / 2 + 0.5) * f - 0.5  # box centre
             xy0 = np.rint(centre - win_wh / 2).astype(np.int64)
             res = reference_histograms(
@@ -377,6 +385,8 @@ def build_object_model(
             frac[v, s] = res[3]
             wh[v, s] = win_wh
     first = groups[scale_keys[0][1]]
+    lying = np.array([imgs[i].lying for i in first])
+    upright_wh = np.where(lying[:, None, None], wh[..., ::-1], wh)  # the model window's shape
     fg_mode = foreground_mode(query_foreground)
     if reference_pixels != "object" or all(_is_box(i.mask) for i in imgs):
         fg_mode = "none"  # references of whole windows or boxes: compare whole windows
@@ -387,7 +397,7 @@ def build_object_model(
         n_depth_bins=int(n_depth_bins),
         view_deg=np.array([imgs[i].view_deg for i in first], dtype=np.float64),
         scales_px=np.sqrt(wh[..., 0] * wh[..., 1]).mean(axis=0),
-        scale_wh_px=wh.mean(axis=0),
+        scale_wh_px=upright_wh.mean(axis=0),
         scale_distance_m=np.array([k[0] for k in scale_keys], dtype=np.float64),
         parts_grid=(int(parts[0]), int(parts[1])),
         parts_unit=parts_unit,

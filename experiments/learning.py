@@ -45,7 +45,9 @@ class LearningConfig:
     """How objects are shown to the rig and how their models are built."""
 
     views: int = 10
-    """Views per distance (the paper's 10 frames per object), count."""
+    """Upright views per distance (the paper's 10 frames per object), count."""
+    lying_views: int = 0
+    """Views per distance of the object lying on its side, on top of ``views`` (count)."""
     distances_m: tuple[float, ...] | None = None
     """Capture distances (one reference scale each), metres; None: ``sim.capture``'s."""
     lighting: str = "normal"
@@ -93,7 +95,8 @@ class QueryView:
 def learning_images(captures: Sequence) -> list[LearningImage]:
     """``sim.capture.LearningView``s -> ``LearningImage``s (left CCD colour, registered depth)."""
     return [LearningImage(c.frame.colour, c.frame.depth, c.mask, c.frame.K, float(c.distance_m),
-                          (float(c.yaw_deg), float(c.pitch_deg))) for c in captures]
+                          (float(c.yaw_deg), float(c.pitch_deg)), bool(c.lying))
+            for c in captures]
 
 
 def query_views(name: str, images: Sequence[LearningImage], view_indices: Sequence[int], *,
@@ -133,7 +136,8 @@ def learn_object(name: str, *, rig_config, rng: np.random.Generator,
 
     distances = config.distances_m or DEFAULT_DISTANCES_M
     caps = capture_object(name, rig_config=rig_config, rng=rng, views=config.views,
-                          distances=distances, lighting=config.lighting, quality=config.quality)
+                          distances=distances, lighting=config.lighting, quality=config.quality,
+                          lying_views=config.lying_views)
     images = learning_images(caps)
     model = build_object_model(name, images, parts=config.parts,
                                n_depth_bins=config.n_depth_bins, cct_radius=config.cct_radius,

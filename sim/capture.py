@@ -89,6 +89,8 @@ class LearningView:
     """Tilt of the object's top towards the rig, degrees."""
     distance_m: float
     """Distance from the left CCD to the object's centre, metres."""
+    lying: bool = False
+    """The object was shown lying on its side (its vertical axis across the image)."""
 
 
 DEFAULT_DISTANCES_M: tuple[float, ...] = (0.5, 0.7, 1.0, 1.5, 2.2)
@@ -132,13 +134,18 @@ def _capture_world(obj, rig_config, backdrop_m: float, quality: str):
     return world
 
 
-def object_quat(yaw_deg: float, pitch_deg: float) -> np.ndarray:
+def object_quat(yaw_deg: float, pitch_deg: float, *, lying: bool = False) -> np.ndarray:
     """(w, x, y, z) of an object turned by ``yaw_deg`` about world z, then tilted top
-    towards the rig (which looks along world +y) by ``pitch_deg`` about world x."""
+    towards the rig (which looks along world +y) by ``pitch_deg`` about world x. ``lying``:
+    first laid on its side (90 degrees about the viewing axis, world y), so that the turn
+    swings its long axis across the table and the tilt shows it from above, as a robot
+    sees an object lying on a table."""
     from scenes.placement import axis_angle_quat, quat_mul
 
     q = quat_mul(axis_angle_quat((1, 0, 0), np.radians(pitch_deg)),
                  axis_angle_quat((0, 0, 1), np.radians(yaw_deg)))
+    if lying:
+        q = quat_mul(q, axis_angle_quat((0, 1, 0), np.pi / 2))
     return q / np.linalg.norm(q)
 
 
@@ -151,11 +158,14 @@ def capture_object(
     distances: Sequence[float] = DEFAULT_DISTANCES_M,
     lighting: str = "normal",
     quality: str = "fast",
+    lying_views: int = 0,
 ) -> list[LearningView]:
     """Show catalogue object ``name`` to the rig as a user would: floating (no gravity)
     in front of a plain backdrop, centred on the left CCD's optical axis, turned through
-    ``views`` (yaw, pitch) views at each of ``distances`` metres. Returns the
-    ``views * len(distances)`` captures, distance-major, each with the object's mask."""
+    ``views`` (yaw, pitch) views at each of ``distances`` metres, then ``lying_views``
+    more laid on its side (``object_quat(..., lying=True)``; yaws between the upright
+    ones'). Returns the ``(views + lying_views) * len(distances)`` captures,
+    distance-major, each with the object's mask."""
     from scenes.catalogue import get_object
     from sim import lighting as lighting_mod
     from sim.rig import SensorRig
@@ -168,13 +178,20 @@ def capture_object(
     lighting_mod.apply(world.model, lighting_mod.preset(lighting, world.desc.lamps))
     T_ccd = world.T_world_cam("ccd_left")
     sensor = SensorRig(world, rig_config)
+    if int(lying_views) != lying_views or lying_views < 0:
+        raise InputError(f"lying_views must be an integer >= 0, got {lying_views!r}")
+    poses = [(yaw, pitch, False) for yaw, pitch in view_angles(views)]
+    if lying_views:
+        step = 180.0 / lying_views  # a lying object looks the same turned by 180 degrees
+        poses += [(step * (j + 0.5), pitch, True)
+                  for j, (_, pitch) in enumerate(view_angles(int(lying_views)))]
     body = f"{name}_1"
     out = []
     for d in dists:
         centre = T_ccd[:3, 3] + d * T_ccd[:3, 2]
-        for k, (yaw, pitch) in enumerate(view_angles(views)):
-            world.set_body_pose(body, centre, object_quat(yaw, pitch))
+        for k, (yaw, pitch, lying) in enumerate(poses):
+            world.set_body_pose(body, centre, object_quat(yaw, pitch, lying=lying))
             frame = sensor.capture(rng)
             out.append(LearningView(frame=frame, mask=frame.segmentation == 1, view_index=k,
-                                    yaw_deg=yaw, pitch_deg=pitch, distance_m=d))
+                                    yaw_deg=yaw, pitch_deg=pitch, distance_m=d, lying=lying))
     return out

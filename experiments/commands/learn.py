@@ -1,4 +1,5 @@
-"""``pfmf learn --out DB.npz [--objects A,B] [--views N] [--distances D,D] [--confusion]``."""
+"""``pfmf learn --out DB.npz [--objects A,B] [--views N] [--lying-views N] [--distances D,D]
+[--confusion]``."""
 
 from __future__ import annotations
 
@@ -26,6 +27,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--objects", type=_names, default=None, metavar="A,B",
                         help="objects to learn, comma-separated (default: all 18)")
     parser.add_argument("--views", type=int, default=10, help="views per distance (default 10)")
+    parser.add_argument("--lying-views", type=int, default=None, metavar="N",
+                        help="views per distance of the object lying on its side, on top of "
+                             "--views (default: the learning default)")
     parser.add_argument("--distances", type=_floats, default=None, metavar="D,D",
                         help="capture distances in metres, one reference scale each "
                              "(default: the capture's 0.5,0.7,1.0,1.5,2.2)")
@@ -64,7 +68,8 @@ def run(args: argparse.Namespace) -> int:
         nearest_counts,
     )
 
-    config = LearningConfig(views=args.views, distances_m=args.distances,
+    lying = {} if args.lying_views is None else {"lying_views": args.lying_views}
+    config = LearningConfig(views=args.views, distances_m=args.distances, **lying,
                             lighting=args.lighting, parts=_parts(args.parts),
                             query_foreground=False if args.foreground == "none" else args.foreground)
     t0 = time.perf_counter()

@@ -174,3 +174,85 @@ def test_config_rejects_a_bad_background_quantile():
     with pytest.raises(InputError, match="score_relative_weight"):
         DetectorConfig(score_relative_weight=-0.1)
     assert DetectorConfig(score_background_quantile=None).score_background_quantile is None
+
+
+def test_layout_boxes_hand_case():
+    """The 2 x 2 grid parts of a 40 x 20 window centred at (50, 30): its quarters."""
+    from detector.reference_windows import part_boxes_unit
+
+    unit = part_boxes_unit((2, 2))[1:]
+    b = lk.layout_boxes(np.array([[50.0, 30.0]]), np.array([[40.0, 20.0]]), unit,
+                        width=200, height=100)
+    np.testing.assert_array_equal(b, [[30, 20, 20, 10], [50, 20, 20, 10], [30, 30, 20, 10],
+                                      [50, 30, 20, 10]])
+    # at the border the parts are laid out on the unclipped window, then clipped
+    b = lk.layout_boxes(np.array([[5.0, 30.0]]), np.array([[40.0, 20.0]]), unit,
+                        width=200, height=100)
+    np.testing.assert_array_equal(b[[1, 3]], [[5, 20, 20, 10], [5, 30, 20, 10]])
+    assert (b[[0, 2], 0] == 0).all()
+
+
+def test_layout_distances_match_a_brute_force_over_views():
+    """Per view: the root mean square of the whole's and each part's Bhattacharyya distance
+    to the same part of that view (OpenCV's compareHist); the smallest over views."""
+    import cv2
+
+    rng = np.random.default_rng(3)
+    V, K, M, n = 3, 4, 16, 5
+
+    def hists(*shape):
+        h = rng.random((*shape, M)) ** 3
+        return (h / h.sum(-1, keepdims=True)).astype(np.float32)
+
+    ref = hists(V, 1 + K)  # (V, parts incl. whole, M)
+    win_whole, win_parts = hists(n), hists(n, K)
+    refs = lk.References(whole={"colour": np.sqrt(ref[None, :, 0])},
+                         parts={"colour": np.sqrt(ref[None, :, 1:].reshape(1, V * K, M))},
+                         scales_px=np.array([50.0]))
+    got = lk._layout_distances(np.sqrt(win_whole), np.sqrt(win_parts), refs, "colour", 0)
+
+    def bd(a, b):
+        return cv2.compareHist(a, b, cv2.HISTCMP_BHATTACHARYYA)
+
+    want = [min(np.sqrt(np.mean([bd(win_whole[i], ref[v, 0])**2]
+                                + [bd(win_parts[i, j], ref[v, 1 + j])**2 for j in range(K)]))
+                for v in range(V)) for i in range(n)]
+    np.testing.assert_allclose(got, want, atol=2e-3)
+
+
+def test_layout_matching_needs_the_parts_in_place():
+    """A window whose quarters are the reference's quarters in another arrangement matches
+    as well as the original with ``best`` part matching (same whole histogram) but worse
+    with ``layout``."""
+    from detector.config import PART_MATCHING
+    from detector.model import build_object_model
+    from detector.windows import precompute
+
+    H, W, f = 120, 160, 200.0
+    K = np.array([[f, 0, W / 2 - 0.5], [0, f, H / 2 - 0.5], [0, 0, 1]])
+    colours = [(0, 0, 255), (0, 255, 0), (255, 0, 0), (0, 255, 255)]
+
+    def image(order):
+        img = np.full((H, W, 3), 128, np.uint8)
+        q = [(slice(30, 60), slice(40, 80)), (slice(30, 60), slice(80, 120)),
+             (slice(60, 90), slice(40, 80)), (slice(60, 90), slice(80, 120))]
+        for k, sl in zip(order, q, strict=True):
+            img[sl] = colours[k]
+        return img
+
+    depth = np.full((H, W), 1.0, np.float32)
+    mask = np.zeros((H, W), bool)
+    mask[30:90, 40:120] = True
+    model = build_object_model("quads", [(image([0, 1, 2, 3]), depth, mask, K, 1.0)])
+    xy = np.array([[79.5, 59.5]])
+    out = {}
+    for order in ([0, 1, 2, 3], [3, 2, 1, 0]):
+        img = image(order)
+        ff = precompute(img, depth)
+        for mode in PART_MATCHING:
+            cfg = DetectorConfig(features=("colour",), part_matching=mode)
+            ev = lk.evaluate(ff, depth, K, model, lk.references(model, cfg.features), xy,
+                             cfg)
+            out[tuple(order), mode] = float(ev.distances["colour"][0])
+    assert out[(3, 2, 1, 0), "best"] == pytest.approx(out[(0, 1, 2, 3), "best"], abs=0.02)
+    assert out[(3, 2, 1, 0), "layout"] > out[(0, 1, 2, 3), "layout"] + 0.3

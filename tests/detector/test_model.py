@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import zipfile
 
 import cv2
@@ -177,6 +178,39 @@ def test_own_references_are_nearest_on_new_views(models, obj):
         d = {name: combined_distance(hist, m) for name, m in models.items()}
         wins += min(d, key=d.get) == f"obj{obj}"
     assert wins == queries.n_views
+
+
+def _lying(img: M.LearningImage) -> M.LearningImage:
+    """The view turned by 90 degrees in the image (the object on its side)."""
+    K = img.K.copy()
+    K[0, 2], K[1, 2] = img.K[1, 2], img.K[0, 2]
+    return M.LearningImage(np.ascontiguousarray(np.rot90(img.colour)),
+                           np.ascontiguousarray(np.rot90(img.depth_m)),
+                           np.ascontiguousarray(np.rot90(img.mask)), K, img.distance_m,
+                           img.view_deg, True)
+
+
+def test_lying_views_take_the_turned_window_and_not_the_size():
+    """Views flagged ``lying`` (here: upright views turned by 90 degrees) leave the size,
+    the depth extent and the model window of the upright views unchanged, and their
+    references are those of the turned window: the same histograms as the upright view
+    they were turned from, up to the texture of turned stripes and the turned parts."""
+    up = _views(1, n_views=2, distances=(0.6,))
+    plain = M.build_object_model("o", up)
+    both = M.build_object_model("o", up + [_lying(v) for v in up])
+    assert both.n_views == 4
+    np.testing.assert_allclose(both.size_m, plain.size_m)
+    assert both.depth_extent_m == pytest.approx(plain.depth_extent_m)
+    np.testing.assert_allclose(both.scale_wh_px, plain.scale_wh_px)
+    # whole-window colour of a turned view equals its upright original's (same pixels);
+    # with the upright window on the turned image it would not
+    for v in range(2):
+        np.testing.assert_allclose(both.colour[2 + v, :, 0], plain.colour[v, :, 0], atol=2e-3)
+        d = F.bhattacharyya(both.depth[2 + v, 0, 0], plain.depth[v, 0, 0])
+        assert d < 0.1
+    unflagged = M.build_object_model(
+        "o", up + [dataclasses.replace(_lying(v), lying=False) for v in up])
+    assert not np.allclose(unflagged.size_m, plain.size_m, rtol=0.1)
 
 
 def test_a_view_without_depth_is_sized_from_the_others():

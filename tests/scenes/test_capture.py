@@ -26,6 +26,35 @@ def test_object_quat_tilts_the_top_towards_the_rig():
     np.testing.assert_allclose(top, [0, -np.sin(np.radians(30)), np.cos(np.radians(30))], atol=1e-12)
 
 
+@pytest.mark.parametrize("yaw", [0.0, 90.0])
+def test_object_quat_lying_lays_the_axis_across_the_table(yaw):
+    """Lying: the object's vertical axis is horizontal, swung by the yaw about world z
+    (yaw 0: across the image, world x; yaw 90: along the viewing axis, world y)."""
+    import mujoco
+
+    R = np.zeros(9)
+    mujoco.mju_quat2Mat(R, object_quat(yaw, 0.0, lying=True))
+    axis = R.reshape(3, 3)[:, 2]
+    want = np.array([np.cos(np.radians(yaw)), np.sin(np.radians(yaw)), 0.0])
+    np.testing.assert_allclose(np.abs(axis @ want), 1.0, atol=1e-12)
+
+
+def test_capture_lying_views_follow_the_upright_ones():
+    views = capture_object("shampoo_bottle", rig_config=RigConfig(),
+                           rng=np.random.default_rng(0), views=2, distances=(0.7,),
+                           lying_views=2)
+    assert [v.lying for v in views] == [False, False, True, True]
+    assert [v.view_index for v in views] == [0, 1, 2, 3]
+    _check("shampoo_bottle", views)
+    # a bottle: upright its mask box is tall, lying at yaw 45 / 135 it is wider than tall
+    boxes = [(np.ptp(np.nonzero(v.mask)[1]), np.ptp(np.nonzero(v.mask)[0])) for v in views]
+    assert all(h > 2 * w for w, h in boxes[:2])
+    assert all(w > h for w, h in boxes[2:]), boxes
+    with pytest.raises(Exception, match="lying_views"):
+        capture_object("ball", rig_config=RigConfig(), rng=np.random.default_rng(0),
+                       distances=(0.7,), lying_views=-1)
+
+
 def _check(name, views):
     by_d = {}
     for v in views:
