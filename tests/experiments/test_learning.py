@@ -52,7 +52,9 @@ def test_learning_images_from_capture_views():
                           pitch_deg=10.0, view_index=1)
     (out,) = L.learning_images([cap])
     assert out.distance_m == 0.7 and out.view_deg == (36.0, 10.0)
-    assert out.colour is img.colour and out.mask is img.mask
+    assert out.colour is img.colour and out.mask is img.mask and not out.lying
+    (out,) = L.learning_images([SimpleNamespace(**vars(cap), lying=True)])
+    assert out.lying
 
 
 def test_query_window_of_own_view_matches_the_reference(synthetic):
