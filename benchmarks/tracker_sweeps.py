@@ -1,0 +1,99 @@
+"""Our tracker against the peers over many lighting sweeps: one sweep per object.
+
+For every object named, the sweep of ``pfmf sweep`` (``experiments.sweep``: the object
+carried along the table or the rig panning while the light ramps from normal to dark or to a
+colour cast) is rendered once and every tracker runs on the same frames. Prints one
+Markdown row per object with the dark-half success-plot AUC and success rate of each
+tracker, then the means; ``--set NAME=VALUE`` changes a field of our tracker's
+configuration (e.g. ``--set tracker_motion_gain=0.3``) to compare variants on equal frames.
+
+    python benchmarks/tracker_sweeps.py --db DB.npz [--objects a,b] [--motion pan]
+        [--to different_colour] [--seed 1] [--frames 60] [--workers 2]
+        [--trackers proposed,colour_only,mil] [--set NAME=VALUE ...]
+
+The database must hold every object (``pfmf learn``); sweeps run in ``--workers``
+processes, one object each.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from benchmarks.detection_diagnostics import parse_overrides  # noqa: E402
+
+
+def run_object(args) -> dict:
+    """Render one object's sweep and run the trackers -> {tracker: dark-half summary}."""
+    import experiments  # noqa: F401  (one BLAS thread per process)
+    from detector import config as C
+    from experiments import metrics
+    from experiments import sweep as S
+
+    obj, db_path, motion, to, seed, frames, trackers, overrides = args
+    if overrides:  # our tracker is made from the preset by name: change the preset here
+        C.PRESETS["proposed"] = C.PRESETS["proposed"].with_(**overrides)
+    cfg = S.SweepConfig(object=obj, frames=frames, motion=motion, to=to, seed=seed,
+                        trackers=tuple(trackers))
+    model = S.load_model(db_path, obj)
+    made, notices = S.make_trackers(cfg.trackers, model, seed=seed)
+    doc = S.track_frames(S.render_sequence(cfg, S.stream_seed(seed, "render")), made)
+    series = {doc["tracker"]: [r["iou"] for r in doc["frames"]]}
+    series.update({k: v["iou"] for k, v in doc["peers"].items()})
+    half = max(frames // 2, 1)
+    return {"object": obj, "notices": notices,
+            "dark_half": {k: metrics.tracking_summary(v[half:]) for k, v in series.items()}}
+
+
+def main(argv=None) -> int:
+    from scenes.catalogue import OBJECT_NAMES
+
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--db", required=True, help="object database (.npz)")
+    p.add_argument("--objects", default=",".join(OBJECT_NAMES),
+                   help="comma-separated objects (default all 18)")
+    p.add_argument("--motion", default="carry", choices=("carry", "pan"))
+    p.add_argument("--to", default="dark", choices=("dark", "different_colour"))
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--frames", type=int, default=60)
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--trackers", default="proposed,colour_only,mil",
+                   help="trackers, ours first (default proposed,colour_only,mil)")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                   help="change a field of our tracker's configuration (repeatable)")
+    a = p.parse_args(argv)
+    objects = [o for o in a.objects.split(",") if o]
+    trackers = [t for t in a.trackers.split(",") if t]
+    overrides = parse_overrides(a.set)
+    jobs = [(o, a.db, a.motion, a.to, a.seed, a.frames, trackers, overrides) for o in objects]
+    with ProcessPoolExecutor(max(1, a.workers)) as ex:
+        results = list(ex.map(run_object, jobs))
+    for msg in dict.fromkeys(m for r in results for m in r["notices"]):
+        print(f"note: {msg}", file=sys.stderr)
+    names = list(results[0]["dark_half"])
+    print(f"Sweeps: {a.motion} to {a.to}, {a.frames} frames, seed {a.seed}"
+          + (f", ours with {overrides}" if overrides else "") + "; dark half: AUC (success)\n")
+    print("| object | " + " | ".join(names) + " |")
+    print("|---" * (len(names) + 1) + "|")
+    for r in results:
+        cells = [f"{r['dark_half'][n]['auc']:.3f} ({r['dark_half'][n]['success_rate']:.2f})"
+                 for n in names]
+        print(f"| {r['object']} | " + " | ".join(cells) + " |")
+    means = [f"{np.mean([r['dark_half'][n]['auc'] for r in results]):.3f} "
+             f"({np.mean([r['dark_half'][n]['success_rate'] for r in results]):.2f})"
+             for n in names]
+    print("| **mean** | " + " | ".join(means) + " |")
+    ahead = sum(all(r["dark_half"][names[0]]["auc"] > r["dark_half"][n]["auc"]
+                    for n in names[1:]) for r in results)
+    print(f"\n{names[0]} has the highest dark-half AUC on {ahead} of {len(results)} sweeps.")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
