@@ -130,9 +130,10 @@ class DetectorConfig:
     """Weight of the previous velocity in the smoothed box motion (in [0, 1); 0: last move).
     The four tracker defaults above (diffusion 10 px, sharpness 4, gain 1, smoothing 0.3,
     with ``tracker_box_from_init``) were chosen on carry sweeps to dark of 14 objects (seed
-    0): mean dark-half success-plot AUC 0.77 -> 0.85 (``cv2.TrackerMIL`` 0.84); checked on
-    held-out sweeps (seed 1, 7 objects): pan to dark 0.61 -> 0.85 (MIL 0.85), carry to
-    different colour 0.71 -> 0.80 (MIL 0.86)."""
+    0): mean dark-half success-plot AUC 0.77 -> 0.85 (``cv2.TrackerMIL`` 0.84). Over all 18
+    objects (``benchmarks/tracker_sweeps.py``, docs/reference_run/sweeps.md): carry to dark
+    0.84 (MIL 0.83); held out (seed 1) pan to dark 0.85 (MIL 0.84), carry to a colour cast
+    0.81 (MIL 0.82); the old defaults gave 0.61 on 7 of those pans."""
     tracker_box_from_init: bool = True
     """The tracker's window keeps the shape and physical size of the box it starts from
     (its pixel size times the depth at its centre over f), sized from depth frame by frame;

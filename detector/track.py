@@ -106,9 +106,9 @@ def init_state(box_xywh, *, config: DetectorConfig, rng: np.random.Generator, wi
 
 
 def _target_size_m(state: TrackState, depth, K, model, config) -> np.ndarray:
-    """(2,) physical window size of the target: with ``tracker_box_from_init`` the state's
-    box at the depth of its centre (``f`` times metres over depth = pixels, inverted),
-    else (or without a valid depth there) the model's ``size_m``."""
+    """(2,) physical window size of the target, metres: with ``tracker_box_from_init`` the
+    state's box (pixels) times the depth at its centre over the focal length, else (or
+    without a valid depth there) the model's ``size_m``."""
     if config.tracker_box_from_init and state.box_xywh is not None:
         b = np.asarray(state.box_xywh, dtype=np.float64)
         z = lk.depth_at(depth, (b[:2] + b[2:] / 2)[None, :],
