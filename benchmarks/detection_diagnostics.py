@@ -70,13 +70,14 @@ def parse_overrides(items) -> dict:
     return out
 
 
-def _query(frame, model, features, method: str, seed: int, gt, overrides=None) -> dict:
+def _query(frame, model, features, method: str, seed: int, gt, overrides=None,
+           rivals=None, rival_features=None) -> dict:
     from detector.detect import detect
     from experiments.metrics import iou_matrix
 
     cfg = config_of(method, overrides)
     dets, trace = detect(frame, model, config=cfg, rng=np.random.default_rng(seed),
-                         features=features)
+                         features=features, rivals=rivals, rival_features=rival_features)
     gb, gd = gt.get(model.name, (np.zeros((0, 4)), np.zeros(0, bool)))
     first = trace.iterations[0].distances
     cands = []
@@ -104,13 +105,16 @@ def _scene(args) -> list[dict]:
     colour, depth, _ = check_frame(frame, need_depth=False)
     gt = load_ground_truth(SceneRef(condition, scene, path))
     names = list(objects or db)
+    everyone = list(db.values())  # the rivals each detection is checked against, as Table 1
+    all_ff = shared_frame_features(colour, depth, everyone)
+    ff_of = {m.name: ff for m, ff in zip(everyone, all_ff, strict=True)}
     out = []
-    for name, ff in zip(names, shared_frame_features(colour, depth, [db[n] for n in names]),
-                        strict=True):
-        model = db[name]
+    for name in names:
+        model, ff = db[name], ff_of[name]
         for method in methods:
             rec = _query(frame, model, ff, method,
-                         item_seed(101, condition, scene, method, name), gt, overrides)
+                         item_seed(101, condition, scene, method, name), gt, overrides,
+                         rivals=everyone, rival_features=all_ff)
             rec.update(condition=condition, scene=scene)
             out.append(rec)
     return out

@@ -106,6 +106,14 @@ class DetectorConfig:
     window's shape only."""
     min_score: float = 0.5
     """Smallest detection score kept (in [0, 1]; see ``score_background_quantile``)."""
+    rival_margin: float | None = 0.2
+    """With rival models given (``detect(..., rivals=)``: the other objects of the
+    database), a detection is dropped when another object's model fits its box better by
+    more than this, in the weight-normalised eq. 3 exponent (mean ``lambda_f D_f^2`` over
+    the features, weighted by eq. 5), each model with its own window at the box centre.
+    None: no check. Measured on 180 tuning scenes (seed 303, two halves of 30 per
+    condition): normal-light F 0.507 -> 0.542 and 0.491 -> 0.556, different colour and
+    dark within +-0.005 (margin 0 gains more in normal light but halves different colour)."""
     nms_iou: float = 0.3
     """Boxes of one object overlapping more than this are merged, the best kept (IoU)."""
     cross_object_iou: float = 0.5
@@ -209,6 +217,8 @@ def _validate(c: DetectorConfig) -> None:
     if not 0 <= c.score_relative_weight <= 1:
         raise InputError(f"score_relative_weight must be in [0, 1], got "
                          f"{c.score_relative_weight}")
+    if c.rival_margin is not None and not c.rival_margin >= 0:
+        raise InputError(f"rival_margin must be None or >= 0, got {c.rival_margin}")
     if c.max_detections < 1 or c.lost_after < 1 or c.depth_search_radius_px < 0:
         raise InputError("max_detections and lost_after must be >= 1, depth_search_radius_px "
                          ">= 0")

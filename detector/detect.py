@@ -26,8 +26,11 @@
    matches) and ``likelihood.relative_score`` (how far its distances lie below the
    frame's background, the ``score_background_quantile`` of the first round's uniform
    particles: whether it stands out of the scene);
-   candidates below ``min_score`` are dropped, overlaps merged by non-maximum suppression,
-   at most ``max_detections`` kept. Candidate boxes try the model window, the same turned
+   candidates below ``min_score`` are dropped, overlaps merged by non-maximum suppression;
+   with ``rivals`` (the database's other objects) a candidate is dropped when another
+   object's model fits its box better by more than ``rival_margin`` (weight-normalised
+   eq. 3 exponent, each model with its own window: a box is claimed by the object it
+   looks most like); at most ``max_detections`` kept. Candidate boxes try the model window, the same turned
    by 90 degrees and a square of its area (``box_shapes``; lying objects) and keep the
    best whole-window fit.
 
@@ -381,18 +384,68 @@ def _candidates(ff, depth, K, model, refs, config, pmap, xy, p, wh, weights,
 
 
 def detect(frame, model, *, config: DetectorConfig, rng: np.random.Generator,
-           observer=None, features=None) -> tuple[list[Detection], Trace]:
+           observer=None, features=None, rivals=None,
+           rival_features=None) -> tuple[list[Detection], Trace]:
     """Detect every instance of ``model`` in ``frame`` -> (detections, trace).
 
     ``features``: a ``precompute`` result for this frame and the model's CCT parameters,
-    to share between queries (``detect_many`` does); computed here when None.
+    to share between queries (``detect_many`` does); computed here when None. ``rivals``:
+    the other objects' models (e.g. the rest of the database; ``model`` itself is skipped),
+    against which each detection is checked (``config.rival_margin``); ``rival_features``
+    their ``precompute`` results, in the same order (computed when None).
     """
     colour, depth, K = check_frame(frame, need_depth=config.depth_window)
     if features is None:
         features = frame_features(colour, depth, model)
+    pairs = _rival_pairs(colour, depth, model, features, rivals, rival_features)
     (dets, trace), = _run(depth, K, [model], [features], config=config, rng=rng,
-                          observer=observer, scene_weights=False)
+                          observer=observer, scene_weights=False, rivals=[pairs])
     return dets, trace
+
+
+def _rival_pairs(colour, depth, model, features, rivals, rival_features) -> list:
+    """[(rival model, its frame features)] for ``rivals`` other than ``model`` (by name);
+    features shared with ``model``'s when their CCT parameters agree."""
+    if not rivals:
+        return []
+    rivals = list(rivals)
+    if rival_features is None:
+        known = {features_key(model): features}
+        rival_features = []
+        for m in rivals:
+            key = features_key(m)
+            if key not in known:
+                known[key] = frame_features(colour, depth, m)
+            rival_features.append(known[key])
+    elif len(rival_features) != len(rivals):
+        raise InputError(f"rival_features has {len(rival_features)} entries for "
+                         f"{len(rivals)} rivals")
+    return [(m, ff) for m, ff in zip(rivals, rival_features, strict=True)
+            if m.name != model.name]
+
+
+def fits_at(pairs, depth, K, xy: np.ndarray, weights: dict[str, float],
+            config: DetectorConfig) -> np.ndarray:
+    """(M, N) weight-normalised eq. 3 exponent ``-sum_f w_f lambda_f D_f^2 / sum_f w_f`` of
+    each (model, frame features) of ``pairs`` at positions xy (N, 2), each model with its
+    own depth-sized window (higher: fits better)."""
+    wsum = sum(weights[f] for f in config.features)
+    out = []
+    for m, ff in pairs:
+        ev = lk.evaluate(ff, depth, K, m, lk.references(m, config.features), xy, config)
+        out.append(lk.log_likelihood(ev.distances, weights, config.lambdas) / max(wsum, 1e-12))
+    return np.stack(out) if out else np.zeros((0, len(xy)))
+
+
+def _beaten_by_rivals(own, rivals, depth, K, cands, weights, config) -> np.ndarray:
+    """(K,) bool: candidates whose box another object's model fits better than ``own``'s
+    by more than ``config.rival_margin`` (all False without rivals or margin)."""
+    if config.rival_margin is None or not rivals or not cands:
+        return np.zeros(len(cands), bool)
+    xy = np.array([c.centre_xy for c in cands], dtype=np.float64)
+    mine = fits_at([own], depth, K, xy, weights, config)[0]
+    best_rival = fits_at(rivals, depth, K, xy, weights, config).max(axis=0)
+    return best_rival - mine > config.rival_margin
 
 
 def _scene_eq5(evs, config) -> dict[str, float]:
@@ -401,12 +454,14 @@ def _scene_eq5(evs, config) -> dict[str, float]:
     return lk.adaptive_weights(joint, config.lambdas, adaptive=config.adaptive_weights)
 
 
-def _run(depth, K, models, features, *, config, rng, observer, scene_weights: bool):
+def _run(depth, K, models, features, *, config, rng, observer, scene_weights: bool,
+         rivals=None):
     """The filter for one or several models in lock-step -> [(detections, trace)] per model.
 
     With ``scene_weights`` the eq. 5 weights of a round are computed over the particles of
     all models (the scene's particles) and shared; otherwise per model. Random draws go
     model by model within each round (one model: the plain single-query order).
+    ``rivals``: per model, the [(model, features)] its detections are checked against.
     """
     h, w = depth.shape
     lam = config.lambdas
@@ -459,8 +514,12 @@ def _run(depth, K, models, features, *, config, rng, observer, scene_weights: bo
         if kept:
             keep = nms(np.array([c.box_xywh for c in kept]), np.array([c.score for c in kept]),
                        iou=config.nms_iou)
-            dets = [Detection(object=m.name, box_xywh=kept[i].box_xywh, score=kept[i].score)
-                    for i in keep[:config.max_detections]]
+            survivors = [kept[i] for i in keep]
+            beaten = _beaten_by_rivals((m, features[q]), rivals[q] if rivals else None,
+                                       depth, K, survivors, weights[q], config)
+            survivors = [c for c, b in zip(survivors, beaten, strict=True) if not b]
+            dets = [Detection(object=m.name, box_xywh=c.box_xywh, score=c.score)
+                    for c in survivors[:config.max_detections]]
         if observer is not None:
             observer.on_detections(object_name=m.name, candidates=cands, detections=dets)
         out.append((dets, Trace(object=m.name, iterations=tuple(iters[q]),
@@ -499,7 +558,7 @@ def select_models(models, names=None) -> list:
 
 
 def detect_many(frame, models, *, config: DetectorConfig, rng: np.random.Generator,
-                observer=None) -> tuple[list[Detection], dict[str, Trace]]:
+                observer=None, rivals=None) -> tuple[list[Detection], dict[str, Trace]]:
     """``detect`` for several models on one frame, sharing the per-frame precompute.
 
     With ``config.scene_weights`` the models' filters run in lock-step and eq. 5 takes its
@@ -507,14 +566,22 @@ def detect_many(frame, models, *, config: DetectorConfig, rng: np.random.Generat
     badly *everywhere in the scene for every object* (colour in the dark), not merely
     because the object queried is absent (PAPER.md 4.1: "the distances of all particles").
 
-    Boxes of different objects overlapping more than ``cross_object_iou`` keep only the
-    best-scoring one (one place holds one object). Returns (detections sorted by score
-    descending, object -> trace).
+    Each detection is checked against the other models queried and ``rivals`` (more
+    models, e.g. the rest of the database; ``config.rival_margin``). Boxes of different
+    objects overlapping more than ``cross_object_iou`` keep only the best-scoring one (one
+    place holds one object). Returns (detections sorted by score descending, object ->
+    trace).
     """
     models = select_models(models)
     colour, depth, K = check_frame(frame, need_depth=config.depth_window)
-    res = _run(depth, K, models, shared_frame_features(colour, depth, models), config=config, rng=rng, observer=observer,
-               scene_weights=config.scene_weights)
+    names = {m.name for m in models}
+    pool = models + [r for r in dict((r.name, r) for r in rivals or ()).values()
+                     if r.name not in names]
+    pool_ff = shared_frame_features(colour, depth, pool)
+    pairs = [[(r, ff) for r, ff in zip(pool, pool_ff, strict=True) if r.name != m.name]
+             for m in models]
+    res = _run(depth, K, models, pool_ff[:len(models)], config=config, rng=rng,
+               observer=observer, scene_weights=config.scene_weights, rivals=pairs)
     dets = [d for ds, _ in res for d in ds]
     traces = {m.name: tr for m, (_, tr) in zip(models, res, strict=True)}
     return suppress_across_objects(dets, iou=config.cross_object_iou), traces

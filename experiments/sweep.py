@@ -366,9 +366,11 @@ def run_level_task(task: LevelTask) -> dict:
     """Render the level's frames, detect the target with each method, count (a worker)."""
     from detector.config import preset
     from detector.detect import detect
+    from detector.model import load_database
 
     cfg = task.config
     model = load_model(task.db_path, cfg.object)
+    rivals = list(load_database(task.db_path).values())  # the other objects of the database
     _, lamps, _ = build_stage(cfg.object, quality=cfg.quality)
     lightings, _ = lighting_schedule(lamps, cfg.to, 1, levels=[task.level])
     counts = {m: metrics.Counts() for m in task.methods}
@@ -378,7 +380,7 @@ def run_level_task(task: LevelTask) -> dict:
         gt = np.zeros((0, 4)) if sf.gt_box is None else np.asarray([sf.gt_box])
         for m in task.methods:
             rng = stream_seed(cfg.seed, "level", f"{task.level:.6g}", m, str(sf.t))
-            dets, _ = detect(sf.frame, model, config=preset(m), rng=rng)
+            dets, _ = detect(sf.frame, model, config=preset(m), rng=rng, rivals=rivals)
             c, _ = metrics.score_query([d.box_xywh for d in dets], [d.score for d in dets], gt)
             counts[m] = counts[m] + c
     return {"level": float(task.level), "seed": cfg.seed, "object": cfg.object,

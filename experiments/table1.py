@@ -121,13 +121,15 @@ def run_scene_task(task: SceneTask) -> list[dict]:
     for _, obj, _ in task.queries:
         if obj not in db:
             raise UnknownNameError("database object", obj, db)
-    names = list(dict.fromkeys(obj for _, obj, _ in task.queries))
-    features = dict(zip(names, shared_frame_features(colour, depth, [db[o] for o in names]),
-                        strict=True))
+    # every database object: the queried ones and the rivals each detection is checked against
+    everyone = list(db.values())
+    features = dict(zip(db, shared_frame_features(colour, depth, everyone), strict=True))
+    rival_ff = [features[m.name] for m in everyone]
     out = []
     for method, obj, seed in task.queries:
         dets, _ = detect(frame, db[obj], config=preset(method),
-                         rng=np.random.default_rng(seed), features=features[obj])
+                         rng=np.random.default_rng(seed), features=features[obj],
+                         rivals=everyone, rival_features=rival_ff)
         out.append({"condition": task.scene.condition, "scene": task.scene.scene,
                     "method": method, "object": obj, "seed": seed,
                     "detections": detections_to_json(dets)})

@@ -63,8 +63,10 @@ def run(args: argparse.Namespace) -> int:
     rng = np.random.default_rng(args.seed)
     try:
         # every object in lock-step: eq. 5 over the whole scene's particles (scene_weights),
-        # overlapping boxes of different objects resolved by score (cross_object_iou)
-        dets, _ = detect_many(frame, models, config=config, rng=rng, observer=observer)
+        # each detection checked against every database object (rival_margin), overlapping
+        # boxes of different objects resolved by score (cross_object_iou)
+        dets, _ = detect_many(frame, models, config=config, rng=rng, observer=observer,
+                              rivals=list(db.values()))
         if observer is not None:
             observer.send_blueprint()
     finally:

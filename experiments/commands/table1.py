@@ -85,7 +85,8 @@ def record_examples(rec, scenes_dir: str, db: Path, seed: int) -> None:
                 obs.begin_query(obj, k)
                 rng = np.random.default_rng(item_seed(seed, s.condition, s.scene, "proposed",
                                                       obj))
-                detect(frame, models[obj], config=preset("proposed"), rng=rng, observer=obs)
+                detect(frame, models[obj], config=preset("proposed"), rng=rng, observer=obs,
+                       rivals=list(models.values()))
     obs.send_blueprint()
 
 

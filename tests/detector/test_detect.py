@@ -173,6 +173,58 @@ def test_absent_object_scores_below_a_present_one(models, method):
     assert best["stripes"] > best["checks"] + 0.12
 
 
+def _run_with_rivals(models, fr, name, rivals, config):
+    return dt.detect(fr, models[name], config=config, rng=np.random.default_rng(0),
+                     rivals=rivals)[0]
+
+
+def test_a_rival_that_fits_better_removes_the_detection(models):
+    """Only the stripes in the frame: with the margin at 0 and every candidate kept, the
+    absent checks' detection on the stripes (whose dome depth and edges it shares) goes once
+    the stripes model is a rival, which fits there better; the stripes keep theirs against
+    the checks as a rival."""
+    fr, boxes, _ = make_frame(np.random.default_rng(10), [("stripes", 250, 220, 1.0)])
+    box = boxes[0][1]
+    cfg = preset("proposed").with_(min_score=0.0, rival_margin=0.0)
+    alone = _run_with_rivals(models, fr, "checks", None, cfg)
+    assert any(iou(d.box_xywh, box) > 0.3 for d in alone)  # the absent object "found"
+    checked = _run_with_rivals(models, fr, "checks", [models["stripes"], models["checks"]],
+                               cfg)  # the queried model itself is skipped among the rivals
+    assert not any(iou(d.box_xywh, box) > 0.3 for d in checked), checked
+    kept = _run_with_rivals(models, fr, "stripes", [models["checks"]], cfg)
+    assert best_iou(kept, box, "stripes") >= 0.5
+
+
+@pytest.mark.parametrize("method", ["proposed", "colour_only"])
+def test_no_margin_or_one_no_fit_reaches_changes_nothing(models, method):
+    fr, _, _ = make_frame(np.random.default_rng(10), [("stripes", 250, 220, 1.0)])
+    cfg = preset(method).with_(min_score=0.0)
+    alone = _run_with_rivals(models, fr, "checks", None, cfg)
+    assert alone
+    for loose in (cfg.with_(rival_margin=1e9), cfg.with_(rival_margin=None)):
+        assert _run_with_rivals(models, fr, "checks", [models["stripes"]], loose) == alone
+
+
+def test_fits_at_is_the_log_of_the_detection_score(models):
+    """The rival check's fit: the weight-normalised eq. 3 exponent, i.e. the log of
+    ``detection_score`` of the same distances (each model with its own window)."""
+    from detector import likelihood as lk
+
+    fr, _, _ = make_frame(np.random.default_rng(4), [("stripes", 250, 220, 1.0)])
+    cfg = preset("proposed")
+    xy = np.array([[250.0, 220.0], [100.0, 400.0], [500.0, 120.0]])
+    weights = {"colour": 0.4, "texture": 1.0, "depth": 0.7}
+    pairs = [(m, dt.frame_features(fr.colour, fr.depth, m)) for m in models.values()]
+    fits = dt.fits_at(pairs, fr.depth, K, xy, weights, cfg)
+    assert fits.shape == (len(models), 3)
+    for (m, ff), row in zip(pairs, fits, strict=True):
+        ev = lk.evaluate(ff, fr.depth, K, m, lk.references(m, cfg.features), xy, cfg)
+        want = np.log(dt.detection_score(ev.distances, weights, cfg.lambdas))
+        np.testing.assert_allclose(row, want, rtol=1e-9, atol=1e-12)
+    with pytest.raises(InputError, match="rival_margin"):
+        cfg.with_(rival_margin=-0.1)
+
+
 def test_colour_only_and_proposed_differ_only_in_configuration():
     a, b = PRESETS["proposed"], PRESETS["colour_only"]
     diff = [f.name for f in dataclasses.fields(DetectorConfig)
