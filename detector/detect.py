@@ -30,9 +30,9 @@
    with ``rivals`` (the database's other objects) a candidate is dropped when another
    object's model fits its box better by more than ``rival_margin`` (weight-normalised
    eq. 3 exponent, each model with its own window: a box is claimed by the object it
-   looks most like); at most ``max_detections`` kept. Candidate boxes try the model window, the same turned
-   by 90 degrees and a square of its area (``box_shapes``; lying objects) and keep the
-   best whole-window fit.
+   looks most like); at most ``max_detections`` kept. Candidate boxes try the model
+   window, the same turned by 90 degrees and a square of its area (``box_shapes``; lying
+   objects) and keep the best whole-window fit.
 
 ``detect_many`` runs several models in lock-step; with ``scene_weights`` eq. 5 takes its
 minimum over all their particles.
