@@ -162,10 +162,12 @@ def frame_features(colour: np.ndarray, depth_m: np.ndarray, model):
                       cct_relative=relative, cct_smooth=smooth)
 
 
-def shared_frame_features(colour: np.ndarray, depth_m: np.ndarray, models) -> list:
+def shared_frame_features(colour: np.ndarray, depth_m: np.ndarray, models, *,
+                          known: dict | None = None) -> list:
     """``frame_features`` for each of ``models``, computed once per distinct
-    ``features_key`` (a database's models usually share one)."""
-    done: dict[tuple, object] = {}
+    ``features_key`` (a database's models usually share one). ``known``: features already
+    computed, by ``features_key``, to reuse."""
+    done: dict[tuple, object] = dict(known or {})
     out = []
     for m in models:
         key = features_key(m)
@@ -410,13 +412,8 @@ def _rival_pairs(colour, depth, model, features, rivals, rival_features) -> list
         return []
     rivals = list(rivals)
     if rival_features is None:
-        known = {features_key(model): features}
-        rival_features = []
-        for m in rivals:
-            key = features_key(m)
-            if key not in known:
-                known[key] = frame_features(colour, depth, m)
-            rival_features.append(known[key])
+        rival_features = shared_frame_features(colour, depth, rivals,
+                                               known={features_key(model): features})
     elif len(rival_features) != len(rivals):
         raise InputError(f"rival_features has {len(rival_features)} entries for "
                          f"{len(rivals)} rivals")

@@ -225,11 +225,11 @@ def _best_distances(ff, model, refs: References, boxes: np.ndarray, half_boxes,
     sels = [(s, np.flatnonzero(scale == s)) for s in np.unique(scale)]
     for f in features:  # square roots once per window set; rows of a scale gathered from them
         a_all = np.sqrt(_hist(whole, f).astype(np.float32, copy=False))
-        use_parts = part is not None and refs.parts[f].shape[1] > 0
-        ap_all = np.sqrt(_hist(part, f).astype(np.float32, copy=False)) if use_parts else None
+        # part windows come only with part references (``_part_windows``)
+        ap_all = None if part is None else np.sqrt(_hist(part, f).astype(np.float32, copy=False))
         for s, sel in sels:
             d = bhattacharyya_from_sqrt(a_all[sel], refs.whole[f][s]).min(axis=1)
-            if use_parts:
+            if ap_all is not None:
                 dp = bhattacharyya_from_sqrt(ap_all[sel], refs.parts[f][s]).min(axis=1)
                 d = np.minimum(d, dp)
             out[f][sel] = d

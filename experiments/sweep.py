@@ -365,12 +365,13 @@ class LevelTask:
 def run_level_task(task: LevelTask) -> dict:
     """Render the level's frames, detect the target with each method, count (a worker)."""
     from detector.config import preset
-    from detector.detect import detect
+    from detector.detect import detect, select_models
     from detector.model import load_database
 
     cfg = task.config
-    model = load_model(task.db_path, cfg.object)
-    rivals = list(load_database(task.db_path).values())  # the other objects of the database
+    db = load_database(task.db_path)
+    (model,) = select_models(db, [cfg.object])  # an unknown name lists the database's
+    rivals = list(db.values())  # the other objects of the database check each detection
     _, lamps, _ = build_stage(cfg.object, quality=cfg.quality)
     lightings, _ = lighting_schedule(lamps, cfg.to, 1, levels=[task.level])
     counts = {m: metrics.Counts() for m in task.methods}
