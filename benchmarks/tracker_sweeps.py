@@ -9,7 +9,7 @@ configuration (e.g. ``--set tracker_motion_gain=0.3``) to compare variants on eq
 
     python benchmarks/tracker_sweeps.py --db DB.npz [--objects a,b] [--motion pan]
         [--to different_colour] [--seed 1] [--frames 60] [--workers 2]
-        [--trackers proposed,colour_only,mil] [--set NAME=VALUE ...]
+        [--trackers proposed,colour_only,mil] [--hold N] [--set NAME=VALUE ...]
 
 The database must hold every object (``pfmf learn``); sweeps run in ``--workers``
 processes, one object each.
@@ -36,11 +36,11 @@ def run_object(args) -> dict:
     from experiments import metrics
     from experiments import sweep as S
 
-    obj, db_path, motion, to, seed, frames, trackers, overrides = args
+    obj, db_path, motion, to, seed, frames, hold, trackers, overrides = args
     if overrides:  # our tracker is made from the preset by name: change the preset here
         C.PRESETS["proposed"] = C.PRESETS["proposed"].with_(**overrides)
     cfg = S.SweepConfig(object=obj, frames=frames, motion=motion, to=to, seed=seed,
-                        trackers=tuple(trackers))
+                        trackers=tuple(trackers), hold=hold)
     model = S.load_model(db_path, obj)
     made, notices = S.make_trackers(cfg.trackers, model, seed=seed)
     doc = S.track_frames(S.render_sequence(cfg, S.stream_seed(seed, "render")), made)
@@ -63,6 +63,8 @@ def main(argv=None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--frames", type=int, default=60)
     p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--hold", type=int, default=None,
+                   help="frames at the end lighting (default: pfmf sweep's, a sixth)")
     p.add_argument("--trackers", default="proposed,colour_only,mil",
                    help="trackers, ours first (default proposed,colour_only,mil)")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
@@ -71,13 +73,16 @@ def main(argv=None) -> int:
     objects = [o for o in a.objects.split(",") if o]
     trackers = [t for t in a.trackers.split(",") if t]
     overrides = parse_overrides(a.set)
-    jobs = [(o, a.db, a.motion, a.to, a.seed, a.frames, trackers, overrides) for o in objects]
-    with ProcessPoolExecutor(max(1, a.workers)) as ex:
+    jobs = [(o, a.db, a.motion, a.to, a.seed, a.frames, a.hold, trackers, overrides) for o in objects]
+    # one process per sweep: cv2.TrackerMIL repeats only as the first MIL of its process
+    # (experiments.peers.OpenCVTrackerPeer)
+    with ProcessPoolExecutor(max(1, a.workers), max_tasks_per_child=1) as ex:
         results = list(ex.map(run_object, jobs))
     for msg in dict.fromkeys(m for r in results for m in r["notices"]):
         print(f"note: {msg}", file=sys.stderr)
     names = list(results[0]["dark_half"])
-    print(f"Sweeps: {a.motion} to {a.to}, {a.frames} frames, seed {a.seed}"
+    hold = "a sixth" if a.hold is None else a.hold
+    print(f"Sweeps: {a.motion} to {a.to}, {a.frames} frames (held at the end: {hold}), seed {a.seed}"
           + (f", ours with {overrides}" if overrides else "") + "; dark half: AUC (success)\n")
     print("| object | " + " | ".join(names) + " |")
     print("|---" * (len(names) + 1) + "|")

@@ -142,6 +142,16 @@ class DetectorConfig:
     objects (``benchmarks/tracker_sweeps.py``, docs/reference_run/sweeps.md): carry to dark
     0.84 (MIL 0.83); held out (seed 1) pan to dark 0.85 (MIL 0.84), carry to a colour cast
     0.81 (MIL 0.82); the old defaults gave 0.61 on 7 of those pans."""
+    tracker_online_rate: float = 0.5
+    """Rate at which the tracker's running appearance (the histograms of its own estimated
+    boxes in this sequence) follows each new frame (in [0, 1]; 0: off, the paper's tracker,
+    which compares with the database alone). When on, a second eq. 3 term compares every
+    particle with that appearance, its eq. 5 weights taken over those distances; the
+    reported weights stay the database's. Mean dark-half AUC over the 18 objects' sweeps
+    with the last sixth held dark (``benchmarks/tracker_sweeps.py``), 0 -> 0.5: carry to
+    dark (seed 0, where 0.5 and 1 were tried: 0.80 both) 0.78 -> 0.80; held out (seed 1)
+    pan to dark 0.78 -> 0.81, carry to a colour cast 0.79 -> 0.82 (``cv2.TrackerMIL`` 0.82,
+    0.82, 0.82)."""
     tracker_box_from_init: bool = True
     """The tracker's window keeps the shape and physical size of the box it starts from
     (its pixel size times the depth at its centre over f), sized from depth frame by frame;
@@ -219,6 +229,8 @@ def _validate(c: DetectorConfig) -> None:
                          f"{c.score_relative_weight}")
     if c.rival_margin is not None and not c.rival_margin >= 0:
         raise InputError(f"rival_margin must be None or >= 0, got {c.rival_margin}")
+    if not 0 <= c.tracker_online_rate <= 1:
+        raise InputError(f"tracker_online_rate must be in [0, 1], got {c.tracker_online_rate}")
     if c.max_detections < 1 or c.lost_after < 1 or c.depth_search_radius_px < 0:
         raise InputError("max_detections and lost_after must be >= 1, depth_search_radius_px "
                          ">= 0")

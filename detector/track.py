@@ -18,6 +18,15 @@
   centre, so a tracker started on a box keeps that box's shape, else the model's
   ``size_m``);
 - **resample** (``resampling`` scheme) with those weights.
+- **running appearance** (``tracker_online_rate`` a > 0, our addition): the tracker also
+  keeps the histograms of its own estimated boxes, h <- (1 - a) h + a h_box after each
+  frame not scored as a miss, and adds to the exponent a second eq. 3 term comparing each
+  particle's window with them (its eq. 5 weights over those distances). The database was
+  learnt in normal light; as the light fades, the particles' distances to it flatten
+  (in the dark every window is about as far from the references: measured on the demo
+  sweep, the log likelihood varies by less than 0.2 within 40 px of the target), while the
+  target of the last frames still stands out of its neighbourhood. The reported weights stay
+  the database's (eq. 5 as in the paper).
 
 A frame whose estimate scores below ``lost_score`` (``detect.detection_score``) is a miss;
 after ``lost_after`` consecutive misses the target is *lost*: from the next frame on, the
@@ -36,6 +45,8 @@ from detector import particle_filter as pf
 from detector.config import FEATURES, DetectorConfig
 from detector.detect import Detection, check_frame, detect, detection_score, frame_features
 from detector.errors import InputError
+from detector.features import bhattacharyya_from_sqrt
+from detector.windows import window_histograms
 
 
 @dataclass(frozen=True, eq=False)
@@ -57,6 +68,9 @@ class TrackState:
     velocity_px: tuple[float, float] = (0.0, 0.0)
     """Smoothed motion of the box centre per frame (pixels / frame)."""
     size_m: tuple[float, float] | None = None
+    appearance: dict[str, np.ndarray] | None = None
+    """Feature -> (M,) square root of the target's running histogram in this sequence
+    (``tracker_online_rate``); None before the first estimate or when off."""
     """Physical window width, height of the target (metres); None: not yet measured (the
     first step takes it from the initial box with ``tracker_box_from_init``, else from the
     model)."""
@@ -176,7 +190,13 @@ def track_step(state: TrackState, frame, model, *, config: DetectorConfig,
     weights = lk.adaptive_weights(ev.distances, lam, adaptive=config.adaptive_weights)
     p = lk.likelihood(ev.distances, weights, lam)
     # the filter's posterior weights: the eq. 3 likelihood sharpened by an exponent
-    logp = lk.log_likelihood(ev.distances, weights, lam) * config.tracker_sharpness
+    logp = lk.log_likelihood(ev.distances, weights, lam)
+    online = state.appearance if config.tracker_online_rate > 0 and not refound else None
+    if online is not None:
+        d_on = _online_distances(ff, model, ev.boxes_xywh, online, config.features)
+        w_on = lk.adaptive_weights(d_on, lam, adaptive=config.adaptive_weights)
+        logp = logp + lk.log_likelihood(d_on, w_on, lam)
+    logp = logp * config.tracker_sharpness
     pn = pf.normalise(np.exp(logp - logp.max()))
     centre = (pn[:, None] * local).sum(axis=0)
     whole_cfg = config.with_(use_parts=False)
@@ -194,6 +214,17 @@ def track_step(state: TrackState, frame, model, *, config: DetectorConfig,
             min_px=config.min_window_px, max_px=config.max_window_px)[0])
     misses = 0 if score >= config.lost_score else state.misses + 1
     lost = misses >= config.lost_after
+    appearance = None
+    if config.tracker_online_rate > 0 and not lost:
+        now = _box_histograms(ff, model, est.boxes_xywh, config.features)
+        a = config.tracker_online_rate
+        old = state.appearance if (state.appearance is not None and not refound) else None
+        if misses:  # a frame scored as a miss does not teach the appearance
+            appearance = old
+        elif old is None:
+            appearance = now
+        else:
+            appearance = {f: np.sqrt((1 - a) * old[f] ** 2 + a * now[f] ** 2) for f in now}
     xy_next = xy[pf.resample(rng, pn, scheme=config.resampling)]
     velocity = (0.0, 0.0)
     if state.box_xywh is not None and not refound and not lost:
@@ -203,12 +234,27 @@ def track_step(state: TrackState, frame, model, *, config: DetectorConfig,
         velocity = tuple(float(v) for v in a * np.asarray(state.velocity_px) + (1 - a) * moved_px)
     new = TrackState(particles_xy=xy_next, box_xywh=None if lost else box, size_px=size,
                      misses=misses, lost=lost, frame_index=index + 1, velocity_px=velocity,
-                     size_m=tuple(float(v) for v in size_m))
+                     size_m=tuple(float(v) for v in size_m), appearance=appearance)
     res = StepResult(frame_index=index, box_xywh=None if lost else box, score=score,
                      weights=weights, lost=lost, refound=refound, particles_xy=xy,
                      likelihoods=p)
     _notify(observer, model, res)
     return new, res
+
+
+def _box_histograms(ff, model, boxes: np.ndarray, features) -> dict[str, np.ndarray]:
+    """Feature -> (M,) square root of the histogram of the single box ``boxes`` (1, 4)."""
+    wh = window_histograms(ff, boxes, **lk.window_rules(model), features=tuple(features))
+    return {f: np.sqrt(np.asarray(getattr(wh, f)[0], dtype=np.float64)) for f in features}
+
+
+def _online_distances(ff, model, boxes: np.ndarray, appearance, features
+                      ) -> dict[str, np.ndarray]:
+    """Feature -> (N,) Bhattacharyya distance of each box to the running appearance."""
+    wh = window_histograms(ff, boxes, **lk.window_rules(model), features=tuple(features))
+    return {f: bhattacharyya_from_sqrt(
+        np.sqrt(np.asarray(getattr(wh, f), dtype=np.float32)),
+        appearance[f][None, :].astype(np.float32))[:, 0] for f in features}
 
 
 def _notify(observer, model, res: StepResult) -> None:

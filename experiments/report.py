@@ -149,6 +149,10 @@ def per_object_table(doc: Mapping) -> str:
     return markdown_table(header, rows)
 
 
+def _frames_note(w: Mapping) -> str:
+    return f" (mean of frames {w['end_frames']})" if "end_frames" in w else ""
+
+
 def sweep_markdown(doc: Mapping) -> str:
     """Summary of one sweep: success rate and AUC per tracker, whole sweep and dark half."""
     s = doc["summary"]
@@ -161,14 +165,17 @@ def sweep_markdown(doc: Mapping) -> str:
     w = s.get("weights", {})
     lines = [
         f"Object `{doc['object']}`, {len(doc['frames'])} frames, lighting "
-        f"{doc['from']} -> {doc['to']}, motion: {doc['motion']}.\n",
+        f"{doc['from']} -> {doc['to']}, motion: {doc['motion']}"
+        + (f"; the last {doc['hold']} frames held at {doc['to']}" if doc.get("hold") else "")
+        + ".\n",
         markdown_table(["tracker", "success (all)", "AUC (all)", "success (dark half)",
                         "AUC (dark half)"], rows),
     ]
     if w:
         lines.append(
             f"\nWeights: colour {w['colour_start']:.2f} at the start -> {w['colour_end']:.2f} "
-            f"at the end (ratio {w['colour_ratio']:.2f}); depth min {w['depth_min']:.2f}; "
+            f"at the end{_frames_note(w)} (ratio {w['colour_ratio']:.2f}); depth min "
+            f"{w['depth_min']:.2f}; "
             f"texture {w['texture_start']:.2f} -> {w['texture_end']:.2f}.\n")
     if "ahead_of_every_peer_dark_half" in s:
         behind = s.get("not_ahead_dark_half", [])

@@ -55,6 +55,10 @@ class SweepConfig:
     """Seed of the sensor noise and of every tracker's random stream."""
     quality: str = "fast"
     """Render quality preset of ``sim.world``."""
+    hold: int | None = None
+    """Frames at the end lighting after the ramp (count, >= 0; the ramp takes the others).
+    None: a sixth of the frames (``default_hold``), so that the dark end is frames at the
+    end lighting and not the last steps of the ramp."""
 
     def __post_init__(self) -> None:
         from scenes.catalogue import OBJECT_NAMES
@@ -65,6 +69,10 @@ class SweepConfig:
             raise InputError(f"--frames must be an integer >= 2, got {self.frames!r}")
         if self.to not in TARGETS:
             raise UnknownNameError("sweep end lighting", self.to, TARGETS)
+        if self.hold is not None and (int(self.hold) != self.hold or not
+                                      0 <= self.hold <= self.frames - 2):
+            raise InputError(f"--hold must be an integer from 0 to frames - 2 = "
+                             f"{self.frames - 2} (the ramp needs 2 frames), got {self.hold!r}")
         if self.motion not in MOTIONS:
             raise UnknownNameError("motion", self.motion, MOTIONS)
         from experiments.peers import PEER_NAMES
@@ -72,6 +80,16 @@ class SweepConfig:
         for t in self.trackers:
             if t not in PF_TRACKERS + PEER_NAMES:
                 raise UnknownNameError("tracker", t, PF_TRACKERS + PEER_NAMES)
+
+
+def default_hold(frames: int) -> int:
+    """Frames held at the end lighting when ``SweepConfig.hold`` is None: a sixth."""
+    return max(0, min(frames // 6, frames - 2))
+
+
+def hold_frames(cfg: SweepConfig) -> int:
+    """The sweep's frames at the end lighting (``SweepConfig.hold`` or its default)."""
+    return default_hold(cfg.frames) if cfg.hold is None else int(cfg.hold)
 
 
 # --- the stage -------------------------------------------------------------------------------
@@ -143,16 +161,20 @@ def build_stage(obj: str, *, quality: str):
     return world, desc.lamps, z
 
 
-def lighting_schedule(lamps, to: str, n: int, *, levels: Sequence[float] | None = None):
-    """(lightings, light levels): the ramp normal -> ``to`` over n frames, or, with
-    ``levels``, normal scaled to each level."""
+def lighting_schedule(lamps, to: str, n: int, *, levels: Sequence[float] | None = None,
+                      hold: int = 0):
+    """(lightings, light levels): the ramp normal -> ``to`` over ``n - hold`` frames, then
+    ``hold`` frames at ``to``; or, with ``levels``, normal scaled to each level."""
     from sim import lighting as L
 
     normal = L.preset("normal", lamps)
     if levels is not None:
         seq = [normal.scaled(float(v), name=f"level {v:g}") for v in levels]
     else:
-        seq = L.ramp(normal, L.preset(to, lamps), n)
+        if not 0 <= hold <= n - 1:
+            raise InputError(f"hold must be in [0, {n - 1}] frames, got {hold}")
+        end = L.preset(to, lamps)
+        seq = L.ramp(normal, end, n - hold) + [end] * hold
     return seq, [float(L.light_level(x, reference=normal)) for x in seq]
 
 
@@ -165,7 +187,8 @@ def render_sequence(cfg: SweepConfig, rng: np.random.Generator, *,
     n = cfg.frames if n is None else n
     world, lamps, z = build_stage(cfg.object, quality=cfg.quality)
     if lightings is None:
-        lightings, levels = lighting_schedule(lamps, cfg.to, n)
+        hold = hold_frames(cfg) if n == cfg.frames else default_hold(n)
+        lightings, levels = lighting_schedule(lamps, cfg.to, n, hold=hold)
     else:
         normal = L.preset("normal", lamps)
         levels = [float(L.light_level(x, reference=normal)) for x in lightings]
@@ -273,7 +296,9 @@ def summarise(doc: dict, *, notices: Sequence[str] = ()) -> dict:
                 for k, v in series.items()}
     w = {f: np.array([r["weights"][f] for r in rows]) for f in ("colour", "texture", "depth")}
     k = max(1, n // 10)
-    colour_start, colour_end = float(w["colour"][:k].mean()), float(w["colour"][-k:].mean())
+    # the dark end: the frames held at the end lighting, else (no hold) the last tenth
+    k_end = int(doc.get("hold") or 0) or k
+    colour_start, colour_end = float(w["colour"][:k].mean()), float(w["colour"][-k_end:].mean())
     ours = trackers[doc["tracker"]]["dark_half"]
     behind = sorted(kk for kk, v in trackers.items()
                     if kk != doc["tracker"] and not ahead(ours, v["dark_half"]))
@@ -283,7 +308,10 @@ def summarise(doc: dict, *, notices: Sequence[str] = ()) -> dict:
                     "colour_ratio": colour_end / colour_start if colour_start > 0 else 0.0,
                     "depth_min": float(w["depth"].min()),
                     "texture_start": float(w["texture"][:k].mean()),
-                    "texture_end": float(w["texture"][-k:].mean())},
+                    "texture_end": float(w["texture"][-k_end:].mean()),
+                    "end_frames": f"{n - k_end}..{n - 1}" + (
+                        " (held at the end lighting)" if doc.get("hold") else " (last tenth)"),
+                    "start_frames": f"0..{k - 1}"},
         "ahead_of_every_peer_dark_half": not behind,
         "not_ahead_dark_half": behind,
         "skipped": list(notices),
@@ -325,7 +353,7 @@ def run_sweep(cfg: SweepConfig, out_dir: str, db_path: str, *, observer=None,
     finally:
         bar.close()
     doc.update({"object": cfg.object, "from": "normal", "to": cfg.to, "motion": cfg.motion,
-                "seed": cfg.seed, "quality": cfg.quality})
+                "seed": cfg.seed, "quality": cfg.quality, "hold": hold_frames(cfg)})
     doc["summary"] = summarise(doc, notices=notices)
     out = Path(out_dir)
     atomic_write_json(out / "sweep.json", doc)

@@ -36,6 +36,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="lighting at the end of the ramp (default dark)")
     parser.add_argument("--motion", default="carry", choices=MOTIONS,
                         help="carry: the object moves along the table; pan: the rig pans")
+    parser.add_argument("--hold", type=int, default=None, metavar="N",
+                        help="frames held at the end lighting after the ramp (default a sixth "
+                             "of --frames; 0: the ramp ends on the last frame)")
     parser.add_argument("--levels", type=_levels, default=None, metavar="L,L",
                         help="fixed light levels (1 = normal) for a detection sweep instead")
     parser.add_argument("--db", metavar="DB.npz", default=None,
@@ -75,7 +78,8 @@ def run(args: argparse.Namespace) -> int:
     frames = args.frames if args.levels is None or args.frames != 120 else 4
     cfg = sweep.SweepConfig(object=args.object, frames=frames, to=args.to,
                             motion=args.motion, trackers=args.trackers, seed=args.seed,
-                            quality=args.quality)
+                            quality=args.quality,
+                            hold=args.hold if args.levels is None else None)
     db = ensure_database(args.db, out, (args.object,), args.seed, not args.no_progress)
     if args.levels is not None:
         doc = sweep.run_levels(cfg, args.levels, str(out), db, frames_per_level=frames,

@@ -156,3 +156,52 @@ def test_box_shape_from_the_initial_box(models, from_init):
             want = K[[0, 1], [0, 1]] * np.array(SIZES_M["stripes"]) / (z + dome)
         np.testing.assert_allclose(r.box_xywh[2:], want, rtol=0.05, atol=1.5)
     assert res[-1].box_xywh[2] < res[0].box_xywh[2]  # smaller as it recedes
+
+
+def test_online_appearance_off(models):
+    """With ``tracker_online_rate`` 0 (the paper's tracker) no appearance is kept."""
+    frames, boxes = sequence(4, 3)
+    cfg = preset("proposed").with_(tracker_online_rate=0.0)
+    state = init_state(boxes[0], config=cfg, rng=np.random.default_rng(0), width=640,
+                       height=480)
+    for fr in frames:
+        state, _ = track_step(state, fr, models["stripes"], config=cfg,
+                              rng=np.random.default_rng(1))
+        assert state.appearance is None
+
+
+@pytest.mark.parametrize("rate", [0.3, 1.0])
+def test_online_appearance_is_the_running_histogram(models, rate):
+    """The appearance after each frame is (1 - a) h_old + a h_box (square roots kept), h_box
+    the histograms of the frame's reported box, recomputed here from the frame alone; a
+    frame scored as a miss (the target absent) leaves it as it was."""
+    from detector import likelihood as lk
+    from detector.detect import frame_features
+    from detector.windows import window_histograms
+
+    model = models["stripes"]
+    cfg = preset("proposed").with_(tracker_online_rate=rate)
+    frames, boxes = sequence(5, 7, step=(4, 1), absent=(4,))
+    state = init_state(boxes[0], config=cfg, rng=np.random.default_rng(0), width=640,
+                       height=480)
+    want = None
+    for i, fr in enumerate(frames):
+        state, r = track_step(state, fr, model, config=cfg, rng=np.random.default_rng(i))
+        assert (r.score < cfg.lost_score) == (i == 4), (i, r.score)  # the miss is frame 4
+        if i != 4:
+            wh = window_histograms(frame_features(fr.colour, fr.depth, model),
+                                   np.array([r.box_xywh]), **lk.window_rules(model),
+                                   features=cfg.features)
+            now = {f: getattr(wh, f)[0].astype(np.float64) for f in cfg.features}
+            want = now if want is None else {f: (1 - rate) * want[f] + rate * now[f]
+                                             for f in now}
+        for f in cfg.features:  # crop-local features equal the whole frame's inside the box
+            np.testing.assert_allclose(state.appearance[f] ** 2, want[f], atol=2e-6)
+        if i != 4:
+            assert iou(r.box_xywh, boxes[i]) >= 0.5
+
+
+def test_online_rate_is_checked():
+    for bad in (-0.1, 1.5):
+        with pytest.raises(InputError, match="tracker_online_rate"):
+            preset("proposed").with_(tracker_online_rate=bad)

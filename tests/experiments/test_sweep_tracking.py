@@ -151,3 +151,55 @@ def test_ahead_rule(ours, peer, want):
     def summary(v):
         return {"success_rate": v[0], "auc": v[1]}
     assert sweep.ahead(summary(ours), summary(peer)) is want
+
+
+@pytest.mark.parametrize("to", sweep.TARGETS)
+@pytest.mark.parametrize(("n", "hold"), [(60, 10), (12, 0), (7, 5)])
+def test_lighting_schedule_ramps_then_holds(to, n, hold):
+    """``n - hold`` frames of the ramp from normal to ``to``, then ``hold`` frames at ``to``
+    itself (the presets built here independently); light levels fall, then stay."""
+    from scenes.calibration_room import calibration_room
+    from sim import lighting as L
+
+    def light(x):  # what reaches the scene: each lamp's colour times intensity, ambient, head
+        return np.concatenate([np.ravel([np.multiply(lp.rgb, lp.intensity) for lp in x.lamps]),
+                               x.ambient, x.headlight])
+
+    lamps = calibration_room().lamps
+    seq, levels = sweep.lighting_schedule(lamps, to, n, hold=hold)
+    assert len(seq) == len(levels) == n
+    normal, end = L.preset("normal", lamps), L.preset(to, lamps)
+    np.testing.assert_allclose(light(seq[0]), light(normal))
+    for x in seq[n - hold - 1:]:  # the ramp's last frame and the held ones: ``to`` itself
+        np.testing.assert_allclose(light(x), light(end), atol=1e-12)
+    for x, y in zip(seq[:n - hold], L.ramp(normal, end, n - hold), strict=True):
+        np.testing.assert_allclose(light(x), light(y))
+    assert np.all(np.diff(levels) <= 1e-12)
+    np.testing.assert_allclose(levels[n - hold - 1:], levels[-1])
+
+
+def test_hold_default_and_errors():
+    from detector.errors import InputError
+
+    obj = _any_object()
+    assert sweep.hold_frames(sweep.SweepConfig(object=obj, frames=60)) == 10
+    assert sweep.hold_frames(sweep.SweepConfig(object=obj, frames=5)) == 0
+    assert sweep.hold_frames(sweep.SweepConfig(object=obj, frames=60, hold=0)) == 0
+    for bad in (-1, 59, 2.5):
+        with pytest.raises(InputError, match="--hold"):
+            sweep.SweepConfig(object=obj, frames=60, hold=bad)
+
+
+@pytest.mark.parametrize("hold", [0, 3])
+def test_dark_end_weights_are_the_held_frames(run, hold):
+    """With ``hold`` frames at the end lighting, ``colour_end`` / ``texture_end`` are their
+    means; without, the last tenth's (hand computation from the rows)."""
+    doc, _ = run
+    d = dict(doc, hold=hold)
+    s = sweep.summarise(d)["weights"]
+    k = hold or max(1, N // 10)
+    for f in ("colour", "texture"):
+        w = np.array([r["weights"][f] for r in doc["frames"]])
+        assert s[f"{f}_end"] == pytest.approx(w[-k:].mean())
+    assert s["end_frames"].startswith(f"{N - k}..{N - 1}")
+    assert ("held" in s["end_frames"]) == bool(hold)
