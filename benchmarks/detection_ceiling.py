@@ -115,9 +115,24 @@ def centre_in(boxes: np.ndarray, targets: np.ndarray) -> np.ndarray:
     return inside
 
 
+def top_k(boxes: np.ndarray, s: np.ndarray, k: int = TOP_K, iou: float = NMS_IOU
+          ) -> np.ndarray:
+    """Indices of the ``k`` best finite scores, each suppressing the boxes overlapping it by
+    more than ``iou`` (greedy non-maximum suppression stopped after ``k``)."""
+    from experiments import metrics
+
+    s = np.array(s, dtype=np.float64)
+    keep = []
+    while len(keep) < k and np.isfinite(s).any():
+        i = int(np.argmax(s))
+        keep.append(i)
+        s[metrics.iou_matrix(boxes[i:i + 1], boxes)[0] > iou] = -np.inf
+        s[i] = -np.inf
+    return np.array(keep, dtype=np.intp)
+
+
 def best_f(results, use, lam, *, oracle: bool) -> dict[str, tuple[float, float, float]]:
     """Condition -> (F, recall, precision) at the condition's best threshold."""
-    from detector.detect import nms
     from experiments import metrics
 
     pooled = defaultdict(lambda: ([], [], 0))
@@ -127,8 +142,7 @@ def best_f(results, use, lam, *, oracle: bool) -> dict[str, tuple[float, float, 
             boxes = q["box"].astype(np.float64)
             if oracle:
                 s = np.where(centre_in(boxes, r["targets"]), s, -np.inf)
-            ok = np.flatnonzero(np.isfinite(s))
-            keep = ok[nms(boxes[ok], s[ok], iou=NMS_IOU)][:TOP_K] if ok.size else ok
+            keep = top_k(boxes, s)
             status = metrics.match_detections(boxes[keep], s[keep], q["gt"], q["diff"])
             sc, st, n = pooled[r["condition"]]
             sc.append(s[keep])

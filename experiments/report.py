@@ -150,7 +150,10 @@ def per_object_table(doc: Mapping) -> str:
 
 
 def _frames_note(w: Mapping) -> str:
-    return f" (mean of frames {w['end_frames']})" if "end_frames" in w else ""
+    if "end_frames" not in w:
+        return ""
+    how = "held at the end lighting" if w.get("end_held") else "the last tenth"
+    return f" (mean of frames {w['end_frames']}, {how})"
 
 
 def sweep_markdown(doc: Mapping) -> str:

@@ -5,7 +5,10 @@ away. Motion ``carry``: the object is carried to and fro along the table (one si
 cycle over the sweep, at most ~1 cm per frame, turning to and fro by 20 degrees about its
 vertical axis, its front towards the rig); ``pan``: the object stands still (turning by
 11 degrees) and the rig pans across it. The lighting ramps linearly
-from ``normal`` to ``dark`` (or ``different_colour``) over the frames (``sim.lighting.ramp``).
+from ``normal`` to ``dark`` (or ``different_colour``) over the frames (``sim.lighting.ramp``)
+and then stays at the end lighting for the last ``hold`` frames (default a sixth), so that
+the dark end of the summary's weights, and part of the dark half, is the end lighting
+itself rather than the last steps of the ramp.
 Ground truth is the tight box of the target's pixels in the segmentation.
 
 Every tracker -- ours (``proposed``), the colour-only particle filter, CamShift, MIL and,
@@ -309,8 +312,8 @@ def summarise(doc: dict, *, notices: Sequence[str] = ()) -> dict:
                     "depth_min": float(w["depth"].min()),
                     "texture_start": float(w["texture"][:k].mean()),
                     "texture_end": float(w["texture"][-k_end:].mean()),
-                    "end_frames": f"{n - k_end}..{n - 1}" + (
-                        " (held at the end lighting)" if doc.get("hold") else " (last tenth)"),
+                    "end_frames": f"{n - k_end}..{n - 1}",
+                    "end_held": bool(doc.get("hold")),
                     "start_frames": f"0..{k - 1}"},
         "ahead_of_every_peer_dark_half": not behind,
         "not_ahead_dark_half": behind,

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from detector.model import LearningImage, build_object_model
-from experiments import metrics, sweep
+from experiments import metrics, report, sweep
 from experiments.recording_synthetic import SyntheticScene, synthetic_frame, target_box
 
 N = 12
@@ -201,5 +201,8 @@ def test_dark_end_weights_are_the_held_frames(run, hold):
     for f in ("colour", "texture"):
         w = np.array([r["weights"][f] for r in doc["frames"]])
         assert s[f"{f}_end"] == pytest.approx(w[-k:].mean())
-    assert s["end_frames"].startswith(f"{N - k}..{N - 1}")
-    assert ("held" in s["end_frames"]) == bool(hold)
+    assert s["end_frames"] == f"{N - k}..{N - 1}"
+    assert s["end_held"] == bool(hold)
+    text = report.sweep_markdown(dict(d, summary=sweep.summarise(d), object="target",
+                                      to="dark", motion="carry", **{"from": "normal"}))
+    assert f"frames {N - k}..{N - 1}, " + ("held" if hold else "the last tenth") in text
