@@ -68,12 +68,12 @@ class TrackState:
     velocity_px: tuple[float, float] = (0.0, 0.0)
     """Smoothed motion of the box centre per frame (pixels / frame)."""
     size_m: tuple[float, float] | None = None
-    appearance: dict[str, np.ndarray] | None = None
-    """Feature -> (M,) square root of the target's running histogram in this sequence
-    (``tracker_online_rate``); None before the first estimate or when off."""
     """Physical window width, height of the target (metres); None: not yet measured (the
     first step takes it from the initial box with ``tracker_box_from_init``, else from the
     model)."""
+    appearance: dict[str, np.ndarray] | None = None
+    """Feature -> (M,) square root of the target's running histogram in this sequence
+    (``tracker_online_rate``); None before the first estimate, after a loss, or when off."""
 
 
 @dataclass(frozen=True, eq=False)
