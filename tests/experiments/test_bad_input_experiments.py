@@ -97,6 +97,8 @@ def test_malformed_gt_names_file_and_field(tmp_path, scene_set):
     (["--object", "ball", "--frames", "1"], "--frames must be an integer >= 2"),
     (["--object", "ball", "--frames", "10", "--trackers", "proposed,siamrpn"], "camshift"),
     (["--object", "ball", "--frames", "10", "--levels", "1,7"], "--levels must be"),
+    (["--object", "ball", "--frames", "10", "--hold", "9"], "--hold must be an integer from 0"),
+    (["--object", "ball", "--frames", "10", "--hold", "-1"], "frames - 2 = 8"),
 ])
 def test_sweep_bad_input(tmp_path, capsys, argv, needle):
     db = tmp_path / "db.npz"
