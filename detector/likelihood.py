@@ -148,6 +148,10 @@ class Evaluation:
     """(N,) depth at each particle (NaN: none near)."""
     distances: dict[str, np.ndarray]
     """Enabled feature -> (N,) best Bhattacharyya distance over (view, part) references."""
+    histograms: object = None
+    """The enabled features' (N, M) histograms of the whole windows ``boxes_xywh`` (the
+    ``windows.window_histograms`` rows the distances came from); None from the fixed-scale
+    search, whose windows differ per scale."""
 
 
 class _Rows:
@@ -200,7 +204,8 @@ def _layout_distances(a_whole, a_parts, refs: References, f: str, s: int) -> np.
 
 def _best_distances(ff, model, refs: References, boxes: np.ndarray, half_boxes,
                     scale: np.ndarray, features: tuple[str, ...], *,
-                    layout: bool = False) -> dict[str, np.ndarray]:
+                    layout: bool = False) -> tuple[dict[str, np.ndarray], object]:
+    """(feature -> (n,) best distance, the whole windows' histograms)."""
     # the disabled features' histograms are not built
     kw = dict(window_rules(model), features=tuple(features))
     n = boxes.shape[0]
@@ -214,7 +219,7 @@ def _best_distances(ff, model, refs: References, boxes: np.ndarray, half_boxes,
             for s in np.unique(scale):
                 sel = np.flatnonzero(scale == s)
                 out[f][sel] = _layout_distances(a_w[sel], a_p[sel], refs, f, int(s))
-        return out
+        return out, _Rows(both, slice(0, n))
     if half_boxes is None:
         whole, part = window_histograms(ff, boxes, **kw), None
     else:  # one call for both window sets
@@ -233,7 +238,7 @@ def _best_distances(ff, model, refs: References, boxes: np.ndarray, half_boxes,
                 dp = bhattacharyya_from_sqrt(ap_all[sel], refs.parts[f][s]).min(axis=1)
                 d = np.minimum(d, dp)
             out[f][sel] = d
-    return out
+    return out, whole
 
 
 def _part_windows(xy, wh, model, refs: References, config: DetectorConfig, width: int,
@@ -272,8 +277,9 @@ def evaluate(ff, depth_m: np.ndarray, K: np.ndarray, model, refs: References,
         scale = nearest_scale(_window_size_scalar(wh), refs.scales_px)
         boxes = boxes_at(xy, wh, width=w, height=h)
         half, layout = _part_windows(xy, wh, model, refs, config, w, h)
-        d = _best_distances(ff, model, refs, boxes, half, scale, feats, layout=layout)
-        return Evaluation(boxes_xywh=boxes, scale=scale, depth_m=z, distances=d)
+        d, hists = _best_distances(ff, model, refs, boxes, half, scale, feats, layout=layout)
+        return Evaluation(boxes_xywh=boxes, scale=scale, depth_m=z, distances=d,
+                          histograms=hists)
     # fixed-scale search: every scale's own window size at every particle
     n, n_scales = xy.shape[0], refs.scales_px.size
     lam = config.lambdas
@@ -284,7 +290,7 @@ def evaluate(ff, depth_m: np.ndarray, K: np.ndarray, model, refs: References,
         scale = np.full(n, s, dtype=np.intp)
         boxes = boxes_at(xy, wh, width=w, height=h)
         half, layout = _part_windows(xy, wh, model, refs, config, w, h)
-        d = _best_distances(ff, model, refs, boxes, half, scale, feats, layout=layout)
+        d, _ = _best_distances(ff, model, refs, boxes, half, scale, feats, layout=layout)
         cost = sum(lam[f] * d[f] ** 2 for f in feats)
         better = cost < best_cost
         best_cost = np.where(better, cost, best_cost)

@@ -242,7 +242,7 @@ def _as_image(view, i: int) -> LearningImage:
         raise InputError(f"view {i}: distance_m must be positive, got {img.distance_m}")
     return LearningImage(colour, depth, mask, K, float(img.distance_m),
                          tuple(float(a) for a in np.broadcast_to(img.view_deg, (2,))),
-                         bool(getattr(img, "lying", False)))
+                         bool(img.lying))
 
 
 def _view_stats(img: LearningImage, i: int, min_pixels: int, k_percentile: float

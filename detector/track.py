@@ -193,7 +193,7 @@ def track_step(state: TrackState, frame, model, *, config: DetectorConfig,
     logp = lk.log_likelihood(ev.distances, weights, lam)
     online = state.appearance if config.tracker_online_rate > 0 and not refound else None
     if online is not None:
-        d_on = _online_distances(ff, model, ev.boxes_xywh, online, config.features)
+        d_on = _online_distances(_histograms(ev, ff, model, config.features), online)
         w_on = lk.adaptive_weights(d_on, lam, adaptive=config.adaptive_weights)
         logp = logp + lk.log_likelihood(d_on, w_on, lam)
     logp = logp * config.tracker_sharpness
@@ -216,7 +216,8 @@ def track_step(state: TrackState, frame, model, *, config: DetectorConfig,
     lost = misses >= config.lost_after
     appearance = None
     if config.tracker_online_rate > 0 and not lost:
-        now = _box_histograms(ff, model, est.boxes_xywh, config.features)
+        now = {f: np.sqrt(np.asarray(h[0], dtype=np.float64))
+               for f, h in _histograms(est, ff, model, config.features).items()}
         a = config.tracker_online_rate
         old = state.appearance if (state.appearance is not None and not refound) else None
         if misses:  # a frame scored as a miss does not teach the appearance
@@ -242,19 +243,22 @@ def track_step(state: TrackState, frame, model, *, config: DetectorConfig,
     return new, res
 
 
-def _box_histograms(ff, model, boxes: np.ndarray, features) -> dict[str, np.ndarray]:
-    """Feature -> (M,) square root of the histogram of the single box ``boxes`` (1, 4)."""
-    wh = window_histograms(ff, boxes, **lk.window_rules(model), features=tuple(features))
-    return {f: np.sqrt(np.asarray(getattr(wh, f)[0], dtype=np.float64)) for f in features}
+def _histograms(ev, ff, model, features) -> dict[str, np.ndarray]:
+    """Feature -> (N, M) histograms of the whole windows of ``ev``: those ``evaluate``
+    built, or (fixed-scale search) built here with the same rules."""
+    wh = ev.histograms
+    if wh is None:
+        wh = window_histograms(ff, ev.boxes_xywh, **lk.window_rules(model),
+                               features=tuple(features))
+    return {f: getattr(wh, f) for f in features}
 
 
-def _online_distances(ff, model, boxes: np.ndarray, appearance, features
-                      ) -> dict[str, np.ndarray]:
-    """Feature -> (N,) Bhattacharyya distance of each box to the running appearance."""
-    wh = window_histograms(ff, boxes, **lk.window_rules(model), features=tuple(features))
-    return {f: bhattacharyya_from_sqrt(
-        np.sqrt(np.asarray(getattr(wh, f), dtype=np.float32)),
-        appearance[f][None, :].astype(np.float32))[:, 0] for f in features}
+def _online_distances(hists: dict[str, np.ndarray], appearance) -> dict[str, np.ndarray]:
+    """Feature -> (N,) Bhattacharyya distance of each window's histogram to the running
+    appearance (square roots)."""
+    return {f: bhattacharyya_from_sqrt(np.sqrt(np.asarray(h, dtype=np.float32)),
+                                       appearance[f][None, :].astype(np.float32))[:, 0]
+            for f, h in hists.items()}
 
 
 def _notify(observer, model, res: StepResult) -> None:

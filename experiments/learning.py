@@ -95,7 +95,7 @@ class QueryView:
 def learning_images(captures: Sequence) -> list[LearningImage]:
     """``sim.capture.LearningView``s -> ``LearningImage``s (left CCD colour, registered depth)."""
     return [LearningImage(c.frame.colour, c.frame.depth, c.mask, c.frame.K, float(c.distance_m),
-                          (float(c.yaw_deg), float(c.pitch_deg)), bool(getattr(c, "lying", False)))
+                          (float(c.yaw_deg), float(c.pitch_deg)), bool(c.lying))
             for c in captures]
 
 

@@ -123,8 +123,8 @@ def run_scene_task(task: SceneTask) -> list[dict]:
             raise UnknownNameError("database object", obj, db)
     # every database object: the queried ones and the rivals each detection is checked against
     everyone = list(db.values())
-    features = dict(zip(db, shared_frame_features(colour, depth, everyone), strict=True))
-    rival_ff = [features[m.name] for m in everyone]
+    rival_ff = shared_frame_features(colour, depth, everyone)
+    features = dict(zip(db, rival_ff, strict=True))
     out = []
     for method, obj, seed in task.queries:
         dets, _ = detect(frame, db[obj], config=preset(method),

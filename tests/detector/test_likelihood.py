@@ -256,3 +256,33 @@ def test_layout_matching_needs_the_parts_in_place():
             out[tuple(order), mode] = float(ev.distances["colour"][0])
     assert out[(3, 2, 1, 0), "best"] == pytest.approx(out[(0, 1, 2, 3), "best"], abs=0.02)
     assert out[(3, 2, 1, 0), "layout"] > out[(0, 1, 2, 3), "layout"] + 0.3
+
+
+@pytest.mark.parametrize("parts", [(False, "best"), (True, "best"), (True, "layout")])
+def test_evaluation_histograms_are_the_whole_windows(parts):
+    """``Evaluation.histograms`` (what the tracker reuses) equals ``window_histograms`` of
+    the evaluation's own boxes, computed separately, whatever part windows came with them;
+    the fixed-scale search leaves it None."""
+    from detector.model import build_object_model
+    from detector.windows import precompute, window_histograms
+
+    rng = np.random.default_rng(3)
+    H, W, f = 120, 160, 200.0
+    K = np.array([[f, 0, W / 2 - 0.5], [0, f, H / 2 - 0.5], [0, 0, 1]])
+    img = rng.integers(0, 255, (H, W, 3)).astype(np.uint8)
+    depth = (1.0 + 0.05 * rng.random((H, W))).astype(np.float32)
+    mask = np.zeros((H, W), bool)
+    mask[30:90, 40:120] = True
+    model = build_object_model("noise", [(img, depth, mask, K, 1.0)])
+    use_parts, mode = parts
+    cfg = DetectorConfig(use_parts=use_parts, part_matching=mode)
+    ff = precompute(img, depth)
+    xy = rng.uniform([20, 20], [W - 20, H - 20], (15, 2))
+    ev = lk.evaluate(ff, depth, K, model, lk.references(model, cfg.features), xy, cfg)
+    want = window_histograms(ff, ev.boxes_xywh, **lk.window_rules(model),
+                             features=cfg.features)
+    for feat in cfg.features:
+        np.testing.assert_array_equal(getattr(ev.histograms, feat), getattr(want, feat))
+    fixed = lk.evaluate(ff, depth, K, model, lk.references(model, cfg.features), xy,
+                        cfg.with_(depth_window=False))
+    assert fixed.histograms is None

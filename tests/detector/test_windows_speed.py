@@ -342,7 +342,7 @@ def test_best_distances_equal_the_old_code_for_the_enabled_features(foreground, 
                             query_foreground=bool(foreground), scales_px=[80.0, 40.0, 20.0],
                             **hists)
     refs = lk.references(model, features)
-    new = lk._best_distances(ff, model, refs, boxes, half, scale, features)
+    new, _ = lk._best_distances(ff, model, refs, boxes, half, scale, features)
     old = _old_best_distances(ff, model, refs, boxes, half, scale, features)
     assert set(new) == set(features)
     for f in features:

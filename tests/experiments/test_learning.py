@@ -49,11 +49,11 @@ def test_learning_images_from_capture_views():
     img = _view(0, 0, rng)
     frame = SimpleNamespace(colour=img.colour, depth=img.depth_m, K=img.K)
     cap = SimpleNamespace(frame=frame, mask=img.mask, distance_m=0.7, yaw_deg=36.0,
-                          pitch_deg=10.0, view_index=1)
+                          pitch_deg=10.0, view_index=1, lying=False)  # as a LearningView
     (out,) = L.learning_images([cap])
     assert out.distance_m == 0.7 and out.view_deg == (36.0, 10.0)
     assert out.colour is img.colour and out.mask is img.mask and not out.lying
-    (out,) = L.learning_images([SimpleNamespace(**vars(cap), lying=True)])
+    (out,) = L.learning_images([SimpleNamespace(**{**vars(cap), "lying": True})])
     assert out.lying
 
 
