@@ -40,6 +40,17 @@ class DetectorConfig:
     over the whole image, so that every mode keeps particles (fraction in [0, 1])."""
     mode_cell_px: int = 80
     """Side of the square image cells of the local resampling (pixels)."""
+    # --- the frame (before any feature) -------------------------------------------------
+    white_balance: bool = True
+    """White-patch colour constancy (``detector.white_balance``): each channel of the colour
+    frame is stretched so that its ``white_point_percentile`` reaches 255 before the
+    features are computed; False: the frame as it comes (the paper). Not in the paper: under
+    a colour cast it gives colour back (colour identification at the true boxes of the
+    tuning scenes 0.06 -> 0.51) and costs little in normal light (0.88 -> 0.86)."""
+    white_point_percentile: float = 99.9
+    """Percentile of a channel's values taken as its white point (percent, in (0, 100])."""
+    white_balance_max_gain: float = 64.0
+    """Largest gain white balance applies to a channel (factor, >= 1)."""
     # --- likelihood (eq. 3 and 5) --------------------------------------------------------
     features: tuple[str, ...] = FEATURES
     """Features enabled, a subset of ``colour``, ``texture``, ``depth``."""
@@ -229,6 +240,10 @@ def _validate(c: DetectorConfig) -> None:
                          f"{c.score_relative_weight}")
     if c.rival_margin is not None and not c.rival_margin >= 0:
         raise InputError(f"rival_margin must be None or >= 0, got {c.rival_margin}")
+    if not 0 < c.white_point_percentile <= 100 or not c.white_balance_max_gain >= 1:
+        raise InputError(f"white_point_percentile must be in (0, 100] "
+                         f"({c.white_point_percentile}) and white_balance_max_gain >= 1 "
+                         f"({c.white_balance_max_gain})")
     if not 0 <= c.tracker_online_rate <= 1:
         raise InputError(f"tracker_online_rate must be in [0, 1], got {c.tracker_online_rate}")
     if c.max_detections < 1 or c.lost_after < 1 or c.depth_search_radius_px < 0:
@@ -246,6 +261,7 @@ def _presets() -> dict[str, DetectorConfig]:
         "fixed_weights": base.with_(adaptive_weights=False),
         "no_parts": base.with_(use_parts=False),
         "fixed_scale": base.with_(depth_window=False),
+        "no_white_balance": base.with_(white_balance=False),
     }
 
 

@@ -49,6 +49,7 @@ from detector import likelihood as lk
 from detector import particle_filter as pf
 from detector.config import DetectorConfig
 from detector.errors import InputError, UnknownNameError
+from detector.white_balance import white_patch
 from detector.windows import precompute
 
 
@@ -146,6 +147,22 @@ def check_frame(frame, *, need_depth: bool = True) -> tuple[np.ndarray, np.ndarr
             f"frame size {w} x {h} does not match its intrinsics (fx {fx:g}, fy {fy:g}, "
             f"principal point ({cx:g}, {cy:g}); expected near ({w / 2:g}, {h / 2:g}))")
     return colour, depth.astype(np.float32, copy=False), K
+
+
+def prepare_colour(colour: np.ndarray, config: DetectorConfig) -> np.ndarray:
+    """The colour frame the features are computed on: white-balanced when
+    ``config.white_balance`` (``detector.white_balance.white_patch``), else ``colour``."""
+    if not config.white_balance:
+        return colour
+    return white_patch(colour, percentile=config.white_point_percentile,
+                       max_gain=config.white_balance_max_gain)
+
+
+def colour_key(config: DetectorConfig) -> tuple:
+    """What ``prepare_colour`` depends on (configurations sharing a key share the frame)."""
+    if not config.white_balance:
+        return (False,)
+    return (True, float(config.white_point_percentile), float(config.white_balance_max_gain))
 
 
 def features_key(model) -> tuple[float, float, float, float]:
@@ -394,9 +411,12 @@ def detect(frame, model, *, config: DetectorConfig, rng: np.random.Generator,
     to share between queries (``detect_many`` does); computed here when None. ``rivals``:
     the other objects' models (e.g. the rest of the database; ``model`` itself is skipped),
     against which each detection is checked (``config.rival_margin``); ``rival_features``
-    their ``precompute`` results, in the same order (computed when None).
+    their ``precompute`` results, in the same order (computed when None). Features passed
+    in must be those of ``prepare_colour(frame.colour, config)``.
     """
     colour, depth, K = check_frame(frame, need_depth=config.depth_window)
+    if features is None or (rivals and rival_features is None):
+        colour = prepare_colour(colour, config)
     if features is None:
         features = frame_features(colour, depth, model)
     pairs = _rival_pairs(colour, depth, model, features, rivals, rival_features)
@@ -571,6 +591,7 @@ def detect_many(frame, models, *, config: DetectorConfig, rng: np.random.Generat
     """
     models = select_models(models)
     colour, depth, K = check_frame(frame, need_depth=config.depth_window)
+    colour = prepare_colour(colour, config)
     names = {m.name for m in models}
     pool = models + [r for r in dict((r.name, r) for r in rivals or ()).values()
                      if r.name not in names]

@@ -42,6 +42,7 @@ import numpy as np
 
 from detector import likelihood as lk
 from detector import particle_filter as pf
+from detector import white_balance as wb
 from detector.config import FEATURES, DetectorConfig
 from detector.detect import Detection, check_frame, detect, detection_score, frame_features
 from detector.errors import InputError
@@ -150,6 +151,18 @@ def _redetect(state, frame, model, config, rng, observer):
     return init_state(best.box_xywh, config=config, rng=rng, width=w, height=h), best
 
 
+def _prepared_crop(colour: np.ndarray, roi, config: DetectorConfig) -> np.ndarray:
+    """``detect.prepare_colour`` of the frame, cut to ``roi`` (x0, y0, x1, y1): the white
+    points are the whole frame's, the gains applied only inside the crop."""
+    x0, y0, x1, y1 = roi
+    crop = np.ascontiguousarray(colour[y0:y1, x0:x1])
+    if not config.white_balance:
+        return crop
+    g = wb.gains(colour, percentile=config.white_point_percentile,
+                 max_gain=config.white_balance_max_gain)
+    return wb.apply_gains(crop, g)
+
+
 def track_step(state: TrackState, frame, model, *, config: DetectorConfig,
                rng: np.random.Generator, observer=None) -> tuple[TrackState, StepResult]:
     """One frame of tracking -> (new state, what happened)."""
@@ -178,8 +191,8 @@ def track_step(state: TrackState, frame, model, *, config: DetectorConfig,
         state, depth, K, model, config)
     x0, y0, x1, y1 = _roi(xy, state.size_px, config.tracker_roi_margin, w, h)
     crop_depth = depth[y0:y1, x0:x1]
-    ff = frame_features(np.ascontiguousarray(colour[y0:y1, x0:x1]),
-                        np.ascontiguousarray(crop_depth), model)
+    crop = _prepared_crop(colour, (x0, y0, x1, y1), config)
+    ff = frame_features(crop, np.ascontiguousarray(crop_depth), model)
     K_crop = K.copy()
     K_crop[0, 2] -= x0
     K_crop[1, 2] -= y0

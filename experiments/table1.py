@@ -26,7 +26,8 @@ from scenes.fileio import atomic_write_json, read_json
 #: the scene-set conditions, in table order (others found on disk follow, sorted)
 CONDITION_ORDER = ("normal", "different_colour", "dark")
 MAIN_METHODS = ("proposed", "colour_only")
-ABLATIONS = ("texture_only", "depth_only", "fixed_weights", "no_parts", "fixed_scale")
+ABLATIONS = ("texture_only", "depth_only", "fixed_weights", "no_parts", "fixed_scale",
+             "no_white_balance")
 RECORD_FIELDS = ("condition", "scene", "method", "object", "seed", "detections")
 
 Key = tuple[str, str, str, str]  # (condition, scene, method, object)
@@ -109,9 +110,16 @@ def run_scene_task(task: SceneTask) -> list[dict]:
     """Run one scene's queries (in a worker): read the frame and the database, detect.
 
     The per-frame feature precompute is shared by every query with the same CCT parameters
-    (it does not depend on the method), as ``detect_many`` does."""
+    and the same preparation of the colour frame (white balance on or off), as
+    ``detect_many`` does."""
     from detector.config import preset
-    from detector.detect import check_frame, detect, shared_frame_features
+    from detector.detect import (
+        check_frame,
+        colour_key,
+        detect,
+        prepare_colour,
+        shared_frame_features,
+    )
     from detector.model import load_database
     from sim.io import read_frame
 
@@ -123,13 +131,18 @@ def run_scene_task(task: SceneTask) -> list[dict]:
             raise UnknownNameError("database object", obj, db)
     # every database object: the queried ones and the rivals each detection is checked against
     everyone = list(db.values())
-    rival_ff = shared_frame_features(colour, depth, everyone)
-    features = dict(zip(db, rival_ff, strict=True))
+    # per way of preparing the colour frame (methods differing in white balance)
+    shared: dict[tuple, list] = {}
     out = []
     for method, obj, seed in task.queries:
-        dets, _ = detect(frame, db[obj], config=preset(method),
-                         rng=np.random.default_rng(seed), features=features[obj],
-                         rivals=everyone, rival_features=rival_ff)
+        cfg = preset(method)
+        key = colour_key(cfg)
+        if key not in shared:
+            shared[key] = shared_frame_features(prepare_colour(colour, cfg), depth, everyone)
+        rival_ff = shared[key]
+        dets, _ = detect(frame, db[obj], config=cfg, rng=np.random.default_rng(seed),
+                         features=rival_ff[list(db).index(obj)], rivals=everyone,
+                         rival_features=rival_ff)
         out.append({"condition": task.scene.condition, "scene": task.scene.scene,
                     "method": method, "object": obj, "seed": seed,
                     "detections": detections_to_json(dets)})

@@ -41,7 +41,8 @@ def _object_image(name: str, w: int, h: int):
 
 def make_frame(rng, placements, *, dark=False, background=True):
     """Frame-like (colour, depth, K) with objects at (name, cx, cy, z[, turned]); and their
-    boxes (``turned``: the object lies on its side, width and height swapped)."""
+    boxes (``turned``: the object lies on its side, width and height swapped). ``dark``:
+    the colour scaled to 5 % plus noise, as the ``dark`` scenes."""
     if background:
         bg = cv2.resize(rng.integers(0, 255, (H // 8, W // 8, 3)).astype(np.uint8), (W, H))
         colour = (cv2.GaussianBlur(bg, (0, 0), 3) * 0.5 + (70, 90, 60)).astype(np.uint8)
@@ -59,6 +60,9 @@ def make_frame(rng, placements, *, dark=False, background=True):
         depth[y0:y0 + h, x0:x0 + w] = z + prof
         mask[y0:y0 + h, x0:x0 + w] = True
         boxes.append((name, (x0, y0, w, h)))
+    # a white card in the top-right corner, as a room has white surfaces (walls, a lamp):
+    # the white-patch balance (on by default) then leaves a lit frame as it is
+    colour[:24, -24:] = 255
     depth = depth + rng.normal(0, 0.004, depth.shape).astype(np.float32)
     depth[rng.random(depth.shape) < 0.02] = np.nan  # sensor holes
     if dark:
@@ -428,3 +432,20 @@ def test_detect_command_json(models, tmp_path, capsys):
     assert {o["object"] for o in json.loads(capsys.readouterr().out)} <= {"checks"}
     assert main(argv + ["--object", "teapot"]) == 2
     assert "checks, stripes" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("cast", [(0.3, 0.6, 1.0), (1.0, 0.5, 0.35)])
+def test_white_balance_gives_colour_back_under_a_cast(models, cast):
+    """Under a colour cast (BGR gains) colour alone finds the object once the frame is
+    white-balanced (its white card shows the cast) and not without."""
+    fr, boxes, _ = make_frame(np.random.default_rng(5), [("stripes", 330, 250, 1.1)])
+    fr.colour = np.rint(fr.colour * np.asarray(cast)).astype(np.uint8)
+    cfg = preset("colour_only")
+    on, t_on = dt.detect(fr, models["stripes"], config=cfg, rng=np.random.default_rng(0))
+    off, t_off = dt.detect(fr, models["stripes"], config=cfg.with_(white_balance=False),
+                           rng=np.random.default_rng(0))
+    assert best_iou(on, boxes[0][1], "stripes") >= 0.5
+    assert best_iou(off, boxes[0][1], "stripes") < 0.5
+    best_d = {k: float(t.iterations[-1].distances["colour"].min())
+              for k, t in (("on", t_on), ("off", t_off))}
+    assert best_d["on"] < best_d["off"]

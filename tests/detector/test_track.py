@@ -170,18 +170,23 @@ def test_online_appearance_off(models):
         assert state.appearance is None
 
 
+@pytest.mark.parametrize("cast", [None, (1.0, 0.7, 0.4)])
 @pytest.mark.parametrize("rate", [0.3, 1.0])
-def test_online_appearance_is_the_running_histogram(models, rate):
+def test_online_appearance_is_the_running_histogram(models, rate, cast):
     """The appearance after each frame is (1 - a) h_old + a h_box (square roots kept), h_box
-    the histograms of the frame's reported box, recomputed here from the frame alone; a
+    the histograms of the frame's reported box, recomputed here from the (white-balanced)
+    frame alone; a
     frame scored as a miss (the target absent) leaves it as it was."""
     from detector import likelihood as lk
-    from detector.detect import frame_features
+    from detector.detect import frame_features, prepare_colour
     from detector.windows import window_histograms
 
     model = models["stripes"]
     cfg = preset("proposed").with_(tracker_online_rate=rate)
     frames, boxes = sequence(5, 7, step=(4, 1), absent=(4,))
+    if cast is not None:  # a colour cast (BGR gains): the balance's gains are the whole frame's
+        for fr in frames:
+            fr.colour = np.rint(fr.colour * np.asarray(cast)).astype(np.uint8)
     state = init_state(boxes[0], config=cfg, rng=np.random.default_rng(0), width=640,
                        height=480)
     want = None
@@ -189,7 +194,8 @@ def test_online_appearance_is_the_running_histogram(models, rate):
         state, r = track_step(state, fr, model, config=cfg, rng=np.random.default_rng(i))
         assert (r.score < cfg.lost_score) == (i == 4), (i, r.score)  # the miss is frame 4
         if i != 4:
-            wh = window_histograms(frame_features(fr.colour, fr.depth, model),
+            ff = frame_features(prepare_colour(fr.colour, cfg), fr.depth, model)
+            wh = window_histograms(ff,
                                    np.array([r.box_xywh]), **lk.window_rules(model),
                                    features=cfg.features)
             now = {f: getattr(wh, f)[0].astype(np.float64) for f in cfg.features}

@@ -1,0 +1,85 @@
+"""White-patch colour constancy: the frame's channels rescaled so that its brightest pixels
+are white, before any feature is computed.
+
+A coloured illuminant multiplies each channel of every surface by its own factor (a diagonal
+cast). White patch (max-RGB, Land's retinex) estimates those factors from the brightest
+pixels of each channel and divides them out. The white point of a channel is a high
+percentile of its values rather than its maximum, so that a few saturated or noisy pixels do
+not set it; each channel is then stretched so that its white point reaches 255, which also
+evens out the overall level of a dark frame.
+
+Measured on the tuning scenes (seed 303, 60 per condition, 154 true boxes each; the reference
+database learnt in normal light, uncorrected): the share of true boxes whose own model has
+the smallest colour distance, raw -> white patch at 99.9 %:
+
+- normal 0.88 -> 0.86 (a normal frame's white points are close to 255 already);
+- different colour 0.06 -> 0.51 (the same frames rescaled by the channel means of the same
+  scene in normal light, the best any global rescaling could do: 0.55; grey world 0.36,
+  shades of grey p = 6 0.47, grey edge 0.44);
+- dark 0.46 -> 0.48.
+
+``benchmarks/colour_constancy.py`` prints these figures.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from detector.errors import InputError
+
+DEFAULT_PERCENTILE = 99.9
+"""Percentile of each channel's values taken as its white point (percent)."""
+DEFAULT_MAX_GAIN = 64.0
+"""Largest gain applied to a channel (a channel with almost no light stays dark)."""
+SUBSAMPLE = 2
+"""White points are read from every SUBSAMPLE-th pixel in each direction."""
+
+
+def _check(bgr: np.ndarray) -> np.ndarray:
+    a = np.asarray(bgr)
+    if a.ndim != 3 or a.shape[2] != 3 or a.dtype != np.uint8:
+        raise InputError(f"white balance needs an (H, W, 3) uint8 image, got shape {a.shape} "
+                         f"dtype {a.dtype}")
+    return a
+
+
+def white_points(bgr: np.ndarray, percentile: float = DEFAULT_PERCENTILE) -> np.ndarray:
+    """(3,) float64: per channel the smallest value v such that at least ``percentile`` % of
+    the (subsampled) pixels are <= v (``np.percentile(..., method="inverted_cdf")``)."""
+    a = _check(bgr)
+    if not 0 < percentile <= 100:
+        raise InputError(f"white-point percentile must be in (0, 100], got {percentile}")
+    sub = np.ascontiguousarray(a[::SUBSAMPLE, ::SUBSAMPLE])
+    n = sub.shape[0] * sub.shape[1]
+    if n == 0:
+        raise InputError("white balance of an empty image")
+    need = np.ceil(percentile / 100.0 * n - 1e-9)
+    out = np.empty(3)
+    for ch in range(3):
+        hist = cv2.calcHist([sub], [ch], None, [256], [0, 256]).ravel()
+        out[ch] = float(np.searchsorted(np.cumsum(hist), max(need, 1)))
+    return out
+
+
+def gains(bgr: np.ndarray, *, percentile: float = DEFAULT_PERCENTILE,
+          max_gain: float = DEFAULT_MAX_GAIN) -> np.ndarray:
+    """(3,) float64 per-channel gains 255 / white point, in [1, ``max_gain``]."""
+    if not max_gain >= 1:
+        raise InputError(f"max_gain must be >= 1, got {max_gain}")
+    wp = white_points(bgr, percentile)
+    return np.clip(255.0 / np.maximum(wp, 1.0), 1.0, max_gain)
+
+
+def apply_gains(bgr: np.ndarray, g: np.ndarray) -> np.ndarray:
+    """``bgr`` with channel c multiplied by ``g[c]``, rounded and clipped to uint8."""
+    a = _check(bgr)
+    g = np.asarray(g, np.float64).reshape(3)
+    lut = np.clip(np.rint(np.arange(256.0)[:, None] * g[None, :]), 0, 255).astype(np.uint8)
+    return cv2.LUT(a, lut.reshape(256, 1, 3))
+
+
+def white_patch(bgr: np.ndarray, *, percentile: float = DEFAULT_PERCENTILE,
+                max_gain: float = DEFAULT_MAX_GAIN) -> np.ndarray:
+    """``bgr`` white-balanced by its own white points (``gains`` then ``apply_gains``)."""
+    return apply_gains(bgr, gains(bgr, percentile=percentile, max_gain=max_gain))

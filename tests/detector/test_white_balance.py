@@ -1,0 +1,110 @@
+"""White-patch colour constancy against numpy, a brute force and the invariance it exists for."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from detector import white_balance as wb
+from detector.config import PRESETS, preset
+from detector.detect import colour_key, prepare_colour
+from detector.errors import InputError
+from scenes.conditions import CAST_COLOURS
+
+SEEDS = [0, 1, 2]
+PERCENTILES = [50.0, 90.0, 99.0, 99.9, 100.0]
+
+
+def _scene_like(seed: int, shape=(120, 160)) -> np.ndarray:
+    """A smooth random BGR image with a few white highlights (white points at 255)."""
+    rng = np.random.default_rng(seed)
+    img = rng.integers(20, 230, (shape[0] // 8, shape[1] // 8, 3), np.uint8)
+    img = cv2.resize(img, shape[::-1], interpolation=cv2.INTER_LINEAR)
+    img[rng.integers(0, shape[0], 40), rng.integers(0, shape[1], 40)] = 255
+    img[:6, :6] = 255
+    return img
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+@pytest.mark.parametrize("percentile", PERCENTILES)
+def test_white_points_are_numpys_inverted_cdf_percentile(seed, percentile):
+    img = np.random.default_rng(seed).integers(0, 256, (97, 131, 3), np.uint8)
+    sub = img[::wb.SUBSAMPLE, ::wb.SUBSAMPLE].reshape(-1, 3)
+    want = np.percentile(sub, percentile, axis=0, method="inverted_cdf")
+    np.testing.assert_array_equal(wb.white_points(img, percentile), want)
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_apply_gains_is_a_rounded_clipped_product(seed):
+    rng = np.random.default_rng(seed)
+    img = rng.integers(0, 256, (40, 50, 3), np.uint8)
+    g = rng.uniform(1, 6, 3)
+    want = np.clip(np.rint(img.astype(np.float64) * g), 0, 255).astype(np.uint8)
+    np.testing.assert_array_equal(wb.apply_gains(img, g), want)
+
+
+@pytest.mark.parametrize("cast", sorted(CAST_COLOURS))
+@pytest.mark.parametrize("seed", SEEDS)
+def test_white_patch_undoes_a_diagonal_cast(cast, seed):
+    """A scene under every preset cast (BGR gains = the cast's RGB reversed, at least 1/4
+    so that 8 bits keep some levels) comes back within the rounding of its darkest channel."""
+    img = _scene_like(seed)
+    k = np.maximum(np.asarray(CAST_COLOURS[cast], np.float64)[::-1], 0.25)
+    cast_img = np.clip(np.rint(img * k), 0, 255).astype(np.uint8)
+    back = wb.white_patch(cast_img).astype(np.int64)
+    err = np.abs(back - img.astype(np.int64))
+    # rounding in the cast (0.5 level) is magnified by 1 / k, plus the output's own rounding
+    np.testing.assert_array_less(err.reshape(-1, 3).max(axis=0), 0.5 / k + 1.01)
+    assert wb.white_points(img).tolist() == [255.0, 255.0, 255.0]
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_white_patch_leaves_a_balanced_frame_and_stretches_a_dim_one(seed):
+    img = _scene_like(seed)
+    np.testing.assert_array_equal(wb.white_patch(img), img)
+    dim = (img // 4).astype(np.uint8)  # white points 63
+    np.testing.assert_array_equal(wb.gains(dim), np.full(3, 255 / 63))
+
+
+def test_gains_are_capped_for_an_unlit_channel():
+    img = np.zeros((20, 20, 3), np.uint8)
+    img[..., 1] = 200
+    np.testing.assert_array_equal(wb.gains(img, max_gain=10.0), [10.0, 255 / 200, 10.0])
+    np.testing.assert_array_equal(wb.white_patch(img, max_gain=10.0)[..., 0], 0)
+
+
+@pytest.mark.parametrize("bad", [np.zeros((4, 4), np.uint8), np.zeros((4, 4, 3), np.float32),
+                                 np.zeros((4, 4, 4), np.uint8)])
+def test_bad_images_are_refused(bad):
+    with pytest.raises(InputError, match="uint8"):
+        wb.white_patch(bad)
+
+
+@pytest.mark.parametrize("kw", [{"percentile": 0.0}, {"percentile": 100.5},
+                                {"max_gain": 0.5}])
+def test_bad_parameters_are_refused(kw):
+    with pytest.raises(InputError):
+        wb.white_patch(np.zeros((4, 4, 3), np.uint8), **kw)
+
+
+@pytest.mark.parametrize("field,value", [("white_point_percentile", 0.0),
+                                         ("white_point_percentile", 101.0),
+                                         ("white_balance_max_gain", 0.9)])
+def test_config_refuses_bad_white_balance(field, value):
+    with pytest.raises(InputError, match=field):
+        preset("proposed").with_(**{field: value})
+
+
+@pytest.mark.parametrize("name", sorted(PRESETS))
+def test_every_method_but_the_ablation_balances_the_same_way(name):
+    """Colour only and the ablations share the proposed method's frame preparation, except
+    ``no_white_balance``, which takes the frame as it comes."""
+    img = _scene_like(0) // 3
+    cfg = preset(name)
+    if name == "no_white_balance":
+        assert prepare_colour(img, cfg) is img
+        assert colour_key(cfg) == (False,)
+    else:
+        assert colour_key(cfg) == colour_key(preset("proposed"))
+        np.testing.assert_array_equal(prepare_colour(img, cfg), wb.white_patch(img))
