@@ -32,7 +32,7 @@ import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
 from detector.config import preset  # noqa: E402
-from detector.detect import detect, frame_features  # noqa: E402
+from detector.detect import detect, query_features  # noqa: E402
 from detector.track import Tracker  # noqa: E402
 from experiments.commands.track import target_model  # noqa: E402
 from experiments.rgbd_folder import RgbdFolder  # noqa: E402
@@ -64,7 +64,7 @@ def bench_detection(frames, model, repeats: int) -> dict:
         cfg = preset(method)
         full, shared = [], []
         for i, fr in enumerate(frames):
-            ff = frame_features(fr.colour, fr.depth, model)
+            ff = query_features(fr.colour, fr.depth, [model], cfg)[0]
             full.append(_ms(lambda f=fr, c=cfg, s=i: detect(
                 f, model, config=c, rng=np.random.default_rng(s)), repeats))
             shared.append(_ms(lambda f=fr, c=cfg, s=i, g=ff: detect(

@@ -11,12 +11,17 @@ model has the smallest colour distance. Rows:
 - ``raw``: the frames as rendered;
 - ``oracle gains``: the cast frame's channels scaled to the channel means of the same scene
   in normal light (the best a global, per-channel correction can do);
-- ``grey world``: each channel scaled to the frame's mean grey (no knowledge of the scene),
-  applied to the cast frames and, on its own row, to the normal ones.
+- ``grey world``: each channel scaled to the frame's mean grey (no knowledge of the scene);
+- ``white patch``: the detector's own correction (``detector.white_balance``, on by default:
+  each channel stretched so that its 99.9th percentile reaches 255);
+- ``white patch, smoothed``: the same, then a Gaussian of ``--smooth`` pixels before the HS
+  histogram.
 
-The database's references are the normal-light learning views, uncorrected.
+Every correction is applied to the normal and dark frames too (a method cannot know which
+frames are cast). The database's references are the normal-light learning views,
+uncorrected.
 
-    python benchmarks/colour_constancy.py --scenes S --db DB.npz [--limit 20]
+    python benchmarks/colour_constancy.py --scenes S --db DB.npz [--limit 20] [--smooth 1]
 """
 
 from __future__ import annotations
@@ -25,6 +30,7 @@ import argparse
 import sys
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -68,45 +74,55 @@ def identified(colour, depth, K, gt, db, refs, cfg) -> list[int]:
 def main(argv=None) -> int:
     import experiments  # noqa: F401  (one BLAS thread)
     from detector import likelihood as lk
+    from detector import white_balance as wb
     from detector.config import preset
     from detector.detect import check_frame
     from detector.model import load_database
     from experiments.table1 import list_scenes, load_ground_truth
+    from scenes.conditions import CONDITIONS
     from sim.io import read_frame
 
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--scenes", required=True, help="scene set (pfmf scenes output)")
     p.add_argument("--db", required=True, help="object database (.npz)")
-    p.add_argument("--limit", type=int, default=20, help="scene pairs (default 20)")
+    p.add_argument("--limit", type=int, default=20, help="scenes per condition (default 20)")
+    p.add_argument("--smooth", type=float, default=1.0,
+                   help="Gaussian std of the smoothed white-patch row (pixels, default 1)")
     a = p.parse_args(argv)
     db = load_database(a.db)
     cfg = preset("proposed")
     refs = {n: lk.references(m, cfg.features) for n, m in db.items()}
     scenes = {(r.condition, r.scene): r for r in list_scenes(a.scenes)}
-    pairs = sorted(s for c, s in scenes if c == "different_colour" and ("normal", s) in scenes)
-    rows: dict[str, list[int]] = {k: [] for k in (
-        "normal, raw", "normal, grey world", "different colour, raw",
-        "different colour, oracle gains", "different colour, grey world")}
+    pairs = sorted(s for c, s in scenes if c == "normal")
+    corrections = {
+        "raw": lambda c: c,
+        "grey world": lambda c: scaled(c, grey_world_gains(c)),
+        "white patch": wb.white_patch,
+        f"white patch, smoothed {a.smooth:g} px": lambda c: cv2.GaussianBlur(
+            wb.white_patch(c), (0, 0), a.smooth),
+    }
+    rows: dict[tuple[str, str], list[int]] = {}
     for s in pairs[:a.limit]:
-        rn, rc = scenes[("normal", s)], scenes[("different_colour", s)]
-        cn, dn, K = check_frame(read_frame(rn.path))
-        cc, dc, Kc = check_frame(read_frame(rc.path))
-        gn, gc = load_ground_truth(rn), load_ground_truth(rc)
-        rows["normal, raw"] += identified(cn, dn, K, gn, db, refs, cfg)
-        rows["normal, grey world"] += identified(scaled(cn, grey_world_gains(cn)), dn, K, gn,
-                                                 db, refs, cfg)
-        rows["different colour, raw"] += identified(cc, dc, Kc, gc, db, refs, cfg)
-        oracle = channel_means(cn) / channel_means(cc)
-        rows["different colour, oracle gains"] += identified(scaled(cc, oracle), dc, Kc, gc, db,
-                                                             refs, cfg)
-        rows["different colour, grey world"] += identified(scaled(cc, grey_world_gains(cc)), dc,
-                                                           Kc, gc, db, refs, cfg)
-    print(f"Scenes: {a.scenes} ({min(len(pairs), a.limit)} normal / different-colour pairs); "
+        rn = scenes[("normal", s)]
+        cn = check_frame(read_frame(rn.path))[0]
+        for cond in CONDITIONS:
+            if (cond, s) not in scenes:
+                continue
+            ref = scenes[(cond, s)]
+            c, d, K = check_frame(read_frame(ref.path))
+            gt = load_ground_truth(ref)
+            for how, fix in corrections.items():
+                rows.setdefault((cond, how), []).extend(
+                    identified(fix(c), d, K, gt, db, refs, cfg))
+            if cond == "different_colour":
+                oracle = channel_means(cn) / channel_means(c)
+                rows.setdefault((cond, "oracle gains"), []).extend(
+                    identified(scaled(c, oracle), d, K, gt, db, refs, cfg))
+    print(f"Scenes: {a.scenes} ({min(len(pairs), a.limit)} per condition); "
           f"database {a.db} ({len(db)} models, chance {1 / len(db):.2f})\n")
     print("| frames | correction | boxes | identified by colour |")
     print("|---|---|---|---|")
-    for k, v in rows.items():
-        frames, how = k.split(", ")
+    for (frames, how), v in rows.items():
         print(f"| {frames} | {how} | {len(v)} | {np.mean(v) if v else float('nan'):.2f} |")
     return 0
 

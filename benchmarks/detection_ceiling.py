@@ -50,7 +50,7 @@ def scene_job(args) -> dict:
     import experiments  # noqa: F401  (one BLAS thread per process)
     from detector import likelihood as lk
     from detector.config import preset
-    from detector.detect import check_frame, shared_frame_features
+    from detector.detect import check_frame, query_features
     from detector.model import load_database
     from experiments.table1 import SceneRef, load_ground_truth
     from sim.io import read_frame
@@ -62,7 +62,7 @@ def scene_job(args) -> dict:
     gt = load_ground_truth(SceneRef(condition, scene, path))
     cfg = preset("proposed")
     names = list(db)
-    ffs = dict(zip(names, shared_frame_features(colour, depth, list(db.values())), strict=True))
+    ffs = dict(zip(names, query_features(colour, depth, list(db.values()), cfg), strict=True))
     h, w = depth.shape
     gx, gy = np.meshgrid(np.arange(stride // 2, w, stride), np.arange(stride // 2, h, stride))
     grid = np.stack([gx.ravel(), gy.ravel()], 1).astype(np.float64)

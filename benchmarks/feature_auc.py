@@ -64,13 +64,13 @@ def scene_dirs(root: Path, conditions: list[str], limit: int | None) -> dict[str
 def collect(scene: Path, models: dict, refs: dict, rng: np.random.Generator, n_random: int,
             config) -> dict[str, dict[str, list[float]]]:
     """feature (and "cost") -> {"pos": [...], "neg": [...]} over the models for one scene."""
-    from detector.detect import frame_features
+    from detector.detect import query_features
     from detector.likelihood import evaluate
     from sim.io import read_frame
 
     frame = read_frame(scene)
     gt = json.loads((scene / "gt.json").read_text())["objects"]
-    ff = frame_features(frame.colour, frame.depth, next(iter(models.values())))
+    ff = query_features(frame.colour, frame.depth, [next(iter(models.values()))], config)[0]
     h, w = frame.depth.shape
     centres = {}
     for o in gt:

@@ -51,6 +51,12 @@ class DetectorConfig:
     """Percentile of a channel's values taken as its white point (percent, in (0, 100])."""
     white_balance_max_gain: float = 64.0
     """Largest gain white balance applies to a channel (factor, >= 1)."""
+    colour_smooth_px: float = 1.0
+    """Std of a Gaussian smoothing of the colour frame before its HS histogram (pixels; 0:
+    none, the paper; the texture's grey image has its own smoothing). A dark frame's
+    stretched sensor noise scatters hue: colour identification at the true boxes of the
+    dark tuning scenes 0.51 -> 0.66 at 1 px (normal light unchanged, 0.85); proposed F on
+    them 0.26 -> 0.36."""
     # --- likelihood (eq. 3 and 5) --------------------------------------------------------
     features: tuple[str, ...] = FEATURES
     """Features enabled, a subset of ``colour``, ``texture``, ``depth``."""
@@ -240,6 +246,8 @@ def _validate(c: DetectorConfig) -> None:
                          f"{c.score_relative_weight}")
     if c.rival_margin is not None and not c.rival_margin >= 0:
         raise InputError(f"rival_margin must be None or >= 0, got {c.rival_margin}")
+    if not c.colour_smooth_px >= 0:
+        raise InputError(f"colour_smooth_px must be >= 0 pixels, got {c.colour_smooth_px}")
     if not 0 < c.white_point_percentile <= 100 or not c.white_balance_max_gain >= 1:
         raise InputError(f"white_point_percentile must be in (0, 100] "
                          f"({c.white_point_percentile}) and white_balance_max_gain >= 1 "

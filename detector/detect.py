@@ -159,10 +159,11 @@ def prepare_colour(colour: np.ndarray, config: DetectorConfig) -> np.ndarray:
 
 
 def colour_key(config: DetectorConfig) -> tuple:
-    """What ``prepare_colour`` depends on (configurations sharing a key share the frame)."""
-    if not config.white_balance:
-        return (False,)
-    return (True, float(config.white_point_percentile), float(config.white_balance_max_gain))
+    """What a frame's features depend on in ``config`` (``prepare_colour`` and the colour
+    smoothing): configurations sharing a key share the per-frame precompute."""
+    wb = ((True, float(config.white_point_percentile), float(config.white_balance_max_gain))
+          if config.white_balance else (False,))
+    return (*wb, float(config.colour_smooth_px))
 
 
 def features_key(model) -> tuple[float, float, float, float]:
@@ -172,15 +173,17 @@ def features_key(model) -> tuple[float, float, float, float]:
             float(model.cct_smooth))
 
 
-def frame_features(colour: np.ndarray, depth_m: np.ndarray, model):
-    """Per-frame precompute for ``model``'s CCT parameters (as its references were made)."""
+def frame_features(colour: np.ndarray, depth_m: np.ndarray, model, *,
+                   colour_smooth: float = 0.0):
+    """Per-frame precompute for ``model``'s CCT parameters (as its references were made);
+    ``colour_smooth``: the configuration's ``colour_smooth_px``."""
     radius, threshold, relative, smooth = features_key(model)
     return precompute(colour, depth_m, cct_radius=radius, cct_threshold=threshold,
-                      cct_relative=relative, cct_smooth=smooth)
+                      cct_relative=relative, cct_smooth=smooth, colour_smooth=colour_smooth)
 
 
 def shared_frame_features(colour: np.ndarray, depth_m: np.ndarray, models, *,
-                          known: dict | None = None) -> list:
+                          known: dict | None = None, colour_smooth: float = 0.0) -> list:
     """``frame_features`` for each of ``models``, computed once per distinct
     ``features_key`` (a database's models usually share one). ``known``: features already
     computed, by ``features_key``, to reuse."""
@@ -189,9 +192,18 @@ def shared_frame_features(colour: np.ndarray, depth_m: np.ndarray, models, *,
     for m in models:
         key = features_key(m)
         if key not in done:
-            done[key] = frame_features(colour, depth_m, m)
+            done[key] = frame_features(colour, depth_m, m, colour_smooth=colour_smooth)
         out.append(done[key])
     return out
+
+
+def query_features(colour: np.ndarray, depth_m: np.ndarray, models, config: DetectorConfig
+                   ) -> list:
+    """The features ``detect`` computes for ``config`` on a frame's raw ``colour``, for each
+    of ``models``: ``prepare_colour`` then ``shared_frame_features`` with the
+    configuration's colour smoothing. Pass them to ``detect(..., features=)``."""
+    return shared_frame_features(prepare_colour(colour, config), depth_m, models,
+                                 colour_smooth=config.colour_smooth_px)
 
 
 # --- map, candidates, NMS --------------------------------------------------------------------
@@ -412,20 +424,22 @@ def detect(frame, model, *, config: DetectorConfig, rng: np.random.Generator,
     the other objects' models (e.g. the rest of the database; ``model`` itself is skipped),
     against which each detection is checked (``config.rival_margin``); ``rival_features``
     their ``precompute`` results, in the same order (computed when None). Features passed
-    in must be those of ``prepare_colour(frame.colour, config)``.
+    in must be ``query_features`` of the frame for ``config``.
     """
     colour, depth, K = check_frame(frame, need_depth=config.depth_window)
     if features is None or (rivals and rival_features is None):
         colour = prepare_colour(colour, config)
     if features is None:
-        features = frame_features(colour, depth, model)
-    pairs = _rival_pairs(colour, depth, model, features, rivals, rival_features)
+        features = frame_features(colour, depth, model, colour_smooth=config.colour_smooth_px)
+    pairs = _rival_pairs(colour, depth, model, features, rivals, rival_features,
+                         colour_smooth=config.colour_smooth_px)
     (dets, trace), = _run(depth, K, [model], [features], config=config, rng=rng,
                           observer=observer, scene_weights=False, rivals=[pairs])
     return dets, trace
 
 
-def _rival_pairs(colour, depth, model, features, rivals, rival_features) -> list:
+def _rival_pairs(colour, depth, model, features, rivals, rival_features, *,
+                 colour_smooth: float) -> list:
     """[(rival model, its frame features)] for ``rivals`` other than ``model`` (by name);
     features shared with ``model``'s when their CCT parameters agree."""
     if not rivals:
@@ -433,7 +447,8 @@ def _rival_pairs(colour, depth, model, features, rivals, rival_features) -> list
     rivals = list(rivals)
     if rival_features is None:
         rival_features = shared_frame_features(colour, depth, rivals,
-                                               known={features_key(model): features})
+                                               known={features_key(model): features},
+                                               colour_smooth=colour_smooth)
     elif len(rival_features) != len(rivals):
         raise InputError(f"rival_features has {len(rival_features)} entries for "
                          f"{len(rivals)} rivals")
@@ -595,7 +610,7 @@ def detect_many(frame, models, *, config: DetectorConfig, rng: np.random.Generat
     names = {m.name for m in models}
     pool = models + [r for r in dict((r.name, r) for r in rivals or ()).values()
                      if r.name not in names]
-    pool_ff = shared_frame_features(colour, depth, pool)
+    pool_ff = shared_frame_features(colour, depth, pool, colour_smooth=config.colour_smooth_px)
     pairs = [[(r, ff) for r, ff in zip(pool, pool_ff, strict=True) if r.name != m.name]
              for m in models]
     res = _run(depth, K, models, pool_ff[:len(models)], config=config, rng=rng,

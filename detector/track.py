@@ -192,7 +192,8 @@ def track_step(state: TrackState, frame, model, *, config: DetectorConfig,
     x0, y0, x1, y1 = _roi(xy, state.size_px, config.tracker_roi_margin, w, h)
     crop_depth = depth[y0:y1, x0:x1]
     crop = _prepared_crop(colour, (x0, y0, x1, y1), config)
-    ff = frame_features(crop, np.ascontiguousarray(crop_depth), model)
+    ff = frame_features(crop, np.ascontiguousarray(crop_depth), model,
+                        colour_smooth=config.colour_smooth_px)
     K_crop = K.copy()
     K_crop[0, 2] -= x0
     K_crop[1, 2] -= y0

@@ -145,12 +145,17 @@ def precompute(
     class_table: np.ndarray | None = None,
     cct_relative: float | None = None,
     cct_smooth: float = 0.0,
+    colour_smooth: float = 0.0,
 ) -> FrameFeatures:
     """(H, W, 3) uint8 BGR and (H, W) float depth (metres, NaN invalid) -> FrameFeatures.
 
     The CCT is computed on the grey image (cv2 BGR2GRAY). ``class_table`` may be passed to
-    avoid rebuilding ``cct_class_table()`` for every frame.
+    avoid rebuilding ``cct_class_table()`` for every frame. ``colour_smooth`` > 0: the HS
+    bins are those of the colour image smoothed by a Gaussian of that std (pixels); the
+    CCT's grey image is not affected (it has its own ``cct_smooth``).
     """
+    if not colour_smooth >= 0:
+        raise InputError(f"colour_smooth must be >= 0 pixels, got {colour_smooth}")
     colour = _check_bgr(colour)
     depth_m = _check_depth(depth_m)
     if depth_m.shape != colour.shape[:2]:
@@ -160,7 +165,8 @@ def precompute(
     gray = cv2.cvtColor(colour, cv2.COLOR_BGR2GRAY)
     table = cct_class_table() if class_table is None else class_table
     return FrameFeatures(
-        hs_bins=hs_bin_index(colour),
+        hs_bins=hs_bin_index(colour if colour_smooth <= 0
+                             else cv2.GaussianBlur(colour, (0, 0), float(colour_smooth))),
         cct=cct_codes(gray, radius=cct_radius, threshold=cct_threshold, class_table=table,
                       relative=cct_relative, smooth=cct_smooth),
         depth_m=np.ascontiguousarray(depth_m, dtype=np.float32),

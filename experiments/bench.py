@@ -147,10 +147,12 @@ def bench_features(frame, model, repeats: int, rng, n_windows: int = 500) -> dic
 
     from detector import features as F
     from detector import windows as W
-    from detector.detect import frame_features
+    from detector.config import preset
+    from detector.detect import query_features
 
-    ff = frame_features(frame.colour, frame.depth, model)
-    t_pre = median_ms(lambda: frame_features(frame.colour, frame.depth, model), repeats)
+    cfg = preset("proposed")
+    ff = query_features(frame.colour, frame.depth, [model], cfg)[0]
+    t_pre = median_ms(lambda: query_features(frame.colour, frame.depth, [model], cfg), repeats)
     h, w = frame.depth.shape
     side = int(np.clip(np.median(model.scales_px), 16, 160))
     xy = rng.integers(0, [w - side, h - side], (n_windows, 2))
@@ -176,11 +178,11 @@ def bench_features(frame, model, repeats: int, rng, n_windows: int = 500) -> dic
 def bench_detect(frame, model, repeats: int, seed: int, *, particles=None) -> dict:
     """One detection query per method (features shared, as Table 1 runs it), ms."""
     from detector.config import preset
-    from detector.detect import detect, frame_features
+    from detector.detect import detect, query_features
 
-    ff = frame_features(frame.colour, frame.depth, model)
+    ff = query_features(frame.colour, frame.depth, [model], preset("proposed"))[0]
     out = {}
-    for m in ("proposed", "colour_only"):
+    for m in ("proposed", "colour_only"):  # the two share their frame preparation
         cfg = preset(m) if particles is None else preset(m).with_(n_particles=particles)
         rng = np.random.default_rng(seed)
         out[f"{m}_ms"] = median_ms(
@@ -216,10 +218,10 @@ def bench_throughput(frame, model, seed: int, n_objects: int = 18) -> dict:
     """Table-1 object queries per second on one core (n queries on one frame, both methods,
     one precompute) -- what a scene costs a worker, reading the scene excluded."""
     from detector.config import preset
-    from detector.detect import detect, frame_features
+    from detector.detect import detect, query_features
 
     t0 = time.perf_counter()
-    ff = frame_features(frame.colour, frame.depth, model)
+    ff = query_features(frame.colour, frame.depth, [model], preset("proposed"))[0]
     rng = np.random.default_rng(seed)
     for m in ("proposed", "colour_only"):
         for _ in range(n_objects):

@@ -110,16 +110,10 @@ def run_scene_task(task: SceneTask) -> list[dict]:
     """Run one scene's queries (in a worker): read the frame and the database, detect.
 
     The per-frame feature precompute is shared by every query with the same CCT parameters
-    and the same preparation of the colour frame (white balance on or off), as
-    ``detect_many`` does."""
+    and the same preparation of the colour frame (``detect.colour_key``), as ``detect_many``
+    does."""
     from detector.config import preset
-    from detector.detect import (
-        check_frame,
-        colour_key,
-        detect,
-        prepare_colour,
-        shared_frame_features,
-    )
+    from detector.detect import check_frame, colour_key, detect, query_features
     from detector.model import load_database
     from sim.io import read_frame
 
@@ -138,7 +132,7 @@ def run_scene_task(task: SceneTask) -> list[dict]:
         cfg = preset(method)
         key = colour_key(cfg)
         if key not in shared:
-            shared[key] = shared_frame_features(prepare_colour(colour, cfg), depth, everyone)
+            shared[key] = query_features(colour, depth, everyone, cfg)
         rival_ff = shared[key]
         dets, _ = detect(frame, db[obj], config=cfg, rng=np.random.default_rng(seed),
                          features=rival_ff[list(db).index(obj)], rivals=everyone,

@@ -194,7 +194,8 @@ def test_online_appearance_is_the_running_histogram(models, rate, cast):
         state, r = track_step(state, fr, model, config=cfg, rng=np.random.default_rng(i))
         assert (r.score < cfg.lost_score) == (i == 4), (i, r.score)  # the miss is frame 4
         if i != 4:
-            ff = frame_features(prepare_colour(fr.colour, cfg), fr.depth, model)
+            ff = frame_features(prepare_colour(fr.colour, cfg), fr.depth, model,
+                                colour_smooth=cfg.colour_smooth_px)
             wh = window_histograms(ff,
                                    np.array([r.box_xywh]), **lk.window_rules(model),
                                    features=cfg.features)

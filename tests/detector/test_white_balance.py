@@ -104,7 +104,51 @@ def test_every_method_but_the_ablation_balances_the_same_way(name):
     cfg = preset(name)
     if name == "no_white_balance":
         assert prepare_colour(img, cfg) is img
-        assert colour_key(cfg) == (False,)
+        assert colour_key(cfg) == (False, cfg.colour_smooth_px)
     else:
         assert colour_key(cfg) == colour_key(preset("proposed"))
         np.testing.assert_array_equal(prepare_colour(img, cfg), wb.white_patch(img))
+
+
+@pytest.mark.parametrize("smooth", [0.5, 1.0, 2.0])
+def test_colour_smoothing_reaches_the_hs_bins_only(smooth):
+    from detector.features import hs_bin_index
+    from detector.windows import precompute
+
+    img = _scene_like(1)
+    depth = np.full(img.shape[:2], 1.5, np.float32)
+    plain = precompute(img, depth, cct_smooth=1.5)
+    smoothed = precompute(img, depth, cct_smooth=1.5, colour_smooth=smooth)
+    np.testing.assert_array_equal(smoothed.hs_bins,
+                                  hs_bin_index(cv2.GaussianBlur(img, (0, 0), smooth)))
+    np.testing.assert_array_equal(smoothed.cct, plain.cct)
+    assert (smoothed.hs_bins != plain.hs_bins).any()
+    with pytest.raises(InputError, match="colour_smooth"):
+        precompute(img, depth, colour_smooth=-1.0)
+
+
+@pytest.mark.parametrize("name", ["proposed", "no_white_balance"])
+def test_detect_on_query_features_equals_detect_on_the_frame(name):
+    """Features shared the way Table 1 shares them (``query_features``) give the detections
+    ``detect`` gets computing them itself, rivals included."""
+    from types import SimpleNamespace
+
+    from detector.detect import detect, query_features
+    from detector.model import build_object_model
+
+    K = np.array([[525.0, 0, 79.5], [0, 525.0, 59.5], [0, 0, 1]])
+    img = _scene_like(2) // 2
+    img[40:80, 60:100] = (40, 90, 200)
+    depth = np.full(img.shape[:2], 2.0, np.float32)
+    depth[40:80, 60:100] = 1.2
+    mask = np.zeros(img.shape[:2], bool)
+    mask[40:80, 60:100] = True
+    a = build_object_model("a", [(img, depth, mask, K, 1.2)])
+    b = build_object_model("b", [(np.ascontiguousarray(img[..., ::-1]), depth, mask, K, 1.2)])
+    frame = SimpleNamespace(colour=img, depth=depth, K=K)
+    cfg = preset(name).with_(n_particles=60)
+    ffs = query_features(img, depth, [a, b], cfg)
+    got = detect(frame, a, config=cfg, rng=np.random.default_rng(3), features=ffs[0],
+                 rivals=[a, b], rival_features=ffs)[0]
+    want = detect(frame, a, config=cfg, rng=np.random.default_rng(3), rivals=[a, b])[0]
+    assert want and [(d.box_xywh, d.score) for d in got] == [(d.box_xywh, d.score) for d in want]
