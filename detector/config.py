@@ -51,6 +51,15 @@ class DetectorConfig:
     """Percentile of a channel's values taken as its white point (percent, in (0, 100])."""
     white_balance_max_gain: float = 64.0
     """Largest gain white balance applies to a channel (factor, >= 1)."""
+    white_balance_ratio_from: float = 2.0
+    """White points differing by less than this factor get no chromatic correction, only the
+    common stretch: the normal lamps' own tint, under which the references were learnt
+    (largest ratio measured in normal light: 1.64 in the living-room scenes, 1.9 on the
+    sweep stage; factor >= 1)."""
+    white_balance_ratio_full: float = 2.5
+    """White points differing by this factor or more are equalised fully; in between the
+    correction grows with the log of the ratio (factor; smallest ratio of a cast scene
+    measured: 2.63)."""
     colour_smooth_px: float = 1.0
     """Std of a Gaussian smoothing of the colour frame before its HS histogram (pixels; 0:
     none, the paper; the texture's grey image has its own smoothing). A dark frame's
@@ -146,6 +155,12 @@ class DetectorConfig:
     tracker_parts: bool = False
     """The tracker also matches part references (False: whole window only; half-window
     matches let its particles slide to a quarter of the target)."""
+    tracker_colour_smooth_px: float = 0.0
+    """The tracker's ``colour_smooth_px`` (pixels; re-detection after a loss uses the
+    detector's). 0: on the demo sweep (cereal box carried into a held dark end) the
+    dark-half AUC is 0.855 unsmoothed against 0.843 at 1 px, and the colour weight at the
+    held dark end 0.26 of its normal-light value against 0.46: the running appearance
+    already follows the dark target's hue, and the smoothing would keep colour in play."""
     tracker_sharpness: float = 4.0
     """Exponent on the eq. 3 likelihood for the tracker's estimate and resampling (>= 1)."""
     tracker_motion_gain: float = 1.0
@@ -246,8 +261,13 @@ def _validate(c: DetectorConfig) -> None:
                          f"{c.score_relative_weight}")
     if c.rival_margin is not None and not c.rival_margin >= 0:
         raise InputError(f"rival_margin must be None or >= 0, got {c.rival_margin}")
-    if not c.colour_smooth_px >= 0:
-        raise InputError(f"colour_smooth_px must be >= 0 pixels, got {c.colour_smooth_px}")
+    if not (c.colour_smooth_px >= 0 and c.tracker_colour_smooth_px >= 0):
+        raise InputError(f"colour_smooth_px ({c.colour_smooth_px}) and "
+                         f"tracker_colour_smooth_px ({c.tracker_colour_smooth_px}) must be "
+                         ">= 0 pixels")
+    if not 1 <= c.white_balance_ratio_from <= c.white_balance_ratio_full:
+        raise InputError(f"need 1 <= white_balance_ratio_from ({c.white_balance_ratio_from}) "
+                         f"<= white_balance_ratio_full ({c.white_balance_ratio_full})")
     if not 0 < c.white_point_percentile <= 100 or not c.white_balance_max_gain >= 1:
         raise InputError(f"white_point_percentile must be in (0, 100] "
                          f"({c.white_point_percentile}) and white_balance_max_gain >= 1 "

@@ -47,9 +47,9 @@ import numpy as np
 
 from detector import likelihood as lk
 from detector import particle_filter as pf
+from detector import white_balance as wb
 from detector.config import DetectorConfig
 from detector.errors import InputError, UnknownNameError
-from detector.white_balance import white_patch
 from detector.windows import precompute
 
 
@@ -149,21 +149,32 @@ def check_frame(frame, *, need_depth: bool = True) -> tuple[np.ndarray, np.ndarr
     return colour, depth.astype(np.float32, copy=False), K
 
 
+def colour_gains(colour: np.ndarray, config: DetectorConfig) -> np.ndarray | None:
+    """(3,) white-balance gains of a raw colour frame for ``config``
+    (``detector.white_balance.gains``), or None when ``config.white_balance`` is off."""
+    if not config.white_balance:
+        return None
+    return wb.gains(colour, percentile=config.white_point_percentile,
+                    max_gain=config.white_balance_max_gain,
+                    ratio_from=config.white_balance_ratio_from,
+                    ratio_full=config.white_balance_ratio_full)
+
+
 def prepare_colour(colour: np.ndarray, config: DetectorConfig) -> np.ndarray:
     """The colour frame the features are computed on: white-balanced when
-    ``config.white_balance`` (``detector.white_balance.white_patch``), else ``colour``."""
-    if not config.white_balance:
-        return colour
-    return white_patch(colour, percentile=config.white_point_percentile,
-                       max_gain=config.white_balance_max_gain)
+    ``config.white_balance`` (``colour_gains``), else ``colour`` itself."""
+    g = colour_gains(colour, config)
+    return colour if g is None else wb.apply_gains(colour, g)
 
 
 def colour_key(config: DetectorConfig) -> tuple:
     """What a frame's features depend on in ``config`` (``prepare_colour`` and the colour
     smoothing): configurations sharing a key share the per-frame precompute."""
-    wb = ((True, float(config.white_point_percentile), float(config.white_balance_max_gain))
-          if config.white_balance else (False,))
-    return (*wb, float(config.colour_smooth_px))
+    balance = ((True, float(config.white_point_percentile),
+                float(config.white_balance_max_gain), float(config.white_balance_ratio_from),
+                float(config.white_balance_ratio_full))
+               if config.white_balance else (False,))
+    return (*balance, float(config.colour_smooth_px))
 
 
 def features_key(model) -> tuple[float, float, float, float]:

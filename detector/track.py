@@ -44,7 +44,14 @@ from detector import likelihood as lk
 from detector import particle_filter as pf
 from detector import white_balance as wb
 from detector.config import FEATURES, DetectorConfig
-from detector.detect import Detection, check_frame, detect, detection_score, frame_features
+from detector.detect import (
+    Detection,
+    check_frame,
+    colour_gains,
+    detect,
+    detection_score,
+    frame_features,
+)
 from detector.errors import InputError
 from detector.features import bhattacharyya_from_sqrt
 from detector.windows import window_histograms
@@ -156,11 +163,8 @@ def _prepared_crop(colour: np.ndarray, roi, config: DetectorConfig) -> np.ndarra
     points are the whole frame's, the gains applied only inside the crop."""
     x0, y0, x1, y1 = roi
     crop = np.ascontiguousarray(colour[y0:y1, x0:x1])
-    if not config.white_balance:
-        return crop
-    g = wb.gains(colour, percentile=config.white_point_percentile,
-                 max_gain=config.white_balance_max_gain)
-    return wb.apply_gains(crop, g)
+    g = colour_gains(colour, config)
+    return crop if g is None else wb.apply_gains(crop, g)
 
 
 def track_step(state: TrackState, frame, model, *, config: DetectorConfig,
@@ -193,7 +197,7 @@ def track_step(state: TrackState, frame, model, *, config: DetectorConfig,
     crop_depth = depth[y0:y1, x0:x1]
     crop = _prepared_crop(colour, (x0, y0, x1, y1), config)
     ff = frame_features(crop, np.ascontiguousarray(crop_depth), model,
-                        colour_smooth=config.colour_smooth_px)
+                        colour_smooth=config.tracker_colour_smooth_px)
     K_crop = K.copy()
     K_crop[0, 2] -= x0
     K_crop[1, 2] -= y0

@@ -1,24 +1,28 @@
 """White-patch colour constancy: the frame's channels rescaled so that its brightest pixels
-are white, before any feature is computed.
+are white, before any feature is computed, when the frame shows a colour cast.
 
 A coloured illuminant multiplies each channel of every surface by its own factor (a diagonal
 cast). White patch (max-RGB, Land's retinex) estimates those factors from the brightest
 pixels of each channel and divides them out. The white point of a channel is a high
 percentile of its values rather than its maximum, so that a few saturated or noisy pixels do
-not set it; each channel is then stretched so that its white point reaches 255, which also
-evens out the overall level of a dark frame.
+not set it. All channels are stretched alike so that the brightest white point reaches 255.
 
-Measured on the tuning scenes (seed 303, 60 per condition, 154 true boxes each; the reference
-database learnt in normal light, uncorrected): the share of true boxes whose own model has
-the smallest colour distance, raw -> white patch at 99.9 %:
+The references are learnt under the normal lamps, which are not white either, and a frame
+need not hold anything white: equalising every frame would recolour normal ones (a warm
+close-up of the sweep stage has white points B 134, G 174, R 255). So the chromatic part is
+applied by the ratio r of the largest to the smallest white point: not at all below
+``DEFAULT_RATIO_FROM`` (2; normal frames measured at most 1.64 in the living-room scenes,
+1.9 on the sweep stage), fully from ``DEFAULT_RATIO_FULL`` (2.5; cast scenes measured at
+least 2.63, median 6), log-linearly between, so that a gradual sweep into a cast is
+corrected gradually.
 
-- normal 0.88 -> 0.86 (a normal frame's white points are close to 255 already);
-- different colour 0.06 -> 0.51 (the same frames rescaled by the channel means of the same
-  scene in normal light, the best any global rescaling could do: 0.55; grey world 0.36,
-  shades of grey p = 6 0.47, grey edge 0.44);
-- dark 0.46 -> 0.48.
-
-``benchmarks/colour_constancy.py`` prints these figures.
+Measured on the tuning scenes (seed 303, 60 per condition, 154 true boxes each; the
+reference database learnt in normal light, uncorrected), share of true boxes whose own
+model has the smallest colour distance, raw -> fully equalised at 99.9 %: normal 0.88 ->
+0.86, different colour 0.06 -> 0.51 (rescaling by the channel means of the same scene in
+normal light, the best any global rescaling could do: 0.55; grey world 0.36, shades of grey
+p = 6 0.47, grey edge 0.44), dark 0.46 -> 0.48. ``benchmarks/colour_constancy.py`` prints
+these figures.
 """
 
 from __future__ import annotations
@@ -32,6 +36,11 @@ DEFAULT_PERCENTILE = 99.9
 """Percentile of each channel's values taken as its white point (percent)."""
 DEFAULT_MAX_GAIN = 64.0
 """Largest gain applied to a channel (a channel with almost no light stays dark)."""
+DEFAULT_RATIO_FROM = 2.0
+"""White points differing by less than this factor are left as they are (the lamps' own
+tint, under which the references were learnt)."""
+DEFAULT_RATIO_FULL = 2.5
+"""White points differing by this factor or more are fully equalised (a colour cast)."""
 SUBSAMPLE = 2
 """White points are read from every SUBSAMPLE-th pixel in each direction."""
 
@@ -62,13 +71,30 @@ def white_points(bgr: np.ndarray, percentile: float = DEFAULT_PERCENTILE) -> np.
     return out
 
 
+def cast_strength(wp: np.ndarray, *, ratio_from: float = DEFAULT_RATIO_FROM,
+                  ratio_full: float = DEFAULT_RATIO_FULL) -> float:
+    """How much of the chromatic correction to apply, in [0, 1], from the ratio r of the
+    largest to the smallest white point: 0 up to ``ratio_from``, 1 from ``ratio_full`` on,
+    linear in log r between."""
+    r = float(np.max(wp)) / max(float(np.min(wp)), 1.0)
+    if ratio_full <= ratio_from:
+        return float(r >= ratio_from)
+    return float(np.clip(np.log(r / ratio_from) / np.log(ratio_full / ratio_from), 0.0, 1.0))
+
+
 def gains(bgr: np.ndarray, *, percentile: float = DEFAULT_PERCENTILE,
-          max_gain: float = DEFAULT_MAX_GAIN) -> np.ndarray:
-    """(3,) float64 per-channel gains 255 / white point, in [1, ``max_gain``]."""
+          max_gain: float = DEFAULT_MAX_GAIN, ratio_from: float = DEFAULT_RATIO_FROM,
+          ratio_full: float = DEFAULT_RATIO_FULL) -> np.ndarray:
+    """(3,) float64 per-channel gains in [1, ``max_gain``]: the brightest white point
+    stretched to 255 (all channels alike), times the chromatic correction
+    (max white point / white point) ** ``cast_strength``."""
     if not max_gain >= 1:
         raise InputError(f"max_gain must be >= 1, got {max_gain}")
-    wp = white_points(bgr, percentile)
-    return np.clip(255.0 / np.maximum(wp, 1.0), 1.0, max_gain)
+    if not 1 <= ratio_from:
+        raise InputError(f"ratio_from must be >= 1, got {ratio_from}")
+    wp = np.maximum(white_points(bgr, percentile), 1.0)
+    s = cast_strength(wp, ratio_from=ratio_from, ratio_full=ratio_full)
+    return np.clip(255.0 / wp.max() * (wp.max() / wp) ** s, 1.0, max_gain)
 
 
 def apply_gains(bgr: np.ndarray, g: np.ndarray) -> np.ndarray:
@@ -80,6 +106,8 @@ def apply_gains(bgr: np.ndarray, g: np.ndarray) -> np.ndarray:
 
 
 def white_patch(bgr: np.ndarray, *, percentile: float = DEFAULT_PERCENTILE,
-                max_gain: float = DEFAULT_MAX_GAIN) -> np.ndarray:
+                max_gain: float = DEFAULT_MAX_GAIN, ratio_from: float = DEFAULT_RATIO_FROM,
+                ratio_full: float = DEFAULT_RATIO_FULL) -> np.ndarray:
     """``bgr`` white-balanced by its own white points (``gains`` then ``apply_gains``)."""
-    return apply_gains(bgr, gains(bgr, percentile=percentile, max_gain=max_gain))
+    return apply_gains(bgr, gains(bgr, percentile=percentile, max_gain=max_gain,
+                                  ratio_from=ratio_from, ratio_full=ratio_full))

@@ -170,9 +170,10 @@ def test_online_appearance_off(models):
         assert state.appearance is None
 
 
+@pytest.mark.parametrize("smooth", [0.0, 1.0])
 @pytest.mark.parametrize("cast", [None, (1.0, 0.7, 0.4)])
 @pytest.mark.parametrize("rate", [0.3, 1.0])
-def test_online_appearance_is_the_running_histogram(models, rate, cast):
+def test_online_appearance_is_the_running_histogram(models, rate, cast, smooth):
     """The appearance after each frame is (1 - a) h_old + a h_box (square roots kept), h_box
     the histograms of the frame's reported box, recomputed here from the (white-balanced)
     frame alone; a
@@ -182,7 +183,7 @@ def test_online_appearance_is_the_running_histogram(models, rate, cast):
     from detector.windows import window_histograms
 
     model = models["stripes"]
-    cfg = preset("proposed").with_(tracker_online_rate=rate)
+    cfg = preset("proposed").with_(tracker_online_rate=rate, tracker_colour_smooth_px=smooth)
     frames, boxes = sequence(5, 7, step=(4, 1), absent=(4,))
     if cast is not None:  # a colour cast (BGR gains): the balance's gains are the whole frame's
         for fr in frames:
@@ -195,7 +196,7 @@ def test_online_appearance_is_the_running_histogram(models, rate, cast):
         assert (r.score < cfg.lost_score) == (i == 4), (i, r.score)  # the miss is frame 4
         if i != 4:
             ff = frame_features(prepare_colour(fr.colour, cfg), fr.depth, model,
-                                colour_smooth=cfg.colour_smooth_px)
+                                colour_smooth=cfg.tracker_colour_smooth_px)
             wh = window_histograms(ff,
                                    np.array([r.box_xywh]), **lk.window_rules(model),
                                    features=cfg.features)

@@ -90,7 +90,9 @@ def test_bad_parameters_are_refused(kw):
 
 @pytest.mark.parametrize("field,value", [("white_point_percentile", 0.0),
                                          ("white_point_percentile", 101.0),
-                                         ("white_balance_max_gain", 0.9)])
+                                         ("white_balance_max_gain", 0.9),
+                                         ("white_balance_ratio_from", 0.5),
+                                         ("white_balance_ratio_from", 3.0)])
 def test_config_refuses_bad_white_balance(field, value):
     with pytest.raises(InputError, match=field):
         preset("proposed").with_(**{field: value})
@@ -107,7 +109,8 @@ def test_every_method_but_the_ablation_balances_the_same_way(name):
         assert colour_key(cfg) == (False, cfg.colour_smooth_px)
     else:
         assert colour_key(cfg) == colour_key(preset("proposed"))
-        np.testing.assert_array_equal(prepare_colour(img, cfg), wb.white_patch(img))
+        cast = np.ascontiguousarray(np.rint(img * [0.2, 0.7, 1.0]).astype(np.uint8))
+        np.testing.assert_array_equal(prepare_colour(cast, cfg), wb.white_patch(cast))
 
 
 @pytest.mark.parametrize("smooth", [0.5, 1.0, 2.0])
@@ -152,3 +155,31 @@ def test_detect_on_query_features_equals_detect_on_the_frame(name):
                  rivals=[a, b], rival_features=ffs)[0]
     want = detect(frame, a, config=cfg, rng=np.random.default_rng(3), rivals=[a, b])[0]
     assert want and [(d.box_xywh, d.score) for d in got] == [(d.box_xywh, d.score) for d in want]
+
+
+def _flat(bgr_values) -> np.ndarray:
+    img = np.zeros((40, 40, 3), np.uint8)
+    img[...] = np.asarray(bgr_values, np.uint8) // 2
+    img[:10, :10] = bgr_values  # the white points
+    return img
+
+
+def test_a_mild_tint_gets_only_the_common_stretch():
+    """White points B 150, G 200, R 250 differ by 1.67 < 2: no chromatic correction, every
+    channel stretched by 255 / 250."""
+    img = _flat((150, 200, 250))
+    np.testing.assert_allclose(wb.gains(img), np.full(3, 255 / 250))
+    assert wb.cast_strength(wb.white_points(img)) == 0.0
+
+
+def test_the_correction_grows_with_the_log_of_the_white_point_ratio():
+    """White points 63, 252, 252 (ratio 4) with the gate from 2 to 8: half-way in log, so
+    the dim channel gets 4 ** 0.5 = 2 on top of the common 255 / 252."""
+    img = _flat((63, 252, 252))
+    assert wb.cast_strength(wb.white_points(img), ratio_from=2.0, ratio_full=8.0) == \
+        pytest.approx(0.5)
+    np.testing.assert_allclose(wb.gains(img, ratio_from=2.0, ratio_full=8.0),
+                               np.array([2.0, 1.0, 1.0]) * 255 / 252)
+    np.testing.assert_allclose(wb.gains(img), np.array([4.0, 1.0, 1.0]) * 255 / 252)
+    np.testing.assert_allclose(wb.gains(img, ratio_from=4.5, ratio_full=5.0),
+                               np.full(3, 255 / 252))
