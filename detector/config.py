@@ -290,6 +290,7 @@ def _presets() -> dict[str, DetectorConfig]:
         "no_parts": base.with_(use_parts=False),
         "fixed_scale": base.with_(depth_window=False),
         "no_white_balance": base.with_(white_balance=False),
+        "no_colour_smoothing": base.with_(colour_smooth_px=0.0),
     }
 
 

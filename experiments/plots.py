@@ -23,7 +23,8 @@ from scenes.fileio import atomic_write_bytes  # noqa: E402
 COLOURS = {
     "proposed": "tab:blue", "colour_only": "tab:red", "texture_only": "tab:olive",
     "depth_only": "tab:brown", "fixed_weights": "tab:purple", "no_parts": "tab:pink",
-    "fixed_scale": "tab:gray", "camshift": "tab:orange", "mil": "tab:green",
+    "fixed_scale": "tab:gray", "no_white_balance": "gold", "no_colour_smoothing": "teal",
+    "camshift": "tab:orange", "mil": "tab:green",
     "csrt": "tab:cyan", "kcf": "black",
     "colour": "tab:red", "texture": "tab:olive", "depth": "tab:brown",
 }

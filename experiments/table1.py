@@ -27,7 +27,7 @@ from scenes.fileio import atomic_write_json, read_json
 CONDITION_ORDER = ("normal", "different_colour", "dark")
 MAIN_METHODS = ("proposed", "colour_only")
 ABLATIONS = ("texture_only", "depth_only", "fixed_weights", "no_parts", "fixed_scale",
-             "no_white_balance")
+             "no_white_balance", "no_colour_smoothing")
 RECORD_FIELDS = ("condition", "scene", "method", "object", "seed", "detections")
 
 Key = tuple[str, str, str, str]  # (condition, scene, method, object)

@@ -23,7 +23,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--method", default="proposed", metavar="METHOD",
                         help="proposed (default), colour (= colour_only), or an ablation "
                              "preset: texture_only, depth_only, fixed_weights, no_parts, "
-                             "fixed_scale")
+                             "fixed_scale, no_white_balance, no_colour_smoothing")
     parser.add_argument("--json", action="store_true",
                         help='print a JSON list of {"object", "box": [x, y, w, h], "score"}')
 
