@@ -16,6 +16,7 @@ from detector.track import Tracker
 from experiments.cli import main
 from experiments.commands.track import parse_box, target_model
 from experiments.rgbd_folder import RgbdFolder, decode_rotated_depth, encode_rotated_depth
+from scenes.conditions import CAST_COLOURS
 
 CLIP = Path(__file__).resolve().parents[3] / "shared" / "data" / "rgbd-clip-face"
 if not CLIP.is_dir():
@@ -76,10 +77,11 @@ def darken(frame, seed):
                            depth=frame.depth, K=frame.K)
 
 
-def track(frames, box, method, seed=0, *, learn_from=None):
-    """Track ``frames`` with a model learned on ``learn_from`` (default the first frame)."""
+def track(frames, box, method, seed=0, *, learn_from=None, config=None):
+    """Track ``frames`` with a model learned on ``learn_from`` (default the first frame);
+    ``config`` in place of the method's preset when given."""
     model = target_model(frames[0] if learn_from is None else learn_from, box, name="face")
-    tr = Tracker(model, box, config=preset(method), rng=np.random.default_rng(seed),
+    tr = Tracker(model, box, config=config or preset(method), rng=np.random.default_rng(seed),
                  width=640, height=480)
     res = [tr.step(f) for f in frames]
     ious = [0.0 if r.box_xywh is None else float(iou_matrix([r.box_xywh], [box])[0, 0])
@@ -110,6 +112,33 @@ def test_tracker_keeps_the_face_in_the_dark(clip, seed):
     assert min(r.weights["depth"] for r in res) >= 0.8
     # colour-only may fail here; it must at least run on the same frames
     track(dark, box, "colour_only", seed, learn_from=frames[0])
+
+
+def under_cast(frame, cast_rgb, seed):
+    """The clip under a coloured light: each channel scaled by the cast (RGB, peak 1) plus a
+    little sensor noise; depth untouched."""
+    rng = np.random.default_rng(seed)
+    c = (frame.colour.astype(np.float64) * np.asarray(cast_rgb)[::-1]
+         + rng.normal(0.0, 1.0, frame.colour.shape))
+    return SimpleNamespace(colour=np.clip(np.rint(c), 0, 255).astype(np.uint8),
+                           depth=frame.depth, K=frame.K)
+
+
+@pytest.mark.parametrize("cast", sorted(CAST_COLOURS))
+def test_white_balance_keeps_colour_under_every_cast(clip, cast):
+    """Real frames under each of the scenes' casts, the model learnt in the clip's own light:
+    white balanced (the default), colour alone keeps the face and the proposed tracker keeps
+    trusting colour; taken as they come, colour alone loses it at once."""
+    folder, frames = clip
+    box = tuple(int(v) for v in folder.init_box_xywh)
+    cast_frames = [under_cast(f, CAST_COLOURS[cast], i) for i, f in enumerate(frames)]
+    _, ious = track(cast_frames, box, "colour_only", learn_from=frames[0])
+    assert (ious >= 0.5).all(), ious
+    res, ious = track(cast_frames, box, "proposed", learn_from=frames[0])
+    assert (ious >= 0.5).all() and np.mean([r.weights["colour"] for r in res]) > 0.5
+    _, ious_raw = track(cast_frames, box, "colour_only", learn_from=frames[0],
+                        config=preset("colour_only").with_(white_balance=False))
+    assert ious_raw.mean() < 0.5, ious_raw
 
 
 def test_track_command_json_on_the_clip(clip, capsys):
