@@ -11,7 +11,9 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import signal
 import sys
+import threading
 
 from detector.errors import PfmfError
 
@@ -67,6 +69,19 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     return parser
 
 
+def _raise_interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt
+
+
+def _interrupt_on_sigterm():
+    """A SIGTERM (``kill``) stops a command as Ctrl-C does: worker pools are shut down and
+    what was written stays resumable. Only from the main thread (signal's rule); returns
+    the previous handler (None when none was set)."""
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    return signal.signal(signal.SIGTERM, _raise_interrupt)
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     name = _command_name(argv)
@@ -74,6 +89,7 @@ def main(argv: list[str] | None = None) -> int:
     if name is not None and name not in COMMANDS:
         parser.error(f"unknown command {name!r}; valid commands: {', '.join(COMMANDS)}")
     args = parser.parse_args(argv)
+    previous = _interrupt_on_sigterm()
     try:
         return int(args._run(args) or 0)
     except PfmfError as exc:
@@ -83,6 +99,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"pfmf {args.command}: interrupted; run the same command again to resume",
               file=sys.stderr)
         return 130
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

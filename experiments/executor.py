@@ -94,8 +94,21 @@ class LocalExecutor:
                     if nxt is not None:
                         pending[pool.submit(fn, nxt[1])] = nxt[0]
                     yield i, fut.result()
+        except BaseException:  # interrupted (Ctrl-C, SIGTERM) or abandoned: stop the workers
+            _stop_workers(pool)
+            raise
         finally:
             pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _stop_workers(pool: ProcessPoolExecutor) -> None:
+    """Terminate a pool's worker processes now, so that none runs on, orphaned, after the
+    command stops (their unfinished tasks are lost; a resumed run does them again)."""
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    for p in procs:
+        p.terminate()
+    for p in procs:
+        p.join(timeout=5)
 
 
 def make_executor(name: str, *, workers: int = 1, address: str | None = None) -> Any:

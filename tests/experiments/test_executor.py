@@ -52,3 +52,52 @@ def test_invalid_line_ends_what_is_trusted(tmp_path):
     recs, n = E.read_records(p, ("a",))
     assert recs == [{"a": 1}] and n == len('{"a": 1}\n')
     assert E.read_records(tmp_path / "none.jsonl") == ([], 0)
+
+
+def test_sigterm_stops_the_workers_too(tmp_path):
+    """``kill`` of a command running a pool (the CLI turns SIGTERM into an interrupt): the
+    command stops within seconds and no worker runs on, orphaned."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import textwrap
+    import time
+
+    (tmp_path / "slowtask.py").write_text(textwrap.dedent("""
+        import os, pathlib, sys, time
+        def work(i):
+            pathlib.Path(sys.argv[1], f"{os.getpid()}.pid").write_text("")
+            time.sleep(60)
+            return i
+    """))
+    script = textwrap.dedent("""
+        import sys
+        from experiments import executor as E
+        from experiments.cli import _interrupt_on_sigterm
+        import slowtask
+        _interrupt_on_sigterm()
+        try:
+            list(E.LocalExecutor(workers=2).map_unordered(slowtask.work, [1, 2, 3, 4]))
+        except KeyboardInterrupt:
+            sys.exit(130)
+    """)
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(tmp_path), *sys.path]))
+    proc = subprocess.Popen([sys.executable, "-c", script, str(tmp_path)], env=env)
+    try:
+        deadline = time.monotonic() + 60
+        while len(list(tmp_path.glob("*.pid"))) < 2:
+            assert time.monotonic() < deadline, "the workers did not start"
+            assert proc.poll() is None, proc.returncode
+            time.sleep(0.1)
+        pids = [int(p.stem) for p in tmp_path.glob("*.pid")]
+        t0 = time.monotonic()
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=20) == 130
+        assert time.monotonic() - t0 < 20
+        for pid in pids:
+            with pytest.raises(ProcessLookupError):
+                os.kill(pid, 0)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
