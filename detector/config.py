@@ -42,11 +42,13 @@ class DetectorConfig:
     """Side of the square image cells of the local resampling (pixels)."""
     # --- the frame (before any feature) -------------------------------------------------
     white_balance: bool = True
-    """White-patch colour constancy (``detector.white_balance``): each channel of the colour
-    frame is stretched so that its ``white_point_percentile`` reaches 255 before the
-    features are computed; False: the frame as it comes (the paper). Not in the paper: under
-    a colour cast it gives colour back (colour identification at the true boxes of the
-    tuning scenes 0.06 -> 0.51) and costs little in normal light (0.88 -> 0.86)."""
+    """White-patch colour constancy (``detector.white_balance``) before the features are
+    computed: the frame stretched so that its brightest white point reaches 255 and, when
+    its channels' white points differ enough to show a colour cast, each channel stretched
+    to its own; False: the frame as it comes (the paper). Not in the paper: colour
+    identification at the true boxes of the cast tuning scenes 0.06 -> 0.50, normal light
+    unchanged (0.88); held-out Table 1 F, different colour 0.108 -> 0.321, dark 0.302 ->
+    0.436 (with ``colour_smooth_px``), normal 0.506 -> 0.503."""
     white_point_percentile: float = 99.9
     """Percentile of a channel's values taken as its white point (percent, in (0, 100])."""
     white_balance_max_gain: float = 64.0
@@ -61,11 +63,13 @@ class DetectorConfig:
     correction grows with the log of the ratio (factor; smallest ratio of a cast scene
     measured: 2.63)."""
     colour_smooth_px: float = 1.0
-    """Std of a Gaussian smoothing of the colour frame before its HS histogram (pixels; 0:
-    none, the paper; the texture's grey image has its own smoothing). A dark frame's
-    stretched sensor noise scatters hue: colour identification at the true boxes of the
-    dark tuning scenes 0.51 -> 0.66 at 1 px (normal light unchanged, 0.85); proposed F on
-    them 0.26 -> 0.36."""
+    """Std of a Gaussian smoothing of the (white-balanced) colour frame before its HS
+    histogram (pixels; 0: none, the paper; the texture's grey image has its own smoothing).
+    A dark frame's sensor noise scatters hue; smoothed after the stretch, the hue keeps its
+    resolution: colour identification at the true boxes of the dark tuning scenes 0.46 ->
+    0.70 at 1 px (normal 0.88 -> 0.89); held-out Table 1 F, dark 0.284 -> 0.436, normal
+    0.477 -> 0.503, different colour 0.318 -> 0.321 (1.5 px on the tuning scenes: 0.511 /
+    0.308 / 0.341 against 1 px's 0.521 / 0.289 / 0.358)."""
     # --- likelihood (eq. 3 and 5) --------------------------------------------------------
     features: tuple[str, ...] = FEATURES
     """Features enabled, a subset of ``colour``, ``texture``, ``depth``."""

@@ -18,10 +18,12 @@ corrected gradually.
 
 Measured on the tuning scenes (seed 303, 60 per condition, 154 true boxes each; the
 reference database learnt in normal light, uncorrected), share of true boxes whose own
-model has the smallest colour distance, raw -> fully equalised at 99.9 %: normal 0.88 ->
-0.86, different colour 0.06 -> 0.51 (rescaling by the channel means of the same scene in
-normal light, the best any global rescaling could do: 0.55; grey world 0.36, shades of grey
-p = 6 0.47, grey edge 0.44), dark 0.46 -> 0.48. ``benchmarks/colour_constancy.py`` prints
+model has the smallest colour distance, raw -> white patch (as gated here) -> white patch
+then the detector's 1-px colour smoothing: normal 0.88 -> 0.88 -> 0.89; different colour
+0.06 -> 0.50 -> 0.51 (rescaling by the channel means of the same scene in normal light, the
+best any global rescaling could do: 0.55; grey world 0.36); dark 0.46 -> 0.46 -> 0.70.
+Equalising every frame regardless of the ratio gave normal 0.86 and dark 0.48, and lost the
+warm sweep stage's target at once. ``benchmarks/colour_constancy.py --limit 60`` prints
 these figures.
 """
 
