@@ -15,6 +15,7 @@ from detector.errors import InputError, UnknownNameError
 FEATURES: tuple[str, ...] = ("colour", "texture", "depth")
 RESAMPLERS: tuple[str, ...] = ("systematic", "residual")
 PART_MATCHING: tuple[str, ...] = ("best", "layout")
+TRACKER_WHITE_BALANCE: tuple[str, ...] = ("initial", "frame")
 
 
 @dataclass(frozen=True)
@@ -159,6 +160,12 @@ class DetectorConfig:
     tracker_parts: bool = False
     """The tracker also matches part references (False: whole window only; half-window
     matches let its particles slide to a quarter of the target)."""
+    tracker_white_balance: str = "initial"
+    """How the tracker balances its frames (with ``white_balance``): ``initial``, the first
+    frame on its own (as detection does) and every later one to that frame's balanced white
+    points (von Kries adaptation to a known frame); ``frame``, every frame on its own. A
+    scene need not hold anything white: on the warm sweep stage, balancing each cast frame
+    on its own recoloured it away from the references."""
     tracker_colour_smooth_px: float = 0.0
     """The tracker's ``colour_smooth_px`` (pixels; re-detection after a loss uses the
     detector's). 0: on the demo sweep (cereal box carried into a held dark end) the
@@ -225,6 +232,9 @@ def _validate(c: DetectorConfig) -> None:
         raise UnknownNameError("resampling scheme", c.resampling, RESAMPLERS)
     if c.part_matching not in PART_MATCHING:
         raise UnknownNameError("part matching", c.part_matching, PART_MATCHING)
+    if c.tracker_white_balance not in TRACKER_WHITE_BALANCE:
+        raise UnknownNameError("tracker white balance", c.tracker_white_balance,
+                               TRACKER_WHITE_BALANCE)
     if not c.features:
         raise InputError(f"at least one feature must be enabled; valid features: "
                          f"{', '.join(FEATURES)}")

@@ -82,6 +82,9 @@ class TrackState:
     appearance: dict[str, np.ndarray] | None = None
     """Feature -> (M,) square root of the target's running histogram in this sequence
     (``tracker_online_rate``); None before the first estimate, after a loss, or when off."""
+    white_reference: tuple[float, float, float] | None = None
+    """White points (B, G, R) the frames are balanced to (``tracker_white_balance``
+    "initial"): those of the first frame after its own white balance; None before it."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -158,13 +161,30 @@ def _redetect(state, frame, model, config, rng, observer):
     return init_state(best.box_xywh, config=config, rng=rng, width=w, height=h), best
 
 
-def _prepared_crop(colour: np.ndarray, roi, config: DetectorConfig) -> np.ndarray:
-    """``detect.prepare_colour`` of the frame, cut to ``roi`` (x0, y0, x1, y1): the white
-    points are the whole frame's, the gains applied only inside the crop."""
+def _prepared_crop(colour: np.ndarray, roi, config: DetectorConfig, reference
+                   ) -> tuple[np.ndarray, tuple[float, float, float] | None]:
+    """The frame's colour cut to ``roi`` (x0, y0, x1, y1) and white-balanced with gains taken
+    from the whole frame -> (crop, white reference to carry on).
+
+    ``tracker_white_balance`` "frame": each frame balanced on its own (``detect.
+    prepare_colour``). "initial": the first frame so, and every later one brought to the
+    first's balanced white points (``reference``), so that a scene with nothing white in it
+    keeps the look it had when tracking started while the light changes."""
     x0, y0, x1, y1 = roi
     crop = np.ascontiguousarray(colour[y0:y1, x0:x1])
-    g = colour_gains(colour, config)
-    return crop if g is None else wb.apply_gains(crop, g)
+    if not config.white_balance:
+        return crop, None
+    if config.tracker_white_balance == "frame":
+        return wb.apply_gains(crop, colour_gains(colour, config)), None
+    wp = wb.white_points(colour, config.white_point_percentile)
+    if reference is None:
+        g = wb.gains_from_white_points(wp, max_gain=config.white_balance_max_gain,
+                                       ratio_from=config.white_balance_ratio_from,
+                                       ratio_full=config.white_balance_ratio_full)
+        reference = tuple(float(v) for v in np.maximum(wp, 1.0) * g)
+    else:
+        g = wb.gains_to_reference(wp, reference, max_gain=config.white_balance_max_gain)
+    return wb.apply_gains(crop, g), reference
 
 
 def track_step(state: TrackState, frame, model, *, config: DetectorConfig,
@@ -175,6 +195,7 @@ def track_step(state: TrackState, frame, model, *, config: DetectorConfig,
     index = state.frame_index
     lam = config.lambdas
     refound = False
+    white_reference = state.white_reference
     if state.lost:
         found = _redetect(state, frame, model, config, rng, observer)
         if found is None:
@@ -195,7 +216,7 @@ def track_step(state: TrackState, frame, model, *, config: DetectorConfig,
         state, depth, K, model, config)
     x0, y0, x1, y1 = _roi(xy, state.size_px, config.tracker_roi_margin, w, h)
     crop_depth = depth[y0:y1, x0:x1]
-    crop = _prepared_crop(colour, (x0, y0, x1, y1), config)
+    crop, white_reference = _prepared_crop(colour, (x0, y0, x1, y1), config, white_reference)
     ff = frame_features(crop, np.ascontiguousarray(crop_depth), model,
                         colour_smooth=config.tracker_colour_smooth_px)
     K_crop = K.copy()
@@ -253,7 +274,8 @@ def track_step(state: TrackState, frame, model, *, config: DetectorConfig,
         velocity = tuple(float(v) for v in a * np.asarray(state.velocity_px) + (1 - a) * moved_px)
     new = TrackState(particles_xy=xy_next, box_xywh=None if lost else box, size_px=size,
                      misses=misses, lost=lost, frame_index=index + 1, velocity_px=velocity,
-                     size_m=tuple(float(v) for v in size_m), appearance=appearance)
+                     size_m=tuple(float(v) for v in size_m), appearance=appearance,
+                     white_reference=white_reference)
     res = StepResult(frame_index=index, box_xywh=None if lost else box, score=score,
                      weights=weights, lost=lost, refound=refound, particles_xy=xy,
                      likelihoods=p)

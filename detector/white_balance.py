@@ -90,13 +90,31 @@ def gains(bgr: np.ndarray, *, percentile: float = DEFAULT_PERCENTILE,
     """(3,) float64 per-channel gains in [1, ``max_gain``]: the brightest white point
     stretched to 255 (all channels alike), times the chromatic correction
     (max white point / white point) ** ``cast_strength``."""
+    return gains_from_white_points(white_points(bgr, percentile), max_gain=max_gain,
+                                   ratio_from=ratio_from, ratio_full=ratio_full)
+
+
+def gains_from_white_points(wp: np.ndarray, *, max_gain: float = DEFAULT_MAX_GAIN,
+                            ratio_from: float = DEFAULT_RATIO_FROM,
+                            ratio_full: float = DEFAULT_RATIO_FULL) -> np.ndarray:
+    """``gains`` of a frame whose white points (``white_points``) are ``wp``."""
     if not max_gain >= 1:
         raise InputError(f"max_gain must be >= 1, got {max_gain}")
     if not 1 <= ratio_from:
         raise InputError(f"ratio_from must be >= 1, got {ratio_from}")
-    wp = np.maximum(white_points(bgr, percentile), 1.0)
+    wp = np.maximum(np.asarray(wp, np.float64).reshape(3), 1.0)
     s = cast_strength(wp, ratio_from=ratio_from, ratio_full=ratio_full)
     return np.clip(255.0 / wp.max() * (wp.max() / wp) ** s, 1.0, max_gain)
+
+
+def gains_to_reference(wp: np.ndarray, reference: np.ndarray, *,
+                       max_gain: float = DEFAULT_MAX_GAIN) -> np.ndarray:
+    """(3,) per-channel gains taking white points ``wp`` to ``reference`` (von Kries
+    adaptation to a known frame: the tracker's first), in [1 / ``max_gain``, ``max_gain``]."""
+    if not max_gain >= 1:
+        raise InputError(f"max_gain must be >= 1, got {max_gain}")
+    wp = np.maximum(np.asarray(wp, np.float64).reshape(3), 1.0)
+    return np.clip(np.asarray(reference, np.float64).reshape(3) / wp, 1.0 / max_gain, max_gain)
 
 
 def apply_gains(bgr: np.ndarray, g: np.ndarray) -> np.ndarray:

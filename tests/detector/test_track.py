@@ -183,7 +183,9 @@ def test_online_appearance_is_the_running_histogram(models, rate, cast, smooth):
     from detector.windows import window_histograms
 
     model = models["stripes"]
-    cfg = preset("proposed").with_(tracker_online_rate=rate, tracker_colour_smooth_px=smooth)
+    # frames balanced each on its own, as prepare_colour does ("initial" has its own test)
+    cfg = preset("proposed").with_(tracker_online_rate=rate, tracker_colour_smooth_px=smooth,
+                                   tracker_white_balance="frame")
     frames, boxes = sequence(5, 7, step=(4, 1), absent=(4,))
     if cast is not None:  # a colour cast (BGR gains): the balance's gains are the whole frame's
         for fr in frames:

@@ -107,8 +107,8 @@ def test_every_method_but_the_ablation_balances_the_same_way(name):
     if name == "no_white_balance":
         assert prepare_colour(img, cfg) is img
         assert colour_key(cfg) == (False, cfg.colour_smooth_px)
-    else:
-        assert colour_key(cfg) == colour_key(preset("proposed"))
+    else:  # the last entry of the key is the colour smoothing (an ablation of its own)
+        assert colour_key(cfg)[:-1] == colour_key(preset("proposed"))[:-1]
         cast = np.ascontiguousarray(np.rint(img * [0.2, 0.7, 1.0]).astype(np.uint8))
         np.testing.assert_array_equal(prepare_colour(cast, cfg), wb.white_patch(cast))
 
@@ -183,3 +183,70 @@ def test_the_correction_grows_with_the_log_of_the_white_point_ratio():
     np.testing.assert_allclose(wb.gains(img), np.array([4.0, 1.0, 1.0]) * 255 / 252)
     np.testing.assert_allclose(wb.gains(img, ratio_from=4.5, ratio_full=5.0),
                                np.full(3, 255 / 252))
+
+
+def _warm_without_white(seed: int) -> np.ndarray:
+    """A scene lit by warm lamps with nothing white in it (white points B < G < R < 255),
+    like the close-up of the sweep stage."""
+    img = _scene_like(seed)
+    img[img == 255] = 200
+    return np.rint(img * np.array([0.55, 0.75, 1.0])).astype(np.uint8)
+
+
+@pytest.mark.parametrize("cast", [(0.3, 0.6, 1.0), (1.0, 0.5, 0.35), (0.5, 0.5, 0.5)])
+@pytest.mark.parametrize("seed", SEEDS)
+def test_the_tracker_brings_later_frames_to_its_first(cast, seed):
+    """``tracker_white_balance`` "initial": a later frame under a cast (or dimmed) comes back
+    to the first frame's balanced look, within the rounding the cast causes; balanced on its
+    own ("frame"), the warm scene without white is recoloured instead."""
+    from detector.track import _prepared_crop
+
+    first = _warm_without_white(seed)
+    k = np.asarray(cast)
+    later = np.clip(np.rint(first * k), 0, 255).astype(np.uint8)
+    roi = (10, 20, 150, 110)
+    cfg = preset("proposed")
+    crop0, ref = _prepared_crop(first, roi, cfg, None)
+    np.testing.assert_array_equal(crop0, wb.white_patch(first)[20:110, 10:150])
+    wp0 = wb.white_points(first)
+    np.testing.assert_allclose(ref, wp0 * wb.gains(first))
+    crop1, ref1 = _prepared_crop(later, roi, cfg, ref)
+    assert ref1 == ref
+    err = np.abs(crop1.astype(np.int64) - crop0.astype(np.int64)).reshape(-1, 3).max(axis=0)
+    # the cast's rounding of the pixels and of the white points (0.5 level each) magnified
+    # by the gain 1 / k, plus the two outputs' own rounding
+    np.testing.assert_array_less(err, 1.0 / k * 255 / wp0.max() + 1.5)
+    own, _ = _prepared_crop(later, roi, cfg.with_(tracker_white_balance="frame"), None)
+    if np.ptp(k) > 0:  # a cast: balanced on its own, the warm scene turns grey-white
+        assert np.abs(own.astype(np.int64) - crop0.astype(np.int64)).mean() > 10
+
+
+def test_the_tracker_keeps_its_reference_through_a_loss():
+    """The first frame's white points stay the reference after the target is lost and
+    re-detected (the light may have changed since)."""
+    from types import SimpleNamespace
+
+    from detector.track import init_state, track_step
+
+    K = np.array([[525.0, 0, 79.5], [0, 525.0, 59.5], [0, 0, 1]])
+    img = _warm_without_white(0)
+    depth = np.full(img.shape[:2], 2.0, np.float32)
+    from detector.model import build_object_model
+
+    mask = np.zeros(img.shape[:2], bool)
+    mask[40:80, 60:100] = True
+    model = build_object_model("a", [(img, depth, mask, K, 2.0)])
+    cfg = preset("proposed").with_(lost_after=1, lost_score=1.0)  # every frame a miss
+    state = init_state((60, 40, 40, 40), config=cfg, rng=np.random.default_rng(0),
+                       width=160, height=120)
+    rng = np.random.default_rng(1)
+    state, _ = track_step(state, SimpleNamespace(colour=img, depth=depth, K=K), model,
+                          config=cfg, rng=rng)
+    ref = state.white_reference
+    np.testing.assert_allclose(ref, wb.white_points(img) * wb.gains(img))
+    assert state.lost
+    for f in (0.5, 0.3):
+        dim = np.rint(img * f).astype(np.uint8)
+        state, _ = track_step(state, SimpleNamespace(colour=dim, depth=depth, K=K), model,
+                              config=cfg, rng=rng)
+        assert state.white_reference == ref
