@@ -167,9 +167,10 @@ def _prepared_crop(colour: np.ndarray, roi, config: DetectorConfig, reference
     from the whole frame -> (crop, white reference to carry on).
 
     ``tracker_white_balance`` "frame": each frame balanced on its own (``detect.
-    prepare_colour``). "initial": the first frame so, and every later one brought to the
-    first's balanced white points (``reference``), so that a scene with nothing white in it
-    keeps the look it had when tracking started while the light changes."""
+    prepare_colour``). "initial": the first frame so, and every later one brought towards
+    the first's balanced white points (``reference``; ``white_balance.gains_to_reference``),
+    so that a scene with nothing white in it keeps the look it had when tracking started
+    while the light changes."""
     x0, y0, x1, y1 = roi
     crop = np.ascontiguousarray(colour[y0:y1, x0:x1])
     if not config.white_balance:
@@ -183,7 +184,9 @@ def _prepared_crop(colour: np.ndarray, roi, config: DetectorConfig, reference
                                        ratio_full=config.white_balance_ratio_full)
         reference = tuple(float(v) for v in np.maximum(wp, 1.0) * g)
     else:
-        g = wb.gains_to_reference(wp, reference, max_gain=config.white_balance_max_gain)
+        g = wb.gains_to_reference(wp, reference, max_gain=config.white_balance_max_gain,
+                                  ratio_from=config.white_balance_ratio_from,
+                                  ratio_full=config.white_balance_ratio_full)
     return wb.apply_gains(crop, g), reference
 
 

@@ -76,9 +76,10 @@ def white_points(bgr: np.ndarray, percentile: float = DEFAULT_PERCENTILE) -> np.
 def cast_strength(wp: np.ndarray, *, ratio_from: float = DEFAULT_RATIO_FROM,
                   ratio_full: float = DEFAULT_RATIO_FULL) -> float:
     """How much of the chromatic correction to apply, in [0, 1], from the ratio r of the
-    largest to the smallest white point: 0 up to ``ratio_from``, 1 from ``ratio_full`` on,
-    linear in log r between."""
-    r = float(np.max(wp)) / max(float(np.min(wp)), 1.0)
+    largest to the smallest of ``wp`` (white points, or their ratios to a reference's; > 0):
+    0 up to ``ratio_from``, 1 from ``ratio_full`` on, linear in log r between."""
+    wp = np.asarray(wp, np.float64)
+    r = float(np.max(wp)) / max(float(np.min(wp)), 1e-12)
     if ratio_full <= ratio_from:
         return float(r >= ratio_from)
     return float(np.clip(np.log(r / ratio_from) / np.log(ratio_full / ratio_from), 0.0, 1.0))
@@ -108,13 +109,23 @@ def gains_from_white_points(wp: np.ndarray, *, max_gain: float = DEFAULT_MAX_GAI
 
 
 def gains_to_reference(wp: np.ndarray, reference: np.ndarray, *,
-                       max_gain: float = DEFAULT_MAX_GAIN) -> np.ndarray:
-    """(3,) per-channel gains taking white points ``wp`` to ``reference`` (von Kries
-    adaptation to a known frame: the tracker's first), in [1 / ``max_gain``, ``max_gain``]."""
+                       max_gain: float = DEFAULT_MAX_GAIN, ratio_from: float = DEFAULT_RATIO_FROM,
+                       ratio_full: float = DEFAULT_RATIO_FULL) -> np.ndarray:
+    """(3,) per-channel gains taking white points ``wp`` towards ``reference`` (von Kries
+    adaptation to a known frame: the tracker's first), in [1 / ``max_gain``, ``max_gain``].
+
+    The brightest white point is brought to the reference's brightest (all channels alike);
+    the channels' ratios to the reference's, gated as ``gains`` gates a frame's own
+    (``cast_strength`` of wp / reference): a dimmed frame, whose few levels make its white
+    points' ratios noisy, is only stretched; a cast one is brought to the reference."""
     if not max_gain >= 1:
         raise InputError(f"max_gain must be >= 1, got {max_gain}")
     wp = np.maximum(np.asarray(wp, np.float64).reshape(3), 1.0)
-    return np.clip(np.asarray(reference, np.float64).reshape(3) / wp, 1.0 / max_gain, max_gain)
+    ref = np.maximum(np.asarray(reference, np.float64).reshape(3), 1.0)
+    s = cast_strength(wp / ref, ratio_from=ratio_from, ratio_full=ratio_full)
+    common = ref.max() / wp.max()
+    chroma = (wp.max() / wp) / (ref.max() / ref)
+    return np.clip(common * chroma ** s, 1.0 / max_gain, max_gain)
 
 
 def apply_gains(bgr: np.ndarray, g: np.ndarray) -> np.ndarray:

@@ -250,3 +250,18 @@ def test_the_tracker_keeps_its_reference_through_a_loss():
         state, _ = track_step(state, SimpleNamespace(colour=dim, depth=depth, K=K), model,
                               config=cfg, rng=rng)
         assert state.white_reference == ref
+
+
+def test_gains_to_reference_hand_values():
+    """Reference white points B 134, G 174, R 255 (a warm frame). A dimmed frame (5, 7, 9:
+    ratios to the reference within 1.14) is only stretched, by 255 / 9; a frame whose
+    ratios differ by 4x (gate 2 .. 2.5: fully) is brought to the reference channel by
+    channel; one halfway in log between the gate's ends gets half the chromatic part."""
+    ref = np.array([134.0, 174.0, 255.0])
+    np.testing.assert_allclose(wb.gains_to_reference([5, 7, 9], ref), np.full(3, 255 / 9))
+    wp = ref * np.array([0.25, 1.0, 1.0])
+    np.testing.assert_allclose(wb.gains_to_reference(wp, ref), [4.0, 1.0, 1.0])
+    half = ref * np.array([1.0 / np.sqrt(8.0), 1.0, 1.0])  # ratio sqrt(8): s = 0.5 on 2 .. 4
+    np.testing.assert_allclose(wb.gains_to_reference(half, ref, ratio_from=2, ratio_full=4),
+                               [8.0 ** 0.25, 1.0, 1.0])
+    np.testing.assert_allclose(wb.gains_to_reference(ref * 2, ref), np.full(3, 0.5))
