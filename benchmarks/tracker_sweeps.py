@@ -27,6 +27,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks.detection_diagnostics import parse_overrides  # noqa: E402
+from experiments.executor import interrupt_on_sigterm, stop_workers  # noqa: E402
 
 
 def run_object(args) -> dict:
@@ -76,8 +77,19 @@ def main(argv=None) -> int:
     jobs = [(o, a.db, a.motion, a.to, a.seed, a.frames, a.hold, trackers, overrides) for o in objects]
     # one process per sweep: cv2.TrackerMIL repeats only as the first MIL of its process
     # (experiments.peers.OpenCVTrackerPeer)
-    with ProcessPoolExecutor(max(1, a.workers), max_tasks_per_child=1) as ex:
+    interrupt_on_sigterm()
+    ex = ProcessPoolExecutor(max(1, a.workers), max_tasks_per_child=1)
+    try:
         results = list(ex.map(run_object, jobs))
+    except KeyboardInterrupt:  # Ctrl-C or kill: no sweep runs on, orphaned
+        stop_workers(ex)
+        print("tracker_sweeps: interrupted", file=sys.stderr)
+        return 130
+    except BaseException:
+        stop_workers(ex)
+        raise
+    finally:
+        ex.shutdown(wait=True, cancel_futures=True)
     for msg in dict.fromkeys(m for r in results for m in r["notices"]):
         print(f"note: {msg}", file=sys.stderr)
     names = list(results[0]["dark_half"])

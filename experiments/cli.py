@@ -13,9 +13,9 @@ import argparse
 import importlib
 import signal
 import sys
-import threading
 
 from detector.errors import PfmfError
+from experiments.executor import interrupt_on_sigterm
 
 #: command -> (module, runs the detector?, one-line summary for the top-level help)
 COMMANDS: dict[str, tuple[str, bool, str]] = {
@@ -69,19 +69,6 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     return parser
 
 
-def _raise_interrupt(signum, frame) -> None:
-    raise KeyboardInterrupt
-
-
-def _interrupt_on_sigterm():
-    """A SIGTERM (``kill``) stops a command as Ctrl-C does: worker pools are shut down and
-    what was written stays resumable. Only from the main thread (signal's rule); returns
-    the previous handler (None when none was set)."""
-    if threading.current_thread() is not threading.main_thread():
-        return None
-    return signal.signal(signal.SIGTERM, _raise_interrupt)
-
-
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     name = _command_name(argv)
@@ -89,7 +76,7 @@ def main(argv: list[str] | None = None) -> int:
     if name is not None and name not in COMMANDS:
         parser.error(f"unknown command {name!r}; valid commands: {', '.join(COMMANDS)}")
     args = parser.parse_args(argv)
-    previous = _interrupt_on_sigterm()
+    previous = interrupt_on_sigterm()
     try:
         return int(args._run(args) or 0)
     except PfmfError as exc:

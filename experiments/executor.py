@@ -12,6 +12,8 @@ import hashlib
 import json
 import multiprocessing
 import os
+import signal
+import threading
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
@@ -95,13 +97,26 @@ class LocalExecutor:
                         pending[pool.submit(fn, nxt[1])] = nxt[0]
                     yield i, fut.result()
         except BaseException:  # interrupted (Ctrl-C, SIGTERM) or abandoned: stop the workers
-            _stop_workers(pool)
+            stop_workers(pool)
             raise
         finally:
             pool.shutdown(wait=True, cancel_futures=True)
 
 
-def _stop_workers(pool: ProcessPoolExecutor) -> None:
+def _raise_interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt
+
+
+def interrupt_on_sigterm():
+    """Make a SIGTERM (``kill``) stop this process as Ctrl-C does, so that worker pools are
+    shut down (``stop_workers``) and what was written stays resumable. Only from the main
+    thread (signal's rule); returns the previous handler (None when none was set)."""
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    return signal.signal(signal.SIGTERM, _raise_interrupt)
+
+
+def stop_workers(pool: ProcessPoolExecutor) -> None:
     """Terminate a pool's worker processes now, so that none runs on, orphaned, after the
     command stops (their unfinished tasks are lost; a resumed run does them again)."""
     procs = list((getattr(pool, "_processes", None) or {}).values())

@@ -74,9 +74,8 @@ def test_sigterm_stops_the_workers_too(tmp_path):
     script = textwrap.dedent("""
         import sys
         from experiments import executor as E
-        from experiments.cli import _interrupt_on_sigterm
         import slowtask
-        _interrupt_on_sigterm()
+        E.interrupt_on_sigterm()
         try:
             list(E.LocalExecutor(workers=2).map_unordered(slowtask.work, [1, 2, 3, 4]))
         except KeyboardInterrupt:
