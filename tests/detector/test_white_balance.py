@@ -265,3 +265,11 @@ def test_gains_to_reference_hand_values():
     np.testing.assert_allclose(wb.gains_to_reference(half, ref, ratio_from=2, ratio_full=4),
                                [8.0 ** 0.25, 1.0, 1.0])
     np.testing.assert_allclose(wb.gains_to_reference(ref * 2, ref), np.full(3, 0.5))
+
+
+def test_a_black_frame_stays_black_and_an_empty_one_is_refused():
+    black = np.zeros((30, 40, 3), np.uint8)
+    np.testing.assert_array_equal(wb.gains(black), np.full(3, wb.DEFAULT_MAX_GAIN))
+    np.testing.assert_array_equal(wb.white_patch(black), black)
+    with pytest.raises(InputError, match="empty"):
+        wb.white_points(np.zeros((0, 5, 3), np.uint8))
