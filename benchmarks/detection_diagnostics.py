@@ -95,7 +95,7 @@ def _query(frame, model, features, method: str, seed: int, gt, overrides=None,
 
 def _scene(args) -> list[dict]:
     path, condition, scene, db_path, methods, objects, overrides = args
-    from detector.detect import check_frame, colour_key, query_features
+    from detector.detect import SharedQueryFeatures, check_frame
     from detector.model import load_database
     from experiments.table1 import SceneRef, item_seed, load_ground_truth
     from sim.io import read_frame
@@ -106,19 +106,14 @@ def _scene(args) -> list[dict]:
     gt = load_ground_truth(SceneRef(condition, scene, path))
     names = list(objects or db)
     everyone = list(db.values())  # the rivals each detection is checked against, as Table 1
-    shared: dict[tuple, list] = {}  # per colour preparation, as Table 1
+    shared = SharedQueryFeatures(colour, depth, everyone)  # per colour preparation, as Table 1
     out = []
     for name in names:
         for method in methods:
             cfg = config_of(method, overrides)
-            key = colour_key(cfg)
-            if key not in shared:
-                shared[key] = query_features(colour, depth, everyone, cfg)
-            all_ff = shared[key]
-            model, ff = db[name], all_ff[list(db).index(name)]
-            rec = _query(frame, model, ff, method,
+            rec = _query(frame, db[name], shared.of(cfg, name), method,
                          item_seed(101, condition, scene, method, name), gt, overrides,
-                         rivals=everyone, rival_features=all_ff)
+                         rivals=everyone, rival_features=shared.features(cfg))
             rec.update(condition=condition, scene=scene)
             out.append(rec)
     return out

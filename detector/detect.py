@@ -149,15 +149,21 @@ def check_frame(frame, *, need_depth: bool = True) -> tuple[np.ndarray, np.ndarr
     return colour, depth.astype(np.float32, copy=False), K
 
 
+def balance_params(config: DetectorConfig) -> dict[str, float]:
+    """``config``'s keyword arguments of ``white_balance.gains_from_white_points`` and
+    ``gains_to_reference`` (max gain and the cast gate)."""
+    return {"max_gain": config.white_balance_max_gain,
+            "ratio_from": config.white_balance_ratio_from,
+            "ratio_full": config.white_balance_ratio_full}
+
+
 def colour_gains(colour: np.ndarray, config: DetectorConfig) -> np.ndarray | None:
     """(3,) white-balance gains of a raw colour frame for ``config``
     (``detector.white_balance.gains``), or None when ``config.white_balance`` is off."""
     if not config.white_balance:
         return None
-    return wb.gains(colour, percentile=config.white_point_percentile,
-                    max_gain=config.white_balance_max_gain,
-                    ratio_from=config.white_balance_ratio_from,
-                    ratio_full=config.white_balance_ratio_full)
+    return wb.gains_from_white_points(wb.white_points(colour, config.white_point_percentile),
+                                      **balance_params(config))
 
 
 def prepare_colour(colour: np.ndarray, config: DetectorConfig) -> np.ndarray:
@@ -171,8 +177,7 @@ def colour_key(config: DetectorConfig) -> tuple:
     """What a frame's features depend on in ``config`` (``prepare_colour`` and the colour
     smoothing): configurations sharing a key share the per-frame precompute."""
     balance = ((True, float(config.white_point_percentile),
-                float(config.white_balance_max_gain), float(config.white_balance_ratio_from),
-                float(config.white_balance_ratio_full))
+                *(float(v) for v in balance_params(config).values()))
                if config.white_balance else (False,))
     return (*balance, float(config.colour_smooth_px))
 
@@ -215,6 +220,28 @@ def query_features(colour: np.ndarray, depth_m: np.ndarray, models, config: Dete
     configuration's colour smoothing. Pass them to ``detect(..., features=)``."""
     return shared_frame_features(prepare_colour(colour, config), depth_m, models,
                                  colour_smooth=config.colour_smooth_px)
+
+
+class SharedQueryFeatures:
+    """``query_features`` of one frame for ``models`` under several configurations, computed
+    once per ``colour_key`` (methods that prepare the frame alike share them).
+
+    ``features(config)`` -> the list, in the order of ``models``; ``of(config, name)`` -> one
+    model's entry."""
+
+    def __init__(self, colour: np.ndarray, depth_m: np.ndarray, models) -> None:
+        self._colour, self._depth, self._models = colour, depth_m, list(models)
+        self._index = {m.name: i for i, m in enumerate(self._models)}
+        self._done: dict[tuple, list] = {}
+
+    def features(self, config: DetectorConfig) -> list:
+        key = colour_key(config)
+        if key not in self._done:
+            self._done[key] = query_features(self._colour, self._depth, self._models, config)
+        return self._done[key]
+
+    def of(self, config: DetectorConfig, name: str):
+        return self.features(config)[self._index[name]]
 
 
 # --- map, candidates, NMS --------------------------------------------------------------------

@@ -46,8 +46,8 @@ from detector import white_balance as wb
 from detector.config import FEATURES, DetectorConfig
 from detector.detect import (
     Detection,
+    balance_params,
     check_frame,
-    colour_gains,
     detect,
     detection_score,
     frame_features,
@@ -175,18 +175,14 @@ def _prepared_crop(colour: np.ndarray, roi, config: DetectorConfig, reference
     crop = np.ascontiguousarray(colour[y0:y1, x0:x1])
     if not config.white_balance:
         return crop, None
-    if config.tracker_white_balance == "frame":
-        return wb.apply_gains(crop, colour_gains(colour, config)), None
     wp = wb.white_points(colour, config.white_point_percentile)
-    if reference is None:
-        g = wb.gains_from_white_points(wp, max_gain=config.white_balance_max_gain,
-                                       ratio_from=config.white_balance_ratio_from,
-                                       ratio_full=config.white_balance_ratio_full)
-        reference = tuple(float(v) for v in np.maximum(wp, 1.0) * g)
+    kw = balance_params(config)
+    if reference is None or config.tracker_white_balance == "frame":
+        g = wb.gains_from_white_points(wp, **kw)  # the frame on its own (detect.colour_gains)
+        if config.tracker_white_balance == "initial":
+            reference = tuple(float(v) for v in np.maximum(wp, 1.0) * g)
     else:
-        g = wb.gains_to_reference(wp, reference, max_gain=config.white_balance_max_gain,
-                                  ratio_from=config.white_balance_ratio_from,
-                                  ratio_full=config.white_balance_ratio_full)
+        g = wb.gains_to_reference(wp, reference, **kw)
     return wb.apply_gains(crop, g), reference
 
 

@@ -55,6 +55,16 @@ def _check(bgr: np.ndarray) -> np.ndarray:
     return a
 
 
+def _check_max_gain(max_gain: float) -> None:
+    if not max_gain >= 1:
+        raise InputError(f"max_gain must be >= 1, got {max_gain}")
+
+
+def _at_least_one(wp) -> np.ndarray:
+    """(3,) float64 white points, each at least 1 (a channel with no light)."""
+    return np.maximum(np.asarray(wp, np.float64).reshape(3), 1.0)
+
+
 def white_points(bgr: np.ndarray, percentile: float = DEFAULT_PERCENTILE) -> np.ndarray:
     """(3,) float64: per channel the smallest value v such that at least ``percentile`` % of
     the (subsampled) pixels are <= v (``np.percentile(..., method="inverted_cdf")``)."""
@@ -99,11 +109,10 @@ def gains_from_white_points(wp: np.ndarray, *, max_gain: float = DEFAULT_MAX_GAI
                             ratio_from: float = DEFAULT_RATIO_FROM,
                             ratio_full: float = DEFAULT_RATIO_FULL) -> np.ndarray:
     """``gains`` of a frame whose white points (``white_points``) are ``wp``."""
-    if not max_gain >= 1:
-        raise InputError(f"max_gain must be >= 1, got {max_gain}")
+    _check_max_gain(max_gain)
     if not 1 <= ratio_from:
         raise InputError(f"ratio_from must be >= 1, got {ratio_from}")
-    wp = np.maximum(np.asarray(wp, np.float64).reshape(3), 1.0)
+    wp = _at_least_one(wp)
     s = cast_strength(wp, ratio_from=ratio_from, ratio_full=ratio_full)
     return np.clip(255.0 / wp.max() * (wp.max() / wp) ** s, 1.0, max_gain)
 
@@ -118,10 +127,8 @@ def gains_to_reference(wp: np.ndarray, reference: np.ndarray, *,
     the channels' ratios to the reference's, gated as ``gains`` gates a frame's own
     (``cast_strength`` of wp / reference): a dimmed frame, whose few levels make its white
     points' ratios noisy, is only stretched; a cast one is brought to the reference."""
-    if not max_gain >= 1:
-        raise InputError(f"max_gain must be >= 1, got {max_gain}")
-    wp = np.maximum(np.asarray(wp, np.float64).reshape(3), 1.0)
-    ref = np.maximum(np.asarray(reference, np.float64).reshape(3), 1.0)
+    _check_max_gain(max_gain)
+    wp, ref = _at_least_one(wp), _at_least_one(reference)
     s = cast_strength(wp / ref, ratio_from=ratio_from, ratio_full=ratio_full)
     common = ref.max() / wp.max()
     chroma = (wp.max() / wp) / (ref.max() / ref)

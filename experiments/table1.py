@@ -113,7 +113,7 @@ def run_scene_task(task: SceneTask) -> list[dict]:
     and the same preparation of the colour frame (``detect.colour_key``), as ``detect_many``
     does."""
     from detector.config import preset
-    from detector.detect import check_frame, colour_key, detect, query_features
+    from detector.detect import SharedQueryFeatures, check_frame, detect
     from detector.model import load_database
     from sim.io import read_frame
 
@@ -125,18 +125,13 @@ def run_scene_task(task: SceneTask) -> list[dict]:
             raise UnknownNameError("database object", obj, db)
     # every database object: the queried ones and the rivals each detection is checked against
     everyone = list(db.values())
-    # per way of preparing the colour frame (methods differing in white balance)
-    shared: dict[tuple, list] = {}
+    shared = SharedQueryFeatures(colour, depth, everyone)  # per colour preparation
     out = []
     for method, obj, seed in task.queries:
         cfg = preset(method)
-        key = colour_key(cfg)
-        if key not in shared:
-            shared[key] = query_features(colour, depth, everyone, cfg)
-        rival_ff = shared[key]
         dets, _ = detect(frame, db[obj], config=cfg, rng=np.random.default_rng(seed),
-                         features=rival_ff[list(db).index(obj)], rivals=everyone,
-                         rival_features=rival_ff)
+                         features=shared.of(cfg, obj), rivals=everyone,
+                         rival_features=shared.features(cfg))
         out.append({"condition": task.scene.condition, "scene": task.scene.scene,
                     "method": method, "object": obj, "seed": seed,
                     "detections": detections_to_json(dets)})

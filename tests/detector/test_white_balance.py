@@ -273,3 +273,25 @@ def test_a_black_frame_stays_black_and_an_empty_one_is_refused():
     np.testing.assert_array_equal(wb.white_patch(black), black)
     with pytest.raises(InputError, match="empty"):
         wb.white_points(np.zeros((0, 5, 3), np.uint8))
+
+
+def test_shared_query_features_computes_once_per_colour_preparation():
+    """Proposed and colour only prepare the frame alike and get the same features object;
+    an ablation that does not balance gets its own, equal to ``query_features`` for it."""
+    from detector.detect import SharedQueryFeatures, query_features
+    from detector.model import build_object_model
+
+    K = np.array([[525.0, 0, 79.5], [0, 525.0, 59.5], [0, 0, 1]])
+    img = np.ascontiguousarray(np.rint(_scene_like(3) * [0.3, 0.7, 1.0]).astype(np.uint8))
+    depth = np.full(img.shape[:2], 1.5, np.float32)
+    mask = np.zeros(img.shape[:2], bool)
+    mask[30:70, 50:90] = True
+    models = [build_object_model(n, [(img, depth, mask, K, 1.5)]) for n in ("a", "b")]
+    shared = SharedQueryFeatures(img, depth, models)
+    p, c, raw = (preset(n) for n in ("proposed", "colour_only", "no_white_balance"))
+    assert shared.features(p) is shared.features(c)
+    assert shared.features(raw) is not shared.features(p)
+    for cfg in (p, raw):
+        want = query_features(img, depth, models, cfg)[1]
+        np.testing.assert_array_equal(shared.of(cfg, "b").hs_bins, want.hs_bins)
+    assert (shared.of(p, "a").hs_bins != shared.of(raw, "a").hs_bins).any()
