@@ -61,7 +61,8 @@ def make_frame(rng, placements, *, dark=False, background=True):
         mask[y0:y0 + h, x0:x0 + w] = True
         boxes.append((name, (x0, y0, w, h)))
     # a white card in the top-right corner, as a room has white surfaces (walls, a lamp):
-    # the white-patch balance (on by default) then leaves a lit frame as it is
+    # white patch reads a cast from it, and leaves a lit frame exactly as it is (without
+    # it the frame's white points are the objects' own, 200-230, and it is stretched)
     colour[:24, -24:] = 255
     depth = depth + rng.normal(0, 0.004, depth.shape).astype(np.float32)
     depth[rng.random(depth.shape) < 0.02] = np.nan  # sensor holes
