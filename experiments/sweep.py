@@ -174,8 +174,9 @@ def lighting_schedule(lamps, to: str, n: int, *, levels: Sequence[float] | None 
     if levels is not None:
         seq = [normal.scaled(float(v), name=f"level {v:g}") for v in levels]
     else:
-        if not 0 <= hold <= n - 1:
-            raise InputError(f"hold must be in [0, {n - 1}] frames, got {hold}")
+        if not 0 <= hold <= max(n - 2, 0):
+            raise InputError(f"hold must be in [0, {max(n - 2, 0)}] frames (the ramp needs 2 "
+                             f"of the {n}), got {hold}")
         end = L.preset(to, lamps)
         seq = L.ramp(normal, end, n - hold) + [end] * hold
     return seq, [float(L.light_level(x, reference=normal)) for x in seq]

@@ -180,6 +180,11 @@ def test_lighting_schedule_ramps_then_holds(to, n, hold):
 
 def test_hold_default_and_errors():
     from detector.errors import InputError
+    from scenes.calibration_room import calibration_room
+
+    for bad in (-1, 11):  # the ramp keeps at least 2 of the 12 frames, as SweepConfig asks
+        with pytest.raises(InputError, match="ramp needs 2"):
+            sweep.lighting_schedule(calibration_room().lamps, "dark", 12, hold=bad)
 
     obj = _any_object()
     assert sweep.hold_frames(sweep.SweepConfig(object=obj, frames=60)) == 10
