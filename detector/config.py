@@ -137,6 +137,11 @@ class DetectorConfig:
     window's shape only."""
     min_score: float = 0.5
     """Smallest detection score kept (in [0, 1]; see ``score_background_quantile``)."""
+    object_min_scores: tuple[tuple[str, float], ...] = ()
+    """(object name, smallest score) pairs that raise ``min_score`` for those objects: the
+    thresholds a calibration learnt (``detector.calibration``; ``pfmf learn`` stores them in
+    the database, ``pfmf table1`` and ``pfmf detect`` apply them). Empty: ``min_score`` for
+    every object (the paper's single threshold)."""
     rival_margin: float | None = 0.2
     """With rival models given (``detect(..., rivals=)``: the other objects of the
     database), a detection is dropped when another object's model fits its box better by
@@ -216,6 +221,11 @@ class DetectorConfig:
         return {"colour": self.lambda_colour, "texture": self.lambda_texture,
                 "depth": self.lambda_depth}
 
+    def min_score_for(self, name: str) -> float:
+        """Smallest detection score kept for object ``name`` (``min_score``, raised by its
+        entry in ``object_min_scores``)."""
+        return max([self.min_score, *(t for n, t in self.object_min_scores if n == name)])
+
     def with_(self, **changes) -> DetectorConfig:
         """A copy with some fields changed (validated)."""
         return replace(self, **changes)
@@ -288,6 +298,11 @@ def _validate(c: DetectorConfig) -> None:
                          f"({c.white_balance_max_gain})")
     if not 0 <= c.tracker_online_rate <= 1:
         raise InputError(f"tracker_online_rate must be in [0, 1], got {c.tracker_online_rate}")
+    names = [n for n, _ in c.object_min_scores]
+    if len(set(names)) != len(names) or not all(
+            isinstance(n, str) and 0 <= t <= 1 for n, t in c.object_min_scores):
+        raise InputError("object_min_scores must be distinct (object name, score in [0, 1]) "
+                         f"pairs, got {c.object_min_scores}")
     if c.max_detections < 1 or c.lost_after < 1 or c.depth_search_radius_px < 0:
         raise InputError("max_detections and lost_after must be >= 1, depth_search_radius_px "
                          ">= 0")

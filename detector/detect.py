@@ -26,7 +26,8 @@
    matches) and ``likelihood.relative_score`` (how far its distances lie below the
    frame's background, the ``score_background_quantile`` of the first round's uniform
    particles: whether it stands out of the scene);
-   candidates below ``min_score`` are dropped, overlaps merged by non-maximum suppression;
+   candidates below ``min_score`` (or the object's calibrated threshold,
+   ``object_min_scores``) are dropped, overlaps merged by non-maximum suppression;
    with ``rivals`` (the database's other objects) a candidate is dropped when another
    object's model fits its box better by more than ``rival_margin`` (weight-normalised
    eq. 3 exponent, each model with its own window: a box is claimed by the object it
@@ -579,7 +580,8 @@ def _run(depth, K, models, features, *, config, rng, observer, scene_weights: bo
             f: float(np.quantile(d, bq)) for f, d in iters[q][0].distances.items()}
         cands = _candidates(features[q], depth, K, m, refs[q], config, pmap, xy_all, ps,
                             wh_all, weights[q], background)
-        kept = [c for c in cands if c.score >= config.min_score]
+        floor = config.min_score_for(m.name)
+        kept = [c for c in cands if c.score >= floor]
         dets: list[Detection] = []
         if kept:
             keep = nms(np.array([c.box_xywh for c in kept]), np.array([c.score for c in kept]),

@@ -33,6 +33,9 @@ class DemoConfig:
     """Frames of the lighting sweep, count."""
     workers: int = 2
     """Worker processes for scenes and Table 1, count."""
+    calibration_scenes: int = 12
+    """Normal-light scenes of the learning phase's calibration step (per-object score
+    thresholds; ``pfmf learn`` renders 40), count; 0: none."""
     objects: tuple[str, ...] | None = None
     """Objects learned and queried (None: all 18; the sweep target is added)."""
     log_every: int = 3
@@ -55,8 +58,10 @@ def run_demo(cfg: DemoConfig, *, rrd: str | None = None) -> dict:
     """Run every stage (skipping finished ones) and write report.md; -> stage timings."""
     from experiments import report
 
-    if cfg.scenes_per_condition < 1 or cfg.sweep_frames < 2 or cfg.workers < 1:
-        raise InputError("scenes_per_condition and workers must be >= 1 and sweep_frames >= 2")
+    if (cfg.scenes_per_condition < 1 or cfg.sweep_frames < 2 or cfg.workers < 1
+            or cfg.calibration_scenes < 0):
+        raise InputError("scenes_per_condition and workers must be >= 1, sweep_frames >= 2 "
+                         "and calibration_scenes >= 0")
     objects = None
     if cfg.objects is not None:
         from scenes.catalogue import OBJECT_NAMES
@@ -87,13 +92,23 @@ def run_demo(cfg: DemoConfig, *, rrd: str | None = None) -> dict:
           ["scenes", "--count", str(cfg.scenes_per_condition), "--out", str(scenes),
            "--workers", str(cfg.workers), *seed, *quiet])
     t0 = time.perf_counter()
-    if db.is_file():
+    from detector.calibration import load_calibrations
+
+    if db.is_file() and (not cfg.calibration_scenes or load_calibrations(db)):
         print("demo: learn: already done, kept", flush=True)
     else:
-        print(f"\n$ (pfmf learn --out {db} --seed {cfg.seed}, on {cfg.workers} workers)",
-              flush=True)
-        learn_parallel(db, seed=cfg.seed, workers=cfg.workers, objects=objects,
-                       progress=cfg.progress)
+        print(f"\n$ (pfmf learn --out {db} --seed {cfg.seed} --calibration-scenes "
+              f"{cfg.calibration_scenes}, on {cfg.workers} workers)", flush=True)
+        if not db.is_file():
+            learn_parallel(db, seed=cfg.seed, workers=cfg.workers, objects=objects,
+                           progress=cfg.progress)
+        if cfg.calibration_scenes:
+            from experiments.calibration import prepare_calibration
+            from experiments.table1 import MAIN_METHODS
+
+            prepare_calibration(db, methods=MAIN_METHODS, count=cfg.calibration_scenes,
+                                learning_seed=cfg.seed, workers=cfg.workers,
+                                progress=cfg.progress)
     timings["learn"] = time.perf_counter() - t0
     stage("table1", (out / "table1" / "table1.json").is_file(),
           ["table1", "--scenes", str(scenes), "--db", str(db), "--out", str(out / "table1"),

@@ -91,6 +91,7 @@ def table1_markdown(doc: Mapping) -> str:
         f"Match rule: {doc['match_rule']}. The paper's figures (Attamimi et al. 2018, "
         "Table 1) are beside ours.\n",
         _partial_note(doc),
+        _calibration_note(doc),
         cells_table(doc["conditions"], methods, doc.get("paper", PAPER_TABLE1)),
         "\n## Looser rule: centre of the detection inside the true box\n",
         cells_table(doc["centre_rule"]["conditions"], methods),
@@ -106,6 +107,26 @@ def table1_markdown(doc: Mapping) -> str:
     if doc.get("per_object") and "proposed" in methods:
         parts += ["\n## F-measure per object (IoU rule)\n", per_object_table(doc)]
     return "\n".join(parts)
+
+
+def _calibration_note(doc: Mapping) -> str:
+    """Which methods ran with per-object thresholds from the database's calibration."""
+    cal = doc.get("calibration")
+    if cal is None:
+        return ""
+    done = {m: c for m, c in cal.items() if c}
+    if not done:
+        return ("Score threshold: `min_score` for every object (the database holds no "
+                "calibration).\n")
+    c0 = next(iter(done.values()))
+    rest = [m for m, c in cal.items() if not c]
+    text = (f"Score thresholds: per object, learnt by the calibration step of the learning "
+            f"phase (quantile {c0['quantile']:g} of each object's best score in the "
+            f"{c0['scenes']} normal-light calibration scenes without it, seed {c0['seed']}; "
+            f"never below `min_score`) for {', '.join(done)}.")
+    if rest:
+        text += f" Without calibration (`min_score` for every object): {', '.join(rest)}."
+    return text + "\n"
 
 
 def _partial_note(doc: Mapping) -> str:

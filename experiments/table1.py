@@ -112,6 +112,7 @@ def run_scene_task(task: SceneTask) -> list[dict]:
     The per-frame feature precompute is shared by every query with the same CCT parameters
     and the same preparation of the colour frame (``detect.colour_key``), as ``detect_many``
     does."""
+    from detector.calibration import calibrated, load_calibrations
     from detector.config import preset
     from detector.detect import SharedQueryFeatures, check_frame, detect
     from detector.model import load_database
@@ -119,6 +120,7 @@ def run_scene_task(task: SceneTask) -> list[dict]:
 
     frame = read_frame(task.scene.path)
     db = load_database(task.db_path)
+    cals = load_calibrations(task.db_path)
     colour, depth, _ = check_frame(frame, need_depth=False)
     for _, obj, _ in task.queries:
         if obj not in db:
@@ -128,7 +130,7 @@ def run_scene_task(task: SceneTask) -> list[dict]:
     shared = SharedQueryFeatures(colour, depth, everyone)  # per colour preparation
     out = []
     for method, obj, seed in task.queries:
-        cfg = preset(method)
+        cfg = calibrated(preset(method), method, cals)  # the database's thresholds, if any
         dets, _ = detect(frame, db[obj], config=cfg, rng=np.random.default_rng(seed),
                          features=shared.of(cfg, obj), rivals=everyone,
                          rival_features=shared.features(cfg))
@@ -284,7 +286,7 @@ def score_records(
 def table1_json(
     scored: dict, *, scenes: Sequence[SceneRef], methods: Sequence[str],
     ablations: Sequence[str], objects: Sequence[str], seed: int, database_sha256: str,
-    exclusive: dict | None = None,
+    exclusive: dict | None = None, calibration: dict | None = None,
 ) -> dict:
     """The table1.json document (DESIGN.md keys, plus the centre rule, ablations, per-object
     cells, the exclusive-label scoring and what the run was made of)."""
@@ -315,6 +317,9 @@ def table1_json(
                        for c, per in scored["per_object"].items()},
         "paper": PAPER_TABLE1,
     }
+    if calibration is not None:
+        # method -> its thresholds and how they were learnt, or None: min_score for all
+        doc["calibration"] = {m: calibration.get(m) for m in [*methods]}
     if exclusive is not None:
         doc["exclusive"] = {
             "match_rule": f"as match_rule, after keeping one object label per region (of "
@@ -420,11 +425,19 @@ def _score_and_write(out: Path, run: Table1Run, records: Sequence[dict],
     exclusive = score_records(exclusive_records(records), scenes, methods, objects)
     doc = table1_json(scored, scenes=scenes, methods=methods, ablations=list(run.ablations),
                       objects=objects, seed=run.seed, database_sha256=digest,
-                      exclusive=exclusive)
+                      exclusive=exclusive, calibration=calibration_doc(run.db_path))
     if partial is not None:
         doc["partial"] = partial
     write_outputs(out, doc, scored)
     return doc
+
+
+def calibration_doc(db_path: str) -> dict:
+    """Method -> {"thresholds", and how they were learnt} of the database's calibrations."""
+    from detector.calibration import load_calibrations
+
+    return {m: {**c.info(), "thresholds": dict(sorted(c.thresholds.items()))}
+            for m, c in load_calibrations(db_path).items()}
 
 
 def score_partial(out: Path, run: Table1Run, scenes: Sequence[SceneRef], methods, objects,

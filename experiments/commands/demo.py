@@ -19,6 +19,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
     parser.add_argument("--objects", default=None, metavar="O,O",
                         help="learn and query only these objects (default: all 18)")
+    parser.add_argument("--calibration-scenes", type=int, default=12, metavar="N",
+                        help="normal-light scenes of the learning phase's calibration of the "
+                             "per-object score thresholds (default 12; 0: none)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
 
 
@@ -28,6 +31,7 @@ def run(args: argparse.Namespace) -> int:
     cfg = DemoConfig(out_dir=args.out, seed=args.seed,
                      scenes_per_condition=args.scenes_per_condition,
                      sweep_object=args.object, sweep_frames=args.frames, workers=args.workers,
+                     calibration_scenes=args.calibration_scenes,
                      objects=None if args.objects is None else tuple(
                          o.strip() for o in args.objects.split(",") if o.strip()),
                      progress=not args.no_progress)

@@ -51,6 +51,12 @@ def run(args: argparse.Namespace) -> int:
     from sim.io import read_frame
 
     db = load_database(args.db)
+    from detector.calibration import calibrated, load_calibrations
+    from detector.config import METHOD_ALIASES
+
+    # the database's per-object thresholds for this method, when it was calibrated
+    config = calibrated(config, METHOD_ALIASES.get(args.method, args.method),
+                        load_calibrations(args.db))
     models = select_models(db, None if args.object is None else [args.object])
     frame = read_frame(scene)
     check_frame(frame, need_depth=config.depth_window)

@@ -1,5 +1,8 @@
 """``pfmf learn --out DB.npz [--objects A,B] [--views N] [--lying-views N] [--distances D,D]
-[--confusion]``."""
+[--calibration-scenes N] [--calibrate M,M] [--workers N] [--confusion]``.
+
+After the models, the calibration step (``experiments.calibration``) renders normal-light
+scenes and stores each object's score threshold, per method, in the database."""
 
 from __future__ import annotations
 
@@ -43,6 +46,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--confusion", action="store_true",
                         help="also print the objects' confusion on the learning views "
                              "(combined distance, own references left one view out)")
+    parser.add_argument("--calibration-scenes", type=int, default=None, metavar="N",
+                        help="normal-light scenes rendered to calibrate each object's score "
+                             "threshold (default 40; 0: no calibration, one min_score for "
+                             "all); kept in DB.calibration/")
+    parser.add_argument("--calibrate", type=_names, default=None, metavar="M,M",
+                        help="methods calibrated (default proposed,colour_only)")
+    parser.add_argument("--workers", type=int, default=1,
+                        help="worker processes (default 1)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -56,9 +67,24 @@ def _parts(text: str) -> tuple[int, int]:
     return gx, gy
 
 
+def check_calibration_args(count: int, methods, workers: int) -> None:
+    """Refuse a negative scene count, unknown methods or < 1 worker before any work."""
+    from detector.config import METHOD_ALIASES, PRESETS
+    from detector.errors import InputError, UnknownNameError
+
+    if count < 0:
+        raise InputError(f"--calibration-scenes must be >= 0, got {count}")
+    if workers < 1:
+        raise InputError(f"--workers must be >= 1, got {workers}")
+    for m in methods or ():
+        if METHOD_ALIASES.get(m, m) not in PRESETS:
+            raise UnknownNameError("method", m, PRESETS)
+
+
 def run(args: argparse.Namespace) -> int:
     import numpy as np
 
+    from experiments.calibration import DEFAULT_SCENES, prepare_calibration
     from experiments.learning import (
         FEATURES,
         LearningConfig,
@@ -67,7 +93,10 @@ def run(args: argparse.Namespace) -> int:
         learn_to_file,
         nearest_counts,
     )
+    from experiments.table1 import MAIN_METHODS
 
+    n_cal = DEFAULT_SCENES if args.calibration_scenes is None else args.calibration_scenes
+    check_calibration_args(n_cal, args.calibrate, args.workers)
     lying = {} if args.lying_views is None else {"lying_views": args.lying_views}
     config = LearningConfig(views=args.views, distances_m=args.distances, **lying,
                             lighting=args.lighting, parts=_parts(args.parts),
@@ -79,6 +108,10 @@ def run(args: argparse.Namespace) -> int:
     m = next(iter(models.values()))
     print(f"wrote {path}: {len(models)} objects x {m.n_views} views x {m.n_scales} scales x "
           f"{m.n_parts} parts in {time.perf_counter() - t0:.0f} s", file=sys.stderr)
+    if n_cal:
+        prepare_calibration(path, methods=args.calibrate or MAIN_METHODS, count=n_cal,
+                            learning_seed=args.seed, workers=args.workers,
+                            progress=not args.no_progress)
     for name, mod in models.items():
         print(f"{name:<15} size {100 * mod.size_m[0]:5.1f} x {100 * mod.size_m[1]:5.1f} cm  "
               f"depth extent {100 * mod.depth_extent_m:5.1f} cm  scales px "

@@ -37,14 +37,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--score-only", action="store_true",
                         help="run nothing: score the scenes already complete in OUT "
                              "(table1.json marked partial)")
+    parser.add_argument("--calibration-scenes", type=int, default=None, metavar="N",
+                        help="without --db: normal-light scenes the learning phase renders to "
+                             "calibrate each object's score threshold for every method run "
+                             "(default 40; 0: none)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
 def learn_into(db_path: Path, *, seed: int, objects: tuple[str, ...] | None,
-               progress: bool = True, workers: int = 1) -> Path:
+               progress: bool = True, workers: int = 1, calibrate: tuple[str, ...] = (),
+               calibration_scenes: int = 0) -> Path:
     """Run the learning phase into ``db_path``: ``experiments.learning.learn_to_file``, or
     with ``workers`` > 1 ``experiments.demo.learn_parallel`` (the same database, objects
-    learned side by side)."""
+    learned side by side); then, with ``calibration_scenes`` > 0, the calibration of the
+    methods ``calibrate`` (``experiments.calibration.prepare_calibration``)."""
     import sim.gl  # noqa: F401  (offscreen backend before MuJoCo renders)
 
     print(f"no --db given: learning the database into {db_path}", file=sys.stderr)
@@ -56,6 +62,11 @@ def learn_into(db_path: Path, *, seed: int, objects: tuple[str, ...] | None,
         from experiments.learning import learn_to_file
 
         learn_to_file(db_path, objects=objects, seed=seed, progress=progress)
+    if calibration_scenes and calibrate:
+        from experiments.calibration import prepare_calibration
+
+        prepare_calibration(db_path, methods=calibrate, count=calibration_scenes,
+                            learning_seed=seed, workers=workers, progress=progress)
     return db_path
 
 
@@ -115,14 +126,19 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace, methods, ablations, rec) -> int:
+    from experiments.calibration import DEFAULT_SCENES
+    from experiments.commands.learn import check_calibration_args
     from experiments.executor import ensure_out_dir
     from experiments.table1 import Table1Run, run_table1
 
+    n_cal = DEFAULT_SCENES if args.calibration_scenes is None else args.calibration_scenes
+    workers = args.workers if args.executor == "local" else 1
+    check_calibration_args(n_cal, (), max(workers, 1))
     out = ensure_out_dir(args.out)
     db = Path(args.db) if args.db else out / "db.npz"
     if args.db is None and not db.is_file():
         learn_into(db, seed=args.seed, objects=args.objects, progress=not args.no_progress,
-                   workers=args.workers if args.executor == "local" else 1)
+                   workers=workers, calibrate=(*methods, *ablations), calibration_scenes=n_cal)
     doc = run_table1(Table1Run(
         scenes_dir=args.scenes, out_dir=str(out), db_path=str(db), methods=methods,
         ablations=tuple(ablations), objects=args.objects, seed=args.seed,

@@ -178,6 +178,23 @@ def test_absent_object_scores_below_a_present_one(models, method):
     assert best["stripes"] > best["checks"] + 0.12
 
 
+@pytest.mark.parametrize("method", ["proposed", "colour_only"])
+def test_an_object_threshold_drops_only_that_objects_weaker_detections(models, method):
+    fr, boxes, _ = make_frame(np.random.default_rng(2), [("stripes", 170, 160, 1.2),
+                                                         ("stripes", 470, 320, 0.9)])
+    cfg = preset(method)
+    dets, _ = dt.detect(fr, models["stripes"], config=cfg, rng=np.random.default_rng(0))
+    scores = sorted(d.score for d in dets)
+    assert len(scores) >= 2 and scores[0] < scores[-1]
+    cut = (scores[0] + scores[-1]) / 2
+    raised, _ = dt.detect(fr, models["stripes"], rng=np.random.default_rng(0),
+                          config=cfg.with_(object_min_scores=(("stripes", cut),)))
+    assert [d.score for d in raised] == [d.score for d in dets if d.score >= cut]
+    other, _ = dt.detect(fr, models["stripes"], rng=np.random.default_rng(0),
+                         config=cfg.with_(object_min_scores=(("checks", 0.99),)))
+    assert [(d.box_xywh, d.score) for d in other] == [(d.box_xywh, d.score) for d in dets]
+
+
 def _run_with_rivals(models, fr, name, rivals, config):
     return dt.detect(fr, models[name], config=config, rng=np.random.default_rng(0),
                      rivals=rivals)[0]

@@ -16,7 +16,7 @@ def test_demo_end_to_end(tmp_path, capsys):
     out = tmp_path / "demo"
     assert main(["demo", "--out", str(out), "--scenes-per-condition", "1", "--frames", "8",
                  "--objects", "ball,coffee_mug,tea_box,bowl", "--object", "cereal_box",
-                 "--no-progress"]) == 0
+                 "--calibration-scenes", "2", "--no-progress"]) == 0
     said = capsys.readouterr().out
     assert str(out / "report.md") in said and str(out / "demo.rrd") in said
     report = (out / "report.md").read_text()
@@ -31,10 +31,12 @@ def test_demo_end_to_end(tmp_path, capsys):
     for c, per in t1["conditions"].items():
         for m, cell in per.items():
             assert [cell["true_detected"], cell["detected"], cell["true_regions"]] == want[c][m]
+    assert {m: c["scenes"] for m, c in t1["calibration"].items()} == {
+        "proposed": 2, "colour_only": 2}
     sw = json.loads((out / "sweep" / "sweep.json").read_text())
     assert len(sw["frames"]) == 8 and sw["object"] == "cereal_box"
     # a second run keeps every stage and rewrites the report only
     assert main(["demo", "--out", str(out), "--scenes-per-condition", "1", "--frames", "8",
                  "--objects", "ball,coffee_mug,tea_box,bowl", "--object", "cereal_box",
-                 "--no-progress"]) == 0
+                 "--calibration-scenes", "2", "--no-progress"]) == 0
     assert capsys.readouterr().out.count("already done, kept") == 4

@@ -23,7 +23,7 @@ def tiny(tmp_path_factory):
     assert main(["scenes", "--count", "1", "--out", str(root / "scenes"), "--objects", OBJECTS,
                  "--seed", "3", "--no-progress"]) == 0
     assert main(["learn", "--out", str(root / "db.npz"), "--seed", "0", "--objects", OBJECTS,
-                 "--no-progress"]) == 0
+                 "--calibration-scenes", "2", "--workers", "2", "--no-progress"]) == 0
     return root
 
 
@@ -54,6 +54,48 @@ def test_table1_formats_and_independent_recount(tiny):
                 assert 0.0 <= cell[k] <= 1.0 and not math.isnan(cell[k])
     for f in ("table1.md", "pr_normal.png", "pr_dark.png", "pr_different_colour.png"):
         assert (out / f).stat().st_size > 0
+
+
+def test_learning_calibrates_and_table1_keeps_to_the_thresholds(tiny):
+    import numpy as np
+
+    from detector.calibration import load_calibrations
+    from experiments.calibration import calibration_seed, prepare_calibration
+
+    cals = load_calibrations(tiny / "db.npz")
+    assert set(cals) == {"proposed", "colour_only"}
+    # the thresholds recomputed here from the calibration run's own records and gt.json
+    work = tiny / "db.calibration"
+    present = {}
+    for gt in (work / "scenes" / "normal").glob("*/gt.json"):
+        doc = json.loads(gt.read_text())
+        assert doc["seed"] == calibration_seed(0) and doc["condition"] == "normal"
+        present[gt.parent.name] = {o["name"] for o in doc["objects"]}
+    assert len(present) == 2
+    nulls: dict = {}
+    for line in (work / "run" / "detections.jsonl").read_text().splitlines():
+        r = json.loads(line)
+        if r["object"] not in present[r["scene"]]:
+            best = max([d["score"] for d in r["detections"]], default=0.0)
+            nulls.setdefault((r["method"], r["object"]), []).append(best)
+    for m, cal in cals.items():
+        assert cal.scenes == 2 and set(cal.thresholds) == set(OBJECTS.split(","))
+        for o, t in cal.thresholds.items():
+            v = nulls.get((m, o), [])
+            assert t == pytest.approx(max(0.5, float(np.quantile(v, 0.9)) if v else 0.5))
+    doc = _table1(tiny, "t1_cal", "--workers", "2")
+    assert doc["calibration"]["proposed"]["thresholds"] == pytest.approx(
+        cals["proposed"].thresholds)
+    for line in (tiny / "t1_cal" / "detections.jsonl").read_text().splitlines():
+        r = json.loads(line)
+        for d in r["detections"]:
+            assert d["score"] >= cals[r["method"]].thresholds[r["object"]]
+    assert "calibration step of the learning phase" in (tiny / "t1_cal" / "table1.md").read_text()
+    # calibrating again resumes the kept run and writes the same database
+    before = (tiny / "db.npz").read_bytes()
+    prepare_calibration(tiny / "db.npz", methods=["proposed", "colour_only"], count=2,
+                        learning_seed=0, workers=1, progress=False)
+    assert (tiny / "db.npz").read_bytes() == before
 
 
 def test_table1_same_for_one_worker_and_after_a_kill(tiny):

@@ -119,7 +119,8 @@ def test_pfmf_learn_writes_a_loadable_database(tmp_path, capsys):
 
     out = tmp_path / "db.npz"
     rc = main(["learn", "--out", str(out), "--objects", "soda_can,tea_box", "--views", "3",
-               "--distances", "0.7,1.2", "--confusion", "--no-progress"])
+               "--distances", "0.7,1.2", "--confusion", "--calibration-scenes", "0",
+               "--no-progress"])
     assert rc == 0
     db = load_database(out)
     assert list(db) == ["soda_can", "tea_box"]

@@ -1,0 +1,130 @@
+"""The calibration step of the learning phase: per-object score thresholds from scenes
+rendered for it (``detector.calibration`` says what is measured and why).
+
+``calibrate_database`` runs Table 1's own protocol (``experiments.table1``, resumable, same
+per-query seeds and rival checks) on a normal-light scene set with the database's models
+as learnt -- a copy without any calibration, so the scores are the raw ones and a rerun
+resumes -- then stores one ``Calibration`` per method in the database.
+
+``prepare_calibration`` renders that scene set first (``pfmf scenes --conditions normal``)
+with the seed ``calibration_seed(learning seed)``: scene seeds from ``CALIBRATION_SEED_BASE``
+on are the calibration's, so a test set made with an ordinary seed never shares a scene
+with it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from detector.calibration import Calibration, calibrate, save_calibrations
+from detector.errors import InputError
+
+#: scene-set seeds from this one on are drawn by calibrations (calibration_seed)
+CALIBRATION_SEED_BASE = 1_000_000
+#: calibration scenes ``pfmf learn`` renders by default (count)
+DEFAULT_SCENES = 40
+#: quantile of the null scores taken as an object's threshold (fraction)
+DEFAULT_QUANTILE = 0.9
+
+
+def calibration_seed(learning_seed: int) -> int:
+    """The scene-set seed of the calibration made with a learning seed."""
+    return CALIBRATION_SEED_BASE + int(learning_seed)
+
+
+def work_dir_for(db_path: str | Path) -> Path:
+    """Where the calibration of database ``DB.npz`` keeps its scenes and run
+    (``DB.calibration/``)."""
+    p = Path(db_path)
+    return p.with_name(p.stem + ".calibration")
+
+
+def render_scenes(out: Path, *, count: int, seed: int, workers: int, progress: bool) -> Path:
+    """A normal-light scene set of ``count`` scenes (``pfmf scenes``; resumes)."""
+    from experiments.commands import scenes
+
+    scenes.run(argparse.Namespace(
+        count=count, out=str(out), quality="fast", workers=workers, objects=None,
+        viewpoints=None, conditions="normal", sheets=None, no_progress=not progress,
+        seed=seed))
+    return out
+
+
+def calibrate_database(db_path: str | Path, scenes_dir: str | Path, *, methods: Sequence[str],
+                       work_dir: str | Path, quantile: float = DEFAULT_QUANTILE,
+                       seed: int = 0, workers: int = 1, progress: bool = True
+                       ) -> dict[str, Calibration]:
+    """Calibrate ``methods`` on the normal-light scenes of ``scenes_dir`` and store the
+    thresholds in ``db_path`` -> method -> Calibration. The run's records stay in
+    ``work_dir/run`` (a rerun resumes them)."""
+    from detector.config import METHOD_ALIASES, PRESETS, preset
+    from detector.model import load_database, save_database
+    from experiments.executor import ensure_out_dir, read_records
+    from experiments.table1 import (
+        MAIN_METHODS,
+        RECORD_FIELDS,
+        Table1Run,
+        list_scenes,
+        load_ground_truth,
+        run_table1,
+    )
+
+    methods = list(dict.fromkeys(METHOD_ALIASES.get(m, m) for m in methods))
+    if not methods:
+        raise InputError("no methods to calibrate; valid methods: " + ", ".join(PRESETS))
+    if not 0 < quantile <= 1:
+        raise InputError(f"calibration quantile must be in (0, 1], got {quantile}")
+    work = ensure_out_dir(work_dir, flag="calibration directory")
+    refs = [s for s in list_scenes(scenes_dir) if s.condition == "normal"]
+    if not refs:
+        raise InputError(f"{scenes_dir}: no normal-light scenes to calibrate on (make them "
+                         "with pfmf scenes --conditions normal)")
+    models = load_database(db_path)
+    plain = save_database(work / "models.npz", models)  # the same bytes every time: resumable
+    main = tuple(m for m in methods if m in MAIN_METHODS)
+    others = tuple(m for m in methods if m not in MAIN_METHODS)
+    run_table1(Table1Run(scenes_dir=str(scenes_dir), out_dir=str(work / "run"),
+                         db_path=str(plain), methods=main or MAIN_METHODS[:1],
+                         ablations=others, seed=seed, workers=workers, progress=progress))
+    records, _ = read_records(work / "run" / "detections.jsonl", RECORD_FIELDS)
+    keep = {(s.condition, s.scene) for s in refs}
+    present = {(s.condition, s.scene): set(load_ground_truth(s)) for s in refs}
+    records = [r for r in records if (r["condition"], r["scene"]) in keep]
+    cals = {m: calibrate(m, records, present, config=preset(m), objects=list(models),
+                         quantile=quantile, seed=seed) for m in methods}
+    save_calibrations(db_path, cals.values())
+    return cals
+
+
+def prepare_calibration(db_path: str | Path, *, methods: Sequence[str], count: int,
+                        learning_seed: int, workers: int = 1, progress: bool = True,
+                        quantile: float = DEFAULT_QUANTILE) -> dict[str, Calibration]:
+    """Render ``count`` calibration scenes beside the database (``DB.calibration/scenes``)
+    and calibrate ``methods`` on them (``calibrate_database``)."""
+    if count < 1:
+        raise InputError(f"calibration scenes must be >= 1, got {count}")
+    work = work_dir_for(db_path)
+    seed = calibration_seed(learning_seed)
+    print(f"calibration: {count} normal-light scenes (seed {seed}) in {work}", file=sys.stderr)
+    scenes = render_scenes(work / "scenes", count=count, seed=seed, workers=workers,
+                           progress=progress)
+    cals = calibrate_database(db_path, scenes, methods=methods, work_dir=work,
+                              quantile=quantile, seed=seed, workers=workers,
+                              progress=progress)
+    from detector.config import preset
+
+    for c in cals.values():
+        print(f"calibration: {summary(c, preset(c.method).min_score)}", file=sys.stderr)
+    return cals
+
+
+def summary(cal: Calibration, floor: float) -> str:
+    """One line: the method and its objects raised above ``floor`` (its ``min_score``)."""
+    raised = {n: t for n, t in sorted(cal.thresholds.items(), key=lambda kv: -kv[1])
+              if t > floor}
+    what = ", ".join(f"{n} {t:.3f}" for n, t in raised.items()) or "none raised"
+    return (f"{cal.method}: quantile {cal.quantile:g} of the null scores over {cal.scenes} "
+            f"scenes; floor {floor:.3f}; raised: {what}")
