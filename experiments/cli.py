@@ -24,6 +24,7 @@ COMMANDS: dict[str, tuple[str, bool, str]] = {
     "render": ("experiments.commands.render", False, "render one rig frame to files"),
     "scenes": ("experiments.commands.scenes", False, "synthesise a scene set in three conditions"),
     "learn": ("experiments.commands.learn", False, "the learning phase: build the object database"),
+    "calibrate": ("experiments.commands.calibrate", False, "per-object score thresholds for a database"),
     "detect": ("experiments.commands.detect", True, "detect database objects in one scene"),
     "track": ("experiments.commands.track", True, "track a box through a folder of RGB-D frames"),
     "table1": ("experiments.commands.table1", True, "the paper's Table 1 on a scene set"),

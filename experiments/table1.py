@@ -384,10 +384,12 @@ def run_table1(
     scenes = list_scenes(run.scenes_dir)
     if not Path(run.db_path).is_file():
         raise FileFormatError(run.db_path, "database not found (make one with pfmf learn)")
+    calibration = None  # a test's stand-in database (db_objects given) is not read
     if db_objects is None:
         from detector.model import load_database
 
         db_objects = list(load_database(run.db_path))
+        calibration = calibration_doc(run.db_path)
     objects = list(run.objects) if run.objects else list(db_objects)
     methods = list(dict.fromkeys([*run.methods, *run.ablations]))
     validate_names(methods, objects, db_objects)
@@ -401,7 +403,7 @@ def run_table1(
     tasks = plan(scenes, methods, objects, run.seed, str(Path(run.db_path).resolve()), done)
     if run.score_only:
         return score_partial(out, run, scenes, methods, objects, digest,
-                             {t.scene for t in tasks})
+                             {t.scene for t in tasks}, calibration)
     executor = make_executor(run.executor, workers=run.workers, address=run.address)
     bar = tqdm(total=len(scenes), initial=len(scenes) - len(tasks), unit="scene",
                desc="table1", disable=not run.progress, dynamic_ncols=True)
@@ -415,17 +417,18 @@ def run_table1(
             shutdown()
 
     records, _ = read_records(jsonl, RECORD_FIELDS)
-    return _score_and_write(out, run, records, scenes, methods, objects, digest)
+    return _score_and_write(out, run, records, scenes, methods, objects, digest,
+                            calibration=calibration)
 
 
 def _score_and_write(out: Path, run: Table1Run, records: Sequence[dict],
                      scenes: Sequence[SceneRef], methods, objects, digest: str,
-                     partial: dict | None = None) -> dict:
+                     partial: dict | None = None, calibration: dict | None = None) -> dict:
     scored = score_records(records, scenes, methods, objects)
     exclusive = score_records(exclusive_records(records), scenes, methods, objects)
     doc = table1_json(scored, scenes=scenes, methods=methods, ablations=list(run.ablations),
                       objects=objects, seed=run.seed, database_sha256=digest,
-                      exclusive=exclusive, calibration=calibration_doc(run.db_path))
+                      exclusive=exclusive, calibration=calibration)
     if partial is not None:
         doc["partial"] = partial
     write_outputs(out, doc, scored)
@@ -441,7 +444,8 @@ def calibration_doc(db_path: str) -> dict:
 
 
 def score_partial(out: Path, run: Table1Run, scenes: Sequence[SceneRef], methods, objects,
-                  digest: str, unfinished: set[SceneRef]) -> dict:
+                  digest: str, unfinished: set[SceneRef], calibration: dict | None = None
+                  ) -> dict:
     """Score only the scenes with every query done; the document says how many."""
     done = [s for s in scenes if s not in unfinished]
     if not done:
@@ -452,7 +456,8 @@ def score_partial(out: Path, run: Table1Run, scenes: Sequence[SceneRef], methods
     records = [r for r in records if (r["condition"], r["scene"]) in keep]
     partial = ({"scenes_scored": len(done), "scenes_in_set": len(scenes)}
                if len(done) < len(scenes) else None)
-    return _score_and_write(out, run, records, done, methods, objects, digest, partial)
+    return _score_and_write(out, run, records, done, methods, objects, digest, partial,
+                            calibration)
 
 
 def write_outputs(out: Path, doc: dict, scored: dict) -> None:

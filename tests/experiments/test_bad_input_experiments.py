@@ -121,3 +121,21 @@ def test_demo_and_bench_counts(tmp_path, capsys):
     assert "--repeats must be >= 1" in _err(capsys, ["bench", "--out",
                                                      str(tmp_path / "b.json"), "--repeats", "0"])
     assert not Path(tmp_path / "b.json").exists()
+
+
+def test_calibration_bad_input(tmp_path, capsys):
+    db = tmp_path / "db.npz"
+    assert "database not found" in _err(capsys, ["calibrate", "--db", str(db)])
+    db.write_bytes(b"PK\x03\x04 truncated")
+    err = _err(capsys, ["calibrate", "--db", str(db)])
+    assert "db.npz" in err and not (tmp_path / "db.calibration").exists()
+    err = _err(capsys, ["calibrate", "--db", str(db), "--methods", "proposed,unicorn"])
+    assert "unicorn" in err and "no_parts" in err
+    assert "--scenes must be >= 1" in _err(capsys, ["calibrate", "--db", str(db), "--scenes",
+                                                    "0"])
+    assert "--quantile" in _err(capsys, ["calibrate", "--db", str(db), "--quantile", "1.5"])
+    assert "--calibration-scenes must be >= 0" in _err(
+        capsys, ["learn", "--out", str(tmp_path / "n.npz"), "--calibration-scenes", "-1"])
+    assert "calibration_scenes >= 0" in _err(capsys, ["demo", "--out", str(tmp_path / "d"),
+                                                      "--calibration-scenes", "-2"])
+    assert not (tmp_path / "n.npz").exists() and not (tmp_path / "d" / "db.npz").exists()

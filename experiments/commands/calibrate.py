@@ -1,0 +1,58 @@
+"""``pfmf calibrate --db DB.npz [--scenes N] [--methods M,M] [--quantile Q] [--workers N]``:
+the learning phase's calibration step on an existing database (``experiments.calibration``).
+
+Renders N normal-light scenes (seed ``1000000 + --seed``; ``--seed`` is the database's
+learning seed, so the scenes are those ``pfmf learn --seed S`` would calibrate on) into
+``DB.calibration/``, runs each method on them and stores its per-object thresholds in the
+database; a method already calibrated is replaced. Resumes after an interruption.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+HELP = ("per-object score thresholds for a database: render normal-light calibration scenes, "
+        "detect, store each object's threshold per method")
+
+
+def _names(text: str) -> tuple[str, ...]:
+    return tuple(t.strip() for t in text.split(",") if t.strip())
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from experiments.calibration import DEFAULT_QUANTILE, DEFAULT_SCENES
+
+    parser.add_argument("--db", required=True, metavar="DB.npz", help="database to calibrate")
+    parser.add_argument("--scenes", type=int, default=DEFAULT_SCENES, metavar="N",
+                        help=f"calibration scenes (default {DEFAULT_SCENES})")
+    parser.add_argument("--methods", type=_names, default=("proposed", "colour_only"),
+                        metavar="M,M", help="methods calibrated (default proposed,colour_only)")
+    parser.add_argument("--quantile", type=float, default=DEFAULT_QUANTILE,
+                        help="quantile of each object's null scores taken as its threshold "
+                             f"(default {DEFAULT_QUANTILE})")
+    parser.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from detector.errors import FileFormatError, InputError
+    from detector.model import load_database
+    from experiments.calibration import prepare_calibration
+    from experiments.commands.learn import check_calibration_args
+
+    check_calibration_args(args.scenes, args.methods, args.workers)
+    if args.scenes < 1:
+        raise InputError(f"--scenes must be >= 1, got {args.scenes}")
+    if not 0 < args.quantile <= 1:
+        raise InputError(f"--quantile must be in (0, 1], got {args.quantile}")
+    if not Path(args.db).is_file():
+        raise FileFormatError(args.db, "database not found (make one with pfmf learn)")
+    load_database(args.db)  # a bad database fails before anything is rendered
+    import sim.gl  # noqa: F401  (offscreen backend before MuJoCo renders)
+    cals = prepare_calibration(args.db, methods=args.methods, count=args.scenes,
+                               learning_seed=args.seed, workers=args.workers,
+                               progress=not args.no_progress, quantile=args.quantile)
+    print(f"wrote the thresholds of {', '.join(cals)} into {args.db}")
+    return 0
