@@ -204,11 +204,6 @@ class DetectorConfig:
     """The tracker's window keeps the shape and physical size of the box it starts from
     (its pixel size times the depth at its centre over f), sized from depth frame by frame;
     False: the model's physical size (``size_m``)."""
-    tracker_refine_step: float = 0.0
-    """After the weighted mean, the tracker's box centre moves to the best of a 3 x 3 grid
-    around it, spaced by this fraction of the window's width and height, scored by the same
-    sharpened likelihood (database and running appearance); 0: the weighted mean (fraction
-    of the window size, >= 0)."""
     tracker_roi_margin: float = 1.0
     """Features are computed only in the particles' bounding box grown by this many window
     sizes on each side (multiple of the window size)."""
@@ -301,8 +296,6 @@ def _validate(c: DetectorConfig) -> None:
         raise InputError(f"white_point_percentile must be in (0, 100] "
                          f"({c.white_point_percentile}) and white_balance_max_gain >= 1 "
                          f"({c.white_balance_max_gain})")
-    if c.tracker_refine_step < 0:
-        raise InputError(f"tracker_refine_step must be >= 0, got {c.tracker_refine_step}")
     if not 0 <= c.tracker_online_rate <= 1:
         raise InputError(f"tracker_online_rate must be in [0, 1], got {c.tracker_online_rate}")
     names = [n for n, _ in c.object_min_scores]

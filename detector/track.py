@@ -230,7 +230,6 @@ def track_step(state: TrackState, frame, model, *, config: DetectorConfig,
     # the filter's posterior weights: the eq. 3 likelihood sharpened by an exponent
     logp = lk.log_likelihood(ev.distances, weights, lam)
     online = state.appearance if config.tracker_online_rate > 0 and not refound else None
-    w_on = None
     if online is not None:
         d_on = _online_distances(_histograms(ev, ff, model, config.features), online)
         w_on = lk.adaptive_weights(d_on, lam, adaptive=config.adaptive_weights)
@@ -241,9 +240,6 @@ def track_step(state: TrackState, frame, model, *, config: DetectorConfig,
     whole_cfg = config.with_(use_parts=False)
     est = lk.evaluate(ff, crop_depth, K_crop, model, refs, centre[None, :], whole_cfg,
                       size_m=size_m)
-    if config.tracker_refine_step > 0:
-        centre, est = _refine(centre, est, ff, crop_depth, K_crop, model, refs, whole_cfg,
-                              size_m, weights, online, w_on)
     score = float(detection_score(est.distances, weights, lam)[0])
     bx, by, bw, bh = (int(v) for v in est.boxes_xywh[0])
     box = (bx + x0, by + y0, bw, bh)
@@ -284,26 +280,6 @@ def track_step(state: TrackState, frame, model, *, config: DetectorConfig,
                      likelihoods=p)
     _notify(observer, model, res)
     return new, res
-
-
-def _refine(centre, est, ff, depth, K, model, refs, config, size_m, weights, online, w_on):
-    """The best of a 3 x 3 grid around ``centre`` (``tracker_refine_step`` of the estimated
-    window apart) by the step's own exponent -> (centre, its evaluation)."""
-    lam = config.lambdas
-    wh = est.boxes_xywh[0, 2:].astype(np.float64)
-    g = np.array([-1.0, 0.0, 1.0]) * config.tracker_refine_step
-    offs = np.stack(np.meshgrid(g, g), axis=-1).reshape(-1, 2) * wh
-    hgt, wid = depth.shape
-    grid = np.clip(centre[None, :] + offs, 0, [wid - 1, hgt - 1])
-    ev = lk.evaluate(ff, depth, K, model, refs, grid, config, size_m=size_m)
-    logp = lk.log_likelihood(ev.distances, weights, lam)
-    if online is not None:
-        d_on = _online_distances(_histograms(ev, ff, model, config.features), online)
-        logp = logp + lk.log_likelihood(d_on, w_on, lam)
-    k = int(np.argmax(logp))
-    if k == 4:  # the centre itself
-        return centre, est
-    return grid[k], lk.evaluate(ff, depth, K, model, refs, grid[k:k + 1], config, size_m=size_m)
 
 
 def _histograms(ev, ff, model, features) -> dict[str, np.ndarray]:
