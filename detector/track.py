@@ -186,6 +186,16 @@ def _prepared_crop(colour: np.ndarray, roi, config: DetectorConfig, reference
     return wb.apply_gains(crop, g), reference
 
 
+def prepared_colour(colour: np.ndarray, state: TrackState, config: DetectorConfig
+                    ) -> np.ndarray:
+    """The whole colour frame as the tracker's features see it after ``state``'s step (its
+    white balance towards ``state.white_reference``; unchanged with ``white_balance`` off):
+    for review, e.g. in a recording."""
+    h, w = np.asarray(colour).shape[:2]
+    out, _ = _prepared_crop(np.asarray(colour), (0, 0, w, h), config, state.white_reference)
+    return out
+
+
 def track_step(state: TrackState, frame, model, *, config: DetectorConfig,
                rng: np.random.Generator, observer=None) -> tuple[TrackState, StepResult]:
     """One frame of tracking -> (new state, what happened)."""

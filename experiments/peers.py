@@ -212,6 +212,12 @@ class ParticleFilterTracker:
         self._tracker = Tracker(self.model, box_xywh, config=preset(self.name), rng=self.rng,
                                 width=w, height=h, observer=self.observer)
 
+    def prepared_colour(self, frame) -> np.ndarray:
+        """``frame``'s colour as the tracker's features saw it in its last step."""
+        from detector.track import prepared_colour
+
+        return prepared_colour(frame.colour, self._tracker.state, self._tracker.config)
+
     def update(self, frame):
         self.last = self._tracker.step(frame)
         return None if self.last.box_xywh is None else tuple(float(v) for v in

@@ -202,9 +202,13 @@ class RerunObserver:
 
     # -- frames
     def log_frame(self, frame: Frame, *, frame_index: int, gt_boxes: Any = None,
-                  light_level: float | None = None) -> None:
+                  light_level: float | None = None, prepared: np.ndarray | None = None
+                  ) -> None:
         """Log one rig capture: rig pose, images, depth, point cloud, ground truth, light.
 
+        ``prepared``: the colour frame as the detector's features saw it (BGR, the frame's
+        size: ``detect.prepare_colour``, or the tracker's ``prepared_colour``), logged as
+        ``<ccd>/prepared`` beside the raw one.
         ``gt_boxes``: mapping object name -> (x, y, w, h) (or list of boxes), a sequence of
         Detection-likes, or None to take them from ``frame.segmentation``. A plain RGB-D
         frame (``colour``, ``depth``, ``K`` only) logs just its images and intrinsics.
@@ -221,6 +225,8 @@ class RerunObserver:
             rec.log(RIG, _transform(self._T_world_rig(frame)))
         rec.log(f"{CCD}/colour", rr.Image(np.asarray(frame.colour), color_model="BGR"))
         rec.log(f"{CCD}/depth", _depth_image(frame.depth))
+        if prepared is not None:
+            self.log_prepared(prepared, frame_index=frame_index)
         if getattr(frame, "tof_depth", None) is not None:
             rec.log(f"{TOF}/sensor/depth", _depth_image(frame.tof_depth))
         if getattr(frame, "points_tof", None) is not None:
@@ -239,6 +245,17 @@ class RerunObserver:
         if level is not None:
             self._at(frame_index, None)
             rec.log("plots/light_level", rr.Scalars(float(level)))
+
+    def log_prepared(self, prepared: np.ndarray, *, frame_index: int) -> None:
+        """Log the colour frame as the features saw it (``<ccd>/prepared``, BGR)."""
+        if not self._keep(frame_index):
+            return
+        self._at(frame_index, 0)
+        img = np.asarray(prepared)
+        if img.ndim != 3 or img.shape[2] != 3 or img.dtype != np.uint8:
+            raise InputError(f"prepared colour must be (H, W, 3) uint8 BGR, got {img.shape} "
+                             f"{img.dtype}")
+        self.rec.log(f"{CCD}/prepared", rr.Image(img, color_model="BGR"))
 
     @staticmethod
     def _gt(frame: Frame, gt_boxes: Any) -> tuple[np.ndarray, list[str]]:

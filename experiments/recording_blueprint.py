@@ -1,7 +1,8 @@
 """The default viewer layout of a pfmf recording (see ``experiments/recording.py``).
 
 Left: the reference CCD's colour image with particles, candidate / detected / tracked and
-ground-truth boxes on top; below it the registered depth and the probability map(s).
+ground-truth boxes on top; below it the registered depth, the colour frame as the features
+saw it (white-balanced: ``prepared``) and the probability map(s).
 Right: the rig in 3D with the coloured TOF point cloud; the feature weights, likelihood
 spread and light level plotted over frames (and, in a second tab, over iterations).
 """
@@ -28,14 +29,18 @@ def build_blueprint(object_parts: Sequence[str] = (), *, play_state: str | None 
     ``play_state``: ``paused``, ``playing`` or ``following`` (None: the viewer's default)."""
     colour = rrb.Spatial2DView(
         name="Colour + particles + boxes", origin=CCD,
-        contents=["+ $origin/**", f"- {CCD}/depth"])
+        contents=["+ $origin/**", f"- {CCD}/depth", f"- {CCD}/prepared"])
     depth = rrb.Spatial2DView(
         name="Depth (registered TOF)", origin=CCD,
         contents=[f"+ {CCD}/depth", f"+ {CCD}/ground_truth"])
+    prepared = rrb.Spatial2DView(
+        name="Colour as the features saw it", origin=CCD,
+        contents=[f"+ {CCD}/prepared", f"+ {CCD}/ground_truth"])
     scene = rrb.Spatial3DView(
         name="Rig in 3D", origin="/world",
-        contents=["+ $origin/**", f"- {CCD}/depth", "- /world/rig/tof/sensor/depth",
-                  f"- {CCD}/*/particles", f"- {CCD}/*/candidates"])
+        contents=["+ $origin/**", f"- {CCD}/depth", f"- {CCD}/prepared",
+                  "- /world/rig/tof/sensor/depth", f"- {CCD}/*/particles",
+                  f"- {CCD}/*/candidates"])
     unit = rrb.ScalarAxis(range=(0.0, 1.05))
     per_frame = rrb.Vertical(
         rrb.TimeSeriesView(name="Feature weights (per frame)", origin="/plots/weights",
@@ -55,7 +60,7 @@ def build_blueprint(object_parts: Sequence[str] = (), *, play_state: str | None 
     )
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Vertical(colour, rrb.Horizontal(depth, _map_views(object_parts)),
+            rrb.Vertical(colour, rrb.Horizontal(depth, prepared, _map_views(object_parts)),
                          row_shares=[3, 2]),
             rrb.Vertical(scene, rrb.Tabs(per_frame, per_iteration), row_shares=[1, 1]),
             column_shares=[3, 2],

@@ -259,10 +259,12 @@ def track_frames(frames, trackers: dict, *, observer=None, progress=None) -> dic
         for n, tr in trackers.items():
             if sf.t > 0 or getattr(tr, "steps_on_first_frame", False):
                 boxes[n] = tr.update(sf.frame)
+        ours = trackers[ours_name]
+        if observer is not None and hasattr(ours, "prepared_colour"):
+            observer.log_prepared(ours.prepared_colour(sf.frame), frame_index=sf.t)
         gt = sf.gt_box
         iou = {n: (metrics.iou(b, gt) if gt is not None else float("nan"))
                for n, b in boxes.items()}
-        ours = trackers[ours_name]
         res = getattr(ours, "last", None)
         weights = dict(res.weights) if res is not None else {}
         rows.append({"t": sf.t, "light_level": sf.light_level,

@@ -38,7 +38,7 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from detector.config import preset
-    from detector.detect import check_frame, detect_many, select_models
+    from detector.detect import check_frame, detect_many, prepare_colour, select_models
     from detector.model import load_database
 
     config = preset(args.method)  # a bad method fails before anything is read
@@ -65,7 +65,8 @@ def run(args: argparse.Namespace) -> int:
         from experiments.recording import RerunObserver
 
         observer = RerunObserver(rec)
-        observer.log_frame(frame, frame_index=0)
+        observer.log_frame(frame, frame_index=0,
+                           prepared=prepare_colour(frame.colour, config))
     rng = np.random.default_rng(args.seed)
     try:
         # every object in lock-step: eq. 5 over the whole scene's particles (scene_weights),

@@ -77,7 +77,7 @@ def record_examples(rec, scenes_dir: str, db: Path, seed: int) -> None:
     import numpy as np
 
     from detector.config import preset
-    from detector.detect import detect
+    from detector.detect import detect, prepare_colour
     from detector.model import load_database
     from experiments.recording import RerunObserver
     from experiments.table1 import item_seed, list_scenes, load_ground_truth
@@ -90,7 +90,8 @@ def record_examples(rec, scenes_dir: str, db: Path, seed: int) -> None:
         firsts.setdefault(s.condition, s)
     for k, s in enumerate(firsts.values()):
         frame = read_frame(s.path)
-        obs.log_frame(frame, frame_index=k)
+        obs.log_frame(frame, frame_index=k,
+                      prepared=prepare_colour(frame.colour, preset("proposed")))
         for obj in load_ground_truth(s):
             if obj in models:
                 obs.begin_query(obj, k)

@@ -295,3 +295,39 @@ def test_shared_query_features_computes_once_per_colour_preparation():
         want = query_features(img, depth, models, cfg)[1]
         np.testing.assert_array_equal(shared.of(cfg, "b").hs_bins, want.hs_bins)
     assert (shared.of(p, "a").hs_bins != shared.of(raw, "a").hs_bins).any()
+
+
+def test_the_tracker_shows_its_frames_as_its_features_see_them():
+    """``track.prepared_colour``: the first frame balanced on its own, as detection does;
+    a later cast frame brought back towards the first (the crop path's gains, whole
+    frame); with white balance off, the frame as it came."""
+    from types import SimpleNamespace
+
+    from detector.detect import prepare_colour
+    from detector.model import build_object_model
+    from detector.track import init_state, prepared_colour, track_step
+
+    K = np.array([[525.0, 0, 79.5], [0, 525.0, 59.5], [0, 0, 1]])
+    img = _warm_without_white(3)
+    depth = np.full(img.shape[:2], 2.0, np.float32)
+    mask = np.zeros(img.shape[:2], bool)
+    mask[40:80, 60:100] = True
+    model = build_object_model("a", [(img, depth, mask, K, 2.0)])
+    for cfg in (preset("proposed"), preset("no_white_balance")):
+        state = init_state((60, 40, 40, 40), config=cfg, rng=np.random.default_rng(0),
+                           width=160, height=120)
+        rng = np.random.default_rng(1)
+        state, _ = track_step(state, SimpleNamespace(colour=img, depth=depth, K=K), model,
+                              config=cfg, rng=rng)
+        np.testing.assert_array_equal(prepared_colour(img, state, cfg),
+                                      prepare_colour(img, cfg))
+        cast = np.rint(img * np.array([0.15, 0.6, 1.0])).astype(np.uint8)
+        state, _ = track_step(state, SimpleNamespace(colour=cast, depth=depth, K=K), model,
+                              config=cfg, rng=rng)
+        seen = prepared_colour(cast, state, cfg)
+        if cfg.white_balance:
+            # as close to the first frame's balanced look as the cast's rounding allows
+            err = np.abs(seen.astype(int) - prepare_colour(img, cfg).astype(int)).mean()
+            assert err < 4 < np.abs(cast.astype(int) - img.astype(int)).mean()
+        else:
+            np.testing.assert_array_equal(seen, cast)

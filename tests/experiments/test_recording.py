@@ -339,6 +339,8 @@ def test_tracking_recording_reads_back_with_rate_limit(tmp_path):
     for k in range(n_frames):
         frame = synthetic_frame(rng, light_level=1.0 - k / n_frames)
         obs.log_frame(frame, frame_index=k)
+        if k % 3 == 0:  # the prepared frame as a tracker logs it, after its step
+            obs.log_prepared(255 - frame.colour, frame_index=k)
         xy, lk = converging_particles(rng, target_box(frame), 60, 3)
         lost = k == 4
         obs.on_track_step(object_name="target", frame_index=k, particles_xy=xy, likelihoods=lk,
@@ -353,7 +355,10 @@ def test_tracking_recording_reads_back_with_rate_limit(tmp_path):
     assert _frames_of(rows[f"{CCD}/target/particles"]) == kept
     assert all(len(r["Points2D:positions"]) == 25 for r in rows[f"{CCD}/target/particles"])
     assert _frames_of(rows[f"{CCD}/colour"]) == kept
+    assert _frames_of(rows[f"{CCD}/prepared"]) == [0, 6]  # logged at 0, 3, 6; kept 0, 6
     assert _frames_of(rows["/world/rig"]) == kept
+    with pytest.raises(InputError, match="prepared colour must be"):
+        obs.log_prepared(frame.colour[:, :, 0], frame_index=0)
     track = {r["frame"]: r for r in rows[f"{CCD}/target/track"] if "Boxes2D:half_sizes" in r}
     assert len(track[4]["Boxes2D:half_sizes"]) == 0 and len(track[2]["Boxes2D:half_sizes"]) == 1
     light = {r["frame"]: r["Scalars:scalars"][0] for r in rows["/plots/light_level"]
