@@ -93,8 +93,10 @@ def run_demo(cfg: DemoConfig, *, rrd: str | None = None) -> dict:
            "--workers", str(cfg.workers), *seed, *quiet])
     t0 = time.perf_counter()
     from detector.calibration import load_calibrations
+    from experiments.table1 import MAIN_METHODS
 
-    if db.is_file() and (not cfg.calibration_scenes or load_calibrations(db)):
+    if db.is_file() and (not cfg.calibration_scenes
+                         or set(MAIN_METHODS) <= set(load_calibrations(db))):
         print("demo: learn: already done, kept", flush=True)
     else:
         print(f"\n$ (pfmf learn --out {db} --seed {cfg.seed} --calibration-scenes "
@@ -104,7 +106,6 @@ def run_demo(cfg: DemoConfig, *, rrd: str | None = None) -> dict:
                            progress=cfg.progress)
         if cfg.calibration_scenes:
             from experiments.calibration import prepare_calibration
-            from experiments.table1 import MAIN_METHODS
 
             prepare_calibration(db, methods=MAIN_METHODS, count=cfg.calibration_scenes,
                                 learning_seed=cfg.seed, workers=cfg.workers,

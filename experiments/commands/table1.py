@@ -45,12 +45,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def learn_into(db_path: Path, *, seed: int, objects: tuple[str, ...] | None,
-               progress: bool = True, workers: int = 1, calibrate: tuple[str, ...] = (),
-               calibration_scenes: int = 0) -> Path:
+               progress: bool = True, workers: int = 1) -> Path:
     """Run the learning phase into ``db_path``: ``experiments.learning.learn_to_file``, or
     with ``workers`` > 1 ``experiments.demo.learn_parallel`` (the same database, objects
-    learned side by side); then, with ``calibration_scenes`` > 0, the calibration of the
-    methods ``calibrate`` (``experiments.calibration.prepare_calibration``)."""
+    learned side by side)."""
     import sim.gl  # noqa: F401  (offscreen backend before MuJoCo renders)
 
     print(f"no --db given: learning the database into {db_path}", file=sys.stderr)
@@ -62,11 +60,6 @@ def learn_into(db_path: Path, *, seed: int, objects: tuple[str, ...] | None,
         from experiments.learning import learn_to_file
 
         learn_to_file(db_path, objects=objects, seed=seed, progress=progress)
-    if calibration_scenes and calibrate:
-        from experiments.calibration import prepare_calibration
-
-        prepare_calibration(db_path, methods=calibrate, count=calibration_scenes,
-                            learning_seed=seed, workers=workers, progress=progress)
     return db_path
 
 
@@ -137,9 +130,23 @@ def _run(args: argparse.Namespace, methods, ablations, rec) -> int:
     check_calibration_args(n_cal, (), max(workers, 1))
     out = ensure_out_dir(args.out)
     db = Path(args.db) if args.db else out / "db.npz"
-    if args.db is None and not db.is_file():
-        learn_into(db, seed=args.seed, objects=args.objects, progress=not args.no_progress,
-                   workers=workers, calibrate=(*methods, *ablations), calibration_scenes=n_cal)
+    if args.db is None:
+        # learnt here: learn unless done, calibrate the methods still missing (a run killed
+        # during the calibration finishes it)
+        from detector.calibration import load_calibrations
+
+        wanted = (*methods, *ablations)
+        if db.is_file():
+            print(f"no --db given: using the database learnt before in {db}", file=sys.stderr)
+        else:
+            learn_into(db, seed=args.seed, objects=args.objects,
+                       progress=not args.no_progress, workers=workers)
+        missing = tuple(m for m in wanted if m not in load_calibrations(db)) if n_cal else ()
+        if missing:
+            from experiments.calibration import prepare_calibration
+
+            prepare_calibration(db, methods=missing, count=n_cal, learning_seed=args.seed,
+                                workers=workers, progress=not args.no_progress)
     doc = run_table1(Table1Run(
         scenes_dir=args.scenes, out_dir=str(out), db_path=str(db), methods=methods,
         ablations=tuple(ablations), objects=args.objects, seed=args.seed,

@@ -98,6 +98,24 @@ def test_learning_calibrates_and_table1_keeps_to_the_thresholds(tiny):
     assert (tiny / "db.npz").read_bytes() == before
 
 
+def test_table1_learning_itself_finishes_a_calibration_cut_short(tiny):
+    """Without --db, a database left in OUT by a run killed after learning but before its
+    calibration is kept, and the calibration is done before the table."""
+    from detector.calibration import load_calibrations
+    from detector.model import load_database, save_database
+
+    out = tiny / "t1_learnt"
+    out.mkdir()
+    save_database(out / "db.npz", load_database(tiny / "db.npz"))  # models, no calibration
+    assert load_calibrations(out / "db.npz") == {}
+    assert main(["table1", "--scenes", str(tiny / "scenes"), "--out", str(out), "--objects",
+                 OBJECTS, "--calibration-scenes", "1", "--no-progress"]) == 0
+    cals = load_calibrations(out / "db.npz")
+    assert {m: c.scenes for m, c in cals.items()} == {"proposed": 1, "colour_only": 1}
+    doc = json.loads((out / "table1.json").read_text())
+    assert set(doc["calibration"]) == {"proposed", "colour_only"}
+
+
 def test_table1_same_for_one_worker_and_after_a_kill(tiny):
     full = _table1(tiny, "t1_one", "--workers", "1")
     # an interrupted run: keep 7 complete lines and half of the 8th
