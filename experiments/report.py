@@ -167,6 +167,12 @@ def per_object_table(doc: Mapping) -> str:
                 row.append("-" if cell is None or cell["true_regions"] == 0 and
                            cell["detected"] == 0 else _f(cell["f_measure"]))
         rows.append(row)
+    cal = doc.get("calibration") or {}
+    calibrated = [m for m in methods if cal.get(m)]
+    if calibrated:  # the score threshold each object was held to, per method
+        header += [f"threshold {METHOD_LABEL.get(m, m).split(' ')[0]}" for m in calibrated]
+        for o, row in zip(doc["objects"], rows, strict=True):
+            row += [f"{cal[m]['thresholds'].get(o, float('nan')):.3f}" for m in calibrated]
     return markdown_table(header, rows)
 
 
