@@ -139,3 +139,18 @@ def test_calibration_bad_input(tmp_path, capsys):
     assert "calibration_scenes >= 0" in _err(capsys, ["demo", "--out", str(tmp_path / "d"),
                                                       "--calibration-scenes", "-2"])
     assert not (tmp_path / "n.npz").exists() and not (tmp_path / "d" / "db.npz").exists()
+
+
+def test_a_kept_calibration_set_larger_than_asked_is_refused(tmp_path):
+    from scenes.synthesis import COMPLETE_MARKER
+
+    from experiments.calibration import prepare_calibration, work_dir_for
+
+    db = tmp_path / "db.npz"
+    for i in range(3):
+        d = work_dir_for(db) / "scenes" / "normal" / f"{i:03d}"
+        d.mkdir(parents=True)
+        (d / COMPLETE_MARKER).write_text(f"{i}\n")
+    with pytest.raises(T.InputError, match="holds 3 calibration scenes, more than the 2"):
+        prepare_calibration(db, methods=["proposed"], count=2, learning_seed=0,
+                            progress=False)
