@@ -142,9 +142,8 @@ def test_calibration_bad_input(tmp_path, capsys):
 
 
 def test_a_kept_calibration_set_larger_than_asked_is_refused(tmp_path):
-    from scenes.synthesis import COMPLETE_MARKER
-
     from experiments.calibration import prepare_calibration, work_dir_for
+    from scenes.synthesis import COMPLETE_MARKER
 
     db = tmp_path / "db.npz"
     for i in range(3):
