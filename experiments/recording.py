@@ -255,7 +255,10 @@ class RerunObserver:
         if img.ndim != 3 or img.shape[2] != 3 or img.dtype != np.uint8:
             raise InputError(f"prepared colour must be (H, W, 3) uint8 BGR, got {img.shape} "
                              f"{img.dtype}")
-        self.rec.log(f"{CCD}/prepared", rr.Image(img, color_model="BGR"))
+        # JPEG: it is for looking at, and raw it would double a recording's image data
+        self.rec.log(f"{CCD}/prepared",
+                     rr.Image(np.ascontiguousarray(img), color_model="BGR").compress(
+                         jpeg_quality=90))
 
     @staticmethod
     def _gt(frame: Frame, gt_boxes: Any) -> tuple[np.ndarray, list[str]]:
