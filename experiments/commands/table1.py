@@ -69,6 +69,7 @@ def record_examples(rec, scenes_dir: str, db: Path, seed: int) -> None:
     table order). The caller closes the recording."""
     import numpy as np
 
+    from detector.calibration import calibrated, load_calibrations
     from detector.config import preset
     from detector.detect import detect, prepare_colour
     from detector.model import load_database
@@ -78,19 +79,20 @@ def record_examples(rec, scenes_dir: str, db: Path, seed: int) -> None:
 
     obs = RerunObserver(rec)
     models = load_database(db)
+    cfg = calibrated(preset("proposed"), "proposed", load_calibrations(db))
     firsts: dict = {}
     for s in list_scenes(scenes_dir):
         firsts.setdefault(s.condition, s)
     for k, s in enumerate(firsts.values()):
         frame = read_frame(s.path)
         obs.log_frame(frame, frame_index=k,
-                      prepared=prepare_colour(frame.colour, preset("proposed")))
+                      prepared=prepare_colour(frame.colour, cfg))
         for obj in load_ground_truth(s):
             if obj in models:
                 obs.begin_query(obj, k)
                 rng = np.random.default_rng(item_seed(seed, s.condition, s.scene, "proposed",
                                                       obj))
-                detect(frame, models[obj], config=preset("proposed"), rng=rng, observer=obs,
+                detect(frame, models[obj], config=cfg, rng=rng, observer=obs,
                        rivals=list(models.values()))
     obs.send_blueprint()
 
