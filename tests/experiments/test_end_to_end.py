@@ -83,7 +83,12 @@ def test_learning_calibrates_and_table1_keeps_to_the_thresholds(tiny):
         for o, t in cal.thresholds.items():
             v = nulls.get((m, o), [])
             assert t == pytest.approx(max(0.5, float(np.quantile(v, 0.9)) if v else 0.5))
-    doc = _table1(tiny, "t1_cal", "--workers", "2")
+    doc = _table1(tiny, "t1_cal", "--workers", "2", "--rrd", str(tiny / "t1_cal.rrd"))
+    from test_recording import read_back, rrd_verify
+
+    rrd_verify(tiny / "t1_cal.rrd")  # the examples: each condition's first scene, proposed
+    rows = read_back(tiny / "t1_cal.rrd")
+    assert sorted(r["frame"] for r in rows["/world/rig/ccd_left/prepared"]) == [0, 1, 2]
     assert doc["calibration"]["proposed"]["thresholds"] == pytest.approx(
         cals["proposed"].thresholds)
     for line in (tiny / "t1_cal" / "detections.jsonl").read_text().splitlines():
