@@ -241,6 +241,7 @@ def demo_report(out, *, timings: Mapping[str, float], rrd: str) -> str:
         f"x {len(t1['objects'])} objects x {len(methods)} methods. {t1['match_rule']}. "
         "With so few scenes the figures are rough; `pfmf table1` on `pfmf scenes --count "
         "100` is the full protocol.\n",
+        _calibration_note(t1),
         cells_table(t1["conditions"], methods, t1.get("paper", PAPER_TABLE1)),
         "\nLooser rule (centre of the detection inside the true box):\n",
         cells_table(t1["centre_rule"]["conditions"], methods),
