@@ -204,6 +204,10 @@ class DetectorConfig:
     """The tracker's window keeps the shape and physical size of the box it starts from
     (its pixel size times the depth at its centre over f), sized from depth frame by frame;
     False: the model's physical size (``size_m``)."""
+    tracker_depth_centring: float = 0.0
+    """Fraction of the way the tracker's box centre moves towards the centroid of the pixels
+    of its window within half the object's depth extent of the depth at the centre (a cue
+    the light does not touch); 0: off (fraction in [0, 1])."""
     tracker_roi_margin: float = 1.0
     """Features are computed only in the particles' bounding box grown by this many window
     sizes on each side (multiple of the window size)."""
@@ -296,6 +300,9 @@ def _validate(c: DetectorConfig) -> None:
         raise InputError(f"white_point_percentile must be in (0, 100] "
                          f"({c.white_point_percentile}) and white_balance_max_gain >= 1 "
                          f"({c.white_balance_max_gain})")
+    if not 0 <= c.tracker_depth_centring <= 1:
+        raise InputError(f"tracker_depth_centring must be in [0, 1], got "
+                         f"{c.tracker_depth_centring}")
     if not 0 <= c.tracker_online_rate <= 1:
         raise InputError(f"tracker_online_rate must be in [0, 1], got {c.tracker_online_rate}")
     names = [n for n, _ in c.object_min_scores]

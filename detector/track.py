@@ -250,6 +250,12 @@ def track_step(state: TrackState, frame, model, *, config: DetectorConfig,
     whole_cfg = config.with_(use_parts=False)
     est = lk.evaluate(ff, crop_depth, K_crop, model, refs, centre[None, :], whole_cfg,
                       size_m=size_m)
+    if config.tracker_depth_centring > 0:
+        moved = _depth_centred(centre, est, crop_depth, model, config.tracker_depth_centring)
+        if moved is not None:
+            centre = moved
+            est = lk.evaluate(ff, crop_depth, K_crop, model, refs, centre[None, :], whole_cfg,
+                              size_m=size_m)
     score = float(detection_score(est.distances, weights, lam)[0])
     bx, by, bw, bh = (int(v) for v in est.boxes_xywh[0])
     box = (bx + x0, by + y0, bw, bh)
@@ -290,6 +296,22 @@ def track_step(state: TrackState, frame, model, *, config: DetectorConfig,
                      likelihoods=p)
     _notify(observer, model, res)
     return new, res
+
+
+def _depth_centred(centre, est, depth, model, gain):
+    """``centre`` moved ``gain`` of the way to the centroid of its window's pixels within
+    half the model's depth extent of the window's depth; None without such pixels."""
+    z = est.depth_m[0]
+    if not np.isfinite(z):
+        return None
+    x, y, w, h = (int(v) for v in est.boxes_xywh[0])
+    win = depth[y:y + h, x:x + w]
+    near = np.abs(win - z) <= model.depth_extent_m / 2  # NaN compares False
+    if near.sum() < 0.1 * win.size:
+        return None
+    ys, xs = np.nonzero(near)
+    target = np.array([x + xs.mean(), y + ys.mean()])
+    return centre + gain * (target - centre)
 
 
 def _histograms(ev, ff, model, features) -> dict[str, np.ndarray]:
