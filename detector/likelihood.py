@@ -254,6 +254,22 @@ def _part_windows(xy, wh, model, refs: References, config: DetectorConfig, width
     return boxes_at(xy, wh / 2, width=width, height=height), False
 
 
+def depth_windows(depth_m: np.ndarray, K: np.ndarray, model, refs: References,
+                  xy: np.ndarray, config: DetectorConfig, *, size_m: np.ndarray | None = None
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Depth-sized windows (section 4.2) at particles xy (N, 2) -> (boxes_xywh (N, 4),
+    window width, height (N, 2) pixels, depth (N,) metres, NaN where none was found: those
+    windows get the middle reference scale's size)."""
+    h, w = depth_m.shape
+    z = depth_at(depth_m, xy, radius_px=config.depth_search_radius_px)
+    size_m = np.asarray(model.size_m if size_m is None else size_m, dtype=np.float64)
+    aspect = size_m / np.sqrt(size_m[0] * size_m[1])
+    mid = refs.scales_px[len(refs.scales_px) // 2]
+    wh = window_size_px(z, K=K, size_m=size_m, fallback_px=mid * aspect,
+                        min_px=config.min_window_px, max_px=config.max_window_px)
+    return boxes_at(xy, wh, width=w, height=h), wh, z
+
+
 def evaluate(ff, depth_m: np.ndarray, K: np.ndarray, model, refs: References,
              xy: np.ndarray, config: DetectorConfig, *,
              size_m: np.ndarray | None = None) -> Evaluation:
@@ -261,26 +277,23 @@ def evaluate(ff, depth_m: np.ndarray, K: np.ndarray, model, refs: References,
 
     ``size_m``: (2,) physical window width, height to use instead of ``model.size_m``
     (candidate boxes try the swapped and square shapes of a lying or turned object)."""
-    h, w = depth_m.shape
     xy = np.asarray(xy, dtype=np.float64)
     if xy.ndim != 2 or xy.shape[1] != 2 or xy.shape[0] == 0:
         raise InputError(f"particles must be (N, 2) with N >= 1, got shape {xy.shape}")
-    z = depth_at(depth_m, xy, radius_px=config.depth_search_radius_px)
     size_m = np.asarray(model.size_m if size_m is None else size_m, dtype=np.float64)
-    aspect = size_m / np.sqrt(size_m[0] * size_m[1])
-    mid = refs.scales_px[len(refs.scales_px) // 2]
-    lo, hi = config.min_window_px, config.max_window_px
     feats = config.features
+    h, w = depth_m.shape
     if config.depth_window:
-        wh = window_size_px(z, K=K, size_m=size_m, fallback_px=mid * aspect, min_px=lo,
-                            max_px=hi)
+        boxes, wh, z = depth_windows(depth_m, K, model, refs, xy, config, size_m=size_m)
         scale = nearest_scale(_window_size_scalar(wh), refs.scales_px)
-        boxes = boxes_at(xy, wh, width=w, height=h)
         half, layout = _part_windows(xy, wh, model, refs, config, w, h)
         d, hists = _best_distances(ff, model, refs, boxes, half, scale, feats, layout=layout)
         return Evaluation(boxes_xywh=boxes, scale=scale, depth_m=z, distances=d,
                           histograms=hists)
     # fixed-scale search: every scale's own window size at every particle
+    z = depth_at(depth_m, xy, radius_px=config.depth_search_radius_px)
+    aspect = size_m / np.sqrt(size_m[0] * size_m[1])
+    lo, hi = config.min_window_px, config.max_window_px
     n, n_scales = xy.shape[0], refs.scales_px.size
     lam = config.lambdas
     best_cost = np.full(n, np.inf)

@@ -248,14 +248,14 @@ def track_step(state: TrackState, frame, model, *, config: DetectorConfig,
     pn = pf.normalise(np.exp(logp - logp.max()))
     centre = (pn[:, None] * local).sum(axis=0)
     whole_cfg = config.with_(use_parts=False)
+    if config.tracker_depth_centring > 0 and config.depth_window:
+        boxes, _, z = lk.depth_windows(crop_depth, K_crop, model, refs, centre[None, :],
+                                       whole_cfg, size_m=size_m)
+        moved = _depth_centred(centre, boxes[0], z[0], crop_depth, model,
+                               config.tracker_depth_centring)
+        centre = centre if moved is None else moved
     est = lk.evaluate(ff, crop_depth, K_crop, model, refs, centre[None, :], whole_cfg,
                       size_m=size_m)
-    if config.tracker_depth_centring > 0:
-        moved = _depth_centred(centre, est, crop_depth, model, config.tracker_depth_centring)
-        if moved is not None:
-            centre = moved
-            est = lk.evaluate(ff, crop_depth, K_crop, model, refs, centre[None, :], whole_cfg,
-                              size_m=size_m)
     score = float(detection_score(est.distances, weights, lam)[0])
     bx, by, bw, bh = (int(v) for v in est.boxes_xywh[0])
     box = (bx + x0, by + y0, bw, bh)
@@ -298,13 +298,13 @@ def track_step(state: TrackState, frame, model, *, config: DetectorConfig,
     return new, res
 
 
-def _depth_centred(centre, est, depth, model, gain):
-    """``centre`` moved ``gain`` of the way to the centroid of its window's pixels within
-    half the model's depth extent of the window's depth; None without such pixels."""
-    z = est.depth_m[0]
+def _depth_centred(centre, box_xywh, z, depth, model, gain):
+    """``centre`` (2,) moved ``gain`` of the way to the centroid of the pixels of its window
+    ``box_xywh`` within half the model's depth extent of the window's depth ``z`` (metres);
+    None without such pixels (or without ``z``)."""
     if not np.isfinite(z):
         return None
-    x, y, w, h = (int(v) for v in est.boxes_xywh[0])
+    x, y, w, h = (int(v) for v in box_xywh)
     win = depth[y:y + h, x:x + w]
     near = np.abs(win - z) <= model.depth_extent_m / 2  # NaN compares False
     if near.sum() < 0.1 * win.size:

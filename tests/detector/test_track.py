@@ -228,16 +228,17 @@ def test_depth_centring_moves_towards_the_near_pixels_by_hand():
     depth = np.full((100, 100), 2.0, np.float32)
     depth[20:60, 40:60] = 1.0
     depth[20:25, 20:30] = np.nan
-    est = SimpleNamespace(depth_m=np.array([1.0]), boxes_xywh=np.array([[20, 20, 40, 40]]))
+    box = np.array([20, 20, 40, 40])
     model = SimpleNamespace(depth_extent_m=0.3)
     centre = np.array([40.0, 40.0])
-    np.testing.assert_allclose(_depth_centred(centre, est, depth, model, 1.0), [49.5, 39.5])
-    np.testing.assert_allclose(_depth_centred(centre, est, depth, model, 0.5), [44.75, 39.75])
+    np.testing.assert_allclose(_depth_centred(centre, box, 1.0, depth, model, 1.0),
+                               [49.5, 39.5])
+    np.testing.assert_allclose(_depth_centred(centre, box, 1.0, depth, model, 0.5),
+                               [44.75, 39.75])
     depth[20:60, 40:60] = 2.0
     depth[30:33, 40:45] = 1.0  # 15 of 1600 pixels
-    assert _depth_centred(centre, est, depth, model, 0.5) is None
-    est_nan = SimpleNamespace(depth_m=np.array([np.nan]), boxes_xywh=est.boxes_xywh)
-    assert _depth_centred(centre, est_nan, depth, model, 0.5) is None
+    assert _depth_centred(centre, box, 1.0, depth, model, 0.5) is None
+    assert _depth_centred(centre, box, np.nan, depth, model, 0.5) is None
 
 
 def test_depth_centring_is_checked():
