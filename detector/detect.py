@@ -191,12 +191,14 @@ def features_key(model) -> tuple[float, float, float, float]:
 
 
 def frame_features(colour: np.ndarray, depth_m: np.ndarray, model, *,
-                   colour_smooth: float = 0.0):
+                   colour_smooth: float = 0.0, class_table: np.ndarray | None = None):
     """Per-frame precompute for ``model``'s CCT parameters (as its references were made);
-    ``colour_smooth``: the configuration's ``colour_smooth_px``."""
+    ``colour_smooth``: the configuration's ``colour_smooth_px``; ``class_table``: a
+    ``features.cct_class_table()`` to reuse (built here when None: about 3 ms)."""
     radius, threshold, relative, smooth = features_key(model)
     return precompute(colour, depth_m, cct_radius=radius, cct_threshold=threshold,
-                      cct_relative=relative, cct_smooth=smooth, colour_smooth=colour_smooth)
+                      cct_relative=relative, cct_smooth=smooth, colour_smooth=colour_smooth,
+                      class_table=class_table)
 
 
 def shared_frame_features(colour: np.ndarray, depth_m: np.ndarray, models, *,

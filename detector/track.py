@@ -53,7 +53,7 @@ from detector.detect import (
     frame_features,
 )
 from detector.errors import InputError
-from detector.features import bhattacharyya_from_sqrt
+from detector.features import bhattacharyya_from_sqrt, cct_class_table
 from detector.windows import window_histograms
 
 
@@ -197,8 +197,11 @@ def prepared_colour(colour: np.ndarray, state: TrackState, config: DetectorConfi
 
 
 def track_step(state: TrackState, frame, model, *, config: DetectorConfig,
-               rng: np.random.Generator, observer=None) -> tuple[TrackState, StepResult]:
-    """One frame of tracking -> (new state, what happened)."""
+               rng: np.random.Generator, observer=None, class_table: np.ndarray | None = None
+               ) -> tuple[TrackState, StepResult]:
+    """One frame of tracking -> (new state, what happened). ``class_table``: a
+    ``features.cct_class_table()`` to reuse (``Tracker`` keeps one; built each step when
+    None)."""
     colour, depth, K = check_frame(frame)
     h, w = depth.shape
     index = state.frame_index
@@ -227,7 +230,7 @@ def track_step(state: TrackState, frame, model, *, config: DetectorConfig,
     crop_depth = depth[y0:y1, x0:x1]
     crop, white_reference = _prepared_crop(colour, (x0, y0, x1, y1), config, white_reference)
     ff = frame_features(crop, np.ascontiguousarray(crop_depth), model,
-                        colour_smooth=config.tracker_colour_smooth_px)
+                        colour_smooth=config.tracker_colour_smooth_px, class_table=class_table)
     K_crop = K.copy()
     K_crop[0, 2] -= x0
     K_crop[1, 2] -= y0
@@ -351,10 +354,12 @@ class Tracker:
         self.state = init_state(init_box_xywh, config=config, rng=rng, width=width,
                                 height=height)
         self.history: list[StepResult] = []
+        self.class_table = cct_class_table()  # the CCT's constant code -> class table
 
     def step(self, frame) -> StepResult:
         """Track into ``frame`` (the next one of the sequence)."""
         self.state, res = track_step(self.state, frame, self.model, config=self.config,
-                                     rng=self.rng, observer=self.observer)
+                                     rng=self.rng, observer=self.observer,
+                                     class_table=self.class_table)
         self.history.append(res)
         return res
