@@ -221,6 +221,19 @@ def test_the_tracker_brings_later_frames_to_its_first(cast, seed):
         assert np.abs(own.astype(np.int64) - crop0.astype(np.int64)).mean() > 10
 
 
+def _warm_stage_model(seed: int):
+    """(K, a warm 160 x 120 frame without white, its flat 2 m depth, a model learnt from its
+    40 x 40 centre box)."""
+    from detector.model import build_object_model
+
+    K = np.array([[525.0, 0, 79.5], [0, 525.0, 59.5], [0, 0, 1]])
+    img = _warm_without_white(seed)
+    depth = np.full(img.shape[:2], 2.0, np.float32)
+    mask = np.zeros(img.shape[:2], bool)
+    mask[40:80, 60:100] = True
+    return K, img, depth, build_object_model("a", [(img, depth, mask, K, 2.0)])
+
+
 def test_the_tracker_keeps_its_reference_through_a_loss():
     """The first frame's white points stay the reference after the target is lost and
     re-detected (the light may have changed since)."""
@@ -228,14 +241,7 @@ def test_the_tracker_keeps_its_reference_through_a_loss():
 
     from detector.track import init_state, track_step
 
-    K = np.array([[525.0, 0, 79.5], [0, 525.0, 59.5], [0, 0, 1]])
-    img = _warm_without_white(0)
-    depth = np.full(img.shape[:2], 2.0, np.float32)
-    from detector.model import build_object_model
-
-    mask = np.zeros(img.shape[:2], bool)
-    mask[40:80, 60:100] = True
-    model = build_object_model("a", [(img, depth, mask, K, 2.0)])
+    K, img, depth, model = _warm_stage_model(0)
     cfg = preset("proposed").with_(lost_after=1, lost_score=1.0)  # every frame a miss
     state = init_state((60, 40, 40, 40), config=cfg, rng=np.random.default_rng(0),
                        width=160, height=120)
@@ -304,15 +310,9 @@ def test_the_tracker_shows_its_frames_as_its_features_see_them():
     from types import SimpleNamespace
 
     from detector.detect import prepare_colour
-    from detector.model import build_object_model
     from detector.track import init_state, prepared_colour, track_step
 
-    K = np.array([[525.0, 0, 79.5], [0, 525.0, 59.5], [0, 0, 1]])
-    img = _warm_without_white(3)
-    depth = np.full(img.shape[:2], 2.0, np.float32)
-    mask = np.zeros(img.shape[:2], bool)
-    mask[40:80, 60:100] = True
-    model = build_object_model("a", [(img, depth, mask, K, 2.0)])
+    K, img, depth, model = _warm_stage_model(3)
     for cfg in (preset("proposed"), preset("no_white_balance")):
         state = init_state((60, 40, 40, 40), config=cfg, rng=np.random.default_rng(0),
                            width=160, height=120)
