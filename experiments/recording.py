@@ -124,7 +124,9 @@ class RerunObserver:
         self._last: dict[str, tuple[dict[str, float], np.ndarray]] = {}
 
     # -- time
-    def _keep(self, frame_index: int) -> bool:
+    def keeps(self, frame_index: int) -> bool:
+        """Whether frame ``frame_index`` is logged (``log_every``): callers skip building
+        what would be dropped."""
         return frame_index % self.log_every == 0
 
     def _at(self, frame_index: int, iteration: int | None) -> None:
@@ -148,7 +150,7 @@ class RerunObserver:
         self._object = object_name
         self._frame = int(frame_index)
         self._iteration = 0
-        self._active = self._keep(self._frame)
+        self._active = self.keeps(self._frame)
         self._pending = object_name
         if self._active:
             self._see(object_name)
@@ -213,7 +215,7 @@ class RerunObserver:
         Detection-likes, or None to take them from ``frame.segmentation``. A plain RGB-D
         frame (``colour``, ``depth``, ``K`` only) logs just its images and intrinsics.
         """
-        if not self._keep(frame_index):
+        if not self.keeps(frame_index):
             return
         rec = self.rec
         self._log_static_frame(frame)
@@ -248,7 +250,7 @@ class RerunObserver:
 
     def log_prepared(self, prepared: np.ndarray, *, frame_index: int) -> None:
         """Log the colour frame as the features saw it (``<ccd>/prepared``, BGR)."""
-        if not self._keep(frame_index):
+        if not self.keeps(frame_index):
             return
         self._at(frame_index, 0)
         img = np.asarray(prepared)
@@ -353,7 +355,7 @@ class RerunObserver:
         if self._pending == object_name:
             frame_index = self._frame
         self._pending = None
-        if not self._keep(frame_index):
+        if not self.keeps(frame_index):
             return
         o = self._see(object_name)
         self._at(frame_index, None)
@@ -368,7 +370,7 @@ class RerunObserver:
         self.rec.log(f"plots/lost/{o}", rr.Scalars(1.0 if lost else 0.0))
         # a re-detection inside the next step reports before that step: file it there
         self._object, self._frame = object_name, int(frame_index) + 1
-        self._active = self._keep(self._frame)
+        self._active = self.keeps(self._frame)
 
     def log_world(self, desc: Any) -> int:
         """Log the fixed room of a ``scenes.description.WorldDesc`` (static, once)."""

@@ -94,7 +94,7 @@ def run(args: argparse.Namespace) -> int:
             if observer is not None:
                 _log_frame(observer, rec, frame, i)
             r = tracker.step(frame)
-            if observer is not None:  # the frame as the tracker's features saw it
+            if observer is not None and observer.keeps(i):  # as the tracker's features saw it
                 observer.log_prepared(prepared_colour(frame.colour, tracker.state, config),
                                       frame_index=i)
             out.append({"frame": name,
