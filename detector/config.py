@@ -208,9 +208,10 @@ class DetectorConfig:
     """Fraction of the way the tracker's box centre moves towards the centroid of the pixels
     of its window within half the object's depth extent of the depth at the centre (a cue
     the light does not touch: it pulls a lagging box back onto the object; only with
-    ``depth_window``); 0: off (fraction in [0, 1]). Mean dark-half AUC of the 18 carry-to-dark sweeps with the last
-    sixth held dark (seed 0, ``benchmarks/tracker_sweeps.py``): 0 -> 0.801, 0.3 -> 0.827,
-    0.5 -> 0.822, 1 -> 0.789 (``cv2.TrackerMIL`` 0.824)."""
+    ``depth_window``); 0: off (fraction in [0, 1]). Mean dark-half AUC of the 18
+    carry-to-dark sweeps with the last sixth held dark (seed 0,
+    ``benchmarks/tracker_sweeps.py``): 0 -> 0.801, 0.3 -> 0.827, 0.5 -> 0.822, 1 -> 0.789
+    (``cv2.TrackerMIL`` 0.824)."""
     tracker_roi_margin: float = 1.0
     """Features are computed only in the particles' bounding box grown by this many window
     sizes on each side (multiple of the window size)."""

@@ -122,6 +122,27 @@ def prepare_calibration(db_path: str | Path, *, methods: Sequence[str], count: i
     return cals
 
 
+def missing_calibrations(db_path: str | Path, methods: Sequence[str]) -> tuple[str, ...]:
+    """The ``methods`` the database holds no calibration for (in order)."""
+    from detector.calibration import load_calibrations
+
+    have = load_calibrations(db_path)
+    return tuple(m for m in methods if m not in have)
+
+
+def ensure_calibrated(db_path: str | Path, *, methods: Sequence[str], count: int,
+                      learning_seed: int, workers: int = 1, progress: bool = True
+                      ) -> tuple[str, ...]:
+    """Calibrate those of ``methods`` the database lacks (``prepare_calibration`` on
+    ``count`` scenes; nothing when ``count`` is 0) -> the methods calibrated now. A run
+    killed during a calibration finishes it so."""
+    missing = missing_calibrations(db_path, methods) if count else ()
+    if missing:
+        prepare_calibration(db_path, methods=missing, count=count,
+                            learning_seed=learning_seed, workers=workers, progress=progress)
+    return missing
+
+
 def _check_kept_scenes(scenes: Path, count: int) -> None:
     """A kept calibration set of more scenes than asked would be used whole: refuse it."""
     from scenes.synthesis import COMPLETE_MARKER

@@ -92,11 +92,10 @@ def run_demo(cfg: DemoConfig, *, rrd: str | None = None) -> dict:
           ["scenes", "--count", str(cfg.scenes_per_condition), "--out", str(scenes),
            "--workers", str(cfg.workers), *seed, *quiet])
     t0 = time.perf_counter()
-    from detector.calibration import load_calibrations
+    from experiments.calibration import ensure_calibrated, missing_calibrations
     from experiments.table1 import MAIN_METHODS
 
-    if db.is_file() and (not cfg.calibration_scenes
-                         or set(MAIN_METHODS) <= set(load_calibrations(db))):
+    if db.is_file() and not (cfg.calibration_scenes and missing_calibrations(db, MAIN_METHODS)):
         print("demo: learn: already done, kept", flush=True)
     else:
         print(f"\n$ (pfmf learn --out {db} --seed {cfg.seed} --calibration-scenes "
@@ -104,12 +103,8 @@ def run_demo(cfg: DemoConfig, *, rrd: str | None = None) -> dict:
         if not db.is_file():
             learn_parallel(db, seed=cfg.seed, workers=cfg.workers, objects=objects,
                            progress=cfg.progress)
-        if cfg.calibration_scenes:
-            from experiments.calibration import prepare_calibration
-
-            prepare_calibration(db, methods=MAIN_METHODS, count=cfg.calibration_scenes,
-                                learning_seed=cfg.seed, workers=cfg.workers,
-                                progress=cfg.progress)
+        ensure_calibrated(db, methods=MAIN_METHODS, count=cfg.calibration_scenes,
+                          learning_seed=cfg.seed, workers=cfg.workers, progress=cfg.progress)
     timings["learn"] = time.perf_counter() - t0
     stage("table1", (out / "table1" / "table1.json").is_file(),
           ["table1", "--scenes", str(scenes), "--db", str(db), "--out", str(out / "table1"),

@@ -319,7 +319,7 @@ def table1_json(
     }
     if calibration is not None:
         # method -> its thresholds and how they were learnt, or None: min_score for all
-        doc["calibration"] = {m: calibration.get(m) for m in [*methods]}
+        doc["calibration"] = {m: calibration.get(m) for m in methods}
     if exclusive is not None:
         doc["exclusive"] = {
             "match_rule": f"as match_rule, after keeping one object label per region (of "

@@ -132,23 +132,17 @@ def _run(args: argparse.Namespace, methods, ablations, rec) -> int:
     check_calibration_args(n_cal, (), max(workers, 1))
     out = ensure_out_dir(args.out)
     db = Path(args.db) if args.db else out / "db.npz"
-    if args.db is None:
-        # learnt here: learn unless done, calibrate the methods still missing (a run killed
-        # during the calibration finishes it)
-        from detector.calibration import load_calibrations
+    if args.db is None:  # learnt here: learn unless done, calibrate the methods missing
+        from experiments.calibration import ensure_calibrated
 
-        wanted = (*methods, *ablations)
         if db.is_file():
             print(f"no --db given: using the database learnt before in {db}", file=sys.stderr)
         else:
             learn_into(db, seed=args.seed, objects=args.objects,
                        progress=not args.no_progress, workers=workers)
-        missing = tuple(m for m in wanted if m not in load_calibrations(db)) if n_cal else ()
-        if missing:
-            from experiments.calibration import prepare_calibration
-
-            prepare_calibration(db, methods=missing, count=n_cal, learning_seed=args.seed,
-                                workers=workers, progress=not args.no_progress)
+        ensure_calibrated(db, methods=(*methods, *ablations), count=n_cal,
+                          learning_seed=args.seed, workers=workers,
+                          progress=not args.no_progress)
     doc = run_table1(Table1Run(
         scenes_dir=args.scenes, out_dir=str(out), db_path=str(db), methods=methods,
         ablations=tuple(ablations), objects=args.objects, seed=args.seed,
