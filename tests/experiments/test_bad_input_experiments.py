@@ -153,3 +153,13 @@ def test_a_kept_calibration_set_larger_than_asked_is_refused(tmp_path):
     with pytest.raises(T.InputError, match="holds 3 calibration scenes, more than the 2"):
         prepare_calibration(db, methods=["proposed"], count=2, learning_seed=0,
                             progress=False)
+
+
+def test_a_bad_calibration_quantile_is_refused_before_any_render(tmp_path):
+    from experiments.calibration import prepare_calibration, work_dir_for
+
+    db = tmp_path / "db.npz"
+    with pytest.raises(T.InputError, match=r"quantile must be in \(0, 1\], got 0"):
+        prepare_calibration(db, methods=["proposed"], count=2, learning_seed=0, quantile=0.0,
+                            progress=False)
+    assert not work_dir_for(db).exists()
