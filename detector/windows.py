@@ -55,10 +55,19 @@ from detector.features import (
     _check_quantile,
     cct_class_table,
     cct_codes,
-    floor_index,
     hod_bin_index,
-    hod_in_range,
     hs_bin_index,
+)
+from detector.window_depth import (
+    FOREGROUND_MODES as FOREGROUND_MODES,  # re-exported: part of this module's interface
+)
+from detector.window_depth import (
+    _centre_depths,
+    _grid_centre_depths,
+    _grid_floor,
+    _in_foreground,
+    _segment_floor,
+    foreground_mode,
 )
 
 DEFAULT_MIN_SAMPLES = 400
@@ -73,8 +82,6 @@ DEFAULT_DEPTH_ANCHOR = "centre"
 lower median depth of its central third (``_centre_depths``)."""
 DEPTH_ANCHORS = ("floor", "centre")
 """The choices of ``depth_anchor``."""
-FOREGROUND_MODES = ("none", "floor", "centre")
-"""How ``window_histograms`` keeps colour and texture samples (see there)."""
 WINDOW_FEATURES = ("colour", "texture", "depth")
 """The histograms ``window_histograms`` can build (its ``features``)."""
 DEFAULT_TEXTURE_SAMPLES = 400
@@ -488,48 +495,6 @@ def _strided_histograms(ff: FrameFeatures, boxes: np.ndarray, o: _Options, strid
                             strides=np.full(n, float(stride)))
 
 
-def foreground_mode(foreground: bool | str | None) -> str:
-    """``foreground`` argument -> one of ``FOREGROUND_MODES`` (True = "floor")."""
-    if foreground is None or foreground is False:
-        return "none"
-    if foreground is True:
-        return "floor"
-    if foreground not in FOREGROUND_MODES:
-        raise InputError(f"foreground must be a bool or one of {', '.join(FOREGROUND_MODES)}, "
-                         f"got {foreground!r}")
-    return str(foreground)
-
-
-def _in_foreground(z: np.ndarray, ref: np.ndarray, mode: str, extent: float, n_bins: int
-                   ) -> np.ndarray:
-    """bool: sample kept by the foreground ``mode`` (depth NaN: kept; ref NaN: all kept)."""
-    if mode == "floor":
-        inside = hod_in_range(z, ref, extent, n_bins)
-    else:
-        inside = np.abs(np.asarray(z, np.float64) - ref) <= extent
-    return ~np.isfinite(z) | ~np.isfinite(ref) | inside
-
-
-def _centre_depths(z: np.ndarray, flat: np.ndarray, win: np.ndarray, boxes: np.ndarray,
-                   width: int, n: int) -> np.ndarray:
-    """(N,) lower median of the valid sampled depths in each window's central third; NaN
-    if none. z, flat, win: (T,) concatenated samples of ``strided_samples`` (the grid's
-    are ``_grid_centre_depths``)."""
-    x, y = flat % width, flat // width
-    b = boxes[np.minimum(win, max(n - 1, 0))]
-    dx, dy = x - b[:, 0], y - b[:, 1]
-    central = ((3 * dx >= b[:, 2]) & (3 * dx < 2 * b[:, 2]) & (3 * dy >= b[:, 3])
-               & (3 * dy < 2 * b[:, 3]) & np.isfinite(z))
-    out = np.full(n, np.nan)
-    zv, wv = z[central], win[central]
-    order = np.lexsort((zv, wv))
-    nv = np.bincount(wv, minlength=n)
-    has = nv > 0
-    starts = np.cumsum(nv) - nv
-    out[has] = zv[order][starts[has] + (nv[has] - 1) // 2]
-    return out
-
-
 def _grid_cells(boxes: np.ndarray, samples: int, shape: tuple[int, int]
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The grid of ``grid_samples`` (G = ceil(sqrt(samples))) in ``FrameFeatures.padded``
@@ -544,66 +509,6 @@ def _grid_cells(boxes: np.ndarray, samples: int, shape: tuple[int, int]
     flat = ((ys * (w + 1))[:, :, None] + xs[:, None, :]).reshape(len(boxes), grid * grid)
     counts = (np.count_nonzero(xs_ok, axis=1) * np.count_nonzero(ys_ok, axis=1)).astype(np.int64)
     return xs, ys, flat, counts
-
-
-def _grid_centre_depths(z_padded: np.ndarray, xs: np.ndarray, ys: np.ndarray,
-                        boxes: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
-    """(N,) float32 lower median of the valid grid depths in each window's central third
-    (NaN if none), as ``_centre_depths`` takes it, from the central block of the grid only.
-
-    xs, ys (N, G) of ``_grid_cells``: columns grow with their index and unused ones (W)
-    fall outside every third, so the central columns of a window are the contiguous range
-    [#(3 dx < w), #(3 dx < 2 w)) of column indices (dx = x - x0), and alike for rows."""
-    n = len(boxes)
-    h, w = shape
-    out = np.full(n, np.nan, np.float32)
-    if n == 0:
-        return out
-    ranges = []
-    for v, origin, size, pad in ((xs, boxes[:, 0], boxes[:, 2], w),
-                                 (ys, boxes[:, 1], boxes[:, 3], h)):
-        d3 = 3 * (v - origin[:, None])
-        lo = np.count_nonzero(d3 < size[:, None], axis=1)
-        hi = np.count_nonzero(d3 < 2 * size[:, None], axis=1)
-        k = int((hi - lo).max())
-        idx = lo[:, None] + np.arange(k)
-        sel = np.take_along_axis(v, np.minimum(idx, v.shape[1] - 1), axis=1)
-        ranges.append(np.where(idx < hi[:, None], sel, pad))  # outside the range: margin
-    cx, cy = ranges
-    if cx.shape[1] == 0 or cy.shape[1] == 0:
-        return out
-    zc = z_padded[((cy * (w + 1))[:, :, None] + cx[:, None, :]).reshape(n, -1)]
-    ok = np.isfinite(zc)
-    zs = np.sort(np.where(ok, zc, np.float32(np.nan)), axis=1)  # NaN sort last
-    nv = np.count_nonzero(ok, axis=1)
-    mid = np.take_along_axis(zs, np.maximum((nv - 1) // 2, 0)[:, None], axis=1)[:, 0]
-    return np.where(nv > 0, mid, out)
-
-
-def _grid_floor(z: np.ndarray, q: float) -> np.ndarray:
-    """(N,) floor (``features.depth_floor``) of each row of z (N, M); inf if no valid depth."""
-    if z.shape[0] == 0:
-        return np.zeros(0)
-    zs = np.sort(z, axis=1)  # NaN sort last
-    n_valid = np.count_nonzero(np.isfinite(z), axis=1)
-    k = np.minimum(floor_index(n_valid, q), z.shape[1] - 1)
-    zmin = np.take_along_axis(zs, k[:, None], axis=1)[:, 0]
-    return np.where(n_valid > 0, zmin, np.inf)
-
-
-def _segment_floor(z: np.ndarray, win: np.ndarray, counts: np.ndarray, q: float
-                   ) -> np.ndarray:
-    """(N,) floor (``features.depth_floor``) of each consecutive segment of z; inf if none."""
-    valid = np.isfinite(z)
-    zv, wv = z[valid], win[valid]
-    order = np.lexsort((zv, wv))
-    zs = zv[order]
-    n_valid = np.bincount(wv, minlength=len(counts))
-    starts = np.cumsum(n_valid) - n_valid
-    out = np.full(len(counts), np.inf)
-    has = n_valid > 0
-    out[has] = zs[starts[has] + floor_index(n_valid[has], q)]
-    return out
 
 
 def _row_normalise(counts: np.ndarray, totals: np.ndarray | None = None) -> np.ndarray:
