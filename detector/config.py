@@ -212,6 +212,14 @@ class DetectorConfig:
     carry-to-dark sweeps with the last sixth held dark (seed 0,
     ``benchmarks/tracker_sweeps.py``): 0 -> 0.801, 0.3 -> 0.827, 0.5 -> 0.822, 1 -> 0.789
     (``cv2.TrackerMIL`` 0.824)."""
+    tracker_template_weight: float = 0.0
+    """Weight of the tracker's grey-template term (our addition, ``detector.template``): each
+    particle's exponent gains ``-weight * (1 - c)``, c the normalised correlation coefficient
+    of the target's running grey template centred there, which places the box to the pixel
+    and does not change with the light's level (>= 0; 0: off)."""
+    tracker_template_rate: float = 0.1
+    """Rate at which the grey template follows the tracker's box in each frame not scored as a
+    miss (in [0, 1]; 0: the first frame's template throughout)."""
     tracker_roi_margin: float = 1.0
     """Features are computed only in the particles' bounding box grown by this many window
     sizes on each side (multiple of the window size)."""
@@ -307,6 +315,9 @@ def _validate(c: DetectorConfig) -> None:
     if not 0 <= c.tracker_depth_centring <= 1:
         raise InputError(f"tracker_depth_centring must be in [0, 1], got "
                          f"{c.tracker_depth_centring}")
+    if not (c.tracker_template_weight >= 0 and 0 <= c.tracker_template_rate <= 1):
+        raise InputError(f"tracker_template_weight must be >= 0 ({c.tracker_template_weight}) "
+                         f"and tracker_template_rate in [0, 1] ({c.tracker_template_rate})")
     if not 0 <= c.tracker_online_rate <= 1:
         raise InputError(f"tracker_online_rate must be in [0, 1], got {c.tracker_online_rate}")
     names = [n for n, _ in c.object_min_scores]

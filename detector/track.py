@@ -42,6 +42,7 @@ import numpy as np
 
 from detector import likelihood as lk
 from detector import particle_filter as pf
+from detector import template as tm
 from detector import white_balance as wb
 from detector.config import FEATURES, DetectorConfig
 from detector.detect import (
@@ -85,6 +86,9 @@ class TrackState:
     white_reference: tuple[float, float, float] | None = None
     """White points (B, G, R) the frames are balanced to (``tracker_white_balance``
     "initial"): those of the first frame after its own white balance; None before it."""
+    template: np.ndarray | None = None
+    """(h, w) float32 running grey template of the target (``detector.template``,
+    ``tracker_template_weight``); None before the first frame, after a loss, or when off."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -247,6 +251,16 @@ def track_step(state: TrackState, frame, model, *, config: DetectorConfig,
         d_on = _online_distances(_histograms(ev, ff, model, config.features), online)
         w_on = lk.adaptive_weights(d_on, lam, adaptive=config.adaptive_weights)
         logp = logp + lk.log_likelihood(d_on, w_on, lam)
+    template, grey_crop = state.template, None
+    if config.tracker_template_weight > 0:
+        grey_crop = tm.grey(colour[y0:y1, x0:x1])
+        if template is None and state.box_xywh is not None:  # first frame, or re-found
+            b = state.box_xywh
+            template = tm.patch(grey_crop, (b[0] - x0, b[1] - y0, b[2], b[3]))
+        if template is not None:
+            ncc = tm.correlation_at(grey_crop, tm.resized(template, state.size_px), local)
+            if ncc is not None:
+                logp = logp - config.tracker_template_weight * (1.0 - ncc)
     logp = logp * config.tracker_sharpness
     pn = pf.normalise(np.exp(logp - logp.max()))
     centre = (pn[:, None] * local).sum(axis=0)
@@ -283,6 +297,12 @@ def track_step(state: TrackState, frame, model, *, config: DetectorConfig,
             appearance = now
         else:
             appearance = {f: np.sqrt((1 - a) * old[f] ** 2 + a * now[f] ** 2) for f in now}
+    if grey_crop is not None and not lost:  # a frame scored as a miss does not teach it
+        if not misses:
+            template = tm.blend(template, tm.patch(grey_crop, (bx, by, bw, bh)),
+                                config.tracker_template_rate)
+    else:
+        template = None
     xy_next = xy[pf.resample(rng, pn, scheme=config.resampling)]
     velocity = (0.0, 0.0)
     if state.box_xywh is not None and not refound and not lost:
@@ -293,7 +313,7 @@ def track_step(state: TrackState, frame, model, *, config: DetectorConfig,
     new = TrackState(particles_xy=xy_next, box_xywh=None if lost else box, size_px=size,
                      misses=misses, lost=lost, frame_index=index + 1, velocity_px=velocity,
                      size_m=tuple(float(v) for v in size_m), appearance=appearance,
-                     white_reference=white_reference)
+                     white_reference=white_reference, template=template)
     res = StepResult(frame_index=index, box_xywh=None if lost else box, score=score,
                      weights=weights, lost=lost, refound=refound, particles_xy=xy,
                      likelihoods=p)

@@ -1,0 +1,123 @@
+"""The tracker's grey template: the correlation against a brute force, its invariance to the
+light's gain and offset, the running template by hand, and the template in the tracker."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from test_detect import iou
+from test_detect import models as models  # noqa: F401  (module fixture)
+from test_track import sequence
+
+from detector import template as tm
+from detector.config import preset
+from detector.errors import InputError
+from detector.track import init_state, track_step
+
+
+def _image(seed=0, shape=(60, 80)):
+    rng = np.random.default_rng(seed)
+    img = rng.uniform(0, 255, size=shape).astype(np.float32)
+    return tm.grey(np.repeat(img.astype(np.uint8)[:, :, None], 3, axis=2))
+
+
+def _ncc_brute(img, tmpl, cx, cy):
+    """Pearson correlation of ``tmpl`` with the window of ``img`` centred at (cx, cy)."""
+    th, tw = tmpl.shape
+    x0, y0 = int(round(cx - tw / 2)), int(round(cy - th / 2))
+    win = img[y0:y0 + th, x0:x0 + tw].astype(np.float64).ravel()
+    t = tmpl.astype(np.float64).ravel()
+    return float(np.corrcoef(win, t)[0, 1])
+
+
+def test_correlation_matches_a_brute_force():
+    img = _image(1)
+    tmpl = img[20:36, 30:54].copy()  # 24 x 16, centred at (42, 28)
+    xy = np.array([[42.0, 28.0], [40.0, 30.0], [25.0, 15.0], [60.0, 45.0]])
+    got = tm.correlation_at(img, tmpl, xy)
+    want = [_ncc_brute(img, tmpl, x, y) for x, y in xy]
+    np.testing.assert_allclose(got, want, atol=1e-4)
+    assert got[0] == pytest.approx(1.0, abs=1e-5) and got[1:].max() < 0.5
+
+
+@pytest.mark.parametrize("gain, offset", [(0.05, 0.0), (0.05, 3.0), (3.0, -40.0)])
+def test_correlation_ignores_the_light_level(gain, offset):
+    """The coefficient of a template taken in normal light, on the same image scaled by a
+    gain and shifted (a dim frame), is unchanged."""
+    img = _image(2)
+    tmpl = img[10:40, 20:50].copy()
+    xy = np.array([[35.0, 25.0], [30.0, 30.0], [50.0, 40.0]])
+    np.testing.assert_allclose(tm.correlation_at(img * gain + offset, tmpl, xy),
+                               tm.correlation_at(img, tmpl, xy), atol=2e-4)
+
+
+def test_positions_outside_take_the_nearest_inside():
+    img = _image(3)
+    tmpl = img[0:20, 0:20].copy()
+    got = tm.correlation_at(img, tmpl, np.array([[-30.0, -30.0], [10.0, 10.0]]))
+    assert got[0] == pytest.approx(got[1]) and got[1] == pytest.approx(1.0, abs=1e-5)
+
+
+def test_no_term_for_flat_small_or_oversized_templates():
+    img = _image(4)
+    xy = np.array([[30.0, 30.0]])
+    assert tm.correlation_at(img, np.full((10, 10), 7.0, np.float32), xy) is None
+    assert tm.correlation_at(img, img[:3, :3].copy(), xy) is None
+    assert tm.correlation_at(img, np.ones((70, 10), np.float32) * np.arange(10), xy) is None
+
+
+def test_patch_inside_only():
+    img = _image(5)
+    np.testing.assert_array_equal(tm.patch(img, (5, 6, 10, 12)), img[6:18, 5:15])
+    assert tm.patch(img, (-1, 0, 10, 10)) is None
+    assert tm.patch(img, (75, 0, 10, 10)) is None
+    assert tm.patch(img, (0, 0, 3, 10)) is None
+
+
+def test_blend_by_hand():
+    old = np.full((4, 6), 10.0, np.float32)
+    new = np.full((8, 12), 20.0, np.float32)
+    out = tm.blend(old, new, 0.25)
+    assert out.shape == (8, 12)
+    np.testing.assert_allclose(out, 12.5)
+    assert tm.blend(None, new, 0.25) is new and tm.blend(old, None, 0.25) is old
+    np.testing.assert_allclose(tm.blend(old, new, 0.0), 10.0)
+
+
+def test_tracker_template_is_the_running_patch(models):
+    """The state's template after each frame is (1 - a) T + a patch(box), the patch of the
+    reported box in the frame's smoothed grey, recomputed here from the whole frame; the
+    first frame's starts from the initial box; a miss leaves it as it was."""
+    rate = 0.3
+    cfg = preset("proposed").with_(tracker_template_weight=2.0, tracker_template_rate=rate)
+    frames, boxes = sequence(6, 6, step=(4, 1), absent=(3,))
+    state = init_state(boxes[0], config=cfg, rng=np.random.default_rng(0), width=640,
+                       height=480)
+    want = tm.patch(tm.grey(frames[0].colour), boxes[0])
+    for i, fr in enumerate(frames):
+        state, r = track_step(state, fr, models["stripes"], config=cfg,
+                              rng=np.random.default_rng(i))
+        if i != 3:
+            assert iou(r.box_xywh, boxes[i]) >= 0.5
+            want = tm.blend(want, tm.patch(tm.grey(fr.colour), r.box_xywh), rate)
+        assert (r.score < cfg.lost_score) == (i == 3)
+        np.testing.assert_allclose(state.template, want, atol=1e-3)
+
+
+def test_template_off_keeps_none(models):
+    off = preset("proposed").with_(tracker_template_weight=0.0)
+    frames, boxes = sequence(7, 3)
+    state = init_state(boxes[0], config=off, rng=np.random.default_rng(0), width=640,
+                       height=480)
+    for fr in frames:
+        state, _ = track_step(state, fr, models["stripes"], config=off,
+                              rng=np.random.default_rng(1))
+        assert state.template is None
+
+
+@pytest.mark.parametrize("bad", [dict(tracker_template_weight=-1.0),
+                                 dict(tracker_template_rate=1.5),
+                                 dict(tracker_template_rate=-0.1)])
+def test_template_options_are_checked(bad):
+    with pytest.raises(InputError, match="tracker_template"):
+        preset("proposed").with_(**bad)
