@@ -212,14 +212,22 @@ class DetectorConfig:
     carry-to-dark sweeps with the last sixth held dark (seed 0,
     ``benchmarks/tracker_sweeps.py``): 0 -> 0.801, 0.3 -> 0.827, 0.5 -> 0.822, 1 -> 0.789
     (``cv2.TrackerMIL`` 0.824)."""
-    tracker_template_weight: float = 0.0
+    tracker_template_weight: float = 2.0
     """Weight of the tracker's grey-template term (our addition, ``detector.template``): each
     particle's exponent gains ``-weight * (1 - c)``, c the normalised correlation coefficient
-    of the target's running grey template centred there, which places the box to the pixel
-    and does not change with the light's level (>= 0; 0: off)."""
-    tracker_template_rate: float = 0.1
+    of the target's grey template centred there, which places the box to the pixel and does
+    not change with the light's level (>= 0; 0: off). Mean dark-half AUC of the 18
+    carry-to-dark sweeps with the last sixth held dark (seed 0,
+    ``benchmarks/tracker_sweeps.py``): off 0.827; weight 2 0.886, 4 0.889 (template rate
+    0); weight 2 at rate 0.1 0.840 (``cv2.TrackerMIL`` 0.824). Held out (seed 1, weight 2,
+    rate 0): pan to dark 0.838 -> 0.890, carry to a colour cast 0.847 -> 0.888 (MIL 0.820,
+    0.821)."""
+    tracker_template_rate: float = 0.0
     """Rate at which the grey template follows the tracker's box in each frame not scored as a
-    miss (in [0, 1]; 0: the first frame's template throughout)."""
+    miss (in [0, 1]; 0: the template of the first frame's box, or of the box a re-detection
+    found, throughout). A following template learns the box's own error: on the tuning
+    sweeps the coffee mug's box slid 12 px down its table at rate 0.1 (dark-half AUC 0.663,
+    0.892 at rate 0)."""
     tracker_roi_margin: float = 1.0
     """Features are computed only in the particles' bounding box grown by this many window
     sizes on each side (multiple of the window size)."""

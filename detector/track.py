@@ -27,6 +27,12 @@
   sweep, the log likelihood varies by less than 0.2 within 40 px of the target), while the
   target of the last frames still stands out of its neighbourhood. The reported weights stay
   the database's (eq. 5 as in the paper).
+- **grey template** (``tracker_template_weight`` > 0, our addition, ``detector.template``):
+  each particle's exponent also gains ``-weight * (1 - c)``, c the normalised correlation
+  coefficient of the target's grey template centred at the particle, the template taken
+  from the raw frame at the initial box and following the boxes at
+  ``tracker_template_rate``. Histograms do not say where in a window the target lies; the
+  correlation does, and it ignores the light's gain and offset.
 
 A frame whose estimate scores below ``lost_score`` (``detect.detection_score``) is a miss;
 after ``lost_after`` consecutive misses the target is *lost*: from the next frame on, the

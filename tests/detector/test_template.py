@@ -121,3 +121,19 @@ def test_template_off_keeps_none(models):
 def test_template_options_are_checked(bad):
     with pytest.raises(InputError, match="tracker_template"):
         preset("proposed").with_(**bad)
+
+
+def test_rate_zero_keeps_the_first_frames_template(models):
+    """At rate 0 (the default) the template stays the patch of the initial box in the first
+    frame, whatever the later boxes."""
+    cfg = preset("proposed").with_(tracker_template_weight=2.0, tracker_template_rate=0.0)
+    frames, boxes = sequence(8, 5, step=(5, 2))
+    state = init_state(boxes[0], config=cfg, rng=np.random.default_rng(0), width=640,
+                       height=480)
+    first = tm.patch(tm.grey(frames[0].colour), boxes[0])
+    for i, fr in enumerate(frames):
+        state, r = track_step(state, fr, models["stripes"], config=cfg,
+                              rng=np.random.default_rng(i))
+        assert iou(r.box_xywh, boxes[i]) >= 0.5
+        np.testing.assert_array_equal(state.template.shape, first.shape)
+        np.testing.assert_allclose(state.template, first, atol=1e-3)
