@@ -26,6 +26,14 @@ MIN_SIDE_PX = 4
 """Smallest template side used (pixels); smaller targets get no template term."""
 MIN_STD = 1e-3
 """Grey standard deviation (in grey levels) under which a template is flat: no term."""
+MAX_SIDE_PX = 64
+"""Longest template side the correlation is computed at (pixels): a larger template and the
+image are shrunk alike first (area interpolation), and the coefficients are read between
+the shrunk positions bilinearly. ``cv2.matchTemplate`` grows with the template's area
+times the image's: a close target (a 130-pixel box in a 400 x 480 region) took 5 ms a
+frame at full size. The tracker's cost of the template, A/B on the demo sweep's frames:
++6.4 ms a step (+56 %) at full size, +1.1 ms (+7 %) at 64. Mean dark-half AUC of the 18
+held carry-to-dark tuning sweeps: 0.886 at full size, 0.884 at 64, 0.875 at 40."""
 
 
 def grey(colour: np.ndarray) -> np.ndarray:
@@ -59,26 +67,51 @@ def correlation_at(grey_image: np.ndarray, template: np.ndarray, xy: np.ndarray
                    ) -> np.ndarray | None:
     """(N,) normalised correlation coefficient, in [-1, 1], of ``template`` (h, w) centred
     at each of the positions xy (N, 2) (pixels of ``grey_image``); a position whose window
-    leaves the image takes the nearest one inside. None when the template is flat
-    (``MIN_STD``), smaller than ``MIN_SIDE_PX``, or does not fit in the image."""
+    leaves the image takes the nearest one inside. Templates longer than ``MAX_SIDE_PX``
+    are correlated at a reduced scale. None when the template is flat (``MIN_STD``),
+    smaller than ``MIN_SIDE_PX``, or does not fit in the image."""
     th, tw = template.shape
     gh, gw = grey_image.shape
     if min(th, tw) < MIN_SIDE_PX or th > gh or tw > gw or float(template.std()) < MIN_STD:
         return None
-    r = cv2.matchTemplate(grey_image, template, cv2.TM_CCOEFF_NORMED)
+    scale = min(1.0, MAX_SIDE_PX / max(th, tw))
+    img, tmpl = grey_image, template
+    if scale < 1.0:
+        img = cv2.resize(grey_image, (max(int(round(gw * scale)), 1),
+                                      max(int(round(gh * scale)), 1)),
+                         interpolation=cv2.INTER_AREA)
+        tmpl = cv2.resize(template, (max(int(round(tw * scale)), MIN_SIDE_PX),
+                                     max(int(round(th * scale)), MIN_SIDE_PX)),
+                          interpolation=cv2.INTER_AREA)
+        if tmpl.shape[0] > img.shape[0] or tmpl.shape[1] > img.shape[1] \
+                or float(tmpl.std()) < MIN_STD:
+            return None
+    r = cv2.matchTemplate(img, tmpl, cv2.TM_CCOEFF_NORMED)
     # a flat image window has no defined coefficient: OpenCV gives a huge value or NaN there
     r = np.where(np.isfinite(r), np.clip(r, -1.0, 1.0), 0.0)
-    ix = np.clip(np.rint(xy[:, 0] - tw / 2).astype(np.intp), 0, r.shape[1] - 1)
-    iy = np.clip(np.rint(xy[:, 1] - th / 2).astype(np.intp), 0, r.shape[0] - 1)
-    return r[iy, ix].astype(np.float64)
+    # the window's top-left corner in the (shrunk) map, clipped to it
+    sx, sy = tmpl.shape[1] / tw, tmpl.shape[0] / th
+    u = np.clip((xy[:, 0] - tw / 2) * sx, 0, r.shape[1] - 1)
+    v = np.clip((xy[:, 1] - th / 2) * sy, 0, r.shape[0] - 1)
+    if scale >= 1.0:
+        return r[np.rint(v).astype(np.intp), np.rint(u).astype(np.intp)].astype(np.float64)
+    u0 = np.minimum(np.floor(u).astype(np.intp), max(r.shape[1] - 2, 0))
+    v0 = np.minimum(np.floor(v).astype(np.intp), max(r.shape[0] - 2, 0))
+    u1 = np.minimum(u0 + 1, r.shape[1] - 1)
+    v1 = np.minimum(v0 + 1, r.shape[0] - 1)
+    fu, fv = np.clip(u - u0, 0, 1), np.clip(v - v0, 0, 1)
+    top = (1 - fu) * r[v0, u0] + fu * r[v0, u1]
+    bottom = (1 - fu) * r[v1, u0] + fu * r[v1, u1]
+    return ((1 - fv) * top + fv * bottom).astype(np.float64)
 
 
 def blend(old: np.ndarray | None, new: np.ndarray | None, rate: float) -> np.ndarray | None:
-    """The running template ``(1 - rate) old + rate new`` at ``new``'s size (``old``
-    resized to it); ``new`` when there is no ``old``, ``old`` when there is no ``new``."""
-    if new is None:
+    """The running template ``(1 - rate) old + rate new`` at ``old``'s size (``new`` resized
+    to it: the template keeps the resolution it was first taken at); ``new`` when there is
+    no ``old``, ``old`` itself when there is no ``new`` or ``rate`` is 0."""
+    if new is None or (old is not None and rate == 0):
         return old
     if old is None:
         return new
-    old = resized(old, (new.shape[1], new.shape[0]))
+    new = resized(new, (old.shape[1], old.shape[0]))
     return ((1.0 - rate) * old + rate * new).astype(np.float32)

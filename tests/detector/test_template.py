@@ -3,6 +3,7 @@ light's gain and offset, the running template by hand, and the template in the t
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 import pytest
 from test_detect import iou
@@ -51,6 +52,31 @@ def test_correlation_ignores_the_light_level(gain, offset):
                                tm.correlation_at(img, tmpl, xy), atol=2e-4)
 
 
+@pytest.mark.parametrize("shape", [(80, 60), (130, 100), (45, 90)])
+def test_large_templates_are_correlated_at_a_reduced_scale(shape):
+    """A template longer than MAX_SIDE_PX: the coefficients, read off the shrunk map,
+    follow the full-size brute force, and the best of a dense set of positions lies within
+    a shrunk pixel of the template's own place."""
+    th, tw = shape
+    rng = np.random.default_rng(th)
+    base = rng.uniform(0, 255, size=(th // 8 + 20, tw // 8 + 30)).astype(np.float32)
+    img = cv2.resize(base, None, fx=8, fy=8, interpolation=cv2.INTER_CUBIC)  # smooth
+    img = img[: th + 90, : tw + 110].copy()
+    y0, x0 = 37, 51
+    tmpl = img[y0:y0 + th, x0:x0 + tw].copy()
+    cx, cy = x0 + tw / 2, y0 + th / 2
+    xy = np.array([[cx, cy], [cx + 9, cy - 5], [cx - 20, cy + 14], [cx + 33, cy + 21]])
+    got = tm.correlation_at(img, tmpl, xy)
+    want = [_ncc_brute(img, tmpl, x, y) for x, y in xy]
+    np.testing.assert_allclose(got, want, atol=0.1)  # grids of the shrunk map and the
+    # template need not align: a shrunk pixel of misregistration costs the peak up to 0.1
+    gx, gy = np.meshgrid(np.arange(cx - 30, cx + 31), np.arange(cy - 30, cy + 31))
+    dense = np.stack([gx.ravel(), gy.ravel()], axis=1).astype(np.float64)
+    best = dense[np.argmax(tm.correlation_at(img, tmpl, dense))]
+    step = max(th, tw) / tm.MAX_SIDE_PX
+    assert np.abs(best - [cx, cy]).max() <= step + 1
+
+
 def test_positions_outside_take_the_nearest_inside():
     img = _image(3)
     tmpl = img[0:20, 0:20].copy()
@@ -78,10 +104,10 @@ def test_blend_by_hand():
     old = np.full((4, 6), 10.0, np.float32)
     new = np.full((8, 12), 20.0, np.float32)
     out = tm.blend(old, new, 0.25)
-    assert out.shape == (8, 12)
+    assert out.shape == (4, 6)  # the template keeps its first resolution
     np.testing.assert_allclose(out, 12.5)
     assert tm.blend(None, new, 0.25) is new and tm.blend(old, None, 0.25) is old
-    np.testing.assert_allclose(tm.blend(old, new, 0.0), 10.0)
+    assert tm.blend(old, new, 0.0) is old
 
 
 def test_tracker_template_is_the_running_patch(models):
