@@ -218,10 +218,11 @@ class DetectorConfig:
     of the target's grey template centred there, which places the box to the pixel and does
     not change with the light's level (>= 0; 0: off). Mean dark-half AUC of the 18
     carry-to-dark sweeps with the last sixth held dark (seed 0,
-    ``benchmarks/tracker_sweeps.py``): off 0.827; weight 2 0.886, 4 0.889 (template rate
-    0); weight 2 at rate 0.1 0.840 (``cv2.TrackerMIL`` 0.824). Held out (seed 1, weight 2,
-    rate 0): pan to dark 0.838 -> 0.890, carry to a colour cast 0.847 -> 0.888 (MIL 0.820,
-    0.821)."""
+    ``benchmarks/tracker_sweeps.py``, docs/reference_run/sweeps.md): off 0.827; weight 2
+    0.886, 4 0.889 (template rate 0, full size); weight 2 at rate 0.1 0.840; as built
+    (weight 2, rate 0, reduced scale past ``template.MAX_SIDE_PX``) 0.884 (``cv2.TrackerMIL``
+    0.824). Held out (seed 1): pan to dark 0.838 -> 0.891, carry to a colour cast 0.847 ->
+    0.887 (MIL 0.820, 0.821)."""
     tracker_template_rate: float = 0.0
     """Rate at which the grey template follows the tracker's box in each frame not scored as a
     miss (in [0, 1]; 0: the template of the first frame's box, or of the box a re-detection
