@@ -10,8 +10,9 @@ scaled by a gain and shifted by an offset, so a template taken in normal light s
 the same target in a dim frame (down to where noise and 8-bit steps drown its structure).
 
 The template is taken from the raw frame (no white balance: the correlation needs none),
-grey smoothed by ``SMOOTH_SIGMA_PX``, from the initial box on the first frame, and follows
-the tracker's boxes at a rate (``tracker_template_rate``).
+grey smoothed by ``SMOOTH_SIGMA_PX``, from the initial box on the first frame (or the box a
+re-detection found), and with ``tracker_template_rate`` > 0 follows the tracker's boxes; at
+the default 0 it stays the first frame's (a following template learns the boxes' errors).
 """
 
 from __future__ import annotations
