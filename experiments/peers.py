@@ -218,6 +218,11 @@ class ParticleFilterTracker:
 
         return prepared_colour(frame.colour, self._tracker.state, self._tracker.config)
 
+    @property
+    def template(self):
+        """The tracker's grey template after its last step (None: none or off)."""
+        return None if self._tracker is None else self._tracker.state.template
+
     def update(self, frame):
         self.last = self._tracker.step(frame)
         return None if self.last.box_xywh is None else tuple(float(v) for v in

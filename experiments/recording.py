@@ -46,6 +46,7 @@ from experiments.recording_helpers import (
     boxes_from_segmentation,
     colourise_map,
     likelihood_style,
+    stretched_grey,
     subsample_indices,
 )
 from experiments.recording_sinks import (
@@ -122,6 +123,7 @@ class RerunObserver:
         self._dirty: set[str] = set()
         self._static_done: set[str] = set()
         self._last: dict[str, tuple[dict[str, float], np.ndarray]] = {}
+        self._templates: dict[str, np.ndarray] = {}  # object -> template last logged
 
     # -- time
     def keeps(self, frame_index: int) -> bool:
@@ -262,6 +264,21 @@ class RerunObserver:
                      rr.Image(np.ascontiguousarray(img), color_model="BGR").compress(
                          jpeg_quality=90))
 
+    def log_template(self, template: np.ndarray | None, *, object_name: str,
+                     frame_index: int) -> None:
+        """Log a tracker's grey template (``tracker/<object>/template``, stretched to 0-255)
+        when it is not the one last logged (a fixed template: once, and again after a
+        re-detection); a changed one waits for a kept frame. None: nothing."""
+        last = self._templates.get(object_name)
+        if template is None or template is last or (last is not None
+                                                     and not self.keeps(frame_index)):
+            return
+        o = self._see(object_name)
+        self._templates[object_name] = template
+        self._at(frame_index, None)
+        self.rec.log(f"tracker/{o}/template", rr.Image(stretched_grey(template),
+                                                        color_model="L"))
+
     @staticmethod
     def _gt(frame: Frame, gt_boxes: Any) -> tuple[np.ndarray, list[str]]:
         if gt_boxes is None:
@@ -386,4 +403,5 @@ class RerunObserver:
 
         names = list(objects) if objects is not None else list(self.objects)
         self.rec.send_blueprint(build_blueprint([_part(n) for n in names],
+                                                templates=[_part(n) for n in self._templates],
                                                 play_state=play_state))

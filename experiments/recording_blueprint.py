@@ -16,17 +16,26 @@ import rerun.blueprint as rrb
 CCD = "/world/rig/ccd_left"
 
 
-def _map_views(object_parts: Sequence[str]) -> rrb.Container | rrb.View:
-    if not object_parts:
+def _map_views(object_parts: Sequence[str], templates: Sequence[str] = ()
+               ) -> rrb.Container | rrb.View:
+    """The probability map(s), and the trackers' grey templates (``templates``: object parts
+    with one), one tab each; a tracking recording opens on its first template (its maps, if
+    any, come only from re-detections)."""
+    if not object_parts and not templates:
         return rrb.Spatial2DView(name="Probability map", origin="/maps")
     views = [rrb.Spatial2DView(name=f"P map: {o}", origin=f"/maps/{o}") for o in object_parts]
-    return views[0] if len(views) == 1 else rrb.Tabs(*views)
+    views += [rrb.Spatial2DView(name=f"Tracker template: {o}", origin=f"/tracker/{o}")
+              for o in templates]
+    if len(views) == 1:
+        return views[0]
+    return rrb.Tabs(*views, active_tab=len(object_parts) if templates else 0)
 
 
-def build_blueprint(object_parts: Sequence[str] = (), *, play_state: str | None = None
-                    ) -> rrb.Blueprint:
+def build_blueprint(object_parts: Sequence[str] = (), *, play_state: str | None = None,
+                    templates: Sequence[str] = ()) -> rrb.Blueprint:
     """The layout; ``object_parts`` are escaped entity-path parts of the queried objects;
-    ``play_state``: ``paused``, ``playing`` or ``following`` (None: the viewer's default)."""
+    ``play_state``: ``paused``, ``playing`` or ``following`` (None: the viewer's default);
+    ``templates``: the parts of the objects whose tracker template was logged."""
     colour = rrb.Spatial2DView(
         name="Colour + particles + boxes", origin=CCD,
         contents=["+ $origin/**", f"- {CCD}/depth", f"- {CCD}/prepared"])
@@ -60,7 +69,8 @@ def build_blueprint(object_parts: Sequence[str] = (), *, play_state: str | None 
     )
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Vertical(colour, rrb.Horizontal(depth, prepared, _map_views(object_parts)),
+            rrb.Vertical(colour, rrb.Horizontal(depth, prepared,
+                                                         _map_views(object_parts, templates)),
                          row_shares=[3, 2]),
             rrb.Vertical(scene, rrb.Tabs(per_frame, per_iteration), row_shares=[1, 1]),
             column_shares=[3, 2],

@@ -38,6 +38,16 @@ def colourise_map(probability_map: np.ndarray) -> np.ndarray:
     return cv2.applyColorMap(u8, cv2.COLORMAP_VIRIDIS)
 
 
+def stretched_grey(image: np.ndarray) -> np.ndarray:
+    """(H, W) uint8 of a float grey image stretched from its minimum to its maximum (a
+    flat one: mid grey), for looking at."""
+    g = np.asarray(image, np.float64)
+    lo, span = float(g.min()), float(np.ptp(g))
+    if span <= 1e-9:
+        return np.full(g.shape, 128, np.uint8)
+    return np.clip(np.rint((g - lo) * (255.0 / span)), 0, 255).astype(np.uint8)
+
+
 def _box_of(item: Any) -> tuple[np.ndarray, str | None, float | None]:
     for attr in ("box_xywh", "box"):
         if hasattr(item, attr):

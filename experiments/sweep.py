@@ -263,6 +263,9 @@ def track_frames(frames, trackers: dict, *, observer=None, progress=None) -> dic
         if (observer is not None and hasattr(ours, "prepared_colour")
                 and observer.keeps(sf.t)):  # built only for the frames logged
             observer.log_prepared(ours.prepared_colour(sf.frame), frame_index=sf.t)
+        if observer is not None and getattr(ours, "template", None) is not None:
+            observer.log_template(ours.template, object_name=ours.model.name,
+                                  frame_index=sf.t)
         gt = sf.gt_box
         iou = {n: (metrics.iou(b, gt) if gt is not None else float("nan"))
                for n, b in boxes.items()}

@@ -97,6 +97,9 @@ def run(args: argparse.Namespace) -> int:
             if observer is not None and observer.keeps(i):  # as the tracker's features saw it
                 observer.log_prepared(prepared_colour(frame.colour, tracker.state, config),
                                       frame_index=i)
+            if observer is not None:
+                observer.log_template(tracker.state.template, object_name=model.name,
+                                      frame_index=i)
             out.append({"frame": name,
                         "box": None if r.box_xywh is None else [int(v) for v in r.box_xywh],
                         "weights": {k: round(float(v), 6) for k, v in r.weights.items()},

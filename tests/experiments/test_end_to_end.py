@@ -159,6 +159,11 @@ def test_sweep_short_sequence(tiny):
     assert {"colour_only", "camshift", "mil"} <= set(s)
     for f in ("sweep.png", "success.png", "sweep.md", "s.rrd"):
         assert (out / f).stat().st_size > 0
+    from test_recording import read_back, rrd_verify
+
+    rrd_verify(out / "s.rrd")  # the tracker's fixed template: logged once, at frame 0
+    rows = read_back(out / "s.rrd")
+    assert [r["frame"] for r in rows["/tracker/coffee_mug/template"]] == [0]
 
 
 def test_table1_on_ray_matches_the_local_run(tiny):

@@ -330,6 +330,34 @@ def test_detection_recording_reads_back(tmp_path):
     assert all(r["_static"] for r in rows["/world"])
 
 
+def test_template_logged_when_it_changes(tmp_path):
+    """A tracker's template is logged when it is not the one last logged: a fixed one once;
+    a new one at the next kept frame (log_every 2); None never."""
+    path = tmp_path / "template.rrd"
+    rec = open_recording(_args(rrd=path))
+    obs = RerunObserver(rec, log_every=2)
+    first = np.arange(48, dtype=np.float32).reshape(6, 8)
+    second = first[::-1].copy()
+    for k, t in enumerate([first, first, first, second, second, None, second]):
+        obs.log_template(t, object_name="target", frame_index=k)
+    obs.log_template(None, object_name="other", frame_index=0)
+    obs.send_blueprint()
+    close_recording(rec)
+    rrd_verify(path)
+    rows = read_back(path)
+    assert _frames_of(rows["/tracker/target/template"]) == [0, 4]  # 3 is not kept
+    assert "/tracker/other/template" not in rows
+
+
+def test_stretched_grey_by_hand():
+    from experiments.recording_helpers import stretched_grey
+
+    g = np.array([[2.0, 4.0], [6.0, 10.0]])
+    np.testing.assert_array_equal(stretched_grey(g), [[0, 64], [128, 255]])
+    np.testing.assert_array_equal(stretched_grey(np.full((2, 3), 7.0)), np.full((2, 3), 128))
+    assert stretched_grey(g).dtype == np.uint8
+
+
 def test_tracking_recording_reads_back_with_rate_limit(tmp_path):
     path = tmp_path / "track.rrd"
     rec = open_recording(_args(rrd=path))
