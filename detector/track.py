@@ -30,8 +30,8 @@
 - **grey template** (``tracker_template_weight`` > 0, our addition, ``detector.template``):
   each particle's exponent also gains ``-weight * (1 - c)``, c the normalised correlation
   coefficient of the target's grey template centred at the particle, the template taken
-  from the raw frame at the initial box and following the boxes at
-  ``tracker_template_rate``. Histograms do not say where in a window the target lies; the
+  from the raw frame at the initial box (or a re-detection's) and, with
+  ``tracker_template_rate`` > 0, following the boxes (at the default 0 it stays the first). Histograms do not say where in a window the target lies; the
   correlation does, and it ignores the light's gain and offset.
 
 A frame whose estimate scores below ``lost_score`` (``detect.detection_score``) is a miss;
@@ -303,12 +303,11 @@ def track_step(state: TrackState, frame, model, *, config: DetectorConfig,
             appearance = now
         else:
             appearance = {f: np.sqrt((1 - a) * old[f] ** 2 + a * now[f] ** 2) for f in now}
-    if grey_crop is not None and not lost:  # a frame scored as a miss does not teach it
-        if not misses:
-            template = tm.blend(template, tm.patch(grey_crop, (bx, by, bw, bh)),
-                                config.tracker_template_rate)
-    else:
+    if grey_crop is None or lost:
         template = None
+    elif not misses:  # a frame scored as a miss does not teach it
+        template = tm.blend(template, tm.patch(grey_crop, (bx, by, bw, bh)),
+                            config.tracker_template_rate)
     xy_next = xy[pf.resample(rng, pn, scheme=config.resampling)]
     velocity = (0.0, 0.0)
     if state.box_xywh is not None and not refound and not lost:
