@@ -212,16 +212,10 @@ class ParticleFilterTracker:
         self._tracker = Tracker(self.model, box_xywh, config=preset(self.name), rng=self.rng,
                                 width=w, height=h, observer=self.observer)
 
-    def prepared_colour(self, frame) -> np.ndarray:
-        """``frame``'s colour as the tracker's features saw it in its last step."""
-        from detector.track import prepared_colour
-
-        return prepared_colour(frame.colour, self._tracker.state, self._tracker.config)
-
     @property
-    def template(self):
-        """The tracker's grey template after its last step (None: none or off)."""
-        return None if self._tracker is None else self._tracker.state.template
+    def tracker(self):
+        """The ``detector.track.Tracker`` (None before ``init``), for a recording."""
+        return self._tracker
 
     def update(self, frame):
         self.last = self._tracker.step(frame)

@@ -264,6 +264,18 @@ class RerunObserver:
                      rr.Image(np.ascontiguousarray(img), color_model="BGR").compress(
                          jpeg_quality=90))
 
+    def log_tracker(self, tracker, colour: np.ndarray, *, frame_index: int) -> None:
+        """What a ``detector.track.Tracker`` worked with in its last step, on ``colour`` (the
+        raw frame): the frame as its features saw it (built only for a kept frame) and its
+        grey template."""
+        if self.keeps(frame_index):
+            from detector.track import prepared_colour
+
+            self.log_prepared(prepared_colour(colour, tracker.state, tracker.config),
+                              frame_index=frame_index)
+        self.log_template(tracker.state.template, object_name=tracker.model.name,
+                          frame_index=frame_index)
+
     def log_template(self, template: np.ndarray | None, *, object_name: str,
                      frame_index: int) -> None:
         """Log a tracker's grey template (``tracker/<object>/template``, stretched to 0-255)

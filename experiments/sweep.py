@@ -260,12 +260,8 @@ def track_frames(frames, trackers: dict, *, observer=None, progress=None) -> dic
             if sf.t > 0 or getattr(tr, "steps_on_first_frame", False):
                 boxes[n] = tr.update(sf.frame)
         ours = trackers[ours_name]
-        if (observer is not None and hasattr(ours, "prepared_colour")
-                and observer.keeps(sf.t)):  # built only for the frames logged
-            observer.log_prepared(ours.prepared_colour(sf.frame), frame_index=sf.t)
-        if observer is not None and getattr(ours, "template", None) is not None:
-            observer.log_template(ours.template, object_name=ours.model.name,
-                                  frame_index=sf.t)
+        if observer is not None and getattr(ours, "tracker", None) is not None:
+            observer.log_tracker(ours.tracker, sf.frame.colour, frame_index=sf.t)
         gt = sf.gt_box
         iou = {n: (metrics.iou(b, gt) if gt is not None else float("nan"))
                for n, b in boxes.items()}

@@ -62,7 +62,7 @@ def target_model(frame, box_xywh, *, name: str = "target"):
 def run(args: argparse.Namespace) -> int:
     from detector.config import preset
     from detector.detect import check_frame
-    from detector.track import Tracker, prepared_colour
+    from detector.track import Tracker
     from experiments.rgbd_folder import RgbdFolder
 
     config = preset(args.method)
@@ -94,12 +94,8 @@ def run(args: argparse.Namespace) -> int:
             if observer is not None:
                 _log_frame(observer, rec, frame, i)
             r = tracker.step(frame)
-            if observer is not None and observer.keeps(i):  # as the tracker's features saw it
-                observer.log_prepared(prepared_colour(frame.colour, tracker.state, config),
-                                      frame_index=i)
             if observer is not None:
-                observer.log_template(tracker.state.template, object_name=model.name,
-                                      frame_index=i)
+                observer.log_tracker(tracker, frame.colour, frame_index=i)
             out.append({"frame": name,
                         "box": None if r.box_xywh is None else [int(v) for v in r.box_xywh],
                         "weights": {k: round(float(v), 6) for k, v in r.weights.items()},
