@@ -8,12 +8,11 @@ import numpy as np
 import pytest
 from test_detect import iou
 from test_detect import models as models  # noqa: F401  (module fixture)
-from test_track import sequence
+from test_track import sequence, tracked
 
 from detector import template as tm
 from detector.config import preset
 from detector.errors import InputError
-from detector.track import init_state, track_step
 
 
 def _image(seed=0, shape=(60, 80)):
@@ -110,34 +109,41 @@ def test_blend_by_hand():
     assert tm.blend(old, new, 0.0) is old
 
 
-def test_tracker_template_is_the_running_patch(models):
-    """The state's template after each frame is (1 - a) T + a patch(box), the patch of the
-    reported box in the frame's smoothed grey, recomputed here from the whole frame; the
-    first frame's starts from the initial box; a miss leaves it as it was."""
-    rate = 0.3
+def _grey(colour):
+    """The frame's grey, smoothed at 1 px, by OpenCV directly."""
+    g = cv2.cvtColor(colour, cv2.COLOR_BGR2GRAY).astype(np.float32)
+    return cv2.GaussianBlur(g, (0, 0), 1.0)
+
+
+@pytest.mark.parametrize("rate", [0.0, 0.3])  # 0: the default
+def test_tracker_template_is_the_running_patch(models, rate):
+    """The state's template after each frame is (1 - a) T + a P, P the grey under the frame's
+    reported box, recomputed here from the whole frame and brought to T's size; T starts as
+    the grey under the initial box in the first frame and keeps that size; a miss leaves it
+    as it was (at rate 0 it stays the first frame's throughout)."""
     cfg = preset("proposed").with_(tracker_template_weight=2.0, tracker_template_rate=rate)
     frames, boxes = sequence(6, 6, step=(4, 1), absent=(3,))
-    state = init_state(boxes[0], config=cfg, rng=np.random.default_rng(0), width=640,
-                       height=480)
-    want = tm.patch(tm.grey(frames[0].colour), boxes[0])
-    for i, fr in enumerate(frames):
-        state, r = track_step(state, fr, models["stripes"], config=cfg,
-                              rng=np.random.default_rng(i))
+    x, y, w, h = boxes[0]
+    want = _grey(frames[0].colour)[y:y + h, x:x + w].astype(np.float64)
+    for i, (fr, (state, r)) in enumerate(zip(frames, tracked(models["stripes"], cfg, frames,
+                                                              boxes[0]), strict=True)):
+        assert (r.score < cfg.lost_score) == (i == 3)
         if i != 3:
             assert iou(r.box_xywh, boxes[i]) >= 0.5
-            want = tm.blend(want, tm.patch(tm.grey(fr.colour), r.box_xywh), rate)
-        assert (r.score < cfg.lost_score) == (i == 3)
+            bx, by, bw, bh = r.box_xywh
+            now = _grey(fr.colour)[by:by + bh, bx:bx + bw]
+            shrink = bw * bh > w * h
+            now = cv2.resize(now, (w, h), interpolation=cv2.INTER_AREA if shrink
+                             else cv2.INTER_LINEAR)
+            want = (1 - rate) * want + rate * now
+        assert state.template.shape == (h, w)
         np.testing.assert_allclose(state.template, want, atol=1e-3)
 
 
 def test_template_off_keeps_none(models):
     off = preset("proposed").with_(tracker_template_weight=0.0)
     frames, boxes = sequence(7, 3)
-    state = init_state(boxes[0], config=off, rng=np.random.default_rng(0), width=640,
-                       height=480)
-    for fr in frames:
-        state, _ = track_step(state, fr, models["stripes"], config=off,
-                              rng=np.random.default_rng(1))
+    for state, _ in tracked(models["stripes"], off, frames, boxes[0]):
         assert state.template is None
 
 
@@ -148,18 +154,3 @@ def test_template_options_are_checked(bad):
     with pytest.raises(InputError, match="tracker_template"):
         preset("proposed").with_(**bad)
 
-
-def test_rate_zero_keeps_the_first_frames_template(models):
-    """At rate 0 (the default) the template stays the patch of the initial box in the first
-    frame, whatever the later boxes."""
-    cfg = preset("proposed").with_(tracker_template_weight=2.0, tracker_template_rate=0.0)
-    frames, boxes = sequence(8, 5, step=(5, 2))
-    state = init_state(boxes[0], config=cfg, rng=np.random.default_rng(0), width=640,
-                       height=480)
-    first = tm.patch(tm.grey(frames[0].colour), boxes[0])
-    for i, fr in enumerate(frames):
-        state, r = track_step(state, fr, models["stripes"], config=cfg,
-                              rng=np.random.default_rng(i))
-        assert iou(r.box_xywh, boxes[i]) >= 0.5
-        np.testing.assert_array_equal(state.template.shape, first.shape)
-        np.testing.assert_allclose(state.template, first, atol=1e-3)

@@ -25,6 +25,15 @@ def sequence(seed, n, *, start=(200, 220), step=(6, 2), z=1.1, absent=(), dark=(
     return frames, boxes
 
 
+def tracked(model, cfg, frames, box):
+    """(state, result) after each of ``frames``, tracking from ``box`` (initial particles
+    from default_rng(0), frame i's step from default_rng(i))."""
+    state = init_state(box, config=cfg, rng=np.random.default_rng(0), width=640, height=480)
+    for i, fr in enumerate(frames):
+        state, r = track_step(state, fr, model, config=cfg, rng=np.random.default_rng(i))
+        yield state, r
+
+
 def first_box(seed=0):
     return make_frame(np.random.default_rng(seed), [("stripes", 200, 220, 1.1)])[1][0][1]
 
@@ -162,11 +171,7 @@ def test_online_appearance_off(models):
     """With ``tracker_online_rate`` 0 (the paper's tracker) no appearance is kept."""
     frames, boxes = sequence(4, 3)
     cfg = preset("proposed").with_(tracker_online_rate=0.0)
-    state = init_state(boxes[0], config=cfg, rng=np.random.default_rng(0), width=640,
-                       height=480)
-    for fr in frames:
-        state, _ = track_step(state, fr, models["stripes"], config=cfg,
-                              rng=np.random.default_rng(1))
+    for state, _ in tracked(models["stripes"], cfg, frames, boxes[0]):
         assert state.appearance is None
 
 
@@ -190,11 +195,9 @@ def test_online_appearance_is_the_running_histogram(models, rate, cast, smooth):
     if cast is not None:  # a colour cast (BGR gains): the balance's gains are the whole frame's
         for fr in frames:
             fr.colour = np.rint(fr.colour * np.asarray(cast)).astype(np.uint8)
-    state = init_state(boxes[0], config=cfg, rng=np.random.default_rng(0), width=640,
-                       height=480)
     want = None
-    for i, fr in enumerate(frames):
-        state, r = track_step(state, fr, model, config=cfg, rng=np.random.default_rng(i))
+    for i, (fr, (state, r)) in enumerate(zip(frames, tracked(model, cfg, frames, boxes[0]),
+                                             strict=True)):
         assert (r.score < cfg.lost_score) == (i == 4), (i, r.score)  # the miss is frame 4
         if i != 4:
             ff = frame_features(prepare_colour(fr.colour, cfg), fr.depth, model,
