@@ -80,12 +80,18 @@ def null_scores(records: Iterable[Mapping], present: Mapping[tuple[str, str], se
     return out
 
 
+def check_quantile(quantile: float) -> float:
+    """``quantile`` if it can be a calibration's (in (0, 1]), else InputError."""
+    if not 0 < quantile <= 1:
+        raise InputError(f"calibration quantile must be in (0, 1], got {quantile}")
+    return quantile
+
+
 def thresholds_from(nulls: Mapping[str, Sequence[float]], *, quantile: float, floor: float
                     ) -> dict[str, float]:
     """Object -> max(``floor``, the ``quantile`` of its null scores) (numpy's linear
     quantile). An object without null scores gets ``floor``."""
-    if not 0 <= quantile <= 1:
-        raise InputError(f"calibration quantile must be in [0, 1], got {quantile}")
+    check_quantile(quantile)
     return {n: max(float(floor), float(np.quantile(np.asarray(v, float), quantile)) if len(v)
                    else float(floor))
             for n, v in nulls.items()}

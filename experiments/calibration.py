@@ -19,7 +19,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from detector.calibration import Calibration, calibrate, save_calibrations
+from detector.calibration import Calibration, calibrate, check_quantile, save_calibrations
 from detector.errors import InputError
 
 #: scene-set seeds from this one on are drawn by calibrations (calibration_seed)
@@ -75,7 +75,7 @@ def calibrate_database(db_path: str | Path, scenes_dir: str | Path, *, methods: 
     methods = list(dict.fromkeys(METHOD_ALIASES.get(m, m) for m in methods))
     if not methods:
         raise InputError("no methods to calibrate; valid methods: " + ", ".join(PRESETS))
-    _check_quantile(quantile)
+    check_quantile(quantile)
     work = ensure_out_dir(work_dir, flag="calibration directory")
     refs = [s for s in list_scenes(scenes_dir) if s.condition == "normal"]
     if not refs:
@@ -105,7 +105,7 @@ def prepare_calibration(db_path: str | Path, *, methods: Sequence[str], count: i
     and calibrate ``methods`` on them (``calibrate_database``)."""
     if count < 1:
         raise InputError(f"calibration scenes must be >= 1, got {count}")
-    _check_quantile(quantile)  # before anything is rendered
+    check_quantile(quantile)  # before anything is rendered
     work = work_dir_for(db_path)
     seed = calibration_seed(learning_seed)
     _check_kept_scenes(work / "scenes", count)
@@ -120,11 +120,6 @@ def prepare_calibration(db_path: str | Path, *, methods: Sequence[str], count: i
     for c in cals.values():
         print(f"calibration: {summary(c, preset(c.method).min_score)}", file=sys.stderr)
     return cals
-
-
-def _check_quantile(quantile: float) -> None:
-    if not 0 < quantile <= 1:
-        raise InputError(f"calibration quantile must be in (0, 1], got {quantile}")
 
 
 def missing_calibrations(db_path: str | Path, methods: Sequence[str]) -> tuple[str, ...]:

@@ -39,6 +39,8 @@ def test_thresholds_are_the_quantile_never_below_the_floor():
         pytest.approx(0.60 + 0.8 * 0.20)
     with pytest.raises(InputError, match="quantile"):
         C.thresholds_from(nulls, quantile=1.5, floor=0.5)
+    with pytest.raises(InputError, match=r"in \(0, 1\], got 0"):
+        C.thresholds_from(nulls, quantile=0.0, floor=0.5)
 
 
 def test_calibrate_keeps_to_its_method_and_counts_its_samples():
