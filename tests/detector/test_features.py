@@ -8,6 +8,7 @@ import cv2
 import numpy as np
 import pytest
 
+from detector import cct
 from detector import features as F
 from detector.errors import InputError
 
@@ -104,7 +105,7 @@ def _brute_cct(gray: np.ndarray, radius: float, threshold: float, weights,
                 taps = [(x0, y0, (1 - fx) * (1 - fy)), (x0 + 1, y0, fx * (1 - fy)),
                         (x0, y0 + 1, (1 - fx) * fy), (x0 + 1, y0 + 1, fx * fy)]
             else:
-                taps = [(x + ix, y + iy, w) for ix, iy, w in F._bilinear_taps(dx, dy)]
+                taps = [(x + ix, y + iy, w) for ix, iy, w in cct._bilinear_taps(dx, dy)]
             d = sum(w * (g[int(np.clip(ty, 0, H - 1)), int(np.clip(tx, 0, W - 1))] - g[y, x])
                     for tx, ty, w in taps)
             code += (1 if d < -t else 2 if d > t else 0) * 3**p
