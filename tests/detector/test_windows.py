@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from detector import features as F
+from detector import window_sampling as WS
 from detector import windows as W
 from detector.errors import InputError
 
@@ -145,7 +146,7 @@ def test_automatic_grid_keeps_enough_pixels():
     boxes = np.array([[10, 10, 60, 60], [0, 0, 160, 120], [5, 5, 25, 30], [5, 5, 12, 9]])
     wh = W.window_histograms(ff, boxes, depth_extent_m=0.1)
     np.testing.assert_array_equal(wh.n_samples, [400, 400, 20 * 20, 12 * 9])
-    counts_t = W._grid_cells(W.clip_boxes(boxes, ff.shape), 1024, ff.shape)[3]
+    counts_t = WS._grid_cells(W.clip_boxes(boxes, ff.shape), 1024, ff.shape)[3]
     np.testing.assert_array_equal(counts_t, [32 * 32, 32 * 32, 25 * 30, 12 * 9])
 
 

@@ -22,6 +22,7 @@ import pytest
 
 from detector import features as F
 from detector import likelihood as lk
+from detector import window_sampling as WS
 from detector import windows as W
 from detector.errors import InputError
 
@@ -264,7 +265,7 @@ def test_no_boxes_and_a_frame_without_depth(stride):
 def test_grid_centre_depth_is_the_lower_median_of_the_central_third(seed, region):
     ff = _frame(seed)
     boxes = W.central_boxes(W.clip_boxes(_boxes(seed), ff.shape), region)
-    xs, ys, _, _ = W._grid_cells(boxes, 400, ff.shape)
+    xs, ys, _, _ = WS._grid_cells(boxes, 400, ff.shape)
     got = W._grid_centre_depths(ff.padded[2], xs, ys, boxes, ff.shape)
     for i, (x0, y0, w, h) in enumerate(boxes):  # brute force over the window's grid pixels
         gx, gy = W.grid_samples(boxes[i : i + 1], 20)[:2]
