@@ -109,7 +109,7 @@ def main(argv: list[str] | None = None) -> int:
     face = target_model(frames[0], box, name="face")
 
     if args.scene is not None:
-        from detector.model import load_database
+        from detector.database import load_database
         from sim.io import read_frame
 
         db = load_database(args.db)

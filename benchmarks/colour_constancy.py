@@ -76,8 +76,8 @@ def main(argv=None) -> int:
     from detector import likelihood as lk
     from detector import white_balance as wb
     from detector.config import preset
+    from detector.database import load_database
     from detector.detect import check_frame
-    from detector.model import load_database
     from experiments.table1 import list_scenes, load_ground_truth
     from scenes.conditions import CONDITIONS
     from sim.io import read_frame

@@ -50,8 +50,8 @@ def scene_job(args) -> dict:
     import experiments  # noqa: F401  (one BLAS thread per process)
     from detector import likelihood as lk
     from detector.config import preset
+    from detector.database import load_database
     from detector.detect import check_frame, query_features
-    from detector.model import load_database
     from experiments.table1 import SceneRef, load_ground_truth
     from sim.io import read_frame
 

@@ -95,8 +95,8 @@ def _query(frame, model, features, method: str, seed: int, gt, overrides=None,
 
 def _scene(args) -> list[dict]:
     path, condition, scene, db_path, methods, objects, overrides = args
+    from detector.database import load_database
     from detector.detect import SharedQueryFeatures, check_frame
-    from detector.model import load_database
     from experiments.table1 import SceneRef, item_seed, load_ground_truth
     from sim.io import read_frame
 

@@ -111,8 +111,8 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
 
     from detector.config import preset
+    from detector.database import load_database
     from detector.likelihood import references
-    from detector.model import load_database
 
     models = load_database(args.db)
     if args.objects:

@@ -61,7 +61,7 @@ def calibrate_database(db_path: str | Path, scenes_dir: str | Path, *, methods: 
     thresholds in ``db_path`` -> method -> Calibration. The run's records stay in
     ``work_dir/run`` (a rerun resumes them)."""
     from detector.config import METHOD_ALIASES, PRESETS, preset
-    from detector.model import load_database, save_database
+    from detector.database import load_database, save_database
     from experiments.executor import ensure_out_dir, read_records
     from experiments.table1 import (
         MAIN_METHODS,

@@ -156,7 +156,7 @@ def learn_parallel(path: str | Path, *, seed: int, workers: int,
     """The learning phase over a process pool, written as one database (object order kept)."""
     from tqdm import tqdm
 
-    from detector.model import save_database
+    from detector.database import save_database
     from experiments.executor import make_executor
     from scenes.catalogue import OBJECT_NAMES
 

@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from detector.database import save_database
 from detector.errors import InputError, UnknownNameError
 from detector.features import (
     DEFAULT_CCT_RADIUS,
@@ -33,7 +34,7 @@ from detector.features import (
     cct_class_table,
 )
 from detector.likelihood import window_rules
-from detector.model import LearningImage, ObjectModel, build_object_model, save_database
+from detector.model import LearningImage, ObjectModel, build_object_model
 from detector.windows import FrameFeatures, precompute, window_histograms
 
 FEATURES = ("colour", "texture", "depth")

@@ -329,7 +329,7 @@ def summarise(doc: dict, *, notices: Sequence[str] = ()) -> dict:
 # --- whole runs ------------------------------------------------------------------------------
 
 def load_model(db_path: str, obj: str):
-    from detector.model import load_database
+    from detector.database import load_database
 
     db = load_database(db_path)
     if obj not in db:
@@ -399,8 +399,8 @@ class LevelTask:
 def run_level_task(task: LevelTask) -> dict:
     """Render the level's frames, detect the target with each method, count (a worker)."""
     from detector.config import preset
+    from detector.database import load_database
     from detector.detect import detect, select_models
-    from detector.model import load_database
 
     cfg = task.config
     db = load_database(task.db_path)

@@ -114,8 +114,8 @@ def run_scene_task(task: SceneTask) -> list[dict]:
     does."""
     from detector.calibration import calibrated, load_calibrations
     from detector.config import preset
+    from detector.database import load_database
     from detector.detect import SharedQueryFeatures, check_frame, detect
-    from detector.model import load_database
     from sim.io import read_frame
 
     frame = read_frame(task.scene.path)
@@ -386,7 +386,7 @@ def run_table1(
         raise FileFormatError(run.db_path, "database not found (make one with pfmf learn)")
     calibration = None  # a test's stand-in database (db_objects given) is not read
     if db_objects is None:
-        from detector.model import load_database
+        from detector.database import load_database
 
         db_objects = list(load_database(run.db_path))
         calibration = calibration_doc(run.db_path)

@@ -37,8 +37,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
+    from detector.database import load_database
     from detector.errors import FileFormatError, InputError
-    from detector.model import load_database
     from experiments.calibration import prepare_calibration
     from experiments.commands.learn import check_calibration_args
 

@@ -38,8 +38,8 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from detector.config import preset
+    from detector.database import load_database
     from detector.detect import check_frame, detect_many, prepare_colour, select_models
-    from detector.model import load_database
 
     config = preset(args.method)  # a bad method fails before anything is read
     scene = Path(args.scene)

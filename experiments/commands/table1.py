@@ -71,8 +71,8 @@ def record_examples(rec, scenes_dir: str, db: Path, seed: int) -> None:
 
     from detector.calibration import calibrated, load_calibrations
     from detector.config import preset
+    from detector.database import load_database
     from detector.detect import detect, prepare_colour
-    from detector.model import load_database
     from experiments.recording import RerunObserver
     from experiments.table1 import item_seed, list_scenes, load_ground_truth
     from sim.io import read_frame

@@ -7,6 +7,7 @@ import pytest
 from test_model import _views
 
 from detector import calibration as C
+from detector import database as D
 from detector import model as M
 from detector.config import DetectorConfig, preset
 from detector.errors import FileFormatError, InputError
@@ -68,7 +69,7 @@ def test_config_thresholds_never_lower_min_score_and_are_checked():
 def db(tmp_path_factory):
     path = tmp_path_factory.mktemp("cal") / "db.npz"
     models = {f"obj{i}": M.build_object_model(f"obj{i}", _views(i, n_views=2)) for i in range(2)}
-    return M.save_database(path, models)
+    return D.save_database(path, models)
 
 
 def _cal(method, t0, t1):
@@ -86,7 +87,7 @@ def test_calibrations_round_trip_in_the_database_and_models_stay(db, tmp_path):
     assert set(back) == {"proposed", "colour_only"}
     assert back["proposed"] == _cal("proposed", 0.52, 0.6)   # replaced, not appended
     assert back["colour_only"].thresholds == {"obj0": 0.7, "obj1": 0.5}
-    before, after = M.load_database(db), M.load_database(path)
+    before, after = D.load_database(db), D.load_database(path)
     assert list(before) == list(after)
     for name in before:
         for field in ("colour", "texture", "depth", "size_m", "scales_px"):

@@ -433,7 +433,7 @@ def _write_scene(directory, fr):
 def test_detect_command_json(models, tmp_path, capsys):
     import json
 
-    from detector.model import save_database
+    from detector.database import save_database
     from experiments.cli import main
 
     fr, boxes, _ = make_frame(np.random.default_rng(11), [("stripes", 170, 300, 1.0),

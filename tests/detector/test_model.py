@@ -9,6 +9,7 @@ import cv2
 import numpy as np
 import pytest
 
+from detector import database as D
 from detector import features as F
 from detector import model as M
 from detector.errors import FileFormatError, InputError
@@ -250,17 +251,17 @@ def test_build_rejects_bad_views():
 
 # ----------------------------------------------------------------------------- database
 def test_database_round_trip(models, tmp_path):
-    path = M.save_database(tmp_path / "db.npz", models)
-    back = M.load_database(path)
+    path = D.save_database(tmp_path / "db.npz", models)
+    back = D.load_database(path)
     assert list(back) == list(models)
     for name, m in models.items():
         b = back[name]
-        for field in M._ARRAYS:
+        for field in D._ARRAYS:
             np.testing.assert_array_equal(np.asarray(getattr(b, field)),
                                           np.asarray(getattr(m, field)), err_msg=field)
         assert b.parts_grid == m.parts_grid and b.name == m.name
     with np.load(path, allow_pickle=False) as data:  # plain arrays only: loads without pickle
-        assert int(data["format_version"]) == M.FORMAT_VERSION
+        assert int(data["format_version"]) == D.FORMAT_VERSION
 
 
 def _rewrite(src, dst, *, drop=(), replace=None):
@@ -271,62 +272,62 @@ def _rewrite(src, dst, *, drop=(), replace=None):
 
 
 def test_version_2_database_loads_with_the_depth_rules_it_was_made_with(models, tmp_path):
-    path = M.save_database(tmp_path / "db.npz", {"obj0": models["obj0"]})
+    path = D.save_database(tmp_path / "db.npz", {"obj0": models["obj0"]})
     old = tmp_path / "v2.npz"
-    _rewrite(path, old, drop=tuple(f"obj0/{f}" for f in M._ADDED),
+    _rewrite(path, old, drop=tuple(f"obj0/{f}" for f in D._ADDED),
              replace={"format_version": np.array(2)})
-    m = M.load_database(old)["obj0"]
+    m = D.load_database(old)["obj0"]
     assert (m.depth_region, m.depth_reference, m.depth_anchor, m.cct_relative,
             m.cct_smooth) == (1.0, "object", "floor", 0.0, 0.0)
     np.testing.assert_array_equal(m.depth, models["obj0"].depth)
     bad = tmp_path / "bad.npz"  # a version 3 or 4 file must have them
     _rewrite(path, bad, drop=("obj0/depth_anchor",))
     with pytest.raises(FileFormatError, match="obj0/depth_anchor"):
-        M.load_database(bad)
+        D.load_database(bad)
 
 
 def test_version_3_database_loads_without_cct_smoothing(models, tmp_path):
-    path = M.save_database(tmp_path / "db.npz", {"obj0": models["obj0"]})
+    path = D.save_database(tmp_path / "db.npz", {"obj0": models["obj0"]})
     assert models["obj0"].cct_smooth == F.DEFAULT_CCT_SMOOTH > 0
     old = tmp_path / "v3.npz"
     _rewrite(path, old, drop=("obj0/cct_smooth",), replace={"format_version": np.array(3)})
-    m = M.load_database(old)["obj0"]
+    m = D.load_database(old)["obj0"]
     assert m.cct_smooth == 0.0 and m.depth_anchor == models["obj0"].depth_anchor
     bad = tmp_path / "bad.npz"  # a version 4 file must have it
     _rewrite(path, bad, drop=("obj0/cct_smooth",))
     with pytest.raises(FileFormatError, match="obj0/cct_smooth"):
-        M.load_database(bad)
+        D.load_database(bad)
 
 
 def test_database_refuses_other_version_missing_array_and_truncation(models, tmp_path):
-    path = M.save_database(tmp_path / "db.npz", {"obj0": models["obj0"]})
+    path = D.save_database(tmp_path / "db.npz", {"obj0": models["obj0"]})
     bad = tmp_path / "bad.npz"
-    _rewrite(path, bad, replace={"format_version": np.array(M.FORMAT_VERSION + 1)})
+    _rewrite(path, bad, replace={"format_version": np.array(D.FORMAT_VERSION + 1)})
     with pytest.raises(FileFormatError, match="format_version") as exc:
-        M.load_database(bad)
+        D.load_database(bad)
     assert str(bad) in str(exc.value)
     _rewrite(path, bad, drop=("obj0/texture",))
     with pytest.raises(FileFormatError, match="obj0/texture"):
-        M.load_database(bad)
+        D.load_database(bad)
     _rewrite(path, bad, drop=("format_version",))
     with pytest.raises(FileFormatError, match="format_version"):
-        M.load_database(bad)
+        D.load_database(bad)
     _rewrite(path, bad, replace={"obj0/colour": np.zeros((2, 2, 5, 320), np.float32)})
     with pytest.raises(FileFormatError, match="obj0"):
-        M.load_database(bad)
+        D.load_database(bad)
     data = path.read_bytes()
     bad.write_bytes(data[: len(data) // 2])
     with pytest.raises(FileFormatError, match="bad.npz"):
-        M.load_database(bad)
+        D.load_database(bad)
     with pytest.raises(FileFormatError, match="not found"):
-        M.load_database(tmp_path / "nothing.npz")
+        D.load_database(tmp_path / "nothing.npz")
     bad.write_bytes(b"not a zip at all")
     with pytest.raises(FileFormatError):
-        M.load_database(bad)
+        D.load_database(bad)
 
 
 def test_database_with_a_corrupt_member_names_it(models, tmp_path):
-    path = M.save_database(tmp_path / "db.npz", {"obj0": models["obj0"]})
+    path = D.save_database(tmp_path / "db.npz", {"obj0": models["obj0"]})
     bad = tmp_path / "corrupt.npz"
     with zipfile.ZipFile(path) as zin, zipfile.ZipFile(bad, "w") as zout:
         for info in zin.infolist():
@@ -335,9 +336,9 @@ def test_database_with_a_corrupt_member_names_it(models, tmp_path):
                 raw = raw[:-40]  # an array cut short inside a well-formed archive
             zout.writestr(info.filename, raw)
     with pytest.raises(FileFormatError, match="obj0/depth"):
-        M.load_database(bad)
+        D.load_database(bad)
 
 
 def test_save_rejects_duplicate_names(models, tmp_path):
     with pytest.raises(InputError):
-        M.save_database(tmp_path / "x.npz", [models["obj0"], models["obj0"]])
+        D.save_database(tmp_path / "x.npz", [models["obj0"], models["obj0"]])

@@ -107,7 +107,7 @@ def test_table1_learning_itself_finishes_a_calibration_cut_short(tiny):
     """Without --db, a database left in OUT by a run killed after learning but before its
     calibration is kept, and the calibration is done before the table."""
     from detector.calibration import load_calibrations
-    from detector.model import load_database, save_database
+    from detector.database import load_database, save_database
 
     out = tiny / "t1_learnt"
     out.mkdir()

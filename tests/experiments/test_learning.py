@@ -8,8 +8,9 @@ import cv2
 import numpy as np
 import pytest
 
+from detector.database import load_database
 from detector.errors import UnknownNameError
-from detector.model import LearningImage, build_object_model, load_database
+from detector.model import LearningImage, build_object_model
 from experiments import learning as L
 
 
