@@ -7,6 +7,10 @@ lines and redoes the rest (a truncated last line is cut off). Each query's rando
 derived from (seed, condition, scene, method, object) alone, so results depend neither on
 the order of the work nor on the number of workers, and ``table1.json`` -- computed from the
 lines and each scene's ``gt.json`` only -- is identical after a kill and a rerun.
+
+The scoring of the records against the ground truth (``load_ground_truth``,
+``exclusive_records``, ``score_records``, ``table1_json``, with ``MAIN_METHODS`` and
+``record_key``) is in ``experiments.table1_scoring``; its names are re-exported here.
 """
 
 from __future__ import annotations
@@ -21,16 +25,26 @@ import numpy as np
 
 from detector.errors import FileFormatError, InputError, UnknownNameError
 from experiments.executor import RecordWriter, check_run_file, file_digest, read_records
-from scenes.fileio import atomic_write_json, read_json
+
+# the scoring's public names, re-exported: part of this module's interface
+from experiments.table1_scoring import EXCLUSIVE_IOU as EXCLUSIVE_IOU  # re-exported
+from experiments.table1_scoring import (
+    MAIN_METHODS,
+    Key,
+    exclusive_records,
+    record_key,
+    score_records,
+    table1_json,
+)
+from experiments.table1_scoring import load_ground_truth as load_ground_truth  # re-exported
+from scenes.fileio import atomic_write_json
 
 #: the scene-set conditions, in table order (others found on disk follow, sorted)
 CONDITION_ORDER = ("normal", "different_colour", "dark")
-MAIN_METHODS = ("proposed", "colour_only")
 ABLATIONS = ("texture_only", "depth_only", "fixed_weights", "no_parts", "fixed_scale",
              "no_white_balance", "no_colour_smoothing")
 RECORD_FIELDS = ("condition", "scene", "method", "object", "seed", "detections")
 
-Key = tuple[str, str, str, str]  # (condition, scene, method, object)
 
 
 @dataclass(frozen=True)
@@ -87,10 +101,6 @@ def item_seed(seed: int, condition: str, scene: str, method: str, obj: str) -> i
     words += [zlib.crc32(s.encode("utf-8")) for s in (condition, scene, method, obj)]
     state = np.random.SeedSequence(words).generate_state(2, dtype=np.uint32)
     return int(state[0]) | (int(state[1] & 0x7FFFFFFF) << 32)
-
-
-def record_key(rec: dict) -> Key:
-    return (rec["condition"], rec["scene"], rec["method"], rec["object"])
 
 
 # --- the work ------------------------------------------------------------------------------
@@ -190,148 +200,6 @@ def validate_names(methods: Sequence[str], objects: Sequence[str], db_objects: S
             raise UnknownNameError("database object", o, db_objects)
     if not objects:
         raise InputError("no objects to query: the database is empty")
-
-
-# --- scoring -------------------------------------------------------------------------------
-
-def load_ground_truth(scene: SceneRef) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """Object name -> (boxes (M, 4), difficult (M,) bool) from the scene's gt.json."""
-    path = Path(scene.path) / "gt.json"
-    gt = read_json(path, required=("objects",))
-    out: dict[str, tuple[list, list]] = {}
-    for i, o in enumerate(gt["objects"]):
-        try:
-            box = [float(v) for v in o["box"]]
-            name, diff = str(o["name"]), bool(o.get("difficult", False))
-        except (KeyError, TypeError, ValueError):
-            raise FileFormatError(path, "needs name and box [x, y, w, h]",
-                                  field=f"objects[{i}]") from None
-        if len(box) != 4:
-            raise FileFormatError(path, "box must be [x, y, w, h]", field=f"objects[{i}].box")
-        out.setdefault(name, ([], []))
-        out[name][0].append(box)
-        out[name][1].append(diff)
-    return {k: (np.asarray(b, float).reshape(-1, 4), np.asarray(d, bool)) for k, (b, d)
-            in out.items()}
-
-
-#: IoU above which detections of different objects in one scene compete for one region
-EXCLUSIVE_IOU = 0.5
-
-
-def exclusive_records(records: Sequence[dict], *, iou: float = EXCLUSIVE_IOU) -> list[dict]:
-    """The records with one object label per image region: of the detections of every
-    object in one (condition, scene, method) whose boxes overlap more than ``iou``, only the
-    best-scoring survives (the paper queries each object on its own; a robot that asks for
-    every object at once would resolve such clashes this way). Pure: detections.jsonl is
-    not changed, only how it is scored."""
-    from detector.detect import nms
-
-    groups: dict[tuple[str, str, str], list[tuple[int, int]]] = {}
-    for i, rec in enumerate(records):
-        for j in range(len(rec["detections"])):
-            groups.setdefault((rec["condition"], rec["scene"], rec["method"]), []).append((i, j))
-    keep: set[tuple[int, int]] = set()
-    for members in groups.values():
-        boxes = np.asarray([records[i]["detections"][j]["box"] for i, j in members], float)
-        scores = np.asarray([records[i]["detections"][j]["score"] for i, j in members], float)
-        keep.update(members[k] for k in nms(boxes.reshape(-1, 4), scores, iou=iou))
-    return [{**rec, "detections": [d for j, d in enumerate(rec["detections"]) if (i, j) in keep]}
-            for i, rec in enumerate(records)]
-
-
-def score_records(
-    records: Sequence[dict], scenes: Sequence[SceneRef], methods: Sequence[str],
-    objects: Sequence[str],
-) -> dict:
-    """Counts per (rule, condition, method), per object, and pooled PR data.
-
-    Every (scene, method, object) must have its record. Returns {"counts": {rule: {C: {M:
-    Counts}}}, "per_object": {C: {M: {object: Counts}}} (IoU rule), "pr": {C: {M: (scores,
-    status, true_regions)}}}."""
-    from experiments import metrics
-
-    by_key = {record_key(r): r for r in records}
-    counts: dict = {rule: {} for rule in metrics.MATCH_RULES}
-    per_object: dict = {}
-    pr: dict = {}
-    for s in scenes:
-        gt = load_ground_truth(s)
-        for m in methods:
-            for o in objects:
-                rec = by_key.get((s.condition, s.scene, m, o))
-                if rec is None:
-                    raise InputError(f"no result for scene {s.condition}/{s.scene}, method "
-                                     f"{m}, object {o}: the run is incomplete")
-                boxes = np.asarray([d["box"] for d in rec["detections"]], float).reshape(-1, 4)
-                scores = np.asarray([d["score"] for d in rec["detections"]], float)
-                gb, gd = gt.get(o, (np.zeros((0, 4)), np.zeros(0, bool)))
-                for rule in metrics.MATCH_RULES:
-                    c, st = metrics.score_query(boxes, scores, gb, gd, rule=rule)
-                    cell = counts[rule].setdefault(s.condition, {})
-                    cell[m] = cell.get(m, metrics.Counts()) + c
-                    if rule == "iou":
-                        po = per_object.setdefault(s.condition, {}).setdefault(m, {})
-                        po[o] = po.get(o, metrics.Counts()) + c
-                        sc, ss, tr = pr.setdefault(s.condition, {}).setdefault(m, ([], [], [0]))
-                        sc.append(scores)
-                        ss.append(st)
-                        tr[0] += c.true_regions
-    pr_out = {c: {m: (np.concatenate(v[0]) if v[0] else np.zeros(0),
-                      np.concatenate(v[1]) if v[1] else np.zeros(0, np.int8), v[2][0])
-                  for m, v in per.items()} for c, per in pr.items()}
-    return {"counts": counts, "per_object": per_object, "pr": pr_out}
-
-
-def table1_json(
-    scored: dict, *, scenes: Sequence[SceneRef], methods: Sequence[str],
-    ablations: Sequence[str], objects: Sequence[str], seed: int, database_sha256: str,
-    exclusive: dict | None = None, calibration: dict | None = None,
-) -> dict:
-    """The table1.json document (DESIGN.md keys, plus the centre rule, ablations, per-object
-    cells, the exclusive-label scoring and what the run was made of)."""
-    from experiments.report import PAPER_TABLE1
-
-    def cells(rule: str, keep: Sequence[str]) -> dict:
-        return {c: {m: per[m].to_dict() for m in keep if m in per}
-                for c, per in scored["counts"][rule].items()}
-
-    main = [m for m in methods if m in MAIN_METHODS]
-    n_by_cond: dict[str, int] = {}
-    for s in scenes:
-        n_by_cond[s.condition] = n_by_cond.get(s.condition, 0) + 1
-    doc = {
-        "conditions": cells("iou", main),
-        "match_rule": "iou >= 0.5 with an unmatched true box of the same object, greedy by "
-                      "score; difficult boxes count neither way",
-        "scenes": len(scenes),
-        "scenes_per_condition": n_by_cond,
-        "seed": int(seed),
-        "objects": list(objects),
-        "methods": list(main),
-        "database_sha256": database_sha256,
-        "centre_rule": {"match_rule": "centre of the detection inside an unmatched true box",
-                        "conditions": cells("centre", main)},
-        "per_object": {c: {m: {o: v.to_dict() for o, v in per_m.items()}
-                           for m, per_m in per.items() if m in main}
-                       for c, per in scored["per_object"].items()},
-        "paper": PAPER_TABLE1,
-    }
-    if calibration is not None:
-        # method -> its thresholds and how they were learnt, or None: min_score for all
-        doc["calibration"] = {m: calibration.get(m) for m in methods}
-    if exclusive is not None:
-        doc["exclusive"] = {
-            "match_rule": f"as match_rule, after keeping one object label per region (of "
-                          f"detections of different objects overlapping by IoU > "
-                          f"{EXCLUSIVE_IOU}, the best-scoring)",
-            "conditions": {c: {m: per[m].to_dict() for m in main if m in per}
-                           for c, per in exclusive["counts"]["iou"].items()},
-        }
-    if ablations:
-        doc["ablations"] = {"methods": list(ablations), "conditions": cells("iou", ablations),
-                            "centre_rule": cells("centre", ablations)}
-    return doc
 
 
 # --- the whole run -------------------------------------------------------------------------
