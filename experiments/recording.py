@@ -29,6 +29,9 @@ Entity tree (mirrors the frame tree; the rig frame is the TOF's optical centre):
 Timelines: ``frame`` (sequence) for everything; ``iteration`` (sequence) in addition for
 per-iteration detection data; frame data is also stamped ``iteration = 0`` so the colour
 image stays visible while scrubbing iterations.
+
+The stateless helpers (styling, subsampling, boxes and ground truth, transforms, depth
+images and entity-path parts as rerun types) are in ``recording_helpers``.
 """
 
 from __future__ import annotations
@@ -36,15 +39,19 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-import cv2
 import numpy as np
 import rerun as rr
 
 from detector.errors import InputError
+from experiments.recording_helpers import DEPTH_RANGE_M as DEPTH_RANGE_M  # re-exported
 from experiments.recording_helpers import (
+    _depth_image,
+    _part,
+    _transform,
     boxes_and_labels,
     boxes_from_segmentation,
     colourise_map,
+    ground_truth_boxes,
     likelihood_style,
     stretched_grey,
     subsample_indices,
@@ -67,8 +74,6 @@ __all__ = [
 FEATURES = ("colour", "texture", "depth")
 #: Series colours (RGB) of the feature weights.
 FEATURE_COLOURS = {"colour": (230, 60, 60), "texture": (60, 190, 60), "depth": (70, 110, 240)}
-#: Depth colour-map range, metres (the TOF's working range).
-DEPTH_RANGE_M = (0.3, 5.0)
 CCD = "world/rig/ccd_left"
 TOF = "world/rig/tof"
 RIG = "world/rig"
@@ -77,21 +82,6 @@ _DET_RGB = (255, 60, 40)
 _CAND_RGB = (255, 210, 0)
 _TRACK_RGB = (0, 200, 255)
 _UNSEEN_RGB = np.array([128, 128, 128], np.uint8)
-
-
-def _transform(T: np.ndarray) -> rr.Transform3D:
-    T = np.asarray(T, np.float64)
-    return rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3])
-
-
-def _depth_image(depth_m: np.ndarray) -> rr.DepthImage:
-    d = np.array(depth_m, dtype=np.float32, order="C", copy=True)
-    cv2.patchNaNs(d, 0.0)  # 0 = no data in rerun; in place, one pass
-    return rr.DepthImage(d, meter=1.0, depth_range=DEPTH_RANGE_M)
-
-
-def _part(name: str) -> str:
-    return rr.escape_entity_path_part(str(name))
 
 
 # ----------------------------------------------------------------------------- observer
@@ -241,7 +231,7 @@ class RerunObserver:
             rec.log(f"{TOF}/points", rr.Points3D(np.asarray(frame.points_tof, np.float32),
                                                  colors=rgb, radii=0.004))
         if gt_boxes is not None or getattr(frame, "segmentation", None) is not None:
-            boxes, labels = self._gt(frame, gt_boxes)
+            boxes, labels = ground_truth_boxes(frame, gt_boxes)
             rec.log(f"{CCD}/ground_truth", rr.Boxes2D(
                 array=boxes, array_format=rr.Box2DFormat.XYWH, labels=labels,
                 colors=[_GT_RGB], radii=1.0, show_labels=True))
@@ -290,19 +280,6 @@ class RerunObserver:
         self._at(frame_index, None)
         self.rec.log(f"tracker/{o}/template", rr.Image(stretched_grey(template),
                                                         color_model="L"))
-
-    @staticmethod
-    def _gt(frame: Frame, gt_boxes: Any) -> tuple[np.ndarray, list[str]]:
-        if gt_boxes is None:
-            return boxes_from_segmentation(frame.segmentation, getattr(frame, "instances", {}))
-        if isinstance(gt_boxes, Mapping):
-            boxes, labels = [], []
-            for name, b in gt_boxes.items():
-                arr = np.asarray(b, np.float64).reshape(-1, 4)
-                boxes.extend(arr)
-                labels.extend([str(name)] * len(arr))
-            return np.asarray(boxes, np.float64).reshape(-1, 4), labels
-        return boxes_and_labels(list(gt_boxes), "ground truth")
 
     # -- observer protocol
     def _particles(self, path: str, particles_xy: np.ndarray, likelihoods: np.ndarray) -> None:

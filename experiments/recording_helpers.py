@@ -1,4 +1,5 @@
-"""Pure helpers of the rerun observer: styling, subsampling, boxes (numpy / OpenCV)."""
+"""Pure helpers of the rerun observer: styling, subsampling, boxes (numpy / OpenCV), and
+the rerun archetypes and entity-path parts it builds from arrays and names."""
 
 from __future__ import annotations
 
@@ -7,6 +8,27 @@ from typing import Any
 
 import cv2
 import numpy as np
+import rerun as rr
+
+from sim.frame import Frame
+
+#: Depth colour-map range, metres (the TOF's working range).
+DEPTH_RANGE_M = (0.3, 5.0)
+
+
+def _transform(T: np.ndarray) -> rr.Transform3D:
+    T = np.asarray(T, np.float64)
+    return rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3])
+
+
+def _depth_image(depth_m: np.ndarray) -> rr.DepthImage:
+    d = np.array(depth_m, dtype=np.float32, order="C", copy=True)
+    cv2.patchNaNs(d, 0.0)  # 0 = no data in rerun; in place, one pass
+    return rr.DepthImage(d, meter=1.0, depth_range=DEPTH_RANGE_M)
+
+
+def _part(name: str) -> str:
+    return rr.escape_entity_path_part(str(name))
 
 
 def subsample_indices(n: int, max_n: int | None) -> np.ndarray:
@@ -99,3 +121,19 @@ def boxes_from_segmentation(
     boxes = np.stack([x0, y0, x1 - x0 + 1, y1 - y0 + 1], axis=1).astype(np.float64)[seen]
     labels = [instances[i] for i, s in zip(ids, seen, strict=True) if s]
     return boxes, labels
+
+
+def ground_truth_boxes(frame: Frame, gt_boxes: Any) -> tuple[np.ndarray, list[str]]:
+    """(M, 4) ground-truth boxes and their labels for ``RerunObserver.log_frame``: from
+    ``gt_boxes`` (mapping object name -> box(es), or Detection-likes), or when it is None
+    from ``frame.segmentation``."""
+    if gt_boxes is None:
+        return boxes_from_segmentation(frame.segmentation, getattr(frame, "instances", {}))
+    if isinstance(gt_boxes, Mapping):
+        boxes, labels = [], []
+        for name, b in gt_boxes.items():
+            arr = np.asarray(b, np.float64).reshape(-1, 4)
+            boxes.extend(arr)
+            labels.extend([str(name)] * len(arr))
+        return np.asarray(boxes, np.float64).reshape(-1, 4), labels
+    return boxes_and_labels(list(gt_boxes), "ground truth")
