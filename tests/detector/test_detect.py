@@ -1,4 +1,8 @@
-"""Detection on synthetic RGB-D frames with planted objects (fixed seeds).
+"""Detection on synthetic RGB-D frames with planted objects (fixed seeds): the particle
+filter's iterations, weights and distances, the presets, the probability map, box overlap
+and scores, and the observer. Candidates and detections of several objects are in
+``test_detect_candidates``, refused input and the ``pfmf detect`` command in
+``test_detect_input``; both use the frames and models defined here.
 
 Objects are drawn by code (stripes, discs, checks) with a dome-shaped depth profile in front
 of a textured background plane; models are learned with ``build_object_model`` from the
@@ -16,7 +20,6 @@ import pytest
 
 from detector import detect as dt
 from detector.config import PRESETS, DetectorConfig, preset
-from detector.errors import InputError, UnknownNameError
 from detector.model import build_object_model
 
 H, W = 480, 640
@@ -110,28 +113,6 @@ def test_particles_concentrate_on_the_planted_object(models, name):
     assert trace.iterations[-1].ess > trace.iterations[0].ess  # most particles now match
 
 
-@pytest.mark.parametrize("method", ["proposed", "colour_only"])
-def test_several_instances_of_one_object(models, method):
-    fr, boxes, _ = make_frame(np.random.default_rng(2), [("stripes", 170, 160, 1.2),
-                                                         ("stripes", 470, 320, 0.9)])
-    dets, _ = dt.detect(fr, models["stripes"], config=preset(method),
-                        rng=np.random.default_rng(0))
-    for _, box in boxes:
-        assert best_iou(dets, box, "stripes") >= 0.5, (dets, boxes)
-
-
-def test_several_objects_in_one_scene(models):
-    fr, boxes, _ = make_frame(np.random.default_rng(3), [("stripes", 170, 300, 1.0),
-                                                         ("checks", 460, 180, 1.3)])
-    dets, traces = dt.detect_many(fr, models, config=preset("proposed"),
-                                  rng=np.random.default_rng(0))
-    assert set(traces) == set(SIZES_M)
-    for name, box in boxes:
-        assert best_iou(dets, box, name) >= 0.5, (name, dets)
-    wrong = [d for d in dets if all(iou(d.box_xywh, b) < 0.3 for n, b in boxes if n == d.object)]
-    assert not wrong
-
-
 def test_dark_frame_colour_weight_falls_depth_weight_stays(models):
     placements = [("stripes", 250, 220, 1.0)]
     normal, boxes, _ = make_frame(np.random.default_rng(4), placements)
@@ -150,101 +131,6 @@ def test_dark_frame_colour_weight_falls_depth_weight_stays(models):
                        rng=np.random.default_rng(0))
     assert best_iou(dc, boxes[0][1], "stripes") < 0.5
     assert tc.iterations[-1].weights["colour"] < 0.5
-
-
-def test_a_turned_object_gets_a_turned_box(models):
-    fr, boxes, _ = make_frame(np.random.default_rng(9), [("checks", 300, 240, 1.0, True)])
-    box = boxes[0][1]
-    got = {}
-    for shapes in (True, False):
-        cfg = preset("proposed").with_(box_shapes=shapes)
-        _, tr = dt.detect(fr, models["checks"], config=cfg, rng=np.random.default_rng(0))
-        got[shapes] = max(tr.candidates, key=lambda c: iou(c.box_xywh, box))
-    assert got[True].box_xywh[3] > got[True].box_xywh[2]  # taller than wide, as placed
-    assert iou(got[True].box_xywh, box) >= 0.5 > iou(got[False].box_xywh, box)
-
-
-@pytest.mark.parametrize("method", ["proposed", "colour_only"])
-def test_absent_object_scores_below_a_present_one(models, method):
-    fr, _, _ = make_frame(np.random.default_rng(10), [("stripes", 250, 220, 1.0)])
-    cfg = preset(method)
-    best = {}
-    for name in SIZES_M:
-        _, tr = dt.detect(fr, models[name], config=cfg, rng=np.random.default_rng(0))
-        best[name] = max((c.score for c in tr.candidates), default=0.0)
-    assert best["stripes"] >= cfg.min_score
-    # (the absent checks' best box lies on the stripes, whose dome depth and edges it shares;
-    # the census smoothing of the models, sigma 1.5, narrows the gap from 0.17 to 0.14 here)
-    assert best["stripes"] > best["checks"] + 0.12
-
-
-@pytest.mark.parametrize("method", ["proposed", "colour_only"])
-def test_an_object_threshold_drops_only_that_objects_weaker_detections(models, method):
-    fr, boxes, _ = make_frame(np.random.default_rng(2), [("stripes", 170, 160, 1.2),
-                                                         ("stripes", 470, 320, 0.9)])
-    cfg = preset(method)
-    dets, _ = dt.detect(fr, models["stripes"], config=cfg, rng=np.random.default_rng(0))
-    scores = sorted(d.score for d in dets)
-    assert len(scores) >= 2 and scores[0] < scores[-1]
-    cut = (scores[0] + scores[-1]) / 2
-    raised, _ = dt.detect(fr, models["stripes"], rng=np.random.default_rng(0),
-                          config=cfg.with_(object_min_scores=(("stripes", cut),)))
-    assert [d.score for d in raised] == [d.score for d in dets if d.score >= cut]
-    other, _ = dt.detect(fr, models["stripes"], rng=np.random.default_rng(0),
-                         config=cfg.with_(object_min_scores=(("checks", 0.99),)))
-    assert [(d.box_xywh, d.score) for d in other] == [(d.box_xywh, d.score) for d in dets]
-
-
-def _run_with_rivals(models, fr, name, rivals, config):
-    return dt.detect(fr, models[name], config=config, rng=np.random.default_rng(0),
-                     rivals=rivals)[0]
-
-
-def test_a_rival_that_fits_better_removes_the_detection(models):
-    """Only the stripes in the frame: with the margin at 0 and every candidate kept, the
-    absent checks' detection on the stripes (whose dome depth and edges it shares) goes once
-    the stripes model is a rival, which fits there better; the stripes keep theirs against
-    the checks as a rival."""
-    fr, boxes, _ = make_frame(np.random.default_rng(10), [("stripes", 250, 220, 1.0)])
-    box = boxes[0][1]
-    cfg = preset("proposed").with_(min_score=0.0, rival_margin=0.0)
-    alone = _run_with_rivals(models, fr, "checks", None, cfg)
-    assert any(iou(d.box_xywh, box) > 0.3 for d in alone)  # the absent object "found"
-    checked = _run_with_rivals(models, fr, "checks", [models["stripes"], models["checks"]],
-                               cfg)  # the queried model itself is skipped among the rivals
-    assert not any(iou(d.box_xywh, box) > 0.3 for d in checked), checked
-    kept = _run_with_rivals(models, fr, "stripes", [models["checks"]], cfg)
-    assert best_iou(kept, box, "stripes") >= 0.5
-
-
-@pytest.mark.parametrize("method", ["proposed", "colour_only"])
-def test_no_margin_or_one_no_fit_reaches_changes_nothing(models, method):
-    fr, _, _ = make_frame(np.random.default_rng(10), [("stripes", 250, 220, 1.0)])
-    cfg = preset(method).with_(min_score=0.0)
-    alone = _run_with_rivals(models, fr, "checks", None, cfg)
-    assert alone
-    for loose in (cfg.with_(rival_margin=1e9), cfg.with_(rival_margin=None)):
-        assert _run_with_rivals(models, fr, "checks", [models["stripes"]], loose) == alone
-
-
-def test_fits_at_is_the_log_of_the_detection_score(models):
-    """The rival check's fit: the weight-normalised eq. 3 exponent, i.e. the log of
-    ``detection_score`` of the same distances (each model with its own window)."""
-    from detector import likelihood as lk
-
-    fr, _, _ = make_frame(np.random.default_rng(4), [("stripes", 250, 220, 1.0)])
-    cfg = preset("proposed")
-    xy = np.array([[250.0, 220.0], [100.0, 400.0], [500.0, 120.0]])
-    weights = {"colour": 0.4, "texture": 1.0, "depth": 0.7}
-    pairs = [(m, dt.frame_features(fr.colour, fr.depth, m)) for m in models.values()]
-    fits = dt.fits_at(pairs, fr.depth, K, xy, weights, cfg)
-    assert fits.shape == (len(models), 3)
-    for (m, ff), row in zip(pairs, fits, strict=True):
-        ev = lk.evaluate(ff, fr.depth, K, m, lk.references(m, cfg.features), xy, cfg)
-        want = np.log(dt.detection_score(ev.distances, weights, cfg.lambdas))
-        np.testing.assert_allclose(row, want, rtol=1e-9, atol=1e-12)
-    with pytest.raises(InputError, match="rival_margin"):
-        cfg.with_(rival_margin=-0.1)
 
 
 def test_colour_only_and_proposed_differ_only_in_configuration():
@@ -373,83 +259,6 @@ def test_observer_sees_every_iteration_and_does_not_change_results(models):
     assert it["particles_xy"].shape == (cfg.n_particles, 2)
     assert it["window_wh"].shape == (cfg.n_particles, 2)
     assert obs.calls[-1][1]["detections"] == d1
-
-
-# --- bad input --------------------------------------------------------------------------------
-def test_unknown_object_lists_those_in_the_database(models):
-    with pytest.raises(UnknownNameError, match="checks, stripes"):
-        dt.select_models(models, ["teapot"])
-
-
-def test_zero_particles_is_refused():
-    with pytest.raises(InputError, match="n_particles"):
-        DetectorConfig(n_particles=0)
-    with pytest.raises(UnknownNameError, match="proposed"):
-        preset("best")
-
-
-def test_frame_without_depth_is_refused(models):
-    fr, _, _ = make_frame(np.random.default_rng(9), [])
-    no_depth = SimpleNamespace(colour=fr.colour, depth=None, K=K)
-    with pytest.raises(InputError, match="no depth"):
-        dt.detect(no_depth, models["stripes"], config=preset("proposed"),
-                  rng=np.random.default_rng(0))
-    all_nan = SimpleNamespace(colour=fr.colour, depth=np.full((H, W), np.nan, np.float32), K=K)
-    with pytest.raises(InputError, match="no valid depth"):
-        dt.detect(all_nan, models["stripes"], config=preset("proposed"),
-                  rng=np.random.default_rng(0))
-
-
-def test_frame_of_another_size_than_its_intrinsics_is_refused(models):
-    fr, _, _ = make_frame(np.random.default_rng(10), [])
-    small = SimpleNamespace(colour=np.ascontiguousarray(fr.colour[:144, :176]),
-                            depth=np.ascontiguousarray(fr.depth[:144, :176]), K=K)
-    with pytest.raises(InputError, match="176 x 144 does not match its intrinsics"):
-        dt.detect(small, models["stripes"], config=preset("proposed"),
-                  rng=np.random.default_rng(0))
-    mismatched = SimpleNamespace(colour=fr.colour, depth=fr.depth[:, :320], K=K)
-    with pytest.raises(InputError, match="frame.depth must be"):
-        dt.check_frame(mismatched)
-
-
-# --- pfmf detect ------------------------------------------------------------------------------
-def _write_scene(directory, fr):
-    from sim.frame import CameraInfo, Frame
-    from sim.io import write_frame
-
-    K_tof = np.array([[220.0, 0, 87.5], [0, 220.0, 71.5], [0, 0, 1]])
-    cams = {"ccd_left": CameraInfo("ccd_left", K, W, H, np.eye(4)),
-            "ccd_right": CameraInfo("ccd_right", K, W, H, np.eye(4)),
-            "tof": CameraInfo("tof", K_tof, 176, 144, np.eye(4))}
-    tof = cv2.resize(np.nan_to_num(fr.depth), (176, 144), interpolation=cv2.INTER_NEAREST)
-    frame = Frame(colour=fr.colour, colour_right=fr.colour, depth=fr.depth, tof_depth=tof,
-                  K=K, cameras=cams, segmentation=np.zeros((H, W), np.int32),
-                  points_tof=np.zeros((0, 3), np.float32),
-                  points_colour=np.zeros((0, 3), np.uint8),
-                  points_source=np.zeros(0, np.int8))
-    write_frame(directory, frame)
-
-
-def test_detect_command_json(models, tmp_path, capsys):
-    import json
-
-    from detector.database import save_database
-    from experiments.cli import main
-
-    fr, boxes, _ = make_frame(np.random.default_rng(11), [("stripes", 170, 300, 1.0),
-                                                          ("checks", 460, 180, 1.3)])
-    _write_scene(tmp_path / "scene", fr)
-    save_database(tmp_path / "db.npz", models)
-    argv = ["detect", "--scene", str(tmp_path / "scene"), "--db", str(tmp_path / "db.npz")]
-    assert main(argv + ["--json"]) == 0
-    out = json.loads(capsys.readouterr().out)
-    for name, box in boxes:
-        assert any(o["object"] == name and iou(o["box"], box) >= 0.5 for o in out), out
-    assert all(set(o) == {"object", "box", "score"} and len(o["box"]) == 4 for o in out)
-    assert main(argv + ["--json", "--object", "checks", "--method", "colour"]) == 0
-    assert {o["object"] for o in json.loads(capsys.readouterr().out)} <= {"checks"}
-    assert main(argv + ["--object", "teapot"]) == 2
-    assert "checks, stripes" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("cast", [(0.3, 0.6, 1.0), (1.0, 0.5, 0.35)])
