@@ -10,7 +10,8 @@ meets the rule with a ground-truth box that is not yet matched:
 Among the eligible boxes the one with the highest IoU is taken (ties: the lower index).
 Difficult boxes count neither way: a detection that meets the rule only with a difficult
 box (or with an already matched one that is difficult) is *ignored* (neither true nor false),
-and difficult boxes are not counted among the true regions.
+and difficult boxes are not counted among the true regions. ``score_query_in_range``
+counts one apparent-size range alone (``SIZE_RANGES``, COCO's convention).
 
 Tracking (sweeps): success rate = fraction of frames with IoU >= 0.5; the success plot is
 the fraction of frames with IoU > t for t in [0, 1] and its AUC the mean over the thresholds
@@ -21,6 +22,7 @@ Boxes are ``box_xywh`` = (x, y, w, h) in pixels, x/y the top-left corner.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
@@ -194,6 +196,40 @@ def score_query(
     diff = np.zeros(g.shape[0], bool) if np.size(difficult) == 0 else np.asarray(difficult, bool)
     status = match_detections(det_xywh, scores, g, diff, rule=rule)
     return counts_from_status(status, diff), status
+
+
+SIZE_RANGES: dict[str, tuple[float, float]] = {
+    "small": (0.0, 32.0**2), "medium": (32.0**2, 96.0**2), "large": (96.0**2, math.inf)}
+"""Apparent-size ranges of a box, by area in pixels (COCO's small / medium / large edges:
+32^2 and 96^2); a box of area a is in [lo, hi) of exactly one."""
+
+
+def box_areas(xywh: object) -> np.ndarray:
+    """(N, 4) boxes -> (N,) areas w * h in pixels."""
+    b = _boxes(xywh, "boxes")
+    return b[:, 2] * b[:, 3]
+
+
+def score_query_in_range(
+    det_xywh: object, scores: object, gt_xywh: object, difficult: object = (), *,
+    area_range: tuple[float, float], rule: str = "iou",
+) -> Counts:
+    """One query counted over the boxes of one apparent-size range only (COCO's rule).
+
+    True boxes whose area lies outside ``area_range`` [lo, hi) are treated like difficult
+    ones (a detection that meets one counts neither way, and they are not true regions);
+    then a detection left unmatched counts as false only when its own area lies in the
+    range. Over the ranges of ``SIZE_RANGES`` the true regions add up to those of
+    ``score_query``."""
+    lo, hi = area_range
+    g = _boxes(gt_xywh, "gt_xywh")
+    diff = np.zeros(g.shape[0], bool) if np.size(difficult) == 0 else np.asarray(difficult, bool)
+    ga = box_areas(g)
+    ignore = diff | (ga < lo) | (ga >= hi)
+    status = match_detections(det_xywh, scores, g, ignore, rule=rule)
+    da = box_areas(det_xywh)
+    status = np.where((status == FALSE) & ((da < lo) | (da >= hi)), IGNORED, status)
+    return counts_from_status(status, ignore)
 
 
 def sum_counts(items: Iterable[Counts]) -> Counts:

@@ -5,6 +5,7 @@ Pure text from the JSON documents the experiments write; no experiment is run he
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 
 #: the paper's Table 1 (Attamimi et al. 2018): previous method = colour only
@@ -104,9 +105,33 @@ def table1_markdown(doc: Mapping) -> str:
     if abl:
         parts += ["\n## Ablations (IoU rule; `proposed` with one thing changed)\n",
                   ablation_table(doc, abl)]
+    if doc.get("sizes"):
+        parts += ["\n## By apparent size (IoU rule)\n", size_table(doc["sizes"], methods)]
     if doc.get("per_object") and "proposed" in methods:
         parts += ["\n## F-measure per object (IoU rule)\n", per_object_table(doc)]
     return "\n".join(parts)
+
+
+def size_table(sizes: Mapping, methods: Sequence[str]) -> str:
+    """Rows condition x method: F (recall / precision) and true regions per size range."""
+    ranges = sorted(sizes["ranges"], key=lambda k: sizes["ranges"][k][0])  # small first
+
+    def edge(v: float | None) -> str:
+        return "inf" if v is None else f"{math.isqrt(int(v))}^2" if v else "0"
+
+    header = ["scenes", "method"] + [
+        f"{k} [{edge(sizes['ranges'][k][0])}, {edge(sizes['ranges'][k][1])}) px: "
+        "F (R / P), true regions" for k in ranges]
+    rows = []
+    for c in ordered(sizes["conditions"]):
+        per = sizes["conditions"][c]
+        for m in methods:
+            if m not in per:
+                continue
+            rows.append([_cond(c), METHOD_LABEL.get(m, m)] + [
+                f"{per[m][k]['f_measure']:.3f} ({per[m][k]['recall']:.2f} / "
+                f"{per[m][k]['precision']:.2f}), {per[m][k]['true_regions']}" for k in ranges])
+    return (f"Match rule: {sizes['match_rule']}.\n\n" + markdown_table(header, rows))
 
 
 def _calibration_note(doc: Mapping) -> str:

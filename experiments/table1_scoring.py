@@ -84,13 +84,15 @@ def score_records(
     """Counts per (rule, condition, method), per object, and pooled PR data.
 
     Every (scene, method, object) must have its record. Returns {"counts": {rule: {C: {M:
-    Counts}}}, "per_object": {C: {M: {object: Counts}}} (IoU rule), "pr": {C: {M: (scores,
-    status, true_regions)}}}."""
+    Counts}}}, "per_object": {C: {M: {object: Counts}}} (IoU rule), "sizes": {C: {M: {size
+    range: Counts}}} (IoU rule, ``metrics.SIZE_RANGES``), "pr": {C: {M: (scores, status,
+    true_regions)}}}."""
     from experiments import metrics
 
     by_key = {record_key(r): r for r in records}
     counts: dict = {rule: {} for rule in metrics.MATCH_RULES}
     per_object: dict = {}
+    sizes: dict = {}
     pr: dict = {}
     for s in scenes:
         gt = load_ground_truth(s)
@@ -114,10 +116,14 @@ def score_records(
                         sc.append(scores)
                         ss.append(st)
                         tr[0] += c.true_regions
+                ps = sizes.setdefault(s.condition, {}).setdefault(m, {})
+                for name, rng in metrics.SIZE_RANGES.items():
+                    ps[name] = ps.get(name, metrics.Counts()) + metrics.score_query_in_range(
+                        boxes, scores, gb, gd, area_range=rng)
     pr_out = {c: {m: (np.concatenate(v[0]) if v[0] else np.zeros(0),
                       np.concatenate(v[1]) if v[1] else np.zeros(0, np.int8), v[2][0])
                   for m, v in per.items()} for c, per in pr.items()}
-    return {"counts": counts, "per_object": per_object, "pr": pr_out}
+    return {"counts": counts, "per_object": per_object, "sizes": sizes, "pr": pr_out}
 
 
 def table1_json(
@@ -127,6 +133,7 @@ def table1_json(
 ) -> dict:
     """The table1.json document (DESIGN.md keys, plus the centre rule, ablations, per-object
     cells, the exclusive-label scoring and what the run was made of)."""
+    from experiments.metrics import SIZE_RANGES
     from experiments.report import PAPER_TABLE1
 
     def cells(rule: str, keep: Sequence[str]) -> dict:
@@ -153,6 +160,16 @@ def table1_json(
                            for m, per_m in per.items() if m in main}
                        for c, per in scored["per_object"].items()},
         "paper": PAPER_TABLE1,
+        "sizes": {
+            "match_rule": "as match_rule, over the boxes of one apparent-size range (box area "
+                          "in pixels, [lo, hi)): true boxes outside it count neither way, "
+                          "unmatched detections outside it are not counted",
+            "ranges": {k: [lo, None if hi == float("inf") else hi]
+                       for k, (lo, hi) in SIZE_RANGES.items()},
+            "conditions": {c: {m: {k: v.to_dict() for k, v in per[m].items()}
+                               for m in main if m in per}
+                           for c, per in scored["sizes"].items()},
+        },
     }
     if calibration is not None:
         # method -> its thresholds and how they were learnt, or None: min_score for all

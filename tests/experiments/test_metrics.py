@@ -112,6 +112,48 @@ def test_matching_is_invariant_to_input_order(rule):
     assert st2.tolist() == st[perm].tolist()
 
 
+def test_size_range_scoring_by_hand():
+    # true boxes: a small one (20 x 20 = 400 px) and a large one (100 x 100); detections: on
+    # each of them, a stray small box and a stray medium box (50 x 50)
+    gt = np.array([[0, 0, 20, 20], [200, 200, 100, 100]], float)
+    det = np.array([[1, 1, 20, 20], [202, 198, 100, 100], [400, 0, 10, 10], [400, 300, 50, 50]],
+                   float)
+    scores = np.array([0.9, 0.8, 0.7, 0.6])
+    R = M.SIZE_RANGES
+    small = M.score_query_in_range(det, scores, gt, area_range=R["small"])
+    medium = M.score_query_in_range(det, scores, gt, area_range=R["medium"])
+    large = M.score_query_in_range(det, scores, gt, area_range=R["large"])
+    # small: its own hit and the small stray; the large hit met an out-of-range box (ignored)
+    assert (small.true_detected, small.detected, small.true_regions) == (1, 2, 1)
+    assert (medium.true_detected, medium.detected, medium.true_regions) == (0, 1, 0)
+    assert (large.true_detected, large.detected, large.true_regions) == (1, 1, 1)
+    # a difficult box stays out of every range
+    d = M.score_query_in_range(det, scores, gt, [True, False], area_range=R["small"])
+    assert (d.true_detected, d.detected, d.true_regions) == (0, 1, 0)
+    assert M.box_areas(gt).tolist() == [400.0, 10000.0]
+    assert list(R) == ["small", "medium", "large"] and R["small"][1] == R["medium"][0] == 1024
+
+
+@pytest.mark.parametrize("rule", M.MATCH_RULES)
+@pytest.mark.parametrize("side", [(5, 30), (33, 95), (97, 200)])
+def test_size_range_of_one_size_is_the_plain_count(rule, side):
+    # every box of one range: that range counts as score_query, the others count nothing;
+    # the ranges' true regions always add up to the plain count's
+    rng = np.random.default_rng(side[0])
+    gt = np.c_[rng.uniform(0, 400, (5, 2)), rng.uniform(*side, (5, 2))]
+    gt[:, 2:] = np.sqrt(gt[:, 2:3] * gt[:, 3:4])  # squares: the area in the range
+    diff = np.array([False, True, False, False, False])
+    det = np.r_[gt[[0, 1, 2, 2]] + rng.normal(0, 1, (4, 4)) * [1, 1, 0, 0],
+                np.c_[rng.uniform(0, 400, (3, 2)), gt[:3, 2:]]]
+    scores = rng.uniform(0, 1, len(det))
+    plain, _ = M.score_query(det, scores, gt, diff, rule=rule)
+    inside = [k for k, (lo, hi) in M.SIZE_RANGES.items() if lo <= side[0] ** 2 < hi]
+    assert len(inside) == 1
+    for k, r in M.SIZE_RANGES.items():
+        c = M.score_query_in_range(det, scores, gt, diff, area_range=r, rule=rule)
+        assert c == (plain if k == inside[0] else M.Counts())
+
+
 def test_success_rate_and_auc():
     ious = [1.0, 0.6, 0.5, 0.4, 0.0, np.nan]
     assert M.success_rate(ious) == pytest.approx(3 / 5)

@@ -8,6 +8,7 @@ checked apart from the detector; metrics are recomputed here independently by br
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -80,8 +81,16 @@ def _run(tmp: Path, out: str, runner=fake_runner, **kw) -> dict:
     return T.run_table1(run, runner=runner, db_objects=OBJECTS)
 
 
-def brute_force(jsonl: Path, scenes: Path) -> dict:
-    """Independent scoring: loops, IoU by pixel-free interval arithmetic, greedy by score."""
+def brute_force(jsonl: Path, scenes: Path, area_range: tuple[float, float] | None = None
+                ) -> dict:
+    """Independent scoring: loops, IoU by pixel-free interval arithmetic, greedy by score.
+    With ``area_range`` [lo, hi): true boxes of another area are treated as difficult, and
+    an unmatched detection of another area is not counted (COCO's size ranges)."""
+    lo, hi = area_range or (0.0, math.inf)
+
+    def outside(b):
+        return not lo <= b[2] * b[3] < hi
+
     def iou(a, b):
         ix = max(0.0, min(a[0] + a[2], b[0] + b[2]) - max(a[0], b[0]))
         iy = max(0.0, min(a[1] + a[3], b[1] + b[3]) - max(a[1], b[1]))
@@ -92,7 +101,8 @@ def brute_force(jsonl: Path, scenes: Path) -> dict:
     for line in jsonl.read_text().splitlines():
         r = json.loads(line)
         gt = json.loads((scenes / r["condition"] / r["scene"] / "gt.json").read_text())
-        boxes = [o for o in gt["objects"] if o["name"] == r["object"]]
+        boxes = [{**o, "difficult": o["difficult"] or outside(o["box"])}
+                 for o in gt["objects"] if o["name"] == r["object"]]
         used = [False] * len(boxes)
         td = det = 0
         for d in sorted(r["detections"], key=lambda d: -d["score"]):
@@ -105,7 +115,8 @@ def brute_force(jsonl: Path, scenes: Path) -> dict:
                 used[bi] = True
                 td += 1
                 det += 1
-            elif not any(iou(d["box"], g["box"]) >= 0.5 and g["difficult"] for g in boxes):
+            elif not any(iou(d["box"], g["box"]) >= 0.5 and g["difficult"] for g in boxes) \
+                    and not outside(d["box"]):
                 det += 1
         tr = sum(not g["difficult"] for g in boxes)
         c = tot.setdefault(r["condition"], {}).setdefault(r["method"], [0, 0, 0])
@@ -142,6 +153,23 @@ def test_outputs_and_independent_recount(tmp_path):
             assert ctr["true_detected"] >= cell["true_detected"]
     md = (out / "table1.md").read_text()
     assert "0.837" in md and "different colour" in md  # the paper's figure beside ours
+    # the size ranges, recounted by the loops; every true region lies in exactly one
+    sizes = on_disk["sizes"]
+    assert set(sizes["ranges"]) == {"small", "medium", "large"}
+    for name, (lo, hi) in sizes["ranges"].items():
+        want_r = brute_force(out / "detections.jsonl", tmp_path / "scenes",
+                             (lo, math.inf if hi is None else hi))
+        for c in CONDS:
+            for m in ("proposed", "colour_only"):
+                cell = sizes["conditions"][c][m][name]
+                assert [cell["true_detected"], cell["detected"], cell["true_regions"]] == \
+                    want_r[c][m], (name, c, m)
+    for c in CONDS:
+        for m in ("proposed", "colour_only"):
+            assert sum(sizes["conditions"][c][m][k]["true_regions"] for k in sizes["ranges"]) \
+                == on_disk["conditions"][c][m]["true_regions"]
+    assert "## By apparent size" in md
+    assert md.index("small [0, 32^2)") < md.index("medium [32^2, 96^2)") < md.index("large [")
 
 
 def test_kill_and_rerun_gives_identical_table(tmp_path):
