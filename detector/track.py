@@ -117,6 +117,10 @@ class StepResult:
     """(N, 2) particles evaluated this frame (before resampling), pixels."""
     likelihoods: np.ndarray
     """(N,) their eq. 3 likelihoods."""
+    template_ncc: float | None = None
+    """Correlation coefficient of the grey template with the frame where the filter looks:
+    the mean over the particles weighted by their posterior, in [-1, 1]; None when no
+    template term was applied this frame."""
 
 
 def init_state(box_xywh, *, config: DetectorConfig, rng: np.random.Generator, width: int,
@@ -257,7 +261,7 @@ def track_step(state: TrackState, frame, model, *, config: DetectorConfig,
         d_on = _online_distances(_histograms(ev, ff, model, config.features), online)
         w_on = lk.adaptive_weights(d_on, lam, adaptive=config.adaptive_weights)
         logp = logp + lk.log_likelihood(d_on, w_on, lam)
-    template, grey_crop = state.template, None
+    template, grey_crop, ncc = state.template, None, None
     if config.tracker_template_weight > 0:
         grey_crop = tm.grey(colour[y0:y1, x0:x1])
         if template is None and state.box_xywh is not None:  # first frame, or re-found
@@ -269,6 +273,7 @@ def track_step(state: TrackState, frame, model, *, config: DetectorConfig,
                 logp = logp - config.tracker_template_weight * (1.0 - ncc)
     logp = logp * config.tracker_sharpness
     pn = pf.normalise(np.exp(logp - logp.max()))
+    template_ncc = None if ncc is None else float(np.clip((pn * ncc).sum(), -1.0, 1.0))
     centre = (pn[:, None] * local).sum(axis=0)
     whole_cfg = config.with_(use_parts=False)
     if config.tracker_depth_centring > 0 and config.depth_window:
@@ -321,7 +326,7 @@ def track_step(state: TrackState, frame, model, *, config: DetectorConfig,
                      white_reference=white_reference, template=template)
     res = StepResult(frame_index=index, box_xywh=None if lost else box, score=score,
                      weights=weights, lost=lost, refound=refound, particles_xy=xy,
-                     likelihoods=p)
+                     likelihoods=p, template_ncc=template_ncc)
     _notify(observer, model, res)
     return new, res
 

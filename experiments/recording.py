@@ -23,6 +23,8 @@ Entity tree (mirrors the frame tree; the rig frame is the TOF's optical centre):
     maps/<object>/candidates               Boxes2D over the map
     plots/weights/<object>/<feature>       Scalars per frame (final iteration / track step)
     plots/likelihood/<object>/<stat>       Scalars per frame: min, mean, max
+    tracker/<object>/template              Image, the tracker's grey template (when it changes)
+    plots/template_ncc/<object>            Scalars per frame: the tracker template's fit
     plots/iterations/...                   the same per detection iteration
     plots/light_level                      Scalars per frame
 
@@ -255,14 +257,16 @@ class RerunObserver:
                          jpeg_quality=90))
 
     def log_tracker(self, tracker, colour: np.ndarray, *, frame_index: int) -> None:
-        """What a ``detector.track.Tracker`` worked with in its last step, on ``colour`` (the
-        raw frame): the frame as its features saw it (built only for a kept frame) and its
-        grey template."""
+        """A ``detector.track.Tracker``'s last step on ``colour`` (the raw frame): on a kept
+        frame the frame as its features saw it and the template's fit; its grey template."""
         if self.keeps(frame_index):
             from detector.track import prepared_colour
 
             self.log_prepared(prepared_colour(colour, tracker.state, tracker.config),
                               frame_index=frame_index)
+            if (ncc := tracker.history[-1].template_ncc if tracker.history else None) is not None:
+                self.rec.log(f"plots/template_ncc/{self._see(tracker.model.name)}",
+                             rr.Scalars(ncc))
         self.log_template(tracker.state.template, object_name=tracker.model.name,
                           frame_index=frame_index)
 

@@ -51,10 +51,14 @@ def build_blueprint(object_parts: Sequence[str] = (), *, play_state: str | None 
                   "- /world/rig/tof/sensor/depth", f"- {CCD}/*/particles",
                   f"- {CCD}/*/candidates"])
     unit = rrb.ScalarAxis(range=(0.0, 1.05))
+    fit = [rrb.TimeSeriesView(name="Tracker template fit (correlation, per frame)",
+                              origin="/plots/template_ncc",
+                              axis_y=rrb.ScalarAxis(range=(-0.05, 1.05)))] if templates else []
     per_frame = rrb.Vertical(
         rrb.TimeSeriesView(name="Feature weights (per frame)", origin="/plots/weights",
                            axis_y=unit),
         rrb.TimeSeriesView(name="Likelihood spread (per frame)", origin="/plots/likelihood"),
+        *fit,
         rrb.TimeSeriesView(name="Light level", origin="/plots/light_level", axis_y=unit),
         name="Per frame",
     )

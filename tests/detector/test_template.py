@@ -143,8 +143,21 @@ def test_tracker_template_is_the_running_patch(models, rate):
 def test_template_off_keeps_none(models):
     off = preset("proposed").with_(tracker_template_weight=0.0)
     frames, boxes = sequence(7, 3)
-    for state, _ in tracked(models["stripes"], off, frames, boxes[0]):
-        assert state.template is None
+    for state, r in tracked(models["stripes"], off, frames, boxes[0]):
+        assert state.template is None and r.template_ncc is None
+
+
+def test_template_fit_is_reported(models):
+    """Each step reports how well the template fits where the particles look (their
+    posterior mean; they spread about the box, so below 1 even on the first frame, which the
+    template is cut from): high while the target is followed, near 0 on the frame it is
+    missing from (frame 4 is the step that finds it again)."""
+    cfg = preset("proposed")
+    frames, boxes = sequence(6, 6, step=(4, 1), absent=(3,))
+    fits = [r.template_ncc for _, r in tracked(models["stripes"], cfg, frames, boxes[0])]
+    assert all(isinstance(v, float) and -1.0 <= v <= 1.0 for v in fits)
+    assert min(fits[i] for i in (0, 1, 2, 5)) > 0.8
+    assert abs(fits[3]) < 0.3
 
 
 @pytest.mark.parametrize("bad", [dict(tracker_template_weight=-1.0),

@@ -164,6 +164,10 @@ def test_sweep_short_sequence(tiny):
     rrd_verify(out / "s.rrd")  # the tracker's fixed template: logged once, at frame 0
     rows = read_back(out / "s.rrd")
     assert [r["frame"] for r in rows["/tracker/coffee_mug/template"]] == [0]
+    fit = [r for r in rows["/plots/template_ncc/coffee_mug"] if "Scalars:scalars" in r]
+    assert [r["frame"] for r in fit] == list(range(12))  # every frame kept, every step a fit
+    assert all(-1.0 <= r["Scalars:scalars"][0] <= 1.0 for r in fit)
+    assert fit[0]["Scalars:scalars"][0] > 0.8  # the template is cut from the first frame
 
 
 def test_table1_on_ray_matches_the_local_run(tiny):
