@@ -113,7 +113,8 @@ def track_frames(frames, trackers: dict, *, observer=None, progress=None) -> dic
                                  ("colour", "texture", "depth")},
                      "box": _box(boxes[ours_name]), "gt_box": _box(gt),
                      "iou": iou[ours_name], "score": float(getattr(res, "score", 0.0)),
-                     "lost": bool(getattr(res, "lost", boxes[ours_name] is None))})
+                     "lost": bool(getattr(res, "lost", boxes[ours_name] is None)),
+                     "template_fit": getattr(res, "template_ncc", None)})
         for n in peers:
             peers[n]["box"].append(_box(boxes[n]))
             peers[n]["iou"].append(iou[n])

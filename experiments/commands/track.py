@@ -22,7 +22,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--method", default="proposed", metavar="METHOD",
                         help="proposed (default), colour (= colour_only), or an ablation preset")
     parser.add_argument("--json", action="store_true",
-                        help='print a JSON list of {"frame", "box", "weights"}')
+                        help='print a JSON list of {"frame", "box", "weights", "score", '
+                             '"lost", "refound", "template_fit"}')
 
 
 def parse_box(text: str) -> tuple[int, int, int, int]:
@@ -100,7 +101,9 @@ def run(args: argparse.Namespace) -> int:
                         "box": None if r.box_xywh is None else [int(v) for v in r.box_xywh],
                         "weights": {k: round(float(v), 6) for k, v in r.weights.items()},
                         "score": round(float(r.score), 6), "lost": bool(r.lost),
-                        "refound": bool(r.refound)})
+                        "refound": bool(r.refound),
+                        "template_fit": None if r.template_ncc is None
+                        else round(r.template_ncc, 6)})
             if not args.json:
                 b = "lost" if r.box_xywh is None else " ".join(f"{v:4d}" for v in r.box_xywh)
                 wt = " ".join(f"{k} {v:.2f}" for k, v in r.weights.items())

@@ -150,6 +150,7 @@ def test_track_command_json_on_the_clip(clip, capsys):
         assert set(o) >= {"frame", "box", "weights"}
         assert set(o["weights"]) == {"colour", "texture", "depth"}
         assert iou_matrix([o["box"]], [box])[0, 0] >= 0.5
+        assert 0.5 < o["template_fit"] <= 1.0  # the face's own grey template, followed
 
 
 def test_track_command_bad_input(capsys):

@@ -168,6 +168,8 @@ def test_sweep_short_sequence(tiny):
     assert [r["frame"] for r in fit] == list(range(12))  # every frame kept, every step a fit
     assert all(-1.0 <= r["Scalars:scalars"][0] <= 1.0 for r in fit)
     assert fit[0]["Scalars:scalars"][0] > 0.8  # the template is cut from the first frame
+    assert [r["template_fit"] for r in doc["frames"]] == pytest.approx(
+        [r["Scalars:scalars"][0] for r in fit])  # sweep.json holds the same per frame
 
 
 def test_table1_on_ray_matches_the_local_run(tiny):
