@@ -116,8 +116,11 @@ def size_table(sizes: Mapping, methods: Sequence[str]) -> str:
     """Rows condition x method: F (recall / precision) and true regions per size range."""
     ranges = sorted(sizes["ranges"], key=lambda k: sizes["ranges"][k][0])  # small first
 
-    def edge(v: float | None) -> str:
-        return "inf" if v is None else f"{math.isqrt(int(v))}^2" if v else "0"
+    def edge(v: float | None) -> str:  # a square edge as side^2 (COCO's 32^2, 96^2)
+        if v is None:
+            return "inf"
+        side = math.isqrt(int(v))
+        return f"{side}^2" if v and side * side == v else f"{v:g}"
 
     header = ["scenes", "method"] + [
         f"{k} [{edge(sizes['ranges'][k][0])}, {edge(sizes['ranges'][k][1])}) px: "
