@@ -176,3 +176,17 @@ def test_bad_inputs_are_refused():
         M.iou_matrix([[0, 0, -1, 1]], [[0, 0, 1, 1]])
     with pytest.raises(InputError, match="difficult"):
         M.match_detections([[0, 0, 1, 1]], [1], [[0, 0, 1, 1]], [True, False])
+
+
+def test_size_table_names_the_range_edges():
+    from experiments.report import size_table
+
+    cell = M.Counts(1, 2, 4).to_dict()
+    doc = {"match_rule": "m", "ranges": {"big": [9216.0, None], "odd": [0.0, 1000.0],
+                                          "mid": [1000.0, 9216.0]},
+           "conditions": {"normal": {"proposed": {k: cell for k in ("big", "odd", "mid")}}}}
+    header, _, row = size_table(doc, ["proposed"]).splitlines()[2:5]
+    # ranges in order of their lower edge; square edges as side^2, others as the area
+    assert header.index("odd [0, 1000)") < header.index("mid [1000, 96^2)") < \
+        header.index("big [96^2, inf)")
+    assert row.count("0.333 (0.25 / 0.50), 4") == 3
