@@ -142,14 +142,19 @@ class DetectorConfig:
     thresholds a calibration learnt (``detector.calibration``; ``pfmf learn`` stores them in
     the database, ``pfmf table1`` and ``pfmf detect`` apply them). Empty: ``min_score`` for
     every object (the paper's single threshold)."""
-    rival_margin: float | None = 0.2
+    rival_margin: float | None = 0.0
     """With rival models given (``detect(..., rivals=)``: the other objects of the
     database), a detection is dropped when another object's model fits its box better by
     more than this, in the weight-normalised eq. 3 exponent (mean ``lambda_f D_f^2`` over
     the features, weighted by eq. 5), each model with its own window at the box centre.
     None: no check. Measured on 180 tuning scenes (seed 303, two halves of 30 per
-    condition): normal-light F 0.507 -> 0.542 and 0.491 -> 0.556, different colour and
-    dark within +-0.005 (margin 0 gains more in normal light but halves different colour)."""
+    condition), before the white balance: margin 0.2 took normal-light F 0.507 -> 0.542 and
+    0.491 -> 0.556, different colour and dark within +-0.005, and margin 0 halved F under
+    the cast. With the frame preparation and the calibration (the same scenes, thresholds
+    learnt on one half and scored on the other, mean of both; normal / different colour /
+    dark): 0.2 0.620 / 0.275 / 0.418, 0.1 0.632 / 0.275 / 0.441, 0 0.656 / 0.273 / 0.433.
+    Held-out Table 1 (seed 2026), 0.2 -> 0: 0.560 / 0.303 / 0.465 -> 0.590 / 0.308 /
+    0.502. 0: a detection is dropped whenever another object fits its box better."""
     nms_iou: float = 0.3
     """Boxes of one object overlapping more than this are merged, the best kept (IoU)."""
     cross_object_iou: float = 0.5
