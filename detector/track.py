@@ -31,8 +31,9 @@
   each particle's exponent also gains ``-weight * (1 - c)``, c the normalised correlation
   coefficient of the target's grey template centred at the particle, the template taken
   from the raw frame at the initial box (or a re-detection's) and, with
-  ``tracker_template_rate`` > 0, following the boxes (at the default 0 it stays the first). Histograms do not say where in a window the target lies; the
-  correlation does, and it ignores the light's gain and offset.
+  ``tracker_template_rate`` > 0, following the boxes (at the default 0 it stays the
+  first). Histograms do not say where in a window the target lies; the correlation does,
+  and it ignores the light's gain and offset.
 
 A frame whose estimate scores below ``lost_score`` (``detect.detection_score``) is a miss;
 after ``lost_after`` consecutive misses the target is *lost*: from the next frame on, the

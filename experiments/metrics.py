@@ -50,6 +50,11 @@ def _boxes(a: object, name: str) -> np.ndarray:
     return arr
 
 
+def _difficult_flags(difficult: object, n: int) -> np.ndarray:
+    """The difficult flags as (n,)-or-given bool (empty: none difficult)."""
+    return np.zeros(n, bool) if np.size(difficult) == 0 else np.asarray(difficult, bool)
+
+
 def iou_matrix(a_xywh: object, b_xywh: object) -> np.ndarray:
     """IoU of every box of ``a`` (N, 4) with every box of ``b`` (M, 4) -> (N, M) in [0, 1]."""
     a = _boxes(a_xywh, "a_xywh")
@@ -106,7 +111,7 @@ def match_detections(
     s = np.asarray(scores, dtype=np.float64).reshape(-1)
     if s.shape[0] != d.shape[0]:
         raise InputError(f"scores has {s.shape[0]} values for {d.shape[0]} detections")
-    diff = np.zeros(g.shape[0], bool) if np.size(difficult) == 0 else np.asarray(difficult, bool)
+    diff = _difficult_flags(difficult, g.shape[0])
     if diff.shape != (g.shape[0],):
         raise InputError(f"difficult has {diff.size} flags for {g.shape[0]} ground-truth boxes")
     status = np.full(d.shape[0], FALSE, dtype=np.int8)
@@ -193,7 +198,7 @@ def score_query(
 ) -> tuple[Counts, np.ndarray]:
     """Match one query and count it -> (Counts, status (N,))."""
     g = _boxes(gt_xywh, "gt_xywh")
-    diff = np.zeros(g.shape[0], bool) if np.size(difficult) == 0 else np.asarray(difficult, bool)
+    diff = _difficult_flags(difficult, g.shape[0])
     status = match_detections(det_xywh, scores, g, diff, rule=rule)
     return counts_from_status(status, diff), status
 
@@ -223,7 +228,7 @@ def score_query_in_range(
     ``score_query``."""
     lo, hi = area_range
     g = _boxes(gt_xywh, "gt_xywh")
-    diff = np.zeros(g.shape[0], bool) if np.size(difficult) == 0 else np.asarray(difficult, bool)
+    diff = _difficult_flags(difficult, g.shape[0])
     ga = box_areas(g)
     ignore = diff | (ga < lo) | (ga >= hi)
     status = match_detections(det_xywh, scores, g, ignore, rule=rule)
