@@ -273,6 +273,8 @@ def demo_report(out, *, timings: Mapping[str, float], rrd: str) -> str:
         cells_table(t1["conditions"], methods, t1.get("paper", PAPER_TABLE1)),
         "\nLooser rule (centre of the detection inside the true box):\n",
         cells_table(t1["centre_rule"]["conditions"], methods),
+        *(["\nBy apparent size (IoU rule):\n",
+           size_table(t1["sizes"], methods)] if t1.get("sizes") else []),
         "\n![F-measure per condition](table1/table1_f.png)\n",
         " ".join(f"![PR {c}](table1/pr_{c}.png)" for c in ordered(t1["conditions"])) + "\n",
         "\n## Tracking: lighting sweep with peer trackers\n",

@@ -31,6 +31,13 @@ def test_demo_end_to_end(tmp_path, capsys):
     for c, per in t1["conditions"].items():
         for m, cell in per.items():
             assert [cell["true_detected"], cell["detected"], cell["true_regions"]] == want[c][m]
+    # the size table of table1.json is in the report, cell for cell
+    assert "By apparent size" in report
+    for c, per in t1["sizes"]["conditions"].items():
+        for m, cells in per.items():
+            for k, v in cells.items():
+                assert f"{v['f_measure']:.3f} ({v['recall']:.2f} / {v['precision']:.2f}), " \
+                       f"{v['true_regions']}" in report, (c, m, k)
     assert {m: c["scenes"] for m, c in t1["calibration"].items()} == {
         "proposed": 2, "colour_only": 2}
     sw = json.loads((out / "sweep" / "sweep.json").read_text())
