@@ -40,7 +40,6 @@ class LearningImage:
     turned by 90 degrees, and the view does not count towards the physical size."""
 
 
-
 @dataclass(frozen=True)
 class _ViewStats:
     """What one learning image says about the object."""
