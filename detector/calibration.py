@@ -12,7 +12,11 @@ it into the detector.
 
 A calibration belongs to one method (its scores are that configuration's) and is stored in
 the database (``save_calibrations`` / ``load_calibrations``: extra ``.npz`` keys under
-``calibration/``; a database without them loads as uncalibrated).
+``calibration/``; a database without them loads as uncalibrated). With it goes the method's
+room bank (``detector.room``): per object, the windows its candidates fell on in the
+calibration frames, under ``calibration/<method>/room/<object>/<feature>`` (B x M float32
+histograms) and ``.../sources`` (B calibration frames), the objects listed in
+``calibration/<method>/room_objects``; a calibration without them has no room check.
 """
 
 from __future__ import annotations
@@ -26,8 +30,9 @@ from pathlib import Path
 
 import numpy as np
 
-from detector.config import DetectorConfig
+from detector.config import FEATURES, DetectorConfig
 from detector.errors import FileFormatError, InputError
+from detector.room import RoomBank
 
 #: npz key prefix of the calibrations in a database
 KEY = "calibration"
@@ -49,6 +54,10 @@ class Calibration:
     """Object -> null scores behind its threshold (scenes without it; count)."""
     seed: int = 0
     """Seed of the calibration scene set."""
+    room: Mapping[str, RoomBank] = field(default_factory=dict)
+    """Object -> its room bank (objects without room windows are left out)."""
+    room_min_score: float | None = None
+    """Smallest candidate score the room windows were collected down to (None: no bank)."""
 
     def apply(self, config: DetectorConfig) -> DetectorConfig:
         """``config`` with these thresholds as its ``object_min_scores``."""
@@ -58,7 +67,9 @@ class Calibration:
     def info(self) -> dict:
         """Everything but the thresholds, as JSON values."""
         return {"method": self.method, "quantile": self.quantile, "scenes": self.scenes,
-                "seed": self.seed, "null_counts": dict(self.null_counts)}
+                "seed": self.seed, "null_counts": dict(self.null_counts),
+                "room_min_score": self.room_min_score,
+                "room_windows": {n: len(b) for n, b in sorted(self.room.items())}}
 
 
 def null_scores(records: Iterable[Mapping], present: Mapping[tuple[str, str], set[str]]
@@ -124,7 +135,46 @@ def calibration_arrays(calibrations: Iterable[Calibration]) -> dict[str, np.ndar
         arrays[f"{KEY}/{c.method}/min_scores"] = np.array(
             [c.thresholds[n] for n in names], dtype=np.float64)
         arrays[f"{KEY}/{c.method}/info"] = np.array(json.dumps(c.info(), sort_keys=True))
+        arrays.update(room_arrays(f"{KEY}/{c.method}", c.room))
     return arrays
+
+
+def room_arrays(base: str, room: Mapping[str, RoomBank]) -> dict[str, np.ndarray]:
+    """The ``.npz`` arrays of one method's room banks under ``base``."""
+    if not room:
+        return {}
+    arrays = {f"{base}/room_objects": np.array(sorted(room), dtype=np.str_)}
+    for name, bank in sorted(room.items()):
+        for f, h in bank.histograms.items():
+            arrays[f"{base}/room/{name}/{f}"] = np.asarray(h, np.float32)
+        arrays[f"{base}/room/{name}/sources"] = np.asarray(bank.sources, dtype=np.str_)
+    return arrays
+
+
+def _load_room(data, path: Path, base: str) -> dict[str, RoomBank]:
+    """Object -> RoomBank of one method (empty when it has none)."""
+    if f"{base}/room_objects" not in data.files:
+        return {}
+    out = {}
+    for name in _text(data, path, f"{base}/room_objects", 1).tolist():
+        sources = _text(data, path, f"{base}/room/{name}/sources", 1)
+        hists = {}
+        for f in FEATURES:
+            key = f"{base}/room/{name}/{f}"
+            if key not in data.files:
+                continue
+            h = data[key]
+            if h.dtype.kind != "f" or h.ndim != 2 or h.shape[0] != len(sources) or not (
+                    np.all(np.isfinite(h)) and np.all(h >= 0)):
+                raise FileFormatError(path, f"expected {len(sources)} rows of finite "
+                                      f"histogram bins >= 0, got {h.dtype} {h.shape}", field=key)
+            hists[f] = h.astype(np.float32, copy=False)
+        if not hists:
+            raise FileFormatError(path, "room bank without any feature's windows (expected "
+                                  f"one of {', '.join(FEATURES)})",
+                                  field=f"{base}/room/{name}")
+        out[str(name)] = RoomBank(str(name), hists, sources)
+    return out
 
 
 def load_calibrations(path: str | Path) -> dict[str, Calibration]:
@@ -155,7 +205,10 @@ def load_calibrations(path: str | Path) -> dict[str, Calibration]:
                     names, (float(t) for t in thr), strict=True)),
                     quantile=float(info["quantile"]), scenes=int(info["scenes"]),
                     seed=int(info.get("seed", 0)),
-                    null_counts={str(k): int(v) for k, v in info.get("null_counts", {}).items()})
+                    null_counts={str(k): int(v) for k, v in info.get("null_counts", {}).items()},
+                    room=_load_room(data, path, base),
+                    room_min_score=(None if info.get("room_min_score") is None
+                                    else float(info["room_min_score"])))
             except (ValueError, KeyError, TypeError) as exc:
                 raise FileFormatError(path, f"calibration info is not the expected JSON "
                                       f"({exc})", field=f"{base}/info") from None
@@ -199,3 +252,9 @@ def calibrated(config: DetectorConfig, method: str, calibrations: Mapping[str, C
     """``config`` with ``method``'s thresholds applied, or unchanged when it has none."""
     cal = calibrations.get(method)
     return config if cal is None else cal.apply(config)
+
+
+def room_banks(method: str, calibrations: Mapping[str, Calibration]) -> dict[str, RoomBank]:
+    """Object -> room bank of ``method``'s calibration (empty when it has none)."""
+    cal = calibrations.get(method)
+    return {} if cal is None else dict(cal.room)

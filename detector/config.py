@@ -155,6 +155,13 @@ class DetectorConfig:
     dark): 0.2 0.620 / 0.275 / 0.418, 0.1 0.632 / 0.275 / 0.441, 0 0.656 / 0.273 / 0.433.
     Held-out Table 1 (seed 2026), 0.2 -> 0: 0.560 / 0.303 / 0.465 -> 0.590 / 0.308 /
     0.502. 0: a detection is dropped whenever another object fits its box better."""
+    room_margin: float | None = 0.0
+    """With a room bank given (``detect(..., room=)``: the object's windows on the room in
+    the calibration frames, ``detector.room``), a detection is dropped when the bank window
+    that fits its box best fits it better than the object's own model by more than this
+    (the ``rival_margin`` exponent). None: no check. Margin 0 was fixed on the tuning
+    scenes (seed 303); probed on the held-out reference run it took F 0.601 / 0.324 / 0.497
+    to 0.664 / 0.362 / 0.487 (``docs/reference_run/detection_ceiling.md``)."""
     nms_iou: float = 0.3
     """Boxes of one object overlapping more than this are merged, the best kept (IoU)."""
     cross_object_iou: float = 0.5
@@ -315,6 +322,8 @@ def _validate(c: DetectorConfig) -> None:
                          f"{c.score_relative_weight}")
     if c.rival_margin is not None and not c.rival_margin >= 0:
         raise InputError(f"rival_margin must be None or >= 0, got {c.rival_margin}")
+    if c.room_margin is not None and not c.room_margin >= 0:
+        raise InputError(f"room_margin must be None or >= 0, got {c.room_margin}")
     if not (c.colour_smooth_px >= 0 and c.tracker_colour_smooth_px >= 0):
         raise InputError(f"colour_smooth_px ({c.colour_smooth_px}) and "
                          f"tracker_colour_smooth_px ({c.tracker_colour_smooth_px}) must be "

@@ -31,7 +31,10 @@
    with ``rivals`` (the database's other objects) a candidate is dropped when another
    object's model fits its box better by more than ``rival_margin`` (weight-normalised
    eq. 3 exponent, each model with its own window: a box is claimed by the object it
-   looks most like); at most ``max_detections`` kept. Candidate boxes try the model
+   looks most like); with a ``room`` bank (``detector.room``: the object's windows on the
+   room in the calibration frames) a candidate is dropped when a bank window fits its box
+   better than the object's model by more than ``room_margin`` (the room is one more
+   rival); at most ``max_detections`` kept. Candidate boxes try the model
    window, the same turned by 90 degrees and a square of its area (``box_shapes``; lying
    objects) and keep the best whole-window fit.
 
@@ -73,6 +76,7 @@ from detector.frame_input import (
     query_features,
     shared_frame_features,
 )
+from detector.room import room_fits, window_readings
 
 # the query's public names, with those of its frame input and candidates (imported from here
 # by the tracker, the experiments and the tests)
@@ -141,15 +145,16 @@ def _cells(xy: np.ndarray, cell_px: int, width: int) -> np.ndarray:
 # --- the query -----------------------------------------------------------------------------
 def detect(frame, model, *, config: DetectorConfig, rng: np.random.Generator,
            observer=None, features=None, rivals=None,
-           rival_features=None) -> tuple[list[Detection], Trace]:
+           rival_features=None, room=None) -> tuple[list[Detection], Trace]:
     """Detect every instance of ``model`` in ``frame`` -> (detections, trace).
 
     ``features``: a ``precompute`` result for this frame and the model's CCT parameters,
     to share between queries (``detect_many`` does); computed here when None. ``rivals``:
     the other objects' models (e.g. the rest of the database; ``model`` itself is skipped),
     against which each detection is checked (``config.rival_margin``); ``rival_features``
-    their ``precompute`` results, in the same order (computed when None). Features passed
-    in must be ``query_features`` of the frame for ``config``.
+    their ``precompute`` results, in the same order (computed when None). ``room``: the
+    object's ``room.RoomBank`` (``config.room_margin``; None: no room check). Features
+    passed in must be ``query_features`` of the frame for ``config``.
     """
     colour, depth, K = check_frame(frame, need_depth=config.depth_window)
     if features is None or (rivals and rival_features is None):
@@ -159,7 +164,8 @@ def detect(frame, model, *, config: DetectorConfig, rng: np.random.Generator,
     pairs = _rival_pairs(colour, depth, model, features, rivals, rival_features,
                          colour_smooth=config.colour_smooth_px)
     (dets, trace), = _run(depth, K, [model], [features], config=config, rng=rng,
-                          observer=observer, scene_weights=False, rivals=[pairs])
+                          observer=observer, scene_weights=False, rivals=[pairs],
+                          rooms=[room])
     return dets, trace
 
 
@@ -194,15 +200,28 @@ def fits_at(pairs, depth, K, xy: np.ndarray, weights: dict[str, float],
     return np.stack(out) if out else np.zeros((0, len(xy)))
 
 
-def _beaten_by_rivals(own, rivals, depth, K, cands, weights, config) -> np.ndarray:
+def _claimed_elsewhere(own, rivals, room, depth, K, cands, weights, config) -> np.ndarray:
     """(K,) bool: candidates whose box another object's model fits better than ``own``'s
-    by more than ``config.rival_margin`` (all False without rivals or margin)."""
-    if config.rival_margin is None or not rivals or not cands:
-        return np.zeros(len(cands), bool)
+    by more than ``config.rival_margin``, or a window of the ``room`` bank by more than
+    ``config.room_margin`` (all False without rivals and room, or their margins)."""
+    check_rivals = config.rival_margin is not None and bool(rivals)
+    check_room = config.room_margin is not None and room is not None and len(room) > 0
+    out = np.zeros(len(cands), bool)
+    if not cands or not (check_rivals or check_room):
+        return out
     xy = np.array([c.centre_xy for c in cands], dtype=np.float64)
-    mine = fits_at([own], depth, K, xy, weights, config)[0]
-    best_rival = fits_at(rivals, depth, K, xy, weights, config).max(axis=0)
-    return best_rival - mine > config.rival_margin
+    if check_room:
+        model, ff = own
+        ev, hists = window_readings(ff, depth, K, model, xy, config)
+        wsum = max(sum(weights[f] for f in config.features), 1e-12)
+        mine = lk.log_likelihood(ev.distances, weights, config.lambdas) / wsum
+        out |= room_fits(hists, room, weights, config) - mine > config.room_margin
+    else:
+        mine = fits_at([own], depth, K, xy, weights, config)[0]
+    if check_rivals:
+        out |= fits_at(rivals, depth, K, xy, weights, config).max(axis=0) - mine > (
+            config.rival_margin)
+    return out
 
 
 def _scene_eq5(evs, config) -> dict[str, float]:
@@ -212,13 +231,14 @@ def _scene_eq5(evs, config) -> dict[str, float]:
 
 
 def _run(depth, K, models, features, *, config, rng, observer, scene_weights: bool,
-         rivals=None):
+         rivals=None, rooms=None):
     """The filter for one or several models in lock-step -> [(detections, trace)] per model.
 
     With ``scene_weights`` the eq. 5 weights of a round are computed over the particles of
     all models (the scene's particles) and shared; otherwise per model. Random draws go
     model by model within each round (one model: the plain single-query order).
-    ``rivals``: per model, the [(model, features)] its detections are checked against.
+    ``rivals``: per model, the [(model, features)] its detections are checked against;
+    ``rooms``: per model, its room bank or None.
     """
     h, w = depth.shape
     lam = config.lambdas
@@ -273,8 +293,9 @@ def _run(depth, K, models, features, *, config, rng, observer, scene_weights: bo
             keep = nms(np.array([c.box_xywh for c in kept]), np.array([c.score for c in kept]),
                        iou=config.nms_iou)
             survivors = [kept[i] for i in keep]
-            beaten = _beaten_by_rivals((m, features[q]), rivals[q] if rivals else None,
-                                       depth, K, survivors, weights[q], config)
+            beaten = _claimed_elsewhere((m, features[q]), rivals[q] if rivals else None,
+                                        rooms[q] if rooms else None, depth, K, survivors,
+                                        weights[q], config)
             survivors = [c for c, b in zip(survivors, beaten, strict=True) if not b]
             dets = [Detection(object=m.name, box_xywh=c.box_xywh, score=c.score)
                     for c in survivors[:config.max_detections]]
@@ -316,7 +337,8 @@ def select_models(models, names=None) -> list:
 
 
 def detect_many(frame, models, *, config: DetectorConfig, rng: np.random.Generator,
-                observer=None, rivals=None) -> tuple[list[Detection], dict[str, Trace]]:
+                observer=None, rivals=None, rooms=None
+                ) -> tuple[list[Detection], dict[str, Trace]]:
     """``detect`` for several models on one frame, sharing the per-frame precompute.
 
     With ``config.scene_weights`` the models' filters run in lock-step and eq. 5 takes its
@@ -325,7 +347,8 @@ def detect_many(frame, models, *, config: DetectorConfig, rng: np.random.Generat
     because the object queried is absent (PAPER.md 4.1: "the distances of all particles").
 
     Each detection is checked against the other models queried and ``rivals`` (more
-    models, e.g. the rest of the database; ``config.rival_margin``). Boxes of different
+    models, e.g. the rest of the database; ``config.rival_margin``) and, with ``rooms``
+    (object name -> ``room.RoomBank``), its object's room bank. Boxes of different
     objects overlapping more than ``cross_object_iou`` keep only the best-scoring one (one
     place holds one object). Returns (detections sorted by score descending, object ->
     trace).
@@ -340,7 +363,8 @@ def detect_many(frame, models, *, config: DetectorConfig, rng: np.random.Generat
     pairs = [[(r, ff) for r, ff in zip(pool, pool_ff, strict=True) if r.name != m.name]
              for m in models]
     res = _run(depth, K, models, pool_ff[:len(models)], config=config, rng=rng,
-               observer=observer, scene_weights=config.scene_weights, rivals=pairs)
+               observer=observer, scene_weights=config.scene_weights, rivals=pairs,
+               rooms=[(rooms or {}).get(m.name) for m in models])
     dets = [d for ds, _ in res for d in ds]
     traces = {m.name: tr for m, (_, tr) in zip(models, res, strict=True)}
     return suppress_across_objects(dets, iou=config.cross_object_iou), traces

@@ -2,9 +2,17 @@
 rendered for it (``detector.calibration`` says what is measured and why).
 
 ``calibrate_database`` runs Table 1's own protocol (``experiments.table1``, resumable, same
-per-query seeds and rival checks) on a normal-light scene set with the database's models
-as learnt -- a copy without any calibration, so the scores are the raw ones and a rerun
-resumes -- then stores one ``Calibration`` per method in the database.
+per-query seeds and rival checks) twice on a normal-light scene set, then stores one
+``Calibration`` per method in the database:
+
+1. ``candidates/``: the database's models as learnt (a copy without any calibration, so
+   the scores are the raw ones and a rerun resumes), every candidate kept down to
+   ``room_bank.ROOM_MIN_SCORE``; its detections of absent objects on the room make each
+   object's room bank (``detector.room``, ``experiments.room_bank``);
+2. ``room_check/``: the same queries with the room check in place (a copy holding the
+   banks and no thresholds), each scene's own windows left out of the banks, so a
+   calibration scene meets the check as a test scene does; the thresholds are the
+   quantile of these null scores.
 
 ``prepare_calibration`` renders that scene set first (``pfmf scenes --conditions normal``)
 with the seed ``calibration_seed(learning seed)``: scene seeds from ``CALIBRATION_SEED_BASE``
@@ -17,6 +25,8 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Sequence
+from dataclasses import replace
+from functools import partial
 from pathlib import Path
 
 from detector.calibration import Calibration, calibrate, check_quantile, save_calibrations
@@ -63,12 +73,14 @@ def calibrate_database(db_path: str | Path, scenes_dir: str | Path, *, methods: 
     from detector.config import METHOD_ALIASES, PRESETS, preset
     from detector.database import load_database, save_database
     from experiments.executor import ensure_out_dir, read_records
+    from experiments.room_bank import ROOM_MIN_SCORE, collect_room_banks
     from experiments.table1 import (
         MAIN_METHODS,
         RECORD_FIELDS,
         Table1Run,
         list_scenes,
         load_ground_truth,
+        run_scene_task,
         run_table1,
     )
 
@@ -85,15 +97,29 @@ def calibrate_database(db_path: str | Path, scenes_dir: str | Path, *, methods: 
     plain = save_database(work / "models.npz", models)  # the same bytes every time: resumable
     main = tuple(m for m in methods if m in MAIN_METHODS)
     others = tuple(m for m in methods if m not in MAIN_METHODS)
-    run_table1(Table1Run(scenes_dir=str(scenes_dir), out_dir=str(work / "run"),
-                         db_path=str(plain), methods=main or MAIN_METHODS[:1],
-                         ablations=others, seed=seed, workers=workers, progress=progress))
-    records, _ = read_records(work / "run" / "detections.jsonl", RECORD_FIELDS)
     keep = {(s.condition, s.scene) for s in refs}
     present = {(s.condition, s.scene): set(load_ground_truth(s)) for s in refs}
-    records = [r for r in records if (r["condition"], r["scene"]) in keep]
-    cals = {m: calibrate(m, records, present, config=preset(m), objects=list(models),
-                         quantile=quantile, seed=seed) for m in methods}
+
+    def run(name: str, db: Path, **options) -> list[dict]:
+        run_table1(Table1Run(scenes_dir=str(scenes_dir), out_dir=str(work / name),
+                             db_path=str(db), methods=main or MAIN_METHODS[:1],
+                             ablations=others, seed=seed, workers=workers, progress=progress),
+                   runner=partial(run_scene_task, **options))
+        records, _ = read_records(work / name / "detections.jsonl", RECORD_FIELDS)
+        return [r for r in records if (r["condition"], r["scene"]) in keep]
+
+    banks = collect_room_banks(run("candidates", plain, min_score=ROOM_MIN_SCORE), refs,
+                               str(plain), methods=methods, objects=list(models),
+                               workers=workers, progress=progress)
+    staged = [Calibration(method=m, thresholds={}, quantile=quantile, scenes=len(refs),
+                          seed=seed, room=banks[m], room_min_score=ROOM_MIN_SCORE)
+              for m in methods]
+    checked = save_database(work / "models_room.npz", models)
+    save_calibrations(checked, staged)  # the same bytes every time: resumable
+    records = run("room_check", checked, leave_own_room_out=True)
+    cals = {m: replace(calibrate(m, records, present, config=preset(m), objects=list(models),
+                                 quantile=quantile, seed=seed),
+                       room=banks[m], room_min_score=ROOM_MIN_SCORE) for m in methods}
     save_calibrations(db_path, cals.values())
     return cals
 
@@ -156,9 +182,11 @@ def _check_kept_scenes(scenes: Path, count: int) -> None:
 
 
 def summary(cal: Calibration, floor: float) -> str:
-    """One line: the method and its objects raised above ``floor`` (its ``min_score``)."""
+    """One line: the method, its objects raised above ``floor`` (its ``min_score``) and
+    its room windows."""
     raised = {n: t for n, t in sorted(cal.thresholds.items(), key=lambda kv: -kv[1])
               if t > floor}
     what = ", ".join(f"{n} {t:.3f}" for n, t in raised.items()) or "none raised"
     return (f"{cal.method}: quantile {cal.quantile:g} of the null scores over {cal.scenes} "
-            f"scenes; floor {floor:.3f}; raised: {what}")
+            f"scenes; floor {floor:.3f}; raised: {what}; room windows: "
+            f"{sum(len(b) for b in cal.room.values())} of {len(cal.room)} objects")

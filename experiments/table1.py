@@ -116,13 +116,18 @@ def detections_to_json(detections: Iterable[object]) -> list[dict]:
     return out
 
 
-def run_scene_task(task: SceneTask) -> list[dict]:
+def run_scene_task(task: SceneTask, *, min_score: float | None = None,
+                   leave_own_room_out: bool = False) -> list[dict]:
     """Run one scene's queries (in a worker): read the frame and the database, detect.
 
     The per-frame feature precompute is shared by every query with the same CCT parameters
     and the same preparation of the colour frame (``detect.colour_key``), as ``detect_many``
-    does."""
-    from detector.calibration import calibrated, load_calibrations
+    does. Each query gets its method's calibrated thresholds and its object's room bank
+    from the database. The calibration step's own runs (``experiments.calibration``) lower
+    every threshold to ``min_score`` (to collect room windows), or leave out of the room
+    banks the windows taken from this very scene (``leave_own_room_out``: the thresholds are
+    then learnt with the room check as a test scene meets it)."""
+    from detector.calibration import calibrated, load_calibrations, room_banks
     from detector.config import preset
     from detector.database import load_database
     from detector.detect import SharedQueryFeatures, check_frame, detect
@@ -139,11 +144,17 @@ def run_scene_task(task: SceneTask) -> list[dict]:
     everyone = list(db.values())
     shared = SharedQueryFeatures(colour, depth, everyone)  # per colour preparation
     out = []
+    source = f"{task.scene.condition}/{task.scene.scene}"
     for method, obj, seed in task.queries:
         cfg = calibrated(preset(method), method, cals)  # the database's thresholds, if any
+        if min_score is not None:
+            cfg = cfg.with_(min_score=float(min_score), object_min_scores=())
+        room = room_banks(method, cals).get(obj)
+        if room is not None and leave_own_room_out:
+            room = room.without(source)
         dets, _ = detect(frame, db[obj], config=cfg, rng=np.random.default_rng(seed),
                          features=shared.of(cfg, obj), rivals=everyone,
-                         rival_features=shared.features(cfg))
+                         rival_features=shared.features(cfg), room=room)
         out.append({"condition": task.scene.condition, "scene": task.scene.scene,
                     "method": method, "object": obj, "seed": seed,
                     "detections": detections_to_json(dets)})

@@ -51,12 +51,14 @@ def run(args: argparse.Namespace) -> int:
     from sim.io import read_frame
 
     db = load_database(args.db)
-    from detector.calibration import calibrated, load_calibrations
+    from detector.calibration import calibrated, load_calibrations, room_banks
     from detector.config import METHOD_ALIASES
 
-    # the database's per-object thresholds for this method, when it was calibrated
-    config = calibrated(config, METHOD_ALIASES.get(args.method, args.method),
-                        load_calibrations(args.db))
+    # the database's per-object thresholds and room banks for this method, when it was
+    # calibrated
+    method = METHOD_ALIASES.get(args.method, args.method)
+    cals = load_calibrations(args.db)
+    config = calibrated(config, method, cals)
     models = select_models(db, None if args.object is None else [args.object])
     frame = read_frame(scene)
     check_frame(frame, need_depth=config.depth_window)
@@ -70,10 +72,11 @@ def run(args: argparse.Namespace) -> int:
     rng = np.random.default_rng(args.seed)
     try:
         # every object in lock-step: eq. 5 over the whole scene's particles (scene_weights),
-        # each detection checked against every database object (rival_margin), overlapping
+        # each detection checked against every database object (rival_margin) and its
+        # object's windows on the room in the calibration frames (room_margin), overlapping
         # boxes of different objects resolved by score (cross_object_iou)
         dets, _ = detect_many(frame, models, config=config, rng=rng, observer=observer,
-                              rivals=list(db.values()))
+                              rivals=list(db.values()), rooms=room_banks(method, cals))
         if observer is not None:
             observer.send_blueprint()
     finally:

@@ -122,3 +122,54 @@ def test_a_malformed_calibration_names_the_file_and_the_key(db, tmp_path):
     bad.write_bytes(path.read_bytes()[:200])  # a truncated file
     with pytest.raises(FileFormatError, match="bad.npz"):
         C.load_calibrations(bad)
+
+
+def _banked(method="proposed"):
+    from detector.room import RoomBank
+
+    rng = np.random.default_rng(3)
+    h = rng.random((3, 320)).astype(np.float32)
+    t = rng.random((3, 834)).astype(np.float32)
+    bank = RoomBank("obj1", {"colour": h / h.sum(1, keepdims=True),
+                             "texture": t / t.sum(1, keepdims=True)},
+                    np.array(["normal/000", "normal/000", "normal/004"]))
+    return C.Calibration(method=method, thresholds={"obj0": 0.5, "obj1": 0.55}, quantile=0.9,
+                         scenes=12, seed=1_000_000, room={"obj1": bank}, room_min_score=0.3)
+
+
+def test_room_banks_round_trip_beside_their_thresholds(db, tmp_path):
+    path = tmp_path / "db.npz"
+    path.write_bytes(db.read_bytes())
+    C.save_calibrations(path, [_banked(), _cal("colour_only", 0.6, 0.5)])
+    back = C.load_calibrations(path)
+    cal, want = back["proposed"], _banked()
+    assert cal.room_min_score == 0.3 and set(cal.room) == {"obj1"}
+    got = cal.room["obj1"]
+    assert got.sources.tolist() == ["normal/000", "normal/000", "normal/004"]
+    assert set(got.histograms) == {"colour", "texture"}
+    for f, h in want.room["obj1"].histograms.items():
+        np.testing.assert_array_equal(got.histograms[f], h)
+    assert cal.info()["room_windows"] == {"obj1": 3}
+    assert C.room_banks("proposed", back)["obj1"] is got
+    assert C.room_banks("colour_only", back) == {} == C.room_banks("no_parts", back)
+    assert back["colour_only"].room_min_score is None
+
+
+@pytest.mark.parametrize("key,value,message", [
+    ("calibration/proposed/room/obj1/colour", np.full((3, 320), np.nan, np.float32),
+     "finite histogram bins"),
+    ("calibration/proposed/room/obj1/texture", np.ones((2, 834), np.float32), "3 rows"),
+    ("calibration/proposed/room/obj1/sources", np.zeros(3), "text array"),
+])
+def test_a_malformed_room_bank_names_the_file_and_the_key(db, tmp_path, key, value, message):
+    path = tmp_path / "db.npz"
+    path.write_bytes(db.read_bytes())
+    C.save_calibrations(path, [_banked()])
+    with np.load(path) as data:
+        arrays = {k: data[k] for k in data.files}
+    arrays[key] = value
+    bad = tmp_path / "bad.npz"
+    np.savez(bad, **arrays)
+    with pytest.raises(FileFormatError, match=message) as e:
+        C.load_calibrations(bad)
+    assert key in str(e.value) and "bad.npz" in str(e.value)

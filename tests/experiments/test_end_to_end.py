@@ -73,7 +73,8 @@ def test_learning_calibrates_and_table1_keeps_to_the_thresholds(tiny):
         present[gt.parent.name] = {o["name"] for o in doc["objects"]}
     assert len(present) == 2
     nulls: dict = {}
-    for line in (work / "run" / "detections.jsonl").read_text().splitlines():
+    # the thresholds come from the run with the room check in place
+    for line in (work / "room_check" / "detections.jsonl").read_text().splitlines():
         r = json.loads(line)
         if r["object"] not in present[r["scene"]]:
             best = max([d["score"] for d in r["detections"]], default=0.0)
@@ -83,6 +84,7 @@ def test_learning_calibrates_and_table1_keeps_to_the_thresholds(tiny):
         for o, t in cal.thresholds.items():
             v = nulls.get((m, o), [])
             assert t == pytest.approx(max(0.5, float(np.quantile(v, 0.9)) if v else 0.5))
+    _check_room_banks(work, cals)
     doc = _table1(tiny, "t1_cal", "--workers", "2", "--rrd", str(tiny / "t1_cal.rrd"))
     from test_recording import read_back, rrd_verify
 
@@ -101,6 +103,58 @@ def test_learning_calibrates_and_table1_keeps_to_the_thresholds(tiny):
     prepare_calibration(tiny / "db.npz", methods=["proposed", "colour_only"], count=2,
                         learning_seed=0, workers=1, progress=False)
     assert (tiny / "db.npz").read_bytes() == before
+
+
+def _iou(a, b):
+    ix = max(0.0, min(a[0] + a[2], b[0] + b[2]) - max(a[0], b[0]))
+    iy = max(0.0, min(a[1] + a[3], b[1] + b[3]) - max(a[1], b[1]))
+    return ix * iy / (a[2] * a[3] + b[2] * b[3] - ix * iy)
+
+
+def _check_room_banks(work, cals):
+    """The banks hold one window per detection of the candidates run
+    (every score down to 0.3) on a scene without the object, off every true box; the
+    room-check run leaves each scene's own windows out (re-run here: the same records),
+    and without that its own windows remove those detections."""
+    from experiments.table1 import SceneTask, list_scenes, run_scene_task
+
+    truth = {}
+    for gt in (work / "scenes" / "normal").glob("*/gt.json"):
+        truth[gt.parent.name] = [(o["name"], o["box"]) for o in json.loads(gt.read_text())[
+            "objects"]]
+    want: dict = {}
+    rooms: dict = {}  # (method, object, scene) -> the boxes of its room windows
+    for line in (work / "candidates" / "detections.jsonl").read_text().splitlines():
+        r = json.loads(line)
+        assert all(d["score"] >= 0.3 for d in r["detections"])
+        if r["object"] in {n for n, _ in truth[r["scene"]]}:
+            continue
+        for d in r["detections"]:
+            if all(_iou(d["box"], b) < 0.1 for _, b in truth[r["scene"]]):
+                want.setdefault((r["method"], r["object"]), []).append(f"normal/{r['scene']}")
+                rooms.setdefault((r["method"], r["object"], r["scene"]), []).append(d["box"])
+    assert want, "no room window in the calibration scenes"
+    for m, cal in cals.items():
+        assert cal.room_min_score == 0.3
+        got = {o: sorted(b.sources.tolist()) for o, b in cal.room.items()}
+        assert got == {o: sorted(v) for (mm, o), v in want.items() if mm == m}
+    staged = work / "models_room.npz"
+    kept, removed = {}, 0
+    for line in (work / "room_check" / "detections.jsonl").read_text().splitlines():
+        r = json.loads(line)
+        kept[(r["scene"], r["method"], r["object"])] = r
+    for ref in list_scenes(work / "scenes"):
+        queries = tuple((k[1], k[2], r["seed"]) for k, r in kept.items() if k[0] == ref.scene)
+        task = SceneTask(ref, str(staged), queries)
+        assert run_scene_task(task, leave_own_room_out=True) == [
+            kept[(ref.scene, m, o)] for m, o, _ in queries]
+        # without the leave-out, a scene's own room windows remove the detections at them
+        # (every candidate kept down to 0.3 again, as when the windows were collected)
+        for r in run_scene_task(task, min_score=0.3):
+            mine = rooms.get((r["method"], r["object"], ref.scene), [])
+            assert not any(d["box"] in mine for d in r["detections"])
+            removed += len(mine)
+    assert removed == sum(len(v) for v in rooms.values()) > 0
 
 
 def test_table1_learning_itself_finishes_a_calibration_cut_short(tiny):

@@ -1,0 +1,126 @@
+"""Room banks from a calibration run (``detector.room`` says what they are and why).
+
+The calibration's first run keeps every candidate down to ``ROOM_MIN_SCORE``. Its records in
+the scenes that do not hold the queried object, boxes overlapping no true box of the scene
+(difficult ones included) by ``detector.room.ROOM_IOU`` or more, are the object's windows
+on the room. ``collect_room_banks`` reads each such window's histograms off its calibration
+frame -- the object's own depth-sized window at the box centre, read by its rules, with
+the method's preparation of the colour frame (``room.window_readings``) -- one task per
+scene on the run's executor, and stacks them per method and object in scene order.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from detector.room import ROOM_IOU, RoomBank, stack_banks
+
+#: smallest candidate score the calibration keeps to collect room windows (in [0, 1])
+ROOM_MIN_SCORE = 0.3
+
+
+@dataclass(frozen=True)
+class BankTask:
+    """One calibration scene's room windows to read (what a worker receives)."""
+
+    scene: object
+    """The scene (``table1.SceneRef``)."""
+    db_path: str
+    """Object database (.npz)."""
+    windows: tuple[tuple[str, str, tuple[tuple[float, float], ...]], ...]
+    """(method, object, box centres x, y in pixels) per query with room windows."""
+
+
+def room_windows(records: Sequence[Mapping], truth: Mapping[tuple[str, str], Mapping]
+                 ) -> dict[tuple[str, str], list[tuple[str, str, tuple]]]:
+    """(condition, scene) -> [(method, object, box centres)] of the records' room windows.
+
+    ``truth``: (condition, scene) -> ``table1.load_ground_truth`` of the scene. A record of
+    an object the scene holds gives none; a detection overlapping any true box of the scene
+    by ``ROOM_IOU`` or more is not one."""
+    from detector.candidates import iou_matrix
+
+    out: dict[tuple[str, str], list] = {}
+    for r in records:
+        key = (r["condition"], r["scene"])
+        gt = truth[key]
+        if r["object"] in gt or not r["detections"]:
+            continue
+        boxes = np.array([d["box"] for d in r["detections"]], float).reshape(-1, 4)
+        every = [b for b, _ in gt.values()]
+        if every:
+            far = iou_matrix(boxes, np.concatenate(every)).max(axis=1) < ROOM_IOU
+            boxes = boxes[far]
+        if len(boxes):
+            centres = tuple((float(x + w / 2), float(y + h / 2)) for x, y, w, h in boxes)
+            out.setdefault(key, []).append((r["method"], r["object"], centres))
+    return out
+
+
+def run_bank_task(task: BankTask) -> list[tuple[str, str, dict[str, np.ndarray]]]:
+    """Read one scene's room windows (in a worker) -> [(method, object, feature -> (k, M)
+    histograms)] in the task's order."""
+    from detector.config import preset
+    from detector.database import load_database
+    from detector.detect import SharedQueryFeatures, check_frame
+    from detector.room import window_readings
+    from sim.io import read_frame
+
+    frame = read_frame(task.scene.path)
+    db = load_database(task.db_path)
+    colour, depth, K = check_frame(frame, need_depth=False)
+    shared = SharedQueryFeatures(colour, depth, list(db.values()))
+    out = []
+    for method, obj, centres in task.windows:
+        cfg = preset(method)
+        _, hists = window_readings(shared.of(cfg, obj), depth, K, db[obj],
+                                   np.asarray(centres, np.float64), cfg)
+        out.append((method, obj, hists))
+    return out
+
+
+def collect_room_banks(records: Sequence[Mapping], scenes: Sequence, db_path: str, *,
+                       methods: Sequence[str], objects: Sequence[str], workers: int = 1,
+                       progress: bool = True) -> dict[str, dict[str, RoomBank]]:
+    """Method -> object -> room bank (objects without room windows left out) from a
+    calibration run's ``records`` on ``scenes`` (``table1.SceneRef``s)."""
+    from tqdm import tqdm
+
+    from detector.config import preset
+    from experiments.executor import make_executor
+    from experiments.table1 import load_ground_truth
+
+    truth = {(s.condition, s.scene): load_ground_truth(s) for s in scenes}
+    found = room_windows([r for r in records if r["method"] in methods], truth)
+    tasks = [BankTask(s, str(db_path), tuple(found[(s.condition, s.scene)]))
+             for s in scenes if (s.condition, s.scene) in found]
+    results: list = [None] * len(tasks)
+    executor = make_executor("local", workers=workers)
+    bar = tqdm(total=len(tasks), unit="scene", desc="room windows", disable=not progress,
+               dynamic_ncols=True)
+    try:
+        for i, res in executor.map_unordered(run_bank_task, tasks):
+            results[i] = res
+            bar.update(1)
+    finally:
+        bar.close()
+        shutdown = getattr(executor, "shutdown", None)
+        if shutdown is not None:
+            shutdown()
+    pieces: dict[tuple[str, str], list] = {}
+    for task, res in zip(tasks, results, strict=True):
+        source = f"{task.scene.condition}/{task.scene.scene}"
+        for method, obj, hists in res:
+            pieces.setdefault((method, obj), []).append((source, hists))
+    out: dict[str, dict[str, RoomBank]] = {}
+    for m in methods:
+        feats = preset(m).features
+        out[m] = {}
+        for o in objects:
+            bank = stack_banks(o, pieces.get((m, o), []), feats)
+            if bank is not None:
+                out[m][o] = bank
+    return out
