@@ -69,7 +69,7 @@ def record_examples(rec, scenes_dir: str, db: Path, seed: int) -> None:
     table order). The caller closes the recording."""
     import numpy as np
 
-    from detector.calibration import calibrated, load_calibrations
+    from detector.calibration import calibrated, load_calibrations, room_banks
     from detector.config import preset
     from detector.database import load_database
     from detector.detect import detect, prepare_colour
@@ -79,7 +79,9 @@ def record_examples(rec, scenes_dir: str, db: Path, seed: int) -> None:
 
     obs = RerunObserver(rec)
     models = load_database(db)
-    cfg = calibrated(preset("proposed"), "proposed", load_calibrations(db))
+    cals = load_calibrations(db)
+    cfg = calibrated(preset("proposed"), "proposed", cals)
+    rooms = room_banks("proposed", cals)
     firsts: dict = {}
     for s in list_scenes(scenes_dir):
         firsts.setdefault(s.condition, s)
@@ -93,7 +95,7 @@ def record_examples(rec, scenes_dir: str, db: Path, seed: int) -> None:
                 rng = np.random.default_rng(item_seed(seed, s.condition, s.scene, "proposed",
                                                       obj))
                 detect(frame, models[obj], config=cfg, rng=rng, observer=obs,
-                       rivals=list(models.values()))
+                       rivals=list(models.values()), room=rooms.get(obj))
     obs.send_blueprint()
 
 
