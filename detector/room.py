@@ -20,8 +20,9 @@ other two lights within -0.02 / +0.04; probed on the held-out reference run, 0.6
 
 The calibration step (``experiments.calibration``) makes the bank and stores it with the
 method's thresholds (``detector.calibration``); each window carries its ``source`` (the
-calibration frame, ``<condition>/<scene>``) so that a frame's own windows can be left out
-when the thresholds are learnt with the check in place.
+calibration frame, ``<condition>/<scene>``) so that a scene's own windows, under every
+light it was rendered in, can be left out when the thresholds are learnt with the check in
+place.
 """
 
 from __future__ import annotations
@@ -72,9 +73,10 @@ class RoomBank:
         """(B, M) square roots of ``feature``'s rows (for ``bhattacharyya_from_sqrt``)."""
         return self._sqrt[feature]
 
-    def without(self, source: str) -> RoomBank:
-        """The bank without the windows of calibration frame ``source``."""
-        keep = np.asarray(self.sources) != source
+    def without(self, scene: str) -> RoomBank:
+        """The bank without the windows of calibration scene ``scene`` (its ``<NNN>``) under
+        any light."""
+        keep = np.array([s.rsplit("/", 1)[-1] != scene for s in self.sources.tolist()], bool)
         return RoomBank(self.object, {f: h[keep] for f, h in self.histograms.items()},
                         np.asarray(self.sources)[keep])
 

@@ -52,24 +52,28 @@ def work_dir_for(db_path: str | Path) -> Path:
     return p.with_name(p.stem + ".calibration")
 
 
-def render_scenes(out: Path, *, count: int, seed: int, workers: int, progress: bool) -> Path:
-    """A normal-light scene set of ``count`` scenes (``pfmf scenes``; resumes)."""
+def render_scenes(out: Path, *, count: int, seed: int, workers: int, progress: bool,
+                  conditions: str = "normal") -> Path:
+    """A scene set of ``count`` scenes in ``conditions`` (comma-separated; ``pfmf scenes``;
+    resumes)."""
     from experiments.commands import scenes
 
     scenes.run(argparse.Namespace(
         count=count, out=str(out), quality="fast", workers=workers, objects=None,
-        viewpoints=None, conditions="normal", sheets=None, no_progress=not progress,
+        viewpoints=None, conditions=conditions, sheets=None, no_progress=not progress,
         seed=seed))
     return out
 
 
 def calibrate_database(db_path: str | Path, scenes_dir: str | Path, *, methods: Sequence[str],
                        work_dir: str | Path, quantile: float = DEFAULT_QUANTILE,
-                       seed: int = 0, workers: int = 1, progress: bool = True
-                       ) -> dict[str, Calibration]:
+                       seed: int = 0, workers: int = 1, progress: bool = True,
+                       room_scenes: str | Path | None = None) -> dict[str, Calibration]:
     """Calibrate ``methods`` on the normal-light scenes of ``scenes_dir`` and store the
-    thresholds in ``db_path`` -> method -> Calibration. The run's records stay in
-    ``work_dir/run`` (a rerun resumes them)."""
+    thresholds and room banks in ``db_path`` -> method -> Calibration. The runs' records
+    stay in ``work_dir`` (a rerun resumes them). ``room_scenes``: a scene set of the same
+    layouts under other lights (the same seed), whose candidates add to the room banks
+    (run in ``work_dir/room_candidates``); the thresholds stay those of normal light."""
     from detector.config import METHOD_ALIASES, PRESETS, preset
     from detector.database import load_database, save_database
     from experiments.executor import ensure_out_dir, read_records
@@ -100,17 +104,24 @@ def calibrate_database(db_path: str | Path, scenes_dir: str | Path, *, methods: 
     keep = {(s.condition, s.scene) for s in refs}
     present = {(s.condition, s.scene): set(load_ground_truth(s)) for s in refs}
 
-    def run(name: str, db: Path, **options) -> list[dict]:
-        run_table1(Table1Run(scenes_dir=str(scenes_dir), out_dir=str(work / name),
+    def run(name: str, db: Path, scenes=scenes_dir, keep=keep, **options) -> list[dict]:
+        _drop_stale_run(work / name, db)
+        run_table1(Table1Run(scenes_dir=str(scenes), out_dir=str(work / name),
                              db_path=str(db), methods=main or MAIN_METHODS[:1],
                              ablations=others, seed=seed, workers=workers, progress=progress),
                    runner=partial(run_scene_task, **options))
         records, _ = read_records(work / name / "detections.jsonl", RECORD_FIELDS)
         return [r for r in records if (r["condition"], r["scene"]) in keep]
 
-    banks = collect_room_banks(run("candidates", plain, min_score=ROOM_MIN_SCORE), refs,
-                               str(plain), methods=methods, objects=list(models),
-                               workers=workers, progress=progress)
+    candidates, bank_refs = run("candidates", plain, min_score=ROOM_MIN_SCORE), list(refs)
+    if room_scenes is not None:
+        other = [s for s in list_scenes(room_scenes) if s.condition != "normal"]
+        candidates += run("room_candidates", plain, scenes=room_scenes,
+                          keep={(s.condition, s.scene) for s in other},
+                          min_score=ROOM_MIN_SCORE)
+        bank_refs += other
+    banks = collect_room_banks(candidates, bank_refs, str(plain), methods=methods,
+                               objects=list(models), workers=workers, progress=progress)
     staged = [Calibration(method=m, thresholds={}, quantile=quantile, scenes=len(refs),
                           seed=seed, room=banks[m], room_min_score=ROOM_MIN_SCORE)
               for m in methods]
@@ -124,23 +135,55 @@ def calibrate_database(db_path: str | Path, scenes_dir: str | Path, *, methods: 
     return cals
 
 
+def _drop_stale_run(run_dir: Path, db: Path) -> None:
+    """Start a calibration run over when its records were made against another database
+    copy (the models were learnt again, or the room banks changed): they are the
+    calibration's intermediate results, not the user's."""
+    from experiments.executor import file_digest
+    from scenes.fileio import read_json
+
+    meta = run_dir / "run.json"
+    if meta.is_file() and read_json(meta).get("database_sha256") != file_digest(db):
+        print(f"calibration: {run_dir} was made with another database; starting it over",
+              file=sys.stderr)
+        for f in ("run.json", "detections.jsonl"):
+            (run_dir / f).unlink(missing_ok=True)
+
+
 def prepare_calibration(db_path: str | Path, *, methods: Sequence[str], count: int,
                         learning_seed: int, workers: int = 1, progress: bool = True,
-                        quantile: float = DEFAULT_QUANTILE) -> dict[str, Calibration]:
+                        quantile: float = DEFAULT_QUANTILE,
+                        room_lights: Sequence[str] = ()) -> dict[str, Calibration]:
     """Render ``count`` calibration scenes beside the database (``DB.calibration/scenes``)
-    and calibrate ``methods`` on them (``calibrate_database``)."""
+    and calibrate ``methods`` on them (``calibrate_database``). ``room_lights``: other
+    conditions (``different_colour``, ``dark``) the same scenes are rendered in as well
+    (``DB.calibration/room_scenes``), their candidates added to the room banks only."""
     if count < 1:
         raise InputError(f"calibration scenes must be >= 1, got {count}")
     check_quantile(quantile)  # before anything is rendered
+    from detector.errors import UnknownNameError
+    from scenes.conditions import CONDITIONS
+
+    for c in room_lights:
+        if c not in CONDITIONS:
+            raise UnknownNameError("condition", c, CONDITIONS)
     work = work_dir_for(db_path)
     seed = calibration_seed(learning_seed)
     _check_kept_scenes(work / "scenes", count)
     print(f"calibration: {count} normal-light scenes (seed {seed}) in {work}", file=sys.stderr)
     scenes = render_scenes(work / "scenes", count=count, seed=seed, workers=workers,
                            progress=progress)
+    lights = [c for c in dict.fromkeys(room_lights) if c != "normal"]
+    room_scenes = None
+    if lights:
+        print(f"calibration: the same scenes in {', '.join(lights)} for the room banks",
+              file=sys.stderr)
+        room_scenes = render_scenes(work / "room_scenes", count=count, seed=seed,
+                                    workers=workers, progress=progress,
+                                    conditions=",".join(lights))
     cals = calibrate_database(db_path, scenes, methods=methods, work_dir=work,
                               quantile=quantile, seed=seed, workers=workers,
-                              progress=progress)
+                              progress=progress, room_scenes=room_scenes)
     from detector.config import preset
 
     for c in cals.values():

@@ -144,14 +144,13 @@ def run_scene_task(task: SceneTask, *, min_score: float | None = None,
     everyone = list(db.values())
     shared = SharedQueryFeatures(colour, depth, everyone)  # per colour preparation
     out = []
-    source = f"{task.scene.condition}/{task.scene.scene}"
     for method, obj, seed in task.queries:
         cfg = calibrated(preset(method), method, cals)  # the database's thresholds, if any
         if min_score is not None:
             cfg = cfg.with_(min_score=float(min_score), object_min_scores=())
         room = room_banks(method, cals).get(obj)
         if room is not None and leave_own_room_out:
-            room = room.without(source)
+            room = room.without(task.scene.scene)
         dets, _ = detect(frame, db[obj], config=cfg, rng=np.random.default_rng(seed),
                          features=shared.of(cfg, obj), rivals=everyone,
                          rival_features=shared.features(cfg), room=room)

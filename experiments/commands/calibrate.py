@@ -30,6 +30,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quantile", type=float, default=DEFAULT_QUANTILE,
                         help="quantile of each object's null scores taken as its threshold "
                              f"(default {DEFAULT_QUANTILE})")
+    parser.add_argument("--room-lights", type=_names, default=(), metavar="C,C",
+                        help="other conditions (different_colour, dark) the calibration "
+                             "scenes are also rendered in, for the room banks only "
+                             "(default: none)")
     parser.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
@@ -53,6 +57,7 @@ def run(args: argparse.Namespace) -> int:
     import sim.gl  # noqa: F401  (offscreen backend before MuJoCo renders)
     cals = prepare_calibration(args.db, methods=args.methods, count=args.scenes,
                                learning_seed=args.seed, workers=args.workers,
-                               progress=not args.no_progress, quantile=args.quantile)
+                               progress=not args.no_progress, quantile=args.quantile,
+                               room_lights=args.room_lights)
     print(f"wrote the thresholds of {', '.join(cals)} into {args.db}")
     return 0

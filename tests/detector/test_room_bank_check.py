@@ -53,10 +53,15 @@ def test_an_empty_bank_fits_nothing_and_a_bank_is_checked():
     rng = np.random.default_rng(2)
     wins = _hists(rng, 3, FEATURES)
     bank = RoomBank("obj", _hists(rng, 2, FEATURES), np.array(["normal/000", "normal/001"]))
-    left = bank.without("normal/000")
+    left = bank.without("000")
     assert len(left) == 1 and left.sources.tolist() == ["normal/001"]
     np.testing.assert_array_equal(left.histograms["texture"], bank.histograms["texture"][1:])
-    empty = left.without("normal/001")
+    assert len(bank.without("002")) == 2
+    # one scene rendered in two lights: its windows go together
+    lit = RoomBank("obj", _hists(rng, 3, ("colour",)),
+                   np.array(["normal/001", "dark/001", "dark/010"]))
+    assert lit.without("001").sources.tolist() == ["dark/010"]
+    empty = left.without("001")
     assert len(empty) == 0
     assert np.all(room_fits(wins, empty, dict.fromkeys(FEATURES, 1.0), preset("proposed"))
                   == -np.inf)
@@ -101,7 +106,7 @@ def test_a_room_window_that_fits_better_removes_the_detection(models, name, meth
     checked, _ = run(cfg, own)
     assert best_iou(checked, box, name) < 0.5, checked
     assert run(cfg.with_(room_margin=None), own)[0] == alone
-    assert run(cfg, own.without("normal/900"))[0] == alone
+    assert run(cfg, own.without("900"))[0] == alone
     # the room: windows of a frame without the object, on a grid over it
     empty, _, _ = make_frame(np.random.default_rng(4), [])
     grid = np.stack(np.meshgrid(np.arange(60, 640, 80), np.arange(60, 480, 80)), -1)

@@ -163,3 +163,33 @@ def test_a_bad_calibration_quantile_is_refused_before_any_render(tmp_path):
         prepare_calibration(db, methods=["proposed"], count=2, learning_seed=0, quantile=0.0,
                             progress=False)
     assert not work_dir_for(db).exists()
+
+
+def test_a_bad_room_light_is_refused_before_any_render(tmp_path, capsys):
+    from experiments.calibration import prepare_calibration, work_dir_for
+
+    db = tmp_path / "db.npz"
+    with pytest.raises(T.InputError, match="unknown condition 'dusk'.*different_colour"):
+        prepare_calibration(db, methods=["proposed"], count=2, learning_seed=0,
+                            room_lights=["dark", "dusk"], progress=False)
+    assert not work_dir_for(db).exists()
+
+
+def test_a_calibration_run_of_another_database_copy_starts_over(tmp_path, capsys):
+    import json
+
+    from experiments.calibration import _drop_stale_run
+    from experiments.executor import file_digest
+
+    db = tmp_path / "models.npz"
+    db.write_bytes(b"models")
+    run = tmp_path / "room_check"
+    run.mkdir()
+    (run / "detections.jsonl").write_text("{}\n")
+    (run / "run.json").write_text(json.dumps({"seed": 1, "database_sha256": file_digest(db)}))
+    _drop_stale_run(run, db)  # the same copy: kept, to resume
+    assert (run / "detections.jsonl").is_file() and (run / "run.json").is_file()
+    db.write_bytes(b"models with other room banks")
+    _drop_stale_run(run, db)
+    assert not (run / "detections.jsonl").exists() and not (run / "run.json").exists()
+    assert "starting it over" in capsys.readouterr().err
