@@ -160,8 +160,10 @@ class DetectorConfig:
     the calibration frames, ``detector.room``), a detection is dropped when the bank window
     that fits its box best fits it better than the object's own model by more than this
     (the ``rival_margin`` exponent). None: no check. Margin 0 was fixed on the tuning
-    scenes (seed 303); probed on the held-out reference run it took F 0.601 / 0.324 / 0.497
-    to 0.664 / 0.362 / 0.487 (``docs/reference_run/detection_ceiling.md``)."""
+    scenes (seed 303). The held-out reference run (seed 2026), with the thresholds learnt
+    with the check in place: proposed F 0.590 / 0.308 / 0.502 -> 0.625 / 0.314 / 0.480,
+    colour only 0.507 / 0.153 / 0.365 -> 0.567 / 0.160 / 0.367
+    (``docs/reference_run/detection_ceiling.md``, last section)."""
     nms_iou: float = 0.3
     """Boxes of one object overlapping more than this are merged, the best kept (IoU)."""
     cross_object_iou: float = 0.5

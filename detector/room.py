@@ -13,10 +13,11 @@ the bank window that fits its box best fits it better than the object's own mode
 more than ``DetectorConfig.room_margin``, in the same weight-normalised eq. 3 exponent as the
 rival check (``-sum_f w_f lambda_f D_f^2 / sum_f w_f``, the query's final eq. 5 weights).
 
-Measured (``docs/reference_run/detection_ceiling.md``, "The room as one more rival"): on
-the tuning scenes normal-light F rose by 0.04-0.06 in every variant of the bank, with the
-other two lights within -0.02 / +0.04; probed on the held-out reference run, 0.601 / 0.324
-/ 0.497 -> 0.664 / 0.362 / 0.487 with a bank of the candidates kept after the rival check.
+Measured (``docs/reference_run/detection_ceiling.md``, the last section): on the held-out
+reference run (seed 2026) proposed F went 0.590 / 0.308 / 0.502 -> 0.625 / 0.314 / 0.480
+(normal / different colour / dark) and colour only 0.507 / 0.153 / 0.365 -> 0.567 / 0.160
+/ 0.367. The bank is of normal light; the dark loses a little, since the thresholds fall
+once the check runs.
 
 The calibration step (``experiments.calibration``) makes the bank and stores it with the
 method's thresholds (``detector.calibration``); each window carries its ``source`` (the
