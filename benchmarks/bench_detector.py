@@ -6,7 +6,10 @@ Prints, in one run, medians over repeats (milliseconds) beside their targets:
   ``colour_only``, with the per-frame precompute included and with it shared (as
   ``detect_many`` and Table 1 run it) -- target <= 100 ms;
 - a tracking step (``proposed``) on the same frames -- target <= 15 ms;
-- ``cv2.TrackerMIL.update`` on the same frames -- our step should be >= 4x faster.
+- ``cv2.TrackerMIL.update`` on the same frames -- our step should be >= 4x faster;
+- with ``--scene`` and a calibrated database: a query as Table 1 runs it (the database's
+  thresholds, the other objects' features shared), with the rival check alone and with the
+  rival and room checks, side by side.
 
 Frames: the real RGB-D clip (``shared/data/rgbd-clip-face``, 640 x 480 Kinect), the target
 model learned from its first frame and box; or, with ``--scene DIR --db DB.npz --object
@@ -73,6 +76,31 @@ def bench_detection(frames, model, repeats: int) -> dict:
     return out
 
 
+def bench_checks(frame, db_path: str, model, repeats: int) -> dict | None:
+    """check -> (wall, cpu) ms per query as Table 1 runs it (``proposed``): the rival check
+    alone, then with the object's room bank; None without a room bank for it."""
+    from detector.calibration import calibrated, load_calibrations, room_banks
+    from detector.database import load_database
+    from detector.detect import SharedQueryFeatures
+
+    cals = load_calibrations(db_path)
+    room = room_banks("proposed", cals).get(model.name)
+    if room is None:
+        return None
+    cfg = calibrated(preset("proposed"), "proposed", cals)
+    everyone = list(load_database(db_path).values())
+    shared = SharedQueryFeatures(frame.colour, frame.depth, everyone)
+    ff, rf = shared.of(cfg, model.name), shared.features(cfg)
+    out = {}
+    for name, bank in (("rival check", None), (f"rival + room check ({len(room)} windows)",
+                                                room)):
+        out[name] = _ms(lambda b=bank: detect(frame, model, config=cfg,
+                                              rng=np.random.default_rng(0), features=ff,
+                                              rivals=everyone, rival_features=rf, room=b),
+                        repeats)
+    return out
+
+
 def bench_tracking(frames, box, model, repeats: int):
     """((wall, cpu) ms per tracking step of ours, (wall, cpu) ms per MIL update), medians."""
     ours, mil = [], []
@@ -130,6 +158,13 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  {method:<12s} {full[0]:8.1f} wall {full[1]:6.1f} cpu ms "
               f"{shared[0]:8.1f} wall {shared[1]:6.1f} cpu ms  (target <= 100 ms)  "
               f"{'OK' if full[1] <= 100 else 'OVER'} (cpu)")
+    checks = None if args.scene is None else bench_checks(det_frames[0], args.db, model,
+                                                           args.repeats)
+    if checks:
+        print("  as Table 1 runs it (calibrated, precompute shared, 17 rivals):")
+        base = next(iter(checks.values()))
+        for name, (wall, cpu) in checks.items():
+            print(f"  {name:<36s} {wall:8.1f} wall {cpu:6.1f} cpu ms  ({cpu / base[1]:.2f} x)")
     ours, mil = bench_tracking(frames, box, face, args.repeats)
     print("tracking, clip 640 x 480, 11 frames:")
     print(f"  proposed step      {ours[0]:7.2f} wall {ours[1]:7.2f} cpu ms  (target <= 15 ms)  "
