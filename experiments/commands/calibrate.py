@@ -1,18 +1,21 @@
-"""``pfmf calibrate --db DB.npz [--scenes N] [--methods M,M] [--quantile Q] [--workers N]``:
-the learning phase's calibration step on an existing database (``experiments.calibration``).
+"""``pfmf calibrate --db DB.npz [--scenes N] [--methods M,M] [--quantile Q]
+[--room-lights C,C] [--workers N]``: the learning phase's calibration step on an existing
+database (``experiments.calibration``).
 
 Renders N normal-light scenes (seed ``1000000 + --seed``; ``--seed`` is the database's
 learning seed, so the scenes are those ``pfmf learn --seed S`` would calibrate on) into
-``DB.calibration/``, runs each method on them and stores its per-object thresholds in the
-database; a method already calibrated is replaced. Resumes after an interruption.
+``DB.calibration/``, runs each method on them and stores its per-object thresholds and room
+banks in the database; a method already calibrated is replaced. ``--room-lights`` renders
+the same scenes in those conditions too, their candidates added to the room banks only.
+Resumes after an interruption.
 """
 
 from __future__ import annotations
 
 import argparse
 
-HELP = ("per-object score thresholds for a database: render normal-light calibration scenes, "
-        "detect, store each object's threshold per method")
+HELP = ("per-object score thresholds and room banks for a database: render normal-light "
+        "calibration scenes, detect, store each object's threshold and room windows per method")
 
 
 def _names(text: str) -> tuple[str, ...]:
