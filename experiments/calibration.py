@@ -135,6 +135,17 @@ def calibrate_database(db_path: str | Path, scenes_dir: str | Path, *, methods: 
     return cals
 
 
+def check_room_lights(names: Sequence[str]) -> Sequence[str]:
+    """``names`` if each is a scene condition, else UnknownNameError listing them."""
+    from detector.errors import UnknownNameError
+    from scenes.conditions import CONDITIONS
+
+    for c in names:
+        if c not in CONDITIONS:
+            raise UnknownNameError("condition", c, CONDITIONS)
+    return names
+
+
 def _drop_stale_run(run_dir: Path, db: Path) -> None:
     """Start a calibration run over when its records were made against another database
     copy (the models were learnt again, or the room banks changed): they are the
@@ -161,12 +172,7 @@ def prepare_calibration(db_path: str | Path, *, methods: Sequence[str], count: i
     if count < 1:
         raise InputError(f"calibration scenes must be >= 1, got {count}")
     check_quantile(quantile)  # before anything is rendered
-    from detector.errors import UnknownNameError
-    from scenes.conditions import CONDITIONS
-
-    for c in room_lights:
-        if c not in CONDITIONS:
-            raise UnknownNameError("condition", c, CONDITIONS)
+    check_room_lights(room_lights)
     work = work_dir_for(db_path)
     seed = calibration_seed(learning_seed)
     _check_kept_scenes(work / "scenes", count)

@@ -54,6 +54,9 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"--scenes must be >= 1, got {args.scenes}")
     if not 0 < args.quantile <= 1:
         raise InputError(f"--quantile must be in (0, 1], got {args.quantile}")
+    from experiments.calibration import check_room_lights
+
+    check_room_lights(args.room_lights)
     if not Path(args.db).is_file():
         raise FileFormatError(args.db, "database not found (make one with pfmf learn)")
     load_database(args.db)  # a bad database fails before anything is rendered

@@ -134,6 +134,8 @@ def test_calibration_bad_input(tmp_path, capsys):
     assert "--scenes must be >= 1" in _err(capsys, ["calibrate", "--db", str(db), "--scenes",
                                                     "0"])
     assert "--quantile" in _err(capsys, ["calibrate", "--db", str(db), "--quantile", "1.5"])
+    err = _err(capsys, ["calibrate", "--db", str(db), "--room-lights", "dark,dusk"])
+    assert "unknown condition 'dusk'" in err and "different_colour" in err
     assert "--calibration-scenes must be >= 0" in _err(
         capsys, ["learn", "--out", str(tmp_path / "n.npz"), "--calibration-scenes", "-1"])
     assert "calibration_scenes >= 0" in _err(capsys, ["demo", "--out", str(tmp_path / "d"),
