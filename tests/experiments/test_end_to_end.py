@@ -157,6 +157,42 @@ def _check_room_banks(work, cals):
     assert removed == sum(len(v) for v in rooms.values()) > 0
 
 
+def test_room_banks_can_take_the_calibration_scenes_in_other_lights(tiny):
+    """--room-lights: the calibration scenes rendered in the dark as well, their candidates'
+    room windows join the banks (recounted here from the two candidates runs), the normal
+    light's calibration runs resumed as they were."""
+    import shutil
+
+    from detector.calibration import load_calibrations
+    from experiments.calibration import prepare_calibration
+
+    db = tiny / "db_lights.npz"
+    shutil.copy(tiny / "db.npz", db)
+    shutil.copytree(tiny / "db.calibration", tiny / "db_lights.calibration")
+    work = tiny / "db_lights.calibration"
+    before = (work / "candidates" / "detections.jsonl").read_bytes()
+    prepare_calibration(db, methods=["proposed", "colour_only"], count=2, learning_seed=0,
+                        room_lights=["dark"], workers=2, progress=False)
+    assert (work / "candidates" / "detections.jsonl").read_bytes() == before
+    assert sorted(p.name for p in (work / "room_scenes").iterdir() if p.is_dir()) == ["dark"]
+    want: dict = {}
+    for run, light in (("candidates", "normal"), ("room_candidates", "dark")):
+        for line in (work / run / "detections.jsonl").read_text().splitlines():
+            r = json.loads(line)
+            scenes = work / ("scenes" if light == "normal" else "room_scenes")
+            gt = json.loads((scenes / light / r["scene"] / "gt.json").read_text())["objects"]
+            if r["condition"] != light or r["object"] in {o["name"] for o in gt}:
+                continue
+            for d in r["detections"]:
+                if all(_iou(d["box"], o["box"]) < 0.1 for o in gt):
+                    want.setdefault((r["method"], r["object"]), []).append(
+                        f"{light}/{r['scene']}")
+    assert any(v.startswith("dark/") for vs in want.values() for v in vs)
+    for m, cal in load_calibrations(db).items():
+        got = {o: sorted(b.sources.tolist()) for o, b in cal.room.items()}
+        assert got == {o: sorted(v) for (mm, o), v in want.items() if mm == m}
+
+
 def test_table1_learning_itself_finishes_a_calibration_cut_short(tiny):
     """Without --db, a database left in OUT by a run killed after learning but before its
     calibration is kept, and the calibration is done before the table."""
