@@ -176,6 +176,7 @@ def prepare_calibration(db_path: str | Path, *, methods: Sequence[str], count: i
     work = work_dir_for(db_path)
     seed = calibration_seed(learning_seed)
     _check_kept_scenes(work / "scenes", count)
+    _check_kept_scenes(work / "room_scenes", count)
     print(f"calibration: {count} normal-light scenes (seed {seed}) in {work}", file=sys.stderr)
     scenes = render_scenes(work / "scenes", count=count, seed=seed, workers=workers,
                            progress=progress)
@@ -222,12 +223,12 @@ def _check_kept_scenes(scenes: Path, count: int) -> None:
     """A kept calibration set of more scenes than asked would be used whole: refuse it."""
     from scenes.synthesis import COMPLETE_MARKER
 
-    normal = scenes / "normal"
-    kept = [d for d in normal.iterdir() if (d / COMPLETE_MARKER).is_file()] if (
-        normal.is_dir()) else []
-    if len(kept) > count:
-        raise InputError(f"{scenes} holds {len(kept)} calibration scenes, more than the "
-                         f"{count} asked for; ask for {len(kept)} or remove the folder")
+    for light in sorted(scenes.iterdir()) if scenes.is_dir() else ():
+        kept = [d for d in light.iterdir() if (d / COMPLETE_MARKER).is_file()] if (
+            light.is_dir()) else []
+        if len(kept) > count:
+            raise InputError(f"{scenes} holds {len(kept)} calibration scenes, more than the "
+                             f"{count} asked for; ask for {len(kept)} or remove the folder")
 
 
 def summary(cal: Calibration, floor: float) -> str:
