@@ -154,6 +154,14 @@ def _calibration_note(doc: Mapping) -> str:
             f"never below `min_score`) for {', '.join(done)}.")
     if rest:
         text += f" Without calibration (`min_score` for every object): {', '.join(rest)}."
+    banks = {m: sum(c.get("room_windows", {}).values()) for m, c in done.items()
+             if c.get("room_min_score") is not None}
+    if banks:
+        text += (" Room check: a detection is dropped when a window of its object's room bank "
+                 "(its candidates on the room in the calibration scenes, scores down to "
+                 f"{next(done[m] for m in banks)['room_min_score']:g}) fits its box better "
+                 "than its model; windows per method: "
+                 + ", ".join(f"{m} {n}" for m, n in banks.items()) + ".")
     return text + "\n"
 
 

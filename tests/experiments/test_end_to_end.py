@@ -97,7 +97,10 @@ def test_learning_calibrates_and_table1_keeps_to_the_thresholds(tiny):
         r = json.loads(line)
         for d in r["detections"]:
             assert d["score"] >= cals[r["method"]].thresholds[r["object"]]
-    assert "calibration step of the learning phase" in (tiny / "t1_cal" / "table1.md").read_text()
+    md = (tiny / "t1_cal" / "table1.md").read_text()
+    assert "calibration step of the learning phase" in md
+    assert ", ".join(f"{m} {sum(len(b) for b in c.room.values())}" for m, c in sorted(
+        cals.items())) in md  # the room banks' windows per method
     # calibrating again resumes the kept run and writes the same database
     before = (tiny / "db.npz").read_bytes()
     prepare_calibration(tiny / "db.npz", methods=["proposed", "colour_only"], count=2,
