@@ -161,7 +161,7 @@ def _calibration_note(doc: Mapping) -> str:
                  "(its candidates on the room in the calibration scenes, scores down to "
                  f"{next(done[m] for m in banks)['room_min_score']:g}) fits its box better "
                  "than its model; windows per method: "
-                 + ", ".join(f"{m} {n}" for m, n in banks.items()) + ".")
+                 + ", ".join(f"{m} {n}" for m, n in sorted(banks.items())) + ".")
     return text + "\n"
 
 
