@@ -55,6 +55,7 @@ class RoomBank:
     """(B,) str: the calibration frame of each window (``<condition>/<scene>``)."""
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "sources", np.asarray(self.sources, dtype=np.str_).reshape(-1))
         b = len(self.sources)
         for f, h in self.histograms.items():
             if f not in FEATURES:
@@ -79,7 +80,7 @@ class RoomBank:
         any light."""
         keep = np.array([s.rsplit("/", 1)[-1] != scene for s in self.sources.tolist()], bool)
         return RoomBank(self.object, {f: h[keep] for f, h in self.histograms.items()},
-                        np.asarray(self.sources)[keep])
+                        self.sources[keep])
 
 
 def stack_banks(name: str, parts: Sequence[tuple[str, Mapping[str, np.ndarray]]],
