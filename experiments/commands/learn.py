@@ -1,5 +1,5 @@
 """``pfmf learn --out DB.npz [--objects A,B] [--views N] [--lying-views N] [--distances D,D]
-[--calibration-scenes N] [--calibrate M,M] [--workers N] [--confusion]``.
+[--calibration-scenes N] [--calibrate M,M] [--room-lights C,C] [--workers N] [--confusion]``.
 
 After the models, the calibration step (``experiments.calibration``) renders normal-light
 scenes and stores each object's score threshold, per method, in the database."""
@@ -52,6 +52,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "all); kept in DB.calibration/")
     parser.add_argument("--calibrate", type=_names, default=None, metavar="M,M",
                         help="methods calibrated (default proposed,colour_only)")
+    parser.add_argument("--room-lights", type=_names, default=(), metavar="C,C",
+                        help="other conditions (different_colour, dark) the calibration "
+                             "scenes are also rendered in, for the room banks only "
+                             "(default: none)")
     parser.add_argument("--workers", type=int, default=1,
                         help="worker processes (default 1)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -97,6 +101,9 @@ def run(args: argparse.Namespace) -> int:
 
     n_cal = DEFAULT_SCENES if args.calibration_scenes is None else args.calibration_scenes
     check_calibration_args(n_cal, args.calibrate, args.workers)
+    from experiments.calibration import check_room_lights
+
+    check_room_lights(args.room_lights)
     lying = {} if args.lying_views is None else {"lying_views": args.lying_views}
     config = LearningConfig(views=args.views, distances_m=args.distances, **lying,
                             lighting=args.lighting, parts=_parts(args.parts),
@@ -111,7 +118,7 @@ def run(args: argparse.Namespace) -> int:
     if n_cal:
         prepare_calibration(path, methods=args.calibrate or MAIN_METHODS, count=n_cal,
                             learning_seed=args.seed, workers=args.workers,
-                            progress=not args.no_progress)
+                            progress=not args.no_progress, room_lights=args.room_lights)
     for name, mod in models.items():
         print(f"{name:<15} size {100 * mod.size_m[0]:5.1f} x {100 * mod.size_m[1]:5.1f} cm  "
               f"depth extent {100 * mod.depth_extent_m:5.1f} cm  scales px "

@@ -136,6 +136,8 @@ def test_calibration_bad_input(tmp_path, capsys):
     assert "--quantile" in _err(capsys, ["calibrate", "--db", str(db), "--quantile", "1.5"])
     err = _err(capsys, ["calibrate", "--db", str(db), "--room-lights", "dark,dusk"])
     assert "unknown condition 'dusk'" in err and "different_colour" in err
+    err = _err(capsys, ["learn", "--out", str(tmp_path / "l.npz"), "--room-lights", "dusk"])
+    assert "unknown condition 'dusk'" in err and not (tmp_path / "l.npz").exists()
     assert "--calibration-scenes must be >= 0" in _err(
         capsys, ["learn", "--out", str(tmp_path / "n.npz"), "--calibration-scenes", "-1"])
     assert "calibration_scenes >= 0" in _err(capsys, ["demo", "--out", str(tmp_path / "d"),
