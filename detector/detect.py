@@ -192,11 +192,10 @@ def fits_at(pairs, depth, K, xy: np.ndarray, weights: dict[str, float],
     """(M, N) weight-normalised eq. 3 exponent ``-sum_f w_f lambda_f D_f^2 / sum_f w_f`` of
     each (model, frame features) of ``pairs`` at positions xy (N, 2), each model with its
     own depth-sized window (higher: fits better)."""
-    wsum = sum(weights[f] for f in config.features)
     out = []
     for m, ff in pairs:
         ev = lk.evaluate(ff, depth, K, m, lk.references(m, config.features), xy, config)
-        out.append(lk.log_likelihood(ev.distances, weights, config.lambdas) / max(wsum, 1e-12))
+        out.append(lk.normalised_log_likelihood(ev.distances, weights, config.lambdas))
     return np.stack(out) if out else np.zeros((0, len(xy)))
 
 
@@ -213,8 +212,7 @@ def _claimed_elsewhere(own, rivals, room, depth, K, cands, weights, config) -> n
     if check_room:
         model, ff = own
         ev, hists = window_readings(ff, depth, K, model, xy, config)
-        wsum = max(sum(weights[f] for f in config.features), 1e-12)
-        mine = lk.log_likelihood(ev.distances, weights, config.lambdas) / wsum
+        mine = lk.normalised_log_likelihood(ev.distances, weights, config.lambdas)
         out |= room_fits(hists, room, weights, config) - mine > config.room_margin
     else:
         mine = fits_at([own], depth, K, xy, weights, config)[0]

@@ -353,6 +353,15 @@ def log_likelihood(distances: dict[str, np.ndarray], weights: dict[str, float],
     return -total
 
 
+def normalised_log_likelihood(distances: dict[str, np.ndarray], weights: dict[str, float],
+                              lambdas: dict[str, float]) -> np.ndarray:
+    """Eq. 3 exponent with the weights normalised to sum to one,
+    ``-sum_f w_f lambda_f D_f^2 / sum_f w_f`` (any shape of distances; higher: fits
+    better): the fit the rival and room checks compare."""
+    wsum = sum(weights[f] for f in distances)
+    return log_likelihood(distances, weights, lambdas) / max(wsum, 1e-12)
+
+
 def likelihood(distances: dict[str, np.ndarray], weights: dict[str, float],
                lambdas: dict[str, float]) -> np.ndarray:
     """Eq. 3: ``P_n = exp(-sum_f w_f lambda_f D_f,n^2)`` -> (N,) in (0, 1]."""

@@ -92,8 +92,7 @@ def stack_banks(name: str, parts: Sequence[tuple[str, Mapping[str, np.ndarray]]]
         return None
     hist = {f: np.concatenate([np.asarray(h[f], np.float32) for _, h in parts])
             for f in features}
-    src = np.concatenate([np.full(len(h[features[0]]), s, dtype=object) for s, h in parts])
-    return RoomBank(name, hist, src.astype(np.str_))
+    return RoomBank(name, hist, [s for s, h in parts for _ in range(len(h[features[0]]))])
 
 
 def window_readings(ff, depth_m: np.ndarray, K: np.ndarray, model, xy: np.ndarray,
@@ -103,8 +102,10 @@ def window_readings(ff, depth_m: np.ndarray, K: np.ndarray, model, xy: np.ndarra
     configurations, the best scale's) read by the model's rules -- what the bank holds and
     what the check compares with it."""
     ev = lk.evaluate(ff, depth_m, K, model, lk.references(model, config.features), xy, config)
-    wh = window_histograms(ff, ev.boxes_xywh, **lk.window_rules(model),
-                           features=tuple(config.features))
+    wh = ev.histograms  # the depth-sized windows' own rows; the fixed-scale search keeps none
+    if wh is None:
+        wh = window_histograms(ff, ev.boxes_xywh, **lk.window_rules(model),
+                               features=tuple(config.features))
     return ev, {f: np.asarray(getattr(wh, f), np.float32) for f in config.features}
 
 
@@ -115,13 +116,11 @@ def room_fits(histograms: Mapping[str, np.ndarray], bank: RoomBank,
     n = len(next(iter(histograms.values())))
     if not len(bank):
         return np.full(n, -np.inf)
-    wsum = sum(weights[f] for f in config.features)
-    total = np.zeros((n, len(bank)))
+    distances = {}  # feature -> (N, B)
     for f in config.features:
         if f not in bank.histograms:
             raise InputError(f"room bank of {bank.object!r} has no {f} windows; it holds "
                              f"{', '.join(bank.histograms) or 'none'}")
         a = np.sqrt(np.maximum(np.asarray(histograms[f], np.float32), 0))
-        d = bhattacharyya_from_sqrt(a, bank.sqrt(f)).astype(np.float64)
-        total -= weights[f] * config.lambdas[f] * d ** 2
-    return (total / max(wsum, 1e-12)).max(axis=1)
+        distances[f] = bhattacharyya_from_sqrt(a, bank.sqrt(f))
+    return lk.normalised_log_likelihood(distances, weights, config.lambdas).max(axis=1)

@@ -98,18 +98,13 @@ def collect_room_banks(records: Sequence[Mapping], scenes: Sequence, db_path: st
     tasks = [BankTask(s, str(db_path), tuple(found[(s.condition, s.scene)]))
              for s in scenes if (s.condition, s.scene) in found]
     results: list = [None] * len(tasks)
-    executor = make_executor("local", workers=workers)
     bar = tqdm(total=len(tasks), unit="scene", desc="room windows", disable=not progress,
                dynamic_ncols=True)
-    try:
-        for i, res in executor.map_unordered(run_bank_task, tasks):
+    with bar:
+        for i, res in make_executor("local", workers=workers).map_unordered(run_bank_task,
+                                                                             tasks):
             results[i] = res
             bar.update(1)
-    finally:
-        bar.close()
-        shutdown = getattr(executor, "shutdown", None)
-        if shutdown is not None:
-            shutdown()
     pieces: dict[tuple[str, str], list] = {}
     for task, res in zip(tasks, results, strict=True):
         source = f"{task.scene.condition}/{task.scene.scene}"

@@ -142,7 +142,7 @@ def _check_room_banks(work, cals):
         got = {o: sorted(b.sources.tolist()) for o, b in cal.room.items()}
         assert got == {o: sorted(v) for (mm, o), v in want.items() if mm == m}
     staged = work / "models_room.npz"
-    kept, removed = {}, 0
+    kept, checked = {}, set()
     for line in (work / "room_check" / "detections.jsonl").read_text().splitlines():
         r = json.loads(line)
         kept[(r["scene"], r["method"], r["object"])] = r
@@ -156,8 +156,8 @@ def _check_room_banks(work, cals):
         for r in run_scene_task(task, min_score=0.3):
             mine = rooms.get((r["method"], r["object"], ref.scene), [])
             assert not any(d["box"] in mine for d in r["detections"])
-            removed += len(mine)
-    assert removed == sum(len(v) for v in rooms.values()) > 0
+            checked.add((r["method"], r["object"], ref.scene))
+    assert rooms and checked >= set(rooms)  # every scene's room windows were re-run
 
 
 def test_room_banks_can_take_the_calibration_scenes_in_other_lights(tiny):
