@@ -76,7 +76,7 @@ from detector.frame_input import (
     query_features,
     shared_frame_features,
 )
-from detector.room import room_fits, window_readings
+from detector.room import room_verdicts
 
 # the query's public names, with those of its frame input and candidates (imported from here
 # by the tracker, the experiments and the tests)
@@ -211,9 +211,7 @@ def _claimed_elsewhere(own, rivals, room, depth, K, cands, weights, config) -> n
     xy = np.array([c.centre_xy for c in cands], dtype=np.float64)
     if check_room:
         model, ff = own
-        ev, hists = window_readings(ff, depth, K, model, xy, config)
-        mine = lk.normalised_log_likelihood(ev.distances, weights, config.lambdas)
-        out |= room_fits(hists, room, weights, config) - mine > config.room_margin
+        out, mine = room_verdicts(ff, depth, K, model, xy, weights, room, config)
     else:
         mine = fits_at([own], depth, K, xy, weights, config)[0]
     if check_rivals:

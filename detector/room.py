@@ -124,3 +124,15 @@ def room_fits(histograms: Mapping[str, np.ndarray], bank: RoomBank,
         a = np.sqrt(np.maximum(np.asarray(histograms[f], np.float32), 0))
         distances[f] = bhattacharyya_from_sqrt(a, bank.sqrt(f))
     return lk.normalised_log_likelihood(distances, weights, config.lambdas).max(axis=1)
+
+
+def room_verdicts(ff, depth_m: np.ndarray, K: np.ndarray, model, xy: np.ndarray,
+                  weights: Mapping[str, float], bank: RoomBank, config: DetectorConfig
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """((N,) bool beaten, (N,) own fit) of candidates at positions xy (N, 2): beaten where
+    the ``bank`` window that fits the candidate's window best does so better than
+    ``model``, by more than ``config.room_margin``; the own fit is the model's
+    weight-normalised eq. 3 exponent there (what the rival check compares with)."""
+    ev, hists = window_readings(ff, depth_m, K, model, xy, config)
+    mine = lk.normalised_log_likelihood(ev.distances, weights, config.lambdas)
+    return room_fits(hists, bank, weights, config) - mine > config.room_margin, mine

@@ -2,17 +2,20 @@
 rendered for it (``detector.calibration`` says what is measured and why).
 
 ``calibrate_database`` runs Table 1's own protocol (``experiments.table1``, resumable, same
-per-query seeds and rival checks) twice on a normal-light scene set, then stores one
+per-query seeds and rival checks) on a normal-light scene set, then stores one
 ``Calibration`` per method in the database:
 
 1. ``candidates/``: the database's models as learnt (a copy without any calibration, so
    the scores are the raw ones and a rerun resumes), every candidate kept down to
-   ``room_bank.ROOM_MIN_SCORE``; its detections of absent objects on the room make each
-   object's room bank (``detector.room``, ``experiments.room_bank``);
-2. ``room_check/``: the same queries with the room check in place (a copy holding the
-   banks and no thresholds), each scene's own windows left out of the banks, so a
-   calibration scene meets the check as a test scene does; the thresholds are the
-   quantile of these null scores.
+   ``room_bank.ROOM_MIN_SCORE``, with what the room check needs recorded beside them; its
+   detections of absent objects on the room make each object's room bank
+   (``detector.room``, ``experiments.room_bank``);
+2. ``room_check/``: the same queries as they come out with the room check in place (a copy
+   holding the banks and no thresholds), each scene's own windows left out of the banks,
+   so a calibration scene meets the check as a test scene does; the thresholds are the
+   quantile of these null scores. Only the check is run again on the first run's records
+   (``room_bank.replay_room_check``): the records are those of a second full run, bit for
+   bit, in a fraction of its time.
 
 ``prepare_calibration`` renders that scene set first (``pfmf scenes --conditions normal``)
 with the seed ``calibration_seed(learning seed)``: scene seeds from ``CALIBRATION_SEED_BASE``
@@ -76,8 +79,8 @@ def calibrate_database(db_path: str | Path, scenes_dir: str | Path, *, methods: 
     (run in ``work_dir/room_candidates``); the thresholds stay those of normal light."""
     from detector.config import METHOD_ALIASES, PRESETS, preset
     from detector.database import load_database, save_database
-    from experiments.executor import ensure_out_dir, read_records
-    from experiments.room_bank import ROOM_MIN_SCORE, collect_room_banks
+    from experiments.executor import RecordWriter, ensure_out_dir, read_records
+    from experiments.room_bank import ROOM_MIN_SCORE, collect_room_banks, replay_room_check
     from experiments.table1 import (
         MAIN_METHODS,
         RECORD_FIELDS,
@@ -105,7 +108,8 @@ def calibrate_database(db_path: str | Path, scenes_dir: str | Path, *, methods: 
     present = {(s.condition, s.scene): set(load_ground_truth(s)) for s in refs}
 
     def run(name: str, db: Path, scenes=scenes_dir, keep=keep, **options) -> list[dict]:
-        _drop_stale_run(work / name, db)
+        _drop_stale_run(work / name, db, need=("weights",) if options.get("check_inputs")
+                        else ())
         run_table1(Table1Run(scenes_dir=str(scenes), out_dir=str(work / name),
                              db_path=str(db), methods=main or MAIN_METHODS[:1],
                              ablations=others, seed=seed, workers=workers, progress=progress),
@@ -113,7 +117,8 @@ def calibrate_database(db_path: str | Path, scenes_dir: str | Path, *, methods: 
         records, _ = read_records(work / name / "detections.jsonl", RECORD_FIELDS)
         return [r for r in records if (r["condition"], r["scene"]) in keep]
 
-    candidates, bank_refs = run("candidates", plain, min_score=ROOM_MIN_SCORE), list(refs)
+    candidates = run("candidates", plain, min_score=ROOM_MIN_SCORE, check_inputs=True)
+    bank_refs = list(refs)
     if room_scenes is not None:
         other = [s for s in list_scenes(room_scenes) if s.condition != "normal"]
         candidates += run("room_candidates", plain, scenes=room_scenes,
@@ -127,7 +132,10 @@ def calibrate_database(db_path: str | Path, scenes_dir: str | Path, *, methods: 
               for m in methods]
     checked = save_database(work / "models_room.npz", models)
     save_calibrations(checked, staged)  # the same bytes every time: resumable
-    records = run("room_check", checked, leave_own_room_out=True)
+    records = replay_room_check(candidates, refs, str(checked), workers=workers,
+                                progress=progress)
+    with RecordWriter(work / "room_check" / "detections.jsonl", 0) as out:  # replaced whole
+        out.write(records)
     cals = {m: replace(calibrate(m, records, present, config=preset(m), objects=list(models),
                                  quantile=quantile, seed=seed),
                        room=banks[m], room_min_score=ROOM_MIN_SCORE) for m in methods}
@@ -146,19 +154,27 @@ def check_room_lights(names: Sequence[str]) -> Sequence[str]:
     return names
 
 
-def _drop_stale_run(run_dir: Path, db: Path) -> None:
+def _drop_stale_run(run_dir: Path, db: Path, need: Sequence[str] = ()) -> None:
     """Start a calibration run over when its records were made against another database
-    copy (the models were learnt again, or the room banks changed): they are the
-    calibration's intermediate results, not the user's."""
-    from experiments.executor import file_digest
+    copy (the models were learnt again, or the room banks changed), or lack the record
+    fields ``need`` (made by an earlier version): they are the calibration's intermediate
+    results, not the user's."""
+    from experiments.executor import file_digest, read_records
     from scenes.fileio import read_json
 
     meta = run_dir / "run.json"
+    why = None
     if meta.is_file() and read_json(meta).get("database_sha256") != file_digest(db):
-        print(f"calibration: {run_dir} was made with another database; starting it over",
-              file=sys.stderr)
+        why = "was made with another database"
+    elif need:
+        records, _ = read_records(run_dir / "detections.jsonl")
+        if any(f not in r for r in records for f in need):
+            why = f"lacks {', '.join(need)} in its records"
+    if why:
+        print(f"calibration: {run_dir} {why}; starting it over", file=sys.stderr)
         for f in ("run.json", "detections.jsonl"):
             (run_dir / f).unlink(missing_ok=True)
+
 
 
 def prepare_calibration(db_path: str | Path, *, methods: Sequence[str], count: int,

@@ -7,6 +7,17 @@ on the room. ``collect_room_banks`` reads each such window's histograms off its 
 frame -- the object's own depth-sized window at the box centre, read by its rules, with
 the method's preparation of the colour frame (``room.window_readings``) -- one task per
 scene on the run's executor, and stacks them per method and object in scene order.
+
+``replay_room_check`` then gives the records the calibration's second run would give --
+the same queries with the banks in place, each scene's own windows left out -- without
+running the particle filter again. The filter, its candidates, their scores, the
+non-maximum suppression and the rival check do not depend on the banks or on a threshold
+below them, so the first run's detections scoring at least the method's floor are the
+second run's before its room check; only that check is run again, at each detection's
+candidate centre with the query's final eq. 5 weights (both recorded by the first run,
+``table1.run_scene_task(check_inputs=True)``). A query whose first-run list was full
+(``max_detections``, all at or above the floor) and lost one to the check is run again
+whole, since a candidate the cap left out may rise into its list.
 """
 
 from __future__ import annotations
@@ -60,6 +71,21 @@ def room_windows(records: Sequence[Mapping], truth: Mapping[tuple[str, str], Map
     return out
 
 
+def _map_scenes(fn, tasks: Sequence, desc: str, workers: int, progress: bool) -> list:
+    """[fn(task) for task in tasks], one task per scene on the local executor, with a bar."""
+    from tqdm import tqdm
+
+    from experiments.executor import make_executor
+
+    results: list = [None] * len(tasks)
+    with tqdm(total=len(tasks), unit="scene", desc=desc, disable=not progress,
+              dynamic_ncols=True) as bar:
+        for i, res in make_executor("local", workers=workers).map_unordered(fn, tasks):
+            results[i] = res
+            bar.update(1)
+    return results
+
+
 def run_bank_task(task: BankTask) -> list[tuple[str, str, dict[str, np.ndarray]]]:
     """Read one scene's room windows (in a worker) -> [(method, object, feature -> (k, M)
     histograms)] in the task's order."""
@@ -87,24 +113,14 @@ def collect_room_banks(records: Sequence[Mapping], scenes: Sequence, db_path: st
                        progress: bool = True) -> dict[str, dict[str, RoomBank]]:
     """Method -> object -> room bank (objects without room windows left out) from a
     calibration run's ``records`` on ``scenes`` (``table1.SceneRef``s)."""
-    from tqdm import tqdm
-
     from detector.config import preset
-    from experiments.executor import make_executor
     from experiments.table1 import load_ground_truth
 
     truth = {(s.condition, s.scene): load_ground_truth(s) for s in scenes}
     found = room_windows([r for r in records if r["method"] in methods], truth)
     tasks = [BankTask(s, str(db_path), tuple(found[(s.condition, s.scene)]))
              for s in scenes if (s.condition, s.scene) in found]
-    results: list = [None] * len(tasks)
-    bar = tqdm(total=len(tasks), unit="scene", desc="room windows", disable=not progress,
-               dynamic_ncols=True)
-    with bar:
-        for i, res in make_executor("local", workers=workers).map_unordered(run_bank_task,
-                                                                             tasks):
-            results[i] = res
-            bar.update(1)
+    results = _map_scenes(run_bank_task, tasks, "room windows", workers, progress)
     pieces: dict[tuple[str, str], list] = {}
     for task, res in zip(tasks, results, strict=True):
         source = f"{task.scene.condition}/{task.scene.scene}"
@@ -119,3 +135,68 @@ def collect_room_banks(records: Sequence[Mapping], scenes: Sequence, db_path: st
             if bank is not None:
                 out[m][o] = bank
     return out
+
+
+@dataclass(frozen=True)
+class ReplayTask:
+    """One calibration scene's records to put through the room check (a worker's share)."""
+
+    scene: object
+    """The scene (``table1.SceneRef``)."""
+    db_path: str
+    """Object database (.npz) holding the room banks and no thresholds."""
+    records: tuple[Mapping, ...]
+    """The first run's records of the scene, with their check inputs."""
+
+
+def run_replay_task(task: ReplayTask) -> list[dict]:
+    """The room check on one scene's records (in a worker) -> the records as the second run
+    would write them, in the task's order."""
+    from detector.calibration import calibrated, load_calibrations, room_banks
+    from detector.config import preset
+    from detector.database import load_database
+    from detector.detect import SharedQueryFeatures, check_frame
+    from detector.room import room_verdicts
+    from experiments.table1 import SceneTask, run_scene_task
+    from sim.io import read_frame
+
+    frame = read_frame(task.scene.path)
+    db = load_database(task.db_path)
+    cals = load_calibrations(task.db_path)
+    colour, depth, K = check_frame(frame, need_depth=False)
+    shared = SharedQueryFeatures(colour, depth, list(db.values()))
+    out = []
+    for r in task.records:
+        method, obj = r["method"], r["object"]
+        cfg = calibrated(preset(method), method, cals)
+        listed = r["detections"]
+        dets = [d for d in listed if d["score"] >= cfg.min_score_for(obj)]
+        room = room_banks(method, cals).get(obj)
+        if dets and room is not None and cfg.room_margin is not None:
+            room = room.without(task.scene.scene)
+            beaten, _ = room_verdicts(shared.of(cfg, obj), depth, K, db[obj],
+                                      np.array([d["centre"] for d in dets], np.float64),
+                                      r["weights"], room, cfg)
+            if beaten.any() and len(dets) == len(listed) == cfg.max_detections:
+                out += run_scene_task(SceneTask(task.scene, task.db_path,
+                                                ((method, obj, r["seed"]),)),
+                                      leave_own_room_out=True)
+                continue
+            dets = [d for d, b in zip(dets, beaten, strict=True) if not b]
+        out.append({k: r[k] for k in ("condition", "scene", "method", "object", "seed")}
+                   | {"detections": [{"box": d["box"], "score": d["score"]} for d in dets]})
+    return out
+
+
+def replay_room_check(records: Sequence[Mapping], scenes: Sequence, db_path: str, *,
+                      workers: int = 1, progress: bool = True) -> list[dict]:
+    """The records of ``scenes`` (``table1.SceneRef``s) among a first calibration run's
+    ``records`` (with check inputs) as the second run, with the room banks of ``db_path``
+    and each scene's own windows left out, would give them (module doc); in scene order."""
+    by_scene: dict[tuple[str, str], list] = {}
+    for r in records:
+        by_scene.setdefault((r["condition"], r["scene"]), []).append(r)
+    tasks = [ReplayTask(s, str(db_path), tuple(by_scene[(s.condition, s.scene)]))
+             for s in scenes if (s.condition, s.scene) in by_scene]
+    results = _map_scenes(run_replay_task, tasks, "room check", workers, progress)
+    return [r for res in results for r in res]

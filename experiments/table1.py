@@ -117,7 +117,7 @@ def detections_to_json(detections: Iterable[object]) -> list[dict]:
 
 
 def run_scene_task(task: SceneTask, *, min_score: float | None = None,
-                   leave_own_room_out: bool = False) -> list[dict]:
+                   leave_own_room_out: bool = False, check_inputs: bool = False) -> list[dict]:
     """Run one scene's queries (in a worker): read the frame and the database, detect.
 
     The per-frame feature precompute is shared by every query with the same CCT parameters
@@ -126,7 +126,10 @@ def run_scene_task(task: SceneTask, *, min_score: float | None = None,
     from the database. The calibration step's own runs (``experiments.calibration``) lower
     every threshold to ``min_score`` (to collect room windows), or leave out of the room
     banks the windows taken from this very scene (``leave_own_room_out``: the thresholds are
-    then learnt with the room check as a test scene meets it)."""
+    then learnt with the room check as a test scene meets it). ``check_inputs`` adds what
+    the room check needs to be replayed on the records without running the filter again
+    (``experiments.room_bank.replay_room_check``): each record's final eq. 5 ``weights`` and
+    each detection's candidate ``centre`` [x, y] in pixels."""
     from detector.calibration import calibrated, load_calibrations, room_banks
     from detector.config import preset
     from detector.database import load_database
@@ -151,13 +154,25 @@ def run_scene_task(task: SceneTask, *, min_score: float | None = None,
         room = room_banks(method, cals).get(obj)
         if room is not None and leave_own_room_out:
             room = room.without(task.scene.scene)
-        dets, _ = detect(frame, db[obj], config=cfg, rng=np.random.default_rng(seed),
-                         features=shared.of(cfg, obj), rivals=everyone,
-                         rival_features=shared.features(cfg), room=room)
-        out.append({"condition": task.scene.condition, "scene": task.scene.scene,
-                    "method": method, "object": obj, "seed": seed,
-                    "detections": detections_to_json(dets)})
+        dets, trace = detect(frame, db[obj], config=cfg, rng=np.random.default_rng(seed),
+                             features=shared.of(cfg, obj), rivals=everyone,
+                             rival_features=shared.features(cfg), room=room)
+        rec = {"condition": task.scene.condition, "scene": task.scene.scene,
+               "method": method, "object": obj, "seed": seed,
+               "detections": detections_to_json(dets)}
+        if check_inputs:
+            add_check_inputs(rec, dets, trace)
+        out.append(rec)
     return out
+
+
+def add_check_inputs(record: dict, detections, trace) -> None:
+    """Add to ``record`` (its ``detections`` made from ``detections``) the query's final
+    eq. 5 weights and each detection's candidate centre, from the query's ``trace``."""
+    centres = {(tuple(c.box_xywh), c.score): c.centre_xy for c in trace.candidates}
+    record["weights"] = {f: float(w) for f, w in trace.iterations[-1].weights.items()}
+    for d, j in zip(detections, record["detections"], strict=True):
+        j["centre"] = [float(v) for v in centres[(tuple(d.box_xywh), d.score)]]
 
 
 def plan(

@@ -160,6 +160,54 @@ def _check_room_banks(work, cals):
     assert rooms and checked >= set(rooms)  # every scene's room windows were re-run
 
 
+def test_room_check_replay_runs_a_full_list_again_whole(tiny, monkeypatch):
+    """The replayed room check (``room_bank.run_replay_task``) runs a query again whole
+    only when its first-run list was full and lost a detection to the check; otherwise it
+    keeps the listed detections the check leaves, at or above the floor."""
+    import numpy as np
+
+    import detector.room
+    import experiments.table1
+    from detector.calibration import load_calibrations, room_banks
+    from detector.config import preset
+    from experiments.room_bank import ReplayTask, run_replay_task
+    from experiments.table1 import list_scenes
+
+    work = tiny / "db.calibration"
+    staged = str(work / "models_room.npz")
+    ref = list_scenes(work / "scenes")[0]
+    cals = load_calibrations(staged)
+    base = next(r for r in map(json.loads, (work / "candidates" / "detections.jsonl")
+                               .read_text().splitlines())
+                if r["scene"] == ref.scene and r["object"] in room_banks(r["method"], cals))
+    k = preset(base["method"]).max_detections
+
+    def listed(scores):
+        return dict(base, detections=[{"box": [10.0 * i, 0.0, 20.0, 20.0], "score": s,
+                                       "centre": [10.0 * i + 10, 10.0]}
+                                      for i, s in enumerate(scores)])
+
+    full, low, room_left = listed([0.9] * k), listed([0.9] * (k - 1) + [0.4]), listed([0.9])
+    beaten = {"all": True}
+    monkeypatch.setattr(detector.room, "room_verdicts", lambda *a, **kw: (
+        np.full(len(a[4]), beaten["all"]), np.zeros(len(a[4]))))
+    again = []
+    monkeypatch.setattr(experiments.table1, "run_scene_task", lambda task, **kw: (
+        again.append((task.queries, kw)) or [{"again": True}]))
+    out = run_replay_task(ReplayTask(ref, staged, (full, low, room_left)))
+    assert again == [(((base["method"], base["object"], base["seed"]),),
+                      {"leave_own_room_out": True})]
+    assert out[0] == {"again": True}
+    assert out[1]["detections"] == [] and out[2]["detections"] == []  # all beaten
+    beaten["all"] = False
+    again.clear()
+    out = run_replay_task(ReplayTask(ref, staged, (full, low)))
+    assert not again
+    assert out[0]["detections"] == [{"box": d["box"], "score": d["score"]}
+                                    for d in full["detections"]]
+    assert [d["score"] for d in out[1]["detections"]] == [0.9] * (k - 1)  # 0.4: below
+
+
 def test_room_banks_can_take_the_calibration_scenes_in_other_lights(tiny):
     """--room-lights: the calibration scenes rendered in the dark as well, their candidates'
     room windows join the banks (recounted here from the two candidates runs), the normal
