@@ -41,6 +41,8 @@ CALIBRATION_SEED_BASE = 1_000_000
 DEFAULT_SCENES = 40
 #: quantile of the null scores taken as an object's threshold (fraction)
 DEFAULT_QUANTILE = 0.9
+#: other lights the calibration scenes are rendered in for the room banks (conditions)
+DEFAULT_ROOM_LIGHTS = ("different_colour", "dark")
 
 
 def calibration_seed(learning_seed: int) -> int:
@@ -143,6 +145,12 @@ def calibrate_database(db_path: str | Path, scenes_dir: str | Path, *, methods: 
     return cals
 
 
+def room_lights_arg(text: str) -> tuple[str, ...]:
+    """A ``--room-lights`` value: comma-separated conditions, or ``none``."""
+    names = tuple(t.strip() for t in text.split(",") if t.strip())
+    return () if names == ("none",) else names
+
+
 def check_room_lights(names: Sequence[str]) -> Sequence[str]:
     """``names`` if each is a scene condition, else UnknownNameError listing them."""
     from detector.errors import UnknownNameError
@@ -180,7 +188,8 @@ def _drop_stale_run(run_dir: Path, db: Path, need: Sequence[str] = ()) -> None:
 def prepare_calibration(db_path: str | Path, *, methods: Sequence[str], count: int,
                         learning_seed: int, workers: int = 1, progress: bool = True,
                         quantile: float = DEFAULT_QUANTILE,
-                        room_lights: Sequence[str] = ()) -> dict[str, Calibration]:
+                        room_lights: Sequence[str] = DEFAULT_ROOM_LIGHTS
+                        ) -> dict[str, Calibration]:
     """Render ``count`` calibration scenes beside the database (``DB.calibration/scenes``)
     and calibrate ``methods`` on them (``calibrate_database``). ``room_lights``: other
     conditions (``different_colour``, ``dark``) the same scenes are rendered in as well

@@ -23,7 +23,12 @@ def _names(text: str) -> tuple[str, ...]:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from experiments.calibration import DEFAULT_QUANTILE, DEFAULT_SCENES
+    from experiments.calibration import (
+        DEFAULT_QUANTILE,
+        DEFAULT_ROOM_LIGHTS,
+        DEFAULT_SCENES,
+        room_lights_arg,
+    )
 
     parser.add_argument("--db", required=True, metavar="DB.npz", help="database to calibrate")
     parser.add_argument("--scenes", type=int, default=DEFAULT_SCENES, metavar="N",
@@ -33,10 +38,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quantile", type=float, default=DEFAULT_QUANTILE,
                         help="quantile of each object's null scores taken as its threshold "
                              f"(default {DEFAULT_QUANTILE})")
-    parser.add_argument("--room-lights", type=_names, default=(), metavar="C,C",
-                        help="other conditions (different_colour, dark) the calibration "
-                             "scenes are also rendered in, for the room banks only "
-                             "(default: none)")
+    parser.add_argument("--room-lights", type=room_lights_arg, default=DEFAULT_ROOM_LIGHTS,
+                        metavar="C,C",
+                        help="other conditions the calibration scenes are also rendered in, "
+                             "for the room banks only (default "
+                             f"{','.join(DEFAULT_ROOM_LIGHTS)}; none: normal light only)")
     parser.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 

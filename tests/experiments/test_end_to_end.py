@@ -115,17 +115,17 @@ def _iou(a, b):
 
 
 def _check_room_banks(work, cals):
-    """The banks hold one window per detection of the candidates run
-    (every score down to 0.3) on a scene without the object, off every true box; the
+    """The banks hold one window per detection of the candidates runs (every score down to
+    0.3, in every light) on a scene without the object, off every true box; the
     room-check run leaves each scene's own windows out (re-run here: the same records),
     and without that its own windows remove those detections."""
+    from experiments.calibration import DEFAULT_ROOM_LIGHTS
     from experiments.table1 import SceneTask, list_scenes, run_scene_task
 
     truth = {}
     for gt in (work / "scenes" / "normal").glob("*/gt.json"):
         truth[gt.parent.name] = [(o["name"], o["box"]) for o in json.loads(gt.read_text())[
             "objects"]]
-    want: dict = {}
     rooms: dict = {}  # (method, object, scene) -> the boxes of its room windows
     for line in (work / "candidates" / "detections.jsonl").read_text().splitlines():
         r = json.loads(line)
@@ -134,13 +134,13 @@ def _check_room_banks(work, cals):
             continue
         for d in r["detections"]:
             if all(_iou(d["box"], b) < 0.1 for _, b in truth[r["scene"]]):
-                want.setdefault((r["method"], r["object"]), []).append(f"normal/{r['scene']}")
                 rooms.setdefault((r["method"], r["object"], r["scene"]), []).append(d["box"])
-    assert want, "no room window in the calibration scenes"
+    assert rooms, "no room window in the calibration scenes"
+    want = _banks_recounted(work, ("normal", *DEFAULT_ROOM_LIGHTS))
     for m, cal in cals.items():
         assert cal.room_min_score == 0.3
         got = {o: sorted(b.sources.tolist()) for o, b in cal.room.items()}
-        assert got == {o: sorted(v) for (mm, o), v in want.items() if mm == m}
+        assert got == {o: v for (mm, o), v in want.items() if mm == m}
     staged = work / "models_room.npz"
     kept, checked = {}, set()
     for line in (work / "room_check" / "detections.jsonl").read_text().splitlines():
@@ -208,40 +208,59 @@ def test_room_check_replay_runs_a_full_list_again_whole(tiny, monkeypatch):
     assert [d["score"] for d in out[1]["detections"]] == [0.9] * (k - 1)  # 0.4: below
 
 
-def test_room_banks_can_take_the_calibration_scenes_in_other_lights(tiny):
-    """--room-lights: the calibration scenes rendered in the dark as well, their candidates'
-    room windows join the banks (recounted here from the two candidates runs), the normal
-    light's calibration runs resumed as they were."""
+def _banks_recounted(work, lights):
+    """(method, object) -> sorted sources of the room windows the candidates runs of the
+    calibration folder ``work`` give under ``lights`` (normal first), from their records and
+    the scenes' gt.json."""
+    want: dict = {}
+    for light in lights:
+        run, scenes = (("candidates", "scenes") if light == "normal"
+                       else ("room_candidates", "room_scenes"))
+        for line in (work / run / "detections.jsonl").read_text().splitlines():
+            r = json.loads(line)
+            if r["condition"] != light:
+                continue
+            gt = json.loads((work / scenes / light / r["scene"] / "gt.json").read_text())
+            if r["object"] in {o["name"] for o in gt["objects"]}:
+                continue
+            for d in r["detections"]:
+                if all(_iou(d["box"], o["box"]) < 0.1 for o in gt["objects"]):
+                    want.setdefault((r["method"], r["object"]), []).append(
+                        f"{light}/{r['scene']}")
+    return {k: sorted(v) for k, v in want.items()}
+
+
+def test_room_banks_take_the_calibration_scenes_in_other_lights(tiny):
+    """By default the calibration scenes are rendered under the cast and in the dark as
+    well, and their candidates' room windows join the banks (recounted here from the
+    candidates runs); with --room-lights none the banks are of normal light only, the
+    normal light's calibration run resumed as it was."""
     import shutil
 
     from detector.calibration import load_calibrations
-    from experiments.calibration import prepare_calibration
+    from experiments.calibration import DEFAULT_ROOM_LIGHTS
 
-    db = tiny / "db_lights.npz"
+    work = tiny / "db.calibration"
+    assert sorted(p.name for p in (work / "room_scenes").iterdir() if p.is_dir()) == sorted(
+        DEFAULT_ROOM_LIGHTS)
+    want = _banks_recounted(work, ("normal", *DEFAULT_ROOM_LIGHTS))
+    assert {v.split("/")[0] for vs in want.values() for v in vs} == {
+        "normal", *DEFAULT_ROOM_LIGHTS}
+    for m, cal in load_calibrations(tiny / "db.npz").items():
+        got = {o: sorted(b.sources.tolist()) for o, b in cal.room.items()}
+        assert got == {o: v for (mm, o), v in want.items() if mm == m}
+    db = tiny / "db_normal_bank.npz"
     shutil.copy(tiny / "db.npz", db)
-    shutil.copytree(tiny / "db.calibration", tiny / "db_lights.calibration")
-    work = tiny / "db_lights.calibration"
-    before = (work / "candidates" / "detections.jsonl").read_bytes()
-    prepare_calibration(db, methods=["proposed", "colour_only"], count=2, learning_seed=0,
-                        room_lights=["dark"], workers=2, progress=False)
-    assert (work / "candidates" / "detections.jsonl").read_bytes() == before
-    assert sorted(p.name for p in (work / "room_scenes").iterdir() if p.is_dir()) == ["dark"]
-    want: dict = {}
-    for run, light in (("candidates", "normal"), ("room_candidates", "dark")):
-        for line in (work / run / "detections.jsonl").read_text().splitlines():
-            r = json.loads(line)
-            scenes = work / ("scenes" if light == "normal" else "room_scenes")
-            gt = json.loads((scenes / light / r["scene"] / "gt.json").read_text())["objects"]
-            if r["condition"] != light or r["object"] in {o["name"] for o in gt}:
-                continue
-            for d in r["detections"]:
-                if all(_iou(d["box"], o["box"]) < 0.1 for o in gt):
-                    want.setdefault((r["method"], r["object"]), []).append(
-                        f"{light}/{r['scene']}")
-    assert any(v.startswith("dark/") for vs in want.values() for v in vs)
+    shutil.copytree(work, tiny / "db_normal_bank.calibration")
+    copy = tiny / "db_normal_bank.calibration"
+    before = (copy / "candidates" / "detections.jsonl").read_bytes()
+    assert main(["calibrate", "--db", str(db), "--scenes", "2", "--seed", "0",
+                 "--room-lights", "none", "--no-progress"]) == 0
+    assert (copy / "candidates" / "detections.jsonl").read_bytes() == before
+    want = _banks_recounted(copy, ("normal",))
     for m, cal in load_calibrations(db).items():
         got = {o: sorted(b.sources.tolist()) for o, b in cal.room.items()}
-        assert got == {o: sorted(v) for (mm, o), v in want.items() if mm == m}
+        assert got == {o: v for (mm, o), v in want.items() if mm == m}
 
 
 def test_table1_learning_itself_finishes_a_calibration_cut_short(tiny):
