@@ -6,7 +6,8 @@ Renders N normal-light scenes (seed ``1000000 + --seed``; ``--seed`` is the data
 learning seed, so the scenes are those ``pfmf learn --seed S`` would calibrate on) into
 ``DB.calibration/``, runs each method on them and stores its per-object thresholds and room
 banks in the database; a method already calibrated is replaced. ``--room-lights`` renders
-the same scenes in those conditions too, their candidates added to the room banks only.
+the same scenes in those conditions too (by default ``different_colour,dark``; ``none``:
+normal light only), their candidates added to the room banks only.
 Resumes after an interruption.
 """
 
@@ -14,8 +15,9 @@ from __future__ import annotations
 
 import argparse
 
-HELP = ("per-object score thresholds and room banks for a database: render normal-light "
-        "calibration scenes, detect, store each object's threshold and room windows per method")
+HELP = ("per-object score thresholds and room banks for a database: render calibration "
+        "scenes (normal light; also the cast and the dark for the banks), detect, store each "
+        "object's threshold and room windows per method")
 
 
 def _names(text: str) -> tuple[str, ...]:

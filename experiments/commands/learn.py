@@ -2,7 +2,9 @@
 [--calibration-scenes N] [--calibrate M,M] [--room-lights C,C] [--workers N] [--confusion]``.
 
 After the models, the calibration step (``experiments.calibration``) renders normal-light
-scenes and stores each object's score threshold, per method, in the database."""
+scenes (and the same scenes under the ``--room-lights``, by default the cast and the dark,
+for the room banks) and stores each object's score threshold and room bank, per method, in
+the database."""
 
 from __future__ import annotations
 
