@@ -27,6 +27,12 @@ class Candidate:
     """Largest map value in the region (in (0, 1])."""
     distances: dict[str, float]
     """Enabled feature -> Bhattacharyya distance of the box (with parts)."""
+    verdict: str = "kept"
+    """What became of it (``VERDICTS``): kept as a detection, or the step that dropped it."""
+
+
+#: Candidate.verdict values, in the order of the steps (``detect`` module doc, step 5)
+VERDICTS = ("below threshold", "overlap", "rival", "room", "over the cap", "kept")
 
 
 def _box_sum(boxes_xywh: np.ndarray, values: np.ndarray, width: int, height: int) -> np.ndarray:

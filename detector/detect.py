@@ -47,7 +47,7 @@ candidates in ``detector.candidates``; their public names are re-exported here.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -199,25 +199,27 @@ def fits_at(pairs, depth, K, xy: np.ndarray, weights: dict[str, float],
     return np.stack(out) if out else np.zeros((0, len(xy)))
 
 
-def _claimed_elsewhere(own, rivals, room, depth, K, cands, weights, config) -> np.ndarray:
-    """(K,) bool: candidates whose box another object's model fits better than ``own``'s
-    by more than ``config.rival_margin``, or a window of the ``room`` bank by more than
-    ``config.room_margin`` (all False without rivals and room, or their margins)."""
+def _claimed_elsewhere(own, rivals, room, depth, K, cands, weights, config
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """((K,) bool, (K,) bool): candidates whose box another object's model fits better
+    than ``own``'s by more than ``config.rival_margin``, and those a window of the ``room``
+    bank fits better by more than ``config.room_margin`` (all False without rivals and
+    room, or their margins)."""
     check_rivals = config.rival_margin is not None and bool(rivals)
     check_room = config.room_margin is not None and room is not None and len(room) > 0
-    out = np.zeros(len(cands), bool)
+    by_rival, by_room = np.zeros(len(cands), bool), np.zeros(len(cands), bool)
     if not cands or not (check_rivals or check_room):
-        return out
+        return by_rival, by_room
     xy = np.array([c.centre_xy for c in cands], dtype=np.float64)
     if check_room:
         model, ff = own
-        out, mine = room_verdicts(ff, depth, K, model, xy, weights, room, config)
+        by_room, mine = room_verdicts(ff, depth, K, model, xy, weights, room, config)
     else:
         mine = fits_at([own], depth, K, xy, weights, config)[0]
     if check_rivals:
-        out |= fits_at(rivals, depth, K, xy, weights, config).max(axis=0) - mine > (
+        by_rival = fits_at(rivals, depth, K, xy, weights, config).max(axis=0) - mine > (
             config.rival_margin)
-    return out
+    return by_rival, by_room
 
 
 def _scene_eq5(evs, config) -> dict[str, float]:
@@ -283,18 +285,24 @@ def _run(depth, K, models, features, *, config, rng, observer, scene_weights: bo
         cands = _candidates(features[q], depth, K, m, refs[q], config, pmap, xy_all, ps,
                             wh_all, weights[q], background)
         floor = config.min_score_for(m.name)
-        kept = [c for c in cands if c.score >= floor]
+        verdict = ["below threshold" if c.score < floor else "overlap" for c in cands]
+        kept = [i for i, c in enumerate(cands) if c.score >= floor]
         dets: list[Detection] = []
         if kept:
-            keep = nms(np.array([c.box_xywh for c in kept]), np.array([c.score for c in kept]),
-                       iou=config.nms_iou)
-            survivors = [kept[i] for i in keep]
-            beaten = _claimed_elsewhere((m, features[q]), rivals[q] if rivals else None,
-                                        rooms[q] if rooms else None, depth, K, survivors,
-                                        weights[q], config)
-            survivors = [c for c, b in zip(survivors, beaten, strict=True) if not b]
-            dets = [Detection(object=m.name, box_xywh=c.box_xywh, score=c.score)
-                    for c in survivors[:config.max_detections]]
+            keep = nms(np.array([cands[i].box_xywh for i in kept]),
+                       np.array([cands[i].score for i in kept]), iou=config.nms_iou)
+            survivors = [kept[i] for i in keep]  # indices into cands, best score first
+            by_rival, by_room = _claimed_elsewhere(
+                (m, features[q]), rivals[q] if rivals else None, rooms[q] if rooms else None,
+                depth, K, [cands[i] for i in survivors], weights[q], config)
+            for i, rival, room in zip(survivors, by_rival, by_room, strict=True):
+                verdict[i] = "rival" if rival else "room" if room else "over the cap"
+            survivors = [i for i in survivors if verdict[i] == "over the cap"]
+            for i in survivors[:config.max_detections]:
+                verdict[i] = "kept"
+            dets = [Detection(object=m.name, box_xywh=cands[i].box_xywh, score=cands[i].score)
+                    for i in survivors[:config.max_detections]]
+        cands = [replace(c, verdict=v) for c, v in zip(cands, verdict, strict=True)]
         if observer is not None:
             observer.on_detections(object_name=m.name, candidates=cands, detections=dets)
         out.append((dets, Trace(object=m.name, iterations=tuple(iters[q]),

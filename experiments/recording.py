@@ -14,7 +14,10 @@ Entity tree (mirrors the frame tree; the rig frame is the TOF's optical centre):
     world/rig/ccd_left/depth               DepthImage, registered TOF depth, metres
     world/rig/ccd_left/ground_truth        Boxes2D with object labels
     world/rig/ccd_left/<object>/particles  Points2D, radius and colour by likelihood
-    world/rig/ccd_left/<object>/candidates Boxes2D; .../detections Boxes2D; .../track Boxes2D
+    world/rig/ccd_left/<object>/candidates Boxes2D, labelled and coloured by what became of
+                                           each (kept, below threshold, overlap, rival,
+                                           room, over the cap: ``Candidate.verdict``)
+    world/rig/ccd_left/<object>/detections Boxes2D; .../track Boxes2D
     world/rig/tof                          Transform3D T_rig_tof (static)
     world/rig/tof/points                   Points3D coloured TOF point cloud (TOF frame)
     world/rig/tof/sensor                   Pinhole of the TOF (static)
@@ -52,6 +55,7 @@ from experiments.recording_helpers import (
     _transform,
     boxes_and_labels,
     boxes_from_segmentation,
+    candidate_boxes,
     colourise_map,
     ground_truth_boxes,
     likelihood_style,
@@ -81,7 +85,6 @@ TOF = "world/rig/tof"
 RIG = "world/rig"
 _GT_RGB = (40, 220, 90)
 _DET_RGB = (255, 60, 40)
-_CAND_RGB = (255, 210, 0)
 _TRACK_RGB = (0, 200, 255)
 _UNSEEN_RGB = np.array([128, 128, 128], np.uint8)
 
@@ -343,11 +346,11 @@ class RerunObserver:
         o = self._see(object_name)
         self._at(self._frame, self._iteration)
         self._dirty.update((f"{CCD}/{o}/candidates", f"{CCD}/{o}/detections", f"maps/{o}"))
-        cb, cl = boxes_and_labels(list(candidates), "candidate")
+        cb, cl, cc = candidate_boxes(list(candidates))
         db, dl = boxes_and_labels(list(detections), object_name)
         for path, show in ((f"{CCD}/{o}/candidates", False), (f"maps/{o}/candidates", True)):
             self.rec.log(path, rr.Boxes2D(array=cb, array_format=rr.Box2DFormat.XYWH,
-                                          labels=cl, colors=[_CAND_RGB], radii=0.75,
+                                          labels=cl, colors=cc, radii=0.75,
                                           show_labels=show))
         self.rec.log(f"{CCD}/{o}/detections", rr.Boxes2D(
             array=db, array_format=rr.Box2DFormat.XYWH, labels=dl, colors=[_DET_RGB],

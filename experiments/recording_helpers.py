@@ -95,6 +95,23 @@ def boxes_and_labels(items: Sequence[Any], default_label: str) -> tuple[np.ndarr
     return boxes, labels
 
 
+#: colour of a candidate's box per ``Candidate.verdict`` (RGB); anything else: the first
+VERDICT_RGB = {"below threshold": (255, 210, 0), "overlap": (150, 150, 150),
+               "rival": (190, 60, 255), "room": (255, 130, 0), "over the cap": (150, 150, 150),
+               "kept": (255, 60, 40)}
+
+
+def candidate_boxes(items: Sequence[Any]) -> tuple[np.ndarray, list[str], np.ndarray]:
+    """Candidates -> (M, 4) boxes, labels ("candidate 0.52 room": the score and what became
+    of it, ``Candidate.verdict``, when it has one) and (M, 3) uint8 colours per verdict."""
+    boxes, labels = boxes_and_labels(items, "candidate")
+    verdicts = [getattr(item, "verdict", None) for item in items]
+    labels = [t if v is None else f"{t} {v}" for t, v in zip(labels, verdicts, strict=True)]
+    first = next(iter(VERDICT_RGB.values()))
+    colours = np.array([VERDICT_RGB.get(v, first) for v in verdicts], np.uint8).reshape(-1, 3)
+    return boxes, labels, colours
+
+
 def boxes_from_segmentation(
     segmentation: np.ndarray, instances: Mapping[int, str]
 ) -> tuple[np.ndarray, list[str]]:

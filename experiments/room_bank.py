@@ -90,13 +90,13 @@ def run_bank_task(task: BankTask) -> list[tuple[str, str, dict[str, np.ndarray]]
     """Read one scene's room windows (in a worker) -> [(method, object, feature -> (k, M)
     histograms)] in the task's order."""
     from detector.config import preset
-    from detector.database import load_database
     from detector.detect import SharedQueryFeatures, check_frame
     from detector.room import window_readings
+    from experiments.table1 import worker_database
     from sim.io import read_frame
 
     frame = read_frame(task.scene.path)
-    db = load_database(task.db_path)
+    db, _ = worker_database(task.db_path)
     colour, depth, K = check_frame(frame, need_depth=False)
     shared = SharedQueryFeatures(colour, depth, list(db.values()))
     out = []
@@ -152,17 +152,15 @@ class ReplayTask:
 def run_replay_task(task: ReplayTask) -> list[dict]:
     """The room check on one scene's records (in a worker) -> the records as the second run
     would write them, in the task's order."""
-    from detector.calibration import calibrated, load_calibrations, room_banks
+    from detector.calibration import calibrated, room_banks
     from detector.config import preset
-    from detector.database import load_database
     from detector.detect import SharedQueryFeatures, check_frame
     from detector.room import room_verdicts
-    from experiments.table1 import SceneTask, run_scene_task
+    from experiments.table1 import SceneTask, run_scene_task, worker_database
     from sim.io import read_frame
 
     frame = read_frame(task.scene.path)
-    db = load_database(task.db_path)
-    cals = load_calibrations(task.db_path)
+    db, cals = worker_database(task.db_path)
     colour, depth, K = check_frame(frame, need_depth=False)
     shared = SharedQueryFeatures(colour, depth, list(db.values()))
     out = []

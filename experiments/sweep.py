@@ -239,15 +239,22 @@ class LevelTask:
 
 
 def run_level_task(task: LevelTask) -> dict:
-    """Render the level's frames, detect the target with each method, count (a worker)."""
+    """Render the level's frames, detect the target with each method, count (a worker).
+    Each method runs as Table 1 runs it: with the database's calibrated threshold and room
+    bank for it when the database holds them."""
+    from detector.calibration import calibrated, load_calibrations, room_banks
     from detector.config import preset
     from detector.database import load_database
     from detector.detect import detect, select_models
+    from experiments.executor import file_digest
 
     cfg = task.config
     db = load_database(task.db_path)
+    cals = load_calibrations(task.db_path)
     (model,) = select_models(db, [cfg.object])  # an unknown name lists the database's
     rivals = list(db.values())  # the other objects of the database check each detection
+    configs = {m: calibrated(preset(m), m, cals) for m in task.methods}
+    rooms = {m: room_banks(m, cals).get(cfg.object) for m in task.methods}
     _, lamps, _ = build_stage(cfg.object, quality=cfg.quality)
     lightings, _ = lighting_schedule(lamps, cfg.to, 1, levels=[task.level])
     counts = {m: metrics.Counts() for m in task.methods}
@@ -257,11 +264,14 @@ def run_level_task(task: LevelTask) -> dict:
         gt = np.zeros((0, 4)) if sf.gt_box is None else np.asarray([sf.gt_box])
         for m in task.methods:
             rng = stream_seed(cfg.seed, "level", f"{task.level:.6g}", m, str(sf.t))
-            dets, _ = detect(sf.frame, model, config=preset(m), rng=rng, rivals=rivals)
+            dets, _ = detect(sf.frame, model, config=configs[m], rng=rng, rivals=rivals,
+                             room=rooms[m])
             c, _ = metrics.score_query([d.box_xywh for d in dets], [d.score for d in dets], gt)
             counts[m] = counts[m] + c
     return {"level": float(task.level), "seed": cfg.seed, "object": cfg.object,
-            "frames": task.frames, "counts": {m: c.to_dict() for m, c in counts.items()}}
+            "frames": task.frames, "database_sha256": file_digest(task.db_path),
+            "calibrated": sorted(m for m in task.methods if m in cals),
+            "counts": {m: c.to_dict() for m, c in counts.items()}}
 
 
 def run_levels(cfg: SweepConfig, levels: Sequence[float], out_dir: str, db_path: str, *,
@@ -273,7 +283,7 @@ def run_levels(cfg: SweepConfig, levels: Sequence[float], out_dir: str, db_path:
     from tqdm import tqdm
 
     from experiments import plots
-    from experiments.executor import RecordWriter, make_executor, read_records
+    from experiments.executor import RecordWriter, file_digest, make_executor, read_records
     from scenes.fileio import atomic_write_json
 
     if not levels or any(not (0 <= float(v) <= 4) for v in levels):
@@ -282,9 +292,15 @@ def run_levels(cfg: SweepConfig, levels: Sequence[float], out_dir: str, db_path:
     out.mkdir(parents=True, exist_ok=True)
     path = out / "levels.jsonl"
     recs, valid = read_records(path, ("level", "seed", "object", "frames", "counts"))
-    key = {(r["level"], r["seed"], r["object"], r["frames"]) for r in recs}
+    digest = file_digest(db_path)  # records made with another database are made again
+
+    def key(r):
+        return r["level"], r["seed"], r["object"], r["frames"], r.get("database_sha256")
+
+    done = {key(r) for r in recs}
     todo = [LevelTask(cfg, float(v), str(Path(db_path).resolve()), frames_per_level)
-            for v in levels if (float(v), cfg.seed, cfg.object, frames_per_level) not in key]
+            for v in levels
+            if (float(v), cfg.seed, cfg.object, frames_per_level, digest) not in done]
     ex = make_executor(executor, workers=workers)
     bar = tqdm(total=len(levels), initial=len(levels) - len(todo), unit="level",
                desc="levels", disable=not progress)
@@ -296,11 +312,12 @@ def run_levels(cfg: SweepConfig, levels: Sequence[float], out_dir: str, db_path:
     finally:
         bar.close()
     recs, _ = read_records(path)
-    by = {r["level"]: r for r in recs if r["seed"] == cfg.seed and r["object"] == cfg.object
-          and r["frames"] == frames_per_level}
+    by = {r["level"]: r for r in recs if key(r)[1:] == (cfg.seed, cfg.object,
+                                                         frames_per_level, digest)}
     rows = [by[float(v)] for v in sorted(set(float(v) for v in levels), reverse=True)]
     doc = {"object": cfg.object, "seed": cfg.seed, "motion": cfg.motion,
-           "frames_per_level": frames_per_level, "levels": rows}
+           "frames_per_level": frames_per_level, "database_sha256": digest,
+           "calibrated": rows[0]["calibrated"], "levels": rows}
     atomic_write_json(out / "levels.json", doc)
     methods = list(rows[0]["counts"])
     plots.level_figure(out / "levels.png", levels=[r["level"] for r in rows],

@@ -116,6 +116,25 @@ def detections_to_json(detections: Iterable[object]) -> list[dict]:
     return out
 
 
+_DATABASE: dict[str, tuple[tuple, dict, dict]] = {}  # this process's last database read
+
+
+def worker_database(path: str) -> tuple[dict, dict]:
+    """(models, calibrations) of the database at ``path``, read once per worker process and
+    read again when the file changes (its size or modification time): a run's scene tasks
+    all use one database, which takes a good part of a scene's time to read."""
+    from detector.calibration import load_calibrations
+    from detector.database import load_database
+
+    st = os.stat(path)
+    stamp = (st.st_size, st.st_mtime_ns, st.st_ino)
+    hit = _DATABASE.get(path)
+    if hit is None or hit[0] != stamp:
+        _DATABASE.clear()  # one database at a time
+        _DATABASE[path] = hit = (stamp, load_database(path), load_calibrations(path))
+    return hit[1], hit[2]
+
+
 def run_scene_task(task: SceneTask, *, min_score: float | None = None,
                    leave_own_room_out: bool = False, check_inputs: bool = False) -> list[dict]:
     """Run one scene's queries (in a worker): read the frame and the database, detect.
@@ -130,15 +149,13 @@ def run_scene_task(task: SceneTask, *, min_score: float | None = None,
     the room check needs to be replayed on the records without running the filter again
     (``experiments.room_bank.replay_room_check``): each record's final eq. 5 ``weights`` and
     each detection's candidate ``centre`` [x, y] in pixels."""
-    from detector.calibration import calibrated, load_calibrations, room_banks
+    from detector.calibration import calibrated, room_banks
     from detector.config import preset
-    from detector.database import load_database
     from detector.detect import SharedQueryFeatures, check_frame, detect
     from sim.io import read_frame
 
     frame = read_frame(task.scene.path)
-    db = load_database(task.db_path)
-    cals = load_calibrations(task.db_path)
+    db, cals = worker_database(task.db_path)
     colour, depth, _ = check_frame(frame, need_depth=False)
     for _, obj, _ in task.queries:
         if obj not in db:

@@ -357,3 +357,14 @@ def test_sweep_levels_and_resume(tiny):
     assert main(argv) == 0
     assert json.loads((out / "levels.json").read_text()) == doc
     assert (out / "levels.png").stat().st_size > 5000
+    # the database's calibration is applied, and records of another database are not reused
+    from detector.database import load_database, save_database
+    from experiments.executor import file_digest
+
+    assert doc["calibrated"] == ["colour_only", "proposed"]
+    assert doc["database_sha256"] == file_digest(tiny / "db.npz")
+    plain = save_database(tiny / "db_plain.npz", load_database(tiny / "db.npz"))
+    assert main([*argv[:-4], str(plain), *argv[-3:]]) == 0
+    again = json.loads((out / "levels.json").read_text())
+    assert again["calibrated"] == [] and again["database_sha256"] == file_digest(plain)
+    assert len((out / "levels.jsonl").read_text().splitlines()) == 4

@@ -89,6 +89,24 @@ def test_boxes_and_labels_accepts_detection_likes():
     assert labels == ["mug 0.50", "cand", "cand"]
 
 
+def test_candidate_boxes_say_what_became_of_each():
+    from dataclasses import replace
+
+    from detector.candidates import VERDICTS, Candidate
+    from experiments.recording_helpers import VERDICT_RGB, candidate_boxes
+
+    base = Candidate(region_xywh=(0, 0, 4, 4), centre_xy=(2.0, 2.0), box_xywh=(1, 2, 3, 4),
+                     score=0.25, peak=1.0, distances={})
+    cands = [replace(base, verdict=v) for v in VERDICTS] + [(5, 6, 7, 8)]
+    boxes, labels, colours = candidate_boxes(cands)
+    assert labels == [f"candidate 0.25 {v}" for v in VERDICTS] + ["candidate"]
+    assert [tuple(c) for c in colours] == [VERDICT_RGB[v] for v in VERDICTS] + [
+        VERDICT_RGB["below threshold"]]
+    assert colours.dtype == np.uint8 and boxes.shape == (len(VERDICTS) + 1, 4)
+    assert len({VERDICT_RGB[v] for v in ("kept", "rival", "room", "below threshold")}) == 4
+    assert candidate_boxes([])[2].shape == (0, 3)
+
+
 def test_synthetic_frame_is_consistent():
     f = synthetic_frame(np.random.default_rng(0))
     x, y, w, h = target_box(f)
