@@ -16,8 +16,9 @@ rival check (``-sum_f w_f lambda_f D_f^2 / sum_f w_f``, the query's final eq. 5 
 Measured (``docs/reference_run/detection_ceiling.md``, the last section): on the held-out
 reference run (seed 2026) proposed F went 0.590 / 0.308 / 0.502 -> 0.625 / 0.314 / 0.480
 (normal / different colour / dark) and colour only 0.507 / 0.153 / 0.365 -> 0.567 / 0.160
-/ 0.367. The bank is of normal light; the dark loses a little, since the thresholds fall
-once the check runs.
+/ 0.367 with a bank of normal light; with the calibration scenes rendered under the cast
+and in the dark as well (the default), proposed gives 0.625 / 0.319 / 0.515 and colour
+only 0.569 / 0.167 / 0.378.
 
 The calibration step (``experiments.calibration``) makes the bank and stores it with the
 method's thresholds (``detector.calibration``); each window carries its ``source`` (the

@@ -157,9 +157,12 @@ def _calibration_note(doc: Mapping) -> str:
     banks = {m: sum(c.get("room_windows", {}).values()) for m, c in done.items()
              if c.get("room_min_score") is not None}
     if banks:
+        first = done[next(iter(banks))]
+        lights = list(first.get("room_windows_by_light", {})) or ["normal"]
+        lit = lights[0] if len(lights) == 1 else ", ".join(lights[:-1]) + " and " + lights[-1]
         text += (" Room check: a detection is dropped when a window of its object's room bank "
-                 "(its candidates on the room in the calibration scenes, scores down to "
-                 f"{next(done[m] for m in banks)['room_min_score']:g}) fits its box better "
+                 f"(its candidates on the room in the calibration scenes, rendered in {lit} "
+                 f"light, scores down to {first['room_min_score']:g}) fits its box better "
                  "than its model; windows per method: "
                  + ", ".join(f"{m} {n}" for m, n in sorted(banks.items())) + ".")
     return text + "\n"

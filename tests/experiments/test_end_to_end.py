@@ -101,6 +101,12 @@ def test_learning_calibrates_and_table1_keeps_to_the_thresholds(tiny):
     assert "calibration step of the learning phase" in md
     assert ", ".join(f"{m} {sum(len(b) for b in c.room.values())}" for m, c in sorted(
         cals.items())) in md  # the room banks' windows per method
+    assert "rendered in normal, dark and different_colour light" in md
+    for m, cal in cals.items():  # the windows per light, recounted from the banks' sources
+        by_light = doc["calibration"][m]["room_windows_by_light"]
+        assert sum(by_light.values()) == sum(len(b) for b in cal.room.values())
+        assert by_light == {c: sum(s.startswith(c + "/") for b in cal.room.values()
+                                   for s in b.sources.tolist()) for c in by_light}
     # calibrating again resumes the kept run and writes the same database
     before = (tiny / "db.npz").read_bytes()
     prepare_calibration(tiny / "db.npz", methods=["proposed", "colour_only"], count=2,
