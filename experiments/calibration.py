@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import replace
 from functools import partial
 from pathlib import Path
@@ -143,6 +143,23 @@ def calibrate_database(db_path: str | Path, scenes_dir: str | Path, *, methods: 
                        room=banks[m], room_min_score=ROOM_MIN_SCORE) for m in methods}
     save_calibrations(db_path, cals.values())
     return cals
+
+
+def calibration_doc(db_path: str) -> dict:
+    """Method -> {"thresholds", and how they were learnt} of the database's calibrations."""
+    from detector.calibration import load_calibrations
+
+    return {m: {**c.info(), "room_windows_by_light": _windows_by_light(c.room),
+                "thresholds": dict(sorted(c.thresholds.items()))}
+            for m, c in load_calibrations(db_path).items()}
+
+
+def _windows_by_light(banks: Mapping) -> dict[str, int]:
+    """Condition -> room windows taken from calibration frames in it, over ``banks``."""
+    from collections import Counter
+
+    n = Counter(s.split("/", 1)[0] for b in banks.values() for s in b.sources.tolist())
+    return {c: n[c] for c in sorted(n, key=lambda c: (c != "normal", c))}
 
 
 def room_lights_arg(text: str) -> tuple[str, ...]:

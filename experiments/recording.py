@@ -59,6 +59,7 @@ from experiments.recording_helpers import (
     colourise_map,
     ground_truth_boxes,
     likelihood_style,
+    rig_pose,
     stretched_grey,
     subsample_indices,
 )
@@ -182,7 +183,7 @@ class RerunObserver:
             self._static_done.add("ccd_left")
         if not cams:
             return
-        T_rig_world = np.linalg.inv(self._T_world_rig(frame))
+        T_rig_world = np.linalg.inv(rig_pose(frame))
         for name, cam in cams.items():
             if name in self._static_done:
                 continue
@@ -193,11 +194,6 @@ class RerunObserver:
                 image_from_camera=np.asarray(cam.K, np.float64), resolution=[cam.width, cam.height],
                 camera_xyz=rr.ViewCoordinates.RDF, image_plane_distance=0.25), static=True)
             self._static_done.add(name)
-
-    @staticmethod
-    def _T_world_rig(frame: Frame) -> np.ndarray:
-        cams = frame.cameras
-        return np.asarray((cams["tof"] if "tof" in cams else cams["ccd_left"]).T_world_cam)
 
     # -- frames
     def log_frame(self, frame: Frame, *, frame_index: int, gt_boxes: Any = None,
@@ -221,7 +217,7 @@ class RerunObserver:
             rec.log(path, rr.Clear(recursive=True))
         self._dirty.clear()
         if getattr(frame, "cameras", None):
-            rec.log(RIG, _transform(self._T_world_rig(frame)))
+            rec.log(RIG, _transform(rig_pose(frame)))
         rec.log(f"{CCD}/colour", rr.Image(np.asarray(frame.colour), color_model="BGR"))
         rec.log(f"{CCD}/depth", _depth_image(frame.depth))
         if prepared is not None:

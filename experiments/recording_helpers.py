@@ -154,3 +154,10 @@ def ground_truth_boxes(frame: Frame, gt_boxes: Any) -> tuple[np.ndarray, list[st
             labels.extend([str(name)] * len(arr))
         return np.asarray(boxes, np.float64).reshape(-1, 4), labels
     return boxes_and_labels(list(gt_boxes), "ground truth")
+
+
+def rig_pose(frame) -> np.ndarray:
+    """(4, 4) T_world_rig of a frame: its TOF camera's pose (the rig's origin), or the
+    reference CCD's when the frame has no TOF."""
+    cams = frame.cameras
+    return np.asarray((cams["tof"] if "tof" in cams else cams["ccd_left"]).T_world_cam)

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import os
 import zlib
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -299,6 +299,8 @@ def run_table1(
         from detector.database import load_database
 
         db_objects = list(load_database(run.db_path))
+        from experiments.calibration import calibration_doc
+
         calibration = calibration_doc(run.db_path)
     objects = list(run.objects) if run.objects else list(db_objects)
     methods = list(dict.fromkeys([*run.methods, *run.ablations]))
@@ -343,23 +345,6 @@ def _score_and_write(out: Path, run: Table1Run, records: Sequence[dict],
         doc["partial"] = partial
     write_outputs(out, doc, scored)
     return doc
-
-
-def calibration_doc(db_path: str) -> dict:
-    """Method -> {"thresholds", and how they were learnt} of the database's calibrations."""
-    from detector.calibration import load_calibrations
-
-    return {m: {**c.info(), "room_windows_by_light": _windows_by_light(c.room),
-                "thresholds": dict(sorted(c.thresholds.items()))}
-            for m, c in load_calibrations(db_path).items()}
-
-
-def _windows_by_light(banks: Mapping) -> dict[str, int]:
-    """Condition -> room windows taken from calibration frames in it, over ``banks``."""
-    from collections import Counter
-
-    n = Counter(s.split("/", 1)[0] for b in banks.values() for s in b.sources.tolist())
-    return {c: n[c] for c in sorted(n, key=lambda c: (c != "normal", c))}
 
 
 def score_partial(out: Path, run: Table1Run, scenes: Sequence[SceneRef], methods, objects,
