@@ -158,11 +158,13 @@ def _calibration_note(doc: Mapping) -> str:
              if c.get("room_min_score") is not None}
     if banks:
         first = done[next(iter(banks))]
-        lights = list(first.get("room_windows_by_light", {})) or ["normal"]
-        lit = lights[0] if len(lights) == 1 else ", ".join(lights[:-1]) + " and " + lights[-1]
+        lights = sorted(first.get("room_windows_by_light", {}),  # JSON keys come sorted
+                        key=lambda c: (c != "normal", c))
+        lit = "" if not lights else f", rendered in {lights[0]} light" if len(lights) == 1 \
+            else f", rendered in {', '.join(lights[:-1])} and {lights[-1]} light"
         text += (" Room check: a detection is dropped when a window of its object's room bank "
-                 f"(its candidates on the room in the calibration scenes, rendered in {lit} "
-                 f"light, scores down to {first['room_min_score']:g}) fits its box better "
+                 f"(its candidates on the room in the calibration scenes{lit}, "
+                 f"scores down to {first['room_min_score']:g}) fits its box better "
                  "than its model; windows per method: "
                  + ", ".join(f"{m} {n}" for m, n in sorted(banks.items())) + ".")
     return text + "\n"

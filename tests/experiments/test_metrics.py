@@ -190,3 +190,25 @@ def test_size_table_names_the_range_edges():
     assert header.index("odd [0, 1000)") < header.index("mid [1000, 96^2)") < \
         header.index("big [96^2, inf)")
     assert row.count("0.333 (0.25 / 0.50), 4") == 3
+
+
+def test_calibration_note_names_the_room_lights_normal_first():
+    """The note read from a table1.json (whose keys come back sorted) names the lights the
+    room banks were rendered in with normal light first, and the windows per method."""
+    import json
+
+    from experiments.report import _calibration_note
+
+    cal = {"quantile": 0.9, "scenes": 40, "seed": 7, "room_min_score": 0.3,
+           "room_windows": {"cup": 3, "mug": 2},
+           "room_windows_by_light": {"normal": 2, "dark": 2, "different_colour": 1}}
+    doc = json.loads(json.dumps({"calibration": {"proposed": cal}}, sort_keys=True))
+    assert list(doc["calibration"]["proposed"]["room_windows_by_light"])[0] == "dark"
+    note = _calibration_note(doc)
+    assert "rendered in normal, dark and different_colour light" in note
+    assert "windows per method: proposed 5." in note
+    alone = dict(cal, room_windows_by_light={"normal": 5})
+    assert "rendered in normal light" in _calibration_note({"calibration": {"p": alone}})
+    older = {k: v for k, v in cal.items() if k != "room_windows_by_light"}  # earlier runs
+    assert "calibration scenes, scores down to 0.3)" in _calibration_note(
+        {"calibration": {"p": older}})
