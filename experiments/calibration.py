@@ -168,6 +168,15 @@ def room_lights_arg(text: str) -> tuple[str, ...]:
     return () if names == ("none",) else names
 
 
+def add_room_lights_argument(parser: argparse.ArgumentParser) -> None:
+    """``--room-lights C,C`` (``pfmf learn`` and ``pfmf calibrate``)."""
+    parser.add_argument("--room-lights", type=room_lights_arg, default=DEFAULT_ROOM_LIGHTS,
+                        metavar="C,C",
+                        help="other conditions the calibration scenes are also rendered in, "
+                             "for the room banks only (default "
+                             f"{','.join(DEFAULT_ROOM_LIGHTS)}; none: normal light only)")
+
+
 def check_room_lights(names: Sequence[str]) -> Sequence[str]:
     """``names`` if each is a scene condition, else UnknownNameError listing them."""
     from detector.errors import UnknownNameError
@@ -199,7 +208,6 @@ def _drop_stale_run(run_dir: Path, db: Path, need: Sequence[str] = ()) -> None:
         print(f"calibration: {run_dir} {why}; starting it over", file=sys.stderr)
         for f in ("run.json", "detections.jsonl"):
             (run_dir / f).unlink(missing_ok=True)
-
 
 
 def prepare_calibration(db_path: str | Path, *, methods: Sequence[str], count: int,

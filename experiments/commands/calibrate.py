@@ -27,9 +27,8 @@ def _names(text: str) -> tuple[str, ...]:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from experiments.calibration import (
         DEFAULT_QUANTILE,
-        DEFAULT_ROOM_LIGHTS,
         DEFAULT_SCENES,
-        room_lights_arg,
+        add_room_lights_argument,
     )
 
     parser.add_argument("--db", required=True, metavar="DB.npz", help="database to calibrate")
@@ -40,11 +39,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quantile", type=float, default=DEFAULT_QUANTILE,
                         help="quantile of each object's null scores taken as its threshold "
                              f"(default {DEFAULT_QUANTILE})")
-    parser.add_argument("--room-lights", type=room_lights_arg, default=DEFAULT_ROOM_LIGHTS,
-                        metavar="C,C",
-                        help="other conditions the calibration scenes are also rendered in, "
-                             "for the room banks only (default "
-                             f"{','.join(DEFAULT_ROOM_LIGHTS)}; none: normal light only)")
+    add_room_lights_argument(parser)
     parser.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 

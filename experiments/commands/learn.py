@@ -28,7 +28,7 @@ def _names(text: str) -> tuple[str, ...]:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from experiments.calibration import DEFAULT_ROOM_LIGHTS, room_lights_arg
+    from experiments.calibration import add_room_lights_argument
 
     parser.add_argument("--out", required=True, metavar="DB.npz", help="database file to write")
     parser.add_argument("--objects", type=_names, default=None, metavar="A,B",
@@ -56,11 +56,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "all); kept in DB.calibration/")
     parser.add_argument("--calibrate", type=_names, default=None, metavar="M,M",
                         help="methods calibrated (default proposed,colour_only)")
-    parser.add_argument("--room-lights", type=room_lights_arg, default=DEFAULT_ROOM_LIGHTS,
-                        metavar="C,C",
-                        help="other conditions the calibration scenes are also rendered in, "
-                             "for the room banks only (default "
-                             f"{','.join(DEFAULT_ROOM_LIGHTS)}; none: normal light only)")
+    add_room_lights_argument(parser)
     parser.add_argument("--workers", type=int, default=1,
                         help="worker processes (default 1)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
