@@ -242,15 +242,14 @@ def run_level_task(task: LevelTask) -> dict:
     """Render the level's frames, detect the target with each method, count (a worker).
     Each method runs as Table 1 runs it: with the database's calibrated threshold and room
     bank for it when the database holds them."""
-    from detector.calibration import calibrated, load_calibrations, room_banks
+    from detector.calibration import calibrated, room_banks
     from detector.config import preset
-    from detector.database import load_database
     from detector.detect import detect, select_models
     from experiments.executor import file_digest
+    from experiments.table1 import worker_database
 
     cfg = task.config
-    db = load_database(task.db_path)
-    cals = load_calibrations(task.db_path)
+    db, cals = worker_database(task.db_path)
     (model,) = select_models(db, [cfg.object])  # an unknown name lists the database's
     rivals = list(db.values())  # the other objects of the database check each detection
     configs = {m: calibrated(preset(m), m, cals) for m in task.methods}

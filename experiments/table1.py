@@ -186,7 +186,8 @@ def run_scene_task(task: SceneTask, *, min_score: float | None = None,
 def add_check_inputs(record: dict, detections, trace) -> None:
     """Add to ``record`` (its ``detections`` made from ``detections``) the query's final
     eq. 5 weights and each detection's candidate centre, from the query's ``trace``."""
-    centres = {(tuple(c.box_xywh), c.score): c.centre_xy for c in trace.candidates}
+    centres = {(tuple(c.box_xywh), c.score): c.centre_xy for c in trace.candidates
+               if c.verdict == "kept"}
     record["weights"] = {f: float(w) for f, w in trace.iterations[-1].weights.items()}
     for d, j in zip(detections, record["detections"], strict=True):
         j["centre"] = [float(v) for v in centres[(tuple(d.box_xywh), d.score)]]
