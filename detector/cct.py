@@ -28,6 +28,7 @@ interpolation does, at finer resolution). With 8-bit intensities every differenc
 
 from __future__ import annotations
 
+import functools
 import math
 
 import cv2
@@ -107,6 +108,13 @@ def _bilinear_taps(dx: float, dy: float) -> list[tuple[int, int, float]]:
 
 def cct_kernels(radius: float) -> list[np.ndarray]:
     """Eight (2r+1, 2r+1) float32 correlation kernels, kernel p gives d_p = I(p) - I(c)."""
+    return [k.copy() for k in _cached_kernels(float(radius))]
+
+
+@functools.lru_cache(maxsize=8)
+def _cached_kernels(radius: float) -> tuple[np.ndarray, ...]:
+    """``cct_kernels``, built once per radius (about 0.1 ms a build, once per frame before)
+    and read-only."""
     half = math.ceil(radius)
     kernels = []
     for dx, dy in cct_offsets(radius):
@@ -114,8 +122,9 @@ def cct_kernels(radius: float) -> list[np.ndarray]:
         for ix, iy, w in _bilinear_taps(float(dx), float(dy)):
             k[half + iy, half + ix] += w
         k[half, half] -= 1.0
+        k.setflags(write=False)
         kernels.append(k)
-    return kernels
+    return tuple(kernels)
 
 
 def _check_cct_params(radius: float, threshold: float) -> None:
@@ -168,7 +177,7 @@ def cct_raw_codes(
         k = 2 * math.ceil(radius) + 1
         t = t + np.float32(rel) * cv2.blur(img, (k, k), borderType=cv2.BORDER_REPLICATE)
     code = np.zeros(img.shape, np.int16)
-    for p, k in enumerate(cct_kernels(radius)):
+    for p, k in enumerate(_cached_kernels(float(radius))):
         d = cv2.filter2D(img, cv2.CV_32F, k, borderType=cv2.BORDER_REPLICATE)
         w = np.int16(3**p)
         code += (d < -t).astype(np.int16) * w

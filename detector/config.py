@@ -243,9 +243,15 @@ class DetectorConfig:
     found, throughout). A following template learns the box's own error: on the tuning
     sweeps the coffee mug's box slid 12 px down its table at rate 0.1 (dark-half AUC 0.663,
     0.892 at rate 0)."""
-    tracker_roi_margin: float = 1.0
-    """Features are computed only in the particles' bounding box grown by this many window
-    sizes on each side (multiple of the window size)."""
+    tracker_roi_margin: float = 0.25
+    """Features are computed only in the particles' bounding box grown by half a window and
+    this many window sizes more on each side (multiple of the window size). The margin
+    holds windows that depth makes larger than the tracked size, and keeps the borders of
+    the smoothing and census out of every window. 1.0 before: mean dark-half AUC of the 18
+    sweeps of ``benchmarks/tracker_sweeps.py`` (carry to dark seed 0, pan to dark and carry
+    to a cast seed 1) 0.884 / 0.891 / 0.887 at 1.0, 0.887 / 0.890 / 0.886 at 0.25, with the
+    same success rates; the step's region has 0.5-0.6 of the pixels and the step took
+    0.6-0.7 of the time on the real clip."""
     lost_score: float = 0.15
     """A frame whose best particle scores below this counts as a miss (in [0, 1])."""
     lost_after: int = 3
