@@ -190,6 +190,13 @@ def bench_detect(frame, model, repeats: int, seed: int, *, particles=None) -> di
     return out
 
 
+def _faster_or_slower(time_ratio: float) -> str:
+    """"6.6x faster" for our time / theirs = 0.15, "10.3x slower" for 10.3."""
+    if time_ratio <= 1.0:
+        return f"{1.0 / time_ratio:.1f}x faster"
+    return f"{time_ratio:.1f}x slower"
+
+
 def bench_track(frames, model, seed: int) -> dict:
     """Mean time per frame of a tracking step of ours and of two OpenCV peers, ms."""
     from experiments import peers
@@ -332,7 +339,8 @@ def table(doc: dict) -> str:
          f"{d['proposed_ms'] / d['colour_only_ms']:.2f}x"],
         ["tracking step, proposed", f"{t['proposed_ms']:.2f} ms",
          f"TrackerMIL {t['mil_ms']:.2f} ms / CamShift {t['camshift_ms']:.2f} ms",
-         f"{t['proposed_vs_mil']:.2f}x / {t['proposed_vs_camshift']:.1f}x"],
+         f"{_faster_or_slower(t['proposed_vs_mil'])} than MIL / "
+         f"{_faster_or_slower(t['proposed_vs_camshift'])} than CamShift"],
         ["Table-1 queries per second (1 core)", f"{q['queries_per_s']:.1f}",
          f"300 scenes x 36 queries on 2 workers: {q['full_protocol_s_two_workers']:.0f} s", "-"],
     ]

@@ -35,6 +35,12 @@ def test_rss_figures_are_positive():
     assert bench.current_rss_mb() > 10 and bench.peak_rss_mb() >= bench.current_rss_mb() * 0.5
 
 
+@pytest.mark.parametrize("ours_ms, theirs_ms, text", [
+    (9.25, 60.88, "6.6x faster"), (9.25, 0.90, "10.3x slower"), (5.0, 5.0, "1.0x faster")])
+def test_time_ratios_read_as_faster_or_slower(ours_ms, theirs_ms, text):
+    assert bench._faster_or_slower(ours_ms / theirs_ms) == text
+
+
 @pytest.mark.slow
 def test_bench_command(tmp_path):
     from experiments.cli import main
@@ -49,4 +55,6 @@ def test_bench_command(tmp_path):
     assert [(g["width"], g["height"]) for g in doc["growth"]["image_size"]] == list(bench.SIZES)
     assert doc["rig"]["capture_ms"] > 0 and doc["track"]["mil_ms"] > 0
     assert out.with_suffix(".png").stat().st_size > 5000
-    assert "| rig frame" in out.with_suffix(".md").read_text()
+    md = out.with_suffix(".md").read_text()
+    assert "| rig frame" in md
+    assert "than MIL" in md and "than CamShift" in md
