@@ -26,10 +26,20 @@ def _scene_like(seed: int, shape=(120, 160)) -> np.ndarray:
     return img
 
 
+@pytest.mark.parametrize("shape", [(97, 131), (96, 128), (480, 640), (1, 7), (2, 2)])
+def test_subsampled_is_every_other_pixel(shape):
+    img = np.random.default_rng(shape[0]).integers(0, 256, (*shape, 3), np.uint8)
+    want = img[::wb.SUBSAMPLE, ::wb.SUBSAMPLE]
+    got = wb.subsampled(img)
+    assert got.flags["C_CONTIGUOUS"]
+    np.testing.assert_array_equal(got, want)
+
+
 @pytest.mark.parametrize("seed", SEEDS)
 @pytest.mark.parametrize("percentile", PERCENTILES)
-def test_white_points_are_numpys_inverted_cdf_percentile(seed, percentile):
-    img = np.random.default_rng(seed).integers(0, 256, (97, 131, 3), np.uint8)
+@pytest.mark.parametrize("shape", [(97, 131), (96, 128)])
+def test_white_points_are_numpys_inverted_cdf_percentile(seed, percentile, shape):
+    img = np.random.default_rng(seed).integers(0, 256, (*shape, 3), np.uint8)
     sub = img[::wb.SUBSAMPLE, ::wb.SUBSAMPLE].reshape(-1, 3)
     want = np.percentile(sub, percentile, axis=0, method="inverted_cdf")
     np.testing.assert_array_equal(wb.white_points(img, percentile), want)
