@@ -136,7 +136,8 @@ def worker_database(path: str) -> tuple[dict, dict]:
 
 
 def run_scene_task(task: SceneTask, *, min_score: float | None = None,
-                   leave_own_room_out: bool = False, check_inputs: bool = False) -> list[dict]:
+                   leave_own_room_out: bool = False, check_inputs: bool = False,
+                   keep_candidates: bool = False) -> list[dict]:
     """Run one scene's queries (in a worker): read the frame and the database, detect.
 
     The per-frame feature precompute is shared by every query with the same CCT parameters
@@ -148,7 +149,9 @@ def run_scene_task(task: SceneTask, *, min_score: float | None = None,
     then learnt with the room check as a test scene meets it). ``check_inputs`` adds what
     the room check needs to be replayed on the records without running the filter again
     (``experiments.room_bank.replay_room_check``): each record's final eq. 5 ``weights`` and
-    each detection's candidate ``centre`` [x, y] in pixels."""
+    each detection's candidate ``centre`` [x, y] in pixels. ``keep_candidates`` adds every
+    candidate of the query with what became of it (``candidates``: ``box``, ``score``,
+    ``verdict``; ``benchmarks/target_verdicts.py``)."""
     from detector.calibration import calibrated, room_banks
     from detector.config import preset
     from detector.detect import SharedQueryFeatures, check_frame, detect
@@ -179,6 +182,9 @@ def run_scene_task(task: SceneTask, *, min_score: float | None = None,
                "detections": detections_to_json(dets)}
         if check_inputs:
             add_check_inputs(rec, dets, trace)
+        if keep_candidates:
+            rec["candidates"] = [{"box": [int(v) for v in c.box_xywh], "score": float(c.score),
+                                  "verdict": c.verdict} for c in trace.candidates]
         out.append(rec)
     return out
 

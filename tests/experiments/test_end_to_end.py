@@ -374,3 +374,44 @@ def test_sweep_levels_and_resume(tiny):
     again = json.loads((out / "levels.json").read_text())
     assert again["calibrated"] == [] and again["database_sha256"] == file_digest(plain)
     assert len((out / "levels.jsonl").read_text().splitlines()) == 4
+
+
+def test_candidates_kept_in_the_records_are_the_detections(tiny, capsys):
+    """``run_scene_task(keep_candidates=True)`` adds every candidate and its verdict and
+    changes nothing else; ``benchmarks/target_verdicts.py`` counts every true box once."""
+    import importlib.util
+
+    from experiments.table1 import (
+        SceneTask,
+        item_seed,
+        list_scenes,
+        load_ground_truth,
+        run_scene_task,
+    )
+
+    scenes = list_scenes(tiny / "scenes")
+    n_boxes = 0
+    for ref in scenes:
+        queries = tuple((m, o, item_seed(0, ref.condition, ref.scene, m, o))
+                        for m in ("proposed", "colour_only") for o in OBJECTS.split(","))
+        task = SceneTask(ref, str(tiny / "db.npz"), queries)
+        plain, full = run_scene_task(task), run_scene_task(task, keep_candidates=True)
+        for p, f in zip(plain, full, strict=True):
+            cands = f.pop("candidates")
+            assert f == p
+            kept = [(c["box"], c["score"]) for c in cands if c["verdict"] == "kept"]
+            assert sorted(kept) == sorted((d["box"], d["score"]) for d in p["detections"])
+        gt = load_ground_truth(ref)
+        n_boxes += sum(int((~d).sum()) for n, (_, d) in gt.items() if n in OBJECTS.split(","))
+    path = Path(__file__).resolve().parents[2] / "benchmarks" / "target_verdicts.py"
+    spec = importlib.util.spec_from_file_location("target_verdicts", path)
+    tv = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tv)
+    assert tv.main(["--scenes", str(tiny / "scenes"), "--db", str(tiny / "db.npz"),
+                    "--workers", "1", "--seed", "0"]) == 0
+    rows = [line.split("|") for line in capsys.readouterr().out.splitlines()
+            if line.startswith("| ") and not line.startswith("| condition")]
+    assert len(rows) == 3  # one per condition
+    assert sum(int(r[2]) for r in rows) == n_boxes  # proposed only: each true box once
+    for r in rows:  # the kinds add up to the true boxes
+        assert sum(int(v) for v in r[3:-2]) == int(r[2])
