@@ -159,7 +159,12 @@ def _windows_by_light(banks: Mapping) -> dict[str, int]:
     from collections import Counter
 
     n = Counter(s.split("/", 1)[0] for b in banks.values() for s in b.sources.tolist())
-    return {c: n[c] for c in sorted(n, key=lambda c: (c != "normal", c))}
+    return {c: n[c] for c in lights_in_order(n)}
+
+
+def lights_in_order(conditions) -> list[str]:
+    """``conditions`` with normal light first, the others by name (as reports list them)."""
+    return sorted(conditions, key=lambda c: (c != "normal", c))
 
 
 def room_lights_arg(text: str) -> tuple[str, ...]:

@@ -139,6 +139,8 @@ def size_table(sizes: Mapping, methods: Sequence[str]) -> str:
 
 def _calibration_note(doc: Mapping) -> str:
     """Which methods ran with per-object thresholds from the database's calibration."""
+    from experiments.calibration import lights_in_order
+
     cal = doc.get("calibration")
     if cal is None:
         return ""
@@ -158,8 +160,7 @@ def _calibration_note(doc: Mapping) -> str:
              if c.get("room_min_score") is not None}
     if banks:
         first = done[next(iter(banks))]
-        lights = sorted(first.get("room_windows_by_light", {}),  # JSON keys come sorted
-                        key=lambda c: (c != "normal", c))
+        lights = lights_in_order(first.get("room_windows_by_light", {}))  # JSON sorts keys
         lit = "" if not lights else f", rendered in {lights[0]} light" if len(lights) == 1 \
             else f", rendered in {', '.join(lights[:-1])} and {lights[-1]} light"
         text += (" Room check: a detection is dropped when a window of its object's room bank "

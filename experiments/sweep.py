@@ -234,6 +234,8 @@ class LevelTask:
     """Object database (.npz)."""
     frames: int
     """Frames rendered at this level (positions along the path)."""
+    database_sha256: str
+    """Digest of the database file (``executor.file_digest``), recorded with the counts."""
     methods: tuple[str, ...] = PF_TRACKERS
     """Detection methods scored."""
 
@@ -245,7 +247,6 @@ def run_level_task(task: LevelTask) -> dict:
     from detector.calibration import calibrated, room_banks
     from detector.config import preset
     from detector.detect import detect, select_models
-    from experiments.executor import file_digest
     from experiments.table1 import worker_database
 
     cfg = task.config
@@ -268,7 +269,7 @@ def run_level_task(task: LevelTask) -> dict:
             c, _ = metrics.score_query([d.box_xywh for d in dets], [d.score for d in dets], gt)
             counts[m] = counts[m] + c
     return {"level": float(task.level), "seed": cfg.seed, "object": cfg.object,
-            "frames": task.frames, "database_sha256": file_digest(task.db_path),
+            "frames": task.frames, "database_sha256": task.database_sha256,
             "calibrated": sorted(m for m in task.methods if m in cals),
             "counts": {m: c.to_dict() for m, c in counts.items()}}
 
@@ -297,7 +298,7 @@ def run_levels(cfg: SweepConfig, levels: Sequence[float], out_dir: str, db_path:
         return r["level"], r["seed"], r["object"], r["frames"], r.get("database_sha256")
 
     done = {key(r) for r in recs}
-    todo = [LevelTask(cfg, float(v), str(Path(db_path).resolve()), frames_per_level)
+    todo = [LevelTask(cfg, float(v), str(Path(db_path).resolve()), frames_per_level, digest)
             for v in levels
             if (float(v), cfg.seed, cfg.object, frames_per_level, digest) not in done]
     ex = make_executor(executor, workers=workers)

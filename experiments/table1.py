@@ -304,10 +304,9 @@ def run_table1(
     calibration = None  # a test's stand-in database (db_objects given) is not read
     if db_objects is None:
         from detector.database import load_database
-
-        db_objects = list(load_database(run.db_path))
         from experiments.calibration import calibration_doc
 
+        db_objects = list(load_database(run.db_path))
         calibration = calibration_doc(run.db_path)
     objects = list(run.objects) if run.objects else list(db_objects)
     methods = list(dict.fromkeys([*run.methods, *run.ablations]))
