@@ -381,6 +381,7 @@ def test_candidates_kept_in_the_records_are_the_detections(tiny, capsys):
     changes nothing else; ``benchmarks/target_verdicts.py`` counts every true box once."""
     import importlib.util
 
+    from experiments.metrics import iou_matrix
     from experiments.table1 import (
         SceneTask,
         item_seed,
@@ -390,7 +391,7 @@ def test_candidates_kept_in_the_records_are_the_detections(tiny, capsys):
     )
 
     scenes = list_scenes(tiny / "scenes")
-    n_boxes = 0
+    n_boxes, n_found = 0, {}  # true boxes; per condition, those a detection of proposed hits
     for ref in scenes:
         queries = tuple((m, o, item_seed(0, ref.condition, ref.scene, m, o))
                         for m in ("proposed", "colour_only") for o in OBJECTS.split(","))
@@ -403,6 +404,13 @@ def test_candidates_kept_in_the_records_are_the_detections(tiny, capsys):
             assert sorted(kept) == sorted((d["box"], d["score"]) for d in p["detections"])
         gt = load_ground_truth(ref)
         n_boxes += sum(int((~d).sum()) for n, (_, d) in gt.items() if n in OBJECTS.split(","))
+        for p in plain:
+            boxes, difficult = gt.get(p["object"], (None, None))
+            if p["method"] != "proposed" or boxes is None or not p["detections"]:
+                continue
+            hit = iou_matrix([d["box"] for d in p["detections"]], boxes).max(axis=0) >= 0.5
+            n_found[ref.condition] = n_found.get(ref.condition, 0) + int(
+                (hit & ~difficult).sum())
     path = Path(__file__).resolve().parents[2] / "benchmarks" / "target_verdicts.py"
     spec = importlib.util.spec_from_file_location("target_verdicts", path)
     tv = importlib.util.module_from_spec(spec)
@@ -413,5 +421,5 @@ def test_candidates_kept_in_the_records_are_the_detections(tiny, capsys):
             if line.startswith("| ") and not line.startswith("| condition")]
     assert len(rows) == 3  # one per condition
     assert sum(int(r[2]) for r in rows) == n_boxes  # proposed only: each true box once
-    for r in rows:  # the kinds add up to the true boxes
-        assert sum(int(v) for v in r[3:-2]) == int(r[2])
+    for r in rows:  # "kept": the true boxes a detection overlaps by IoU >= 0.5
+        assert int(r[3]) == n_found.get(r[1].strip(), 0)
