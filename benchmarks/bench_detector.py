@@ -33,12 +33,11 @@ from pathlib import Path  # noqa: E402
 
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
-
-from detector.config import preset  # noqa: E402
-from detector.detect import detect, query_features  # noqa: E402
-from detector.track import Tracker  # noqa: E402
-from experiments.commands.track import target_model  # noqa: E402
-from experiments.rgbd_folder import RgbdFolder  # noqa: E402
+from pfmf.detector.config import preset  # noqa: E402
+from pfmf.detector.detect import detect, query_features  # noqa: E402
+from pfmf.detector.track import Tracker  # noqa: E402
+from pfmf.experiments.commands.track import target_model  # noqa: E402
+from pfmf.experiments.rgbd_folder import RgbdFolder  # noqa: E402
 
 DEFAULT_CLIP = Path(__file__).resolve().parents[2] / "shared" / "data" / "rgbd-clip-face"
 
@@ -79,9 +78,9 @@ def bench_detection(frames, model, repeats: int) -> dict:
 def bench_checks(frame, db_path: str, model, repeats: int) -> dict | None:
     """check -> (wall, cpu) ms per query as Table 1 runs it (``proposed``): the rival check
     alone, then with the object's room bank; None without a room bank for it."""
-    from detector.calibration import calibrated, load_calibrations, room_banks
-    from detector.database import load_database
-    from detector.detect import SharedQueryFeatures
+    from pfmf.detector.calibration import calibrated, load_calibrations, room_banks
+    from pfmf.detector.database import load_database
+    from pfmf.detector.detect import SharedQueryFeatures
 
     cals = load_calibrations(db_path)
     room = room_banks("proposed", cals).get(model.name)
@@ -137,8 +136,8 @@ def main(argv: list[str] | None = None) -> int:
     face = target_model(frames[0], box, name="face")
 
     if args.scene is not None:
-        from detector.database import load_database
-        from sim.io import read_frame
+        from pfmf.detector.database import load_database
+        from pfmf.sim.io import read_frame
 
         db = load_database(args.db)
         model = db[args.object] if args.object else next(iter(db.values()))

@@ -27,10 +27,9 @@ import time  # noqa: E402
 
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
-
-from detector import features as F  # noqa: E402
-from detector import windows as W  # noqa: E402
-from detector.model import LearningImage, build_object_model  # noqa: E402
+from pfmf.detector import features as F  # noqa: E402
+from pfmf.detector import windows as W  # noqa: E402
+from pfmf.detector.model import LearningImage, build_object_model  # noqa: E402
 
 
 def _scene(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:

@@ -35,14 +35,14 @@ def main(argv: list[str] | None = None) -> int:
     _pin(args.cores)
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-    import sim  # noqa: F401, I001  (chooses the offscreen backend before mujoco loads)
+    import pfmf.sim  # noqa: F401, I001  (chooses the offscreen backend before mujoco loads)
     import mujoco
     import numpy as np
 
-    from scenes.catalogue import OBJECT_NAMES, get_object
-    from scenes.description import BodyDesc, GeomDesc, LampDesc, WorldDesc
-    from sim.rig import RigConfig
-    from sim.world import build_world
+    from pfmf.scenes.catalogue import OBJECT_NAMES, get_object
+    from pfmf.scenes.description import BodyDesc, GeomDesc, LampDesc, WorldDesc
+    from pfmf.sim.rig import RigConfig
+    from pfmf.sim.world import build_world
 
     rig = RigConfig()
     floor = BodyDesc(name="floor", geoms=(GeomDesc(name="floor", type="plane",

@@ -30,12 +30,12 @@ import numpy as np
 
 os.environ.setdefault("RERUN_ANALYTICS", "0")
 
-from detector.config import preset  # noqa: E402
-from detector.detect import detect  # noqa: E402
-from detector.model import build_object_model  # noqa: E402
-from detector.track import Tracker  # noqa: E402
-from experiments.recording import RerunObserver, close_recording, open_recording  # noqa: E402
-from experiments.recording_synthetic import SyntheticScene, synthetic_frame  # noqa: E402
+from pfmf.detector.config import preset  # noqa: E402
+from pfmf.detector.detect import detect  # noqa: E402
+from pfmf.detector.model import build_object_model  # noqa: E402
+from pfmf.detector.track import Tracker  # noqa: E402
+from pfmf.experiments.recording import RerunObserver, close_recording, open_recording  # noqa: E402
+from pfmf.experiments.recording_synthetic import SyntheticScene, synthetic_frame  # noqa: E402
 
 
 def make_inputs(n_frames: int):
@@ -67,8 +67,8 @@ def tracking_run(model, seq, cfg, *, observer=None) -> None:
 
 def rig_run(n_frames: int, *, rrd: Path | None) -> tuple[float, float]:
     """(wall s, CPU s) for frames 1..n-1 of a rendered sweep (render + track [+ log])."""
-    from experiments.commands.track import target_model
-    from experiments.sweep import SweepConfig, render_sequence
+    from pfmf.experiments.commands.track import target_model
+    from pfmf.experiments.sweep import SweepConfig, render_sequence
 
     scfg = SweepConfig(object="coffee_mug", frames=n_frames, trackers=("proposed",))
     frames = render_sequence(scfg, np.random.default_rng(0))

@@ -36,22 +36,22 @@ def main(argv: list[str] | None = None) -> int:
     _pin(args.cores)
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-    import sim  # noqa: F401, I001  (chooses the offscreen backend before mujoco loads)
+    import pfmf.sim  # noqa: F401, I001  (chooses the offscreen backend before mujoco loads)
     import cv2
     import mujoco
     import numpy as np
 
-    from sim.rig import RigConfig, SensorRig
-    from sim.world import build_world
+    from pfmf.sim.rig import RigConfig, SensorRig
+    from pfmf.sim.world import build_world
 
     cv2.setNumThreads(args.cores)
     if args.room == "living":
-        from scenes.room import living_room
-        from scenes.viewpoints import VIEWPOINTS
+        from pfmf.scenes.room import living_room
+        from pfmf.scenes.viewpoints import VIEWPOINTS
 
         desc, T = living_room(), VIEWPOINTS[0].T_world_rig
     else:
-        from scenes.calibration_room import calibration_room, calibration_viewpoints
+        from pfmf.scenes.calibration_room import calibration_room, calibration_viewpoints
 
         desc, T = calibration_room(), calibration_viewpoints()[0][1]
     cfg = RigConfig()

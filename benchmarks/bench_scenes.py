@@ -16,7 +16,7 @@ import statistics
 import tempfile
 import time
 
-import sim.gl  # noqa: F401
+import pfmf.sim.gl  # noqa: F401
 
 TARGET_S = 300.0
 """Target wall time of a 100-scene set on two cores, seconds."""
@@ -29,10 +29,10 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
 
-    from experiments.commands.scenes import SceneSetWriter
-    from scenes.catalogue import OBJECT_NAMES
-    from scenes.conditions import CONDITIONS
-    from scenes.viewpoints import VIEWPOINT_NAMES
+    from pfmf.experiments.commands.scenes import SceneSetWriter
+    from pfmf.scenes.catalogue import OBJECT_NAMES
+    from pfmf.scenes.conditions import CONDITIONS
+    from pfmf.scenes.viewpoints import VIEWPOINT_NAMES
 
     load0 = os.getloadavg()[0]
     with tempfile.TemporaryDirectory(prefix="pfmf_bench_scenes_") as out:

@@ -56,8 +56,8 @@ def grey_world_gains(colour: np.ndarray) -> np.ndarray:
 
 def identified(colour, depth, K, gt, db, refs, cfg) -> list[int]:
     """1 / 0 per true box: whether its own model has the smallest colour distance there."""
-    from detector import likelihood as lk
-    from detector.detect import shared_frame_features
+    from pfmf.detector import likelihood as lk
+    from pfmf.detector.detect import shared_frame_features
 
     names = list(db)
     truths = [(n, b) for n, (boxes, diff) in gt.items()
@@ -72,15 +72,15 @@ def identified(colour, depth, K, gt, db, refs, cfg) -> list[int]:
 
 
 def main(argv=None) -> int:
-    import experiments  # noqa: F401  (one BLAS thread)
-    from detector import likelihood as lk
-    from detector import white_balance as wb
-    from detector.config import preset
-    from detector.database import load_database
-    from detector.detect import check_frame
-    from experiments.table1 import list_scenes, load_ground_truth
-    from scenes.conditions import CONDITIONS
-    from sim.io import read_frame
+    import pfmf.experiments  # noqa: F401  (one BLAS thread)
+    from pfmf.detector import likelihood as lk
+    from pfmf.detector import white_balance as wb
+    from pfmf.detector.config import preset
+    from pfmf.detector.database import load_database
+    from pfmf.detector.detect import check_frame
+    from pfmf.experiments.table1 import list_scenes, load_ground_truth
+    from pfmf.scenes.conditions import CONDITIONS
+    from pfmf.sim.io import read_frame
 
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--scenes", required=True, help="scene set (pfmf scenes output)")

@@ -47,13 +47,13 @@ TOP_K, NMS_IOU = 4, 0.3
 
 def scene_job(args) -> dict:
     """One scene: identification ranks and the dense grid's distances of every model."""
-    import experiments  # noqa: F401  (one BLAS thread per process)
-    from detector import likelihood as lk
-    from detector.config import preset
-    from detector.database import load_database
-    from detector.detect import check_frame, query_features
-    from experiments.table1 import SceneRef, load_ground_truth
-    from sim.io import read_frame
+    import pfmf.experiments  # noqa: F401  (one BLAS thread per process)
+    from pfmf.detector import likelihood as lk
+    from pfmf.detector.config import preset
+    from pfmf.detector.database import load_database
+    from pfmf.detector.detect import check_frame, query_features
+    from pfmf.experiments.table1 import SceneRef, load_ground_truth
+    from pfmf.sim.io import read_frame
 
     path, condition, scene, db_path, stride = args
     frame = read_frame(path)
@@ -119,7 +119,7 @@ def top_k(boxes: np.ndarray, s: np.ndarray, k: int = TOP_K, iou: float = NMS_IOU
           ) -> np.ndarray:
     """Indices of the ``k`` best finite scores, each suppressing the boxes overlapping it by
     more than ``iou`` (greedy non-maximum suppression stopped after ``k``)."""
-    from experiments import metrics
+    from pfmf.experiments import metrics
 
     s = np.array(s, dtype=np.float64)
     keep = []
@@ -133,7 +133,7 @@ def top_k(boxes: np.ndarray, s: np.ndarray, k: int = TOP_K, iou: float = NMS_IOU
 
 def best_f(results, use, lam, *, oracle: bool) -> dict[str, tuple[float, float, float]]:
     """Condition -> (F, recall, precision) at the condition's best threshold."""
-    from experiments import metrics
+    from pfmf.experiments import metrics
 
     pooled = defaultdict(lambda: ([], [], 0))
     for r in results:
@@ -158,9 +158,9 @@ def best_f(results, use, lam, *, oracle: bool) -> dict[str, tuple[float, float, 
 
 
 def main(argv=None) -> int:
-    from detector.config import preset
-    from experiments.table1 import list_scenes
-    from scenes.conditions import CONDITIONS
+    from pfmf.detector.config import preset
+    from pfmf.experiments.table1 import list_scenes
+    from pfmf.scenes.conditions import CONDITIONS
 
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--scenes", required=True, help="scene set (pfmf scenes output)")

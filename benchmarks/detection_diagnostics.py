@@ -35,7 +35,7 @@ QUANTILES = (0.05, 0.25, 0.5)
 
 def config_of(method: str, overrides: dict | None = None):
     """The configuration of ``method`` with the ``--set`` changes."""
-    from detector.config import preset
+    from pfmf.detector.config import preset
 
     return preset(method).with_(**(overrides or {}))
 
@@ -55,8 +55,9 @@ def parse_overrides(items) -> dict:
             out[name] = tuple(out[name])
     from dataclasses import fields
 
-    from detector.config import DetectorConfig
-    from detector.errors import InputError
+    from pfmf.detector.config import DetectorConfig
+
+    from pfmf.errors import InputError
 
     names = [f.name for f in fields(DetectorConfig)]
     for name in out:
@@ -72,8 +73,8 @@ def parse_overrides(items) -> dict:
 
 def _query(frame, model, features, method: str, seed: int, gt, overrides=None,
            rivals=None, rival_features=None) -> dict:
-    from detector.detect import detect
-    from experiments.metrics import iou_matrix
+    from pfmf.detector.detect import detect
+    from pfmf.experiments.metrics import iou_matrix
 
     cfg = config_of(method, overrides)
     dets, trace = detect(frame, model, config=cfg, rng=np.random.default_rng(seed),
@@ -95,10 +96,10 @@ def _query(frame, model, features, method: str, seed: int, gt, overrides=None,
 
 def _scene(args) -> list[dict]:
     path, condition, scene, db_path, methods, objects, overrides = args
-    from detector.database import load_database
-    from detector.detect import SharedQueryFeatures, check_frame
-    from experiments.table1 import SceneRef, item_seed, load_ground_truth
-    from sim.io import read_frame
+    from pfmf.detector.database import load_database
+    from pfmf.detector.detect import SharedQueryFeatures, check_frame
+    from pfmf.experiments.table1 import SceneRef, item_seed, load_ground_truth
+    from pfmf.sim.io import read_frame
 
     frame = read_frame(path)
     db = load_database(db_path)
@@ -120,7 +121,7 @@ def _scene(args) -> list[dict]:
 
 
 def collect(args) -> None:
-    from experiments.table1 import list_scenes
+    from pfmf.experiments.table1 import list_scenes
 
     refs = list_scenes(args.scenes)
     per: dict[str, int] = {}
@@ -149,8 +150,8 @@ def score_forms(rec: dict) -> dict[str, np.ndarray]:
     """Form name -> (K,) score of each candidate of the query ``rec``: as collected
     (``current``), the weight-normalised eq. 3 likelihood (``absolute``), the scene-relative
     score (``relative``) and their blend with the present configuration (``detector``)."""
-    from detector.detect import detection_score
-    from detector.likelihood import relative_score
+    from pfmf.detector.detect import detection_score
+    from pfmf.detector.likelihood import relative_score
 
     cfg = config_of(rec["method"], rec.get("overrides"))
     w = rec["weights"]
@@ -188,8 +189,8 @@ def best_f(items) -> tuple[float, float, float, float]:
 
 def _status(rec: dict, scores: np.ndarray, nms_iou: float = 0.3) -> tuple:
     """Greedy Table 1 matching of all candidates (after per-object NMS), by score."""
-    from detector.detect import nms
-    from experiments.metrics import score_query
+    from pfmf.detector.detect import nms
+    from pfmf.experiments.metrics import score_query
 
     cands = rec["candidates"]
     if not cands:

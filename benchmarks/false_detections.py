@@ -39,7 +39,7 @@ def classify(detections, own_boxes, own_difficult, other_boxes) -> list[str]:
     ``own_boxes`` (M, 4) / ``own_difficult`` (M,): the queried object's true boxes in the
     scene; ``other_boxes`` (K, 4): every other object's. Detections are matched greedily by
     score, as Table 1 does."""
-    from experiments.metrics import iou_matrix
+    from pfmf.experiments.metrics import iou_matrix
 
     own = np.asarray(own_boxes, float).reshape(-1, 4)
     other = np.asarray(other_boxes, float).reshape(-1, 4)
@@ -69,7 +69,7 @@ def classify(detections, own_boxes, own_difficult, other_boxes) -> list[str]:
 
 def tally(records, scenes) -> tuple[dict, dict]:
     """(condition, method) -> kind -> scores, and method -> object -> absent-object count."""
-    from experiments.table1 import load_ground_truth
+    from pfmf.experiments.table1 import load_ground_truth
 
     gts = {(s.condition, s.scene): load_ground_truth(s) for s in scenes}
     scores: dict = defaultdict(lambda: defaultdict(list))
@@ -90,8 +90,8 @@ def tally(records, scenes) -> tuple[dict, dict]:
 
 
 def main(argv=None) -> int:
-    from experiments.executor import read_records
-    from experiments.table1 import RECORD_FIELDS, list_scenes
+    from pfmf.experiments.executor import read_records
+    from pfmf.experiments.table1 import RECORD_FIELDS, list_scenes
 
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--run", required=True, help="Table 1 output directory (detections.jsonl)")

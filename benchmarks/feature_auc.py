@@ -64,9 +64,9 @@ def scene_dirs(root: Path, conditions: list[str], limit: int | None) -> dict[str
 def collect(scene: Path, models: dict, refs: dict, rng: np.random.Generator, n_random: int,
             config) -> dict[str, dict[str, list[float]]]:
     """feature (and "cost") -> {"pos": [...], "neg": [...]} over the models for one scene."""
-    from detector.detect import query_features
-    from detector.likelihood import evaluate
-    from sim.io import read_frame
+    from pfmf.detector.detect import query_features
+    from pfmf.detector.likelihood import evaluate
+    from pfmf.sim.io import read_frame
 
     frame = read_frame(scene)
     gt = json.loads((scene / "gt.json").read_text())["objects"]
@@ -110,9 +110,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
 
-    from detector.config import preset
-    from detector.database import load_database
-    from detector.likelihood import references
+    from pfmf.detector.config import preset
+    from pfmf.detector.database import load_database
+    from pfmf.detector.likelihood import references
 
     models = load_database(args.db)
     if args.objects:

@@ -39,7 +39,7 @@ KINDS = ("kept", *DROPS, "box off", "not found")
 def classify_targets(true_boxes, candidates) -> list[str]:
     """The kind (``KINDS``) of each true box (K, 4) of one query, from its candidates
     (dicts with ``box`` [x, y, w, h], ``score`` and ``verdict``)."""
-    from experiments.metrics import iou_matrix
+    from pfmf.experiments.metrics import iou_matrix
 
     own = np.asarray(true_boxes, float).reshape(-1, 4)
     if not len(own):
@@ -61,7 +61,7 @@ def classify_targets(true_boxes, candidates) -> list[str]:
 
 def false_kept(true_boxes, candidates) -> int:
     """Kept candidates of one query that overlap no true box (K, 4) by IoU >= 0.5."""
-    from experiments.metrics import iou_matrix
+    from pfmf.experiments.metrics import iou_matrix
 
     kept = [c["box"] for c in candidates if c["verdict"] == "kept"]
     if not kept:
@@ -105,8 +105,8 @@ def markdown(counts: dict, method: str) -> str:
 
 
 def main(argv=None) -> int:
-    from experiments.executor import make_executor
-    from experiments.table1 import (
+    from pfmf.experiments.executor import make_executor
+    from pfmf.experiments.table1 import (
         SceneTask,
         item_seed,
         list_scenes,
@@ -124,7 +124,7 @@ def main(argv=None) -> int:
     p.add_argument("--seed", type=int, default=2026, help="run seed, as pfmf table1's")
     args = p.parse_args(argv)
     methods = tuple(m for m in args.methods.split(",") if m)
-    from detector.config import preset
+    from pfmf.detector.config import preset
 
     for m in methods:
         preset(m)  # an unknown method lists the valid ones

@@ -35,7 +35,7 @@ CONDITIONS = ("normal", "dark", "different_colour")
 
 
 def _codes(bgr: np.ndarray, sigma: float, table: np.ndarray) -> np.ndarray:
-    from detector import features as F
+    from pfmf.detector import features as F
 
     gray = cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY)
     return F.cct_codes(gray, radius=F.DEFAULT_CCT_RADIUS, threshold=F.DEFAULT_CCT_THRESHOLD,
@@ -43,7 +43,7 @@ def _codes(bgr: np.ndarray, sigma: float, table: np.ndarray) -> np.ndarray:
 
 
 def _hist(codes: np.ndarray, box) -> np.ndarray:
-    from detector.features import N_CCT
+    from pfmf.detector.features import N_CCT
 
     x, y, w, h = box
     v = np.bincount(codes[y:y + h, x:x + w].ravel(), minlength=N_CCT).astype(np.float64)
@@ -52,8 +52,8 @@ def _hist(codes: np.ndarray, box) -> np.ndarray:
 
 def measure(scenes_dir: Path, sigma: float, count: int, per_box: int = 5) -> dict:
     """Condition -> (same distances, other distances) for one smoothing sigma."""
-    from detector.features import bhattacharyya, cct_class_table
-    from sim.io import read_frame
+    from pfmf.detector.features import bhattacharyya, cct_class_table
+    from pfmf.sim.io import read_frame
 
     table = cct_class_table()
     out = {c: ([], []) for c in CONDITIONS}

@@ -26,16 +26,17 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from pfmf.experiments.executor import interrupt_on_sigterm, stop_workers  # noqa: E402
+
 from benchmarks.detection_diagnostics import parse_overrides  # noqa: E402
-from experiments.executor import interrupt_on_sigterm, stop_workers  # noqa: E402
 
 
 def run_object(args) -> dict:
     """Render one object's sweep and run the trackers -> {tracker: dark-half summary}."""
-    import experiments  # noqa: F401  (one BLAS thread per process)
-    from detector import config as C
-    from experiments import metrics
-    from experiments import sweep as S
+    import pfmf.experiments  # noqa: F401  (one BLAS thread per process)
+    from pfmf.detector import config as C
+    from pfmf.experiments import metrics
+    from pfmf.experiments import sweep as S
 
     obj, db_path, motion, to, seed, frames, hold, trackers, overrides = args
     if overrides:  # our tracker is made from the preset by name: change the preset here
@@ -53,7 +54,7 @@ def run_object(args) -> dict:
 
 
 def main(argv=None) -> int:
-    from scenes.catalogue import OBJECT_NAMES
+    from pfmf.scenes.catalogue import OBJECT_NAMES
 
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--db", required=True, help="object database (.npz)")

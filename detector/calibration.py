@@ -29,10 +29,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from pfmf.detector.config import FEATURES, DetectorConfig
+from pfmf.detector.room import RoomBank
 
-from detector.config import FEATURES, DetectorConfig
-from detector.errors import FileFormatError, InputError
-from detector.room import RoomBank
+from pfmf.errors import FileFormatError, InputError
 
 #: npz key prefix of the calibrations in a database
 KEY = "calibration"
@@ -233,7 +233,7 @@ def _text(data, path: Path, key: str, ndim: int) -> np.ndarray:
 def save_calibrations(path: str | Path, calibrations: Iterable[Calibration]) -> Path:
     """Rewrite database ``path`` with ``calibrations`` added (a method already calibrated
     is replaced; the models' arrays are copied unchanged). Atomic."""
-    from scenes.fileio import atomic_write_bytes
+    from pfmf.fileio import atomic_write_bytes
 
     path = Path(path)
     keep = dict(load_calibrations(path))

@@ -7,8 +7,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-
-from detector import likelihood as lk
+from pfmf.detector import likelihood as lk
 
 
 @dataclass(frozen=True)

@@ -33,9 +33,9 @@ import math
 
 import cv2
 import numpy as np
+from pfmf.detector.feature_input import _check_gray, _check_mask, _normalise
 
-from detector.errors import InputError
-from detector.feature_input import _check_gray, _check_mask, _normalise
+from pfmf.errors import InputError
 
 N_CCT_CODES = 3**8
 """Number of raw ternary codes with P = 8 neighbours."""

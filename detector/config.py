@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
-from detector.errors import InputError, UnknownNameError
+from pfmf.errors import InputError, UnknownNameError
 
 #: the three features, in the order used everywhere (eq. 3: c, t, s)
 FEATURES: tuple[str, ...] = ("colour", "texture", "depth")

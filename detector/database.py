@@ -23,10 +23,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from detector.errors import FileFormatError, InputError
+from pfmf.errors import FileFormatError, InputError
 
 if TYPE_CHECKING:
-    from detector.model import ObjectModel
+    from pfmf.detector.model import ObjectModel
 
 FORMAT_VERSION = 4
 """Version of the database file layout written by ``save_database`` (2: with the depth floor
@@ -60,7 +60,7 @@ def save_database(path: str | Path, models: Mapping[str, ObjectModel] | Iterable
     Keys: ``format_version``, ``names`` (unicode array) and ``<name>/<field>`` per model.
     Returns the path written.
     """
-    from scenes.fileio import atomic_write_bytes  # the project's one atomic writer
+    from pfmf.fileio import atomic_write_bytes  # the project's one atomic writer
 
     items = list(models.values()) if isinstance(models, Mapping) else list(models)
     names = [m.name for m in items]
@@ -94,7 +94,7 @@ def load_database(path: str | Path) -> dict[str, ObjectModel]:
     raises FileFormatError naming the file and the field.
     """
     # imported here, not at the top: detector.model imports this module to re-export it
-    from detector.model import ObjectModel
+    from pfmf.detector.model import ObjectModel
 
     path = Path(path)
     if not path.is_file():

@@ -50,10 +50,9 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
-
-from detector import likelihood as lk
-from detector import particle_filter as pf
-from detector.candidates import (
+from pfmf.detector import likelihood as lk
+from pfmf.detector import particle_filter as pf
+from pfmf.detector.candidates import (
     Candidate,
     _candidates,
     _support_boxes,
@@ -62,9 +61,8 @@ from detector.candidates import (
     nms,
     probability_map,
 )
-from detector.config import DetectorConfig
-from detector.errors import InputError, UnknownNameError
-from detector.frame_input import (
+from pfmf.detector.config import DetectorConfig
+from pfmf.detector.frame_input import (
     SharedQueryFeatures,
     balance_params,
     check_frame,
@@ -76,7 +74,9 @@ from detector.frame_input import (
     query_features,
     shared_frame_features,
 )
-from detector.room import room_verdicts
+from pfmf.detector.room import room_verdicts
+
+from pfmf.errors import InputError, UnknownNameError
 
 # the query's public names, with those of its frame input and candidates (imported from here
 # by the tracker, the experiments and the tests)

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from detector.errors import InputError
+from pfmf.errors import InputError
 
 
 # ----------------------------------------------------------------------------- checks

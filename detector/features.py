@@ -31,23 +31,23 @@ import math
 
 import cv2
 import numpy as np
+from pfmf.detector.cct import CCT_P as CCT_P  # the texture feature, re-exported (module doc)
+from pfmf.detector.cct import DEFAULT_CCT_RADIUS as DEFAULT_CCT_RADIUS
+from pfmf.detector.cct import DEFAULT_CCT_RELATIVE as DEFAULT_CCT_RELATIVE
+from pfmf.detector.cct import DEFAULT_CCT_SMOOTH as DEFAULT_CCT_SMOOTH
+from pfmf.detector.cct import DEFAULT_CCT_THRESHOLD as DEFAULT_CCT_THRESHOLD
+from pfmf.detector.cct import N_CCT as N_CCT
+from pfmf.detector.cct import N_CCT_CODES as N_CCT_CODES
+from pfmf.detector.cct import cct_class_table as cct_class_table
+from pfmf.detector.cct import cct_codes as cct_codes
+from pfmf.detector.cct import cct_histogram as cct_histogram
+from pfmf.detector.cct import cct_kernels as cct_kernels
+from pfmf.detector.cct import cct_offsets as cct_offsets
+from pfmf.detector.cct import cct_raw_codes as cct_raw_codes
+from pfmf.detector.cct import check_cct_smooth as check_cct_smooth
+from pfmf.detector.feature_input import _check_bgr, _check_depth, _check_mask, _normalise
 
-from detector.cct import CCT_P as CCT_P  # the texture feature, re-exported (module doc)
-from detector.cct import DEFAULT_CCT_RADIUS as DEFAULT_CCT_RADIUS
-from detector.cct import DEFAULT_CCT_RELATIVE as DEFAULT_CCT_RELATIVE
-from detector.cct import DEFAULT_CCT_SMOOTH as DEFAULT_CCT_SMOOTH
-from detector.cct import DEFAULT_CCT_THRESHOLD as DEFAULT_CCT_THRESHOLD
-from detector.cct import N_CCT as N_CCT
-from detector.cct import N_CCT_CODES as N_CCT_CODES
-from detector.cct import cct_class_table as cct_class_table
-from detector.cct import cct_codes as cct_codes
-from detector.cct import cct_histogram as cct_histogram
-from detector.cct import cct_kernels as cct_kernels
-from detector.cct import cct_offsets as cct_offsets
-from detector.cct import cct_raw_codes as cct_raw_codes
-from detector.cct import check_cct_smooth as check_cct_smooth
-from detector.errors import InputError
-from detector.feature_input import _check_bgr, _check_depth, _check_mask, _normalise
+from pfmf.errors import InputError
 
 N_H = 32
 """Hue bins over [0, 180)."""

@@ -5,11 +5,11 @@ configurations."""
 from __future__ import annotations
 
 import numpy as np
+from pfmf.detector import white_balance as wb
+from pfmf.detector.config import DetectorConfig
+from pfmf.detector.windows import precompute
 
-from detector import white_balance as wb
-from detector.config import DetectorConfig
-from detector.errors import InputError
-from detector.windows import precompute
+from pfmf.errors import InputError
 
 
 def check_frame(frame, *, need_depth: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

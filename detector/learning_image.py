@@ -14,9 +14,9 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+from pfmf.detector.features import _check_bgr, _check_depth
 
-from detector.errors import InputError
-from detector.features import _check_bgr, _check_depth
+from pfmf.errors import InputError
 
 
 @dataclass(frozen=True)

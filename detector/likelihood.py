@@ -37,11 +37,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from pfmf.detector.config import FEATURES, DetectorConfig
+from pfmf.detector.features import bhattacharyya_from_sqrt
+from pfmf.detector.windows import window_histograms
 
-from detector.config import FEATURES, DetectorConfig
-from detector.errors import InputError
-from detector.features import bhattacharyya_from_sqrt
-from detector.windows import window_histograms
+from pfmf.errors import InputError
 
 
 # --- references ------------------------------------------------------------------------------

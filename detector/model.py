@@ -50,11 +50,10 @@ from dataclasses import dataclass
 import numpy as np
 
 # the database file's public names, re-exported: part of this module's interface
-from detector.database import FORMAT_VERSION as FORMAT_VERSION
-from detector.database import load_database as load_database
-from detector.database import save_database as save_database
-from detector.errors import InputError
-from detector.features import (
+from pfmf.detector.database import FORMAT_VERSION as FORMAT_VERSION
+from pfmf.detector.database import load_database as load_database
+from pfmf.detector.database import save_database as save_database
+from pfmf.detector.features import (
     DEFAULT_CCT_RADIUS,
     DEFAULT_CCT_RELATIVE,
     DEFAULT_CCT_SMOOTH,
@@ -66,18 +65,20 @@ from detector.features import (
     cct_class_table,
     check_cct_smooth,
 )
-from detector.learning_image import LearningImage as LearningImage  # re-exported
-from detector.learning_image import _as_image, _resize, _view_stats, _ViewStats
-from detector.reference_windows import (
+from pfmf.detector.learning_image import LearningImage as LearningImage  # re-exported
+from pfmf.detector.learning_image import _as_image, _resize, _view_stats, _ViewStats
+from pfmf.detector.reference_windows import (
     DEPTH_REFERENCE_MODES,
     part_boxes_unit,
     reference_histograms,
 )
-from detector.windows import (
+from pfmf.detector.windows import (
     DEPTH_ANCHORS,
     FOREGROUND_MODES,
     foreground_mode,
 )
+
+from pfmf.errors import InputError
 
 
 @dataclass(frozen=True, eq=False)

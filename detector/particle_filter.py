@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from detector.errors import InputError, UnknownNameError
+from pfmf.errors import InputError, UnknownNameError
 
 
 def _check_size(width: int, height: int) -> None:

@@ -13,9 +13,7 @@ import math
 
 import cv2
 import numpy as np
-
-from detector.errors import InputError
-from detector.features import (
+from pfmf.detector.features import (
     DEFAULT_DEPTH_FLOOR_QUANTILE,
     N_CCT,
     N_HS,
@@ -24,7 +22,9 @@ from detector.features import (
     hod_counts,
     hs_bin_index,
 )
-from detector.windows import central_boxes, check_region
+from pfmf.detector.windows import central_boxes, check_region
+
+from pfmf.errors import InputError
 
 DEPTH_REFERENCE_MODES = ("object", "window")
 """What a reference's depth histogram counts (``reference_histograms``)."""

@@ -33,12 +33,12 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from pfmf.detector import likelihood as lk
+from pfmf.detector.config import FEATURES, DetectorConfig
+from pfmf.detector.features import bhattacharyya_from_sqrt
+from pfmf.detector.windows import window_histograms
 
-from detector import likelihood as lk
-from detector.config import FEATURES, DetectorConfig
-from detector.errors import InputError
-from detector.features import bhattacharyya_from_sqrt
-from detector.windows import window_histograms
+from pfmf.errors import InputError
 
 #: a calibration candidate overlapping a true box by this much or more is no room window (IoU)
 ROOM_IOU = 0.1

@@ -46,13 +46,12 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
-
-from detector import likelihood as lk
-from detector import particle_filter as pf
-from detector import template as tm
-from detector import white_balance as wb
-from detector.config import FEATURES, DetectorConfig
-from detector.detect import (
+from pfmf.detector import likelihood as lk
+from pfmf.detector import particle_filter as pf
+from pfmf.detector import template as tm
+from pfmf.detector import white_balance as wb
+from pfmf.detector.config import FEATURES, DetectorConfig
+from pfmf.detector.detect import (
     Detection,
     balance_params,
     check_frame,
@@ -60,9 +59,10 @@ from detector.detect import (
     detection_score,
     frame_features,
 )
-from detector.errors import InputError
-from detector.features import bhattacharyya_from_sqrt, cct_class_table
-from detector.windows import window_histograms
+from pfmf.detector.features import bhattacharyya_from_sqrt, cct_class_table
+from pfmf.detector.windows import window_histograms
+
+from pfmf.errors import InputError
 
 
 @dataclass(frozen=True, eq=False)

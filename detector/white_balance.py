@@ -32,7 +32,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from detector.errors import InputError
+from pfmf.errors import InputError
 
 DEFAULT_PERCENTILE = 99.9
 """Percentile of each channel's values taken as its white point (percent)."""

@@ -5,9 +5,9 @@ over the strided samples and over the sub-sampled grid."""
 from __future__ import annotations
 
 import numpy as np
+from pfmf.detector.features import floor_index, hod_in_range
 
-from detector.errors import InputError
-from detector.features import floor_index, hod_in_range
+from pfmf.errors import InputError
 
 FOREGROUND_MODES = ("none", "floor", "centre")
 """Which samples the colour and texture histograms keep (``windows.window_histograms``)."""

@@ -16,9 +16,7 @@ from functools import cached_property
 
 import cv2
 import numpy as np
-
-from detector.errors import InputError
-from detector.features import (
+from pfmf.detector.features import (
     DEFAULT_CCT_RADIUS,
     DEFAULT_CCT_THRESHOLD,
     N_CCT,
@@ -29,6 +27,8 @@ from detector.features import (
     cct_codes,
     hs_bin_index,
 )
+
+from pfmf.errors import InputError
 
 
 @dataclass(frozen=True, eq=False)

@@ -41,9 +41,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-
-from detector.errors import InputError
-from detector.features import (
+from pfmf.detector.features import (
     DEFAULT_DEPTH_FLOOR_QUANTILE,
     DEFAULT_N_DEPTH_BINS,
     N_CCT,
@@ -51,10 +49,10 @@ from detector.features import (
     _check_quantile,
     hod_bin_index,
 )
-from detector.window_depth import (
+from pfmf.detector.window_depth import (
     FOREGROUND_MODES as FOREGROUND_MODES,  # re-exported: part of this module's interface
 )
-from detector.window_depth import (
+from pfmf.detector.window_depth import (
     _centre_depths,
     _grid_centre_depths,
     _grid_floor,
@@ -62,7 +60,7 @@ from detector.window_depth import (
     _segment_floor,
     foreground_mode,
 )
-from detector.window_sampling import (
+from pfmf.detector.window_sampling import (
     FrameFeatures,
     _grid_cells,
     central_boxes,
@@ -70,12 +68,14 @@ from detector.window_sampling import (
     clip_boxes,
     strided_samples,
 )
-from detector.window_sampling import (
+from pfmf.detector.window_sampling import (
     grid_samples as grid_samples,  # re-exported: part of this module's interface
 )
-from detector.window_sampling import (
+from pfmf.detector.window_sampling import (
     precompute as precompute,  # re-exported: part of this module's interface
 )
+
+from pfmf.errors import InputError
 
 DEFAULT_MIN_SAMPLES = 400
 """The automatic grid samples ceil(sqrt(this))^2 pixels per window (fewer if smaller)."""

@@ -109,7 +109,7 @@ def resize_frame(frame, width: int, height: int):
 
 def build_model(frames, name: str):
     """A model of ten views of the target at four scales, from rendered frames."""
-    from detector.model import LearningImage, build_object_model
+    from pfmf.detector.model import LearningImage, build_object_model
 
     views = [LearningImage(f.frame.colour, f.frame.depth, f.frame.segmentation == 1, f.frame.K,
                            1.0, (float(k), 0.0)) for k, f in enumerate(frames)]
@@ -144,11 +144,10 @@ def bench_rig(world, rig, repeats: int, rng) -> dict:
 def bench_features(frame, model, repeats: int, rng, n_windows: int = 500) -> dict:
     """Precompute, and n windows' three histograms batched vs a per-window loop."""
     import cv2
-
-    from detector import features as F
-    from detector import windows as W
-    from detector.config import preset
-    from detector.detect import query_features
+    from pfmf.detector import features as F
+    from pfmf.detector import windows as W
+    from pfmf.detector.config import preset
+    from pfmf.detector.detect import query_features
 
     cfg = preset("proposed")
     ff = query_features(frame.colour, frame.depth, [model], cfg)[0]
@@ -177,8 +176,8 @@ def bench_features(frame, model, repeats: int, rng, n_windows: int = 500) -> dic
 
 def bench_detect(frame, model, repeats: int, seed: int, *, particles=None) -> dict:
     """One detection query per method (features shared, as Table 1 runs it), ms."""
-    from detector.config import preset
-    from detector.detect import detect, query_features
+    from pfmf.detector.config import preset
+    from pfmf.detector.detect import detect, query_features
 
     ff = query_features(frame.colour, frame.depth, [model], preset("proposed"))[0]
     out = {}
@@ -199,7 +198,7 @@ def _faster_or_slower(time_ratio: float) -> str:
 
 def bench_track(frames, model, seed: int) -> dict:
     """Mean time per frame of a tracking step of ours and of two OpenCV peers, ms."""
-    from experiments import peers
+    from pfmf.experiments import peers
 
     first = frames[0]
     out = {}
@@ -224,8 +223,8 @@ def bench_track(frames, model, seed: int) -> dict:
 def bench_throughput(frame, model, seed: int, n_objects: int = 18) -> dict:
     """Table-1 object queries per second on one core (n queries on one frame, both methods,
     one precompute) -- what a scene costs a worker, reading the scene excluded."""
-    from detector.config import preset
-    from detector.detect import detect, query_features
+    from pfmf.detector.config import preset
+    from pfmf.detector.detect import detect, query_features
 
     t0 = time.perf_counter()
     ff = query_features(frame.colour, frame.depth, [model], preset("proposed"))[0]
@@ -241,8 +240,8 @@ def bench_throughput(frame, model, seed: int, n_objects: int = 18) -> dict:
 
 def bench_growth(frame, model, repeats: int, seed: int) -> dict:
     """Detection (proposed) time against particle count and image size, ms."""
-    from detector.config import preset
-    from detector.detect import detect
+    from pfmf.detector.config import preset
+    from pfmf.detector.detect import detect
 
     rows_p = []
     for n in PARTICLES:
@@ -262,7 +261,7 @@ def bench_growth(frame, model, repeats: int, seed: int) -> dict:
 
 def soak(cfg: BenchConfig, model, frames: int) -> dict:
     """Render and track ``frames`` frames (ours + MIL + CamShift); RSS at start and end."""
-    from experiments import sweep
+    from pfmf.experiments import sweep
 
     sc = sweep.SweepConfig(object=cfg.object, frames=frames, seed=cfg.seed,
                            trackers=("proposed", "mil", "camshift"))
@@ -287,8 +286,8 @@ def soak(cfg: BenchConfig, model, frames: int) -> dict:
 
 def run_bench(cfg: BenchConfig, *, progress: Callable[[str], None] = print) -> dict:
     """Every figure of the module docstring -> the bench document."""
-    from experiments import sweep
-    from sim.rig import SensorRig
+    from pfmf.experiments import sweep
+    from pfmf.sim.rig import SensorRig
 
     rng = np.random.default_rng(cfg.seed)
     rss0 = current_rss_mb()
@@ -325,7 +324,7 @@ def run_bench(cfg: BenchConfig, *, progress: Callable[[str], None] = print) -> d
 
 def table(doc: dict) -> str:
     """The figures as a Markdown table (figure, ours, baseline, ratio)."""
-    from experiments.report import markdown_table
+    from pfmf.experiments.report import markdown_table
 
     r, f, d, t, q = doc["rig"], doc["features"], doc["detect"], doc["track"], doc["table1"]
     rows = [
@@ -361,9 +360,9 @@ def growth_png(path, doc: dict) -> None:
     import io
 
     import matplotlib.pyplot as plt
+    from pfmf.experiments import plots  # noqa: F401  (Agg backend before pyplot)
 
-    from experiments import plots  # noqa: F401  (Agg backend before pyplot)
-    from scenes.fileio import atomic_write_bytes
+    from pfmf.fileio import atomic_write_bytes
 
     g = doc["growth"]
     fig, (a, b) = plt.subplots(1, 2, figsize=(8.5, 3.6))

@@ -32,8 +32,9 @@ from dataclasses import replace
 from functools import partial
 from pathlib import Path
 
-from detector.calibration import Calibration, calibrate, check_quantile, save_calibrations
-from detector.errors import InputError
+from pfmf.detector.calibration import Calibration, calibrate, check_quantile, save_calibrations
+
+from pfmf.errors import InputError
 
 #: scene-set seeds from this one on are drawn by calibrations (calibration_seed)
 CALIBRATION_SEED_BASE = 1_000_000
@@ -61,7 +62,7 @@ def render_scenes(out: Path, *, count: int, seed: int, workers: int, progress: b
                   conditions: str = "normal") -> Path:
     """A scene set of ``count`` scenes in ``conditions`` (comma-separated; ``pfmf scenes``;
     resumes)."""
-    from experiments.commands import scenes
+    from pfmf.experiments.commands import scenes
 
     scenes.run(argparse.Namespace(
         count=count, out=str(out), quality="fast", workers=workers, objects=None,
@@ -79,11 +80,11 @@ def calibrate_database(db_path: str | Path, scenes_dir: str | Path, *, methods: 
     stay in ``work_dir`` (a rerun resumes them). ``room_scenes``: a scene set of the same
     layouts under other lights (the same seed), whose candidates add to the room banks
     (run in ``work_dir/room_candidates``); the thresholds stay those of normal light."""
-    from detector.config import METHOD_ALIASES, PRESETS, preset
-    from detector.database import load_database, save_database
-    from experiments.executor import RecordWriter, ensure_out_dir, read_records
-    from experiments.room_bank import ROOM_MIN_SCORE, collect_room_banks, replay_room_check
-    from experiments.table1 import (
+    from pfmf.detector.config import METHOD_ALIASES, PRESETS, preset
+    from pfmf.detector.database import load_database, save_database
+    from pfmf.experiments.executor import RecordWriter, ensure_out_dir, read_records
+    from pfmf.experiments.room_bank import ROOM_MIN_SCORE, collect_room_banks, replay_room_check
+    from pfmf.experiments.table1 import (
         MAIN_METHODS,
         RECORD_FIELDS,
         Table1Run,
@@ -147,7 +148,7 @@ def calibrate_database(db_path: str | Path, scenes_dir: str | Path, *, methods: 
 
 def calibration_doc(db_path: str) -> dict:
     """Method -> {"thresholds", and how they were learnt} of the database's calibrations."""
-    from detector.calibration import load_calibrations
+    from pfmf.detector.calibration import load_calibrations
 
     return {m: {**c.info(), "room_windows_by_light": _windows_by_light(c.room),
                 "thresholds": dict(sorted(c.thresholds.items()))}
@@ -184,8 +185,9 @@ def add_room_lights_argument(parser: argparse.ArgumentParser) -> None:
 
 def check_room_lights(names: Sequence[str]) -> Sequence[str]:
     """``names`` if each is a scene condition, else UnknownNameError listing them."""
-    from detector.errors import UnknownNameError
-    from scenes.conditions import CONDITIONS
+    from pfmf.scenes.conditions import CONDITIONS
+
+    from pfmf.errors import UnknownNameError
 
     for c in names:
         if c not in CONDITIONS:
@@ -198,8 +200,9 @@ def _drop_stale_run(run_dir: Path, db: Path, need: Sequence[str] = ()) -> None:
     copy (the models were learnt again, or the room banks changed), or lack the record
     fields ``need`` (made by an earlier version): they are the calibration's intermediate
     results, not the user's."""
-    from experiments.executor import file_digest, read_records
-    from scenes.fileio import read_json
+    from pfmf.experiments.executor import file_digest, read_records
+
+    from pfmf.fileio import read_json
 
     meta = run_dir / "run.json"
     why = None
@@ -246,7 +249,7 @@ def prepare_calibration(db_path: str | Path, *, methods: Sequence[str], count: i
     cals = calibrate_database(db_path, scenes, methods=methods, work_dir=work,
                               quantile=quantile, seed=seed, workers=workers,
                               progress=progress, room_scenes=room_scenes)
-    from detector.config import preset
+    from pfmf.detector.config import preset
 
     for c in cals.values():
         print(f"calibration: {summary(c, preset(c.method).min_score)}", file=sys.stderr)
@@ -255,7 +258,7 @@ def prepare_calibration(db_path: str | Path, *, methods: Sequence[str], count: i
 
 def missing_calibrations(db_path: str | Path, methods: Sequence[str]) -> tuple[str, ...]:
     """The ``methods`` the database holds no calibration for (in order)."""
-    from detector.calibration import load_calibrations
+    from pfmf.detector.calibration import load_calibrations
 
     have = load_calibrations(db_path)
     return tuple(m for m in methods if m not in have)
@@ -276,7 +279,7 @@ def ensure_calibrated(db_path: str | Path, *, methods: Sequence[str], count: int
 
 def _check_kept_scenes(scenes: Path, count: int) -> None:
     """A kept calibration set of more scenes than asked would be used whole: refuse it."""
-    from scenes.synthesis import COMPLETE_MARKER
+    from pfmf.scenes.synthesis import COMPLETE_MARKER
 
     for light in sorted(scenes.iterdir()) if scenes.is_dir() else ():
         kept = [d for d in light.iterdir() if (d / COMPLETE_MARKER).is_file()] if (

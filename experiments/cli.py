@@ -14,23 +14,24 @@ import importlib
 import signal
 import sys
 
-from detector.errors import PfmfError
-from experiments.executor import interrupt_on_sigterm
+from pfmf.experiments.executor import interrupt_on_sigterm
+
+from pfmf.errors import PfmfError
 
 #: command -> (module, runs the detector?, one-line summary for the top-level help)
 COMMANDS: dict[str, tuple[str, bool, str]] = {
-    "demo": ("experiments.commands.demo", True, "the main job: scenes, database, Table 1, a sweep, report"),
-    "objects": ("experiments.commands.objects", False, "list the 18 catalogue objects"),
-    "render": ("experiments.commands.render", False, "render one rig frame to files"),
-    "scenes": ("experiments.commands.scenes", False, "synthesise a scene set in three conditions"),
-    "learn": ("experiments.commands.learn", False, "the learning phase: build the object database"),
-    "calibrate": ("experiments.commands.calibrate", False, "per-object score thresholds for a database"),
-    "detect": ("experiments.commands.detect", True, "detect database objects in one scene"),
-    "track": ("experiments.commands.track", True, "track a box through a folder of RGB-D frames"),
-    "table1": ("experiments.commands.table1", True, "the paper's Table 1 on a scene set"),
-    "sweep": ("experiments.commands.sweep", True, "a lighting-sweep tracking study with peers"),
-    "bench": ("experiments.commands.bench", False, "benchmarks, side by side with baselines"),
-    "view": ("experiments.commands.view", False, "open a rerun recording in the viewer"),
+    "demo": ("pfmf.experiments.commands.demo", True, "the main job: scenes, database, Table 1, a sweep, report"),
+    "objects": ("pfmf.experiments.commands.objects", False, "list the 18 catalogue objects"),
+    "render": ("pfmf.experiments.commands.render", False, "render one rig frame to files"),
+    "scenes": ("pfmf.experiments.commands.scenes", False, "synthesise a scene set in three conditions"),
+    "learn": ("pfmf.experiments.commands.learn", False, "the learning phase: build the object database"),
+    "calibrate": ("pfmf.experiments.commands.calibrate", False, "per-object score thresholds for a database"),
+    "detect": ("pfmf.experiments.commands.detect", True, "detect database objects in one scene"),
+    "track": ("pfmf.experiments.commands.track", True, "track a box through a folder of RGB-D frames"),
+    "table1": ("pfmf.experiments.commands.table1", True, "the paper's Table 1 on a scene set"),
+    "sweep": ("pfmf.experiments.commands.sweep", True, "a lighting-sweep tracking study with peers"),
+    "bench": ("pfmf.experiments.commands.bench", False, "benchmarks, side by side with baselines"),
+    "view": ("pfmf.experiments.commands.view", False, "open a rerun recording in the viewer"),
 }
 
 

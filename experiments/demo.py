@@ -14,7 +14,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from detector.errors import InputError, PfmfError, UnknownNameError
+from pfmf.errors import InputError, PfmfError, UnknownNameError
 
 
 @dataclass(frozen=True)
@@ -46,7 +46,7 @@ class DemoConfig:
 
 def _call(argv: list[str]) -> None:
     """Run one ``pfmf`` command in this process; a failure stops the demo naming the stage."""
-    from experiments.cli import main
+    from pfmf.experiments.cli import main
 
     print(f"\n$ pfmf {' '.join(argv)}", flush=True)
     code = main(argv)
@@ -56,7 +56,7 @@ def _call(argv: list[str]) -> None:
 
 def run_demo(cfg: DemoConfig, *, rrd: str | None = None) -> dict:
     """Run every stage (skipping finished ones) and write report.md; -> stage timings."""
-    from experiments import report
+    from pfmf.experiments import report
 
     if (cfg.scenes_per_condition < 1 or cfg.sweep_frames < 2 or cfg.workers < 1
             or cfg.calibration_scenes < 0):
@@ -64,7 +64,7 @@ def run_demo(cfg: DemoConfig, *, rrd: str | None = None) -> dict:
                          "and calibration_scenes >= 0")
     objects = None
     if cfg.objects is not None:
-        from scenes.catalogue import OBJECT_NAMES
+        from pfmf.scenes.catalogue import OBJECT_NAMES
 
         wanted = set(cfg.objects) | {cfg.sweep_object}
         unknown = sorted(wanted - set(OBJECT_NAMES))
@@ -72,7 +72,7 @@ def run_demo(cfg: DemoConfig, *, rrd: str | None = None) -> dict:
             raise UnknownNameError("object", unknown[0], OBJECT_NAMES)
         objects = tuple(o for o in OBJECT_NAMES if o in wanted)
     only = [] if objects is None else ["--objects", ",".join(objects)]
-    from experiments.executor import ensure_out_dir
+    from pfmf.experiments.executor import ensure_out_dir
 
     out = ensure_out_dir(cfg.out_dir)
     seed = ["--seed", str(cfg.seed)]
@@ -92,8 +92,8 @@ def run_demo(cfg: DemoConfig, *, rrd: str | None = None) -> dict:
           ["scenes", "--count", str(cfg.scenes_per_condition), "--out", str(scenes),
            "--workers", str(cfg.workers), *seed, *quiet])
     t0 = time.perf_counter()
-    from experiments.calibration import ensure_calibrated, missing_calibrations
-    from experiments.table1 import MAIN_METHODS
+    from pfmf.experiments.calibration import ensure_calibrated, missing_calibrations
+    from pfmf.experiments.table1 import MAIN_METHODS
 
     if db.is_file() and not (cfg.calibration_scenes and missing_calibrations(db, MAIN_METHODS)):
         print("demo: learn: already done, kept", flush=True)
@@ -116,7 +116,7 @@ def run_demo(cfg: DemoConfig, *, rrd: str | None = None) -> dict:
            "--log-every", str(cfg.log_every), *seed, *quiet])
     t0 = time.perf_counter()
     text = report.demo_report(out, timings=timings, rrd=rrd_path)
-    from scenes.fileio import atomic_write_text
+    from pfmf.fileio import atomic_write_text
 
     atomic_write_text(out / "report.md", text)
     timings["report"] = time.perf_counter() - t0
@@ -141,10 +141,9 @@ def run_learn_task(task: LearnTask):
     """Learn one object with the stream ``pfmf learn`` gives it (child ``index`` of
     ``default_rng(seed).spawn(count)``), so the database equals ``pfmf learn``'s."""
     import numpy as np
-
-    import sim.gl  # noqa: F401  (offscreen backend before MuJoCo renders)
-    from experiments.learning import learn_object
-    from sim.rig import RigConfig
+    import pfmf.sim.gl  # noqa: F401  (offscreen backend before MuJoCo renders)
+    from pfmf.experiments.learning import learn_object
+    from pfmf.sim.rig import RigConfig
 
     child = np.random.default_rng(task.seed).spawn(task.count)[task.index]
     model, _ = learn_object(task.name, rig_config=RigConfig(), rng=child)
@@ -154,11 +153,10 @@ def run_learn_task(task: LearnTask):
 def learn_parallel(path: str | Path, *, seed: int, workers: int,
                    objects: tuple[str, ...] | None = None, progress: bool = True) -> Path:
     """The learning phase over a process pool, written as one database (object order kept)."""
+    from pfmf.detector.database import save_database
+    from pfmf.experiments.executor import make_executor
+    from pfmf.scenes.catalogue import OBJECT_NAMES
     from tqdm import tqdm
-
-    from detector.database import save_database
-    from experiments.executor import make_executor
-    from scenes.catalogue import OBJECT_NAMES
 
     names = list(OBJECT_NAMES if objects is None else objects)
     tasks = [LearnTask(i, n, len(names), seed) for i, n in enumerate(names)]
@@ -173,7 +171,7 @@ def learn_parallel(path: str | Path, *, seed: int, workers: int,
 
 def _scenes_done(scenes: Path, count: int) -> bool:
     try:
-        from scenes.synthesis import pending_indices
+        from pfmf.scenes.synthesis import pending_indices
 
         return scenes.is_dir() and not pending_indices(scenes, count)
     except PfmfError:

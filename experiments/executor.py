@@ -20,8 +20,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from detector.errors import InputError, PfmfError, UnknownNameError
-from scenes.fileio import atomic_write_json, read_json
+from pfmf.errors import InputError, PfmfError, UnknownNameError
+from pfmf.fileio import atomic_write_json, read_json
 
 EXECUTORS = ("local", "ray")
 
@@ -136,7 +136,7 @@ def make_executor(name: str, *, workers: int = 1, address: str | None = None) ->
     if workers < 1:
         raise InputError(f"--workers must be at least 1, got {workers}")
     if name == "ray":
-        from experiments.ray_executor import RayExecutor  # Ray itself is imported lazily
+        from pfmf.experiments.ray_executor import RayExecutor  # Ray itself is imported lazily
 
         return RayExecutor(address=address, num_cpus=None if address else workers)
     raise UnknownNameError("executor", name, EXECUTORS)

@@ -21,10 +21,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-
-from detector.database import save_database
-from detector.errors import InputError, UnknownNameError
-from detector.features import (
+from pfmf.detector.database import save_database
+from pfmf.detector.features import (
     DEFAULT_CCT_RADIUS,
     DEFAULT_CCT_RELATIVE,
     DEFAULT_CCT_SMOOTH,
@@ -33,9 +31,11 @@ from detector.features import (
     bhattacharyya_matrix,
     cct_class_table,
 )
-from detector.likelihood import window_rules
-from detector.model import LearningImage, ObjectModel, build_object_model
-from detector.windows import FrameFeatures, precompute, window_histograms
+from pfmf.detector.likelihood import window_rules
+from pfmf.detector.model import LearningImage, ObjectModel, build_object_model
+from pfmf.detector.windows import FrameFeatures, precompute, window_histograms
+
+from pfmf.errors import InputError, UnknownNameError
 
 FEATURES = ("colour", "texture", "depth")
 """The three features, in eq. 3 order."""
@@ -133,7 +133,7 @@ def learn_object(name: str, *, rig_config, rng: np.random.Generator,
                  config: LearningConfig = LearningConfig(),
                  class_table: np.ndarray | None = None) -> tuple[ObjectModel, list[QueryView]]:
     """Capture object ``name`` and build its model; also its confusion queries."""
-    from sim.capture import DEFAULT_DISTANCES_M, capture_object
+    from pfmf.sim.capture import DEFAULT_DISTANCES_M, capture_object
 
     distances = config.distances_m or DEFAULT_DISTANCES_M
     caps = capture_object(name, rig_config=rig_config, rng=rng, views=config.views,
@@ -157,7 +157,7 @@ def learn_object(name: str, *, rig_config, rng: np.random.Generator,
 
 
 def _check_names(names: Iterable[str]) -> list[str]:
-    from scenes.catalogue import OBJECT_NAMES
+    from pfmf.scenes.catalogue import OBJECT_NAMES
 
     names = list(names)
     for n in names:
@@ -210,8 +210,8 @@ def learn_to_file(path: str | Path, *, objects: Iterable[str] | None = None, see
                   ) -> tuple[Path, dict[str, ObjectModel], list[QueryView]]:
     """Learn ``objects`` (default all 18) with ``np.random.default_rng(seed)`` and write the
     database to ``path``. Returns (path, models, queries; queries only with keep_queries)."""
-    from scenes.catalogue import OBJECT_NAMES
-    from sim.rig import RigConfig
+    from pfmf.scenes.catalogue import OBJECT_NAMES
+    from pfmf.sim.rig import RigConfig
 
     queries: list[QueryView] = []
     models = learn_database(

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from detector.errors import InputError, UnknownNameError
+from pfmf.errors import InputError, UnknownNameError
 
 MATCH_RULES = ("iou", "centre")
 IOU_THRESHOLD = 0.5

@@ -22,7 +22,7 @@ from typing import Protocol
 import cv2
 import numpy as np
 
-from detector.errors import InputError, UnknownNameError
+from pfmf.errors import InputError, UnknownNameError
 
 Box = tuple[float, float, float, float]
 
@@ -205,8 +205,8 @@ class ParticleFilterTracker:
         self.last = None
 
     def init(self, frame, box_xywh) -> None:
-        from detector.config import preset
-        from detector.track import Tracker
+        from pfmf.detector.config import preset
+        from pfmf.detector.track import Tracker
 
         w, h = frame.size
         self._tracker = Tracker(self.model, box_xywh, config=preset(self.name), rng=self.rng,

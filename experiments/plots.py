@@ -17,7 +17,7 @@ matplotlib.use("Agg")  # headless; set before pyplot is imported
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from scenes.fileio import atomic_write_bytes  # noqa: E402
+from pfmf.fileio import atomic_write_bytes  # noqa: E402
 
 #: one colour per method / tracker, stable across figures
 COLOURS = {
@@ -141,7 +141,7 @@ def table1_bars(
     paper: Mapping[str, Mapping[str, Mapping[str, float]]],
 ) -> Path:
     """F-measure per condition: ours and the paper's, both methods, as grouped bars."""
-    from experiments.report import ordered
+    from pfmf.experiments.report import ordered
 
     conds = ordered(conditions)
     methods = ["colour_only", "proposed"]

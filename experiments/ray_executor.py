@@ -24,7 +24,7 @@ from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from detector.errors import InputError, PfmfError
+from pfmf.errors import InputError, PfmfError
 
 #: environment every Ray worker gets (offscreen rendering, one thread per task)
 WORKER_ENV = {
@@ -131,7 +131,7 @@ class RayExecutor:
                         raise cause from None
                     attempts[i] += 1
                     if attempts[i] > self.retries:
-                        from experiments.executor import TaskError
+                        from pfmf.experiments.executor import TaskError
 
                         raise TaskError(
                             f"task {i} failed after {attempts[i]} attempts: "

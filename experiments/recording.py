@@ -46,10 +46,8 @@ from typing import Any
 
 import numpy as np
 import rerun as rr
-
-from detector.errors import InputError
-from experiments.recording_helpers import DEPTH_RANGE_M as DEPTH_RANGE_M  # re-exported
-from experiments.recording_helpers import (
+from pfmf.experiments.recording_helpers import DEPTH_RANGE_M as DEPTH_RANGE_M  # re-exported
+from pfmf.experiments.recording_helpers import (
     _depth_image,
     _part,
     _transform,
@@ -63,14 +61,16 @@ from experiments.recording_helpers import (
     stretched_grey,
     subsample_indices,
 )
-from experiments.recording_sinks import (
+from pfmf.experiments.recording_sinks import (
     check_rrd_path,
     check_viewer_reachable,
     close_recording,
     grpc_url,
     open_recording,
 )
-from sim.frame import Frame
+from pfmf.sim.frame import Frame
+
+from pfmf.errors import InputError
 
 __all__ = [
     "RerunObserver", "open_recording", "close_recording", "check_rrd_path", "grpc_url",
@@ -259,7 +259,7 @@ class RerunObserver:
         """A ``detector.track.Tracker``'s last step on ``colour`` (the raw frame): on a kept
         frame the frame as its features saw it and the template's fit; its grey template."""
         if self.keeps(frame_index):
-            from detector.track import prepared_colour
+            from pfmf.detector.track import prepared_colour
 
             self.log_prepared(prepared_colour(colour, tracker.state, tracker.config),
                               frame_index=frame_index)
@@ -383,7 +383,7 @@ class RerunObserver:
 
     def log_world(self, desc: Any) -> int:
         """Log the fixed room of a ``scenes.description.WorldDesc`` (static, once)."""
-        from experiments.recording_world import log_world
+        from pfmf.experiments.recording_world import log_world
 
         return log_world(self.rec, desc)
 
@@ -391,7 +391,7 @@ class RerunObserver:
                        play_state: str | None = None) -> None:
         """Send the default layout (objects: one probability-map tab each; default: those
         seen so far; play_state: ``paused`` / ``playing`` / ``following``)."""
-        from experiments.recording_blueprint import build_blueprint
+        from pfmf.experiments.recording_blueprint import build_blueprint
 
         names = list(objects) if objects is not None else list(self.objects)
         self.rec.send_blueprint(build_blueprint([_part(n) for n in names],

@@ -9,8 +9,7 @@ from typing import Any
 import cv2
 import numpy as np
 import rerun as rr
-
-from sim.frame import Frame
+from pfmf.sim.frame import Frame
 
 #: Depth colour-map range, metres (the TOF's working range).
 DEPTH_RANGE_M = (0.3, 5.0)

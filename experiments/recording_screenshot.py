@@ -20,7 +20,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from detector.errors import InputError
+from pfmf.errors import InputError
 
 CHROMIUM_FLAGS = (
     "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",

@@ -15,7 +15,7 @@ from urllib.parse import urlsplit
 
 import rerun as rr
 
-from detector.errors import InputError
+from pfmf.errors import InputError
 
 DEFAULT_GRPC_URL = "rerun+http://127.0.0.1:9876/proxy"
 _ADDRESS_FORMS = "'default', 'rerun+http://HOST:PORT/proxy', 'rerun+https://...', 'HOST:PORT'"

@@ -10,8 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
-from sim.frame import CameraInfo, Frame
+from pfmf.sim.frame import CameraInfo, Frame
 
 _CV_FROM_ZUP = np.array([[0.0, -1.0, 0.0], [0.0, 0.0, -1.0], [1.0, 0.0, 0.0]])
 

@@ -14,8 +14,7 @@ from collections import defaultdict
 
 import numpy as np
 import rerun as rr
-
-from scenes.description import WorldDesc
+from pfmf.scenes.description import WorldDesc
 
 ROOM = "world/room"
 #: MuJoCo geom types drawn here -> entity name.

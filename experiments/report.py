@@ -139,7 +139,7 @@ def size_table(sizes: Mapping, methods: Sequence[str]) -> str:
 
 def _calibration_note(doc: Mapping) -> str:
     """Which methods ran with per-object thresholds from the database's calibration."""
-    from experiments.calibration import lights_in_order
+    from pfmf.experiments.calibration import lights_in_order
 
     cal = doc.get("calibration")
     if cal is None:
@@ -265,7 +265,7 @@ def demo_report(out, *, timings: Mapping[str, float], rrd: str) -> str:
     linked relative to DIR."""
     from pathlib import Path
 
-    from scenes.fileio import read_json
+    from pfmf.fileio import read_json
 
     out = Path(out)
     t1 = read_json(out / "table1" / "table1.json", required=("conditions", "methods"))

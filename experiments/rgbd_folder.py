@@ -22,8 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
-from detector.errors import FileFormatError, InputError
-from scenes.fileio import read_png
+from pfmf.errors import FileFormatError, InputError
+from pfmf.fileio import read_png
 
 
 @dataclass(frozen=True, eq=False)
@@ -134,7 +134,7 @@ class RgbdFolder:
         if not 0 <= i < len(self):
             raise InputError(f"frame index {i} out of range [0, {len(self)})")
         if self.layout == "rendered":
-            from sim.io import read_frame
+            from pfmf.sim.io import read_frame
 
             return read_frame(self._frame_dirs[i])
         rgb_path, depth_path = self._pairs[i]

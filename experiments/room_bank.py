@@ -26,8 +26,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-
-from detector.room import ROOM_IOU, RoomBank, stack_banks
+from pfmf.detector.room import ROOM_IOU, RoomBank, stack_banks
 
 #: smallest candidate score the calibration keeps to collect room windows (in [0, 1])
 ROOM_MIN_SCORE = 0.3
@@ -52,7 +51,7 @@ def room_windows(records: Sequence[Mapping], truth: Mapping[tuple[str, str], Map
     ``truth``: (condition, scene) -> ``table1.load_ground_truth`` of the scene. A record of
     an object the scene holds gives none; a detection overlapping any true box of the scene
     by ``ROOM_IOU`` or more is not one."""
-    from detector.candidates import iou_matrix
+    from pfmf.detector.candidates import iou_matrix
 
     out: dict[tuple[str, str], list] = {}
     for r in records:
@@ -73,9 +72,8 @@ def room_windows(records: Sequence[Mapping], truth: Mapping[tuple[str, str], Map
 
 def _map_scenes(fn, tasks: Sequence, desc: str, workers: int, progress: bool) -> list:
     """[fn(task) for task in tasks], one task per scene on the local executor, with a bar."""
+    from pfmf.experiments.executor import make_executor
     from tqdm import tqdm
-
-    from experiments.executor import make_executor
 
     results: list = [None] * len(tasks)
     with tqdm(total=len(tasks), unit="scene", desc=desc, disable=not progress,
@@ -89,11 +87,11 @@ def _map_scenes(fn, tasks: Sequence, desc: str, workers: int, progress: bool) ->
 def run_bank_task(task: BankTask) -> list[tuple[str, str, dict[str, np.ndarray]]]:
     """Read one scene's room windows (in a worker) -> [(method, object, feature -> (k, M)
     histograms)] in the task's order."""
-    from detector.config import preset
-    from detector.detect import SharedQueryFeatures, check_frame
-    from detector.room import window_readings
-    from experiments.table1 import worker_database
-    from sim.io import read_frame
+    from pfmf.detector.config import preset
+    from pfmf.detector.detect import SharedQueryFeatures, check_frame
+    from pfmf.detector.room import window_readings
+    from pfmf.experiments.table1 import worker_database
+    from pfmf.sim.io import read_frame
 
     frame = read_frame(task.scene.path)
     db, _ = worker_database(task.db_path)
@@ -113,8 +111,8 @@ def collect_room_banks(records: Sequence[Mapping], scenes: Sequence, db_path: st
                        progress: bool = True) -> dict[str, dict[str, RoomBank]]:
     """Method -> object -> room bank (objects without room windows left out) from a
     calibration run's ``records`` on ``scenes`` (``table1.SceneRef``s)."""
-    from detector.config import preset
-    from experiments.table1 import load_ground_truth
+    from pfmf.detector.config import preset
+    from pfmf.experiments.table1 import load_ground_truth
 
     truth = {(s.condition, s.scene): load_ground_truth(s) for s in scenes}
     found = room_windows([r for r in records if r["method"] in methods], truth)
@@ -152,12 +150,12 @@ class ReplayTask:
 def run_replay_task(task: ReplayTask) -> list[dict]:
     """The room check on one scene's records (in a worker) -> the records as the second run
     would write them, in the task's order."""
-    from detector.calibration import calibrated, room_banks
-    from detector.config import preset
-    from detector.detect import SharedQueryFeatures, check_frame
-    from detector.room import room_verdicts
-    from experiments.table1 import SceneTask, run_scene_task, worker_database
-    from sim.io import read_frame
+    from pfmf.detector.calibration import calibrated, room_banks
+    from pfmf.detector.config import preset
+    from pfmf.detector.detect import SharedQueryFeatures, check_frame
+    from pfmf.detector.room import room_verdicts
+    from pfmf.experiments.table1 import SceneTask, run_scene_task, worker_database
+    from pfmf.sim.io import read_frame
 
     frame = read_frame(task.scene.path)
     db, cals = worker_database(task.db_path)

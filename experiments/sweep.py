@@ -22,16 +22,14 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-
-from detector.errors import InputError, UnknownNameError
-from experiments import metrics
+from pfmf.experiments import metrics
 
 # the rendered sequence's public names, re-exported: part of this module's interface
-from experiments.sweep_stage import BASE_YAW as BASE_YAW  # re-exported
-from experiments.sweep_stage import DEFAULT_TRACKERS as DEFAULT_TRACKERS  # re-exported
-from experiments.sweep_stage import INSTANCE as INSTANCE  # re-exported
-from experiments.sweep_stage import MOTIONS as MOTIONS  # re-exported
-from experiments.sweep_stage import (
+from pfmf.experiments.sweep_stage import BASE_YAW as BASE_YAW  # re-exported
+from pfmf.experiments.sweep_stage import DEFAULT_TRACKERS as DEFAULT_TRACKERS  # re-exported
+from pfmf.experiments.sweep_stage import INSTANCE as INSTANCE  # re-exported
+from pfmf.experiments.sweep_stage import MOTIONS as MOTIONS  # re-exported
+from pfmf.experiments.sweep_stage import (
     PF_TRACKERS,
     SweepConfig,
     build_stage,
@@ -39,15 +37,17 @@ from experiments.sweep_stage import (
     lighting_schedule,
     render_sequence,
 )
-from experiments.sweep_stage import RIG_EYE as RIG_EYE  # re-exported
-from experiments.sweep_stage import TABLE_CENTRE as TABLE_CENTRE  # re-exported
-from experiments.sweep_stage import TARGETS as TARGETS  # re-exported
-from experiments.sweep_stage import SweepFrame as SweepFrame  # re-exported
-from experiments.sweep_stage import default_hold as default_hold  # re-exported
-from experiments.sweep_stage import gt_box as gt_box  # re-exported
-from experiments.sweep_stage import object_path as object_path  # re-exported
-from experiments.sweep_stage import rig_path as rig_path  # re-exported
-from experiments.sweep_stage import yaw_quat as yaw_quat  # re-exported
+from pfmf.experiments.sweep_stage import RIG_EYE as RIG_EYE  # re-exported
+from pfmf.experiments.sweep_stage import TABLE_CENTRE as TABLE_CENTRE  # re-exported
+from pfmf.experiments.sweep_stage import TARGETS as TARGETS  # re-exported
+from pfmf.experiments.sweep_stage import SweepFrame as SweepFrame  # re-exported
+from pfmf.experiments.sweep_stage import default_hold as default_hold  # re-exported
+from pfmf.experiments.sweep_stage import gt_box as gt_box  # re-exported
+from pfmf.experiments.sweep_stage import object_path as object_path  # re-exported
+from pfmf.experiments.sweep_stage import rig_path as rig_path  # re-exported
+from pfmf.experiments.sweep_stage import yaw_quat as yaw_quat  # re-exported
+
+from pfmf.errors import InputError, UnknownNameError
 
 # --- tracking ---------------------------------------------------------------------------------
 
@@ -61,7 +61,7 @@ def stream_seed(seed: int, *names: str) -> np.random.Generator:
 
 def make_trackers(names: Sequence[str], model, *, seed: int, observer=None):
     """Name -> tracker (peer interface) for every available one, and the skip notices."""
-    from experiments.peers import ParticleFilterTracker, available_peers
+    from pfmf.experiments.peers import ParticleFilterTracker, available_peers
 
     peer_names = tuple(n for n in names if n not in PF_TRACKERS)
     factories, notices = available_peers(peer_names)
@@ -171,7 +171,7 @@ def summarise(doc: dict, *, notices: Sequence[str] = ()) -> dict:
 # --- whole runs ------------------------------------------------------------------------------
 
 def load_model(db_path: str, obj: str):
-    from detector.database import load_database
+    from pfmf.detector.database import load_database
 
     db = load_database(db_path)
     if obj not in db:
@@ -184,10 +184,10 @@ def run_sweep(cfg: SweepConfig, out_dir: str, db_path: str, *, observer=None,
     """Render and track the sweep; write sweep.json, sweep.png, success.png; -> the doc."""
     from pathlib import Path
 
+    from pfmf.experiments import plots
     from tqdm import tqdm
 
-    from experiments import plots
-    from scenes.fileio import atomic_write_json
+    from pfmf.fileio import atomic_write_json
 
     model = load_model(db_path, cfg.object)
     trackers, notices = make_trackers(cfg.trackers, model, seed=cfg.seed, observer=observer)
@@ -244,10 +244,10 @@ def run_level_task(task: LevelTask) -> dict:
     """Render the level's frames, detect the target with each method, count (a worker).
     Each method runs as Table 1 runs it: with the database's calibrated threshold and room
     bank for it when the database holds them."""
-    from detector.calibration import calibrated, room_banks
-    from detector.config import preset
-    from detector.detect import detect, select_models
-    from experiments.table1 import worker_database
+    from pfmf.detector.calibration import calibrated, room_banks
+    from pfmf.detector.config import preset
+    from pfmf.detector.detect import detect, select_models
+    from pfmf.experiments.table1 import worker_database
 
     cfg = task.config
     db, cals = worker_database(task.db_path)
@@ -280,11 +280,11 @@ def run_levels(cfg: SweepConfig, levels: Sequence[float], out_dir: str, db_path:
     """Detection F per fixed light level; resumable through levels.jsonl; -> levels.json."""
     from pathlib import Path
 
+    from pfmf.experiments import plots
+    from pfmf.experiments.executor import RecordWriter, file_digest, make_executor, read_records
     from tqdm import tqdm
 
-    from experiments import plots
-    from experiments.executor import RecordWriter, file_digest, make_executor, read_records
-    from scenes.fileio import atomic_write_json
+    from pfmf.fileio import atomic_write_json
 
     if not levels or any(not (0 <= float(v) <= 4) for v in levels):
         raise InputError(f"--levels must be light levels in [0, 4], got {list(levels)}")

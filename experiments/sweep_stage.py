@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from detector.errors import InputError, UnknownNameError
+from pfmf.errors import InputError, UnknownNameError
 
 TARGETS = ("dark", "different_colour")
 MOTIONS = ("carry", "pan")
@@ -60,7 +60,7 @@ class SweepConfig:
     end lighting and not the last steps of the ramp."""
 
     def __post_init__(self) -> None:
-        from scenes.catalogue import OBJECT_NAMES
+        from pfmf.scenes.catalogue import OBJECT_NAMES
 
         if self.object not in OBJECT_NAMES:
             raise UnknownNameError("object", self.object, OBJECT_NAMES)
@@ -74,7 +74,7 @@ class SweepConfig:
                              f"{self.frames - 2} (the ramp needs 2 frames), got {self.hold!r}")
         if self.motion not in MOTIONS:
             raise UnknownNameError("motion", self.motion, MOTIONS)
-        from experiments.peers import PEER_NAMES
+        from pfmf.experiments.peers import PEER_NAMES
 
         for t in self.trackers:
             if t not in PF_TRACKERS + PEER_NAMES:
@@ -106,7 +106,7 @@ def object_path(n: int, motion: str) -> tuple[np.ndarray, np.ndarray]:
 
 def rig_path(n: int, motion: str) -> np.ndarray:
     """Per frame the rig pose T_world_rig (n, 4, 4): fixed (carry) or panning (pan)."""
-    from scenes.viewpoints import look_at
+    from pfmf.scenes.viewpoints import look_at
 
     t = np.arange(n) / max(n - 1, 1)
     swing = 0.18 * np.sin(2 * np.pi * t) if motion == "pan" else np.zeros(n)
@@ -143,10 +143,10 @@ class SweepFrame:
 
 def build_stage(obj: str, *, quality: str):
     """The compiled world (living room + target on the coffee table) and its lamps."""
-    from scenes.catalogue import get_object
-    from scenes.room import living_room, supports_of
-    from sim.rig import RigConfig
-    from sim.world import build_world
+    from pfmf.scenes.catalogue import get_object
+    from pfmf.scenes.room import living_room, supports_of
+    from pfmf.sim.rig import RigConfig
+    from pfmf.sim.world import build_world
 
     room = living_room()
     table = next(s for s in supports_of(room) if s.name == "coffee_table")
@@ -164,7 +164,7 @@ def lighting_schedule(lamps, to: str, n: int, *, levels: Sequence[float] | None 
                       hold: int = 0):
     """(lightings, light levels): the ramp normal -> ``to`` over ``n - hold`` frames, then
     ``hold`` frames at ``to``; or, with ``levels``, normal scaled to each level."""
-    from sim import lighting as L
+    from pfmf.sim import lighting as L
 
     normal = L.preset("normal", lamps)
     if levels is not None:
@@ -181,8 +181,8 @@ def lighting_schedule(lamps, to: str, n: int, *, levels: Sequence[float] | None 
 def render_sequence(cfg: SweepConfig, rng: np.random.Generator, *,
                     lightings=None, n: int | None = None) -> Iterator[SweepFrame]:
     """Render the sweep's frames one at a time (nothing is kept)."""
-    from sim import lighting as L
-    from sim.rig import SensorRig
+    from pfmf.sim import lighting as L
+    from pfmf.sim.rig import SensorRig
 
     n = cfg.frames if n is None else n
     world, lamps, z = build_stage(cfg.object, quality=cfg.quality)

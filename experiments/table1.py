@@ -22,13 +22,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-
-from detector.errors import FileFormatError, InputError, UnknownNameError
-from experiments.executor import RecordWriter, check_run_file, file_digest, read_records
+from pfmf.experiments.executor import RecordWriter, check_run_file, file_digest, read_records
 
 # the scoring's public names, re-exported: part of this module's interface
-from experiments.table1_scoring import EXCLUSIVE_IOU as EXCLUSIVE_IOU  # re-exported
-from experiments.table1_scoring import (
+from pfmf.experiments.table1_scoring import EXCLUSIVE_IOU as EXCLUSIVE_IOU  # re-exported
+from pfmf.experiments.table1_scoring import (
     MAIN_METHODS,
     Key,
     exclusive_records,
@@ -36,8 +34,10 @@ from experiments.table1_scoring import (
     score_records,
     table1_json,
 )
-from experiments.table1_scoring import load_ground_truth as load_ground_truth  # re-exported
-from scenes.fileio import atomic_write_json
+from pfmf.experiments.table1_scoring import load_ground_truth as load_ground_truth  # re-exported
+
+from pfmf.errors import FileFormatError, InputError, UnknownNameError
+from pfmf.fileio import atomic_write_json
 
 #: the scene-set conditions, in table order (others found on disk follow, sorted)
 CONDITION_ORDER = ("normal", "different_colour", "dark")
@@ -74,7 +74,7 @@ class SceneTask:
 def list_scenes(scenes_dir: str | os.PathLike) -> list[SceneRef]:
     """Complete scene directories ``DIR/<condition>/<NNN>/`` (``gt.json`` and the set's
     ``.complete`` marker, written last), in table order; incomplete ones are left out."""
-    from scenes.synthesis import COMPLETE_MARKER
+    from pfmf.scenes.synthesis import COMPLETE_MARKER
 
     root = Path(scenes_dir)
     if not root.is_dir():
@@ -123,8 +123,8 @@ def worker_database(path: str) -> tuple[dict, dict]:
     """(models, calibrations) of the database at ``path``, read once per worker process and
     read again when the file changes (its size or modification time): a run's scene tasks
     all use one database, which takes a good part of a scene's time to read."""
-    from detector.calibration import load_calibrations
-    from detector.database import load_database
+    from pfmf.detector.calibration import load_calibrations
+    from pfmf.detector.database import load_database
 
     st = os.stat(path)
     stamp = (st.st_size, st.st_mtime_ns, st.st_ino)
@@ -152,10 +152,10 @@ def run_scene_task(task: SceneTask, *, min_score: float | None = None,
     each detection's candidate ``centre`` [x, y] in pixels. ``keep_candidates`` adds every
     candidate of the query with what became of it (``candidates``: ``box``, ``score``,
     ``verdict``; ``benchmarks/target_verdicts.py``)."""
-    from detector.calibration import calibrated, room_banks
-    from detector.config import preset
-    from detector.detect import SharedQueryFeatures, check_frame, detect
-    from sim.io import read_frame
+    from pfmf.detector.calibration import calibrated, room_banks
+    from pfmf.detector.config import preset
+    from pfmf.detector.detect import SharedQueryFeatures, check_frame, detect
+    from pfmf.sim.io import read_frame
 
     frame = read_frame(task.scene.path)
     db, cals = worker_database(task.db_path)
@@ -239,7 +239,7 @@ def execute(
 
 def validate_names(methods: Sequence[str], objects: Sequence[str], db_objects: Sequence[str]
                    ) -> None:
-    from detector.config import PRESETS
+    from pfmf.detector.config import PRESETS
 
     for m in methods:
         if m not in PRESETS:
@@ -293,9 +293,8 @@ def run_table1(
     """Run (or resume) Table 1 and write its outputs; returns the table1.json document.
 
     ``runner`` and ``db_objects`` let a test drive the protocol without the detector."""
+    from pfmf.experiments.executor import ensure_out_dir, make_executor
     from tqdm import tqdm
-
-    from experiments.executor import ensure_out_dir, make_executor
 
     out = ensure_out_dir(run.out_dir)
     scenes = list_scenes(run.scenes_dir)
@@ -303,8 +302,8 @@ def run_table1(
         raise FileFormatError(run.db_path, "database not found (make one with pfmf learn)")
     calibration = None  # a test's stand-in database (db_objects given) is not read
     if db_objects is None:
-        from detector.database import load_database
-        from experiments.calibration import calibration_doc
+        from pfmf.detector.database import load_database
+        from pfmf.experiments.calibration import calibration_doc
 
         db_objects = list(load_database(run.db_path))
         calibration = calibration_doc(run.db_path)
@@ -372,7 +371,7 @@ def score_partial(out: Path, run: Table1Run, scenes: Sequence[SceneRef], methods
 
 def write_outputs(out: Path, doc: dict, scored: dict) -> None:
     """table1.json, pr_curves.json, table1.md and the PNGs of a scored run."""
-    from experiments import metrics, plots, report
+    from pfmf.experiments import metrics, plots, report
 
     atomic_write_json(out / "table1.json", doc)
     curves_doc: dict = {}
@@ -390,6 +389,6 @@ def write_outputs(out: Path, doc: dict, scored: dict) -> None:
                         title=f"{cond.replace('_', ' ')} scenes: precision-recall over score")
     atomic_write_json(out / "pr_curves.json", curves_doc, indent=None)
     plots.table1_bars(out / "table1_f.png", doc["conditions"], doc["paper"])
-    from scenes.fileio import atomic_write_text
+    from pfmf.fileio import atomic_write_text
 
     atomic_write_text(out / "table1.md", report.table1_markdown(doc))

@@ -15,11 +15,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from detector.errors import FileFormatError, InputError
-from scenes.fileio import read_json
+from pfmf.errors import FileFormatError, InputError
+from pfmf.fileio import read_json
 
 if TYPE_CHECKING:  # experiments.table1 imports this module
-    from experiments.table1 import SceneRef
+    from pfmf.experiments.table1 import SceneRef
 
 #: the methods of the table proper (any others of a run are reported as ablations)
 MAIN_METHODS = ("proposed", "colour_only")
@@ -62,7 +62,7 @@ def exclusive_records(records: Sequence[dict], *, iou: float = EXCLUSIVE_IOU) ->
     best-scoring survives (the paper queries each object on its own; a robot that asks for
     every object at once would resolve such clashes this way). Pure: detections.jsonl is
     not changed, only how it is scored."""
-    from detector.detect import nms
+    from pfmf.detector.detect import nms
 
     groups: dict[tuple[str, str, str], list[tuple[int, int]]] = {}
     for i, rec in enumerate(records):
@@ -87,7 +87,7 @@ def score_records(
     Counts}}}, "per_object": {C: {M: {object: Counts}}} (IoU rule), "sizes": {C: {M: {size
     range: Counts}}} (IoU rule, ``metrics.SIZE_RANGES``), "pr": {C: {M: (scores, status,
     true_regions)}}}."""
-    from experiments import metrics
+    from pfmf.experiments import metrics
 
     by_key = {record_key(r): r for r in records}
     counts: dict = {rule: {} for rule in metrics.MATCH_RULES}
@@ -133,8 +133,8 @@ def table1_json(
 ) -> dict:
     """The table1.json document (DESIGN.md keys, plus the centre rule, ablations, per-object
     cells, the exclusive-label scoring and what the run was made of)."""
-    from experiments.metrics import SIZE_RANGES
-    from experiments.report import PAPER_TABLE1
+    from pfmf.experiments.metrics import SIZE_RANGES
+    from pfmf.experiments.report import PAPER_TABLE1
 
     def cells(rule: str, keep: Sequence[str]) -> dict:
         return {c: {m: per[m].to_dict() for m in keep if m in per}

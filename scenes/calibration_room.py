@@ -8,8 +8,7 @@ World axes: z up, floor at z = 0, the room spans x, y in [-2.5, 2.5].
 from __future__ import annotations
 
 import numpy as np
-
-from scenes.description import (
+from pfmf.scenes.description import (
     BodyDesc,
     GeomDesc,
     LampDesc,

@@ -16,12 +16,19 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
+from pfmf.scenes.description import (
+    BodyDesc,
+    GeomDesc,
+    MaterialDesc,
+    MeshAsset,
+    TextureAsset,
+    WorldDesc,
+)
+from pfmf.scenes.meshes import signed_volume
+from pfmf.scenes.objects import boxes, containers, toys, vessels
+from pfmf.scenes.objects.common import Design, volume
 
-from detector.errors import InputError, UnknownNameError
-from scenes.description import BodyDesc, GeomDesc, MaterialDesc, MeshAsset, TextureAsset, WorldDesc
-from scenes.meshes import signed_volume
-from scenes.objects import boxes, containers, toys, vessels
-from scenes.objects.common import Design, volume
+from pfmf.errors import InputError, UnknownNameError
 
 OBJECT_NAMES: tuple[str, ...] = (
     "yellow_plush", "white_dish", "white_cup", "coffee_mug", "plastic_bottle", "soda_can",

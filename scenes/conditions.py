@@ -10,9 +10,9 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+from pfmf.scenes.description import LampDesc
 
-from detector.errors import UnknownNameError
-from scenes.description import LampDesc
+from pfmf.errors import UnknownNameError
 
 CONDITIONS: tuple[str, ...] = ("normal", "different_colour", "dark")
 """Condition names, in the order scenes are rendered."""
@@ -54,7 +54,7 @@ def draw_condition_params(rng: np.random.Generator) -> dict:
 def scene_lightings(lamps: Sequence[LampDesc], rng: np.random.Generator) -> dict[str, dict]:
     """Condition -> lighting as plain data (``sim.lighting.Lighting.to_dict``) for one
     scene whose room has ``lamps``; the cast colour and dark level are drawn from ``rng``."""
-    from sim import lighting  # the lighting model lives with the renderer
+    from pfmf.sim import lighting  # the lighting model lives with the renderer
 
     params = draw_condition_params(rng)
     out = {}

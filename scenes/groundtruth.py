@@ -13,7 +13,7 @@ from collections.abc import Iterable, Mapping
 
 import numpy as np
 
-from detector.errors import InputError
+from pfmf.errors import InputError
 
 MIN_VISIBLE_FRACTION = 0.3
 """Targets less visible than this are ``difficult``."""

@@ -12,9 +12,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
-
-from scenes.description import BodyDesc, GeomDesc
-from scenes.room import Support
+from pfmf.scenes.description import BodyDesc, GeomDesc
+from pfmf.scenes.room import Support
 
 POSE_KINDS: tuple[str, ...] = ("upright", "lying", "tilted")
 """Orientation families of a drop."""

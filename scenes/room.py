@@ -17,9 +17,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
-from scenes.description import BodyDesc, GeomDesc, LampDesc, WorldDesc
-from scenes.room_textures import _BOOK_COLOURS, _materials, _textures
+from pfmf.scenes.description import BodyDesc, GeomDesc, LampDesc, WorldDesc
+from pfmf.scenes.room_textures import _BOOK_COLOURS, _materials, _textures
 
 ROOM_SIZE_M = (5.0, 4.0, 2.6)
 """Room extents (x, y, z), metres."""

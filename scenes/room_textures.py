@@ -8,8 +8,7 @@ deterministic artefact, identical in every scene. Book materials take their colo
 from __future__ import annotations
 
 import numpy as np
-
-from scenes.description import MaterialDesc, TextureAsset
+from pfmf.scenes.description import MaterialDesc, TextureAsset
 
 
 def _smooth_noise(rng: np.random.Generator, h: int, w: int, cells: int) -> np.ndarray:

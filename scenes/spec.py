@@ -11,12 +11,12 @@ import os
 from dataclasses import dataclass, replace
 
 import numpy as np
+from pfmf.scenes.conditions import CONDITIONS, check_condition
+from pfmf.scenes.description import WorldDesc
+from pfmf.scenes.viewpoints import Viewpoint, get_viewpoint
 
-from detector.errors import FileFormatError, InputError
-from scenes.conditions import CONDITIONS, check_condition
-from scenes.description import WorldDesc
-from scenes.fileio import atomic_write_json, read_json
-from scenes.viewpoints import Viewpoint, get_viewpoint
+from pfmf.errors import FileFormatError, InputError
+from pfmf.fileio import atomic_write_json, read_json
 
 SPEC_VERSION = 1
 """Version of the spec file format."""
@@ -102,9 +102,10 @@ class SceneSpec:
         """A spec from ``to_dict`` data; a missing or malformed field raises
         FileFormatError naming ``source`` and the field; an unknown object, viewpoint or
         condition raises UnknownNameError listing the valid ones."""
-        from detector.errors import UnknownNameError
-        from scenes.catalogue import OBJECT_NAMES
-        from scenes.placement import CLUTTER
+        from pfmf.scenes.catalogue import OBJECT_NAMES
+        from pfmf.scenes.placement import CLUTTER
+
+        from pfmf.errors import UnknownNameError
 
         def need(obj, key, where):
             if not isinstance(obj, dict) or key not in obj:
@@ -166,8 +167,8 @@ class SceneSpec:
         """The living room with the targets and clutter at their poses. ``objects``
         (name -> ``scenes.catalogue.ObjectAsset``) and ``room`` may be given to reuse
         ones already built (they are deterministic, so the world is the same)."""
-        from scenes.catalogue import get_object
-        from scenes.room import living_room
+        from pfmf.scenes.catalogue import get_object
+        from pfmf.scenes.room import living_room
 
         objects = objects or {}
         assets = [(objects[t.name] if t.name in objects else get_object(t.name), t.instance,
@@ -178,7 +179,7 @@ class SceneSpec:
 
     def lighting_of(self, condition: str):
         """The ``sim.lighting.Lighting`` of ``condition``."""
-        from sim.lighting import Lighting
+        from pfmf.sim.lighting import Lighting
 
         check_condition(condition)
         if condition not in self.lighting:
@@ -190,7 +191,7 @@ def compose_world(room: WorldDesc, targets, *, clutter=(), name: str) -> WorldDe
     """``room`` with ``targets`` — (ObjectAsset, instance, pos, quat) tuples — and
     ``clutter`` items — (kind, pos, quat) — added. Geom names repeated within one object
     get a ``#k`` suffix, so that every geom name is unique in the world."""
-    from scenes.placement import clutter_body
+    from pfmf.scenes.placement import clutter_body
 
     rgba = {m.name: m.rgba for m in room.materials}
     parts = [WorldDesc("clutter", bodies=tuple(clutter_body(k, p, q, rgba)

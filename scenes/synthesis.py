@@ -18,13 +18,13 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
+from pfmf.scenes.conditions import CONDITIONS, scene_lightings
+from pfmf.scenes.description import LampDesc
+from pfmf.scenes.placement import CameraView, Placement, draw_placement, in_view
+from pfmf.scenes.room import Support
+from pfmf.scenes.spec import ClutterPose, SceneSpec, TargetPose
 
-from detector.errors import InputError
-from scenes.conditions import CONDITIONS, scene_lightings
-from scenes.description import LampDesc
-from scenes.placement import CameraView, Placement, draw_placement, in_view
-from scenes.room import Support
-from scenes.spec import ClutterPose, SceneSpec, TargetPose
+from pfmf.errors import InputError
 
 COMPLETE_MARKER = ".complete"
 """File written last into a finished scene directory."""

@@ -10,9 +10,9 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
+from pfmf.sim.frame import Frame
 
-from detector.errors import InputError
-from sim.frame import Frame
+from pfmf.errors import InputError
 
 #: MuJoCo geom group used to hide geoms from a render (never used by any world)
 _HIDDEN_GROUP = 5
@@ -20,7 +20,7 @@ _HIDDEN_GROUP = 5
 
 def segmentation_renderer(world, camera: str = "ccd_left") -> mujoco.Renderer:
     """A segmentation-mode renderer of ``world`` at the size of rig camera ``camera``."""
-    from sim.rig import camera_size
+    from pfmf.sim.rig import camera_size
 
     w, h = camera_size(world.rig, camera)
     r = mujoco.Renderer(world.model, height=h, width=w)
@@ -110,10 +110,10 @@ def view_angles(views: int) -> list[tuple[float, float]]:
 
 
 def _capture_world(obj, rig_config, backdrop_m: float, quality: str):
-    from scenes.description import BodyDesc, GeomDesc, LampDesc, MaterialDesc, WorldDesc
-    from scenes.spec import compose_world
-    from scenes.viewpoints import look_at
-    from sim.world import build_world
+    from pfmf.scenes.description import BodyDesc, GeomDesc, LampDesc, MaterialDesc, WorldDesc
+    from pfmf.scenes.spec import compose_world
+    from pfmf.scenes.viewpoints import look_at
+    from pfmf.sim.world import build_world
 
     wall = MaterialDesc("capture_backdrop", rgba=(0.55, 0.56, 0.58, 1.0), specular=0.0,
                         nir_albedo=0.7)
@@ -140,7 +140,7 @@ def object_quat(yaw_deg: float, pitch_deg: float, *, lying: bool = False) -> np.
     first laid on its side (90 degrees about the viewing axis, world y), so that the turn
     swings its long axis across the table and the tilt shows it from above, as a robot
     sees an object lying on a table."""
-    from scenes.placement import axis_angle_quat, quat_mul
+    from pfmf.scenes.placement import axis_angle_quat, quat_mul
 
     q = quat_mul(axis_angle_quat((1, 0, 0), np.radians(pitch_deg)),
                  axis_angle_quat((0, 0, 1), np.radians(yaw_deg)))
@@ -166,9 +166,9 @@ def capture_object(
     more laid on its side (``object_quat(..., lying=True)``; yaws between the upright
     ones'). Returns the ``(views + lying_views) * len(distances)`` captures,
     distance-major, each with the object's mask."""
-    from scenes.catalogue import get_object
-    from sim import lighting as lighting_mod
-    from sim.rig import SensorRig
+    from pfmf.scenes.catalogue import get_object
+    from pfmf.sim import lighting as lighting_mod
+    from pfmf.sim.rig import SensorRig
 
     dists = [float(d) for d in distances]
     if not dists or min(dists) < 0.3 or max(dists) > 4.0:

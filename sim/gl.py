@@ -12,7 +12,7 @@ import ctypes.util
 import os
 import sys
 
-from detector.errors import RenderBackendError
+from pfmf.errors import RenderBackendError
 
 PACKAGES_HINT = ("install Mesa's offscreen OpenGL: on Debian/Ubuntu "
                  "`apt-get install libegl1 libgl1 libgl1-mesa-dri` (EGL) or "

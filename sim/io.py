@@ -17,16 +17,16 @@ import os
 from pathlib import Path
 
 import numpy as np
+from pfmf.sim.frame import CameraInfo, Frame
 
-from detector.errors import FileFormatError, InputError
-from scenes.fileio import (
+from pfmf.errors import FileFormatError, InputError
+from pfmf.fileio import (
     atomic_write_bytes,
     atomic_write_json,
     atomic_write_png,
     read_json,
     read_png,
 )
-from sim.frame import CameraInfo, Frame
 
 FORMAT_VERSION = 1
 DEPTH_SCALE_M = 0.001
@@ -148,7 +148,7 @@ def read_frame(directory: str | os.PathLike) -> Frame:
                                   "must have matching (N, 3), (N, 3), (N,) shapes")
         amp = amp if amp.shape == shape_t else None
     else:  # a frame written by another tool: rebuild the (uncoloured) cloud from tof_depth
-        from sim.noise import backproject
+        from pfmf.sim.noise import backproject
 
         ok = np.isfinite(tof_depth)
         pts = backproject(np.where(ok, tof_depth, 0.0), tof.K)[ok]

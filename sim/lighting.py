@@ -14,9 +14,9 @@ from dataclasses import dataclass, replace
 
 import mujoco
 import numpy as np
+from pfmf.scenes.description import LampDesc
 
-from detector.errors import InputError, UnknownNameError
-from scenes.description import LampDesc
+from pfmf.errors import InputError, UnknownNameError
 
 #: Rec. 601 luma weights of (R, G, B)
 _LUMA = np.array([0.299, 0.587, 0.114])

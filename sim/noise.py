@@ -17,7 +17,7 @@ import cv2
 import numpy as np
 
 if TYPE_CHECKING:  # sim.rig imports this module
-    from sim.rig import CcdConfig, TofConfig
+    from pfmf.sim.rig import CcdConfig, TofConfig
 
 
 def _norm_ppf(p: np.ndarray) -> np.ndarray:

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from detector.errors import InputError
+from pfmf.errors import InputError
 
 #: signs of the 8 corners of a box
 _CORNERS = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
@@ -275,9 +275,9 @@ class DropSettler:
         self.last_result: SettleResult | None = None
 
     def __call__(self, placement):
-        from scenes.spec import compose_world
-        from scenes.synthesis import SettleOutcome
-        from sim.world import build_world
+        from pfmf.scenes.spec import compose_world
+        from pfmf.scenes.synthesis import SettleOutcome
+        from pfmf.sim.world import build_world
 
         drops = placement.drops
         desc = compose_world(self.room, [(self.objects[d.name], d.instance, d.pos, d.quat)

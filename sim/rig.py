@@ -12,11 +12,11 @@ from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
+from pfmf.sim import gl, lighting, noise, registration
+from pfmf.sim import lighting as _lighting
+from pfmf.sim.frame import CameraInfo, Frame
 
-from detector.errors import InputError, RenderBackendError, UnknownNameError
-from sim import gl, lighting, noise, registration
-from sim import lighting as _lighting
-from sim.frame import CameraInfo, Frame
+from pfmf.errors import InputError, RenderBackendError, UnknownNameError
 
 #: the rig's MuJoCo camera names, in render order
 CAMERA_NAMES: tuple[str, ...] = ("ccd_left", "ccd_right", "tof")

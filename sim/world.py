@@ -24,12 +24,12 @@ from pathlib import Path
 import cv2
 import mujoco
 import numpy as np
+from pfmf.scenes.description import BodyDesc, GeomDesc, LampDesc, WorldDesc
+from pfmf.sim import lighting as _lighting
+from pfmf.sim.rig import CAMERA_NAMES, RigConfig, T_rig_cam, camera_K, camera_size
 
-from detector.errors import InputError, UnknownNameError
-from scenes.description import BodyDesc, GeomDesc, LampDesc, WorldDesc
-from scenes.fileio import atomic_write_bytes, atomic_write_text
-from sim import lighting as _lighting
-from sim.rig import CAMERA_NAMES, RigConfig, T_rig_cam, camera_K, camera_size
+from pfmf.errors import InputError, UnknownNameError
+from pfmf.fileio import atomic_write_bytes, atomic_write_text
 
 _GEOM_TYPES = {
     "plane": mujoco.mjtGeom.mjGEOM_PLANE,

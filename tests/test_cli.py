@@ -5,8 +5,7 @@ import subprocess
 import sys
 
 import pytest
-
-from experiments import cli
+from pfmf.experiments import cli
 
 
 @pytest.mark.parametrize("name", sorted(cli.COMMANDS))
@@ -40,7 +39,7 @@ def test_unknown_command_lists_the_valid_ones(capsys):
 def test_top_level_help_imports_no_command_module():
     code = (
         "import sys\n"
-        "from experiments import cli\n"
+        "from pfmf.experiments import cli\n"
         "try:\n"
         "    cli.main(['--help'])\n"
         "except SystemExit:\n"

@@ -22,14 +22,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     import sys
 
-    import sim.gl  # noqa: F401  (offscreen backend before MuJoCo)
-    from detector.errors import InputError
-    from experiments import bench
-    from scenes.fileio import atomic_write_json, atomic_write_text
+    import pfmf.sim.gl  # noqa: F401  (offscreen backend before MuJoCo)
+    from pfmf.experiments import bench
+
+    from pfmf.errors import InputError
+    from pfmf.fileio import atomic_write_json, atomic_write_text
 
     if args.repeats < 1 or args.soak_frames < 0:
         raise InputError("--repeats must be >= 1 and --soak-frames >= 0")
-    from experiments.executor import ensure_out_dir
+    from pfmf.experiments.executor import ensure_out_dir
 
     out = Path(args.out)
     ensure_out_dir(out.parent if str(out.parent) else ".")

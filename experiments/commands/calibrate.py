@@ -25,7 +25,7 @@ def _names(text: str) -> tuple[str, ...]:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from experiments.calibration import (
+    from pfmf.experiments.calibration import (
         DEFAULT_QUANTILE,
         DEFAULT_SCENES,
         add_room_lights_argument,
@@ -47,23 +47,24 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from detector.database import load_database
-    from detector.errors import FileFormatError, InputError
-    from experiments.calibration import prepare_calibration
-    from experiments.commands.learn import check_calibration_args
+    from pfmf.detector.database import load_database
+    from pfmf.experiments.calibration import prepare_calibration
+    from pfmf.experiments.commands.learn import check_calibration_args
+
+    from pfmf.errors import FileFormatError, InputError
 
     check_calibration_args(args.scenes, args.methods, args.workers)
     if args.scenes < 1:
         raise InputError(f"--scenes must be >= 1, got {args.scenes}")
     if not 0 < args.quantile <= 1:
         raise InputError(f"--quantile must be in (0, 1], got {args.quantile}")
-    from experiments.calibration import check_room_lights
+    from pfmf.experiments.calibration import check_room_lights
 
     check_room_lights(args.room_lights)
     if not Path(args.db).is_file():
         raise FileFormatError(args.db, "database not found (make one with pfmf learn)")
     load_database(args.db)  # a bad database fails before anything is rendered
-    import sim.gl  # noqa: F401  (offscreen backend before MuJoCo renders)
+    import pfmf.sim.gl  # noqa: F401  (offscreen backend before MuJoCo renders)
     cals = prepare_calibration(args.db, methods=args.methods, count=args.scenes,
                                learning_seed=args.seed, workers=args.workers,
                                progress=not args.no_progress, quantile=args.quantile,

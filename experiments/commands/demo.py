@@ -26,7 +26,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from experiments.demo import DemoConfig, print_where, run_demo
+    from pfmf.experiments.demo import DemoConfig, print_where, run_demo
 
     cfg = DemoConfig(out_dir=args.out, seed=args.seed,
                      scenes_per_condition=args.scenes_per_condition,

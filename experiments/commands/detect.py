@@ -8,7 +8,7 @@ import sys
 
 import numpy as np
 
-from detector.errors import FileFormatError
+from pfmf.errors import FileFormatError
 
 HELP = "detect database objects in one rendered scene directory (--json: machine-readable)"
 
@@ -37,22 +37,22 @@ def detections_json(dets) -> list[dict]:
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from detector.config import preset
-    from detector.database import load_database
-    from detector.detect import check_frame, detect_many, prepare_colour, select_models
+    from pfmf.detector.config import preset
+    from pfmf.detector.database import load_database
+    from pfmf.detector.detect import check_frame, detect_many, prepare_colour, select_models
 
     config = preset(args.method)  # a bad method fails before anything is read
     scene = Path(args.scene)
     if not scene.is_dir():
         raise FileFormatError(scene, "scene directory not found")
-    from experiments.recording import open_recording
+    from pfmf.experiments.recording import open_recording
 
     rec = open_recording(args, application_id="pfmf-detect")  # bad --rrd fails here
-    from sim.io import read_frame
+    from pfmf.sim.io import read_frame
 
     db = load_database(args.db)
-    from detector.calibration import calibrated, load_calibrations, room_banks
-    from detector.config import METHOD_ALIASES
+    from pfmf.detector.calibration import calibrated, load_calibrations, room_banks
+    from pfmf.detector.config import METHOD_ALIASES
 
     # the database's per-object thresholds and room banks for this method, when it was
     # calibrated
@@ -64,7 +64,7 @@ def run(args: argparse.Namespace) -> int:
     check_frame(frame, need_depth=config.depth_window)
     observer = None
     if rec is not None:
-        from experiments.recording import RerunObserver
+        from pfmf.experiments.recording import RerunObserver
 
         observer = RerunObserver(rec)
         observer.log_frame(frame, frame_index=0,
@@ -81,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
             observer.send_blueprint()
     finally:
         if rec is not None:
-            from experiments.recording import close_recording
+            from pfmf.experiments.recording import close_recording
 
             close_recording(rec)
     if args.json:

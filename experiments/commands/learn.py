@@ -28,7 +28,7 @@ def _names(text: str) -> tuple[str, ...]:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from experiments.calibration import add_room_lights_argument
+    from pfmf.experiments.calibration import add_room_lights_argument
 
     parser.add_argument("--out", required=True, metavar="DB.npz", help="database file to write")
     parser.add_argument("--objects", type=_names, default=None, metavar="A,B",
@@ -63,7 +63,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _parts(text: str) -> tuple[int, int]:
-    from detector.errors import InputError
+    from pfmf.errors import InputError
 
     try:
         gx, gy = (int(t) for t in text.lower().split("x"))
@@ -74,8 +74,9 @@ def _parts(text: str) -> tuple[int, int]:
 
 def check_calibration_args(count: int, methods, workers: int) -> None:
     """Refuse a negative scene count, unknown methods or < 1 worker before any work."""
-    from detector.config import METHOD_ALIASES, PRESETS
-    from detector.errors import InputError, UnknownNameError
+    from pfmf.detector.config import METHOD_ALIASES, PRESETS
+
+    from pfmf.errors import InputError, UnknownNameError
 
     if count < 0:
         raise InputError(f"--calibration-scenes must be >= 0, got {count}")
@@ -88,9 +89,8 @@ def check_calibration_args(count: int, methods, workers: int) -> None:
 
 def run(args: argparse.Namespace) -> int:
     import numpy as np
-
-    from experiments.calibration import DEFAULT_SCENES, prepare_calibration
-    from experiments.learning import (
+    from pfmf.experiments.calibration import DEFAULT_SCENES, prepare_calibration
+    from pfmf.experiments.learning import (
         FEATURES,
         LearningConfig,
         confusion,
@@ -98,11 +98,11 @@ def run(args: argparse.Namespace) -> int:
         learn_to_file,
         nearest_counts,
     )
-    from experiments.table1 import MAIN_METHODS
+    from pfmf.experiments.table1 import MAIN_METHODS
 
     n_cal = DEFAULT_SCENES if args.calibration_scenes is None else args.calibration_scenes
     check_calibration_args(n_cal, args.calibrate, args.workers)
-    from experiments.calibration import check_room_lights
+    from pfmf.experiments.calibration import check_room_lights
 
     check_room_lights(args.room_lights)
     lying = {} if args.lying_views is None else {"lying_views": args.lying_views}

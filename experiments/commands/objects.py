@@ -33,7 +33,7 @@ def table(rows: list[dict], build_ms: list[float]) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from scenes.catalogue import OBJECT_NAMES, get_object
+    from pfmf.scenes.catalogue import OBJECT_NAMES, get_object
 
     assets, build_ms = [], []
     for name in OBJECT_NAMES:
@@ -50,7 +50,7 @@ def run(args: argparse.Namespace) -> int:
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
     if args.sheet:
-        from scenes.fileio import atomic_write_png
+        from pfmf.fileio import atomic_write_png
 
         sheet = render_contact_sheet(assets, tile_h=int(args.tile))
         atomic_write_png(args.sheet, np.ascontiguousarray(sheet[:, :, ::-1]))
@@ -78,16 +78,14 @@ def render_contact_sheet(assets: list, *, tile_h: int = 240, cols: int = 6,
 
     All objects share one compiled world (so it also shows that instances coexist)."""
     import cv2
-
-    from sim import gl  # chooses the offscreen OpenGL backend before MuJoCo is imported
+    from pfmf.sim import gl  # chooses the offscreen OpenGL backend before MuJoCo is imported
 
     if hasattr(gl, "ensure_backend"):
         gl.ensure_backend()
     import mujoco
-
-    from scenes.description import BodyDesc, GeomDesc, LampDesc, WorldDesc
-    from sim.rig import RigConfig, T_rig_cam
-    from sim.world import build_world
+    from pfmf.scenes.description import BodyDesc, GeomDesc, LampDesc, WorldDesc
+    from pfmf.sim.rig import RigConfig, T_rig_cam
+    from pfmf.sim.world import build_world
 
     spacing = 2.5
     places = [np.array([spacing * (i % cols), spacing * (i // cols), 0.0])

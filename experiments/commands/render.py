@@ -14,7 +14,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from detector.errors import InputError, UnknownNameError
+from pfmf.errors import InputError, UnknownNameError
 
 HELP = "render one rig frame (colour, registered depth, TOF, segmentation) to files"
 
@@ -47,13 +47,13 @@ def _room(name: str):
         raise UnknownNameError("room", name, ("living", "calibration"))
     if name == "living":
         try:
-            from scenes.room import living_room
-            from scenes.viewpoints import VIEWPOINTS
+            from pfmf.scenes.room import living_room
+            from pfmf.scenes.viewpoints import VIEWPOINTS
         except ImportError:
             name = "calibration"
         else:
             return living_room(), [(v.name, v.T_world_rig) for v in VIEWPOINTS], "living"
-    from scenes.calibration_room import calibration_room, calibration_viewpoints
+    from pfmf.scenes.calibration_room import calibration_room, calibration_viewpoints
 
     return calibration_room(), calibration_viewpoints(), name
 
@@ -75,9 +75,8 @@ def _with_objects(desc, names: str, T_world_rig):
     """``desc`` with the named catalogue objects in a row on the support surface nearest
     to the point the view looks at (upright, resting on it, no physics)."""
     import numpy as np
-
-    from scenes.catalogue import OBJECT_NAMES, get_object
-    from scenes.room import supports_of
+    from pfmf.scenes.catalogue import OBJECT_NAMES, get_object
+    from pfmf.scenes.room import supports_of
 
     objs = [n.strip() for n in names.split(",") if n.strip()]
     for n in objs:
@@ -154,13 +153,12 @@ def contact_sheet(frames: dict, path, *, tile: tuple[int, int] = (256, 192)) -> 
 
 def _lighting(condition: str, lamps, seed: int):
     import numpy as np
-
-    from sim import lighting
+    from pfmf.sim import lighting
 
     if condition not in CONDITIONS:
         raise UnknownNameError("condition", condition, CONDITIONS)
     try:
-        from scenes.conditions import scene_lightings
+        from pfmf.scenes.conditions import scene_lightings
     except ImportError:
         return lighting.preset(condition, lamps)
     per_condition = scene_lightings(lamps, np.random.default_rng(seed))
@@ -169,12 +167,11 @@ def _lighting(condition: str, lamps, seed: int):
 
 def run(args: argparse.Namespace) -> int:
     import numpy as np
-
-    import sim  # noqa: F401  (offscreen backend before MuJoCo)
-    from sim import lighting
-    from sim.io import write_frame
-    from sim.rig import RigConfig, SensorRig
-    from sim.world import build_world, quality_preset
+    import pfmf.sim  # noqa: F401  (offscreen backend before MuJoCo)
+    from pfmf.sim import lighting
+    from pfmf.sim.io import write_frame
+    from pfmf.sim.rig import RigConfig, SensorRig
+    from pfmf.sim.world import build_world, quality_preset
 
     quality_preset(args.quality)  # unknown preset -> error listing the valid ones
     if args.condition not in CONDITIONS:

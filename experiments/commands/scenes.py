@@ -17,7 +17,7 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from multiprocessing import get_context
 from pathlib import Path
 
-from detector.errors import InputError, UnknownNameError
+from pfmf.errors import InputError, UnknownNameError
 
 HELP = "synthesise N scenes x 3 conditions (normal, different_colour, dark) with ground truth"
 
@@ -58,13 +58,13 @@ class SceneSetWriter:
 
     def __init__(self, out: str, seed: int, quality: str, objects: tuple[str, ...],
                  viewpoints: tuple[str, ...], conditions: tuple[str, ...]):
-        import sim.gl  # noqa: F401  (offscreen backend before MuJoCo renders)
-        from scenes.catalogue import get_object
-        from scenes.placement import CameraView
-        from scenes.room import living_room, supports_of
-        from scenes.viewpoints import get_viewpoint
-        from sim.physics import DropSettler
-        from sim.rig import RigConfig, T_rig_cam, camera_K, camera_size
+        import pfmf.sim.gl  # noqa: F401  (offscreen backend before MuJoCo renders)
+        from pfmf.scenes.catalogue import get_object
+        from pfmf.scenes.placement import CameraView
+        from pfmf.scenes.room import living_room, supports_of
+        from pfmf.scenes.viewpoints import get_viewpoint
+        from pfmf.sim.physics import DropSettler
+        from pfmf.sim.rig import RigConfig, T_rig_cam, camera_K, camera_size
 
         self.out, self.seed, self.quality = Path(out), int(seed), quality
         self.conditions = conditions
@@ -84,15 +84,16 @@ class SceneSetWriter:
     def write_scene(self, index: int) -> dict:
         """Synthesise, render and write scene ``index``; returns seconds spent in
         ``physics``, ``render`` and ``write``."""
-        from scenes.fileio import atomic_write_json, atomic_write_text
-        from scenes.groundtruth import scene_objects
-        from scenes.spec import SceneSpec
-        from scenes.synthesis import COMPLETE_MARKER, scene_dir, scene_streams, synthesise_spec
-        from sim import io as sim_io
-        from sim import lighting
-        from sim.capture import alone_pixel_counts
-        from sim.rig import SensorRig
-        from sim.world import build_world
+        from pfmf.scenes.groundtruth import scene_objects
+        from pfmf.scenes.spec import SceneSpec
+        from pfmf.scenes.synthesis import COMPLETE_MARKER, scene_dir, scene_streams, synthesise_spec
+        from pfmf.sim import io as sim_io
+        from pfmf.sim import lighting
+        from pfmf.sim.capture import alone_pixel_counts
+        from pfmf.sim.rig import SensorRig
+        from pfmf.sim.world import build_world
+
+        from pfmf.fileio import atomic_write_json, atomic_write_text
 
         t0 = time.perf_counter()
         spec, attempts = synthesise_spec(
@@ -129,7 +130,7 @@ class SceneSetWriter:
 
 
 def _json(obj) -> str:
-    from scenes.fileio import to_json
+    from pfmf.fileio import to_json
 
     return to_json(obj)
 
@@ -140,7 +141,7 @@ def _work_chunk(settings: dict, indices: list[int]) -> list[dict]:
 
 
 def _check_existing(out: Path, header: dict) -> None:
-    from scenes.fileio import read_json
+    from pfmf.fileio import read_json
 
     path = out / "index.json"
     if not path.exists():
@@ -153,11 +154,11 @@ def _check_existing(out: Path, header: dict) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from scenes.catalogue import OBJECT_NAMES
-    from scenes.conditions import CONDITIONS
-    from scenes.synthesis import is_complete, scene_dir
-    from scenes.viewpoints import VIEWPOINT_NAMES
-    from sim.world import quality_preset
+    from pfmf.scenes.catalogue import OBJECT_NAMES
+    from pfmf.scenes.conditions import CONDITIONS
+    from pfmf.scenes.synthesis import is_complete, scene_dir
+    from pfmf.scenes.viewpoints import VIEWPOINT_NAMES
+    from pfmf.sim.world import quality_preset
 
     if args.count < 1:
         raise InputError(f"--count must be >= 1 (scenes per condition), got {args.count}")
@@ -173,7 +174,7 @@ def run(args: argparse.Namespace) -> int:
     header = {"version": INDEX_VERSION, "seed": args.seed, "quality": args.quality,
               "objects": list(objects), "viewpoints": list(viewpoints)}
     _check_existing(out, header)
-    from scenes.fileio import atomic_write_json
+    from pfmf.fileio import atomic_write_json
 
     # the header goes first, so an interrupted set cannot be resumed with other options
     if not (out / "index.json").exists():
@@ -229,10 +230,11 @@ def _run_pending(pending: list[int], settings: dict, workers: int, progress: boo
 
 def write_set_files(out: Path, header: dict, count: int, conditions: tuple[str, ...]) -> dict:
     """Write ``index.json`` and ``annotations.json`` from the complete scene directories."""
-    from scenes.catalogue import OBJECT_NAMES
-    from scenes.fileio import atomic_write_json, read_json, read_png
-    from scenes.groundtruth import coco_export, rle_encode
-    from scenes.synthesis import scene_dir
+    from pfmf.scenes.catalogue import OBJECT_NAMES
+    from pfmf.scenes.groundtruth import coco_export, rle_encode
+    from pfmf.scenes.synthesis import scene_dir
+
+    from pfmf.fileio import atomic_write_json, read_json, read_png
 
     scenes, coco_in = [], []
     for i in range(count):
@@ -262,9 +264,9 @@ def write_contact_sheet(out: Path, condition: str, path: Path, *, indices, colum
     ground-truth box (green; red when ``difficult``) and name."""
     import cv2
     import numpy as np
+    from pfmf.scenes.synthesis import scene_dir
 
-    from scenes.fileio import atomic_write_png, read_json, read_png
-    from scenes.synthesis import scene_dir
+    from pfmf.fileio import atomic_write_png, read_json, read_png
 
     tiles = []
     for i in indices:

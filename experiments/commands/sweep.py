@@ -25,7 +25,7 @@ def _names(text: str) -> tuple[str, ...]:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from experiments.sweep import DEFAULT_TRACKERS, MOTIONS, TARGETS
+    from pfmf.experiments.sweep import DEFAULT_TRACKERS, MOTIONS, TARGETS
 
     parser.add_argument("--object", required=True, help="target object (see pfmf objects)")
     parser.add_argument("--frames", type=int, default=120,
@@ -62,17 +62,18 @@ def ensure_database(db: str | None, out: Path, objects: tuple[str, ...], seed: i
         return db
     path = out / "db.npz"
     if not path.is_file():
-        from experiments.commands.table1 import learn_into
+        from pfmf.experiments.commands.table1 import learn_into
 
         learn_into(path, seed=seed, objects=objects, progress=progress)
     return str(path)
 
 
 def run(args: argparse.Namespace) -> int:
-    import sim.gl  # noqa: F401  (offscreen backend before MuJoCo renders)
-    from experiments import report, sweep
-    from experiments.executor import ensure_out_dir
-    from scenes.fileio import atomic_write_text
+    import pfmf.sim.gl  # noqa: F401  (offscreen backend before MuJoCo renders)
+    from pfmf.experiments import report, sweep
+    from pfmf.experiments.executor import ensure_out_dir
+
+    from pfmf.fileio import atomic_write_text
 
     out = ensure_out_dir(args.out)
     frames = args.frames if args.levels is None or args.frames != 120 else 4
@@ -90,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
             print(f"light level {r['level']:.3g}: {cells}")
         print(f"wrote {out / 'levels.json'} and {out / 'levels.png'}")
         return 0
-    from experiments.recording import RerunObserver, close_recording, open_recording
+    from pfmf.experiments.recording import RerunObserver, close_recording, open_recording
 
     rec = open_recording(args, application_id="pfmf_sweep")
     observer = RerunObserver(rec, log_every=args.log_every) if rec is not None else None

@@ -15,7 +15,7 @@ def _names(text: str) -> tuple[str, ...]:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from experiments.table1 import ABLATIONS, MAIN_METHODS
+    from pfmf.experiments.table1 import ABLATIONS, MAIN_METHODS
 
     parser.add_argument("--scenes", required=True, metavar="DIR",
                         help="scene set made by pfmf scenes (DIR/<condition>/<NNN>/)")
@@ -49,15 +49,15 @@ def learn_into(db_path: Path, *, seed: int, objects: tuple[str, ...] | None,
     """Run the learning phase into ``db_path``: ``experiments.learning.learn_to_file``, or
     with ``workers`` > 1 ``experiments.demo.learn_parallel`` (the same database, objects
     learned side by side)."""
-    import sim.gl  # noqa: F401  (offscreen backend before MuJoCo renders)
+    import pfmf.sim.gl  # noqa: F401  (offscreen backend before MuJoCo renders)
 
     print(f"no --db given: learning the database into {db_path}", file=sys.stderr)
     if workers > 1:
-        from experiments.demo import learn_parallel
+        from pfmf.experiments.demo import learn_parallel
 
         learn_parallel(db_path, seed=seed, workers=workers, objects=objects, progress=progress)
     else:
-        from experiments.learning import learn_to_file
+        from pfmf.experiments.learning import learn_to_file
 
         learn_to_file(db_path, objects=objects, seed=seed, progress=progress)
     return db_path
@@ -68,14 +68,13 @@ def record_examples(rec, scenes_dir: str, db: Path, seed: int) -> None:
     truth queried with the proposed method, logged to ``rec`` (frame index = condition in
     table order). The caller closes the recording."""
     import numpy as np
-
-    from detector.calibration import calibrated, load_calibrations, room_banks
-    from detector.config import preset
-    from detector.database import load_database
-    from detector.detect import detect, prepare_colour
-    from experiments.recording import RerunObserver
-    from experiments.table1 import item_seed, list_scenes, load_ground_truth
-    from sim.io import read_frame
+    from pfmf.detector.calibration import calibrated, load_calibrations, room_banks
+    from pfmf.detector.config import preset
+    from pfmf.detector.database import load_database
+    from pfmf.detector.detect import detect, prepare_colour
+    from pfmf.experiments.recording import RerunObserver
+    from pfmf.experiments.table1 import item_seed, list_scenes, load_ground_truth
+    from pfmf.sim.io import read_frame
 
     obs = RerunObserver(rec)
     models = load_database(db)
@@ -100,9 +99,10 @@ def record_examples(rec, scenes_dir: str, db: Path, seed: int) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from detector.config import METHOD_ALIASES
-    from detector.errors import UnknownNameError
-    from experiments.table1 import ABLATIONS, MAIN_METHODS
+    from pfmf.detector.config import METHOD_ALIASES
+    from pfmf.experiments.table1 import ABLATIONS, MAIN_METHODS
+
+    from pfmf.errors import UnknownNameError
 
     methods = tuple(METHOD_ALIASES.get(m, m) for m in args.methods)
     for m in methods:
@@ -112,22 +112,22 @@ def run(args: argparse.Namespace) -> int:
     for a in ablations:
         if a not in ABLATIONS:
             raise UnknownNameError("ablation", a, (*ABLATIONS, "all"))
-    from experiments.recording import open_recording
+    from pfmf.experiments.recording import open_recording
 
     rec = open_recording(args, application_id="pfmf-table1")  # a bad --rrd fails here
     try:
         return _run(args, methods, ablations, rec)
     finally:
-        from experiments.recording import close_recording
+        from pfmf.experiments.recording import close_recording
 
         close_recording(rec)
 
 
 def _run(args: argparse.Namespace, methods, ablations, rec) -> int:
-    from experiments.calibration import DEFAULT_SCENES
-    from experiments.commands.learn import check_calibration_args
-    from experiments.executor import ensure_out_dir
-    from experiments.table1 import Table1Run, run_table1
+    from pfmf.experiments.calibration import DEFAULT_SCENES
+    from pfmf.experiments.commands.learn import check_calibration_args
+    from pfmf.experiments.executor import ensure_out_dir
+    from pfmf.experiments.table1 import Table1Run, run_table1
 
     n_cal = DEFAULT_SCENES if args.calibration_scenes is None else args.calibration_scenes
     workers = args.workers if args.executor == "local" else 1
@@ -135,7 +135,7 @@ def _run(args: argparse.Namespace, methods, ablations, rec) -> int:
     out = ensure_out_dir(args.out)
     db = Path(args.db) if args.db else out / "db.npz"
     if args.db is None:  # learnt here: learn unless done, calibrate the methods missing
-        from experiments.calibration import ensure_calibrated
+        from pfmf.experiments.calibration import ensure_calibrated
 
         if db.is_file():
             print(f"no --db given: using the database learnt before in {db}", file=sys.stderr)

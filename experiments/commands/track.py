@@ -7,7 +7,7 @@ import json
 
 import numpy as np
 
-from detector.errors import InputError
+from pfmf.errors import InputError
 
 HELP = "track a box through a folder of RGB-D frames (--json: one box per frame)"
 
@@ -40,7 +40,7 @@ def parse_box(text: str) -> tuple[int, int, int, int]:
 
 def target_model(frame, box_xywh, *, name: str = "target"):
     """The tracker's model: learned from the first frame, the whole box as the object."""
-    from detector.model import build_object_model
+    from pfmf.detector.model import build_object_model
 
     x, y, w, h = box_xywh
     depth = np.asarray(frame.depth, dtype=np.float32)
@@ -61,10 +61,10 @@ def target_model(frame, box_xywh, *, name: str = "target"):
 
 
 def run(args: argparse.Namespace) -> int:
-    from detector.config import preset
-    from detector.detect import check_frame
-    from detector.track import Tracker
-    from experiments.rgbd_folder import RgbdFolder
+    from pfmf.detector.config import preset
+    from pfmf.detector.detect import check_frame
+    from pfmf.detector.track import Tracker
+    from pfmf.experiments.rgbd_folder import RgbdFolder
 
     config = preset(args.method)
     folder = RgbdFolder(args.frames)
@@ -74,7 +74,7 @@ def run(args: argparse.Namespace) -> int:
         box = tuple(int(round(v)) for v in folder.init_box_xywh)
     else:
         raise InputError(f"--box X,Y,W,H is required: {args.frames} has no init.txt")
-    from experiments.recording import open_recording
+    from pfmf.experiments.recording import open_recording
 
     rec = open_recording(args, application_id="pfmf-track")  # bad --rrd fails here
     first = folder.frame(0)
@@ -82,7 +82,7 @@ def run(args: argparse.Namespace) -> int:
     model = target_model(first, box)
     observer = None
     if rec is not None:
-        from experiments.recording import RerunObserver
+        from pfmf.experiments.recording import RerunObserver
 
         observer = RerunObserver(rec)
     h, w = depth.shape
@@ -113,7 +113,7 @@ def run(args: argparse.Namespace) -> int:
             observer.send_blueprint()
     finally:
         if rec is not None:
-            from experiments.recording import close_recording
+            from pfmf.experiments.recording import close_recording
 
             close_recording(rec)
     if args.json:
@@ -127,8 +127,7 @@ def _log_frame(observer, rec, frame, index: int) -> None:
         observer.log_frame(frame, frame_index=index)
         return
     import rerun as rr
-
-    from experiments.recording import CCD
+    from pfmf.experiments.recording import CCD
 
     rec.set_time("frame", sequence=index)
     rec.log(f"{CCD}/colour", rr.Image(frame.colour, color_model="BGR"))

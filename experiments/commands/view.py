@@ -8,7 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from detector.errors import FileFormatError, InputError
+from pfmf.errors import FileFormatError, InputError
 
 HELP = "open a rerun recording (.rrd) in the viewer (--web: web viewer on 127.0.0.1)"
 #: The first bytes of every .rrd / .rbl file rerun writes.

@@ -7,10 +7,9 @@ bottom faces map into bands at the top and bottom of the texture (``cap_band``).
 from __future__ import annotations
 
 import numpy as np
-
-from scenes import textures as tx
-from scenes.meshes import TriMesh, blob, box_side_u, rounded_box
-from scenes.objects.common import Design, Part, covering_ellipsoid, material, prim
+from pfmf.scenes import textures as tx
+from pfmf.scenes.meshes import TriMesh, blob, box_side_u, rounded_box
+from pfmf.scenes.objects.common import Design, Part, covering_ellipsoid, material, prim
 
 
 def _box(size: tuple[float, float, float], radius: float, bevel: float, band: float

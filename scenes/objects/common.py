@@ -7,9 +7,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-
-from scenes.description import GeomDesc, MaterialDesc
-from scenes.meshes import TriMesh
+from pfmf.scenes.description import GeomDesc, MaterialDesc
+from pfmf.scenes.meshes import TriMesh
 
 
 @dataclass(frozen=True)

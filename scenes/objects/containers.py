@@ -8,11 +8,10 @@ ring of tilted boxes for each wall (MuJoCo would collide the mesh as its solid h
 from __future__ import annotations
 
 import numpy as np
-
-from scenes import textures as tx
-from scenes.description import GeomDesc
-from scenes.meshes import revolve, tube
-from scenes.objects.common import (
+from pfmf.scenes import textures as tx
+from pfmf.scenes.description import GeomDesc
+from pfmf.scenes.meshes import revolve, tube
+from pfmf.scenes.objects.common import (
     Design,
     Part,
     material,

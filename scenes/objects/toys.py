@@ -7,10 +7,9 @@ the car is lofted rounded rectangles with revolved wheels.
 from __future__ import annotations
 
 import numpy as np
-
-from scenes import textures as tx
-from scenes.description import GeomDesc
-from scenes.meshes import (
+from pfmf.scenes import textures as tx
+from pfmf.scenes.description import GeomDesc
+from pfmf.scenes.meshes import (
     TriMesh,
     blob,
     box_side_u,
@@ -21,7 +20,7 @@ from scenes.meshes import (
     rounded_box,
     rounded_rect,
 )
-from scenes.objects.common import Design, Part, material, prim, quat_axis
+from pfmf.scenes.objects.common import Design, Part, material, prim, quat_axis
 
 _YELLOW = (0.96, 0.78, 0.12)
 

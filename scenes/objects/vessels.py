@@ -7,11 +7,17 @@ labels: the texture's v follows the profile's arc length, u the angle round the 
 from __future__ import annotations
 
 import numpy as np
-
-from scenes import textures as tx
-from scenes.description import GeomDesc
-from scenes.meshes import loft, revolve
-from scenes.objects.common import Design, Part, material, prim, shell_profile, stacked_cylinders
+from pfmf.scenes import textures as tx
+from pfmf.scenes.description import GeomDesc
+from pfmf.scenes.meshes import loft, revolve
+from pfmf.scenes.objects.common import (
+    Design,
+    Part,
+    material,
+    prim,
+    shell_profile,
+    stacked_cylinders,
+)
 
 
 def _v_of(prof: np.ndarray, z: float) -> float:

@@ -7,8 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from experiments import metrics
+from pfmf.experiments import metrics
 
 _PATH = Path(__file__).resolve().parents[2] / "benchmarks" / "detection_ceiling.py"
 _spec = importlib.util.spec_from_file_location("detection_ceiling", _PATH)

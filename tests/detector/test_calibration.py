@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from pfmf.detector import calibration as C
+from pfmf.detector import database as D
+from pfmf.detector import model as M
+from pfmf.detector.config import DetectorConfig, preset
 from test_model import _views
 
-from detector import calibration as C
-from detector import database as D
-from detector import model as M
-from detector.config import DetectorConfig, preset
-from detector.errors import FileFormatError, InputError
+from pfmf.errors import FileFormatError, InputError
 
 
 def _rec(scene, obj, *scores, method="proposed"):
@@ -125,7 +125,7 @@ def test_a_malformed_calibration_names_the_file_and_the_key(db, tmp_path):
 
 
 def _banked(method="proposed"):
-    from detector.room import RoomBank
+    from pfmf.detector.room import RoomBank
 
     rng = np.random.default_rng(3)
     h = rng.random((3, 320)).astype(np.float32)

@@ -8,13 +8,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from pfmf.detector import detect as dt
+from pfmf.detector.candidates import VERDICTS
+from pfmf.detector.config import preset
 from test_detect import SIZES_M, iou, make_frame
 from test_detect import models as models  # noqa: F401  (module fixture)
 from test_room_bank_check import _bank_at
-
-from detector import detect as dt
-from detector.candidates import VERDICTS
-from detector.config import preset
 
 
 def _check_consistent(dets, trace, config, name):

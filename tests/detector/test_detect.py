@@ -17,10 +17,9 @@ from types import SimpleNamespace
 import cv2
 import numpy as np
 import pytest
-
-from detector import detect as dt
-from detector.config import PRESETS, DetectorConfig, preset
-from detector.model import build_object_model
+from pfmf.detector import detect as dt
+from pfmf.detector.config import PRESETS, DetectorConfig, preset
+from pfmf.detector.model import build_object_model
 
 H, W = 480, 640
 K = np.array([[525.0, 0, 319.5], [0, 525.0, 239.5], [0, 0, 1]])

@@ -6,12 +6,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from pfmf.detector import detect as dt
+from pfmf.detector.config import preset
 from test_detect import SIZES_M, K, best_iou, iou, make_frame
 from test_detect import models as models  # noqa: F401  (module fixture)
 
-from detector import detect as dt
-from detector.config import preset
-from detector.errors import InputError
+from pfmf.errors import InputError
 
 
 @pytest.mark.parametrize("method", ["proposed", "colour_only"])
@@ -114,7 +114,7 @@ def test_no_margin_or_one_no_fit_reaches_changes_nothing(models, method):
 def test_fits_at_is_the_log_of_the_detection_score(models):
     """The rival check's fit: the weight-normalised eq. 3 exponent, i.e. the log of
     ``detection_score`` of the same distances (each model with its own window)."""
-    from detector import likelihood as lk
+    from pfmf.detector import likelihood as lk
 
     fr, _, _ = make_frame(np.random.default_rng(4), [("stripes", 250, 220, 1.0)])
     cfg = preset("proposed")

@@ -9,12 +9,12 @@ from types import SimpleNamespace
 import cv2
 import numpy as np
 import pytest
+from pfmf.detector import detect as dt
+from pfmf.detector.config import DetectorConfig, preset
 from test_detect import H, K, W, iou, make_frame
 from test_detect import models as models  # noqa: F401  (module fixture)
 
-from detector import detect as dt
-from detector.config import DetectorConfig, preset
-from detector.errors import InputError, UnknownNameError
+from pfmf.errors import InputError, UnknownNameError
 
 
 # --- bad input --------------------------------------------------------------------------------
@@ -56,8 +56,8 @@ def test_frame_of_another_size_than_its_intrinsics_is_refused(models):
 
 # --- pfmf detect ------------------------------------------------------------------------------
 def _write_scene(directory, fr):
-    from sim.frame import CameraInfo, Frame
-    from sim.io import write_frame
+    from pfmf.sim.frame import CameraInfo, Frame
+    from pfmf.sim.io import write_frame
 
     K_tof = np.array([[220.0, 0, 87.5], [0, 220.0, 71.5], [0, 0, 1]])
     cams = {"ccd_left": CameraInfo("ccd_left", K, W, H, np.eye(4)),
@@ -75,8 +75,8 @@ def _write_scene(directory, fr):
 def test_detect_command_json(models, tmp_path, capsys):
     import json
 
-    from detector.database import save_database
-    from experiments.cli import main
+    from pfmf.detector.database import save_database
+    from pfmf.experiments.cli import main
 
     fr, boxes, _ = make_frame(np.random.default_rng(11), [("stripes", 170, 300, 1.0),
                                                           ("checks", 460, 180, 1.3)])

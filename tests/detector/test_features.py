@@ -7,10 +7,10 @@ import itertools
 import cv2
 import numpy as np
 import pytest
+from pfmf.detector import cct
+from pfmf.detector import features as F
 
-from detector import cct
-from detector import features as F
-from detector.errors import InputError
+from pfmf.errors import InputError
 
 SEEDS = [0, 1, 2]
 RADII = [1.0, 1.5, 2.0, 3.0]

@@ -4,9 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from detector import likelihood as lk
-from detector.config import DetectorConfig
+from pfmf.detector import likelihood as lk
+from pfmf.detector.config import DetectorConfig
 
 LAM = {"colour": 8.0, "texture": 8.0, "depth": 8.0}
 
@@ -167,7 +166,7 @@ def test_relative_score_follows_a_background_that_moves_with_the_light():
 
 
 def test_config_rejects_a_bad_background_quantile():
-    from detector.errors import InputError
+    from pfmf.errors import InputError
 
     with pytest.raises(InputError, match="score_background_quantile"):
         DetectorConfig(score_background_quantile=1.5)
@@ -178,7 +177,7 @@ def test_config_rejects_a_bad_background_quantile():
 
 def test_layout_boxes_hand_case():
     """The 2 x 2 grid parts of a 40 x 20 window centred at (50, 30): its quarters."""
-    from detector.reference_windows import part_boxes_unit
+    from pfmf.detector.reference_windows import part_boxes_unit
 
     unit = part_boxes_unit((2, 2))[1:]
     b = lk.layout_boxes(np.array([[50.0, 30.0]]), np.array([[40.0, 20.0]]), unit,
@@ -224,9 +223,9 @@ def test_layout_matching_needs_the_parts_in_place():
     """A window whose quarters are the reference's quarters in another arrangement matches
     as well as the original with ``best`` part matching (same whole histogram) but worse
     with ``layout``."""
-    from detector.config import PART_MATCHING
-    from detector.model import build_object_model
-    from detector.windows import precompute
+    from pfmf.detector.config import PART_MATCHING
+    from pfmf.detector.model import build_object_model
+    from pfmf.detector.windows import precompute
 
     H, W, f = 120, 160, 200.0
     K = np.array([[f, 0, W / 2 - 0.5], [0, f, H / 2 - 0.5], [0, 0, 1]])
@@ -263,8 +262,8 @@ def test_evaluation_histograms_are_the_whole_windows(parts):
     """``Evaluation.histograms`` (what the tracker reuses) equals ``window_histograms`` of
     the evaluation's own boxes, computed separately, whatever part windows came with them;
     the fixed-scale search leaves it None."""
-    from detector.model import build_object_model
-    from detector.windows import precompute, window_histograms
+    from pfmf.detector.model import build_object_model
+    from pfmf.detector.windows import precompute, window_histograms
 
     rng = np.random.default_rng(3)
     H, W, f = 120, 160, 200.0

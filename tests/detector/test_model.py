@@ -8,12 +8,12 @@ import zipfile
 import cv2
 import numpy as np
 import pytest
+from pfmf.detector import database as D
+from pfmf.detector import features as F
+from pfmf.detector import model as M
+from pfmf.detector.reference_windows import part_boxes_unit
 
-from detector import database as D
-from detector import features as F
-from detector import model as M
-from detector.errors import FileFormatError, InputError
-from detector.reference_windows import part_boxes_unit
+from pfmf.errors import FileFormatError, InputError
 
 N_OBJECTS = 6
 DISTANCES = (0.6, 0.9)

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from pfmf.detector import particle_filter as pf
 
-from detector import particle_filter as pf
-from detector.errors import InputError, UnknownNameError
+from pfmf.errors import InputError, UnknownNameError
 
 
 def test_uniform_positions_maps_unit_square_onto_image():

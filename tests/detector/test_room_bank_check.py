@@ -7,14 +7,14 @@ from __future__ import annotations
 import cv2
 import numpy as np
 import pytest
+from pfmf.detector import detect as dt
+from pfmf.detector.config import FEATURES, preset
+from pfmf.detector.features import N_CCT, N_HS
+from pfmf.detector.room import RoomBank, room_fits, stack_banks, window_readings
 from test_detect import SIZES_M, K, best_iou, iou, make_frame
 from test_detect import models as models  # noqa: F401  (module fixture)
 
-from detector import detect as dt
-from detector.config import FEATURES, preset
-from detector.errors import InputError
-from detector.features import N_CCT, N_HS
-from detector.room import RoomBank, room_fits, stack_banks, window_readings
+from pfmf.errors import InputError
 
 WIDTHS = {"colour": N_HS, "texture": N_CCT, "depth": 9}
 

@@ -6,13 +6,13 @@ from __future__ import annotations
 import cv2
 import numpy as np
 import pytest
+from pfmf.detector import template as tm
+from pfmf.detector.config import preset
 from test_detect import iou
 from test_detect import models as models  # noqa: F401  (module fixture)
 from test_track import sequence, tracked
 
-from detector import template as tm
-from detector.config import preset
-from detector.errors import InputError
+from pfmf.errors import InputError
 
 
 def _image(seed=0, shape=(60, 80)):

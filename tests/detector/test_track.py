@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from pfmf.detector.config import preset
+from pfmf.detector.detect import Detection
+from pfmf.detector.track import Tracker, init_state, track_step
 from test_detect import SIZES_M, K, iou, make_frame  # noqa: F401  (the synthetic frames)
 from test_detect import models as models  # noqa: F401  (module fixture)
 
-from detector.config import preset
-from detector.detect import Detection
-from detector.errors import InputError
-from detector.track import Tracker, init_state, track_step
+from pfmf.errors import InputError
 
 
 def sequence(seed, n, *, start=(200, 220), step=(6, 2), z=1.1, absent=(), dark=()):
@@ -183,9 +183,9 @@ def test_online_appearance_is_the_running_histogram(models, rate, cast, smooth):
     the histograms of the frame's reported box, recomputed here from the (white-balanced)
     frame alone; a
     frame scored as a miss (the target absent) leaves it as it was."""
-    from detector import likelihood as lk
-    from detector.detect import frame_features, prepare_colour
-    from detector.windows import window_histograms
+    from pfmf.detector import likelihood as lk
+    from pfmf.detector.detect import frame_features, prepare_colour
+    from pfmf.detector.windows import window_histograms
 
     model = models["stripes"]
     # frames balanced each on its own, as prepare_colour does ("initial" has its own test)
@@ -226,7 +226,7 @@ def test_depth_centring_moves_towards_the_near_pixels_by_hand():
     gain 0.5 moves the centre half way, gain 1 onto it; too few near pixels: no move."""
     from types import SimpleNamespace
 
-    from detector.track import _depth_centred
+    from pfmf.detector.track import _depth_centred
 
     depth = np.full((100, 100), 2.0, np.float32)
     depth[20:60, 40:60] = 1.0

@@ -5,12 +5,12 @@ from __future__ import annotations
 import cv2
 import numpy as np
 import pytest
+from pfmf.detector import white_balance as wb
+from pfmf.detector.config import PRESETS, preset
+from pfmf.detector.detect import colour_key, prepare_colour
+from pfmf.scenes.conditions import CAST_COLOURS
 
-from detector import white_balance as wb
-from detector.config import PRESETS, preset
-from detector.detect import colour_key, prepare_colour
-from detector.errors import InputError
-from scenes.conditions import CAST_COLOURS
+from pfmf.errors import InputError
 
 SEEDS = [0, 1, 2]
 PERCENTILES = [50.0, 90.0, 99.0, 99.9, 100.0]
@@ -125,8 +125,8 @@ def test_every_method_but_the_ablation_balances_the_same_way(name):
 
 @pytest.mark.parametrize("smooth", [0.5, 1.0, 2.0])
 def test_colour_smoothing_reaches_the_hs_bins_only(smooth):
-    from detector.features import hs_bin_index
-    from detector.windows import precompute
+    from pfmf.detector.features import hs_bin_index
+    from pfmf.detector.windows import precompute
 
     img = _scene_like(1)
     depth = np.full(img.shape[:2], 1.5, np.float32)
@@ -146,8 +146,8 @@ def test_detect_on_query_features_equals_detect_on_the_frame(name):
     ``detect`` gets computing them itself, rivals included."""
     from types import SimpleNamespace
 
-    from detector.detect import detect, query_features
-    from detector.model import build_object_model
+    from pfmf.detector.detect import detect, query_features
+    from pfmf.detector.model import build_object_model
 
     K = np.array([[525.0, 0, 79.5], [0, 525.0, 59.5], [0, 0, 1]])
     img = _scene_like(2) // 2
@@ -209,7 +209,7 @@ def test_the_tracker_brings_later_frames_to_its_first(cast, seed):
     """``tracker_white_balance`` "initial": a later frame under a cast (or dimmed) comes back
     to the first frame's balanced look, within the rounding the cast causes; balanced on its
     own ("frame"), the warm scene without white is recoloured instead."""
-    from detector.track import _prepared_crop
+    from pfmf.detector.track import _prepared_crop
 
     first = _warm_without_white(seed)
     k = np.asarray(cast)
@@ -234,7 +234,7 @@ def test_the_tracker_brings_later_frames_to_its_first(cast, seed):
 def _warm_stage_model(seed: int):
     """(K, a warm 160 x 120 frame without white, its flat 2 m depth, a model learnt from its
     40 x 40 centre box)."""
-    from detector.model import build_object_model
+    from pfmf.detector.model import build_object_model
 
     K = np.array([[525.0, 0, 79.5], [0, 525.0, 59.5], [0, 0, 1]])
     img = _warm_without_white(seed)
@@ -249,7 +249,7 @@ def test_the_tracker_keeps_its_reference_through_a_loss():
     re-detected (the light may have changed since)."""
     from types import SimpleNamespace
 
-    from detector.track import init_state, track_step
+    from pfmf.detector.track import init_state, track_step
 
     K, img, depth, model = _warm_stage_model(0)
     cfg = preset("proposed").with_(lost_after=1, lost_score=1.0)  # every frame a miss
@@ -294,8 +294,8 @@ def test_a_black_frame_stays_black_and_an_empty_one_is_refused():
 def test_shared_query_features_computes_once_per_colour_preparation():
     """Proposed and colour only prepare the frame alike and get the same features object;
     an ablation that does not balance gets its own, equal to ``query_features`` for it."""
-    from detector.detect import SharedQueryFeatures, query_features
-    from detector.model import build_object_model
+    from pfmf.detector.detect import SharedQueryFeatures, query_features
+    from pfmf.detector.model import build_object_model
 
     K = np.array([[525.0, 0, 79.5], [0, 525.0, 59.5], [0, 0, 1]])
     img = np.ascontiguousarray(np.rint(_scene_like(3) * [0.3, 0.7, 1.0]).astype(np.uint8))
@@ -319,8 +319,8 @@ def test_the_tracker_shows_its_frames_as_its_features_see_them():
     frame); with white balance off, the frame as it came."""
     from types import SimpleNamespace
 
-    from detector.detect import prepare_colour
-    from detector.track import init_state, prepared_colour, track_step
+    from pfmf.detector.detect import prepare_colour
+    from pfmf.detector.track import init_state, prepared_colour, track_step
 
     K, img, depth, model = _warm_stage_model(3)
     for cfg in (preset("proposed"), preset("no_white_balance")):

@@ -5,11 +5,11 @@ from __future__ import annotations
 import cv2
 import numpy as np
 import pytest
+from pfmf.detector import features as F
+from pfmf.detector import window_sampling as WS
+from pfmf.detector import windows as W
 
-from detector import features as F
-from detector import window_sampling as WS
-from detector import windows as W
-from detector.errors import InputError
+from pfmf.errors import InputError
 
 H_IMG, W_IMG = 120, 160
 EXTENT = 0.15

@@ -19,12 +19,12 @@ from types import SimpleNamespace
 import cv2
 import numpy as np
 import pytest
+from pfmf.detector import features as F
+from pfmf.detector import likelihood as lk
+from pfmf.detector import window_sampling as WS
+from pfmf.detector import windows as W
 
-from detector import features as F
-from detector import likelihood as lk
-from detector import window_sampling as WS
-from detector import windows as W
-from detector.errors import InputError
+from pfmf.errors import InputError
 
 H_IMG, W_IMG = 90, 130
 FEATURE_SETS = [None] + [tuple(c) for r in (1, 2, 3)

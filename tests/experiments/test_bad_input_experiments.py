@@ -7,10 +7,9 @@ import json
 from pathlib import Path
 
 import pytest
+from pfmf.experiments import table1 as T
+from pfmf.experiments.cli import main
 from test_table1_protocol import OBJECTS, fake_runner, make_scene_set
-
-from experiments import table1 as T
-from experiments.cli import main
 
 
 def _err(capsys, argv) -> str:
@@ -146,8 +145,8 @@ def test_calibration_bad_input(tmp_path, capsys):
 
 
 def test_a_kept_calibration_set_larger_than_asked_is_refused(tmp_path):
-    from experiments.calibration import prepare_calibration, work_dir_for
-    from scenes.synthesis import COMPLETE_MARKER
+    from pfmf.experiments.calibration import prepare_calibration, work_dir_for
+    from pfmf.scenes.synthesis import COMPLETE_MARKER
 
     db = tmp_path / "db.npz"
     for i in range(3):
@@ -160,7 +159,7 @@ def test_a_kept_calibration_set_larger_than_asked_is_refused(tmp_path):
 
 
 def test_a_bad_calibration_quantile_is_refused_before_any_render(tmp_path):
-    from experiments.calibration import prepare_calibration, work_dir_for
+    from pfmf.experiments.calibration import prepare_calibration, work_dir_for
 
     db = tmp_path / "db.npz"
     with pytest.raises(T.InputError, match=r"quantile must be in \(0, 1\], got 0"):
@@ -170,7 +169,7 @@ def test_a_bad_calibration_quantile_is_refused_before_any_render(tmp_path):
 
 
 def test_a_bad_room_light_is_refused_before_any_render(tmp_path, capsys):
-    from experiments.calibration import prepare_calibration, work_dir_for
+    from pfmf.experiments.calibration import prepare_calibration, work_dir_for
 
     db = tmp_path / "db.npz"
     with pytest.raises(T.InputError, match="unknown condition 'dusk'.*different_colour"):
@@ -182,8 +181,8 @@ def test_a_bad_room_light_is_refused_before_any_render(tmp_path, capsys):
 def test_a_calibration_run_of_another_database_copy_starts_over(tmp_path, capsys):
     import json
 
-    from experiments.calibration import _drop_stale_run
-    from experiments.executor import file_digest
+    from pfmf.experiments.calibration import _drop_stale_run
+    from pfmf.experiments.executor import file_digest
 
     db = tmp_path / "models.npz"
     db.write_bytes(b"models")

@@ -6,9 +6,8 @@ import json
 
 import numpy as np
 import pytest
-
-from experiments import bench
-from experiments.recording_synthetic import synthetic_frame
+from pfmf.experiments import bench
+from pfmf.experiments.recording_synthetic import synthetic_frame
 
 
 def test_resize_frame_scales_intrinsics_with_the_image():
@@ -43,7 +42,7 @@ def test_time_ratios_read_as_faster_or_slower(ours_ms, theirs_ms, text):
 
 @pytest.mark.slow
 def test_bench_command(tmp_path):
-    from experiments.cli import main
+    from pfmf.experiments.cli import main
 
     out = tmp_path / "bench.json"
     assert main(["bench", "--out", str(out), "--repeats", "1", "--soak-frames", "4"]) == 0

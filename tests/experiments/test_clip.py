@@ -8,15 +8,15 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from pfmf.detector.config import preset
+from pfmf.detector.detect import iou_matrix
+from pfmf.detector.track import Tracker
+from pfmf.experiments.cli import main
+from pfmf.experiments.commands.track import parse_box, target_model
+from pfmf.experiments.rgbd_folder import RgbdFolder, decode_rotated_depth, encode_rotated_depth
+from pfmf.scenes.conditions import CAST_COLOURS
 
-from detector.config import preset
-from detector.detect import iou_matrix
-from detector.errors import FileFormatError, InputError
-from detector.track import Tracker
-from experiments.cli import main
-from experiments.commands.track import parse_box, target_model
-from experiments.rgbd_folder import RgbdFolder, decode_rotated_depth, encode_rotated_depth
-from scenes.conditions import CAST_COLOURS
+from pfmf.errors import FileFormatError, InputError
 
 CLIP = Path(__file__).resolve().parents[3] / "shared" / "data" / "rgbd-clip-face"
 if not CLIP.is_dir():

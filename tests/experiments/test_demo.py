@@ -5,9 +5,8 @@ from __future__ import annotations
 import json
 
 import pytest
+from pfmf.experiments.cli import main
 from test_table1_protocol import brute_force
-
-from experiments.cli import main
 
 pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("e2e_demo")]
 

@@ -8,9 +8,8 @@ import math
 from pathlib import Path
 
 import pytest
+from pfmf.experiments.cli import main
 from test_table1_protocol import brute_force
-
-from experiments.cli import main
 
 pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("e2e_experiments")]
 
@@ -58,9 +57,8 @@ def test_table1_formats_and_independent_recount(tiny):
 
 def test_learning_calibrates_and_table1_keeps_to_the_thresholds(tiny):
     import numpy as np
-
-    from detector.calibration import load_calibrations
-    from experiments.calibration import calibration_seed, prepare_calibration
+    from pfmf.detector.calibration import load_calibrations
+    from pfmf.experiments.calibration import calibration_seed, prepare_calibration
 
     cals = load_calibrations(tiny / "db.npz")
     assert set(cals) == {"proposed", "colour_only"}
@@ -125,8 +123,8 @@ def _check_room_banks(work, cals):
     0.3, in every light) on a scene without the object, off every true box; the
     room-check run leaves each scene's own windows out (re-run here: the same records),
     and without that its own windows remove those detections."""
-    from experiments.calibration import DEFAULT_ROOM_LIGHTS
-    from experiments.table1 import SceneTask, list_scenes, run_scene_task
+    from pfmf.experiments.calibration import DEFAULT_ROOM_LIGHTS
+    from pfmf.experiments.table1 import SceneTask, list_scenes, run_scene_task
 
     truth = {}
     for gt in (work / "scenes" / "normal").glob("*/gt.json"):
@@ -171,13 +169,12 @@ def test_room_check_replay_runs_a_full_list_again_whole(tiny, monkeypatch):
     only when its first-run list was full and lost a detection to the check; otherwise it
     keeps the listed detections the check leaves, at or above the floor."""
     import numpy as np
-
-    import detector.room
-    import experiments.table1
-    from detector.calibration import load_calibrations, room_banks
-    from detector.config import preset
-    from experiments.room_bank import ReplayTask, run_replay_task
-    from experiments.table1 import list_scenes
+    import pfmf.detector.room
+    import pfmf.experiments.table1
+    from pfmf.detector.calibration import load_calibrations, room_banks
+    from pfmf.detector.config import preset
+    from pfmf.experiments.room_bank import ReplayTask, run_replay_task
+    from pfmf.experiments.table1 import list_scenes
 
     work = tiny / "db.calibration"
     staged = str(work / "models_room.npz")
@@ -195,10 +192,10 @@ def test_room_check_replay_runs_a_full_list_again_whole(tiny, monkeypatch):
 
     full, low, room_left = listed([0.9] * k), listed([0.9] * (k - 1) + [0.4]), listed([0.9])
     beaten = {"all": True}
-    monkeypatch.setattr(detector.room, "room_verdicts", lambda *a, **kw: (
+    monkeypatch.setattr(pfmf.detector.room, "room_verdicts", lambda *a, **kw: (
         np.full(len(a[4]), beaten["all"]), np.zeros(len(a[4]))))
     again = []
-    monkeypatch.setattr(experiments.table1, "run_scene_task", lambda task, **kw: (
+    monkeypatch.setattr(pfmf.experiments.table1, "run_scene_task", lambda task, **kw: (
         again.append((task.queries, kw)) or [{"again": True}]))
     out = run_replay_task(ReplayTask(ref, staged, (full, low, room_left)))
     assert again == [(((base["method"], base["object"], base["seed"]),),
@@ -243,8 +240,8 @@ def test_room_banks_take_the_calibration_scenes_in_other_lights(tiny):
     normal light's calibration run resumed as it was."""
     import shutil
 
-    from detector.calibration import load_calibrations
-    from experiments.calibration import DEFAULT_ROOM_LIGHTS
+    from pfmf.detector.calibration import load_calibrations
+    from pfmf.experiments.calibration import DEFAULT_ROOM_LIGHTS
 
     work = tiny / "db.calibration"
     assert sorted(p.name for p in (work / "room_scenes").iterdir() if p.is_dir()) == sorted(
@@ -272,8 +269,8 @@ def test_room_banks_take_the_calibration_scenes_in_other_lights(tiny):
 def test_table1_learning_itself_finishes_a_calibration_cut_short(tiny):
     """Without --db, a database left in OUT by a run killed after learning but before its
     calibration is kept, and the calibration is done before the table."""
-    from detector.calibration import load_calibrations
-    from detector.database import load_database, save_database
+    from pfmf.detector.calibration import load_calibrations
+    from pfmf.detector.database import load_database, save_database
 
     out = tiny / "t1_learnt"
     out.mkdir()
@@ -313,7 +310,7 @@ def test_sweep_short_sequence(tiny):
     assert len(doc["frames"]) == 12
     lv = [r["light_level"] for r in doc["frames"]]
     assert lv[0] == pytest.approx(1.0) and lv[-1] < 0.1 and lv == sorted(lv, reverse=True)
-    from experiments import metrics
+    from pfmf.experiments import metrics
 
     for r in doc["frames"]:
         assert r["iou"] == pytest.approx(metrics.iou(r["box"], r["gt_box"]))
@@ -364,8 +361,8 @@ def test_sweep_levels_and_resume(tiny):
     assert json.loads((out / "levels.json").read_text()) == doc
     assert (out / "levels.png").stat().st_size > 5000
     # the database's calibration is applied, and records of another database are not reused
-    from detector.database import load_database, save_database
-    from experiments.executor import file_digest
+    from pfmf.detector.database import load_database, save_database
+    from pfmf.experiments.executor import file_digest
 
     assert doc["calibrated"] == ["colour_only", "proposed"]
     assert doc["database_sha256"] == file_digest(tiny / "db.npz")
@@ -381,8 +378,8 @@ def test_candidates_kept_in_the_records_are_the_detections(tiny, capsys):
     changes nothing else; ``benchmarks/target_verdicts.py`` counts every true box once."""
     import importlib.util
 
-    from experiments.metrics import iou_matrix
-    from experiments.table1 import (
+    from pfmf.experiments.metrics import iou_matrix
+    from pfmf.experiments.table1 import (
         SceneTask,
         item_seed,
         list_scenes,

@@ -5,9 +5,9 @@ from __future__ import annotations
 import operator
 
 import pytest
+from pfmf.experiments import executor as E
 
-from detector.errors import InputError, UnknownNameError
-from experiments import executor as E
+from pfmf.errors import InputError, UnknownNameError
 
 
 @pytest.mark.parametrize("workers", [1, 2])
@@ -73,7 +73,7 @@ def test_sigterm_stops_the_workers_too(tmp_path):
     """))
     script = textwrap.dedent("""
         import sys
-        from experiments import executor as E
+        from pfmf.experiments import executor as E
         import slowtask
         E.interrupt_on_sigterm()
         try:

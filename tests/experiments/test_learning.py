@@ -7,11 +7,11 @@ from types import SimpleNamespace
 import cv2
 import numpy as np
 import pytest
+from pfmf.detector.database import load_database
+from pfmf.detector.model import LearningImage, build_object_model
+from pfmf.experiments import learning as L
 
-from detector.database import load_database
-from detector.errors import UnknownNameError
-from detector.model import LearningImage, build_object_model
-from experiments import learning as L
+from pfmf.errors import UnknownNameError
 
 
 def _view(obj: int, view: int, rng: np.random.Generator, distance_m: float = 0.7):
@@ -88,7 +88,7 @@ def test_unknown_object_lists_the_valid_names():
 
 # ----------------------------------------------------------------------------- rendered
 def _catalogue():
-    from scenes.catalogue import OBJECT_NAMES
+    from pfmf.scenes.catalogue import OBJECT_NAMES
 
     return OBJECT_NAMES
 
@@ -96,8 +96,8 @@ def _catalogue():
 @pytest.mark.slow
 @pytest.mark.parametrize("name", _catalogue())
 def test_learned_model_fits_the_catalogue_object(name):
-    from scenes.catalogue import get_object
-    from sim.rig import RigConfig
+    from pfmf.scenes.catalogue import get_object
+    from pfmf.sim.rig import RigConfig
 
     cfg = L.LearningConfig(views=2, distances_m=(0.7, 1.0))
     model, queries = L.learn_object(name, rig_config=RigConfig(), rng=np.random.default_rng(0),
@@ -116,7 +116,7 @@ def test_learned_model_fits_the_catalogue_object(name):
 
 @pytest.mark.slow
 def test_pfmf_learn_writes_a_loadable_database(tmp_path, capsys):
-    from experiments.cli import main
+    from pfmf.experiments.cli import main
 
     out = tmp_path / "db.npz"
     rc = main(["learn", "--out", str(out), "--objects", "soda_can,tea_box", "--views", "3",

@@ -5,9 +5,9 @@ from __future__ import annotations
 import cv2
 import numpy as np
 import pytest
+from pfmf.experiments import metrics as M
 
-from detector.errors import InputError, UnknownNameError
-from experiments import metrics as M
+from pfmf.errors import InputError, UnknownNameError
 
 
 def _cv_iou(a, b):
@@ -179,7 +179,7 @@ def test_bad_inputs_are_refused():
 
 
 def test_size_table_names_the_range_edges():
-    from experiments.report import size_table
+    from pfmf.experiments.report import size_table
 
     cell = M.Counts(1, 2, 4).to_dict()
     doc = {"match_rule": "m", "ranges": {"big": [9216.0, None], "odd": [0.0, 1000.0],
@@ -197,7 +197,7 @@ def test_calibration_note_names_the_room_lights_normal_first():
     room banks were rendered in with normal light first, and the windows per method."""
     import json
 
-    from experiments.report import _calibration_note
+    from pfmf.experiments.report import _calibration_note
 
     cal = {"quantile": 0.9, "scenes": 40, "seed": 7, "room_min_score": 0.3,
            "room_windows": {"cup": 3, "mug": 2},

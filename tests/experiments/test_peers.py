@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from pfmf.experiments import metrics, peers
 
-from detector.errors import InputError, UnknownNameError
-from experiments import metrics, peers
+from pfmf.errors import InputError, UnknownNameError
 
 FACTORIES, NOTICES = peers.available_peers()
 

@@ -14,18 +14,18 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from detector.errors import FileFormatError, InputError
-from detector.observer import Observer
-from experiments.commands import view
-from experiments.recording import (
+from pfmf.detector.observer import Observer
+from pfmf.experiments.commands import view
+from pfmf.experiments.recording import (
     RerunObserver,
     check_rrd_path,
     close_recording,
     grpc_url,
     open_recording,
 )
-from experiments.recording_synthetic import synthetic_frame
+from pfmf.experiments.recording_synthetic import synthetic_frame
+
+from pfmf.errors import FileFormatError, InputError
 
 ENV = {**os.environ, "RERUN_ANALYTICS": "0"}
 CCD = "/world/rig/ccd_left"
@@ -230,7 +230,7 @@ def test_web_viewer_serves_a_recording_on_loopback(tmp_path):
      "not a rerun recording"),
 ])
 def test_pfmf_view_errors_through_the_cli(argv, needle, capsys):
-    from experiments.cli import main
+    from pfmf.experiments.cli import main
 
     assert main(argv) == 2
     assert needle in capsys.readouterr().err

@@ -9,11 +9,11 @@ import types
 
 import numpy as np
 import pytest
+from pfmf.experiments.recording import FEATURES, RerunObserver, close_recording, open_recording
+from pfmf.experiments.recording_synthetic import converging_particles, synthetic_frame, target_box
 from test_recording import CCD, _args, read_back, rrd_verify
 
-from detector.errors import InputError
-from experiments.recording import FEATURES, RerunObserver, close_recording, open_recording
-from experiments.recording_synthetic import converging_particles, synthetic_frame, target_box
+from pfmf.errors import InputError
 
 # ----------------------------------------------------------------------------- recordings
 
@@ -185,16 +185,16 @@ def test_stale_query_results_are_cleared_and_track_steps_follow_begin_query(tmp_
 
 
 def _model_and_frames():
-    dm = pytest.importorskip("detector.model")
+    dm = pytest.importorskip("pfmf.detector.model")
     frames = [synthetic_frame(np.random.default_rng(i)) for i in range(3)]
     views = [(f.colour, f.depth, f.segmentation == 1, f.K, 1.3) for f in frames]
     return dm.build_object_model("target", views), frames
 
 
 def test_recording_does_not_change_detection_or_tracking(tmp_path):
-    detect_mod = pytest.importorskip("detector.detect")
-    track_mod = pytest.importorskip("detector.track")
-    from detector.config import preset
+    detect_mod = pytest.importorskip("pfmf.detector.detect")
+    track_mod = pytest.importorskip("pfmf.detector.track")
+    from pfmf.detector.config import preset
 
     model, frames = _model_and_frames()
     cfg = preset("proposed")
@@ -238,7 +238,7 @@ def test_recording_does_not_change_detection_or_tracking(tmp_path):
 
 @pytest.mark.slow
 def test_living_room_is_logged_statically(tmp_path):
-    from scenes.room import living_room
+    from pfmf.scenes.room import living_room
 
     room = living_room()
     path = tmp_path / "room.rrd"

@@ -4,8 +4,7 @@ by hand on made-up records and ground truth."""
 from __future__ import annotations
 
 import numpy as np
-
-from experiments.room_bank import room_windows
+from pfmf.experiments.room_bank import room_windows
 
 
 def _rec(scene, obj, *boxes, method="proposed"):

@@ -7,10 +7,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from detector.model import LearningImage, build_object_model
-from experiments import metrics, report, sweep
-from experiments.recording_synthetic import SyntheticScene, synthetic_frame, target_box
+from pfmf.detector.model import LearningImage, build_object_model
+from pfmf.experiments import metrics, report, sweep
+from pfmf.experiments.recording_synthetic import SyntheticScene, synthetic_frame, target_box
 
 N = 12
 
@@ -80,7 +79,7 @@ def test_ours_follows_the_synthetic_target(run):
 
 
 def test_figure_and_markdown(run, tmp_path):
-    from experiments import plots, report
+    from pfmf.experiments import plots, report
 
     doc, _ = run
     doc = dict(doc, object="target", to="dark", motion="carry", **{"from": "normal"})
@@ -97,7 +96,7 @@ def test_figure_and_markdown(run, tmp_path):
 
 
 def test_config_errors():
-    from detector.errors import InputError, UnknownNameError
+    from pfmf.errors import InputError, UnknownNameError
 
     with pytest.raises(UnknownNameError, match="valid objects"):
         sweep.SweepConfig(object="cat", frames=10)
@@ -110,7 +109,7 @@ def test_config_errors():
 
 
 def _any_object():
-    from scenes.catalogue import OBJECT_NAMES
+    from pfmf.scenes.catalogue import OBJECT_NAMES
 
     return OBJECT_NAMES[0]
 
@@ -158,8 +157,8 @@ def test_ahead_rule(ours, peer, want):
 def test_lighting_schedule_ramps_then_holds(to, n, hold):
     """``n - hold`` frames of the ramp from normal to ``to``, then ``hold`` frames at ``to``
     itself (the presets built here independently); light levels fall, then stay."""
-    from scenes.calibration_room import calibration_room
-    from sim import lighting as L
+    from pfmf.scenes.calibration_room import calibration_room
+    from pfmf.sim import lighting as L
 
     def light(x):  # what reaches the scene: each lamp's colour times intensity, ambient, head
         return np.concatenate([np.ravel([np.multiply(lp.rgb, lp.intensity) for lp in x.lamps]),
@@ -179,8 +178,9 @@ def test_lighting_schedule_ramps_then_holds(to, n, hold):
 
 
 def test_hold_default_and_errors():
-    from detector.errors import InputError
-    from scenes.calibration_room import calibration_room
+    from pfmf.scenes.calibration_room import calibration_room
+
+    from pfmf.errors import InputError
 
     for bad in (-1, 11):  # the ramp keeps at least 2 of the 12 frames, as SweepConfig asks
         with pytest.raises(InputError, match="ramp needs 2"):

@@ -13,11 +13,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from pfmf.experiments import table1 as T
+from pfmf.experiments.executor import TaskError
 
-from detector.errors import InputError, UnknownNameError
-from experiments import table1 as T
-from experiments.executor import TaskError
-from scenes.fileio import atomic_write_json
+from pfmf.errors import InputError, UnknownNameError
+from pfmf.fileio import atomic_write_json
 
 OBJECTS = ("mug", "bottle", "book")
 CONDS = ("normal", "different_colour", "dark")
@@ -236,7 +236,7 @@ def test_bad_names_and_changed_run(tmp_path):
 
 
 def test_missing_scene_set_is_refused(tmp_path):
-    from detector.errors import FileFormatError
+    from pfmf.errors import FileFormatError
 
     with pytest.raises(FileFormatError, match="pfmf scenes"):
         T.list_scenes(tmp_path / "nope")

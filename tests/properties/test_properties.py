@@ -9,11 +9,10 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
-
-from detector import features as F
-from detector import particle_filter as pf
-from detector.likelihood import adaptive_weights, likelihood
-from detector.windows import precompute, window_histograms
+from pfmf.detector import features as F
+from pfmf.detector import particle_filter as pf
+from pfmf.detector.likelihood import adaptive_weights, likelihood
+from pfmf.detector.windows import precompute, window_histograms
 
 SETTINGS = settings(max_examples=40, deadline=None,
                     suppress_health_check=[HealthCheck.too_slow])

@@ -1,18 +1,17 @@
 import numpy as np
+import pfmf.sim.gl  # noqa: F401
 import pytest
-
-import sim.gl  # noqa: F401
 
 
 @pytest.fixture(scope="session")
 def synth():
     """What synthesise_spec needs for the living room with all objects and viewpoints."""
-    from scenes.catalogue import OBJECT_NAMES, get_object
-    from scenes.placement import CameraView
-    from scenes.room import living_room, supports_of
-    from scenes.viewpoints import VIEWPOINTS
-    from sim.physics import DropSettler
-    from sim.rig import RigConfig, T_rig_cam, camera_K
+    from pfmf.scenes.catalogue import OBJECT_NAMES, get_object
+    from pfmf.scenes.placement import CameraView
+    from pfmf.scenes.room import living_room, supports_of
+    from pfmf.scenes.viewpoints import VIEWPOINTS
+    from pfmf.sim.physics import DropSettler
+    from pfmf.sim.rig import RigConfig, T_rig_cam, camera_K
 
     rig = RigConfig()
     room = living_room()

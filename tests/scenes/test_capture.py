@@ -2,10 +2,9 @@
 
 import numpy as np
 import pytest
-
-from scenes.catalogue import OBJECT_NAMES
-from sim.capture import capture_object, object_quat, view_angles
-from sim.rig import RigConfig
+from pfmf.scenes.catalogue import OBJECT_NAMES
+from pfmf.sim.capture import capture_object, object_quat, view_angles
+from pfmf.sim.rig import RigConfig
 
 
 def test_view_angles_cover_the_turn():
@@ -98,7 +97,7 @@ def test_capture_every_object(name):
 
 
 def test_capture_rejects_bad_distances():
-    from detector.errors import InputError
+    from pfmf.errors import InputError
 
     with pytest.raises(InputError, match="distances"):
         capture_object("ball", rig_config=RigConfig(), rng=np.random.default_rng(0),
@@ -108,10 +107,10 @@ def test_capture_rejects_bad_distances():
 def test_alone_counts_match_a_segmentation_render_with_the_rest_hidden(synth):
     """Depth-based counts (the rig's renderer) equal a separate segmentation render of
     each target with every other geom hidden, and are >= its pixels in the full scene."""
-    from scenes.synthesis import synthesise_spec
-    from sim.capture import alone_pixel_counts, instance_segmentation, segmentation_renderer
-    from sim.rig import SensorRig
-    from sim.world import build_world
+    from pfmf.scenes.synthesis import synthesise_spec
+    from pfmf.sim.capture import alone_pixel_counts, instance_segmentation, segmentation_renderer
+    from pfmf.sim.rig import SensorRig
+    from pfmf.sim.world import build_world
 
     spec, _ = synthesise_spec(0, 1, **synth["kwargs"])
     world = build_world(spec.world_desc(synth["objects"], synth["room"]), rig=synth["rig"],

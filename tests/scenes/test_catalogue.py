@@ -10,10 +10,10 @@ from collections import Counter
 
 import numpy as np
 import pytest
+from pfmf.scenes.catalogue import OBJECT_NAMES, get_object
+from pfmf.scenes.meshes import signed_volume, weld
 
-from detector.errors import InputError, UnknownNameError
-from scenes.catalogue import OBJECT_NAMES, get_object
-from scenes.meshes import signed_volume, weld
+from pfmf.errors import InputError, UnknownNameError
 
 EXPECTED_NAMES = (
     "yellow_plush", "white_dish", "white_cup", "coffee_mug", "plastic_bottle", "soda_can",
@@ -211,9 +211,9 @@ def test_two_instances_have_unique_names(assets, name):
 
 
 def _drop_world(asset):
-    from scenes.description import BodyDesc, GeomDesc, LampDesc, WorldDesc
-    from sim.rig import RigConfig
-    from sim.world import build_world
+    from pfmf.scenes.description import BodyDesc, GeomDesc, LampDesc, WorldDesc
+    from pfmf.sim.rig import RigConfig
+    from pfmf.sim.world import build_world
 
     floor = BodyDesc(name="floor", geoms=(GeomDesc(name="floor", type="plane",
                                                    size=(2.0, 2.0, 0.1)),))
@@ -266,11 +266,10 @@ def test_any_pose_rests_on_collision_pieces_that_cover_the_mesh(assets, name):
 
 def test_all_eighteen_share_one_world_and_its_xml_reloads():
     import mujoco
-
-    from scenes.catalogue import Catalogue
-    from scenes.description import LampDesc, WorldDesc
-    from sim.rig import RigConfig
-    from sim.world import build_world
+    from pfmf.scenes.catalogue import Catalogue
+    from pfmf.scenes.description import LampDesc, WorldDesc
+    from pfmf.sim.rig import RigConfig
+    from pfmf.sim.world import build_world
 
     cat = Catalogue()
     assert cat.get("ball") is cat.get("ball")
@@ -291,7 +290,7 @@ def test_all_eighteen_share_one_world_and_its_xml_reloads():
 
 
 def test_command_table_and_json(capsys):
-    from experiments.cli import main
+    from pfmf.experiments.cli import main
 
     assert main(["objects"]) == 0
     out = capsys.readouterr().out
@@ -307,7 +306,7 @@ def test_command_table_and_json(capsys):
 
 @pytest.mark.slow
 def test_contact_sheet_shows_every_object(tmp_path):
-    from experiments.commands.objects import render_contact_sheet
+    from pfmf.experiments.commands.objects import render_contact_sheet
 
     assets = [get_object(n) for n in OBJECT_NAMES]
     sheet = render_contact_sheet(assets, tile_h=120, cols=6)

@@ -5,8 +5,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
-from scenes.groundtruth import (
+from pfmf.scenes.groundtruth import (
     MIN_BOX_PX,
     coco_export,
     instance_boxes,

@@ -7,9 +7,8 @@ from collections import Counter
 import cv2
 import numpy as np
 import pytest
-
-from scenes import textures as tx
-from scenes.meshes import (
+from pfmf.scenes import textures as tx
+from pfmf.scenes.meshes import (
     box_side_u,
     concat,
     ellipsoid,

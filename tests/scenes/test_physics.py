@@ -3,8 +3,7 @@
 import mujoco
 import numpy as np
 import pytest
-
-from sim.physics import SettleConfig, body_radii, lowest_z, penetration_depths, settle
+from pfmf.sim.physics import SettleConfig, body_radii, lowest_z, penetration_depths, settle
 
 _XML = """
 <mujoco>
@@ -41,7 +40,7 @@ def test_ball_on_a_ramp_never_rests():
 
 def test_drift_adds_translation_and_rotation():
     """The drift of a body is its translation plus its rotation angle times its radius."""
-    from sim.physics import _drift
+    from pfmf.sim.physics import _drift
 
     p0 = np.zeros((1, 3))
     q0 = np.array([[1.0, 0, 0, 0]])

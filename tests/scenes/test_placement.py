@@ -2,8 +2,7 @@
 
 import numpy as np
 import pytest
-
-from scenes.placement import (
+from pfmf.scenes.placement import (
     POSE_KINDS,
     axis_angle_quat,
     draw_placement,

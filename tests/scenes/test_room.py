@@ -4,14 +4,13 @@ import colorsys
 
 import mujoco
 import numpy as np
+import pfmf.sim.gl  # noqa: F401  (backend before mujoco renders)
 import pytest
-
-import sim.gl  # noqa: F401  (backend before mujoco renders)
-from scenes.placement import support_grid
-from scenes.room import ROOM_SIZE_M, living_room, supports_of
-from scenes.viewpoints import VIEWPOINTS
-from sim.rig import RigConfig
-from sim.world import build_world
+from pfmf.scenes.placement import support_grid
+from pfmf.scenes.room import ROOM_SIZE_M, living_room, supports_of
+from pfmf.scenes.viewpoints import VIEWPOINTS
+from pfmf.sim.rig import RigConfig
+from pfmf.sim.world import build_world
 
 ROOM = living_room()
 SUPPORTS = supports_of(ROOM)

@@ -5,8 +5,7 @@ import shutil
 
 import numpy as np
 import pytest
-
-from experiments.cli import main
+from pfmf.experiments.cli import main
 
 
 @pytest.mark.parametrize("argv,needle", [
@@ -39,7 +38,7 @@ def _bytes(out, name):
 def test_set_is_deterministic_resumable_and_exported(tmp_path):
     a, b, c = tmp_path / "a", tmp_path / "b", tmp_path / "c"
     _run(a, count=3)
-    from scenes.conditions import CONDITIONS
+    from pfmf.scenes.conditions import CONDITIONS
 
     for cond in CONDITIONS:
         for i in range(3):
@@ -83,8 +82,9 @@ def test_set_is_deterministic_resumable_and_exported(tmp_path):
     assert main(["scenes", "--count", "3", "--seed", "9", "--out", str(a), "--no-progress"]) == 2
 
     # COCO export agrees with the gt files and the segmentation
-    from scenes.fileio import read_png
-    from scenes.groundtruth import rle_decode
+    from pfmf.scenes.groundtruth import rle_decode
+
+    from pfmf.fileio import read_png
 
     coco = json.loads((a / "annotations.json").read_text())
     assert len(coco["images"]) == 9 and len(coco["categories"]) == 18

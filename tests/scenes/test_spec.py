@@ -3,10 +3,10 @@
 import json
 
 import pytest
+from pfmf.scenes.conditions import CONDITIONS
+from pfmf.scenes.spec import SceneSpec, TargetPose, load_spec, save_spec
 
-from detector.errors import FileFormatError, InputError, UnknownNameError
-from scenes.conditions import CONDITIONS
-from scenes.spec import SceneSpec, TargetPose, load_spec, save_spec
+from pfmf.errors import FileFormatError, InputError, UnknownNameError
 
 
 def _lighting():

@@ -5,11 +5,10 @@ import json
 import mujoco
 import numpy as np
 import pytest
-
-from scenes.spec import SceneSpec
-from scenes.synthesis import pending_indices, scene_dir, scene_streams, synthesise_spec
-from sim.physics import penetration_depths, settling_physics
-from sim.world import build_world
+from pfmf.scenes.spec import SceneSpec
+from pfmf.scenes.synthesis import pending_indices, scene_dir, scene_streams, synthesise_spec
+from pfmf.sim.physics import penetration_depths, settling_physics
+from pfmf.sim.world import build_world
 
 
 def _spec(synth, seed, index):

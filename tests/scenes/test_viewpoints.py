@@ -3,12 +3,12 @@
 import cv2
 import numpy as np
 import pytest
+from pfmf.scenes.placement import CameraView, in_view, visible_supports
+from pfmf.scenes.room import ROOM_SIZE_M, living_room, supports_of
+from pfmf.scenes.viewpoints import VIEWPOINT_NAMES, VIEWPOINTS, get_viewpoint, look_at
+from pfmf.sim.rig import RigConfig, T_rig_cam, camera_K
 
-from detector.errors import UnknownNameError
-from scenes.placement import CameraView, in_view, visible_supports
-from scenes.room import ROOM_SIZE_M, living_room, supports_of
-from scenes.viewpoints import VIEWPOINT_NAMES, VIEWPOINTS, get_viewpoint, look_at
-from sim.rig import RigConfig, T_rig_cam, camera_K
+from pfmf.errors import UnknownNameError
 
 RIG = RigConfig()
 SUPPORTS = supports_of(living_room())
@@ -52,7 +52,7 @@ def test_projection_matches_opencv():
     T_cam_world = np.linalg.inv(cam.T_world_cam)
     rvec, _ = cv2.Rodrigues(T_cam_world[:3, :3])
     uv_cv, _ = cv2.projectPoints(pts, rvec, T_cam_world[:3, 3], cam.K, None)
-    from scenes.placement import project
+    from pfmf.scenes.placement import project
     uv, z = project(pts, cam)
     ok = z > 0
     np.testing.assert_allclose(uv[ok], uv_cv.reshape(-1, 2)[ok], atol=1e-6)

@@ -2,8 +2,7 @@
 
 import mujoco
 import pytest
-
-from experiments.cli import main
+from pfmf.experiments.cli import main
 
 
 @pytest.mark.parametrize("argv, listed", [
@@ -24,7 +23,7 @@ def test_unknown_names_list_the_valid_ones(argv, listed, tmp_path, capsys):
     ("calibration", "1", "normal"), ("living", "3", "dark"),
     ("living", "sofa_close", "different_colour")])
 def test_render_writes_a_frame(tmp_path, room, view, condition):
-    from sim.io import read_frame
+    from pfmf.sim.io import read_frame
 
     out = tmp_path / "frame"
     assert main(["render", "--room", room, "--view", view, "--condition", condition,
@@ -40,9 +39,9 @@ def test_render_writes_a_frame(tmp_path, room, view, condition):
 def test_falls_back_to_the_calibration_room_without_the_living_room(monkeypatch):
     import sys
 
-    from experiments.commands import render
+    from pfmf.experiments.commands import render
 
-    monkeypatch.setitem(sys.modules, "scenes.viewpoints", None)  # import -> ImportError
+    monkeypatch.setitem(sys.modules, "pfmf.scenes.viewpoints", None)  # import -> ImportError
     desc, views, room = render._room("living")
     assert room == "calibration" and desc.name == "calibration_room" and len(views) == 5
     monkeypatch.undo()

@@ -5,8 +5,7 @@ import subprocess
 import sys
 
 import pytest
-
-from sim import gl
+from pfmf.sim import gl
 
 
 def test_backend_makes_a_context():
@@ -22,7 +21,7 @@ def test_users_choice_wins(monkeypatch):
 def test_unusable_backend_names_the_packages():
     """A backend that cannot make a context is reported with what to install."""
     code = ("import sim.gl as g\n"
-            "from detector.errors import RenderBackendError\n"
+            "from pfmf.errors import RenderBackendError\n"
             "try:\n    g.ensure_backend()\nexcept RenderBackendError as e:\n    print(e)\n")
     env = dict(os.environ, MUJOCO_GL="osmesa", PYOPENGL_PLATFORM="osmesa")
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,

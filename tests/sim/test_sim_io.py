@@ -5,16 +5,16 @@ import json
 import mujoco
 import numpy as np
 import pytest
+from pfmf.sim.io import depth_to_mm, mm_to_depth, read_frame, write_frame
 
-from detector.errors import FileFormatError
-from sim.io import depth_to_mm, mm_to_depth, read_frame, write_frame
+from pfmf.errors import FileFormatError
 
 
 @pytest.fixture(scope="module")
 def frame_and_world():
-    from scenes.calibration_room import calibration_room, calibration_viewpoints
-    from sim.rig import RigConfig, SensorRig
-    from sim.world import build_world
+    from pfmf.scenes.calibration_room import calibration_room, calibration_viewpoints
+    from pfmf.sim.rig import RigConfig, SensorRig
+    from pfmf.sim.world import build_world
 
     world = build_world(calibration_room(), rig=RigConfig(),
                         T_world_rig=calibration_viewpoints()[0][1])

@@ -2,15 +2,15 @@
 
 import numpy as np
 import pytest
+from pfmf.sim import lighting
+from pfmf.sim.lighting import PRESET_NAMES, LampSetting, Lighting
 
-from detector.errors import InputError, UnknownNameError
-from sim import lighting
-from sim.lighting import PRESET_NAMES, LampSetting, Lighting
+from pfmf.errors import InputError, UnknownNameError
 
 
 @pytest.fixture
 def lamps():
-    from scenes.calibration_room import calibration_room
+    from pfmf.scenes.calibration_room import calibration_room
 
     return calibration_room().lamps
 

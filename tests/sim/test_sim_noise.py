@@ -6,9 +6,8 @@ from statistics import NormalDist
 
 import numpy as np
 import pytest
-
-from sim import noise
-from sim.rig import CcdConfig, RigConfig, TofConfig, camera_K
+from pfmf.sim import noise
+from pfmf.sim.rig import CcdConfig, RigConfig, TofConfig, camera_K
 
 
 def test_normal_table_matches_the_standard_library():

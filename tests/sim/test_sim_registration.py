@@ -4,9 +4,8 @@ registerDepth as an independent reference, and occlusion (z-buffer)."""
 import cv2
 import numpy as np
 import pytest
-
-from sim import registration
-from sim.rig import RigConfig, T_rig_cam, camera_K
+from pfmf.sim import registration
+from pfmf.sim.rig import RigConfig, T_rig_cam, camera_K
 
 
 def _rig():

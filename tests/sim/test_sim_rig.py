@@ -4,17 +4,16 @@ TOF independent of visible light, dark and colour-cast images, segmentation, see
 import cv2
 import numpy as np
 import pytest
+from pfmf.scenes.calibration_room import calibration_room, calibration_viewpoints
+from pfmf.sim import lighting
+from pfmf.sim.rig import CAMERA_NAMES, RigConfig, SensorRig
+from pfmf.sim.world import build_world
 from simtest_helpers import project
-
-from scenes.calibration_room import calibration_room, calibration_viewpoints
-from sim import lighting
-from sim.rig import CAMERA_NAMES, RigConfig, SensorRig
-from sim.world import build_world
 
 
 def _living(view: int, *, noise: bool = True):
-    from scenes.room import living_room
-    from scenes.viewpoints import VIEWPOINTS
+    from pfmf.scenes.room import living_room
+    from pfmf.scenes.viewpoints import VIEWPOINTS
 
     world = build_world(living_room(), rig=RigConfig(noise=noise),
                         T_world_rig=VIEWPOINTS[view].T_world_rig)
@@ -126,7 +125,7 @@ def _mean_hue_deg(bgr: np.ndarray) -> float:
 
 def _casts():
     try:
-        from scenes.conditions import CAST_COLOURS
+        from pfmf.scenes.conditions import CAST_COLOURS
     except ImportError:
         return {"sodium": (1.0, 0.45, 0.08)}
     return CAST_COLOURS
@@ -170,7 +169,7 @@ def test_points_are_coloured_by_a_ccd_that_sees_them(calib_ideal):
     world.set_rig_pose(calibration_viewpoints()[0][1])
     f = rig.capture(np.random.default_rng(0))
     assert (f.points_source == 0).mean() > 0.7
-    from sim import registration
+    from pfmf.sim import registration
 
     T = np.linalg.inv(f.T_world_ccd) @ f.T_world_tof
     u, v, _ = registration.project_points(f.points_tof[f.points_source == 0], T, f.K)
@@ -185,7 +184,7 @@ def test_points_are_coloured_by_a_ccd_that_sees_them(calib_ideal):
 
 @pytest.mark.slow
 def test_quality_preset_renders_shadows():
-    from scenes.calibration_room import calibration_room as room
+    from pfmf.scenes.calibration_room import calibration_room as room
 
     T = calibration_viewpoints()[0][1]
     imgs = {}

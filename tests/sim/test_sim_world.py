@@ -4,12 +4,12 @@ run-time poses, quality presets, MJCF export."""
 import mujoco
 import numpy as np
 import pytest
+from pfmf.scenes.calibration_room import calibration_room, calibration_viewpoints, look_at
+from pfmf.sim.rig import CAMERA_NAMES, RigConfig, camera_K, camera_size
+from pfmf.sim.world import CV_TO_MJ, build_world, cv_to_mj_quat
 from simtest_helpers import project
 
-from detector.errors import InputError, UnknownNameError
-from scenes.calibration_room import calibration_room, calibration_viewpoints, look_at
-from sim.rig import CAMERA_NAMES, RigConfig, camera_K, camera_size
-from sim.world import CV_TO_MJ, build_world, cv_to_mj_quat
+from pfmf.errors import InputError, UnknownNameError
 
 
 def test_instances_and_lamps(calib):
@@ -48,7 +48,7 @@ def test_camera_projection_matches_K(camera, offset):
     """A small sphere lands where the OpenCV pinhole K and T_world_cam put it (checks the
     axes conversion, the intrinsics of every camera, including the TOF's non-square
     pixels, and the half-pixel convention)."""
-    from scenes.description import BodyDesc, GeomDesc, LampDesc, WorldDesc
+    from pfmf.scenes.description import BodyDesc, GeomDesc, LampDesc, WorldDesc
 
     rig = RigConfig()
     T = look_at((0.0, -2.0, 1.0), (0.0, 0.0, 1.0))
@@ -140,7 +140,7 @@ def test_unknown_references_are_named():
 def test_texture_orientation(calib):
     """Texture row 0 is the top of the image and v = 1 the top of a mesh (OBJ convention):
     the checkerboard's red marker square shows at its top left."""
-    from scenes.calibration_room import BOARD_SQUARE_M
+    from pfmf.scenes.calibration_room import BOARD_SQUARE_M
 
     calib.set_rig_pose(calibration_viewpoints()[3][1])
     K = camera_K(calib.rig, "ccd_left")
@@ -194,7 +194,7 @@ def _reload_check(world, tmp_path):
 
 
 def test_scene_xml_reloads_and_renders_the_same(calib, tmp_path):
-    from sim import lighting
+    from pfmf.sim import lighting
 
     lighting.apply(calib.model, lighting.preset("different_colour", calib.desc.lamps))
     _reload_check(calib, tmp_path)
@@ -203,8 +203,8 @@ def test_scene_xml_reloads_and_renders_the_same(calib, tmp_path):
 
 @pytest.mark.slow
 def test_living_room_xml_reloads_and_renders_the_same(tmp_path):
-    from scenes.room import living_room
-    from scenes.viewpoints import VIEWPOINTS
+    from pfmf.scenes.room import living_room
+    from pfmf.scenes.viewpoints import VIEWPOINTS
 
     world = build_world(living_room(), rig=RigConfig(), T_world_rig=VIEWPOINTS[4].T_world_rig)
     _reload_check(world, tmp_path)

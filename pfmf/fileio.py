@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from detector.errors import FileFormatError, InputError
+from pfmf.errors import FileFormatError, InputError
 
 
 def _umask() -> int:
