@@ -164,7 +164,7 @@ def lighting_schedule(lamps, to: str, n: int, *, levels: Sequence[float] | None 
                       hold: int = 0):
     """(lightings, light levels): the ramp normal -> ``to`` over ``n - hold`` frames, then
     ``hold`` frames at ``to``; or, with ``levels``, normal scaled to each level."""
-    from pfmf.sim import lighting as L
+    from pfmf.scenes import lighting as L
 
     normal = L.preset("normal", lamps)
     if levels is not None:
@@ -181,7 +181,8 @@ def lighting_schedule(lamps, to: str, n: int, *, levels: Sequence[float] | None 
 def render_sequence(cfg: SweepConfig, rng: np.random.Generator, *,
                     lightings=None, n: int | None = None) -> Iterator[SweepFrame]:
     """Render the sweep's frames one at a time (nothing is kept)."""
-    from pfmf.sim import lighting as L
+    from pfmf.scenes import lighting as L
+    from pfmf.sim.lighting import apply as apply_lighting
     from pfmf.sim.rig import SensorRig
 
     n = cfg.frames if n is None else n
@@ -199,6 +200,6 @@ def render_sequence(cfg: SweepConfig, rng: np.random.Generator, *,
     for k in range(n):
         world.set_body_pose(body, (xy[k, 0], xy[k, 1], z), yaw_quat(yaw[k]))
         world.set_rig_pose(rigs[k])
-        L.apply(world.model, lightings[k % len(lightings)])
+        apply_lighting(world.model, lightings[k % len(lightings)])
         frame = rig.capture(rng)
         yield SweepFrame(k, frame, levels[k % len(levels)], gt_box(frame.segmentation, INSTANCE))

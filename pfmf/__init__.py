@@ -54,9 +54,9 @@ _PUBLIC: dict[str, tuple[str, str]] = {
     "RigConfig": ("pfmf.sim.rig", "RigConfig"),
     "SensorRig": ("pfmf.sim.rig", "SensorRig"),
     "Frame": ("pfmf.sim.frame", "Frame"),
-    "Lighting": ("pfmf.sim.lighting", "Lighting"),
-    "lighting_preset": ("pfmf.sim.lighting", "preset"),
-    "lighting_ramp": ("pfmf.sim.lighting", "ramp"),
+    "Lighting": ("pfmf.scenes.lighting", "Lighting"),
+    "lighting_preset": ("pfmf.scenes.lighting", "preset"),
+    "lighting_ramp": ("pfmf.scenes.lighting", "ramp"),
     # detector: detection and tracking
     "DetectorConfig": ("pfmf.detector.config", "DetectorConfig"),
     "PRESETS": ("pfmf.detector.config", "PRESETS"),

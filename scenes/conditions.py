@@ -11,6 +11,7 @@ from collections.abc import Sequence
 
 import numpy as np
 from pfmf.scenes.description import LampDesc
+from pfmf.scenes.lighting import preset
 
 from pfmf.errors import UnknownNameError
 
@@ -52,14 +53,12 @@ def draw_condition_params(rng: np.random.Generator) -> dict:
 
 
 def scene_lightings(lamps: Sequence[LampDesc], rng: np.random.Generator) -> dict[str, dict]:
-    """Condition -> lighting as plain data (``sim.lighting.Lighting.to_dict``) for one
+    """Condition -> lighting as plain data (``scenes.lighting.Lighting.to_dict``) for one
     scene whose room has ``lamps``; the cast colour and dark level are drawn from ``rng``."""
-    from pfmf.sim import lighting  # the lighting model lives with the renderer
-
     params = draw_condition_params(rng)
     out = {}
     for c in CONDITIONS:
-        light = lighting.preset(c, lamps, cast_rgb=params["cast_rgb"],
+        light = preset(c, lamps, cast_rgb=params["cast_rgb"],
                                 dark_fraction=params["dark_fraction"])
         d = light.to_dict()
         if c == "different_colour":

@@ -113,7 +113,7 @@ class BodyDesc:
 
 @dataclass(frozen=True)
 class LampDesc:
-    """A light source; its colour and intensity are set at run time by ``sim.lighting``."""
+    """A light source; its colour and intensity are set at run time (``scenes.lighting``, ``sim.lighting.apply``)."""
 
     name: str
     """Unique light name (``Lighting`` refers to lamps by this name)."""

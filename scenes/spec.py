@@ -13,6 +13,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from pfmf.scenes.conditions import CONDITIONS, check_condition
 from pfmf.scenes.description import WorldDesc
+from pfmf.scenes.lighting import Lighting
 from pfmf.scenes.viewpoints import Viewpoint, get_viewpoint
 
 from pfmf.errors import FileFormatError, InputError
@@ -68,7 +69,7 @@ class SceneSpec:
     targets: tuple[TargetPose, ...]
     """The target objects at their settled poses."""
     lighting: dict
-    """Condition -> lighting as plain data (``sim.lighting.Lighting.to_dict``)."""
+    """Condition -> lighting as plain data (``scenes.lighting.Lighting.to_dict``)."""
     clutter: tuple[ClutterPose, ...] = ()
     """Loose room items (not ground truth) at their settled poses."""
 
@@ -177,10 +178,8 @@ class SceneSpec:
                              clutter=[(c.kind, c.pos, c.quat) for c in self.clutter],
                              name=f"scene_{self.seed}_{self.index:03d}")
 
-    def lighting_of(self, condition: str):
-        """The ``sim.lighting.Lighting`` of ``condition``."""
-        from pfmf.sim.lighting import Lighting
-
+    def lighting_of(self, condition: str) -> Lighting:
+        """The ``scenes.lighting.Lighting`` of ``condition``."""
         check_condition(condition)
         if condition not in self.lighting:
             raise FileFormatError("spec", "missing field", field=f"lighting.{condition}")

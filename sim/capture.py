@@ -167,6 +167,7 @@ def capture_object(
     ones'). Returns the ``(views + lying_views) * len(distances)`` captures,
     distance-major, each with the object's mask."""
     from pfmf.scenes.catalogue import get_object
+    from pfmf.scenes.lighting import preset as lighting_preset
     from pfmf.sim import lighting as lighting_mod
     from pfmf.sim.rig import SensorRig
 
@@ -175,7 +176,7 @@ def capture_object(
         raise InputError(f"distances must be in [0.3, 4.0] m, got {list(distances)}")
     obj = get_object(name)
     world = _capture_world(obj, rig_config, backdrop_m=max(dists) + 1.5, quality=quality)
-    lighting_mod.apply(world.model, lighting_mod.preset(lighting, world.desc.lamps))
+    lighting_mod.apply(world.model, lighting_preset(lighting, world.desc.lamps))
     T_ccd = world.T_world_cam("ccd_left")
     sensor = SensorRig(world, rig_config)
     if int(lying_views) != lying_views or lying_views < 0:

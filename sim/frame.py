@@ -56,7 +56,7 @@ class Frame:
     instances: dict[int, str] = field(default_factory=dict)
     """Instance id -> object name, for ids in ``segmentation``."""
     lighting: dict | None = None
-    """The Lighting in force, as plain data (``sim.lighting.Lighting.to_dict``)."""
+    """The Lighting in force, as plain data (``scenes.lighting.Lighting.to_dict``)."""
     light_level: float = 1.0
     """Scalar light level for plots (1 = normal, 0 = black)."""
     time: float = 0.0

@@ -12,7 +12,8 @@ from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
-from pfmf.sim import gl, lighting, noise, registration
+from pfmf.scenes.lighting import Lighting, light_level, preset
+from pfmf.sim import gl, noise, registration
 from pfmf.sim import lighting as _lighting
 from pfmf.sim.frame import CameraInfo, Frame
 
@@ -199,7 +200,7 @@ class SensorRig:
         self._rays = noise.ray_norms(self.K["tof"], config.tof.width, config.tof.height)
         self._normal_table = noise.normal_table()
         self._lin_table = noise.linearise_table(config.ccd.gamma)
-        self._normal = lighting.preset("normal", world.desc.lamps)
+        self._normal = preset("normal", world.desc.lamps)
         # look-up tables indexed by geom id + 1 (index 0: nothing hit)
         self._inst_lut = np.concatenate([[0], world.geom_instance]).astype(np.int32)
         self._nir_lut = np.concatenate([[0.0], world.geom_nir_albedo]).astype(np.float32)
@@ -258,12 +259,12 @@ class SensorRig:
     def render_ideal(self) -> IdealCapture:
         """The noise-free renders the sensor models start from."""
         m, data = self.world.model, self.world.data
-        peak = lighting.peak_level(m)
+        peak = _lighting.peak_level(m)
         # render dim rooms with the lights raised, scale back in the camera model: the
         # renderer is linear in the lights, and 8 bits would not resolve a dark room
         boost = float(np.clip(0.5 / peak, 1.0, 256.0)) if peak > 0 else 1.0
         if boost != 1.0:
-            lighting.scale_model_lights(m, boost)
+            _lighting.scale_model_lights(m, boost)
         try:
             self._ccd.update_scene(data, camera="ccd_left")
             left = cv2.cvtColor(self._ccd.render(), cv2.COLOR_RGB2BGR)
@@ -272,7 +273,7 @@ class SensorRig:
             right = cv2.cvtColor(self._ccd.render(), cv2.COLOR_RGB2BGR)
         finally:
             if boost != 1.0:
-                lighting.scale_model_lights(m, 1.0 / boost)
+                _lighting.scale_model_lights(m, 1.0 / boost)
         seg = self._inst_lut[g + 1]  # geom id -> instance id, -1 (nothing) -> 0
         self._tof.update_scene(data, camera="tof")
         tof_depth = self._depth(self._tof)
@@ -316,7 +317,7 @@ class SensorRig:
         colours, source = registration.colour_points(pts, views=[
             (T_l, self.K["ccd_left"], left, self.K["ccd_left"], zb_left),
             (T_r, self.K["ccd_right"], right, K_r4, zb_right)])
-        current = lighting.current(self.world.model)
+        current = _lighting.current(self.world.model)
         return Frame(
             colour=left, colour_right=right, depth=depth, tof_depth=tof,
             K=self.K["ccd_left"].copy(),
@@ -324,7 +325,7 @@ class SensorRig:
             segmentation=ideal.segmentation, points_tof=pts, points_colour=colours,
             points_source=source, tof_amplitude=amp, instances=dict(self.world.instances),
             lighting=current.to_dict(),
-            light_level=lighting.light_level(current, reference=self._normal),
+            light_level=light_level(current, reference=self._normal),
             time=float(time))
 
     def _ccd_image(self, raw: np.ndarray, table: np.ndarray,
@@ -336,7 +337,7 @@ class SensorRig:
         return noise.demosaic(x) if ccd.bayer else x
 
     def capture(self, rng: np.random.Generator, *, time: float = 0.0,
-                lighting: lighting.Lighting | None = None) -> Frame:
+                lighting: Lighting | None = None) -> Frame:
         """One Frame of the world as it is now (pose, objects); with ``lighting`` given it
         is applied first and recorded under its own name in the Frame."""
         if lighting is not None:

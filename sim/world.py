@@ -25,6 +25,7 @@ import cv2
 import mujoco
 import numpy as np
 from pfmf.scenes.description import BodyDesc, GeomDesc, LampDesc, WorldDesc
+from pfmf.scenes.lighting import preset as lighting_preset
 from pfmf.sim import lighting as _lighting
 from pfmf.sim.rig import CAMERA_NAMES, RigConfig, T_rig_cam, camera_K, camera_size
 
@@ -365,6 +366,6 @@ def build_world(desc: WorldDesc, *, rig: RigConfig, T_world_rig: np.ndarray,
     except ValueError as exc:
         raise InputError(f"world {desc.name!r} does not compile: {exc}") from None
     world = World(spec, model, desc, rig, preset)
-    _lighting.apply(model, _lighting.preset("normal", desc.lamps))
+    _lighting.apply(model, lighting_preset("normal", desc.lamps))
     world.set_rig_pose(T_world_rig)
     return world

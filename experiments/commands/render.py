@@ -153,7 +153,7 @@ def contact_sheet(frames: dict, path, *, tile: tuple[int, int] = (256, 192)) -> 
 
 def _lighting(condition: str, lamps, seed: int):
     import numpy as np
-    from pfmf.sim import lighting
+    from pfmf.scenes import lighting
 
     if condition not in CONDITIONS:
         raise UnknownNameError("condition", condition, CONDITIONS)

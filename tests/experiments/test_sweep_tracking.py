@@ -157,8 +157,8 @@ def test_ahead_rule(ours, peer, want):
 def test_lighting_schedule_ramps_then_holds(to, n, hold):
     """``n - hold`` frames of the ramp from normal to ``to``, then ``hold`` frames at ``to``
     itself (the presets built here independently); light levels fall, then stay."""
+    from pfmf.scenes import lighting as L
     from pfmf.scenes.calibration_room import calibration_room
-    from pfmf.sim import lighting as L
 
     def light(x):  # what reaches the scene: each lamp's colour times intensity, ambient, head
         return np.concatenate([np.ravel([np.multiply(lp.rgb, lp.intensity) for lp in x.lamps]),

@@ -5,6 +5,7 @@ import cv2
 import numpy as np
 import pytest
 from pfmf.scenes.calibration_room import calibration_room, calibration_viewpoints
+from pfmf.scenes.lighting import preset
 from pfmf.sim import lighting
 from pfmf.sim.rig import CAMERA_NAMES, RigConfig, SensorRig
 from pfmf.sim.world import build_world
@@ -85,9 +86,9 @@ def test_registration_accuracy_living_room(view):
 def test_tof_depth_unchanged_in_the_dark(view):
     world, rig = _living(view)
     with rig:
-        lighting.apply(world.model, lighting.preset("normal", world.desc.lamps))
+        lighting.apply(world.model, preset("normal", world.desc.lamps))
         normal = rig.capture(np.random.default_rng(1))
-        lighting.apply(world.model, lighting.preset("dark", world.desc.lamps))
+        lighting.apply(world.model, preset("dark", world.desc.lamps))
         dark = rig.capture(np.random.default_rng(2))
         dark_same_seed = rig.capture(np.random.default_rng(1))
     np.testing.assert_array_equal(dark_same_seed.tof_depth, normal.tof_depth)
@@ -106,9 +107,9 @@ def test_tof_depth_unchanged_in_the_dark(view):
 def test_dark_is_noisy_not_merely_scaled():
     world, rig = _living(0)
     with rig:
-        lighting.apply(world.model, lighting.preset("normal", world.desc.lamps))
+        lighting.apply(world.model, preset("normal", world.desc.lamps))
         n = rig.capture(np.random.default_rng(1)).colour.astype(float)
-        lighting.apply(world.model, lighting.preset("dark", world.desc.lamps))
+        lighting.apply(world.model, preset("dark", world.desc.lamps))
         d = rig.capture(np.random.default_rng(1)).colour.astype(float)
     # relative noise: difference from a 5 x 5 blur, over the mean level
     def rel_noise(img):
@@ -136,10 +137,10 @@ def _casts():
 def test_different_colour_shifts_hue(cast):
     world, rig = _living(0)
     with rig:
-        lighting.apply(world.model, lighting.preset("normal", world.desc.lamps))
+        lighting.apply(world.model, preset("normal", world.desc.lamps))
         n = rig.capture(np.random.default_rng(1)).colour
-        lighting.apply(world.model, lighting.preset("different_colour", world.desc.lamps,
-                                                    cast_rgb=_casts()[cast]))
+        lighting.apply(world.model, preset("different_colour", world.desc.lamps,
+                                           cast_rgb=_casts()[cast]))
         c = rig.capture(np.random.default_rng(1)).colour
     shift = abs((_mean_hue_deg(c) - _mean_hue_deg(n) + 180) % 360 - 180)
     sat = cv2.cvtColor(c, cv2.COLOR_BGR2HSV)[:, :, 1].mean()

@@ -194,11 +194,12 @@ def _reload_check(world, tmp_path):
 
 
 def test_scene_xml_reloads_and_renders_the_same(calib, tmp_path):
+    from pfmf.scenes.lighting import preset
     from pfmf.sim import lighting
 
-    lighting.apply(calib.model, lighting.preset("different_colour", calib.desc.lamps))
+    lighting.apply(calib.model, preset("different_colour", calib.desc.lamps))
     _reload_check(calib, tmp_path)
-    lighting.apply(calib.model, lighting.preset("normal", calib.desc.lamps))
+    lighting.apply(calib.model, preset("normal", calib.desc.lamps))
 
 
 @pytest.mark.slow
