@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import io
 import json
-import zipfile
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -33,6 +32,7 @@ from pfmf.detector.config import FEATURES, DetectorConfig
 from pfmf.detector.room import RoomBank
 
 from pfmf.errors import FileFormatError, InputError
+from pfmf.fileio import load_npz
 
 #: npz key prefix of the calibrations in a database
 KEY = "calibration"
@@ -182,12 +182,8 @@ def load_calibrations(path: str | Path) -> dict[str, Calibration]:
 
     Malformed calibration arrays raise FileFormatError naming the file and the key."""
     path = Path(path)
-    try:
-        data = np.load(path, allow_pickle=False)
-    except (ValueError, OSError, EOFError, zipfile.BadZipFile) as exc:
-        raise FileFormatError(path, f"not a readable .npz database ({exc})") from None
     out: dict[str, Calibration] = {}
-    with data:
+    with load_npz(path) as data:
         if f"{KEY}/methods" not in data.files:
             return out
         for method in _text(data, path, f"{KEY}/methods", 1).tolist():
@@ -239,7 +235,7 @@ def save_calibrations(path: str | Path, calibrations: Iterable[Calibration]) -> 
     keep = dict(load_calibrations(path))
     for c in calibrations:
         keep[c.method] = c
-    with np.load(path, allow_pickle=False) as data:
+    with load_npz(path) as data:
         arrays = {k: data[k] for k in data.files if not k.startswith(f"{KEY}/")}
     arrays.update(calibration_arrays(keep.values()))
     buf = io.BytesIO()

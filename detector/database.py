@@ -24,6 +24,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from pfmf.errors import FileFormatError, InputError
+from pfmf.fileio import load_npz
 
 if TYPE_CHECKING:
     from pfmf.detector.model import ObjectModel
@@ -97,15 +98,7 @@ def load_database(path: str | Path) -> dict[str, ObjectModel]:
     from pfmf.detector.model import ObjectModel
 
     path = Path(path)
-    if not path.is_file():
-        raise FileFormatError(path, "file not found")
-    try:
-        data = np.load(path, allow_pickle=False)
-    except (ValueError, OSError, EOFError, zipfile.BadZipFile) as exc:
-        raise FileFormatError(path, f"not a readable .npz database (truncated? {exc})") from None
-    with data:
-        if not hasattr(data, "files"):
-            raise FileFormatError(path, "not an .npz archive of arrays")
+    with load_npz(path) as data:
         version = _read(data, path, "format_version")
         if version.shape != () or int(version) not in (2, 3, FORMAT_VERSION):
             raise FileFormatError(path, f"format_version {version.tolist()} is not the "

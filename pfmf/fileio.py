@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import os
 import tempfile
+import zipfile
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
@@ -89,6 +90,51 @@ def read_json(path: str | os.PathLike, *, required: Iterable[str] = ()) -> Any:
         if not isinstance(obj, dict) or name not in obj:
             raise FileFormatError(path, "missing field", field=name)
     return obj
+
+
+NOT_NPZ = "not an .npz archive of plain arrays"
+"""What a file that ``load_npz`` refuses is not."""
+
+
+def _member_problem(zf: zipfile.ZipFile, info: zipfile.ZipInfo) -> str | None:
+    """Why archive member ``info`` is not a plain (non-object) .npy array, or None."""
+    if not info.filename.endswith(".npy"):
+        return f"member {info.filename!r} is not an .npy array"
+    fmt = np.lib.format
+    try:
+        with zf.open(info) as f:
+            version = fmt.read_magic(f)
+            read = fmt.read_array_header_1_0 if version == (1, 0) else fmt.read_array_header_2_0
+            _, _, dtype = read(f)
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile):
+        return f"member {info.filename!r} is not a readable .npy array"
+    if dtype.hasobject:
+        return f"member {info.filename!r} holds Python objects"
+    return None
+
+
+def load_npz(path: str | os.PathLike) -> np.lib.npyio.NpzFile:
+    """Open the .npz archive ``path`` for reading (use it in a ``with`` block); its arrays
+    are read on access, never as pickles.
+
+    A missing file, or one that is not a zip archive whose every member is an .npy array of
+    a plain dtype (a text file, a truncated zip, a bare .npy, a pickle, an archive holding
+    object arrays), raises FileFormatError naming the file.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileFormatError(path, "file not found")
+    if not zipfile.is_zipfile(path):
+        raise FileFormatError(path, f"{NOT_NPZ} (not a zip archive)")
+    try:
+        with zipfile.ZipFile(path) as zf:
+            problems = [p for i in zf.infolist() if (p := _member_problem(zf, i))]
+        data = np.load(path, allow_pickle=False) if not problems else None
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile):
+        raise FileFormatError(path, f"{NOT_NPZ} (unreadable zip archive; truncated?)") from None
+    if problems:
+        raise FileFormatError(path, f"{NOT_NPZ} ({problems[0]})")
+    return data
 
 
 def atomic_write_png(path: str | os.PathLike, image: np.ndarray) -> Path:

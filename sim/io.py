@@ -24,6 +24,7 @@ from pfmf.fileio import (
     atomic_write_bytes,
     atomic_write_json,
     atomic_write_png,
+    load_npz,
     read_json,
     read_png,
 )
@@ -134,14 +135,14 @@ def read_frame(directory: str | os.PathLike) -> Frame:
                    shape=shape_l).astype(np.int32)
     pts_path = d / "points.npz"
     if pts_path.is_file():
-        try:
-            with np.load(pts_path, allow_pickle=False) as z:
+        with load_npz(pts_path) as z:
+            try:
                 pts = z["points_tof"].astype(np.float32)
                 pcol = z["points_colour"].astype(np.uint8)
                 psrc = z["points_source"].astype(np.int8)
                 amp = z["tof_amplitude"].astype(np.float32)
-        except (KeyError, ValueError, OSError) as exc:
-            raise FileFormatError(pts_path, f"not a valid point file ({exc})") from None
+            except (KeyError, ValueError, OSError) as exc:
+                raise FileFormatError(pts_path, f"not a valid point file ({exc})") from None
         if pts.ndim != 2 or pts.shape[1:] != (3,) or len(pcol) != len(pts) \
                 or len(psrc) != len(pts):
             raise FileFormatError(pts_path, "points_tof, points_colour and points_source "
