@@ -11,13 +11,9 @@ come from 16-bit uniform integers through an inverse-CDF table (4x faster than
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import cv2
 import numpy as np
-
-if TYPE_CHECKING:  # sim.rig imports this module
-    from pfmf.sim.rig import CcdConfig, TofConfig
+from pfmf.sim.cameras import CcdConfig, TofConfig
 
 
 def _norm_ppf(p: np.ndarray) -> np.ndarray:

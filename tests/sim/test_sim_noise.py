@@ -7,7 +7,8 @@ from statistics import NormalDist
 import numpy as np
 import pytest
 from pfmf.sim import noise
-from pfmf.sim.rig import CcdConfig, RigConfig, TofConfig, camera_K
+from pfmf.sim.cameras import CcdConfig, TofConfig
+from pfmf.sim.rig import RigConfig, camera_K
 
 
 def test_normal_table_matches_the_standard_library():
