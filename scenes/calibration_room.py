@@ -1,6 +1,5 @@
 """The calibration room: a closed 5 x 5 x 2.6 m room with a few primitives, a textured
-checkerboard mesh and two lamps. Built-in until the living room exists, and the known
-geometry the rig's tests measure against.
+checkerboard mesh and two lamps: the known geometry the rig's tests measure against.
 
 World axes: z up, floor at z = 0, the room spans x, y in [-2.5, 2.5].
 """

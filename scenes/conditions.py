@@ -3,6 +3,7 @@
 ``normal``: every lamp at its own colour. ``different_colour``: a strong colour cast drawn
 per scene (sodium orange, deep blue, green, magenta, red, violet) at the same energy.
 ``dark``: a few percent of ``normal``, so the colour image is dark, noisy and quantised.
+What the conditions do to the images and to detection: ``docs/results/lighting.md``.
 """
 
 from __future__ import annotations

@@ -113,7 +113,8 @@ class BodyDesc:
 
 @dataclass(frozen=True)
 class LampDesc:
-    """A light source; its colour and intensity are set at run time (``scenes.lighting``, ``sim.lighting.apply``)."""
+    """A light source; its colour and intensity are set at run time (a
+    ``scenes.lighting.Lighting``, applied by ``sim.lighting.apply``)."""
 
     name: str
     """Unique light name (``Lighting`` refers to lamps by this name)."""

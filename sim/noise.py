@@ -5,8 +5,9 @@ falls; invalid pixels; flying pixels at depth steps).
 
 Each model is a draw function (random numbers from an explicit ``np.random.Generator``) and
 a pure kernel that takes those draws, so tests can feed fixed inputs. Standard normal draws
-come from 16-bit uniform integers through an inverse-CDF table (4x faster than
-``Generator.standard_normal`` here; tails truncated at 4.3 sigma).
+come from 16-bit uniform integers through an inverse-CDF table (tails truncated at 4.3
+sigma), which is cheaper than ``Generator.standard_normal`` (timings:
+``docs/results/benchmarks.md``).
 """
 
 from __future__ import annotations
@@ -113,7 +114,7 @@ def ccd_apply(raw: np.ndarray, table: np.ndarray, zi: np.ndarray | None) -> np.n
     idx = np.ascontiguousarray(raw).astype(np.uint16)
     idx <<= 8
     idx |= zi
-    return np.take(table.reshape(-1), idx)  # contiguous idx: ~1.3 ms for 640 x 480 x 3
+    return np.take(table.reshape(-1), idx)  # one gather over a contiguous index
 
 
 def ccd_noise(rng: np.random.Generator, raw: np.ndarray, table: np.ndarray) -> np.ndarray:

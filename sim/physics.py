@@ -47,7 +47,7 @@ def settling_physics(model: mujoco.MjModel, bodies: Sequence[str], *,
     6-D contacts with torsional and rolling friction (metres), as real objects on cloth,
     carpet and wood have (a lying can or a ball comes to rest instead of rolling for
     ever); elliptic friction cones with a high ``impratio`` keep soft contacts from
-    creeping (the no-slip solver does too, at several times the cost)."""
+    creeping (the no-slip solver does too, at a higher cost)."""
     ids = np.array([model.body(b).id for b in bodies], int)
     geoms = np.flatnonzero(np.isin(model.geom_bodyid, ids) & (model.geom_contype > 0))
     model.geom_condim[geoms] = 6

@@ -3,11 +3,12 @@ project, keep the nearest surface per pixel (a z-buffer), fill only sampling hol
 
 The TOF (176 x 144) is about 4 times coarser than a CCD (640 x 480), so each TOF pixel is
 split into 2 x 2 samples (bilinear inside a surface, nearest across depth steps), each
-z-buffered over a 2 x 2 pixel splat, instead of one CCD pixel per TOF pixel. ``cv2.registerDepth`` does the point-wise projection (one pixel per
-point; with ``depthDilation`` 2 x 2), leaves 3 of 4 CCD pixels empty at this ratio, crashes
-(segfault, OpenCV 5.1) when given an upsampled input larger than its output, and takes
-~6 ms per call here; the z-buffer is therefore numpy (``np.minimum.at``) and the tests
-check this module against ``cv2.registerDepth`` where both define a depth.
+z-buffered over a 2 x 2 pixel splat, rather than one CCD pixel per TOF pixel.
+``cv2.registerDepth`` projects point-wise (one pixel per point; with ``depthDilation``
+2 x 2), which leaves 3 of 4 CCD pixels empty at this ratio, and crashes on an upsampled
+input larger than its output; the z-buffer is therefore numpy (``np.minimum.at``), and the
+tests check this module against ``cv2.registerDepth`` where both define a depth (timings:
+``docs/results/benchmarks.md``).
 """
 
 from __future__ import annotations

@@ -1,4 +1,5 @@
-"""The TOF + twin-CCD sensor rig: its frozen configuration and camera geometry.
+"""The TOF + twin-CCD sensor rig: its frozen configuration (the cameras' own in
+``sim.cameras``), its camera geometry, and the ``SensorRig`` that renders Frames.
 
 Rig frame (``T_world_rig``): the TOF's optical centre in OpenCV axes (x right, y down,
 z forward). ``ccd_left`` sits at x = -baseline/2, ``ccd_right`` at x = +baseline/2, both

@@ -58,7 +58,7 @@ class QualityPreset:
     """Preset name."""
     shadow_lamps: int
     """How many lamps cast shadows (the brightest ``castshadow`` lamps; 0: none). Each
-    shadow map costs ~60 ms per 640 x 480 render on one CPU core."""
+    shadow map is one more render pass per image (its cost: ``docs/results/benchmarks.md``)."""
     shadowsize: int
     """Shadow map size, texels per side."""
     offsamples: int
