@@ -300,8 +300,9 @@ def build_world(desc: WorldDesc, *, rig: RigConfig, T_world_rig: np.ndarray,
                 quality: str = "fast") -> World:
     """Compile ``desc`` with the rig's cameras at ``T_world_rig`` (4, 4, OpenCV rig axes).
 
-    Lamps start at their ``diffuse`` colours with the ``normal`` headlight
-    (``sim.lighting``); change lighting at run time with ``sim.lighting.apply``.
+    Lamps start at their ``diffuse`` colours with the ``normal`` headlight (the
+    ``scenes.lighting.preset`` ``normal``); change lighting at run time with
+    ``sim.lighting.apply``.
     """
     preset = quality_preset(quality)
     T_world_rig = _check_pose(T_world_rig, "T_world_rig")
