@@ -5,6 +5,8 @@ at the top of the file and inside functions alike: ``import x``, ``from x import
 relative imports.
 
 - The base, ``pfmf.errors`` and ``pfmf.fileio``, imports no pfmf subpackage.
+- Besides the standard library, the base, ``pfmf.scenes`` and ``pfmf.detector`` import only
+  numpy and OpenCV, ``pfmf.sim`` also MuJoCo (scenes describe, never render).
 - ``pfmf.scenes`` < ``pfmf.sim`` < ``pfmf.experiments``: a package imports the base, itself
   and the packages before it, never one after it.
 - ``pfmf.detector`` imports the base and itself only (not scenes, sim or experiments).
@@ -22,6 +24,7 @@ made-up module with a bad import can show that they fail.
 from __future__ import annotations
 
 import ast
+import sys
 import tomllib
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
@@ -41,6 +44,15 @@ ALLOWED: dict[str, tuple[str, ...]] = {
     "pfmf.sim": ("base", "pfmf.scenes"),
     "pfmf.detector": ("base",),
     "pfmf.experiments": ("base", "pfmf.scenes", "pfmf.sim", "pfmf.detector"),
+}
+
+#: layer -> the third-party packages it may import (None: any); the standard library is free
+THIRD_PARTY: dict[str, tuple[str, ...] | None] = {
+    "base": ("numpy", "cv2"),
+    "pfmf.scenes": ("numpy", "cv2"),
+    "pfmf.sim": ("numpy", "cv2", "mujoco"),
+    "pfmf.detector": ("numpy", "cv2"),
+    "pfmf.experiments": None,
 }
 
 Imports = Mapping[str, Sequence[tuple[str, str]]]
@@ -135,16 +147,26 @@ def layer_problems(imports: Imports) -> list[str]:
         if module == FACADE:
             continue
         src = layer_of(module)
+        if src is None:
+            problems.append(f"{module} is in no layer (layers: {', '.join(ALLOWED)})")
+            continue
+        allowed = THIRD_PARTY[src]
         for target, where in targets:
+            top = target.split(".")[0]
             if not _is_pfmf(target):
+                if (allowed is not None and top not in allowed
+                        and top not in sys.stdlib_module_names and top != "__future__"
+                        and top not in OLD_NAMES):
+                    problems.append(f"{where}: {module} imports {top}, which {src} may not use "
+                                    f"({src} may use {', '.join(allowed)} and the standard "
+                                    "library)")
                 continue
             dst = layer_of(target)
             if target == FACADE:
                 problems.append(f"{where}: {module} imports the facade 'pfmf'; import the "
                                 "name from the module where it lives")
-            elif src is None or dst is None:
-                problems.append(f"{where}: {module} imports {target}: "
-                                f"{module if src is None else target} is in no layer "
+            elif dst is None:
+                problems.append(f"{where}: {module} imports {target}, which is in no layer "
                                 f"(layers: {', '.join(ALLOWED)})")
             elif dst != src and dst not in ALLOWED[src]:
                 problems.append(f"{where}: {module} imports {target}, which points up the "
@@ -307,9 +329,11 @@ def _with(extra: Imports) -> dict[str, list[tuple[str, str]]]:
     ("pfmf.sim.bad", "pfmf.detector.detect", "points up the layers"),
     ("pfmf.errors", "pfmf.scenes.description", "points up the layers (base may import base only)"),
     ("pfmf.sim.bad", "pfmf", "imports the facade 'pfmf'"),
-    ("pfmf.sim.bad", "pfmf.nowhere", "pfmf.nowhere is in no layer"),
+    ("pfmf.sim.bad", "pfmf.nowhere", "pfmf.nowhere, which is in no layer"),
     ("pfmf.experiments.bad", "detector.detect", "the old top-level name; import pfmf.detector.detect"),
     ("pfmf.scenes.bad", "scenes", "the old top-level name"),
+    ("pfmf.scenes.bad", "mujoco", "imports mujoco, which pfmf.scenes may not use"),
+    ("pfmf.detector.bad", "rerun.blueprint", "imports rerun, which pfmf.detector may not use"),
 ])
 def test_a_bad_import_is_named_with_its_file_and_line(module, target, says):
     problems = layer_problems(_with({module: [(target, "bad.py:7")]}))
@@ -318,10 +342,18 @@ def test_a_bad_import_is_named_with_its_file_and_line(module, target, says):
     assert says in problems[0]
 
 
+def test_a_module_in_no_layer_is_named():
+    assert layer_problems(_with({"pfmf.extra": [("numpy", "pfmf/extra.py:3")]})) == [
+        "pfmf.extra is in no layer (layers: base, pfmf.scenes, pfmf.sim, pfmf.detector, "
+        "pfmf.experiments)"]
+
+
 def test_an_import_down_the_layers_passes():
     ok = {"pfmf.experiments.ok": [("pfmf.detector.detect", "ok.py:1"), ("pfmf.sim.rig", "ok.py:2")],
           "pfmf.sim.ok": [("pfmf.scenes.room", "ok.py:3"), ("pfmf.errors", "ok.py:4")],
-          "pfmf.detector.ok": [("pfmf.fileio", "ok.py:5"), ("numpy", "ok.py:6")],
+          "pfmf.detector.ok": [("pfmf.fileio", "ok.py:5"), ("numpy", "ok.py:6"),
+                               ("collections.abc", "ok.py:8")],
+          "pfmf.sim.ok2": [("mujoco", "ok.py:9")],
           "pfmf.fileio": [("pfmf.errors", "ok.py:7")]}
     assert layer_problems(_with(ok)) == []
 
