@@ -1,4 +1,5 @@
-"""The TOF + twin-CCD sensor rig: its frozen configuration and camera geometry.
+"""The TOF + twin-CCD sensor rig: its frozen configuration (the cameras' own in
+``sim.cameras``), its camera geometry, and the ``SensorRig`` that renders Frames.
 
 Rig frame (``T_world_rig``): the TOF's optical centre in OpenCV axes (x right, y down,
 z forward). ``ccd_left`` sits at x = -baseline/2, ``ccd_right`` at x = +baseline/2, both
@@ -12,75 +13,16 @@ from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
-from pfmf.sim import gl, lighting, noise, registration
+from pfmf.scenes.lighting import Lighting, light_level, preset
+from pfmf.sim import gl, noise, registration
 from pfmf.sim import lighting as _lighting
+from pfmf.sim.cameras import CcdConfig, TofConfig
 from pfmf.sim.frame import CameraInfo, Frame
 
 from pfmf.errors import InputError, RenderBackendError, UnknownNameError
 
 #: the rig's MuJoCo camera names, in render order
 CAMERA_NAMES: tuple[str, ...] = ("ccd_left", "ccd_right", "tof")
-
-
-@dataclass(frozen=True)
-class TofConfig:
-    """Time-of-flight camera (after the MESA SwissRanger SR4000)."""
-
-    width: int = 176
-    """Image width, pixels."""
-    height: int = 144
-    """Image height, pixels."""
-    hfov_deg: float = 43.6
-    """Horizontal field of view, degrees."""
-    vfov_deg: float = 34.6
-    """Vertical field of view, degrees."""
-    min_range_m: float = 0.3
-    """Nearest valid distance, metres."""
-    max_range_m: float = 5.0
-    """Farthest valid distance (ambiguity range), metres."""
-    sigma_ref_m: float = 0.004
-    """Depth noise standard deviation at the reference amplitude, metres (it grows as
-    sqrt(A_ref / A): the returned signal's own shot noise dominates indoors)."""
-    amplitude_ref: float = 0.6 / 1.5**2
-    """Reference amplitude (albedo 0.6 facing the camera at 1.5 m), arbitrary units."""
-    min_amplitude: float = 0.004
-    """Returns weaker than this are invalid (NaN), arbitrary units (1 = white at 1 m)."""
-    sigma_max_m: float = 0.08
-    """Cap on the per-pixel depth noise standard deviation, metres."""
-    flying_jump_m: float = 0.08
-    """Depth step between neighbours above which a pixel mixes the two surfaces, metres."""
-    flying_fraction: float = 0.5
-    """Probability that a pixel at a depth step becomes a flying pixel."""
-
-
-@dataclass(frozen=True)
-class CcdConfig:
-    """One CCD colour camera (both CCDs share it)."""
-
-    width: int = 640
-    """Image width, pixels."""
-    height: int = 480
-    """Image height, pixels."""
-    hfov_deg: float = 40.0
-    """Horizontal field of view, degrees (square pixels, centred principal point); a little
-    narrower than the TOF's so that registered depth covers the image beyond ~1.4 m."""
-    full_well_e: float = 6000.0
-    """Electrons at the brightest linear level (saturation) at gain 1, electrons."""
-    exposure: float = 1.0
-    """Relative exposure time (1 = nominal, set for the ``normal`` room)."""
-    gain: float = 1.0
-    """Analogue gain (amplifies signal, shot and read noise alike), dimensionless."""
-    read_noise_e: float = 12.0
-    """Read noise standard deviation, electrons."""
-    black_level_dn: float = 0.0
-    """Offset added before quantisation, 8-bit digital numbers (0: black level removed)."""
-    bayer: bool = True
-    """An RGGB Bayer colour filter: one colour (and one noise draw) per photosite, then
-    demosaiced (edge-aware) to BGR; False: three independent values per pixel."""
-    gamma: float = 1.0
-    """Response exponent: the renderer's output is linearised as value ** gamma and the
-    camera encodes linear signal ** (1 / gamma). 1: a linear machine-vision CCD, and
-    MuJoCo's shading is linear in the lights (8-bit value proportional to irradiance)."""
 
 
 @dataclass(frozen=True)
@@ -199,7 +141,7 @@ class SensorRig:
         self._rays = noise.ray_norms(self.K["tof"], config.tof.width, config.tof.height)
         self._normal_table = noise.normal_table()
         self._lin_table = noise.linearise_table(config.ccd.gamma)
-        self._normal = lighting.preset("normal", world.desc.lamps)
+        self._normal = preset("normal", world.desc.lamps)
         # look-up tables indexed by geom id + 1 (index 0: nothing hit)
         self._inst_lut = np.concatenate([[0], world.geom_instance]).astype(np.int32)
         self._nir_lut = np.concatenate([[0.0], world.geom_nir_albedo]).astype(np.float32)
@@ -258,12 +200,12 @@ class SensorRig:
     def render_ideal(self) -> IdealCapture:
         """The noise-free renders the sensor models start from."""
         m, data = self.world.model, self.world.data
-        peak = lighting.peak_level(m)
+        peak = _lighting.peak_level(m)
         # render dim rooms with the lights raised, scale back in the camera model: the
         # renderer is linear in the lights, and 8 bits would not resolve a dark room
         boost = float(np.clip(0.5 / peak, 1.0, 256.0)) if peak > 0 else 1.0
         if boost != 1.0:
-            lighting.scale_model_lights(m, boost)
+            _lighting.scale_model_lights(m, boost)
         try:
             self._ccd.update_scene(data, camera="ccd_left")
             left = cv2.cvtColor(self._ccd.render(), cv2.COLOR_RGB2BGR)
@@ -272,7 +214,7 @@ class SensorRig:
             right = cv2.cvtColor(self._ccd.render(), cv2.COLOR_RGB2BGR)
         finally:
             if boost != 1.0:
-                lighting.scale_model_lights(m, 1.0 / boost)
+                _lighting.scale_model_lights(m, 1.0 / boost)
         seg = self._inst_lut[g + 1]  # geom id -> instance id, -1 (nothing) -> 0
         self._tof.update_scene(data, camera="tof")
         tof_depth = self._depth(self._tof)
@@ -316,7 +258,7 @@ class SensorRig:
         colours, source = registration.colour_points(pts, views=[
             (T_l, self.K["ccd_left"], left, self.K["ccd_left"], zb_left),
             (T_r, self.K["ccd_right"], right, K_r4, zb_right)])
-        current = lighting.current(self.world.model)
+        current = _lighting.current(self.world.model)
         return Frame(
             colour=left, colour_right=right, depth=depth, tof_depth=tof,
             K=self.K["ccd_left"].copy(),
@@ -324,7 +266,7 @@ class SensorRig:
             segmentation=ideal.segmentation, points_tof=pts, points_colour=colours,
             points_source=source, tof_amplitude=amp, instances=dict(self.world.instances),
             lighting=current.to_dict(),
-            light_level=lighting.light_level(current, reference=self._normal),
+            light_level=light_level(current, reference=self._normal),
             time=float(time))
 
     def _ccd_image(self, raw: np.ndarray, table: np.ndarray,
@@ -336,7 +278,7 @@ class SensorRig:
         return noise.demosaic(x) if ccd.bayer else x
 
     def capture(self, rng: np.random.Generator, *, time: float = 0.0,
-                lighting: lighting.Lighting | None = None) -> Frame:
+                lighting: Lighting | None = None) -> Frame:
         """One Frame of the world as it is now (pose, objects); with ``lighting`` given it
         is applied first and recorded under its own name in the Frame."""
         if lighting is not None:

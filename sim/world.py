@@ -25,6 +25,7 @@ import cv2
 import mujoco
 import numpy as np
 from pfmf.scenes.description import BodyDesc, GeomDesc, LampDesc, WorldDesc
+from pfmf.scenes.lighting import preset as lighting_preset
 from pfmf.sim import lighting as _lighting
 from pfmf.sim.rig import CAMERA_NAMES, RigConfig, T_rig_cam, camera_K, camera_size
 
@@ -57,7 +58,7 @@ class QualityPreset:
     """Preset name."""
     shadow_lamps: int
     """How many lamps cast shadows (the brightest ``castshadow`` lamps; 0: none). Each
-    shadow map costs ~60 ms per 640 x 480 render on one CPU core."""
+    shadow map is one more render pass per image (its cost: ``docs/results/benchmarks.md``)."""
     shadowsize: int
     """Shadow map size, texels per side."""
     offsamples: int
@@ -299,8 +300,9 @@ def build_world(desc: WorldDesc, *, rig: RigConfig, T_world_rig: np.ndarray,
                 quality: str = "fast") -> World:
     """Compile ``desc`` with the rig's cameras at ``T_world_rig`` (4, 4, OpenCV rig axes).
 
-    Lamps start at their ``diffuse`` colours with the ``normal`` headlight
-    (``sim.lighting``); change lighting at run time with ``sim.lighting.apply``.
+    Lamps start at their ``diffuse`` colours with the ``normal`` headlight (the
+    ``scenes.lighting.preset`` ``normal``); change lighting at run time with
+    ``sim.lighting.apply``.
     """
     preset = quality_preset(quality)
     T_world_rig = _check_pose(T_world_rig, "T_world_rig")
@@ -365,6 +367,6 @@ def build_world(desc: WorldDesc, *, rig: RigConfig, T_world_rig: np.ndarray,
     except ValueError as exc:
         raise InputError(f"world {desc.name!r} does not compile: {exc}") from None
     world = World(spec, model, desc, rig, preset)
-    _lighting.apply(model, _lighting.preset("normal", desc.lamps))
+    _lighting.apply(model, lighting_preset("normal", desc.lamps))
     world.set_rig_pose(T_world_rig)
     return world
