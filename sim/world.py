@@ -16,6 +16,7 @@ texture image, ``v = 1`` its top row (row 0 of ``TextureAsset.rgb``), ``u`` left
 
 from __future__ import annotations
 
+import copy
 import os
 import tempfile
 from dataclasses import dataclass
@@ -26,6 +27,7 @@ import mujoco
 import numpy as np
 from pfmf.scenes.description import BodyDesc, GeomDesc, LampDesc, WorldDesc
 from pfmf.sim import lighting as _lighting
+from pfmf.sim.physics import settling_physics
 from pfmf.sim.rig import CAMERA_NAMES, RigConfig, T_rig_cam, camera_K, camera_size
 
 from pfmf.errors import InputError, UnknownNameError
@@ -126,10 +128,15 @@ class World:
                             else default_nir)
         #: (ngeom,) float32 near-infrared albedo of each geom's material, for the TOF
         self.geom_nir_albedo = np.array(geom_nir, dtype=np.float32)
-        self.T_world_rig = np.eye(4)
+        self._T_world_rig = np.eye(4)
         mujoco.mj_forward(model, self.data)
 
     # --- rig -----------------------------------------------------------------------------
+    @property
+    def T_world_rig(self) -> np.ndarray:
+        """(4, 4) pose of the rig frame (the TOF's optical centre) in the world, OpenCV axes."""
+        return self._T_world_rig
+
     def T_world_cam(self, name: str) -> np.ndarray:
         """(4, 4) pose of rig camera ``name`` in the world, OpenCV axes."""
         return self.T_world_rig @ T_rig_cam(self.rig, name)
@@ -137,7 +144,7 @@ class World:
     def set_rig_pose(self, T_world_rig: np.ndarray) -> None:
         """Move the three rig cameras (no recompile). ``T_world_rig``: (4, 4), OpenCV axes."""
         T_world_rig = _check_pose(T_world_rig, "T_world_rig")
-        self.T_world_rig = T_world_rig.copy()
+        self._T_world_rig = T_world_rig.copy()
         for name, cam_id in self.camera_ids.items():
             T = self.T_world_cam(name)
             # rig cameras are children of the world body: model pose == world pose
@@ -214,11 +221,17 @@ class World:
             b = s.body(name)
             b.pos = pos
             b.quat = quat
+        physics = copy.copy(m)
+        settling_physics(physics, self.free_bodies)
+        write_physics(s, physics)
         return s
 
     def to_xml(self) -> str:
-        """MJCF of the world in its current state (cameras, lighting, free-body poses);
-        textures referred to as ``textures/<name>.png`` (see ``texture_files``)."""
+        """MJCF of the world in its current state (cameras, lighting, free-body poses) with
+        its physics: the model's options and per-geom contact values, the free bodies
+        carrying the settling contact model (``sim.physics.settling_physics``), so stock
+        MuJoCo stepping the file keeps a settled scene at rest. Textures are referred to as
+        ``textures/<name>.png`` (see ``texture_files``)."""
         s = self._synced_spec()
         files = self.texture_files()
         with tempfile.TemporaryDirectory(prefix="pfmf_xml_") as tmp:
@@ -240,6 +253,33 @@ class World:
         for rel, data in self.texture_files().items():
             atomic_write_bytes(directory / rel, data)
         return atomic_write_text(directory / filename, xml)
+
+
+#: per-geom contact fields written from a compiled model into a spec (``write_physics``)
+#: (those this MuJoCo version has on both)
+_GEOM_PHYSICS = ("condim", "friction", "solref", "solimp", "solmix", "margin", "gap", "priority",
+                 "adhesion")
+
+
+def write_physics(spec: mujoco.MjSpec, model: mujoco.MjModel) -> None:
+    """Write ``model``'s physics into ``spec`` in place: every ``mjOption`` field (timestep,
+    integrator, cone, impratio, solver, no-slip, gravity, ...) and each named geom's contact
+    values (condim, friction, solref, solimp, margin, gap, priority, adhesion, and solmix
+    where MuJoCo has it per geom), so that a model compiled from ``spec`` steps like
+    ``model``."""
+    for key in dir(spec.option):
+        if not key.startswith("_") and hasattr(model.opt, key):
+            value = getattr(model.opt, key)
+            setattr(spec.option, key, value.copy() if isinstance(value, np.ndarray) else value)
+    keys = [k for k in _GEOM_PHYSICS if hasattr(model, f"geom_{k}")]
+    for g in range(model.ngeom):
+        name = model.geom(g).name
+        if not name:
+            continue
+        sg = spec.geom(name)
+        for key in keys:
+            value = getattr(model, f"geom_{key}")[g]
+            setattr(sg, key, value.copy() if isinstance(value, np.ndarray) else value.item())
 
 
 def _add_geom(body, g: GeomDesc, desc_meshes: set[str], materials: set[str]) -> None:
@@ -284,10 +324,15 @@ def _add_lamp(spec: mujoco.MjSpec, lamp: LampDesc, shadow: bool) -> None:
         ambient=[0.0, 0.0, 0.0], specular=[0.1, 0.1, 0.1])
 
 
-def _add_camera(spec: mujoco.MjSpec, rig: RigConfig, name: str) -> None:
+def _add_camera(parent, rig: RigConfig, name: str, pos=None, quat=None) -> None:
+    """Rig camera ``name`` on body ``parent`` (``spec.worldbody`` or a link), at ``pos`` /
+    ``quat`` (MuJoCo camera axes) in that body's frame when given."""
     K = camera_K(rig, name)
     w, h = camera_size(rig, name)
-    cam = spec.worldbody.add_camera(name=name)
+    cam = parent.add_camera(name=name)
+    if pos is not None:
+        cam.pos = list(pos)
+        cam.quat = list(quat)
     cam.resolution = [w, h]
     cam.sensor_size = [w * _PIXEL_PITCH_M, h * _PIXEL_PITCH_M]
     cam.focal_pixel = [float(K[0, 0]), float(K[1, 1])]
@@ -295,15 +340,24 @@ def _add_camera(spec: mujoco.MjSpec, rig: RigConfig, name: str) -> None:
     cam.principal_pixel = [float(K[0, 2] - (w - 1) / 2.0), float(K[1, 2] - (h - 1) / 2.0)]
 
 
-def build_world(desc: WorldDesc, *, rig: RigConfig, T_world_rig: np.ndarray,
-                quality: str = "fast") -> World:
+def build_world(desc: WorldDesc, *, rig: RigConfig, T_world_rig: np.ndarray | None = None,
+                quality: str = "fast", robot=None) -> World:
     """Compile ``desc`` with the rig's cameras at ``T_world_rig`` (4, 4, OpenCV rig axes).
 
-    Lamps start at their ``diffuse`` colours with the ``normal`` headlight
+    With ``robot`` (a ``sim.robot.RobotConfig``; ``T_world_rig`` then None) the world
+    holds that robot instead, the rig's cameras on its head, and a ``sim.robot.RobotWorld``
+    is returned. Lamps start at their ``diffuse`` colours with the ``normal`` headlight
     (``sim.lighting``); change lighting at run time with ``sim.lighting.apply``.
     """
     preset = quality_preset(quality)
-    T_world_rig = _check_pose(T_world_rig, "T_world_rig")
+    if robot is not None:
+        if T_world_rig is not None:
+            raise InputError("a robot world's rig pose follows the robot's joints: give "
+                             "T_world_rig or robot, not both")
+    elif T_world_rig is None:
+        raise InputError("build_world needs T_world_rig (or a robot carrying the rig)")
+    else:
+        T_world_rig = _check_pose(T_world_rig, "T_world_rig")
     spec = mujoco.MjSpec()
     spec.modelname = desc.name
     spec.compiler.degree = True
@@ -358,12 +412,21 @@ def build_world(desc: WorldDesc, *, rig: RigConfig, T_world_rig: np.ndarray,
     shadowed = {lp.name for lp in casters[:preset.shadow_lamps]}
     for lamp in desc.lamps:
         _add_lamp(spec, lamp, lamp.name in shadowed)
-    for name in CAMERA_NAMES:
-        _add_camera(spec, rig, name)
+    if robot is not None:
+        from pfmf.sim import robot as _robot
+
+        _robot.add_robot(spec, rig, robot)
+    else:
+        for name in CAMERA_NAMES:
+            _add_camera(spec.worldbody, rig, name)
     try:
         model = spec.compile()
     except ValueError as exc:
         raise InputError(f"world {desc.name!r} does not compile: {exc}") from None
+    if robot is not None:
+        world = _robot.RobotWorld(spec, model, desc, rig, preset, robot)
+        _lighting.apply(model, _lighting.preset("normal", desc.lamps))
+        return world
     world = World(spec, model, desc, rig, preset)
     _lighting.apply(model, _lighting.preset("normal", desc.lamps))
     world.set_rig_pose(T_world_rig)
