@@ -66,8 +66,12 @@ _LENS_GAP = 0.004
 _MASS = {"robot_carriage": 12.0, "robot_base": 18.0, "robot_pan": 1.4, "robot_tilt": 1.2}
 """kg."""
 _INERTIA = {"robot_carriage": (0.2, 0.2, 0.3), "robot_base": (1.4, 1.4, 0.6),
-            "robot_pan": (0.004, 0.004, 0.003), "robot_tilt": (0.003, 0.004, 0.005)}
-"""Principal moments about each body's axes, kg m^2."""
+            "robot_pan": (0.004, 0.004, 0.003), "robot_tilt": (0.0045, 0.004, 0.0045)}
+"""Principal moments about each body's axes, kg m^2. The tilt link's are equal about its
+x and z axes: the pan inertia does not change with tilt, so pan and tilt do not couple."""
+_STOP_SOLREF = (0.004, 1.0)
+"""Contact model of the neck's hard stops (time constant, damping ratio): as stiff as the
+physics step allows, so a joint driven into a stop overruns it by little."""
 _NECK_ARMATURE = 0.02
 """Reflected inertia of each neck motor through its gearing, kg m^2."""
 
@@ -317,7 +321,8 @@ def add_robot(spec: mujoco.MjSpec, rig: RigConfig, config: RobotConfig) -> None:
     pr = config.pan_range_deg
     pan.add_joint(name="robot_pan", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 0, 1],
                   limited=mujoco.mjtLimited.mjLIMITED_TRUE, armature=_NECK_ARMATURE,
-                  range=list(pr) if deg else [math.radians(v) for v in pr])
+                  range=list(pr) if deg else [math.radians(v) for v in pr],
+                  solref_limit=list(_STOP_SOLREF))
     _geom(pan, "robot_ptu", G.mjGEOM_BOX, "robot_dark", size=(0.045, 0.05, 0.03),
           pos=(0, 0, 0.03))
     for side in (-1, 1):
@@ -331,7 +336,8 @@ def add_robot(spec: mujoco.MjSpec, rig: RigConfig, config: RobotConfig) -> None:
     tr = config.tilt_range_deg
     tilt.add_joint(name="robot_tilt", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, -1, 0],
                    limited=mujoco.mjtLimited.mjLIMITED_TRUE, armature=_NECK_ARMATURE,
-                   range=list(tr) if deg else [math.radians(v) for v in tr])
+                   range=list(tr) if deg else [math.radians(v) for v in tr],
+                   solref_limit=list(_STOP_SOLREF))
     _geom(tilt, "robot_axle", G.mjGEOM_CYLINDER, "robot_metal", size=(0.014,),
           fromto=(0, -0.1, 0, 0, 0.1, 0))
     hx, hy, hz = _HOUSING_HALF
