@@ -174,8 +174,8 @@ class SensorRig:
     """Renders a World through the TOF + twin-CCD rig; ``capture`` gives Frames.
 
     Holds two offscreen renderers (CCD and TOF size); ``close()`` frees them. The rig's
-    cameras follow ``world.set_rig_pose``; lighting is whatever the world's model is set
-    to (``sim.lighting.apply``).
+    cameras follow ``world.set_rig_pose`` (in a ``sim.robot.RobotWorld``, the robot's
+    joints); lighting is whatever the world's model is set to (``sim.lighting.apply``).
     """
 
     def __init__(self, world, config: RigConfig | None = None):

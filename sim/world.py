@@ -2,8 +2,9 @@
 
 The world holds the room, the target objects (free bodies), every lamp, and the rig's
 three cameras ``ccd_left``, ``ccd_right``, ``tof`` (placed from ``T_world_rig``, OpenCV rig
-axes converted to MuJoCo camera axes once, in ``cv_to_mj_quat``). Cameras and free bodies
-move at run time without recompiling.
+axes converted to MuJoCo camera axes once, in ``cv_to_mj_quat``; or, with ``robot=``, on
+the head of a ``sim.robot`` robot). Cameras and free bodies move at run time without
+recompiling.
 
 Files: ``World.to_xml()`` is MJCF with every mesh inline and every texture referred to as
 ``textures/<name>.png``; ``World.texture_files()`` gives those PNGs (``from_xml_string(xml,
