@@ -175,10 +175,9 @@ class BaseState:
     """Yaw rate, radians per second."""
 
 
-def T_tilt_rig(config: RobotConfig = RobotConfig()) -> np.ndarray:
+def T_tilt_rig() -> np.ndarray:
     """(4, 4) pose of the rig frame (OpenCV axes: x right, y down, z forward) in the tilt
     link's frame (x forward, y left, z up), metres."""
-    del config  # the mount is the same for every configuration
     T = np.eye(4)
     T[:3, :3] = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
     T[:3, 3] = (RIG_FORWARD_M, 0.0, RIG_UP_M)
@@ -346,7 +345,7 @@ def add_robot(spec: mujoco.MjSpec, rig: RigConfig, config: RobotConfig) -> None:
           pos=(0, 0, RIG_UP_M - hz - 0.004))
     _geom(tilt, "robot_housing", G.mjGEOM_BOX, "robot_shell", size=(hx, hy, hz),
           pos=(front - hx, 0, RIG_UP_M))
-    T_tr = T_tilt_rig(config)
+    T_tr = T_tilt_rig()
     for name in CAMERA_NAMES:
         T = T_tr @ T_rig_cam(rig, name)
         p = T[:3, 3]
