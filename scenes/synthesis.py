@@ -1,7 +1,7 @@
 """Scene synthesis: from (seed, index) to a SceneSpec, and the layout of a scene set on disk.
 
 ``synthesise_spec`` draws a placement (``scenes.placement``), hands it to a *settler* (the
-physics of ``sim.physics.DropSettler``: ``scenes`` never simulates or renders itself),
+physics of ``sim.drops.DropSettler``: ``scenes`` never simulates or renders itself),
 and redraws until the settled scene is at rest, interpenetration-free and every target is
 in view of the base viewpoint. Everything is drawn from streams seeded by (seed, index),
 so a scene does not depend on the others, on their order or on the number of workers.

@@ -2,8 +2,9 @@
 
 The world holds the room, the target objects (free bodies), every lamp, and the rig's
 three cameras ``ccd_left``, ``ccd_right``, ``tof`` (placed from ``T_world_rig``, OpenCV rig
-axes converted to MuJoCo camera axes once, in ``cv_to_mj_quat``). Cameras and free bodies
-move at run time without recompiling.
+axes converted to MuJoCo camera axes once, in ``cv_to_mj_quat``; or on the head of a
+``sim.robot`` robot). Cameras and free bodies move at run time without
+recompiling.
 
 Files: ``World.to_xml()`` is MJCF with every mesh inline and every texture referred to as
 ``textures/<name>.png``; ``World.texture_files()`` gives those PNGs (``from_xml_string(xml,
@@ -16,6 +17,7 @@ texture image, ``v = 1`` its top row (row 0 of ``TextureAsset.rgb``), ``u`` left
 
 from __future__ import annotations
 
+import copy
 import os
 import tempfile
 from dataclasses import dataclass
@@ -27,6 +29,7 @@ import numpy as np
 from pfmf.scenes.description import BodyDesc, GeomDesc, LampDesc, WorldDesc
 from pfmf.scenes.lighting import preset as lighting_preset
 from pfmf.sim import lighting as _lighting
+from pfmf.sim.physics import settling_physics
 from pfmf.sim.rig import CAMERA_NAMES, RigConfig, T_rig_cam, camera_K, camera_size
 
 from pfmf.errors import InputError, UnknownNameError
@@ -127,10 +130,15 @@ class World:
                             else default_nir)
         #: (ngeom,) float32 near-infrared albedo of each geom's material, for the TOF
         self.geom_nir_albedo = np.array(geom_nir, dtype=np.float32)
-        self.T_world_rig = np.eye(4)
+        self._T_world_rig = np.eye(4)
         mujoco.mj_forward(model, self.data)
 
     # --- rig -----------------------------------------------------------------------------
+    @property
+    def T_world_rig(self) -> np.ndarray:
+        """(4, 4) pose of the rig frame (the TOF's optical centre) in the world, OpenCV axes."""
+        return self._T_world_rig
+
     def T_world_cam(self, name: str) -> np.ndarray:
         """(4, 4) pose of rig camera ``name`` in the world, OpenCV axes."""
         return self.T_world_rig @ T_rig_cam(self.rig, name)
@@ -138,7 +146,7 @@ class World:
     def set_rig_pose(self, T_world_rig: np.ndarray) -> None:
         """Move the three rig cameras (no recompile). ``T_world_rig``: (4, 4), OpenCV axes."""
         T_world_rig = _check_pose(T_world_rig, "T_world_rig")
-        self.T_world_rig = T_world_rig.copy()
+        self._T_world_rig = T_world_rig.copy()
         for name, cam_id in self.camera_ids.items():
             T = self.T_world_cam(name)
             # rig cameras are children of the world body: model pose == world pose
@@ -215,11 +223,17 @@ class World:
             b = s.body(name)
             b.pos = pos
             b.quat = quat
+        physics = copy.copy(m)
+        settling_physics(physics, self.free_bodies)
+        write_physics(s, physics)
         return s
 
     def to_xml(self) -> str:
-        """MJCF of the world in its current state (cameras, lighting, free-body poses);
-        textures referred to as ``textures/<name>.png`` (see ``texture_files``)."""
+        """MJCF of the world in its current state (cameras, lighting, free-body poses) with
+        its physics: the model's options and per-geom contact values, the free bodies
+        carrying the settling contact model (``sim.physics.settling_physics``), so stock
+        MuJoCo stepping the file keeps a settled scene at rest. Textures are referred to as
+        ``textures/<name>.png`` (see ``texture_files``)."""
         s = self._synced_spec()
         files = self.texture_files()
         with tempfile.TemporaryDirectory(prefix="pfmf_xml_") as tmp:
@@ -241,6 +255,33 @@ class World:
         for rel, data in self.texture_files().items():
             atomic_write_bytes(directory / rel, data)
         return atomic_write_text(directory / filename, xml)
+
+
+#: per-geom contact fields written from a compiled model into a spec (``write_physics``)
+#: (those this MuJoCo version has on both)
+_GEOM_PHYSICS = ("condim", "friction", "solref", "solimp", "solmix", "margin", "gap", "priority",
+                 "adhesion")
+
+
+def write_physics(spec: mujoco.MjSpec, model: mujoco.MjModel) -> None:
+    """Write ``model``'s physics into ``spec`` in place: every ``mjOption`` field (timestep,
+    integrator, cone, impratio, solver, no-slip, gravity, ...) and each named geom's contact
+    values (condim, friction, solref, solimp, margin, gap, priority, adhesion, and solmix
+    where MuJoCo has it per geom), so that a model compiled from ``spec`` steps like
+    ``model``."""
+    for key in dir(spec.option):
+        if not key.startswith("_") and hasattr(model.opt, key):
+            value = getattr(model.opt, key)
+            setattr(spec.option, key, value.copy() if isinstance(value, np.ndarray) else value)
+    keys = [k for k in _GEOM_PHYSICS if hasattr(model, f"geom_{k}")]
+    for g in range(model.ngeom):
+        name = model.geom(g).name
+        if not name:
+            continue
+        sg = spec.geom(name)
+        for key in keys:
+            value = getattr(model, f"geom_{key}")[g]
+            setattr(sg, key, value.copy() if isinstance(value, np.ndarray) else value.item())
 
 
 def _add_geom(body, g: GeomDesc, desc_meshes: set[str], materials: set[str]) -> None:
@@ -285,10 +326,15 @@ def _add_lamp(spec: mujoco.MjSpec, lamp: LampDesc, shadow: bool) -> None:
         ambient=[0.0, 0.0, 0.0], specular=[0.1, 0.1, 0.1])
 
 
-def _add_camera(spec: mujoco.MjSpec, rig: RigConfig, name: str) -> None:
+def _add_camera(parent, rig: RigConfig, name: str, pos=None, quat=None) -> None:
+    """Rig camera ``name`` on body ``parent`` (``spec.worldbody`` or a link), at ``pos`` /
+    ``quat`` (MuJoCo camera axes) in that body's frame when given."""
     K = camera_K(rig, name)
     w, h = camera_size(rig, name)
-    cam = spec.worldbody.add_camera(name=name)
+    cam = parent.add_camera(name=name)
+    if pos is not None:
+        cam.pos = list(pos)
+        cam.quat = list(quat)
     cam.resolution = [w, h]
     cam.sensor_size = [w * _PIXEL_PITCH_M, h * _PIXEL_PITCH_M]
     cam.focal_pixel = [float(K[0, 0]), float(K[1, 1])]
@@ -300,12 +346,25 @@ def build_world(desc: WorldDesc, *, rig: RigConfig, T_world_rig: np.ndarray,
                 quality: str = "fast") -> World:
     """Compile ``desc`` with the rig's cameras at ``T_world_rig`` (4, 4, OpenCV rig axes).
 
-    Lamps start at their ``diffuse`` colours with the ``normal`` headlight (the
-    ``scenes.lighting.preset`` ``normal``); change lighting at run time with
-    ``sim.lighting.apply``.
+    Lamps start at their ``diffuse`` colours with the ``normal`` headlight
+    (``scenes.lighting.preset``); change lighting at run time with ``sim.lighting.apply``.
+    A robot carrying the rig is built by ``sim.robot.build_robot_world``.
     """
     preset = quality_preset(quality)
     T_world_rig = _check_pose(T_world_rig, "T_world_rig")
+    spec = world_spec(desc, rig=rig, preset=preset)
+    for name in CAMERA_NAMES:
+        _add_camera(spec.worldbody, rig, name)
+    world = World(spec, compile_spec(spec, desc), desc, rig, preset)
+    _lighting.apply(world.model, lighting_preset("normal", desc.lamps))
+    world.set_rig_pose(T_world_rig)
+    return world
+
+
+def world_spec(desc: WorldDesc, *, rig: RigConfig, preset: QualityPreset) -> mujoco.MjSpec:
+    """The MjSpec of ``desc`` (textures, materials, meshes, bodies, lamps) with the render
+    settings of ``preset`` and an offscreen buffer for ``rig``; the rig's cameras are not
+    in it yet (``build_world`` puts them in the world, ``sim.robot`` on a robot's head)."""
     spec = mujoco.MjSpec()
     spec.modelname = desc.name
     spec.compiler.degree = True
@@ -360,13 +419,12 @@ def build_world(desc: WorldDesc, *, rig: RigConfig, T_world_rig: np.ndarray,
     shadowed = {lp.name for lp in casters[:preset.shadow_lamps]}
     for lamp in desc.lamps:
         _add_lamp(spec, lamp, lamp.name in shadowed)
-    for name in CAMERA_NAMES:
-        _add_camera(spec, rig, name)
+    return spec
+
+
+def compile_spec(spec: mujoco.MjSpec, desc: WorldDesc) -> mujoco.MjModel:
+    """Compile ``spec``; a failure names the world ``desc``."""
     try:
-        model = spec.compile()
+        return spec.compile()
     except ValueError as exc:
         raise InputError(f"world {desc.name!r} does not compile: {exc}") from None
-    world = World(spec, model, desc, rig, preset)
-    _lighting.apply(model, lighting_preset("normal", desc.lamps))
-    world.set_rig_pose(T_world_rig)
-    return world

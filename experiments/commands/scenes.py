@@ -63,7 +63,7 @@ class SceneSetWriter:
         from pfmf.scenes.placement import CameraView
         from pfmf.scenes.room import living_room, supports_of
         from pfmf.scenes.viewpoints import get_viewpoint
-        from pfmf.sim.physics import DropSettler
+        from pfmf.sim.drops import DropSettler
         from pfmf.sim.rig import RigConfig, T_rig_cam, camera_K, camera_size
 
         self.out, self.seed, self.quality = Path(out), int(seed), quality

@@ -10,7 +10,7 @@ def synth():
     from pfmf.scenes.placement import CameraView
     from pfmf.scenes.room import living_room, supports_of
     from pfmf.scenes.viewpoints import VIEWPOINTS
-    from pfmf.sim.physics import DropSettler
+    from pfmf.sim.drops import DropSettler
     from pfmf.sim.rig import RigConfig, T_rig_cam, camera_K
 
     rig = RigConfig()
