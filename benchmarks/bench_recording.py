@@ -6,7 +6,7 @@ A. The tracking run as ``pfmf sweep`` does it: every frame rendered by the senso
    (colour, registered and raw depth, coloured TOF cloud, ground truth, light level) and the
    step, and writes the .rrd to disk, flush included. Stage compilation is not timed.
 B. The worst case: the tracker alone (detection on frame 0, then steps) on synthetic frames
-   made before timing (``experiments.recording_synthetic``), so only filter work is left to
+   made before timing (``experiments.recording.synthetic``), so only filter work is left to
    compare the logging against.
 
 Repeats are interleaved (load drift hits both alike); ratio = median of paired ratios, in
@@ -34,8 +34,9 @@ from pfmf.detector.config import preset  # noqa: E402
 from pfmf.detector.detect import detect  # noqa: E402
 from pfmf.detector.model import build_object_model  # noqa: E402
 from pfmf.detector.track import Tracker  # noqa: E402
-from pfmf.experiments.recording import RerunObserver, close_recording, open_recording  # noqa: E402
-from pfmf.experiments.recording_synthetic import SyntheticScene, synthetic_frame  # noqa: E402
+from pfmf.experiments.recording.observer import RerunObserver  # noqa: E402
+from pfmf.experiments.recording.sinks import close_recording, open_recording  # noqa: E402
+from pfmf.experiments.recording.synthetic import SyntheticScene, synthetic_frame  # noqa: E402
 
 
 def make_inputs(n_frames: int):
@@ -68,7 +69,7 @@ def tracking_run(model, seq, cfg, *, observer=None) -> None:
 def rig_run(n_frames: int, *, rrd: Path | None) -> tuple[float, float]:
     """(wall s, CPU s) for frames 1..n-1 of a rendered sweep (render + track [+ log])."""
     from pfmf.experiments.commands.track import target_model
-    from pfmf.experiments.sweep import SweepConfig, render_sequence
+    from pfmf.experiments.sweep.sequence import SweepConfig, render_sequence
 
     scfg = SweepConfig(object="coffee_mug", frames=n_frames, trackers=("proposed",))
     frames = render_sequence(scfg, np.random.default_rng(0))

@@ -29,7 +29,7 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
 
-    from pfmf.experiments.commands.scenes import SceneSetWriter
+    from pfmf.experiments.scene_set import SceneSetWriter
     from pfmf.scenes.catalogue import OBJECT_NAMES
     from pfmf.scenes.conditions import CONDITIONS
     from pfmf.scenes.viewpoints import VIEWPOINT_NAMES

@@ -78,7 +78,7 @@ def main(argv=None) -> int:
     from pfmf.detector.config import preset
     from pfmf.detector.database import load_database
     from pfmf.detector.detect import check_frame
-    from pfmf.experiments.table1 import list_scenes, load_ground_truth
+    from pfmf.experiments.table1.scenes import list_scenes, load_ground_truth
     from pfmf.scenes.conditions import CONDITIONS
     from pfmf.sim.io import read_frame
 

@@ -52,7 +52,7 @@ def scene_job(args) -> dict:
     from pfmf.detector.config import preset
     from pfmf.detector.database import load_database
     from pfmf.detector.detect import check_frame, query_features
-    from pfmf.experiments.table1 import SceneRef, load_ground_truth
+    from pfmf.experiments.table1.scenes import SceneRef, load_ground_truth
     from pfmf.sim.io import read_frame
 
     path, condition, scene, db_path, stride = args
@@ -159,7 +159,7 @@ def best_f(results, use, lam, *, oracle: bool) -> dict[str, tuple[float, float, 
 
 def main(argv=None) -> int:
     from pfmf.detector.config import preset
-    from pfmf.experiments.table1 import list_scenes
+    from pfmf.experiments.table1.scenes import list_scenes
     from pfmf.scenes.conditions import CONDITIONS
 
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])

@@ -98,7 +98,8 @@ def _scene(args) -> list[dict]:
     path, condition, scene, db_path, methods, objects, overrides = args
     from pfmf.detector.database import load_database
     from pfmf.detector.detect import SharedQueryFeatures, check_frame
-    from pfmf.experiments.table1 import SceneRef, item_seed, load_ground_truth
+    from pfmf.experiments.table1.protocol import item_seed
+    from pfmf.experiments.table1.scenes import SceneRef, load_ground_truth
     from pfmf.sim.io import read_frame
 
     frame = read_frame(path)
@@ -121,7 +122,7 @@ def _scene(args) -> list[dict]:
 
 
 def collect(args) -> None:
-    from pfmf.experiments.table1 import list_scenes
+    from pfmf.experiments.table1.scenes import list_scenes
 
     refs = list_scenes(args.scenes)
     per: dict[str, int] = {}

@@ -69,7 +69,7 @@ def classify(detections, own_boxes, own_difficult, other_boxes) -> list[str]:
 
 def tally(records, scenes) -> tuple[dict, dict]:
     """(condition, method) -> kind -> scores, and method -> object -> absent-object count."""
-    from pfmf.experiments.table1 import load_ground_truth
+    from pfmf.experiments.table1.scenes import load_ground_truth
 
     gts = {(s.condition, s.scene): load_ground_truth(s) for s in scenes}
     scores: dict = defaultdict(lambda: defaultdict(list))
@@ -90,8 +90,9 @@ def tally(records, scenes) -> tuple[dict, dict]:
 
 
 def main(argv=None) -> int:
-    from pfmf.experiments.executor import read_records
-    from pfmf.experiments.table1 import RECORD_FIELDS, list_scenes
+    from pfmf.experiments.executor.records import read_records
+    from pfmf.experiments.table1.protocol import RECORD_FIELDS
+    from pfmf.experiments.table1.scenes import list_scenes
 
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--run", required=True, help="Table 1 output directory (detections.jsonl)")

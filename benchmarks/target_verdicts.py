@@ -105,15 +105,10 @@ def markdown(counts: dict, method: str) -> str:
 
 
 def main(argv=None) -> int:
-    from pfmf.experiments.executor import make_executor
-    from pfmf.experiments.table1 import (
-        SceneTask,
-        item_seed,
-        list_scenes,
-        load_ground_truth,
-        run_scene_task,
-        worker_database,
-    )
+    from pfmf.experiments.executor.choice import make_executor
+    from pfmf.experiments.executor.database_cache import worker_database
+    from pfmf.experiments.table1.protocol import SceneTask, item_seed, run_scene_task
+    from pfmf.experiments.table1.scenes import list_scenes, load_ground_truth
 
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--scenes", required=True, help="scene set (pfmf scenes)")

@@ -26,7 +26,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from pfmf.experiments.executor import interrupt_on_sigterm, stop_workers  # noqa: E402
+from pfmf.experiments.executor.local import interrupt_on_sigterm, stop_workers  # noqa: E402
 
 from benchmarks.detection_diagnostics import parse_overrides  # noqa: E402
 
@@ -36,16 +36,17 @@ def run_object(args) -> dict:
     import pfmf.experiments  # noqa: F401  (one BLAS thread per process)
     from pfmf.detector import config as C
     from pfmf.experiments import metrics
-    from pfmf.experiments import sweep as S
+    from pfmf.experiments.sweep.sequence import SweepConfig, render_sequence, stream_seed
+    from pfmf.experiments.sweep.tracking import load_model, make_trackers, track_frames
 
     obj, db_path, motion, to, seed, frames, hold, trackers, overrides = args
     if overrides:  # our tracker is made from the preset by name: change the preset here
         C.PRESETS["proposed"] = C.PRESETS["proposed"].with_(**overrides)
-    cfg = S.SweepConfig(object=obj, frames=frames, motion=motion, to=to, seed=seed,
+    cfg = SweepConfig(object=obj, frames=frames, motion=motion, to=to, seed=seed,
                         trackers=tuple(trackers), hold=hold)
-    model = S.load_model(db_path, obj)
-    made, notices = S.make_trackers(cfg.trackers, model, seed=seed)
-    doc = S.track_frames(S.render_sequence(cfg, S.stream_seed(seed, "render")), made)
+    model = load_model(db_path, obj)
+    made, notices = make_trackers(cfg.trackers, model, seed=seed)
+    doc = track_frames(render_sequence(cfg, stream_seed(seed, "render")), made)
     series = {doc["tracker"]: [r["iou"] for r in doc["frames"]]}
     series.update({k: v["iou"] for k, v in doc["peers"].items()})
     half = max(frames // 2, 1)

@@ -16,13 +16,35 @@ model is ``--db``'s, or one built from ten rendered views of the target at four 
 
 from __future__ import annotations
 
+import pfmf.sim.gl  # noqa: F401  (chooses MuJoCo's offscreen backend before mujoco loads)
+
+# isort: split
+import os
 import platform
 import resource
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
+import cv2
+import mujoco
 import numpy as np
+from pfmf.detector import features as F
+from pfmf.detector import windows as W
+from pfmf.detector.config import preset
+from pfmf.detector.detect import detect, query_features
+from pfmf.detector.model import LearningImage, build_object_model
+from pfmf.experiments import peers
+from pfmf.experiments.report import markdown_table
+from pfmf.experiments.sweep.sequence import (
+    SweepConfig,
+    build_stage,
+    lighting_schedule,
+    render_sequence,
+    stream_seed,
+)
+from pfmf.experiments.sweep.tracking import load_model, make_trackers, summarise, track_frames
+from pfmf.sim.rig import SensorRig
 
 PARTICLES = (100, 200, 500, 1000, 2000)
 SIZES = ((320, 240), (640, 480), (960, 720), (1280, 960))
@@ -72,11 +94,6 @@ def current_rss_mb() -> float:
 
 
 def machine() -> dict:
-    import os
-
-    import cv2
-    import mujoco
-
     cpu = platform.processor() or platform.machine()
     try:
         with open("/proc/cpuinfo") as f:
@@ -91,10 +108,6 @@ def machine() -> dict:
 
 def resize_frame(frame, width: int, height: int):
     """The frame at another image size (colour area/linear, depth nearest, K scaled)."""
-    from dataclasses import replace
-
-    import cv2
-
     sx, sy = width / frame.colour.shape[1], height / frame.colour.shape[0]
     interp = cv2.INTER_AREA if sx < 1 else cv2.INTER_LINEAR
     K = frame.K.copy()
@@ -109,8 +122,6 @@ def resize_frame(frame, width: int, height: int):
 
 def build_model(frames, name: str):
     """A model of ten views of the target at four scales, from rendered frames."""
-    from pfmf.detector.model import LearningImage, build_object_model
-
     views = [LearningImage(f.frame.colour, f.frame.depth, f.frame.segmentation == 1, f.frame.K,
                            1.0, (float(k), 0.0)) for k, f in enumerate(frames)]
     return build_object_model(name, views, rescale_factors=(1.0, 0.8, 0.64, 0.5))
@@ -118,8 +129,6 @@ def build_model(frames, name: str):
 
 def bench_rig(world, rig, repeats: int, rng) -> dict:
     """SensorRig.capture against the bare renders it makes."""
-    import mujoco
-
     ccd, tof = world.rig.ccd, world.rig.tof
     r_ccd = mujoco.Renderer(world.model, ccd.height, ccd.width)
     r_tof = mujoco.Renderer(world.model, tof.height, tof.width)
@@ -143,12 +152,6 @@ def bench_rig(world, rig, repeats: int, rng) -> dict:
 
 def bench_features(frame, model, repeats: int, rng, n_windows: int = 500) -> dict:
     """Precompute, and n windows' three histograms batched vs a per-window loop."""
-    import cv2
-    from pfmf.detector import features as F
-    from pfmf.detector import windows as W
-    from pfmf.detector.config import preset
-    from pfmf.detector.detect import query_features
-
     cfg = preset("proposed")
     ff = query_features(frame.colour, frame.depth, [model], cfg)[0]
     t_pre = median_ms(lambda: query_features(frame.colour, frame.depth, [model], cfg), repeats)
@@ -176,9 +179,6 @@ def bench_features(frame, model, repeats: int, rng, n_windows: int = 500) -> dic
 
 def bench_detect(frame, model, repeats: int, seed: int, *, particles=None) -> dict:
     """One detection query per method (features shared, as Table 1 runs it), ms."""
-    from pfmf.detector.config import preset
-    from pfmf.detector.detect import detect, query_features
-
     ff = query_features(frame.colour, frame.depth, [model], preset("proposed"))[0]
     out = {}
     for m in ("proposed", "colour_only"):  # the two share their frame preparation
@@ -198,8 +198,6 @@ def _faster_or_slower(time_ratio: float) -> str:
 
 def bench_track(frames, model, seed: int) -> dict:
     """Mean time per frame of a tracking step of ours and of two OpenCV peers, ms."""
-    from pfmf.experiments import peers
-
     first = frames[0]
     out = {}
     trackers = {"proposed": peers.ParticleFilterTracker(
@@ -223,9 +221,6 @@ def bench_track(frames, model, seed: int) -> dict:
 def bench_throughput(frame, model, seed: int, n_objects: int = 18) -> dict:
     """Table-1 object queries per second on one core (n queries on one frame, both methods,
     one precompute) -- what a scene costs a worker, reading the scene excluded."""
-    from pfmf.detector.config import preset
-    from pfmf.detector.detect import detect, query_features
-
     t0 = time.perf_counter()
     ff = query_features(frame.colour, frame.depth, [model], preset("proposed"))[0]
     rng = np.random.default_rng(seed)
@@ -240,9 +235,6 @@ def bench_throughput(frame, model, seed: int, n_objects: int = 18) -> dict:
 
 def bench_growth(frame, model, repeats: int, seed: int) -> dict:
     """Detection (proposed) time against particle count and image size, ms."""
-    from pfmf.detector.config import preset
-    from pfmf.detector.detect import detect
-
     rows_p = []
     for n in PARTICLES:
         cfg = preset("proposed").with_(n_particles=n)
@@ -261,11 +253,9 @@ def bench_growth(frame, model, repeats: int, seed: int) -> dict:
 
 def soak(cfg: BenchConfig, model, frames: int) -> dict:
     """Render and track ``frames`` frames (ours + MIL + CamShift); RSS at start and end."""
-    from pfmf.experiments import sweep
-
-    sc = sweep.SweepConfig(object=cfg.object, frames=frames, seed=cfg.seed,
+    sc = SweepConfig(object=cfg.object, frames=frames, seed=cfg.seed,
                            trackers=("proposed", "mil", "camshift"))
-    trackers, _ = sweep.make_trackers(sc.trackers, model, seed=cfg.seed)
+    trackers, _ = make_trackers(sc.trackers, model, seed=cfg.seed)
     t0 = time.perf_counter()
 
     class _Probe:  # the RSS once the first frame is done (renderers and models allocated)
@@ -276,27 +266,24 @@ def soak(cfg: BenchConfig, model, frames: int) -> dict:
                 self.start_mb = current_rss_mb()
 
     probe = _Probe()
-    doc = sweep.track_frames(sweep.render_sequence(sc, sweep.stream_seed(cfg.seed, "soak")),
+    doc = track_frames(render_sequence(sc, stream_seed(cfg.seed, "soak")),
                              trackers, progress=probe)
     return {"frames": frames, "seconds": time.perf_counter() - t0,
             "rss_start_mb": probe.start_mb, "rss_end_mb": current_rss_mb(),
             "peak_rss_mb": peak_rss_mb(),
-            "success_rate": sweep.summarise(doc)["trackers"]["proposed"]["all"]["success_rate"]}
+            "success_rate": summarise(doc)["trackers"]["proposed"]["all"]["success_rate"]}
 
 
 def run_bench(cfg: BenchConfig, *, progress: Callable[[str], None] = print) -> dict:
     """Every figure of the module docstring -> the bench document."""
-    from pfmf.experiments import sweep
-    from pfmf.sim.rig import SensorRig
-
     rng = np.random.default_rng(cfg.seed)
     rss0 = current_rss_mb()
-    sc = sweep.SweepConfig(object=cfg.object, frames=12, seed=cfg.seed, to="dark")
+    sc = SweepConfig(object=cfg.object, frames=12, seed=cfg.seed, to="dark")
     progress("rendering the bench frames")
-    world, lamps, _ = sweep.build_stage(cfg.object, quality=sc.quality)
-    lights, _ = sweep.lighting_schedule(lamps, "dark", 1, levels=[1.0])
-    frames = list(sweep.render_sequence(sc, rng, lightings=lights, n=12))
-    model = (sweep.load_model(cfg.db_path, cfg.object) if cfg.db_path
+    world, lamps, _ = build_stage(cfg.object, quality=sc.quality)
+    lights, _ = lighting_schedule(lamps, "dark", 1, levels=[1.0])
+    frames = list(render_sequence(sc, rng, lightings=lights, n=12))
+    model = (load_model(cfg.db_path, cfg.object) if cfg.db_path
              else build_model(frames[:10], cfg.object))
     frame = frames[0].frame
     doc: dict = {"machine": machine(), "object": cfg.object, "repeats": cfg.repeats,
@@ -324,8 +311,6 @@ def run_bench(cfg: BenchConfig, *, progress: Callable[[str], None] = print) -> d
 
 def table(doc: dict) -> str:
     """The figures as a Markdown table (figure, ours, baseline, ratio)."""
-    from pfmf.experiments.report import markdown_table
-
     r, f, d, t, q = doc["rig"], doc["features"], doc["detect"], doc["track"], doc["table1"]
     rows = [
         ["rig frame (capture)", f"{r['capture_ms']:.1f} ms",
@@ -353,30 +338,3 @@ def table(doc: dict) -> str:
                      f"{s['rss_start_mb']:.0f} -> {s['rss_end_mb']:.0f} MiB",
                      f"peak {s['peak_rss_mb']:.0f} MiB, {s['seconds']:.0f} s", ""])
     return markdown_table(["figure", "ours", "baseline", "ratio"], rows)
-
-
-def growth_png(path, doc: dict) -> None:
-    """Detection time against particles and against image size (two panels)."""
-    import io
-
-    import matplotlib.pyplot as plt
-    from pfmf.experiments import plots  # noqa: F401  (Agg backend before pyplot)
-
-    from pfmf.fileio import atomic_write_bytes
-
-    g = doc["growth"]
-    fig, (a, b) = plt.subplots(1, 2, figsize=(8.5, 3.6))
-    a.plot([x["particles"] for x in g["particles"]], [x["ms"] for x in g["particles"]], "o-")
-    a.set(xlabel="particles", ylabel="detection query, ms", title="against particle count")
-    px = [x["width"] * x["height"] / 1e6 for x in g["image_size"]]
-    b.plot(px, [x["ms"] for x in g["image_size"]], "o-", color="tab:red")
-    for x, row in zip(px, g["image_size"], strict=True):
-        b.annotate(f"{row['width']}x{row['height']}", (x, row["ms"]), fontsize=7)
-    b.set(xlabel="megapixels", ylabel="detection query, ms", title="against image size")
-    for ax in (a, b):
-        ax.grid(alpha=0.3)
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    plt.close(fig)
-    atomic_write_bytes(path, buf.getvalue())

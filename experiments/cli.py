@@ -14,7 +14,7 @@ import importlib
 import signal
 import sys
 
-from pfmf.experiments.executor import interrupt_on_sigterm
+from pfmf.experiments.executor.local import interrupt_on_sigterm
 
 from pfmf.errors import PfmfError
 

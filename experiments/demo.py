@@ -14,7 +14,17 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from pfmf.experiments import report
+from pfmf.experiments.calibration.thresholds import ensure_calibrated, missing_calibrations
+from pfmf.experiments.cli import main
+from pfmf.experiments.executor.records import ensure_out_dir
+from pfmf.experiments.learning import learn_parallel
+from pfmf.experiments.table1.scoring import MAIN_METHODS
+from pfmf.scenes.catalogue import OBJECT_NAMES
+from pfmf.scenes.synthesis import pending_indices
+
 from pfmf.errors import InputError, PfmfError, UnknownNameError
+from pfmf.fileio import atomic_write_text
 
 
 @dataclass(frozen=True)
@@ -46,8 +56,6 @@ class DemoConfig:
 
 def _call(argv: list[str]) -> None:
     """Run one ``pfmf`` command in this process; a failure stops the demo naming the stage."""
-    from pfmf.experiments.cli import main
-
     print(f"\n$ pfmf {' '.join(argv)}", flush=True)
     code = main(argv)
     if code != 0:
@@ -56,24 +64,18 @@ def _call(argv: list[str]) -> None:
 
 def run_demo(cfg: DemoConfig, *, rrd: str | None = None) -> dict:
     """Run every stage (skipping finished ones) and write report.md; -> stage timings."""
-    from pfmf.experiments import report
-
     if (cfg.scenes_per_condition < 1 or cfg.sweep_frames < 2 or cfg.workers < 1
             or cfg.calibration_scenes < 0):
         raise InputError("scenes_per_condition and workers must be >= 1, sweep_frames >= 2 "
                          "and calibration_scenes >= 0")
     objects = None
     if cfg.objects is not None:
-        from pfmf.scenes.catalogue import OBJECT_NAMES
-
         wanted = set(cfg.objects) | {cfg.sweep_object}
         unknown = sorted(wanted - set(OBJECT_NAMES))
         if unknown:
             raise UnknownNameError("object", unknown[0], OBJECT_NAMES)
         objects = tuple(o for o in OBJECT_NAMES if o in wanted)
     only = [] if objects is None else ["--objects", ",".join(objects)]
-    from pfmf.experiments.executor import ensure_out_dir
-
     out = ensure_out_dir(cfg.out_dir)
     seed = ["--seed", str(cfg.seed)]
     quiet = [] if cfg.progress else ["--no-progress"]
@@ -92,9 +94,6 @@ def run_demo(cfg: DemoConfig, *, rrd: str | None = None) -> dict:
           ["scenes", "--count", str(cfg.scenes_per_condition), "--out", str(scenes),
            "--workers", str(cfg.workers), *seed, *quiet])
     t0 = time.perf_counter()
-    from pfmf.experiments.calibration import ensure_calibrated, missing_calibrations
-    from pfmf.experiments.table1 import MAIN_METHODS
-
     if db.is_file() and not (cfg.calibration_scenes and missing_calibrations(db, MAIN_METHODS)):
         print("demo: learn: already done, kept", flush=True)
     else:
@@ -116,63 +115,13 @@ def run_demo(cfg: DemoConfig, *, rrd: str | None = None) -> dict:
            "--log-every", str(cfg.log_every), *seed, *quiet])
     t0 = time.perf_counter()
     text = report.demo_report(out, timings=timings, rrd=rrd_path)
-    from pfmf.fileio import atomic_write_text
-
     atomic_write_text(out / "report.md", text)
     timings["report"] = time.perf_counter() - t0
     return timings
 
 
-@dataclass(frozen=True)
-class LearnTask:
-    """One object of the learning phase (a work item)."""
-
-    index: int
-    """Position of the object in the list learned."""
-    name: str
-    """Object name."""
-    count: int
-    """Objects learned in all (the random streams are spawned per position)."""
-    seed: int
-    """Seed of the learning phase."""
-
-
-def run_learn_task(task: LearnTask):
-    """Learn one object with the stream ``pfmf learn`` gives it (child ``index`` of
-    ``default_rng(seed).spawn(count)``), so the database equals ``pfmf learn``'s."""
-    import numpy as np
-    import pfmf.sim.gl  # noqa: F401  (offscreen backend before MuJoCo renders)
-    from pfmf.experiments.learning import learn_object
-    from pfmf.sim.rig import RigConfig
-
-    child = np.random.default_rng(task.seed).spawn(task.count)[task.index]
-    model, _ = learn_object(task.name, rig_config=RigConfig(), rng=child)
-    return model
-
-
-def learn_parallel(path: str | Path, *, seed: int, workers: int,
-                   objects: tuple[str, ...] | None = None, progress: bool = True) -> Path:
-    """The learning phase over a process pool, written as one database (object order kept)."""
-    from pfmf.detector.database import save_database
-    from pfmf.experiments.executor import make_executor
-    from pfmf.scenes.catalogue import OBJECT_NAMES
-    from tqdm import tqdm
-
-    names = list(OBJECT_NAMES if objects is None else objects)
-    tasks = [LearnTask(i, n, len(names), seed) for i, n in enumerate(names)]
-    models: dict[int, object] = {}
-    with tqdm(total=len(tasks), unit="object", desc="learning", disable=not progress) as bar:
-        for i, model in make_executor("local", workers=workers).map_unordered(
-                run_learn_task, tasks):
-            models[i] = model
-            bar.update(1)
-    return Path(save_database(path, [models[i] for i in range(len(tasks))]))
-
-
 def _scenes_done(scenes: Path, count: int) -> bool:
     try:
-        from pfmf.scenes.synthesis import pending_indices
-
         return scenes.is_dir() and not pending_indices(scenes, count)
     except PfmfError:
         return False

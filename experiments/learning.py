@@ -34,6 +34,11 @@ from pfmf.detector.features import (
 from pfmf.detector.likelihood import window_rules
 from pfmf.detector.model import LearningImage, ObjectModel, build_object_model
 from pfmf.detector.windows import FrameFeatures, precompute, window_histograms
+from pfmf.experiments.executor.choice import make_executor
+from pfmf.scenes.catalogue import OBJECT_NAMES
+from pfmf.sim.capture import DEFAULT_DISTANCES_M, capture_object
+from pfmf.sim.rig import RigConfig
+from tqdm import tqdm
 
 from pfmf.errors import InputError, UnknownNameError
 
@@ -133,8 +138,6 @@ def learn_object(name: str, *, rig_config, rng: np.random.Generator,
                  config: LearningConfig = LearningConfig(),
                  class_table: np.ndarray | None = None) -> tuple[ObjectModel, list[QueryView]]:
     """Capture object ``name`` and build its model; also its confusion queries."""
-    from pfmf.sim.capture import DEFAULT_DISTANCES_M, capture_object
-
     distances = config.distances_m or DEFAULT_DISTANCES_M
     caps = capture_object(name, rig_config=rig_config, rng=rng, views=config.views,
                           distances=distances, lighting=config.lighting, quality=config.quality,
@@ -157,8 +160,6 @@ def learn_object(name: str, *, rig_config, rng: np.random.Generator,
 
 
 def _check_names(names: Iterable[str]) -> list[str]:
-    from pfmf.scenes.catalogue import OBJECT_NAMES
-
     names = list(names)
     for n in names:
         if n not in OBJECT_NAMES:
@@ -184,8 +185,6 @@ def learn_database(names: Iterable[str], *, rig_config, rng: np.random.Generator
     models: dict[str, ObjectModel] = {}
     bar = None
     if progress:
-        from tqdm import tqdm
-
         bar = tqdm(total=len(names), desc="learning", unit="object")
     try:
         for name, child in zip(names, children, strict=True):
@@ -210,14 +209,59 @@ def learn_to_file(path: str | Path, *, objects: Iterable[str] | None = None, see
                   ) -> tuple[Path, dict[str, ObjectModel], list[QueryView]]:
     """Learn ``objects`` (default all 18) with ``np.random.default_rng(seed)`` and write the
     database to ``path``. Returns (path, models, queries; queries only with keep_queries)."""
-    from pfmf.scenes.catalogue import OBJECT_NAMES
-    from pfmf.sim.rig import RigConfig
-
     queries: list[QueryView] = []
     models = learn_database(
         OBJECT_NAMES if objects is None else objects, rig_config=rig_config or RigConfig(),
         rng=np.random.default_rng(seed), config=config, progress=progress,
         on_object=(lambda m, q: queries.extend(q)) if keep_queries else None)
+    return Path(save_database(path, models)), models, queries
+
+
+@dataclass(frozen=True)
+class LearnTask:
+    """One object of the learning phase (a work item of ``learn_parallel``)."""
+
+    index: int
+    """Position of the object in the list learned."""
+    name: str
+    """Object name."""
+    count: int
+    """Objects learned in all (the random streams are spawned per position)."""
+    seed: int
+    """Seed of the learning phase."""
+    config: LearningConfig = LearningConfig()
+    """How the object is shown and its model built."""
+    keep_queries: bool = False
+    """Return the object's confusion queries too."""
+
+
+def run_learn_task(task: LearnTask) -> tuple[ObjectModel, list[QueryView]]:
+    """Learn one object with the stream ``learn_database`` gives it (child ``index`` of
+    ``default_rng(seed).spawn(count)``) -> its model and (with ``keep_queries``) queries."""
+    child = np.random.default_rng(task.seed).spawn(task.count)[task.index]
+    model, queries = learn_object(task.name, rig_config=RigConfig(), rng=child,
+                                  config=task.config)
+    return model, (queries if task.keep_queries else [])
+
+
+def learn_parallel(path: str | Path, *, seed: int, workers: int,
+                   objects: Iterable[str] | None = None,
+                   config: LearningConfig = LearningConfig(), progress: bool = True,
+                   keep_queries: bool = False
+                   ) -> tuple[Path, dict[str, ObjectModel], list[QueryView]]:
+    """``learn_to_file`` with the objects learned side by side on ``workers`` processes: the
+    same streams, the same database (object order kept) for any worker count."""
+    names = _check_names(OBJECT_NAMES if objects is None else objects)
+    tasks = [LearnTask(i, n, len(names), seed, config, keep_queries)
+             for i, n in enumerate(names)]
+    done: dict[int, tuple[ObjectModel, list[QueryView]]] = {}
+    with tqdm(total=len(tasks), unit="object", desc="learning", disable=not progress) as bar:
+        for i, result in make_executor("local", workers=workers).map_unordered(
+                run_learn_task, tasks):
+            done[i] = result
+            bar.update(1)
+    models = {names[i]: done[i][0] for i in range(len(tasks))}
+    queries = [q for i in range(len(tasks)) for q in done[i][1]]
     return Path(save_database(path, models)), models, queries
 
 

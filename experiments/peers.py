@@ -21,6 +21,8 @@ from typing import Protocol
 
 import cv2
 import numpy as np
+from pfmf.detector.config import preset
+from pfmf.detector.track import Tracker
 
 from pfmf.errors import InputError, UnknownNameError
 
@@ -205,9 +207,6 @@ class ParticleFilterTracker:
         self.last = None
 
     def init(self, frame, box_xywh) -> None:
-        from pfmf.detector.config import preset
-        from pfmf.detector.track import Tracker
-
         w, h = frame.size
         self._tracker = Tracker(self.model, box_xywh, config=preset(self.name), rng=self.rng,
                                 width=w, height=h, observer=self.observer)

@@ -16,6 +16,7 @@ import matplotlib
 matplotlib.use("Agg")  # headless; set before pyplot is imported
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from pfmf.experiments.report import ordered  # noqa: E402
 
 from pfmf.fileio import atomic_write_bytes  # noqa: E402
 
@@ -141,8 +142,6 @@ def table1_bars(
     paper: Mapping[str, Mapping[str, Mapping[str, float]]],
 ) -> Path:
     """F-measure per condition: ours and the paper's, both methods, as grouped bars."""
-    from pfmf.experiments.report import ordered
-
     conds = ordered(conditions)
     methods = ["colour_only", "proposed"]
     fig, ax = plt.subplots(figsize=(6.4, 3.6))
@@ -159,5 +158,23 @@ def table1_bars(
     ax.set(ylim=(0, 1.25), ylabel="F-measure", title="Table 1: F-measure per condition")
     ax.grid(alpha=0.3, axis="y")
     ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def bench_growth(path: str | os.PathLike, growth: Mapping) -> Path:
+    """``pfmf bench``'s detection time against particles and against image size (two
+    panels); ``growth``: the bench document's ``growth``."""
+    fig, (a, b) = plt.subplots(1, 2, figsize=(8.5, 3.6))
+    a.plot([x["particles"] for x in growth["particles"]], [x["ms"] for x in growth["particles"]],
+           "o-")
+    a.set(xlabel="particles", ylabel="detection query, ms", title="against particle count")
+    px = [x["width"] * x["height"] / 1e6 for x in growth["image_size"]]
+    b.plot(px, [x["ms"] for x in growth["image_size"]], "o-", color="tab:red")
+    for x, row in zip(px, growth["image_size"], strict=True):
+        b.annotate(f"{row['width']}x{row['height']}", (x, row["ms"]), fontsize=7)
+    b.set(xlabel="megapixels", ylabel="detection query, ms", title="against image size")
+    for ax in (a, b):
+        ax.grid(alpha=0.3)
     fig.tight_layout()
     return _save(fig, path)

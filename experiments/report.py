@@ -7,6 +7,9 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+from pfmf.fileio import read_json
 
 #: the paper's Table 1 (Attamimi et al. 2018): previous method = colour only
 PAPER_TABLE1: dict = {
@@ -35,6 +38,11 @@ def ordered(mapping: Mapping, order: Sequence[str] = CONDITION_ORDER) -> list:
     """The keys of ``mapping`` in ``order`` first, then the rest sorted (JSON files sort
     their keys)."""
     return [k for k in order if k in mapping] + sorted(k for k in mapping if k not in order)
+
+
+def lights_in_order(conditions) -> list[str]:
+    """``conditions`` with normal light first, the others by name (as reports list them)."""
+    return sorted(conditions, key=lambda c: (c != "normal", c))
 
 
 def _f(v: object) -> str:
@@ -139,8 +147,6 @@ def size_table(sizes: Mapping, methods: Sequence[str]) -> str:
 
 def _calibration_note(doc: Mapping) -> str:
     """Which methods ran with per-object thresholds from the database's calibration."""
-    from pfmf.experiments.calibration import lights_in_order
-
     cal = doc.get("calibration")
     if cal is None:
         return ""
@@ -263,10 +269,6 @@ def sweep_markdown(doc: Mapping) -> str:
 def demo_report(out, *, timings: Mapping[str, float], rrd: str) -> str:
     """DIR/report.md of the demo from DIR/table1/table1.json and DIR/sweep/sweep.json; images
     linked relative to DIR."""
-    from pathlib import Path
-
-    from pfmf.fileio import read_json
-
     out = Path(out)
     t1 = read_json(out / "table1" / "table1.json", required=("conditions", "methods"))
     sw = read_json(out / "sweep" / "sweep.json", required=("frames", "summary"))

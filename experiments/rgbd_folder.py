@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from pfmf.sim.io import read_frame
 
 from pfmf.errors import FileFormatError, InputError
 from pfmf.fileio import read_png
@@ -134,8 +135,6 @@ class RgbdFolder:
         if not 0 <= i < len(self):
             raise InputError(f"frame index {i} out of range [0, {len(self)})")
         if self.layout == "rendered":
-            from pfmf.sim.io import read_frame
-
             return read_frame(self._frame_dirs[i])
         rgb_path, depth_path = self._pairs[i]
         colour = read_png(rgb_path, dtype=np.uint8, channels=3)

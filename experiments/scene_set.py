@@ -1,50 +1,69 @@
-"""``pfmf scenes``: synthesise a scene set — N random placements, each settled by physics and
-rendered in the three conditions — with ground truth, a COCO export and resume.
+"""A scene set: N random placements, each settled by physics and rendered in the lighting
+conditions, with ground truth, a COCO export and resume (``pfmf scenes``; the calibration
+step of the learning phase renders its scenes with it too).
 
 Layout: ``OUT/<condition>/<NNN>/`` with the rig frame files, ``gt.json``, ``spec.json`` and
 the ``.complete`` marker written last; ``OUT/index.json`` and ``OUT/annotations.json``.
 A scene is redone unless its directories are complete in every condition, so an
 interrupted run is finished by running the same command again.
+
+It renders, hence lives here and not in ``pfmf.scenes`` (which describes scenes and never
+renders); it is the experiments' input set, written with their progress bars and pools.
 """
 
 from __future__ import annotations
 
-import argparse
 import os
 import shutil
 import time
+from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
 from multiprocessing import get_context
 from pathlib import Path
 
-from pfmf.errors import InputError, UnknownNameError
+import cv2
+import numpy as np
+from pfmf.scenes.catalogue import OBJECT_NAMES, get_object
+from pfmf.scenes.conditions import CONDITIONS
+from pfmf.scenes.groundtruth import coco_export, rle_encode, scene_objects
+from pfmf.scenes.placement import CameraView
+from pfmf.scenes.room import living_room, supports_of
+from pfmf.scenes.spec import SceneSpec
+from pfmf.scenes.synthesis import (
+    COMPLETE_MARKER,
+    is_complete,
+    scene_dir,
+    scene_streams,
+    synthesise_spec,
+)
+from pfmf.scenes.viewpoints import VIEWPOINT_NAMES, get_viewpoint
+from pfmf.sim import io as sim_io
+from pfmf.sim import lighting
+from pfmf.sim.capture import alone_pixel_counts
+from pfmf.sim.physics import DropSettler
+from pfmf.sim.rig import RigConfig, SensorRig, T_rig_cam, camera_K, camera_size
+from pfmf.sim.world import build_world, quality_preset
+from tqdm import tqdm
 
-HELP = "synthesise N scenes x 3 conditions (normal, different_colour, dark) with ground truth"
+from pfmf.errors import InputError, UnknownNameError
+from pfmf.fileio import (
+    atomic_write_json,
+    atomic_write_png,
+    atomic_write_text,
+    read_json,
+    read_png,
+    to_json,
+)
 
 INDEX_VERSION = 1
 
 
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--count", type=int, required=True, help="number of scenes (placements)")
-    p.add_argument("--out", required=True, help="output directory of the scene set")
-    p.add_argument("--quality", default="fast", help="render preset: fast (default) or quality")
-    p.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
-    p.add_argument("--objects", default=None,
-                   help="comma-separated catalogue objects to draw from (default: all 18)")
-    p.add_argument("--viewpoints", default=None,
-                   help="comma-separated base viewpoints to draw from (default: all 20)")
-    p.add_argument("--conditions", default=None,
-                   help="comma-separated conditions to render (default: all three)")
-    p.add_argument("--sheets", metavar="DIR", default=None,
-                   help="also write contact sheets DIR/scenes_<condition>.png of the first "
-                        "12 scenes with their ground-truth boxes")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
-
-
-def _names(text: str | None, valid: tuple[str, ...], kind: str) -> tuple[str, ...]:
-    if text is None:
+def _names(names: Sequence[str] | None, valid: tuple[str, ...], kind: str) -> tuple[str, ...]:
+    """``names`` (None: all of ``valid``) checked against ``valid``, in ``valid``'s order."""
+    if names is None:
         return valid
-    names = tuple(n.strip() for n in text.split(",") if n.strip())
+    names = tuple(names)
     if not names:
         raise InputError(f"--{kind}s is empty; valid {kind}s: {', '.join(valid)}")
     for n in names:
@@ -58,14 +77,6 @@ class SceneSetWriter:
 
     def __init__(self, out: str, seed: int, quality: str, objects: tuple[str, ...],
                  viewpoints: tuple[str, ...], conditions: tuple[str, ...]):
-        import pfmf.sim.gl  # noqa: F401  (offscreen backend before MuJoCo renders)
-        from pfmf.scenes.catalogue import get_object
-        from pfmf.scenes.placement import CameraView
-        from pfmf.scenes.room import living_room, supports_of
-        from pfmf.scenes.viewpoints import get_viewpoint
-        from pfmf.sim.physics import DropSettler
-        from pfmf.sim.rig import RigConfig, T_rig_cam, camera_K, camera_size
-
         self.out, self.seed, self.quality = Path(out), int(seed), quality
         self.conditions = conditions
         self.rig = RigConfig()
@@ -84,17 +95,6 @@ class SceneSetWriter:
     def write_scene(self, index: int) -> dict:
         """Synthesise, render and write scene ``index``; returns seconds spent in
         ``physics``, ``render`` and ``write``."""
-        from pfmf.scenes.groundtruth import scene_objects
-        from pfmf.scenes.spec import SceneSpec
-        from pfmf.scenes.synthesis import COMPLETE_MARKER, scene_dir, scene_streams, synthesise_spec
-        from pfmf.sim import io as sim_io
-        from pfmf.sim import lighting
-        from pfmf.sim.capture import alone_pixel_counts
-        from pfmf.sim.rig import SensorRig
-        from pfmf.sim.world import build_world
-
-        from pfmf.fileio import atomic_write_json, atomic_write_text
-
         t0 = time.perf_counter()
         spec, attempts = synthesise_spec(
             self.seed, index, settle=self.settler, viewpoints=self.views,
@@ -105,7 +105,7 @@ class SceneSetWriter:
                             quality=self.quality)
         _, _, rng_noise = scene_streams(self.seed, index)
         t_write = 0.0
-        spec_text = _json(spec.to_dict())
+        spec_text = to_json(spec.to_dict())
         with SensorRig(world, self.rig) as sensor:
             alone = alone_pixel_counts(world, sensor.render_depth)
             for condition in self.conditions:
@@ -129,20 +129,12 @@ class SceneSetWriter:
                 "render": total - (t1 - t0) - t_write, "write": t_write}
 
 
-def _json(obj) -> str:
-    from pfmf.fileio import to_json
-
-    return to_json(obj)
-
-
 def _work_chunk(settings: dict, indices: list[int]) -> list[dict]:
     writer = SceneSetWriter(**settings)
     return [writer.write_scene(i) for i in indices]
 
 
 def _check_existing(out: Path, header: dict) -> None:
-    from pfmf.fileio import read_json
-
     path = out / "index.json"
     if not path.exists():
         return
@@ -153,58 +145,70 @@ def _check_existing(out: Path, header: dict) -> None:
                              f"{header[key]!r}; use another --out or the same options")
 
 
-def run(args: argparse.Namespace) -> int:
-    from pfmf.scenes.catalogue import OBJECT_NAMES
-    from pfmf.scenes.conditions import CONDITIONS
-    from pfmf.scenes.synthesis import is_complete, scene_dir
-    from pfmf.scenes.viewpoints import VIEWPOINT_NAMES
-    from pfmf.sim.world import quality_preset
+@dataclass(frozen=True)
+class SceneSetResult:
+    """What ``write_scene_set`` did."""
 
-    if args.count < 1:
-        raise InputError(f"--count must be >= 1 (scenes per condition), got {args.count}")
-    if args.workers < 1:
-        raise InputError(f"--workers must be >= 1, got {args.workers}")
-    if args.seed < 0:
-        raise InputError(f"--seed must be >= 0, got {args.seed}")
-    quality_preset(args.quality)
-    objects = _names(args.objects, OBJECT_NAMES, "object")
-    viewpoints = _names(args.viewpoints, VIEWPOINT_NAMES, "viewpoint")
-    conditions = _names(args.conditions, CONDITIONS, "condition")
-    out = Path(args.out)
-    header = {"version": INDEX_VERSION, "seed": args.seed, "quality": args.quality,
+    out: Path
+    """The scene set's directory."""
+    count: int
+    """Scenes in the set (count)."""
+    conditions: tuple[str, ...]
+    """Conditions each scene is rendered in."""
+    written: tuple[dict, ...]
+    """Per scene written now: seconds spent in ``physics``, ``render`` and ``write``."""
+    index: dict
+    """The set's ``index.json``."""
+
+    def summary(self) -> str:
+        """One line: scenes written now, seconds per scene by stage, scenes kept."""
+        n = len(self.written)
+        if not n:
+            return f"all {self.count} scene(s) in {self.out} already complete"
+        tot = {k: sum(s[k] for s in self.written) for k in ("physics", "render", "write")}
+        per = sum(tot.values()) / n
+        return (f"wrote {n} scene(s) x {len(self.conditions)} condition(s) to {self.out} "
+                f"({per:.2f} s per scene: physics {tot['physics'] / n:.2f}, render "
+                f"{tot['render'] / n:.2f}, write {tot['write'] / n:.2f}); "
+                f"{len(self.index['scenes']) - n} already complete")
+
+
+def write_scene_set(out: str | os.PathLike, *, count: int, seed: int = 0,
+                    quality: str = "fast", objects: Sequence[str] | None = None,
+                    viewpoints: Sequence[str] | None = None,
+                    conditions: Sequence[str] | None = None, workers: int = 1,
+                    progress: bool = True) -> SceneSetResult:
+    """Write (or finish) the scene set of ``count`` scenes in ``out``: scenes ``0..count-1``
+    drawn from ``seed``, the catalogue ``objects`` and base ``viewpoints`` (None: all),
+    each rendered in ``conditions`` (None: all three) at render ``quality``, on ``workers``
+    processes. A set made with another seed, quality, objects or viewpoints is refused."""
+    if count < 1:
+        raise InputError(f"--count must be >= 1 (scenes per condition), got {count}")
+    if workers < 1:
+        raise InputError(f"--workers must be >= 1, got {workers}")
+    if seed < 0:
+        raise InputError(f"--seed must be >= 0, got {seed}")
+    quality_preset(quality)
+    objects = _names(objects, OBJECT_NAMES, "object")
+    viewpoints = _names(viewpoints, VIEWPOINT_NAMES, "viewpoint")
+    conditions = _names(conditions, CONDITIONS, "condition")
+    out = Path(out)
+    header = {"version": INDEX_VERSION, "seed": seed, "quality": quality,
               "objects": list(objects), "viewpoints": list(viewpoints)}
     _check_existing(out, header)
-    from pfmf.fileio import atomic_write_json
-
     # the header goes first, so an interrupted set cannot be resumed with other options
     if not (out / "index.json").exists():
         atomic_write_json(out / "index.json", {**header, "complete": False})
-    pending = [i for i in range(args.count)
+    pending = [i for i in range(count)
                if not all(is_complete(scene_dir(out, c, i)) for c in conditions)]
-    settings = dict(out=str(out), seed=args.seed, quality=args.quality, objects=objects,
+    settings = dict(out=str(out), seed=seed, quality=quality, objects=objects,
                     viewpoints=viewpoints, conditions=conditions)
-    stats = _run_pending(pending, settings, args.workers, not args.no_progress)
-    index = write_set_files(out, header, args.count, conditions)
-    if args.sheets:
-        for c in conditions:
-            write_contact_sheet(out, c, Path(args.sheets) / f"scenes_{c}.png",
-                                indices=range(min(12, args.count)))
-    n = len(stats)
-    if n:
-        tot = {k: sum(s[k] for s in stats) for k in ("physics", "render", "write")}
-        per = sum(tot.values()) / n
-        print(f"pfmf scenes: wrote {n} scene(s) x {len(conditions)} condition(s) to {out} "
-              f"({per:.2f} s per scene: physics {tot['physics'] / n:.2f}, render "
-              f"{tot['render'] / n:.2f}, write {tot['write'] / n:.2f}); "
-              f"{len(index['scenes']) - n} already complete")
-    else:
-        print(f"pfmf scenes: all {args.count} scene(s) in {out} already complete")
-    return 0
+    stats = _run_pending(pending, settings, workers, progress)
+    index = write_set_files(out, header, count, conditions)
+    return SceneSetResult(out, count, conditions, tuple(stats), index)
 
 
 def _run_pending(pending: list[int], settings: dict, workers: int, progress: bool) -> list[dict]:
-    from tqdm import tqdm
-
     stats: list[dict] = []
     bar = tqdm(total=len(pending), unit="scene", desc="scenes", disable=not progress)
     try:
@@ -230,12 +234,6 @@ def _run_pending(pending: list[int], settings: dict, workers: int, progress: boo
 
 def write_set_files(out: Path, header: dict, count: int, conditions: tuple[str, ...]) -> dict:
     """Write ``index.json`` and ``annotations.json`` from the complete scene directories."""
-    from pfmf.scenes.catalogue import OBJECT_NAMES
-    from pfmf.scenes.groundtruth import coco_export, rle_encode
-    from pfmf.scenes.synthesis import scene_dir
-
-    from pfmf.fileio import atomic_write_json, read_json, read_png
-
     scenes, coco_in = [], []
     for i in range(count):
         dirs = {c: scene_dir(out, c, i) for c in conditions}
@@ -262,12 +260,6 @@ def write_contact_sheet(out: Path, condition: str, path: Path, *, indices, colum
                         tile: tuple[int, int] = (192, 144)) -> Path:
     """A PNG grid of the colour images of ``indices`` in ``condition`` with each target's
     ground-truth box (green; red when ``difficult``) and name."""
-    import cv2
-    import numpy as np
-    from pfmf.scenes.synthesis import scene_dir
-
-    from pfmf.fileio import atomic_write_png, read_json, read_png
-
     tiles = []
     for i in indices:
         d = scene_dir(out, condition, i)

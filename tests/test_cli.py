@@ -44,7 +44,7 @@ def test_top_level_help_imports_no_command_module():
         "    cli.main(['--help'])\n"
         "except SystemExit:\n"
         "    pass\n"
-        "print(sorted(m for m in sys.modules if m.startswith('experiments.commands.')"
+        "print(sorted(m for m in sys.modules if m.startswith('pfmf.experiments.commands.')"
         " or m in ('mujoco', 'rerun')))\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

@@ -15,7 +15,7 @@ non-maximum suppression and the rival check do not depend on the banks or on a t
 below them, so the first run's detections scoring at least the method's floor are the
 second run's before its room check; only that check is run again, at each detection's
 candidate centre with the query's final eq. 5 weights (both recorded by the first run,
-``table1.run_scene_task(check_inputs=True)``). A query whose first-run list was full
+``table1.protocol.run_scene_task(check_inputs=True)``). A query whose first-run list was full
 (``max_detections``, all at or above the floor) and lost one to the check is run again
 whole, since a candidate the cap left out may rise into its list.
 """
@@ -26,7 +26,17 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from pfmf.detector.room import ROOM_IOU, RoomBank, stack_banks
+from pfmf.detector.calibration import calibrated, room_banks
+from pfmf.detector.candidates import iou_matrix
+from pfmf.detector.config import preset
+from pfmf.detector.detect import SharedQueryFeatures, check_frame
+from pfmf.detector.room import ROOM_IOU, RoomBank, room_verdicts, stack_banks, window_readings
+from pfmf.experiments.executor.choice import make_executor
+from pfmf.experiments.executor.database_cache import worker_database
+from pfmf.experiments.table1.protocol import SceneTask, run_scene_task
+from pfmf.experiments.table1.scenes import SceneRef, load_ground_truth
+from pfmf.sim.io import read_frame
+from tqdm import tqdm
 
 #: smallest candidate score the calibration keeps to collect room windows (in [0, 1])
 ROOM_MIN_SCORE = 0.3
@@ -36,8 +46,8 @@ ROOM_MIN_SCORE = 0.3
 class BankTask:
     """One calibration scene's room windows to read (what a worker receives)."""
 
-    scene: object
-    """The scene (``table1.SceneRef``)."""
+    scene: SceneRef
+    """The scene."""
     db_path: str
     """Object database (.npz)."""
     windows: tuple[tuple[str, str, tuple[tuple[float, float], ...]], ...]
@@ -48,10 +58,9 @@ def room_windows(records: Sequence[Mapping], truth: Mapping[tuple[str, str], Map
                  ) -> dict[tuple[str, str], list[tuple[str, str, tuple]]]:
     """(condition, scene) -> [(method, object, box centres)] of the records' room windows.
 
-    ``truth``: (condition, scene) -> ``table1.load_ground_truth`` of the scene. A record of
+    ``truth``: (condition, scene) -> ``table1.scenes.load_ground_truth`` of the scene. A record of
     an object the scene holds gives none; a detection overlapping any true box of the scene
     by ``ROOM_IOU`` or more is not one."""
-    from pfmf.detector.candidates import iou_matrix
 
     out: dict[tuple[str, str], list] = {}
     for r in records:
@@ -72,8 +81,6 @@ def room_windows(records: Sequence[Mapping], truth: Mapping[tuple[str, str], Map
 
 def _map_scenes(fn, tasks: Sequence, desc: str, workers: int, progress: bool) -> list:
     """[fn(task) for task in tasks], one task per scene on the local executor, with a bar."""
-    from pfmf.experiments.executor import make_executor
-    from tqdm import tqdm
 
     results: list = [None] * len(tasks)
     with tqdm(total=len(tasks), unit="scene", desc=desc, disable=not progress,
@@ -87,11 +94,6 @@ def _map_scenes(fn, tasks: Sequence, desc: str, workers: int, progress: bool) ->
 def run_bank_task(task: BankTask) -> list[tuple[str, str, dict[str, np.ndarray]]]:
     """Read one scene's room windows (in a worker) -> [(method, object, feature -> (k, M)
     histograms)] in the task's order."""
-    from pfmf.detector.config import preset
-    from pfmf.detector.detect import SharedQueryFeatures, check_frame
-    from pfmf.detector.room import window_readings
-    from pfmf.experiments.table1 import worker_database
-    from pfmf.sim.io import read_frame
 
     frame = read_frame(task.scene.path)
     db, _ = worker_database(task.db_path)
@@ -110,9 +112,7 @@ def collect_room_banks(records: Sequence[Mapping], scenes: Sequence, db_path: st
                        methods: Sequence[str], objects: Sequence[str], workers: int = 1,
                        progress: bool = True) -> dict[str, dict[str, RoomBank]]:
     """Method -> object -> room bank (objects without room windows left out) from a
-    calibration run's ``records`` on ``scenes`` (``table1.SceneRef``s)."""
-    from pfmf.detector.config import preset
-    from pfmf.experiments.table1 import load_ground_truth
+    calibration run's ``records`` on ``scenes`` (``table1.scenes.SceneRef``s)."""
 
     truth = {(s.condition, s.scene): load_ground_truth(s) for s in scenes}
     found = room_windows([r for r in records if r["method"] in methods], truth)
@@ -139,8 +139,8 @@ def collect_room_banks(records: Sequence[Mapping], scenes: Sequence, db_path: st
 class ReplayTask:
     """One calibration scene's records to put through the room check (a worker's share)."""
 
-    scene: object
-    """The scene (``table1.SceneRef``)."""
+    scene: SceneRef
+    """The scene."""
     db_path: str
     """Object database (.npz) holding the room banks and no thresholds."""
     records: tuple[Mapping, ...]
@@ -150,12 +150,6 @@ class ReplayTask:
 def run_replay_task(task: ReplayTask) -> list[dict]:
     """The room check on one scene's records (in a worker) -> the records as the second run
     would write them, in the task's order."""
-    from pfmf.detector.calibration import calibrated, room_banks
-    from pfmf.detector.config import preset
-    from pfmf.detector.detect import SharedQueryFeatures, check_frame
-    from pfmf.detector.room import room_verdicts
-    from pfmf.experiments.table1 import SceneTask, run_scene_task, worker_database
-    from pfmf.sim.io import read_frame
 
     frame = read_frame(task.scene.path)
     db, cals = worker_database(task.db_path)
@@ -186,7 +180,7 @@ def run_replay_task(task: ReplayTask) -> list[dict]:
 
 def replay_room_check(records: Sequence[Mapping], scenes: Sequence, db_path: str, *,
                       workers: int = 1, progress: bool = True) -> list[dict]:
-    """The records of ``scenes`` (``table1.SceneRef``s) among a first calibration run's
+    """The records of ``scenes`` (``table1.scenes.SceneRef``s) among a first calibration run's
     ``records`` (with check inputs) as the second run, with the room banks of ``db_path``
     and each scene's own windows left out, would give them (module doc); in scene order."""
     by_scene: dict[tuple[str, str], list] = {}

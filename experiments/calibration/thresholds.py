@@ -27,14 +27,45 @@ from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import replace
 from functools import partial
 from pathlib import Path
 
-from pfmf.detector.calibration import Calibration, calibrate, check_quantile, save_calibrations
+from pfmf.detector.calibration import (
+    Calibration,
+    calibrate,
+    check_quantile,
+    load_calibrations,
+    save_calibrations,
+)
+from pfmf.detector.config import METHOD_ALIASES, PRESETS, preset
+from pfmf.detector.database import load_database, save_database
+from pfmf.experiments.calibration.room_banks import (
+    ROOM_MIN_SCORE,
+    collect_room_banks,
+    replay_room_check,
+)
+from pfmf.experiments.executor.records import (
+    RecordWriter,
+    ensure_out_dir,
+    file_digest,
+    read_records,
+)
+from pfmf.experiments.scene_set import write_scene_set
+from pfmf.experiments.table1.protocol import (
+    RECORD_FIELDS,
+    Table1Run,
+    run_scene_task,
+    run_table1,
+)
+from pfmf.experiments.table1.scenes import list_scenes, load_ground_truth
+from pfmf.experiments.table1.scoring import MAIN_METHODS
+from pfmf.scenes.conditions import CONDITIONS
+from pfmf.scenes.synthesis import COMPLETE_MARKER
 
-from pfmf.errors import InputError
+from pfmf.errors import InputError, UnknownNameError
+from pfmf.fileio import read_json
 
 #: scene-set seeds from this one on are drawn by calibrations (calibration_seed)
 CALIBRATION_SEED_BASE = 1_000_000
@@ -59,15 +90,12 @@ def work_dir_for(db_path: str | Path) -> Path:
 
 
 def render_scenes(out: Path, *, count: int, seed: int, workers: int, progress: bool,
-                  conditions: str = "normal") -> Path:
-    """A scene set of ``count`` scenes in ``conditions`` (comma-separated; ``pfmf scenes``;
-    resumes)."""
-    from pfmf.experiments.commands import scenes
-
-    scenes.run(argparse.Namespace(
-        count=count, out=str(out), quality="fast", workers=workers, objects=None,
-        viewpoints=None, conditions=conditions, sheets=None, no_progress=not progress,
-        seed=seed))
+                  conditions: Sequence[str] = ("normal",)) -> Path:
+    """A scene set of ``count`` scenes in ``conditions`` (``scene_set.write_scene_set``, as
+    ``pfmf scenes`` writes it; resumes)."""
+    result = write_scene_set(out, count=count, seed=seed, quality="fast", workers=workers,
+                             conditions=conditions, progress=progress)
+    print(f"pfmf scenes: {result.summary()}")
     return out
 
 
@@ -80,20 +108,6 @@ def calibrate_database(db_path: str | Path, scenes_dir: str | Path, *, methods: 
     stay in ``work_dir`` (a rerun resumes them). ``room_scenes``: a scene set of the same
     layouts under other lights (the same seed), whose candidates add to the room banks
     (run in ``work_dir/room_candidates``); the thresholds stay those of normal light."""
-    from pfmf.detector.config import METHOD_ALIASES, PRESETS, preset
-    from pfmf.detector.database import load_database, save_database
-    from pfmf.experiments.executor import RecordWriter, ensure_out_dir, read_records
-    from pfmf.experiments.room_bank import ROOM_MIN_SCORE, collect_room_banks, replay_room_check
-    from pfmf.experiments.table1 import (
-        MAIN_METHODS,
-        RECORD_FIELDS,
-        Table1Run,
-        list_scenes,
-        load_ground_truth,
-        run_scene_task,
-        run_table1,
-    )
-
     methods = list(dict.fromkeys(METHOD_ALIASES.get(m, m) for m in methods))
     if not methods:
         raise InputError("no methods to calibrate; valid methods: " + ", ".join(PRESETS))
@@ -146,28 +160,6 @@ def calibrate_database(db_path: str | Path, scenes_dir: str | Path, *, methods: 
     return cals
 
 
-def calibration_doc(db_path: str) -> dict:
-    """Method -> {"thresholds", and how they were learnt} of the database's calibrations."""
-    from pfmf.detector.calibration import load_calibrations
-
-    return {m: {**c.info(), "room_windows_by_light": _windows_by_light(c.room),
-                "thresholds": dict(sorted(c.thresholds.items()))}
-            for m, c in load_calibrations(db_path).items()}
-
-
-def _windows_by_light(banks: Mapping) -> dict[str, int]:
-    """Condition -> room windows taken from calibration frames in it, over ``banks``."""
-    from collections import Counter
-
-    n = Counter(s.split("/", 1)[0] for b in banks.values() for s in b.sources.tolist())
-    return {c: n[c] for c in lights_in_order(n)}
-
-
-def lights_in_order(conditions) -> list[str]:
-    """``conditions`` with normal light first, the others by name (as reports list them)."""
-    return sorted(conditions, key=lambda c: (c != "normal", c))
-
-
 def room_lights_arg(text: str) -> tuple[str, ...]:
     """A ``--room-lights`` value: comma-separated conditions, or ``none``."""
     names = tuple(t.strip() for t in text.split(",") if t.strip())
@@ -185,10 +177,6 @@ def add_room_lights_argument(parser: argparse.ArgumentParser) -> None:
 
 def check_room_lights(names: Sequence[str]) -> Sequence[str]:
     """``names`` if each is a scene condition, else UnknownNameError listing them."""
-    from pfmf.scenes.conditions import CONDITIONS
-
-    from pfmf.errors import UnknownNameError
-
     for c in names:
         if c not in CONDITIONS:
             raise UnknownNameError("condition", c, CONDITIONS)
@@ -200,10 +188,6 @@ def _drop_stale_run(run_dir: Path, db: Path, need: Sequence[str] = ()) -> None:
     copy (the models were learnt again, or the room banks changed), or lack the record
     fields ``need`` (made by an earlier version): they are the calibration's intermediate
     results, not the user's."""
-    from pfmf.experiments.executor import file_digest, read_records
-
-    from pfmf.fileio import read_json
-
     meta = run_dir / "run.json"
     why = None
     if meta.is_file() and read_json(meta).get("database_sha256") != file_digest(db):
@@ -245,12 +229,10 @@ def prepare_calibration(db_path: str | Path, *, methods: Sequence[str], count: i
               file=sys.stderr)
         room_scenes = render_scenes(work / "room_scenes", count=count, seed=seed,
                                     workers=workers, progress=progress,
-                                    conditions=",".join(lights))
+                                    conditions=lights)
     cals = calibrate_database(db_path, scenes, methods=methods, work_dir=work,
                               quantile=quantile, seed=seed, workers=workers,
                               progress=progress, room_scenes=room_scenes)
-    from pfmf.detector.config import preset
-
     for c in cals.values():
         print(f"calibration: {summary(c, preset(c.method).min_score)}", file=sys.stderr)
     return cals
@@ -258,8 +240,6 @@ def prepare_calibration(db_path: str | Path, *, methods: Sequence[str], count: i
 
 def missing_calibrations(db_path: str | Path, methods: Sequence[str]) -> tuple[str, ...]:
     """The ``methods`` the database holds no calibration for (in order)."""
-    from pfmf.detector.calibration import load_calibrations
-
     have = load_calibrations(db_path)
     return tuple(m for m in methods if m not in have)
 
@@ -279,8 +259,6 @@ def ensure_calibrated(db_path: str | Path, *, methods: Sequence[str], count: int
 
 def _check_kept_scenes(scenes: Path, count: int) -> None:
     """A kept calibration set of more scenes than asked would be used whole: refuse it."""
-    from pfmf.scenes.synthesis import COMPLETE_MARKER
-
     for light in sorted(scenes.iterdir()) if scenes.is_dir() else ():
         kept = [d for d in light.iterdir() if (d / COMPLETE_MARKER).is_file()] if (
             light.is_dir()) else []

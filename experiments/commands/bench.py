@@ -3,7 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
+
+from pfmf.experiments import bench, plots
+from pfmf.experiments.executor.records import ensure_out_dir
+
+from pfmf.errors import InputError
+from pfmf.fileio import atomic_write_json, atomic_write_text
 
 HELP = ("benchmarks: rig frame vs bare renders, features batched vs a loop, detection, "
         "tracking vs MIL/CamShift, Table-1 throughput, growth, memory soak")
@@ -20,18 +27,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import sys
-
-    import pfmf.sim.gl  # noqa: F401  (offscreen backend before MuJoCo)
-    from pfmf.experiments import bench
-
-    from pfmf.errors import InputError
-    from pfmf.fileio import atomic_write_json, atomic_write_text
-
     if args.repeats < 1 or args.soak_frames < 0:
         raise InputError("--repeats must be >= 1 and --soak-frames >= 0")
-    from pfmf.experiments.executor import ensure_out_dir
-
     out = Path(args.out)
     ensure_out_dir(out.parent if str(out.parent) else ".")
     cfg = bench.BenchConfig(object=args.object, repeats=args.repeats,
@@ -41,7 +38,7 @@ def run(args: argparse.Namespace) -> int:
     atomic_write_json(out, doc)
     md = bench.table(doc)
     atomic_write_text(out.with_suffix(".md"), md)
-    bench.growth_png(out.with_suffix(".png"), doc)
+    plots.bench_growth(out.with_suffix(".png"), doc["growth"])
     m = doc["machine"]
     print(f"machine: {m['cpu']}, {m['cores']} cores, Python {m['python']}, numpy {m['numpy']}, "
           f"OpenCV {m['opencv']}, MuJoCo {m['mujoco']}\n")

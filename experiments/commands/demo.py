@@ -5,6 +5,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from pfmf.experiments.demo import DemoConfig, print_where, run_demo
+from pfmf.experiments.executor.choice import default_workers
+
 HELP = ("the main job: a small scene set, the database, Table 1 on it, a lighting sweep with "
         "peers, DIR/report.md and DIR/demo.rrd")
 
@@ -16,7 +19,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--object", default="cereal_box",
                         help="target of the sweep (default cereal_box)")
     parser.add_argument("--frames", type=int, default=60, help="sweep frames (default 60)")
-    parser.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
+    parser.add_argument("--workers", type=int, default=default_workers(),
+                        help="worker processes (default: the cores this process may use)")
     parser.add_argument("--objects", default=None, metavar="O,O",
                         help="learn and query only these objects (default: all 18)")
     parser.add_argument("--calibration-scenes", type=int, default=12, metavar="N",
@@ -26,8 +30,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from pfmf.experiments.demo import DemoConfig, print_where, run_demo
-
     cfg = DemoConfig(out_dir=args.out, seed=args.seed,
                      scenes_per_condition=args.scenes_per_condition,
                      sweep_object=args.object, sweep_frames=args.frames, workers=args.workers,

@@ -5,8 +5,16 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 
 import numpy as np
+from pfmf.detector.calibration import calibrated, load_calibrations, room_banks
+from pfmf.detector.config import METHOD_ALIASES, preset
+from pfmf.detector.database import load_database
+from pfmf.detector.detect import check_frame, detect_many, prepare_colour, select_models
+from pfmf.experiments.recording.observer import RerunObserver
+from pfmf.experiments.recording.sinks import close_recording, open_recording
+from pfmf.sim.io import read_frame
 
 from pfmf.errors import FileFormatError
 
@@ -35,25 +43,12 @@ def detections_json(dets) -> list[dict]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
-    from pfmf.detector.config import preset
-    from pfmf.detector.database import load_database
-    from pfmf.detector.detect import check_frame, detect_many, prepare_colour, select_models
-
     config = preset(args.method)  # a bad method fails before anything is read
     scene = Path(args.scene)
     if not scene.is_dir():
         raise FileFormatError(scene, "scene directory not found")
-    from pfmf.experiments.recording import open_recording
-
     rec = open_recording(args, application_id="pfmf-detect")  # bad --rrd fails here
-    from pfmf.sim.io import read_frame
-
     db = load_database(args.db)
-    from pfmf.detector.calibration import calibrated, load_calibrations, room_banks
-    from pfmf.detector.config import METHOD_ALIASES
-
     # the database's per-object thresholds and room banks for this method, when it was
     # calibrated
     method = METHOD_ALIASES.get(args.method, args.method)
@@ -64,8 +59,6 @@ def run(args: argparse.Namespace) -> int:
     check_frame(frame, need_depth=config.depth_window)
     observer = None
     if rec is not None:
-        from pfmf.experiments.recording import RerunObserver
-
         observer = RerunObserver(rec)
         observer.log_frame(frame, frame_index=0,
                            prepared=prepare_colour(frame.colour, config))
@@ -81,8 +74,6 @@ def run(args: argparse.Namespace) -> int:
             observer.send_blueprint()
     finally:
         if rec is not None:
-            from pfmf.experiments.recording import close_recording
-
             close_recording(rec)
     if args.json:
         print(json.dumps(detections_json(dets)))

@@ -1,7 +1,8 @@
 """``pfmf learn --out DB.npz [--objects A,B] [--views N] [--lying-views N] [--distances D,D]
 [--calibration-scenes N] [--calibrate M,M] [--room-lights C,C] [--workers N] [--confusion]``.
 
-After the models, the calibration step (``experiments.calibration``) renders normal-light
+The objects are learned on ``--workers`` processes (the same database for any count). After
+the models, the calibration step (``experiments.calibration``) renders normal-light
 scenes (and the same scenes under the ``--room-lights``, by default the cast and the dark,
 for the room banks) and stores each object's score threshold and room bank, per method, in
 the database."""
@@ -11,6 +12,28 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+
+import numpy as np
+from pfmf.detector.config import METHOD_ALIASES, PRESETS
+from pfmf.experiments.calibration.thresholds import (
+    DEFAULT_SCENES,
+    add_room_lights_argument,
+    check_room_lights,
+    prepare_calibration,
+)
+from pfmf.experiments.executor.choice import default_workers
+from pfmf.experiments.learning import (
+    FEATURES,
+    LearningConfig,
+    confusion,
+    format_confusion,
+    learn_parallel,
+    learn_to_file,
+    nearest_counts,
+)
+from pfmf.experiments.table1.scoring import MAIN_METHODS
+
+from pfmf.errors import InputError, UnknownNameError
 
 HELP = ("the learning phase in simulation: show each object to the rig at several distances "
         "and views, write the object database (.npz)")
@@ -28,8 +51,6 @@ def _names(text: str) -> tuple[str, ...]:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from pfmf.experiments.calibration import add_room_lights_argument
-
     parser.add_argument("--out", required=True, metavar="DB.npz", help="database file to write")
     parser.add_argument("--objects", type=_names, default=None, metavar="A,B",
                         help="objects to learn, comma-separated (default: all 18)")
@@ -57,14 +78,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--calibrate", type=_names, default=None, metavar="M,M",
                         help="methods calibrated (default proposed,colour_only)")
     add_room_lights_argument(parser)
-    parser.add_argument("--workers", type=int, default=1,
-                        help="worker processes (default 1)")
+    parser.add_argument("--workers", type=int, default=default_workers(),
+                        help="worker processes, for the objects and the calibration (default: "
+                             "the cores this process may use)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
 def _parts(text: str) -> tuple[int, int]:
-    from pfmf.errors import InputError
-
     try:
         gx, gy = (int(t) for t in text.lower().split("x"))
     except ValueError:
@@ -74,10 +94,6 @@ def _parts(text: str) -> tuple[int, int]:
 
 def check_calibration_args(count: int, methods, workers: int) -> None:
     """Refuse a negative scene count, unknown methods or < 1 worker before any work."""
-    from pfmf.detector.config import METHOD_ALIASES, PRESETS
-
-    from pfmf.errors import InputError, UnknownNameError
-
     if count < 0:
         raise InputError(f"--calibration-scenes must be >= 0, got {count}")
     if workers < 1:
@@ -88,31 +104,23 @@ def check_calibration_args(count: int, methods, workers: int) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import numpy as np
-    from pfmf.experiments.calibration import DEFAULT_SCENES, prepare_calibration
-    from pfmf.experiments.learning import (
-        FEATURES,
-        LearningConfig,
-        confusion,
-        format_confusion,
-        learn_to_file,
-        nearest_counts,
-    )
-    from pfmf.experiments.table1 import MAIN_METHODS
-
     n_cal = DEFAULT_SCENES if args.calibration_scenes is None else args.calibration_scenes
     check_calibration_args(n_cal, args.calibrate, args.workers)
-    from pfmf.experiments.calibration import check_room_lights
-
     check_room_lights(args.room_lights)
     lying = {} if args.lying_views is None else {"lying_views": args.lying_views}
     config = LearningConfig(views=args.views, distances_m=args.distances, **lying,
                             lighting=args.lighting, parts=_parts(args.parts),
                             query_foreground=False if args.foreground == "none" else args.foreground)
     t0 = time.perf_counter()
-    path, models, queries = learn_to_file(args.out, objects=args.objects, seed=args.seed,
-                                          config=config, progress=not args.no_progress,
-                                          keep_queries=args.confusion)
+    if args.workers > 1:  # the same database, the objects learned side by side
+        path, models, queries = learn_parallel(args.out, seed=args.seed, workers=args.workers,
+                                               objects=args.objects, config=config,
+                                               progress=not args.no_progress,
+                                               keep_queries=args.confusion)
+    else:
+        path, models, queries = learn_to_file(args.out, objects=args.objects, seed=args.seed,
+                                              config=config, progress=not args.no_progress,
+                                              keep_queries=args.confusion)
     m = next(iter(models.values()))
     print(f"wrote {path}: {len(models)} objects x {m.n_views} views x {m.n_scales} scales x "
           f"{m.n_parts} parts in {time.perf_counter() - t0:.0f} s", file=sys.stderr)

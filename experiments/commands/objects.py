@@ -9,6 +9,9 @@ import sys
 import time
 
 import numpy as np
+from pfmf.scenes.catalogue import OBJECT_NAMES, get_object
+
+from pfmf.fileio import atomic_write_png
 
 HELP = "list the 18 target objects (tags, vertex counts, sizes); --sheet renders them"
 
@@ -33,8 +36,6 @@ def table(rows: list[dict], build_ms: list[float]) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from pfmf.scenes.catalogue import OBJECT_NAMES, get_object
-
     assets, build_ms = [], []
     for name in OBJECT_NAMES:
         t0 = time.perf_counter()
@@ -50,8 +51,6 @@ def run(args: argparse.Namespace) -> int:
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
     if args.sheet:
-        from pfmf.fileio import atomic_write_png
-
         sheet = render_contact_sheet(assets, tile_h=int(args.tile))
         atomic_write_png(args.sheet, np.ascontiguousarray(sheet[:, :, ::-1]))
         print(f"wrote {args.sheet} ({sheet.shape[1]} x {sheet.shape[0]})", file=sys.stderr)
@@ -77,6 +76,7 @@ def render_contact_sheet(assets: list, *, tile_h: int = 240, cols: int = 6,
     one scale), its name and size in cm written in the tile corner.
 
     All objects share one compiled world (so it also shows that instances coexist)."""
+    # here: MuJoCo and the renderer only for --sheet, so that the listing stays fast
     import cv2
     from pfmf.sim import gl  # chooses the offscreen OpenGL backend before MuJoCo is imported
 

@@ -14,6 +14,16 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+import cv2
+import numpy as np
+from pfmf.scenes.calibration_room import calibration_room, calibration_viewpoints
+from pfmf.scenes.catalogue import OBJECT_NAMES, get_object
+from pfmf.sim import lighting
+from pfmf.sim.io import write_frame
+from pfmf.sim.rig import RigConfig, SensorRig
+from pfmf.sim.world import build_world, quality_preset
+from PIL import Image
+
 from pfmf.errors import InputError, UnknownNameError
 
 HELP = "render one rig frame (colour, registered depth, TOF, segmentation) to files"
@@ -46,15 +56,13 @@ def _room(name: str):
     if name not in ("living", "calibration"):
         raise UnknownNameError("room", name, ("living", "calibration"))
     if name == "living":
-        try:
+        try:  # here, so that the command still renders while these modules cannot be imported
             from pfmf.scenes.room import living_room
             from pfmf.scenes.viewpoints import VIEWPOINTS
         except ImportError:
             name = "calibration"
         else:
             return living_room(), [(v.name, v.T_world_rig) for v in VIEWPOINTS], "living"
-    from pfmf.scenes.calibration_room import calibration_room, calibration_viewpoints
-
     return calibration_room(), calibration_viewpoints(), name
 
 
@@ -74,9 +82,7 @@ def _view(text: str, views: list) -> tuple[str, object]:
 def _with_objects(desc, names: str, T_world_rig):
     """``desc`` with the named catalogue objects in a row on the support surface nearest
     to the point the view looks at (upright, resting on it, no physics)."""
-    import numpy as np
-    from pfmf.scenes.catalogue import OBJECT_NAMES, get_object
-    from pfmf.scenes.room import supports_of
+    from pfmf.scenes.room import supports_of  # here: the living room's module (see _room)
 
     objs = [n.strip() for n in names.split(",") if n.strip()]
     for n in objs:
@@ -107,10 +113,6 @@ def _with_objects(desc, names: str, T_world_rig):
 def contact_sheet(frames: dict, path, *, tile: tuple[int, int] = (256, 192)) -> None:
     """Write a 3 x 3 sheet of the frames of each condition (``frames``: condition ->
     Frame) as a palette PNG (small enough for the docs)."""
-    import cv2
-    import numpy as np
-    from PIL import Image
-
     def depth_img(d, lo=0.5, hi=4.5):
         x = np.clip((np.nan_to_num(d, nan=0.0) - lo) / (hi - lo), 0, 1)
         img = cv2.applyColorMap((x * 255).astype(np.uint8), cv2.COLORMAP_TURBO)
@@ -152,12 +154,9 @@ def contact_sheet(frames: dict, path, *, tile: tuple[int, int] = (256, 192)) -> 
 
 
 def _lighting(condition: str, lamps, seed: int):
-    import numpy as np
-    from pfmf.sim import lighting
-
     if condition not in CONDITIONS:
         raise UnknownNameError("condition", condition, CONDITIONS)
-    try:
+    try:  # here: without the scene conditions, the preset of the condition (module doc)
         from pfmf.scenes.conditions import scene_lightings
     except ImportError:
         return lighting.preset(condition, lamps)
@@ -166,13 +165,6 @@ def _lighting(condition: str, lamps, seed: int):
 
 
 def run(args: argparse.Namespace) -> int:
-    import numpy as np
-    import pfmf.sim  # noqa: F401  (offscreen backend before MuJoCo)
-    from pfmf.sim import lighting
-    from pfmf.sim.io import write_frame
-    from pfmf.sim.rig import RigConfig, SensorRig
-    from pfmf.sim.world import build_world, quality_preset
-
     quality_preset(args.quality)  # unknown preset -> error listing the valid ones
     if args.condition not in CONDITIONS:
         raise UnknownNameError("condition", args.condition, CONDITIONS)

@@ -7,6 +7,18 @@ import argparse
 import sys
 from pathlib import Path
 
+from pfmf.experiments import report
+from pfmf.experiments.commands.table1 import learn_into
+from pfmf.experiments.executor.choice import default_workers
+from pfmf.experiments.executor.records import ensure_out_dir
+from pfmf.experiments.recording.observer import RerunObserver
+from pfmf.experiments.recording.sinks import close_recording, open_recording
+from pfmf.experiments.sweep.levels import run_levels
+from pfmf.experiments.sweep.sequence import DEFAULT_TRACKERS, MOTIONS, TARGETS, SweepConfig
+from pfmf.experiments.sweep.tracking import run_sweep
+
+from pfmf.fileio import atomic_write_text
+
 HELP = ("lighting sweep: track an object while the light ramps normal -> dark (or "
         "different_colour) beside peer trackers; --levels: detection F per fixed light level")
 
@@ -25,8 +37,6 @@ def _names(text: str) -> tuple[str, ...]:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from pfmf.experiments.sweep import DEFAULT_TRACKERS, MOTIONS, TARGETS
-
     parser.add_argument("--object", required=True, help="target object (see pfmf objects)")
     parser.add_argument("--frames", type=int, default=120,
                         help="frames of the sequence (default 120); with --levels: frames per "
@@ -46,8 +56,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--trackers", type=_names, default=DEFAULT_TRACKERS, metavar="T,T",
                         help=f"trackers, ours first (default {','.join(DEFAULT_TRACKERS)})")
     parser.add_argument("--quality", default="fast", help="render quality preset (default fast)")
-    parser.add_argument("--workers", type=int, default=1,
-                        help="worker processes for --levels (default 1)")
+    parser.add_argument("--workers", type=int, default=default_workers(),
+                        help="worker processes for --levels (default: the cores this process "
+                             "may use)")
     parser.add_argument("--executor", default="local", choices=("local", "ray"),
                         help="where --levels work runs (default local)")
     parser.add_argument("--log-every", type=int, default=1, metavar="N",
@@ -62,42 +73,31 @@ def ensure_database(db: str | None, out: Path, objects: tuple[str, ...], seed: i
         return db
     path = out / "db.npz"
     if not path.is_file():
-        from pfmf.experiments.commands.table1 import learn_into
-
         learn_into(path, seed=seed, objects=objects, progress=progress)
     return str(path)
 
 
 def run(args: argparse.Namespace) -> int:
-    import pfmf.sim.gl  # noqa: F401  (offscreen backend before MuJoCo renders)
-    from pfmf.experiments import report, sweep
-    from pfmf.experiments.executor import ensure_out_dir
-
-    from pfmf.fileio import atomic_write_text
-
     out = ensure_out_dir(args.out)
     frames = args.frames if args.levels is None or args.frames != 120 else 4
-    cfg = sweep.SweepConfig(object=args.object, frames=frames, to=args.to,
+    cfg = SweepConfig(object=args.object, frames=frames, to=args.to,
                             motion=args.motion, trackers=args.trackers, seed=args.seed,
                             quality=args.quality,
                             hold=args.hold if args.levels is None else None)
     db = ensure_database(args.db, out, (args.object,), args.seed, not args.no_progress)
     if args.levels is not None:
-        doc = sweep.run_levels(cfg, args.levels, str(out), db, frames_per_level=frames,
-                               workers=args.workers, executor=args.executor,
-                               progress=not args.no_progress)
+        doc = run_levels(cfg, args.levels, str(out), db, frames_per_level=frames,
+                         workers=args.workers, executor=args.executor,
+                         progress=not args.no_progress)
         for r in doc["levels"]:
             cells = "  ".join(f"{m}: F {c['f_measure']:.3f}" for m, c in r["counts"].items())
             print(f"light level {r['level']:.3g}: {cells}")
         print(f"wrote {out / 'levels.json'} and {out / 'levels.png'}")
         return 0
-    from pfmf.experiments.recording import RerunObserver, close_recording, open_recording
-
     rec = open_recording(args, application_id="pfmf_sweep")
     observer = RerunObserver(rec, log_every=args.log_every) if rec is not None else None
     try:
-        doc = sweep.run_sweep(cfg, str(out), db, observer=observer,
-                              progress=not args.no_progress)
+        doc = run_sweep(cfg, str(out), db, observer=observer, progress=not args.no_progress)
         if observer is not None:
             observer.send_blueprint(objects=[cfg.object])
     finally:

@@ -6,6 +6,25 @@ import argparse
 import sys
 from pathlib import Path
 
+import numpy as np
+from pfmf.detector.calibration import calibrated, load_calibrations, room_banks
+from pfmf.detector.config import METHOD_ALIASES, preset
+from pfmf.detector.database import load_database
+from pfmf.detector.detect import detect, prepare_colour
+from pfmf.experiments.calibration.thresholds import DEFAULT_SCENES, ensure_calibrated
+from pfmf.experiments.commands.learn import check_calibration_args
+from pfmf.experiments.executor.choice import default_workers
+from pfmf.experiments.executor.records import ensure_out_dir
+from pfmf.experiments.learning import learn_parallel, learn_to_file
+from pfmf.experiments.recording.observer import RerunObserver
+from pfmf.experiments.recording.sinks import close_recording, open_recording
+from pfmf.experiments.table1.protocol import ABLATIONS, Table1Run, item_seed, run_table1
+from pfmf.experiments.table1.scenes import list_scenes, load_ground_truth
+from pfmf.experiments.table1.scoring import MAIN_METHODS
+from pfmf.sim.io import read_frame
+
+from pfmf.errors import UnknownNameError
+
 HELP = ("Table 1: every scene x every database object x both methods, recall/precision/F "
         "per condition (learns the database first when --db is not given)")
 
@@ -15,14 +34,13 @@ def _names(text: str) -> tuple[str, ...]:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from pfmf.experiments.table1 import ABLATIONS, MAIN_METHODS
-
     parser.add_argument("--scenes", required=True, metavar="DIR",
                         help="scene set made by pfmf scenes (DIR/<condition>/<NNN>/)")
     parser.add_argument("--db", metavar="DB.npz", default=None,
                         help="object database (default: run the learning phase into OUT/db.npz)")
     parser.add_argument("--out", required=True, metavar="DIR", help="output directory")
-    parser.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
+    parser.add_argument("--workers", type=int, default=default_workers(),
+                        help="worker processes (default: the cores this process may use)")
     parser.add_argument("--executor", default="local", choices=("local", "ray"),
                         help="where the work runs (default local)")
     parser.add_argument("--address", default=None,
@@ -47,18 +65,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def learn_into(db_path: Path, *, seed: int, objects: tuple[str, ...] | None,
                progress: bool = True, workers: int = 1) -> Path:
     """Run the learning phase into ``db_path``: ``experiments.learning.learn_to_file``, or
-    with ``workers`` > 1 ``experiments.demo.learn_parallel`` (the same database, objects
-    learned side by side)."""
-    import pfmf.sim.gl  # noqa: F401  (offscreen backend before MuJoCo renders)
-
+    with ``workers`` > 1 ``learning.learn_parallel`` (the same database, objects learned
+    side by side)."""
     print(f"no --db given: learning the database into {db_path}", file=sys.stderr)
     if workers > 1:
-        from pfmf.experiments.demo import learn_parallel
-
         learn_parallel(db_path, seed=seed, workers=workers, objects=objects, progress=progress)
     else:
-        from pfmf.experiments.learning import learn_to_file
-
         learn_to_file(db_path, objects=objects, seed=seed, progress=progress)
     return db_path
 
@@ -67,15 +79,6 @@ def record_examples(rec, scenes_dir: str, db: Path, seed: int) -> None:
     """With --rrd / --connect: the first scene of each condition, every object of its ground
     truth queried with the proposed method, logged to ``rec`` (frame index = condition in
     table order). The caller closes the recording."""
-    import numpy as np
-    from pfmf.detector.calibration import calibrated, load_calibrations, room_banks
-    from pfmf.detector.config import preset
-    from pfmf.detector.database import load_database
-    from pfmf.detector.detect import detect, prepare_colour
-    from pfmf.experiments.recording import RerunObserver
-    from pfmf.experiments.table1 import item_seed, list_scenes, load_ground_truth
-    from pfmf.sim.io import read_frame
-
     obs = RerunObserver(rec)
     models = load_database(db)
     cals = load_calibrations(db)
@@ -99,11 +102,6 @@ def record_examples(rec, scenes_dir: str, db: Path, seed: int) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from pfmf.detector.config import METHOD_ALIASES
-    from pfmf.experiments.table1 import ABLATIONS, MAIN_METHODS
-
-    from pfmf.errors import UnknownNameError
-
     methods = tuple(METHOD_ALIASES.get(m, m) for m in args.methods)
     for m in methods:
         if m not in MAIN_METHODS:
@@ -112,31 +110,20 @@ def run(args: argparse.Namespace) -> int:
     for a in ablations:
         if a not in ABLATIONS:
             raise UnknownNameError("ablation", a, (*ABLATIONS, "all"))
-    from pfmf.experiments.recording import open_recording
-
     rec = open_recording(args, application_id="pfmf-table1")  # a bad --rrd fails here
     try:
         return _run(args, methods, ablations, rec)
     finally:
-        from pfmf.experiments.recording import close_recording
-
         close_recording(rec)
 
 
 def _run(args: argparse.Namespace, methods, ablations, rec) -> int:
-    from pfmf.experiments.calibration import DEFAULT_SCENES
-    from pfmf.experiments.commands.learn import check_calibration_args
-    from pfmf.experiments.executor import ensure_out_dir
-    from pfmf.experiments.table1 import Table1Run, run_table1
-
     n_cal = DEFAULT_SCENES if args.calibration_scenes is None else args.calibration_scenes
     workers = args.workers if args.executor == "local" else 1
     check_calibration_args(n_cal, (), max(workers, 1))
     out = ensure_out_dir(args.out)
     db = Path(args.db) if args.db else out / "db.npz"
     if args.db is None:  # learnt here: learn unless done, calibrate the methods missing
-        from pfmf.experiments.calibration import ensure_calibrated
-
         if db.is_file():
             print(f"no --db given: using the database learnt before in {db}", file=sys.stderr)
         else:

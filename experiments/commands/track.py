@@ -6,6 +6,14 @@ import argparse
 import json
 
 import numpy as np
+import rerun as rr
+from pfmf.detector.config import preset
+from pfmf.detector.detect import check_frame
+from pfmf.detector.model import build_object_model
+from pfmf.detector.track import Tracker
+from pfmf.experiments.recording.observer import CCD, RerunObserver
+from pfmf.experiments.recording.sinks import close_recording, open_recording
+from pfmf.experiments.rgbd_folder import RgbdFolder
 
 from pfmf.errors import InputError
 
@@ -40,8 +48,6 @@ def parse_box(text: str) -> tuple[int, int, int, int]:
 
 def target_model(frame, box_xywh, *, name: str = "target"):
     """The tracker's model: learned from the first frame, the whole box as the object."""
-    from pfmf.detector.model import build_object_model
-
     x, y, w, h = box_xywh
     depth = np.asarray(frame.depth, dtype=np.float32)
     H, W = depth.shape
@@ -61,11 +67,6 @@ def target_model(frame, box_xywh, *, name: str = "target"):
 
 
 def run(args: argparse.Namespace) -> int:
-    from pfmf.detector.config import preset
-    from pfmf.detector.detect import check_frame
-    from pfmf.detector.track import Tracker
-    from pfmf.experiments.rgbd_folder import RgbdFolder
-
     config = preset(args.method)
     folder = RgbdFolder(args.frames)
     if args.box is not None:
@@ -74,16 +75,12 @@ def run(args: argparse.Namespace) -> int:
         box = tuple(int(round(v)) for v in folder.init_box_xywh)
     else:
         raise InputError(f"--box X,Y,W,H is required: {args.frames} has no init.txt")
-    from pfmf.experiments.recording import open_recording
-
     rec = open_recording(args, application_id="pfmf-track")  # bad --rrd fails here
     first = folder.frame(0)
     _, depth, _ = check_frame(first)
     model = target_model(first, box)
     observer = None
     if rec is not None:
-        from pfmf.experiments.recording import RerunObserver
-
         observer = RerunObserver(rec)
     h, w = depth.shape
     tracker = Tracker(model, box, config=config, rng=np.random.default_rng(args.seed),
@@ -113,8 +110,6 @@ def run(args: argparse.Namespace) -> int:
             observer.send_blueprint()
     finally:
         if rec is not None:
-            from pfmf.experiments.recording import close_recording
-
             close_recording(rec)
     if args.json:
         print(json.dumps(out))
@@ -126,9 +121,6 @@ def _log_frame(observer, rec, frame, index: int) -> None:
     if hasattr(frame, "cameras"):
         observer.log_frame(frame, frame_index=index)
         return
-    import rerun as rr
-    from pfmf.experiments.recording import CCD
-
     rec.set_time("frame", sequence=index)
     rec.log(f"{CCD}/colour", rr.Image(frame.colour, color_model="BGR"))
     rec.log(f"{CCD}/depth", rr.DepthImage(frame.depth, meter=1.0))

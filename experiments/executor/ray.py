@@ -24,6 +24,8 @@ from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from pfmf.experiments.executor.local import TaskError
+
 from pfmf.errors import InputError, PfmfError
 
 #: environment every Ray worker gets (offscreen rendering, one thread per task)
@@ -37,7 +39,7 @@ WORKER_ENV = {
 
 def _import_ray() -> Any:
     try:
-        import ray
+        import ray  # here: Ray is an optional extra, needed only when this executor is made
     except ImportError as exc:
         raise InputError(
             "--executor ray needs Ray: pip install -e '.[cluster]' "
@@ -49,7 +51,7 @@ def _import_ray() -> Any:
 def _call(fn: Callable[[Any], Any], task: Any) -> Any:
     """What each Ray task runs (a top-level function, so Ray can ship it)."""
     try:
-        import cv2
+        import cv2  # here, in the Ray worker (as executor.local's pool initialiser does)
 
         cv2.setNumThreads(1)
     except ImportError:  # pragma: no cover - cv2 is a dependency
@@ -131,8 +133,6 @@ class RayExecutor:
                         raise cause from None
                     attempts[i] += 1
                     if attempts[i] > self.retries:
-                        from pfmf.experiments.executor import TaskError
-
                         raise TaskError(
                             f"task {i} failed after {attempts[i]} attempts: "
                             f"{type(cause).__name__}: {cause}"

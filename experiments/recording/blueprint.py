@@ -1,4 +1,4 @@
-"""The default viewer layout of a pfmf recording (see ``experiments/recording.py``).
+"""The default viewer layout of a pfmf recording (see ``recording.observer``).
 
 Left: the reference CCD's colour image with particles, candidate / detected / tracked and
 ground-truth boxes on top; below it the registered depth, the colour frame as the features

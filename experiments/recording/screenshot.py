@@ -1,6 +1,6 @@
 """Screenshot a recording in rerun's web viewer, headless, everything on 127.0.0.1.
 
-``python -m experiments.recording_screenshot FILE.rrd OUT.png [--wait S]`` serves the file
+``python -m pfmf.experiments.recording.screenshot FILE.rrd OUT.png [--wait S]`` serves the file
 with ``rerun --web-viewer --bind 127.0.0.1`` (free ports), opens it in headless Chromium
 (software WebGL), waits for the viewer to load and draw, and saves a PNG through the
 DevTools protocol (over a loopback websocket). Used for docs/images/rerun_viewer.png.
@@ -48,7 +48,7 @@ def _wait_port(port: int, timeout_s: float) -> None:
 
 
 def _rerun_exe() -> str:
-    import rerun_cli
+    import rerun_cli  # here, like websockets and Pillow below: only this tool needs them
 
     return os.path.join(os.path.dirname(rerun_cli.__file__), "rerun")
 

@@ -12,15 +12,25 @@ itself rather than the last steps of the ramp.
 Ground truth is the tight box of the target's pixels in the segmentation.
 
 A sweep is configured by ``SweepConfig``; ``render_sequence`` renders its frames one at a
-time with the true box of each. The tracking and scoring are in ``experiments.sweep``.
+time with the true box of each; ``stream_seed`` derives every random stream of a sweep
+from its seed and names. The tracking and scoring are in ``sweep.tracking``, the fixed
+levels in ``sweep.levels``.
 """
 
 from __future__ import annotations
 
+import zlib
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from pfmf.experiments.peers import PEER_NAMES
+from pfmf.scenes.catalogue import OBJECT_NAMES, get_object
+from pfmf.scenes.room import living_room, supports_of
+from pfmf.scenes.viewpoints import look_at
+from pfmf.sim import lighting as L
+from pfmf.sim.rig import RigConfig, SensorRig
+from pfmf.sim.world import build_world
 
 from pfmf.errors import InputError, UnknownNameError
 
@@ -60,7 +70,6 @@ class SweepConfig:
     end lighting and not the last steps of the ramp."""
 
     def __post_init__(self) -> None:
-        from pfmf.scenes.catalogue import OBJECT_NAMES
 
         if self.object not in OBJECT_NAMES:
             raise UnknownNameError("object", self.object, OBJECT_NAMES)
@@ -74,11 +83,15 @@ class SweepConfig:
                              f"{self.frames - 2} (the ramp needs 2 frames), got {self.hold!r}")
         if self.motion not in MOTIONS:
             raise UnknownNameError("motion", self.motion, MOTIONS)
-        from pfmf.experiments.peers import PEER_NAMES
-
         for t in self.trackers:
             if t not in PF_TRACKERS + PEER_NAMES:
                 raise UnknownNameError("tracker", t, PF_TRACKERS + PEER_NAMES)
+
+
+def stream_seed(seed: int, *names: str) -> np.random.Generator:
+    """A random stream from the run seed and names alone (order of trackers irrelevant)."""
+    words = [int(seed) & 0xFFFFFFFF, int(seed) >> 32] + [zlib.crc32(s.encode()) for s in names]
+    return np.random.default_rng(np.random.SeedSequence(words))
 
 
 def default_hold(frames: int) -> int:
@@ -106,7 +119,6 @@ def object_path(n: int, motion: str) -> tuple[np.ndarray, np.ndarray]:
 
 def rig_path(n: int, motion: str) -> np.ndarray:
     """Per frame the rig pose T_world_rig (n, 4, 4): fixed (carry) or panning (pan)."""
-    from pfmf.scenes.viewpoints import look_at
 
     t = np.arange(n) / max(n - 1, 1)
     swing = 0.18 * np.sin(2 * np.pi * t) if motion == "pan" else np.zeros(n)
@@ -143,10 +155,6 @@ class SweepFrame:
 
 def build_stage(obj: str, *, quality: str):
     """The compiled world (living room + target on the coffee table) and its lamps."""
-    from pfmf.scenes.catalogue import get_object
-    from pfmf.scenes.room import living_room, supports_of
-    from pfmf.sim.rig import RigConfig
-    from pfmf.sim.world import build_world
 
     room = living_room()
     table = next(s for s in supports_of(room) if s.name == "coffee_table")
@@ -164,7 +172,6 @@ def lighting_schedule(lamps, to: str, n: int, *, levels: Sequence[float] | None 
                       hold: int = 0):
     """(lightings, light levels): the ramp normal -> ``to`` over ``n - hold`` frames, then
     ``hold`` frames at ``to``; or, with ``levels``, normal scaled to each level."""
-    from pfmf.sim import lighting as L
 
     normal = L.preset("normal", lamps)
     if levels is not None:
@@ -181,8 +188,6 @@ def lighting_schedule(lamps, to: str, n: int, *, levels: Sequence[float] | None 
 def render_sequence(cfg: SweepConfig, rng: np.random.Generator, *,
                     lightings=None, n: int | None = None) -> Iterator[SweepFrame]:
     """Render the sweep's frames one at a time (nothing is kept)."""
-    from pfmf.sim import lighting as L
-    from pfmf.sim.rig import SensorRig
 
     n = cfg.frames if n is None else n
     world, lamps, z = build_stage(cfg.object, quality=cfg.quality)

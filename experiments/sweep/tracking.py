@@ -1,68 +1,41 @@
-"""Lighting sweeps: tracking while the light ramps (Figure 6), and detection at fixed levels.
+"""Tracking while the light ramps (Figure 6): every tracker over the same rendered frames.
 
-The sequence (``experiments.sweep_stage``): the living room, the target object on the
-coffee table, the rig about a metre away; the object carried along the table (``carry``)
-or the rig panning across it (``pan``) while the lighting ramps from ``normal`` to ``dark``
-(or ``different_colour``) and then holds the end lighting.
+The sequence (``sweep.sequence``): the living room, the target object on the coffee table,
+the rig about a metre away; the object carried along the table (``carry``) or the rig
+panning across it (``pan``) while the lighting ramps from ``normal`` to ``dark`` (or
+``different_colour``) and then holds the end lighting.
 
 Every tracker -- ours (``proposed``), the colour-only particle filter, CamShift, MIL and,
 where OpenCV's contrib build is installed, CSRT and KCF -- starts from the true box of
 frame 0 and sees the same frames, rendered once each (frames are not kept). Scores are over
 frames 1..N-1: success rate (IoU >= 0.5) and success-plot AUC for the whole sweep and for
 its second, darker half.
-
-The rendered sequence (``SweepConfig``, the stage, the object's and rig's paths, the
-lighting schedule, ``render_sequence``) lives in ``experiments.sweep_stage``; its public
-names are re-exported here.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
-from pfmf.experiments import metrics
-
-# the rendered sequence's public names, re-exported: part of this module's interface
-from pfmf.experiments.sweep_stage import BASE_YAW as BASE_YAW  # re-exported
-from pfmf.experiments.sweep_stage import DEFAULT_TRACKERS as DEFAULT_TRACKERS  # re-exported
-from pfmf.experiments.sweep_stage import INSTANCE as INSTANCE  # re-exported
-from pfmf.experiments.sweep_stage import MOTIONS as MOTIONS  # re-exported
-from pfmf.experiments.sweep_stage import (
+from pfmf.detector.database import load_database
+from pfmf.experiments import metrics, plots
+from pfmf.experiments.peers import ParticleFilterTracker, available_peers
+from pfmf.experiments.sweep.sequence import (
     PF_TRACKERS,
     SweepConfig,
-    build_stage,
     hold_frames,
-    lighting_schedule,
     render_sequence,
+    stream_seed,
 )
-from pfmf.experiments.sweep_stage import RIG_EYE as RIG_EYE  # re-exported
-from pfmf.experiments.sweep_stage import TABLE_CENTRE as TABLE_CENTRE  # re-exported
-from pfmf.experiments.sweep_stage import TARGETS as TARGETS  # re-exported
-from pfmf.experiments.sweep_stage import SweepFrame as SweepFrame  # re-exported
-from pfmf.experiments.sweep_stage import default_hold as default_hold  # re-exported
-from pfmf.experiments.sweep_stage import gt_box as gt_box  # re-exported
-from pfmf.experiments.sweep_stage import object_path as object_path  # re-exported
-from pfmf.experiments.sweep_stage import rig_path as rig_path  # re-exported
-from pfmf.experiments.sweep_stage import yaw_quat as yaw_quat  # re-exported
+from tqdm import tqdm
 
 from pfmf.errors import InputError, UnknownNameError
-
-# --- tracking ---------------------------------------------------------------------------------
-
-def stream_seed(seed: int, *names: str) -> np.random.Generator:
-    """A random stream from the run seed and names alone (order of trackers irrelevant)."""
-    import zlib
-
-    words = [int(seed) & 0xFFFFFFFF, int(seed) >> 32] + [zlib.crc32(s.encode()) for s in names]
-    return np.random.default_rng(np.random.SeedSequence(words))
+from pfmf.fileio import atomic_write_json
 
 
 def make_trackers(names: Sequence[str], model, *, seed: int, observer=None):
     """Name -> tracker (peer interface) for every available one, and the skip notices."""
-    from pfmf.experiments.peers import ParticleFilterTracker, available_peers
-
     peer_names = tuple(n for n in names if n not in PF_TRACKERS)
     factories, notices = available_peers(peer_names)
     out = {}
@@ -171,8 +144,7 @@ def summarise(doc: dict, *, notices: Sequence[str] = ()) -> dict:
 # --- whole runs ------------------------------------------------------------------------------
 
 def load_model(db_path: str, obj: str):
-    from pfmf.detector.database import load_database
-
+    """The model of ``obj`` in the database at ``db_path`` (UnknownNameError listing them)."""
     db = load_database(db_path)
     if obj not in db:
         raise UnknownNameError(f"object of the database {db_path}", obj, db)
@@ -182,13 +154,6 @@ def load_model(db_path: str, obj: str):
 def run_sweep(cfg: SweepConfig, out_dir: str, db_path: str, *, observer=None,
               progress: bool = True) -> dict:
     """Render and track the sweep; write sweep.json, sweep.png, success.png; -> the doc."""
-    from pathlib import Path
-
-    from pfmf.experiments import plots
-    from tqdm import tqdm
-
-    from pfmf.fileio import atomic_write_json
-
     model = load_model(db_path, cfg.object)
     trackers, notices = make_trackers(cfg.trackers, model, seed=cfg.seed, observer=observer)
     for msg in notices:
@@ -219,109 +184,4 @@ def run_sweep(cfg: SweepConfig, out_dir: str, db_path: str, *, observer=None,
         thr, s = metrics.success_curve(v[1:])
         curves[k] = (thr, s, metrics.success_auc(v[1:]))
     plots.success_plot(out / "success.png", curves, title=f"success plot ({cfg.object})")
-    return doc
-
-
-@dataclass(frozen=True)
-class LevelTask:
-    """Detection at one fixed light level (one work item)."""
-
-    config: SweepConfig
-    """The sweep (object, motion, seed)."""
-    level: float
-    """Light level (normal lighting scaled by it)."""
-    db_path: str
-    """Object database (.npz)."""
-    frames: int
-    """Frames rendered at this level (positions along the path)."""
-    database_sha256: str
-    """Digest of the database file (``executor.file_digest``), recorded with the counts."""
-    methods: tuple[str, ...] = PF_TRACKERS
-    """Detection methods scored."""
-
-
-def run_level_task(task: LevelTask) -> dict:
-    """Render the level's frames, detect the target with each method, count (a worker).
-    Each method runs as Table 1 runs it: with the database's calibrated threshold and room
-    bank for it when the database holds them."""
-    from pfmf.detector.calibration import calibrated, room_banks
-    from pfmf.detector.config import preset
-    from pfmf.detector.detect import detect, select_models
-    from pfmf.experiments.table1 import worker_database
-
-    cfg = task.config
-    db, cals = worker_database(task.db_path)
-    (model,) = select_models(db, [cfg.object])  # an unknown name lists the database's
-    rivals = list(db.values())  # the other objects of the database check each detection
-    configs = {m: calibrated(preset(m), m, cals) for m in task.methods}
-    rooms = {m: room_banks(m, cals).get(cfg.object) for m in task.methods}
-    _, lamps, _ = build_stage(cfg.object, quality=cfg.quality)
-    lightings, _ = lighting_schedule(lamps, cfg.to, 1, levels=[task.level])
-    counts = {m: metrics.Counts() for m in task.methods}
-    seq = render_sequence(cfg, stream_seed(cfg.seed, "level", f"{task.level:.6g}"),
-                          lightings=lightings, n=task.frames)
-    for sf in seq:
-        gt = np.zeros((0, 4)) if sf.gt_box is None else np.asarray([sf.gt_box])
-        for m in task.methods:
-            rng = stream_seed(cfg.seed, "level", f"{task.level:.6g}", m, str(sf.t))
-            dets, _ = detect(sf.frame, model, config=configs[m], rng=rng, rivals=rivals,
-                             room=rooms[m])
-            c, _ = metrics.score_query([d.box_xywh for d in dets], [d.score for d in dets], gt)
-            counts[m] = counts[m] + c
-    return {"level": float(task.level), "seed": cfg.seed, "object": cfg.object,
-            "frames": task.frames, "database_sha256": task.database_sha256,
-            "calibrated": sorted(m for m in task.methods if m in cals),
-            "counts": {m: c.to_dict() for m, c in counts.items()}}
-
-
-def run_levels(cfg: SweepConfig, levels: Sequence[float], out_dir: str, db_path: str, *,
-               frames_per_level: int = 4, workers: int = 1, executor: str = "local",
-               progress: bool = True) -> dict:
-    """Detection F per fixed light level; resumable through levels.jsonl; -> levels.json."""
-    from pathlib import Path
-
-    from pfmf.experiments import plots
-    from pfmf.experiments.executor import RecordWriter, file_digest, make_executor, read_records
-    from tqdm import tqdm
-
-    from pfmf.fileio import atomic_write_json
-
-    if not levels or any(not (0 <= float(v) <= 4) for v in levels):
-        raise InputError(f"--levels must be light levels in [0, 4], got {list(levels)}")
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / "levels.jsonl"
-    recs, valid = read_records(path, ("level", "seed", "object", "frames", "counts"))
-    digest = file_digest(db_path)  # records made with another database are made again
-
-    def key(r):
-        return r["level"], r["seed"], r["object"], r["frames"], r.get("database_sha256")
-
-    done = {key(r) for r in recs}
-    todo = [LevelTask(cfg, float(v), str(Path(db_path).resolve()), frames_per_level, digest)
-            for v in levels
-            if (float(v), cfg.seed, cfg.object, frames_per_level, digest) not in done]
-    ex = make_executor(executor, workers=workers)
-    bar = tqdm(total=len(levels), initial=len(levels) - len(todo), unit="level",
-               desc="levels", disable=not progress)
-    try:
-        with RecordWriter(path, valid) as w:
-            for _, rec in ex.map_unordered(run_level_task, todo):
-                w.write([rec])
-                bar.update(1)
-    finally:
-        bar.close()
-    recs, _ = read_records(path)
-    by = {r["level"]: r for r in recs if key(r)[1:] == (cfg.seed, cfg.object,
-                                                         frames_per_level, digest)}
-    rows = [by[float(v)] for v in sorted(set(float(v) for v in levels), reverse=True)]
-    doc = {"object": cfg.object, "seed": cfg.seed, "motion": cfg.motion,
-           "frames_per_level": frames_per_level, "database_sha256": digest,
-           "calibrated": rows[0]["calibrated"], "levels": rows}
-    atomic_write_json(out / "levels.json", doc)
-    methods = list(rows[0]["counts"])
-    plots.level_figure(out / "levels.png", levels=[r["level"] for r in rows],
-                       f_measure={m: [r["counts"][m]["f_measure"] for r in rows]
-                                  for m in methods},
-                       title=f"detection F against light level ({cfg.object})")
     return doc

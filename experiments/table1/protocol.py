@@ -8,25 +8,36 @@ derived from (seed, condition, scene, method, object) alone, so results depend n
 the order of the work nor on the number of workers, and ``table1.json`` -- computed from the
 lines and each scene's ``gt.json`` only -- is identical after a kill and a rerun.
 
-The scoring of the records against the ground truth (``load_ground_truth``,
-``exclusive_records``, ``score_records``, ``table1_json``, with ``MAIN_METHODS`` and
-``record_key``) is in ``experiments.table1_scoring``; its names are re-exported here.
+The scenes come from ``table1.scenes``; the scoring of the records against their ground
+truth is ``table1.scoring``.
 """
 
 from __future__ import annotations
 
-import os
 import zlib
-from collections.abc import Callable, Iterable, Sequence
+from collections import Counter
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from pfmf.experiments.executor import RecordWriter, check_run_file, file_digest, read_records
-
-# the scoring's public names, re-exported: part of this module's interface
-from pfmf.experiments.table1_scoring import EXCLUSIVE_IOU as EXCLUSIVE_IOU  # re-exported
-from pfmf.experiments.table1_scoring import (
+from pfmf.detector.calibration import calibrated, load_calibrations, room_banks
+from pfmf.detector.config import PRESETS, preset
+from pfmf.detector.database import load_database
+from pfmf.detector.detect import SharedQueryFeatures, check_frame, detect
+from pfmf.experiments import metrics, report
+from pfmf.experiments.executor.choice import make_executor
+from pfmf.experiments.executor.database_cache import worker_database
+from pfmf.experiments.executor.records import (
+    RecordWriter,
+    check_run_file,
+    ensure_out_dir,
+    file_digest,
+    read_records,
+)
+from pfmf.experiments.report import lights_in_order
+from pfmf.experiments.table1.scenes import SceneRef, list_scenes
+from pfmf.experiments.table1.scoring import (
     MAIN_METHODS,
     Key,
     exclusive_records,
@@ -34,29 +45,15 @@ from pfmf.experiments.table1_scoring import (
     score_records,
     table1_json,
 )
-from pfmf.experiments.table1_scoring import load_ground_truth as load_ground_truth  # re-exported
+from pfmf.sim.io import read_frame
+from tqdm import tqdm
 
 from pfmf.errors import FileFormatError, InputError, UnknownNameError
-from pfmf.fileio import atomic_write_json
+from pfmf.fileio import atomic_write_json, atomic_write_text
 
-#: the scene-set conditions, in table order (others found on disk follow, sorted)
-CONDITION_ORDER = ("normal", "different_colour", "dark")
 ABLATIONS = ("texture_only", "depth_only", "fixed_weights", "no_parts", "fixed_scale",
              "no_white_balance", "no_colour_smoothing")
 RECORD_FIELDS = ("condition", "scene", "method", "object", "seed", "detections")
-
-
-
-@dataclass(frozen=True)
-class SceneRef:
-    """One scene directory of a scene set."""
-
-    condition: str
-    """Condition name (``normal``, ``different_colour``, ``dark``)."""
-    scene: str
-    """Scene id, the directory name (``000``)."""
-    path: str
-    """Scene directory (absolute path)."""
 
 
 @dataclass(frozen=True)
@@ -69,30 +66,6 @@ class SceneTask:
     """Object database (.npz)."""
     queries: tuple[tuple[str, str, int], ...]
     """(method, object, seed) per query."""
-
-
-def list_scenes(scenes_dir: str | os.PathLike) -> list[SceneRef]:
-    """Complete scene directories ``DIR/<condition>/<NNN>/`` (``gt.json`` and the set's
-    ``.complete`` marker, written last), in table order; incomplete ones are left out."""
-    from pfmf.scenes.synthesis import COMPLETE_MARKER
-
-    root = Path(scenes_dir)
-    if not root.is_dir():
-        raise FileFormatError(root, "scene set directory not found (make one with pfmf scenes)")
-    conds = [p.name for p in root.iterdir() if p.is_dir() and not p.name.startswith(".")]
-    order = [c for c in CONDITION_ORDER if c in conds] + sorted(
-        c for c in conds if c not in CONDITION_ORDER)
-    refs = [
-        SceneRef(c, d.name, str(d.resolve()))
-        for c in order
-        for d in sorted((root / c).iterdir())
-        if d.is_dir() and (d / "gt.json").is_file() and (d / COMPLETE_MARKER).is_file()
-    ]
-    if not refs:
-        raise FileFormatError(root, "no complete scene directories <condition>/<NNN>/ (with "
-                              f"gt.json and {COMPLETE_MARKER}) found; valid conditions: "
-                              f"{', '.join(CONDITION_ORDER)}")
-    return refs
 
 
 def item_seed(seed: int, condition: str, scene: str, method: str, obj: str) -> int:
@@ -116,25 +89,6 @@ def detections_to_json(detections: Iterable[object]) -> list[dict]:
     return out
 
 
-_DATABASE: dict[str, tuple[tuple, dict, dict]] = {}  # this process's last database read
-
-
-def worker_database(path: str) -> tuple[dict, dict]:
-    """(models, calibrations) of the database at ``path``, read once per worker process and
-    read again when the file changes (its size or modification time): a run's scene tasks
-    all use one database, which takes a good part of a scene's time to read."""
-    from pfmf.detector.calibration import load_calibrations
-    from pfmf.detector.database import load_database
-
-    st = os.stat(path)
-    stamp = (st.st_size, st.st_mtime_ns, st.st_ino)
-    hit = _DATABASE.get(path)
-    if hit is None or hit[0] != stamp:
-        _DATABASE.clear()  # one database at a time
-        _DATABASE[path] = hit = (stamp, load_database(path), load_calibrations(path))
-    return hit[1], hit[2]
-
-
 def run_scene_task(task: SceneTask, *, min_score: float | None = None,
                    leave_own_room_out: bool = False, check_inputs: bool = False,
                    keep_candidates: bool = False) -> list[dict]:
@@ -152,11 +106,6 @@ def run_scene_task(task: SceneTask, *, min_score: float | None = None,
     each detection's candidate ``centre`` [x, y] in pixels. ``keep_candidates`` adds every
     candidate of the query with what became of it (``candidates``: ``box``, ``score``,
     ``verdict``; ``benchmarks/target_verdicts.py``)."""
-    from pfmf.detector.calibration import calibrated, room_banks
-    from pfmf.detector.config import preset
-    from pfmf.detector.detect import SharedQueryFeatures, check_frame, detect
-    from pfmf.sim.io import read_frame
-
     frame = read_frame(task.scene.path)
     db, cals = worker_database(task.db_path)
     colour, depth, _ = check_frame(frame, need_depth=False)
@@ -239,8 +188,7 @@ def execute(
 
 def validate_names(methods: Sequence[str], objects: Sequence[str], db_objects: Sequence[str]
                    ) -> None:
-    from pfmf.detector.config import PRESETS
-
+    """Unknown methods or objects, or no object at all, raise before any work."""
     for m in methods:
         if m not in PRESETS:
             raise UnknownNameError("method", m, PRESETS)
@@ -293,18 +241,12 @@ def run_table1(
     """Run (or resume) Table 1 and write its outputs; returns the table1.json document.
 
     ``runner`` and ``db_objects`` let a test drive the protocol without the detector."""
-    from pfmf.experiments.executor import ensure_out_dir, make_executor
-    from tqdm import tqdm
-
     out = ensure_out_dir(run.out_dir)
     scenes = list_scenes(run.scenes_dir)
     if not Path(run.db_path).is_file():
         raise FileFormatError(run.db_path, "database not found (make one with pfmf learn)")
     calibration = None  # a test's stand-in database (db_objects given) is not read
     if db_objects is None:
-        from pfmf.detector.database import load_database
-        from pfmf.experiments.calibration import calibration_doc
-
         db_objects = list(load_database(run.db_path))
         calibration = calibration_doc(run.db_path)
     objects = list(run.objects) if run.objects else list(db_objects)
@@ -371,7 +313,7 @@ def score_partial(out: Path, run: Table1Run, scenes: Sequence[SceneRef], methods
 
 def write_outputs(out: Path, doc: dict, scored: dict) -> None:
     """table1.json, pr_curves.json, table1.md and the PNGs of a scored run."""
-    from pfmf.experiments import metrics, plots, report
+    from pfmf.experiments import plots  # here: matplotlib in this process, not in every worker
 
     atomic_write_json(out / "table1.json", doc)
     curves_doc: dict = {}
@@ -389,6 +331,18 @@ def write_outputs(out: Path, doc: dict, scored: dict) -> None:
                         title=f"{cond.replace('_', ' ')} scenes: precision-recall over score")
     atomic_write_json(out / "pr_curves.json", curves_doc, indent=None)
     plots.table1_bars(out / "table1_f.png", doc["conditions"], doc["paper"])
-    from pfmf.fileio import atomic_write_text
-
     atomic_write_text(out / "table1.md", report.table1_markdown(doc))
+
+
+def calibration_doc(db_path: str) -> dict:
+    """Method -> {"thresholds", and how they were learnt} of the database's calibrations
+    (table1.json's ``calibration``)."""
+    return {m: {**c.info(), "room_windows_by_light": _windows_by_light(c.room),
+                "thresholds": dict(sorted(c.thresholds.items()))}
+            for m, c in load_calibrations(db_path).items()}
+
+
+def _windows_by_light(banks: Mapping) -> dict[str, int]:
+    """Condition -> room windows taken from calibration frames in it, over ``banks``."""
+    n = Counter(s.split("/", 1)[0] for b in banks.values() for s in b.sources.tolist())
+    return {c: n[c] for c in lights_in_order(n)}

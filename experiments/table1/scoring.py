@@ -1,8 +1,8 @@
 """Scoring of a Table 1 run: its detections.jsonl records against each scene's ``gt.json``.
 
-Every (scene, method, object) record is matched to that object's true boxes by both rules
-of ``experiments.metrics`` and counted per (rule, condition, method), per object and as
-pooled precision-recall data (IoU rule); ``exclusive_records`` gives the same records with
+Every (scene, method, object) record is matched to that object's true boxes
+(``table1.scenes.load_ground_truth``) by both rules of ``experiments.metrics`` and counted
+per (rule, condition, method), per object and as pooled precision-recall data (IoU rule); ``exclusive_records`` gives the same records with
 one object label per image region, and ``table1_json`` the table1.json document of the
 counts. Nothing here runs the detector or writes a file.
 """
@@ -10,16 +10,15 @@ counts. Nothing here runs the detector or writes a file.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
+from pfmf.detector.detect import nms
+from pfmf.experiments import metrics
+from pfmf.experiments.metrics import SIZE_RANGES
+from pfmf.experiments.report import PAPER_TABLE1
+from pfmf.experiments.table1.scenes import SceneRef, load_ground_truth
 
-from pfmf.errors import FileFormatError, InputError
-from pfmf.fileio import read_json
-
-if TYPE_CHECKING:  # experiments.table1 imports this module
-    from pfmf.experiments.table1 import SceneRef
+from pfmf.errors import InputError
 
 #: the methods of the table proper (any others of a run are reported as ablations)
 MAIN_METHODS = ("proposed", "colour_only")
@@ -29,27 +28,6 @@ Key = tuple[str, str, str, str]  # (condition, scene, method, object)
 
 def record_key(rec: dict) -> Key:
     return (rec["condition"], rec["scene"], rec["method"], rec["object"])
-
-
-def load_ground_truth(scene: SceneRef) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """Object name -> (boxes (M, 4), difficult (M,) bool) from the scene's gt.json."""
-    path = Path(scene.path) / "gt.json"
-    gt = read_json(path, required=("objects",))
-    out: dict[str, tuple[list, list]] = {}
-    for i, o in enumerate(gt["objects"]):
-        try:
-            box = [float(v) for v in o["box"]]
-            name, diff = str(o["name"]), bool(o.get("difficult", False))
-        except (KeyError, TypeError, ValueError):
-            raise FileFormatError(path, "needs name and box [x, y, w, h]",
-                                  field=f"objects[{i}]") from None
-        if len(box) != 4:
-            raise FileFormatError(path, "box must be [x, y, w, h]", field=f"objects[{i}].box")
-        out.setdefault(name, ([], []))
-        out[name][0].append(box)
-        out[name][1].append(diff)
-    return {k: (np.asarray(b, float).reshape(-1, 4), np.asarray(d, bool)) for k, (b, d)
-            in out.items()}
 
 
 #: IoU above which detections of different objects in one scene compete for one region
@@ -62,8 +40,6 @@ def exclusive_records(records: Sequence[dict], *, iou: float = EXCLUSIVE_IOU) ->
     best-scoring survives (the paper queries each object on its own; a robot that asks for
     every object at once would resolve such clashes this way). Pure: detections.jsonl is
     not changed, only how it is scored."""
-    from pfmf.detector.detect import nms
-
     groups: dict[tuple[str, str, str], list[tuple[int, int]]] = {}
     for i, rec in enumerate(records):
         for j in range(len(rec["detections"])):
@@ -87,8 +63,6 @@ def score_records(
     Counts}}}, "per_object": {C: {M: {object: Counts}}} (IoU rule), "sizes": {C: {M: {size
     range: Counts}}} (IoU rule, ``metrics.SIZE_RANGES``), "pr": {C: {M: (scores, status,
     true_regions)}}}."""
-    from pfmf.experiments import metrics
-
     by_key = {record_key(r): r for r in records}
     counts: dict = {rule: {} for rule in metrics.MATCH_RULES}
     per_object: dict = {}
@@ -133,9 +107,6 @@ def table1_json(
 ) -> dict:
     """The table1.json document (DESIGN.md keys, plus the centre rule, ablations, per-object
     cells, the exclusive-label scoring and what the run was made of)."""
-    from pfmf.experiments.metrics import SIZE_RANGES
-    from pfmf.experiments.report import PAPER_TABLE1
-
     def cells(rule: str, keep: Sequence[str]) -> dict:
         return {c: {m: per[m].to_dict() for m in keep if m in per}
                 for c, per in scored["counts"][rule].items()}

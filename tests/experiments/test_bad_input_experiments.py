@@ -7,9 +7,11 @@ import json
 from pathlib import Path
 
 import pytest
-from pfmf.experiments import table1 as T
 from pfmf.experiments.cli import main
+from pfmf.experiments.table1 import protocol as T
 from test_table1_protocol import OBJECTS, fake_runner, make_scene_set
+
+from pfmf.errors import FileFormatError, InputError
 
 
 def _err(capsys, argv) -> str:
@@ -62,13 +64,13 @@ def test_table1_zero_workers_and_unwritable_out(tmp_path, scene_set, capsys):
     db.write_bytes(b"x")
     run = T.Table1Run(scenes_dir=str(scene_set), out_dir=str(tmp_path / "o"), db_path=str(db),
                       workers=0, progress=False)
-    with pytest.raises(T.InputError, match="--workers must be at least 1"):
+    with pytest.raises(InputError, match="--workers must be at least 1"):
         T.run_table1(run, runner=fake_runner, db_objects=OBJECTS)
     blocker = tmp_path / "file"
     blocker.write_text("not a directory")
     run = T.Table1Run(scenes_dir=str(scene_set), out_dir=str(blocker / "o"), db_path=str(db),
                       progress=False)
-    with pytest.raises(T.InputError, match="cannot be written"):
+    with pytest.raises(InputError, match="cannot be written"):
         T.run_table1(run, runner=fake_runner, db_objects=OBJECTS)
 
 
@@ -80,13 +82,13 @@ def test_malformed_gt_names_file_and_field(tmp_path, scene_set):
                       progress=False)
     T.run_table1(run, runner=fake_runner, db_objects=OBJECTS)
     gt.write_text(json.dumps({"objects": [{"name": "mug"}]}))
-    with pytest.raises(T.FileFormatError, match=r"gt.json \(field 'objects\[0\]'\)"):
+    with pytest.raises(FileFormatError, match=r"gt.json \(field 'objects\[0\]'\)"):
         T.run_table1(run, runner=fake_runner, db_objects=OBJECTS)
     # the lines already written survive and are reused by the next run
     lines = (tmp_path / "o" / "detections.jsonl").read_text().splitlines()
     assert len(lines) == 3 * 3 * 2
     gt.write_text("{ not json")
-    with pytest.raises(T.FileFormatError, match="not valid JSON"):
+    with pytest.raises(FileFormatError, match="not valid JSON"):
         T.run_table1(run, runner=fake_runner, db_objects=OBJECTS)
     assert (tmp_path / "o" / "detections.jsonl").read_text().splitlines() == lines
 
@@ -145,7 +147,7 @@ def test_calibration_bad_input(tmp_path, capsys):
 
 
 def test_a_kept_calibration_set_larger_than_asked_is_refused(tmp_path):
-    from pfmf.experiments.calibration import prepare_calibration, work_dir_for
+    from pfmf.experiments.calibration.thresholds import prepare_calibration, work_dir_for
     from pfmf.scenes.synthesis import COMPLETE_MARKER
 
     db = tmp_path / "db.npz"
@@ -153,26 +155,26 @@ def test_a_kept_calibration_set_larger_than_asked_is_refused(tmp_path):
         d = work_dir_for(db) / "scenes" / "normal" / f"{i:03d}"
         d.mkdir(parents=True)
         (d / COMPLETE_MARKER).write_text(f"{i}\n")
-    with pytest.raises(T.InputError, match="holds 3 calibration scenes, more than the 2"):
+    with pytest.raises(InputError, match="holds 3 calibration scenes, more than the 2"):
         prepare_calibration(db, methods=["proposed"], count=2, learning_seed=0,
                             progress=False)
 
 
 def test_a_bad_calibration_quantile_is_refused_before_any_render(tmp_path):
-    from pfmf.experiments.calibration import prepare_calibration, work_dir_for
+    from pfmf.experiments.calibration.thresholds import prepare_calibration, work_dir_for
 
     db = tmp_path / "db.npz"
-    with pytest.raises(T.InputError, match=r"quantile must be in \(0, 1\], got 0"):
+    with pytest.raises(InputError, match=r"quantile must be in \(0, 1\], got 0"):
         prepare_calibration(db, methods=["proposed"], count=2, learning_seed=0, quantile=0.0,
                             progress=False)
     assert not work_dir_for(db).exists()
 
 
 def test_a_bad_room_light_is_refused_before_any_render(tmp_path, capsys):
-    from pfmf.experiments.calibration import prepare_calibration, work_dir_for
+    from pfmf.experiments.calibration.thresholds import prepare_calibration, work_dir_for
 
     db = tmp_path / "db.npz"
-    with pytest.raises(T.InputError, match="unknown condition 'dusk'.*different_colour"):
+    with pytest.raises(InputError, match="unknown condition 'dusk'.*different_colour"):
         prepare_calibration(db, methods=["proposed"], count=2, learning_seed=0,
                             room_lights=["dark", "dusk"], progress=False)
     assert not work_dir_for(db).exists()
@@ -181,8 +183,8 @@ def test_a_bad_room_light_is_refused_before_any_render(tmp_path, capsys):
 def test_a_calibration_run_of_another_database_copy_starts_over(tmp_path, capsys):
     import json
 
-    from pfmf.experiments.calibration import _drop_stale_run
-    from pfmf.experiments.executor import file_digest
+    from pfmf.experiments.calibration.thresholds import _drop_stale_run
+    from pfmf.experiments.executor.records import file_digest
 
     db = tmp_path / "models.npz"
     db.write_bytes(b"models")

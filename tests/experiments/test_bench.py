@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 from pfmf.experiments import bench
-from pfmf.experiments.recording_synthetic import synthetic_frame
+from pfmf.experiments.recording.synthetic import synthetic_frame
 
 
 def test_resize_frame_scales_intrinsics_with_the_image():

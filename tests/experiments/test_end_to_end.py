@@ -58,7 +58,7 @@ def test_table1_formats_and_independent_recount(tiny):
 def test_learning_calibrates_and_table1_keeps_to_the_thresholds(tiny):
     import numpy as np
     from pfmf.detector.calibration import load_calibrations
-    from pfmf.experiments.calibration import calibration_seed, prepare_calibration
+    from pfmf.experiments.calibration.thresholds import calibration_seed, prepare_calibration
 
     cals = load_calibrations(tiny / "db.npz")
     assert set(cals) == {"proposed", "colour_only"}
@@ -123,8 +123,9 @@ def _check_room_banks(work, cals):
     0.3, in every light) on a scene without the object, off every true box; the
     room-check run leaves each scene's own windows out (re-run here: the same records),
     and without that its own windows remove those detections."""
-    from pfmf.experiments.calibration import DEFAULT_ROOM_LIGHTS
-    from pfmf.experiments.table1 import SceneTask, list_scenes, run_scene_task
+    from pfmf.experiments.calibration.thresholds import DEFAULT_ROOM_LIGHTS
+    from pfmf.experiments.table1.protocol import SceneTask, run_scene_task
+    from pfmf.experiments.table1.scenes import list_scenes
 
     truth = {}
     for gt in (work / "scenes" / "normal").glob("*/gt.json"):
@@ -165,16 +166,15 @@ def _check_room_banks(work, cals):
 
 
 def test_room_check_replay_runs_a_full_list_again_whole(tiny, monkeypatch):
-    """The replayed room check (``room_bank.run_replay_task``) runs a query again whole
+    """The replayed room check (``calibration.room_banks.run_replay_task``) runs a query again whole
     only when its first-run list was full and lost a detection to the check; otherwise it
     keeps the listed detections the check leaves, at or above the floor."""
     import numpy as np
-    import pfmf.detector.room
-    import pfmf.experiments.table1
     from pfmf.detector.calibration import load_calibrations, room_banks
     from pfmf.detector.config import preset
-    from pfmf.experiments.room_bank import ReplayTask, run_replay_task
-    from pfmf.experiments.table1 import list_scenes
+    from pfmf.experiments.calibration import room_banks as banks_module
+    from pfmf.experiments.calibration.room_banks import ReplayTask, run_replay_task
+    from pfmf.experiments.table1.scenes import list_scenes
 
     work = tiny / "db.calibration"
     staged = str(work / "models_room.npz")
@@ -192,10 +192,10 @@ def test_room_check_replay_runs_a_full_list_again_whole(tiny, monkeypatch):
 
     full, low, room_left = listed([0.9] * k), listed([0.9] * (k - 1) + [0.4]), listed([0.9])
     beaten = {"all": True}
-    monkeypatch.setattr(pfmf.detector.room, "room_verdicts", lambda *a, **kw: (
+    monkeypatch.setattr(banks_module, "room_verdicts", lambda *a, **kw: (
         np.full(len(a[4]), beaten["all"]), np.zeros(len(a[4]))))
     again = []
-    monkeypatch.setattr(pfmf.experiments.table1, "run_scene_task", lambda task, **kw: (
+    monkeypatch.setattr(banks_module, "run_scene_task", lambda task, **kw: (
         again.append((task.queries, kw)) or [{"again": True}]))
     out = run_replay_task(ReplayTask(ref, staged, (full, low, room_left)))
     assert again == [(((base["method"], base["object"], base["seed"]),),
@@ -241,7 +241,7 @@ def test_room_banks_take_the_calibration_scenes_in_other_lights(tiny):
     import shutil
 
     from pfmf.detector.calibration import load_calibrations
-    from pfmf.experiments.calibration import DEFAULT_ROOM_LIGHTS
+    from pfmf.experiments.calibration.thresholds import DEFAULT_ROOM_LIGHTS
 
     work = tiny / "db.calibration"
     assert sorted(p.name for p in (work / "room_scenes").iterdir() if p.is_dir()) == sorted(
@@ -362,7 +362,7 @@ def test_sweep_levels_and_resume(tiny):
     assert (out / "levels.png").stat().st_size > 5000
     # the database's calibration is applied, and records of another database are not reused
     from pfmf.detector.database import load_database, save_database
-    from pfmf.experiments.executor import file_digest
+    from pfmf.experiments.executor.records import file_digest
 
     assert doc["calibrated"] == ["colour_only", "proposed"]
     assert doc["database_sha256"] == file_digest(tiny / "db.npz")
@@ -379,13 +379,8 @@ def test_candidates_kept_in_the_records_are_the_detections(tiny, capsys):
     import importlib.util
 
     from pfmf.experiments.metrics import iou_matrix
-    from pfmf.experiments.table1 import (
-        SceneTask,
-        item_seed,
-        list_scenes,
-        load_ground_truth,
-        run_scene_task,
-    )
+    from pfmf.experiments.table1.protocol import SceneTask, item_seed, run_scene_task
+    from pfmf.experiments.table1.scenes import list_scenes, load_ground_truth
 
     scenes = list_scenes(tiny / "scenes")
     n_boxes, n_found = 0, {}  # true boxes; per condition, those a detection of proposed hits

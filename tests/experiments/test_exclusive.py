@@ -1,6 +1,6 @@
 """One label per region: the exclusive scoring of Table 1, against hand-worked cases."""
 
-from pfmf.experiments.table1 import exclusive_records
+from pfmf.experiments.table1.scoring import exclusive_records
 
 
 def _rec(obj, dets, *, scene="000", method="proposed", condition="normal"):

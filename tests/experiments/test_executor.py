@@ -5,7 +5,9 @@ from __future__ import annotations
 import operator
 
 import pytest
-from pfmf.experiments import executor as E
+from pfmf.experiments.executor.choice import make_executor
+from pfmf.experiments.executor.local import LocalExecutor, TaskError
+from pfmf.experiments.executor.records import RecordWriter, read_records
 
 from pfmf.errors import InputError, UnknownNameError
 
@@ -13,45 +15,45 @@ from pfmf.errors import InputError, UnknownNameError
 @pytest.mark.parametrize("workers", [1, 2])
 def test_map_unordered_returns_every_result_by_index(workers):
     tasks = list(range(-7, 0))
-    got = dict(E.LocalExecutor(workers=workers).map_unordered(operator.neg, tasks))
+    got = dict(LocalExecutor(workers=workers).map_unordered(operator.neg, tasks))
     assert got == {i: -t for i, t in enumerate(tasks)}
 
 
 @pytest.mark.parametrize("workers", [1, 2])
 def test_task_failure_is_reported_with_its_index(workers):
-    with pytest.raises(E.TaskError, match="task 1 failed: TypeError"):
-        list(E.LocalExecutor(workers=workers).map_unordered(operator.inv, [1, 1.5, 2]))
+    with pytest.raises(TaskError, match="task 1 failed: TypeError"):
+        list(LocalExecutor(workers=workers).map_unordered(operator.inv, [1, 1.5, 2]))
 
 
 def test_bad_executor_arguments():
     with pytest.raises(InputError, match="at least 1"):
-        E.make_executor("local", workers=0)
+        make_executor("local", workers=0)
     with pytest.raises(UnknownNameError, match="local, ray"):
-        E.make_executor("dask")
+        make_executor("dask")
     with pytest.raises(InputError, match="--address"):
-        E.make_executor("local", address="127.0.0.1:6379")
+        make_executor("local", address="127.0.0.1:6379")
 
 
 def test_records_roundtrip_and_truncated_tail(tmp_path):
     p = tmp_path / "r.jsonl"
-    with E.RecordWriter(p, 0) as w:
+    with RecordWriter(p, 0) as w:
         w.write([{"a": 1}, {"a": 2}])
-    recs, n = E.read_records(p, ("a",))
+    recs, n = read_records(p, ("a",))
     assert recs == [{"a": 1}, {"a": 2}] and n == p.stat().st_size
     p.write_bytes(p.read_bytes() + b'{"a": 3')  # killed mid-line
-    recs, n2 = E.read_records(p, ("a",))
+    recs, n2 = read_records(p, ("a",))
     assert recs == [{"a": 1}, {"a": 2}] and n2 == n
-    with E.RecordWriter(p, n2) as w:
+    with RecordWriter(p, n2) as w:
         w.write([{"a": 4}])
-    assert E.read_records(p, ("a",))[0] == [{"a": 1}, {"a": 2}, {"a": 4}]
+    assert read_records(p, ("a",))[0] == [{"a": 1}, {"a": 2}, {"a": 4}]
 
 
 def test_invalid_line_ends_what_is_trusted(tmp_path):
     p = tmp_path / "r.jsonl"
     p.write_text('{"a": 1}\n{"b": 2}\n{"a": 3}\n')
-    recs, n = E.read_records(p, ("a",))
+    recs, n = read_records(p, ("a",))
     assert recs == [{"a": 1}] and n == len('{"a": 1}\n')
-    assert E.read_records(tmp_path / "none.jsonl") == ([], 0)
+    assert read_records(tmp_path / "none.jsonl") == ([], 0)
 
 
 def test_sigterm_stops_the_workers_too(tmp_path):
@@ -73,7 +75,7 @@ def test_sigterm_stops_the_workers_too(tmp_path):
     """))
     script = textwrap.dedent("""
         import sys
-        from pfmf.experiments import executor as E
+        from pfmf.experiments.executor import local as E
         import slowtask
         E.interrupt_on_sigterm()
         try:

@@ -16,14 +16,14 @@ import numpy as np
 import pytest
 from pfmf.detector.observer import Observer
 from pfmf.experiments.commands import view
-from pfmf.experiments.recording import (
-    RerunObserver,
+from pfmf.experiments.recording.observer import RerunObserver
+from pfmf.experiments.recording.sinks import (
     check_rrd_path,
     close_recording,
     grpc_url,
     open_recording,
 )
-from pfmf.experiments.recording_synthetic import synthetic_frame
+from pfmf.experiments.recording.synthetic import synthetic_frame
 
 from pfmf.errors import FileFormatError, InputError
 

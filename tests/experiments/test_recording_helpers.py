@@ -9,14 +9,18 @@ import types
 import cv2
 import numpy as np
 import pytest
-from pfmf.experiments.recording import (
+from pfmf.experiments.recording.observer import (
+    VERDICT_RGB,
     boxes_and_labels,
     boxes_from_segmentation,
+    candidate_boxes,
     colourise_map,
     likelihood_style,
+    stretched_grey,
     subsample_indices,
 )
-from pfmf.experiments.recording_synthetic import synthetic_frame, target_box
+from pfmf.experiments.recording.synthetic import synthetic_frame, target_box
+from pfmf.experiments.recording.world import quat_mul, quat_rotate, world_primitives
 
 # ----------------------------------------------------------------------------- pure helpers
 
@@ -92,7 +96,6 @@ def test_candidate_boxes_say_what_became_of_each():
     from dataclasses import replace
 
     from pfmf.detector.candidates import VERDICTS, Candidate
-    from pfmf.experiments.recording_helpers import VERDICT_RGB, candidate_boxes
 
     base = Candidate(region_xywh=(0, 0, 4, 4), centre_xy=(2.0, 2.0), box_xywh=(1, 2, 3, 4),
                      score=0.25, peak=1.0, distances={})
@@ -118,7 +121,6 @@ def test_synthetic_frame_is_consistent():
 
 
 def test_stretched_grey_by_hand():
-    from pfmf.experiments.recording_helpers import stretched_grey
 
     g = np.array([[2.0, 4.0], [6.0, 10.0]])
     np.testing.assert_array_equal(stretched_grey(g), [[0, 64], [128, 255]])
@@ -135,7 +137,6 @@ def _rotz(deg: float) -> tuple[float, float, float, float]:
 
 
 def test_room_primitives_compose_body_and_geom_poses():
-    from pfmf.experiments.recording_world import world_primitives
     from pfmf.scenes.description import BodyDesc, GeomDesc, MaterialDesc, TextureAsset, WorldDesc
 
     tex = TextureAsset("t", np.full((4, 4, 3), 128, np.uint8))
@@ -169,7 +170,6 @@ def test_room_primitives_compose_body_and_geom_poses():
 
 
 def test_quaternion_helpers_match_rotation_matrices():
-    from pfmf.experiments.recording_world import quat_mul, quat_rotate
 
     rng = np.random.default_rng(0)
     for _ in range(20):

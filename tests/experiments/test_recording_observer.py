@@ -9,8 +9,9 @@ import types
 
 import numpy as np
 import pytest
-from pfmf.experiments.recording import FEATURES, RerunObserver, close_recording, open_recording
-from pfmf.experiments.recording_synthetic import converging_particles, synthetic_frame, target_box
+from pfmf.experiments.recording.observer import FEATURES, RerunObserver
+from pfmf.experiments.recording.sinks import close_recording, open_recording
+from pfmf.experiments.recording.synthetic import converging_particles, synthetic_frame, target_box
 from test_recording import CCD, _args, read_back, rrd_verify
 
 from pfmf.errors import InputError

@@ -1,10 +1,10 @@
-"""Which calibration detections become room windows (``experiments.room_bank``): worked out
+"""Which calibration detections become room windows (``experiments.calibration.room_banks``): worked out
 by hand on made-up records and ground truth."""
 
 from __future__ import annotations
 
 import numpy as np
-from pfmf.experiments.room_bank import room_windows
+from pfmf.experiments.calibration.room_banks import room_windows
 
 
 def _rec(scene, obj, *boxes, method="proposed"):

@@ -8,8 +8,21 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from pfmf.detector.model import LearningImage, build_object_model
-from pfmf.experiments import metrics, report, sweep
-from pfmf.experiments.recording_synthetic import SyntheticScene, synthetic_frame, target_box
+from pfmf.experiments import metrics, report
+from pfmf.experiments.recording.synthetic import SyntheticScene, synthetic_frame, target_box
+from pfmf.experiments.sweep.sequence import (
+    DEFAULT_TRACKERS,
+    MOTIONS,
+    PF_TRACKERS,
+    TARGETS,
+    SweepConfig,
+    SweepFrame,
+    hold_frames,
+    lighting_schedule,
+    object_path,
+    rig_path,
+)
+from pfmf.experiments.sweep.tracking import ahead, make_trackers, summarise, track_frames
 
 N = 12
 
@@ -20,7 +33,7 @@ def _frames(seed=0):
         level = 1.0 - 0.95 * t / (N - 1)
         sc = SyntheticScene(target_centre_m=(0.05 + 0.01 * t, 0.25, 1.3))
         f = synthetic_frame(rng, light_level=level, scene=sc)
-        yield sweep.SweepFrame(t, f, level, target_box(f))
+        yield SweepFrame(t, f, level, target_box(f))
 
 
 @pytest.fixture(scope="module")
@@ -32,9 +45,9 @@ def model():
 
 @pytest.fixture(scope="module")
 def run(model):
-    trackers, notices = sweep.make_trackers(sweep.DEFAULT_TRACKERS, model, seed=0)
-    doc = sweep.track_frames(_frames(), trackers)
-    doc["summary"] = sweep.summarise(doc, notices=notices)
+    trackers, notices = make_trackers(DEFAULT_TRACKERS, model, seed=0)
+    doc = track_frames(_frames(), trackers)
+    doc["summary"] = summarise(doc, notices=notices)
     return doc, notices
 
 
@@ -49,7 +62,7 @@ def test_rows_and_peers_have_every_frame(run):
         assert r["iou"] == pytest.approx(metrics.iou(r["box"], r["gt_box"]))
     for name, p in doc["peers"].items():
         assert len(p["iou"]) == N and len(p["box"]) == N, name
-        if name not in sweep.PF_TRACKERS:  # initialised on the true box
+        if name not in PF_TRACKERS:  # initialised on the true box
             assert p["iou"][0] == pytest.approx(1.0)
     assert len(notices) == 2 - sum(n in doc["peers"] for n in ("csrt", "kcf"))
 
@@ -99,13 +112,13 @@ def test_config_errors():
     from pfmf.errors import InputError, UnknownNameError
 
     with pytest.raises(UnknownNameError, match="valid objects"):
-        sweep.SweepConfig(object="cat", frames=10)
+        SweepConfig(object="cat", frames=10)
     with pytest.raises(InputError, match="frames"):
-        sweep.SweepConfig(object=_any_object(), frames=1)
+        SweepConfig(object=_any_object(), frames=1)
     with pytest.raises(UnknownNameError, match="dark, different_colour"):
-        sweep.SweepConfig(object=_any_object(), frames=10, to="night")
+        SweepConfig(object=_any_object(), frames=10, to="night")
     with pytest.raises(UnknownNameError, match="carry, pan"):
-        sweep.SweepConfig(object=_any_object(), frames=10, motion="fly")
+        SweepConfig(object=_any_object(), frames=10, motion="fly")
 
 
 def _any_object():
@@ -115,11 +128,11 @@ def _any_object():
 
 
 def test_paths_stay_on_the_table_and_move_slowly():
-    for motion in sweep.MOTIONS:
-        xy, yaw = sweep.object_path(200, motion)
+    for motion in MOTIONS:
+        xy, yaw = object_path(200, motion)
         assert np.all(np.abs(np.diff(xy, axis=0)).max() <= 0.0091)
         assert np.all((xy[:, 1] > -0.54) & (xy[:, 1] < 0.54))
-        T = sweep.rig_path(200, motion)
+        T = rig_path(200, motion)
         assert T.shape == (200, 4, 4)
         np.testing.assert_allclose(T[:, :3, :3] @ T[:, :3, :3].transpose(0, 2, 1),
                                    np.broadcast_to(np.eye(3), (200, 3, 3)), atol=1e-9)
@@ -149,10 +162,10 @@ def test_ahead_is_recomputed_from_the_dark_half(run):
 def test_ahead_rule(ours, peer, want):
     def summary(v):
         return {"success_rate": v[0], "auc": v[1]}
-    assert sweep.ahead(summary(ours), summary(peer)) is want
+    assert ahead(summary(ours), summary(peer)) is want
 
 
-@pytest.mark.parametrize("to", sweep.TARGETS)
+@pytest.mark.parametrize("to", TARGETS)
 @pytest.mark.parametrize(("n", "hold"), [(60, 10), (12, 0), (7, 5)])
 def test_lighting_schedule_ramps_then_holds(to, n, hold):
     """``n - hold`` frames of the ramp from normal to ``to``, then ``hold`` frames at ``to``
@@ -165,7 +178,7 @@ def test_lighting_schedule_ramps_then_holds(to, n, hold):
                                x.ambient, x.headlight])
 
     lamps = calibration_room().lamps
-    seq, levels = sweep.lighting_schedule(lamps, to, n, hold=hold)
+    seq, levels = lighting_schedule(lamps, to, n, hold=hold)
     assert len(seq) == len(levels) == n
     normal, end = L.preset("normal", lamps), L.preset(to, lamps)
     np.testing.assert_allclose(light(seq[0]), light(normal))
@@ -184,15 +197,15 @@ def test_hold_default_and_errors():
 
     for bad in (-1, 11):  # the ramp keeps at least 2 of the 12 frames, as SweepConfig asks
         with pytest.raises(InputError, match="ramp needs 2"):
-            sweep.lighting_schedule(calibration_room().lamps, "dark", 12, hold=bad)
+            lighting_schedule(calibration_room().lamps, "dark", 12, hold=bad)
 
     obj = _any_object()
-    assert sweep.hold_frames(sweep.SweepConfig(object=obj, frames=60)) == 10
-    assert sweep.hold_frames(sweep.SweepConfig(object=obj, frames=5)) == 0
-    assert sweep.hold_frames(sweep.SweepConfig(object=obj, frames=60, hold=0)) == 0
+    assert hold_frames(SweepConfig(object=obj, frames=60)) == 10
+    assert hold_frames(SweepConfig(object=obj, frames=5)) == 0
+    assert hold_frames(SweepConfig(object=obj, frames=60, hold=0)) == 0
     for bad in (-1, 59, 2.5):
         with pytest.raises(InputError, match="--hold"):
-            sweep.SweepConfig(object=obj, frames=60, hold=bad)
+            SweepConfig(object=obj, frames=60, hold=bad)
 
 
 @pytest.mark.parametrize("hold", [0, 3])
@@ -201,13 +214,13 @@ def test_dark_end_weights_are_the_held_frames(run, hold):
     means; without, the last tenth's (hand computation from the rows)."""
     doc, _ = run
     d = dict(doc, hold=hold)
-    s = sweep.summarise(d)["weights"]
+    s = summarise(d)["weights"]
     k = hold or max(1, N // 10)
     for f in ("colour", "texture"):
         w = np.array([r["weights"][f] for r in doc["frames"]])
         assert s[f"{f}_end"] == pytest.approx(w[-k:].mean())
     assert s["end_frames"] == f"{N - k}..{N - 1}"
     assert s["end_held"] == bool(hold)
-    text = report.sweep_markdown(dict(d, summary=sweep.summarise(d), object="target",
+    text = report.sweep_markdown(dict(d, summary=summarise(d), object="target",
                                       to="dark", motion="carry", **{"from": "normal"}))
     assert f"frames {N - k}..{N - 1}, " + ("held" if hold else "the last tenth") in text

@@ -13,8 +13,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from pfmf.experiments import table1 as T
-from pfmf.experiments.executor import TaskError
+from pfmf.experiments.executor.local import TaskError
+from pfmf.experiments.table1 import protocol as T
+from pfmf.experiments.table1.scenes import list_scenes
 
 from pfmf.errors import InputError, UnknownNameError
 from pfmf.fileio import atomic_write_json
@@ -239,16 +240,16 @@ def test_missing_scene_set_is_refused(tmp_path):
     from pfmf.errors import FileFormatError
 
     with pytest.raises(FileFormatError, match="pfmf scenes"):
-        T.list_scenes(tmp_path / "nope")
+        list_scenes(tmp_path / "nope")
     (tmp_path / "empty").mkdir()
     with pytest.raises(FileFormatError, match="valid conditions"):
-        T.list_scenes(tmp_path / "empty")
+        list_scenes(tmp_path / "empty")
 
 
 def test_incomplete_scene_directories_are_left_out(tmp_path):
     make_scene_set(tmp_path / "scenes", n=2)
     (tmp_path / "scenes" / "dark" / "001" / ".complete").unlink()
-    refs = T.list_scenes(tmp_path / "scenes")
+    refs = list_scenes(tmp_path / "scenes")
     assert [(r.condition, r.scene) for r in refs] == [
         ("normal", "000"), ("normal", "001"), ("different_colour", "000"),
         ("different_colour", "001"), ("dark", "000")]
