@@ -190,7 +190,7 @@ def bench_detect(frame, model, repeats: int, seed: int, *, particles=None) -> di
 
 
 def _faster_or_slower(time_ratio: float) -> str:
-    """"6.6x faster" for our time / theirs = 0.15, "10.3x slower" for 10.3."""
+    """Our time / theirs as words: "2.0x faster" for a ratio of 0.5, "3.0x slower" for 3."""
     if time_ratio <= 1.0:
         return f"{1.0 / time_ratio:.1f}x faster"
     return f"{time_ratio:.1f}x slower"

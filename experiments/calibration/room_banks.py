@@ -15,9 +15,9 @@ non-maximum suppression and the rival check do not depend on the banks or on a t
 below them, so the first run's detections scoring at least the method's floor are the
 second run's before its room check; only that check is run again, at each detection's
 candidate centre with the query's final eq. 5 weights (both recorded by the first run,
-``table1.protocol.run_scene_task(check_inputs=True)``). A query whose first-run list was full
-(``max_detections``, all at or above the floor) and lost one to the check is run again
-whole, since a candidate the cap left out may rise into its list.
+``table1.protocol.run_scene_task(check_inputs=True)``). A query whose first-run list was
+full (``max_detections``, all at or above the floor) and lost one to the check is run
+again whole, since a candidate the cap left out may rise into its list.
 """
 
 from __future__ import annotations
@@ -58,10 +58,9 @@ def room_windows(records: Sequence[Mapping], truth: Mapping[tuple[str, str], Map
                  ) -> dict[tuple[str, str], list[tuple[str, str, tuple]]]:
     """(condition, scene) -> [(method, object, box centres)] of the records' room windows.
 
-    ``truth``: (condition, scene) -> ``table1.scenes.load_ground_truth`` of the scene. A record of
-    an object the scene holds gives none; a detection overlapping any true box of the scene
-    by ``ROOM_IOU`` or more is not one."""
-
+    ``truth``: (condition, scene) -> ``table1.scenes.load_ground_truth`` of the scene. A
+    record of an object the scene holds gives none; a detection overlapping any true box of
+    the scene by ``ROOM_IOU`` or more is not one."""
     out: dict[tuple[str, str], list] = {}
     for r in records:
         key = (r["condition"], r["scene"])
@@ -81,7 +80,6 @@ def room_windows(records: Sequence[Mapping], truth: Mapping[tuple[str, str], Map
 
 def _map_scenes(fn, tasks: Sequence, desc: str, workers: int, progress: bool) -> list:
     """[fn(task) for task in tasks], one task per scene on the local executor, with a bar."""
-
     results: list = [None] * len(tasks)
     with tqdm(total=len(tasks), unit="scene", desc=desc, disable=not progress,
               dynamic_ncols=True) as bar:
@@ -94,7 +92,6 @@ def _map_scenes(fn, tasks: Sequence, desc: str, workers: int, progress: bool) ->
 def run_bank_task(task: BankTask) -> list[tuple[str, str, dict[str, np.ndarray]]]:
     """Read one scene's room windows (in a worker) -> [(method, object, feature -> (k, M)
     histograms)] in the task's order."""
-
     frame = read_frame(task.scene.path)
     db, _ = worker_database(task.db_path)
     colour, depth, K = check_frame(frame, need_depth=False)
@@ -113,7 +110,6 @@ def collect_room_banks(records: Sequence[Mapping], scenes: Sequence, db_path: st
                        progress: bool = True) -> dict[str, dict[str, RoomBank]]:
     """Method -> object -> room bank (objects without room windows left out) from a
     calibration run's ``records`` on ``scenes`` (``table1.scenes.SceneRef``s)."""
-
     truth = {(s.condition, s.scene): load_ground_truth(s) for s in scenes}
     found = room_windows([r for r in records if r["method"] in methods], truth)
     tasks = [BankTask(s, str(db_path), tuple(found[(s.condition, s.scene)]))
@@ -150,7 +146,6 @@ class ReplayTask:
 def run_replay_task(task: ReplayTask) -> list[dict]:
     """The room check on one scene's records (in a worker) -> the records as the second run
     would write them, in the task's order."""
-
     frame = read_frame(task.scene.path)
     db, cals = worker_database(task.db_path)
     colour, depth, K = check_frame(frame, need_depth=False)
@@ -180,9 +175,10 @@ def run_replay_task(task: ReplayTask) -> list[dict]:
 
 def replay_room_check(records: Sequence[Mapping], scenes: Sequence, db_path: str, *,
                       workers: int = 1, progress: bool = True) -> list[dict]:
-    """The records of ``scenes`` (``table1.scenes.SceneRef``s) among a first calibration run's
-    ``records`` (with check inputs) as the second run, with the room banks of ``db_path``
-    and each scene's own windows left out, would give them (module doc); in scene order."""
+    """The records of ``scenes`` (``table1.scenes.SceneRef``s) among a first calibration
+    run's ``records`` (with check inputs) as the second run, with the room banks of
+    ``db_path`` and each scene's own windows left out, would give them (module doc); in
+    scene order."""
     by_scene: dict[tuple[str, str], list] = {}
     for r in records:
         by_scene.setdefault((r["condition"], r["scene"]), []).append(r)

@@ -1,23 +1,24 @@
 """The calibration step of the learning phase: per-object score thresholds from scenes
 rendered for it (``detector.calibration`` says what is measured and why).
 
-``calibrate_database`` runs Table 1's own protocol (``experiments.table1``, resumable, same
+``calibrate_database`` runs Table 1's own protocol (``table1.protocol``, resumable, same
 per-query seeds and rival checks) on a normal-light scene set, then stores one
 ``Calibration`` per method in the database:
 
 1. ``candidates/``: the database's models as learnt (a copy without any calibration, so
    the scores are the raw ones and a rerun resumes), every candidate kept down to
-   ``room_bank.ROOM_MIN_SCORE``, with what the room check needs recorded beside them; its
+   ``room_banks.ROOM_MIN_SCORE``, with what the room check needs recorded beside them; its
    detections of absent objects on the room make each object's room bank
-   (``detector.room``, ``experiments.room_bank``);
+   (``detector.room``, ``calibration.room_banks``);
 2. ``room_check/``: the same queries as they come out with the room check in place (a copy
    holding the banks and no thresholds), each scene's own windows left out of the banks,
    so a calibration scene meets the check as a test scene does; the thresholds are the
    quantile of these null scores. Only the check is run again on the first run's records
-   (``room_bank.replay_room_check``): the records are those of a second full run, bit for
+   (``room_banks.replay_room_check``): the records are those of a second full run, bit for
    bit, in a fraction of its time.
 
-``prepare_calibration`` renders that scene set first (``pfmf scenes --conditions normal``)
+``prepare_calibration`` renders that scene set first (``scene_set.write_scene_set``, as
+``pfmf scenes --conditions normal`` does)
 with the seed ``calibration_seed(learning seed)``: scene seeds from ``CALIBRATION_SEED_BASE``
 on are the calibration's, so a test set made with an ordinary seed never shares a scene
 with it.
@@ -186,8 +187,8 @@ def check_room_lights(names: Sequence[str]) -> Sequence[str]:
 def _drop_stale_run(run_dir: Path, db: Path, need: Sequence[str] = ()) -> None:
     """Start a calibration run over when its records were made against another database
     copy (the models were learnt again, or the room banks changed), or lack the record
-    fields ``need`` (made by an earlier version): they are the calibration's intermediate
-    results, not the user's."""
+    fields ``need`` (a run made by code that did not record them): they are the
+    calibration's intermediate results, not the user's."""
     meta = run_dir / "run.json"
     why = None
     if meta.is_file() and read_json(meta).get("database_sha256") != file_digest(db):

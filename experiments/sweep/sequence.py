@@ -70,7 +70,6 @@ class SweepConfig:
     end lighting and not the last steps of the ramp."""
 
     def __post_init__(self) -> None:
-
         if self.object not in OBJECT_NAMES:
             raise UnknownNameError("object", self.object, OBJECT_NAMES)
         if int(self.frames) != self.frames or self.frames < 2:
@@ -119,7 +118,6 @@ def object_path(n: int, motion: str) -> tuple[np.ndarray, np.ndarray]:
 
 def rig_path(n: int, motion: str) -> np.ndarray:
     """Per frame the rig pose T_world_rig (n, 4, 4): fixed (carry) or panning (pan)."""
-
     t = np.arange(n) / max(n - 1, 1)
     swing = 0.18 * np.sin(2 * np.pi * t) if motion == "pan" else np.zeros(n)
     return np.stack([look_at(RIG_EYE, (TABLE_CENTRE[0], TABLE_CENTRE[1] + s, 0.5))
@@ -155,7 +153,6 @@ class SweepFrame:
 
 def build_stage(obj: str, *, quality: str):
     """The compiled world (living room + target on the coffee table) and its lamps."""
-
     room = living_room()
     table = next(s for s in supports_of(room) if s.name == "coffee_table")
     asset = get_object(obj)
@@ -172,7 +169,6 @@ def lighting_schedule(lamps, to: str, n: int, *, levels: Sequence[float] | None 
                       hold: int = 0):
     """(lightings, light levels): the ramp normal -> ``to`` over ``n - hold`` frames, then
     ``hold`` frames at ``to``; or, with ``levels``, normal scaled to each level."""
-
     normal = L.preset("normal", lamps)
     if levels is not None:
         seq = [normal.scaled(float(v), name=f"level {v:g}") for v in levels]
@@ -188,7 +184,6 @@ def lighting_schedule(lamps, to: str, n: int, *, levels: Sequence[float] | None 
 def render_sequence(cfg: SweepConfig, rng: np.random.Generator, *,
                     lightings=None, n: int | None = None) -> Iterator[SweepFrame]:
     """Render the sweep's frames one at a time (nothing is kept)."""
-
     n = cfg.frames if n is None else n
     world, lamps, z = build_stage(cfg.object, quality=cfg.quality)
     if lightings is None:

@@ -102,7 +102,7 @@ def run_scene_task(task: SceneTask, *, min_score: float | None = None,
     banks the windows taken from this very scene (``leave_own_room_out``: the thresholds are
     then learnt with the room check as a test scene meets it). ``check_inputs`` adds what
     the room check needs to be replayed on the records without running the filter again
-    (``experiments.room_bank.replay_room_check``): each record's final eq. 5 ``weights`` and
+    (``calibration.room_banks.replay_room_check``): each record's final eq. 5 ``weights`` and
     each detection's candidate ``centre`` [x, y] in pixels. ``keep_candidates`` adds every
     candidate of the query with what became of it (``candidates``: ``box``, ``score``,
     ``verdict``; ``benchmarks/target_verdicts.py``)."""

@@ -2,9 +2,9 @@
 
 Every (scene, method, object) record is matched to that object's true boxes
 (``table1.scenes.load_ground_truth``) by both rules of ``experiments.metrics`` and counted
-per (rule, condition, method), per object and as pooled precision-recall data (IoU rule); ``exclusive_records`` gives the same records with
-one object label per image region, and ``table1_json`` the table1.json document of the
-counts. Nothing here runs the detector or writes a file.
+per (rule, condition, method), per object and as pooled precision-recall data (IoU rule);
+``exclusive_records`` gives the same records with one object label per image region, and
+``table1_json`` the table1.json document of the counts. Nothing here runs the detector or writes a file.
 """
 
 from __future__ import annotations

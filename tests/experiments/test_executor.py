@@ -102,3 +102,20 @@ def test_sigterm_stops_the_workers_too(tmp_path):
     finally:
         if proc.poll() is None:
             proc.kill()
+
+
+def test_every_workers_option_defaults_to_the_cores_this_process_may_use():
+    import os
+
+    from pfmf.experiments import cli
+    from pfmf.experiments.executor.choice import default_workers
+
+    cores = (len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
+             else os.cpu_count())
+    assert default_workers() == cores
+    required = {"scenes": ["--count", "1", "--out", "o"], "learn": ["--out", "db.npz"],
+                "calibrate": ["--db", "db.npz"], "table1": ["--scenes", "s", "--out", "o"],
+                "sweep": ["--object", "mug", "--out", "o"], "demo": ["--out", "o"]}
+    for name, argv in required.items():
+        args = cli.build_parser(only=name).parse_args([name, *argv])
+        assert args.workers == cores, name

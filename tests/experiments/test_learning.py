@@ -128,3 +128,19 @@ def test_pfmf_learn_writes_a_loadable_database(tmp_path, capsys):
     assert db["tea_box"].colour.shape[:3] == (3, 2, 5)
     text = capsys.readouterr().out
     assert "own references nearest for" in text
+
+
+@pytest.mark.slow
+def test_pfmf_learn_writes_the_same_database_on_any_number_of_workers(tmp_path, capsys):
+    from pfmf.experiments.cli import main
+
+    outs = {}
+    for workers in (1, 2):
+        out = tmp_path / f"db{workers}.npz"
+        assert main(["learn", "--out", str(out), "--objects", "soda_can,tea_box,coffee_mug",
+                     "--views", "2", "--distances", "0.8", "--confusion",
+                     "--calibration-scenes", "0", "--workers", str(workers),
+                     "--no-progress"]) == 0
+        outs[workers] = (out.read_bytes(), capsys.readouterr().out)
+    assert outs[1][0] == outs[2][0]
+    assert outs[1][1] == outs[2][1]  # the model lines and the confusion alike

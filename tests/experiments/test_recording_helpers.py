@@ -121,7 +121,6 @@ def test_synthetic_frame_is_consistent():
 
 
 def test_stretched_grey_by_hand():
-
     g = np.array([[2.0, 4.0], [6.0, 10.0]])
     np.testing.assert_array_equal(stretched_grey(g), [[0, 64], [128, 255]])
     np.testing.assert_array_equal(stretched_grey(np.full((2, 3), 7.0)), np.full((2, 3), 128))
@@ -170,7 +169,6 @@ def test_room_primitives_compose_body_and_geom_poses():
 
 
 def test_quaternion_helpers_match_rotation_matrices():
-
     rng = np.random.default_rng(0)
     for _ in range(20):
         a, b = (q / np.linalg.norm(q) for q in rng.normal(size=(2, 4)))

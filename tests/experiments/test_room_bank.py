@@ -1,5 +1,5 @@
-"""Which calibration detections become room windows (``experiments.calibration.room_banks``): worked out
-by hand on made-up records and ground truth."""
+"""Which calibration detections become room windows (``experiments.calibration.room_banks``):
+worked out by hand on made-up records and ground truth."""
 
 from __future__ import annotations
 
