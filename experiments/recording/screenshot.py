@@ -48,7 +48,7 @@ def _wait_port(port: int, timeout_s: float) -> None:
 
 
 def _rerun_exe() -> str:
-    import rerun_cli  # here, like websockets and Pillow below: only this tool needs them
+    import rerun_cli  # here: the rerun CLI's package, needed by this tool alone
 
     return os.path.join(os.path.dirname(rerun_cli.__file__), "rerun")
 
@@ -85,7 +85,7 @@ def screenshot(rrd: Path, out: Path, *, wait_s: float = 60.0, size=(1600, 1000),
     ``when``: time cursor as ``TIMELINE@VALUE`` (e.g. ``frame@8``); ``colours``: quantise the
     PNG to this many palette colours (small files for the docs), None to keep it RGB.
     """
-    from websockets.sync.client import connect
+    from websockets.sync.client import connect  # here: rerun's dependency, this tool's alone
 
     chromium = shutil.which("chromium") or shutil.which("chromium-browser")
     if chromium is None:
@@ -120,7 +120,7 @@ def screenshot(rrd: Path, out: Path, *, wait_s: float = 60.0, size=(1600, 1000),
         out.parent.mkdir(parents=True, exist_ok=True)
         out.write_bytes(base64.b64decode(png))
         if colours:
-            from PIL import Image
+            from PIL import Image  # here: matplotlib's dependency, only for quantising
 
             Image.open(out).convert("RGB").quantize(
                 colours, method=Image.Quantize.FASTOCTREE).save(out, optimize=True)
