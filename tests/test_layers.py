@@ -273,9 +273,6 @@ PACKAGES = sorted(m for m in FILES if _is_package(m, FILES))
 KNOWN_CIRCLES: dict[str, str] = {
     "pfmf.detector": "circle detector.database <-> detector.model: model.py re-exports "
                      "database's names; removed with the re-export shims (issue 22, item 2)",
-    "pfmf.experiments": "circles table1 <-> table1_scoring <-> calibration <-> room_bank <-> "
-                        "report <-> plots and executor <-> ray_executor; broken by the "
-                        "experiments packages (issue 22, item 2)",
 }
 
 

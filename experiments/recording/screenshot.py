@@ -1,6 +1,6 @@
 """Screenshot a recording in rerun's web viewer, headless, everything on 127.0.0.1.
 
-``python -m experiments.recording_screenshot FILE.rrd OUT.png [--wait S]`` serves the file
+``python -m pfmf.experiments.recording.screenshot FILE.rrd OUT.png [--wait S]`` serves the file
 with ``rerun --web-viewer --bind 127.0.0.1`` (free ports), opens it in headless Chromium
 (software WebGL), waits for the viewer to load and draw, and saves a PNG through the
 DevTools protocol (over a loopback websocket). Used for docs/images/rerun_viewer.png.
@@ -48,7 +48,7 @@ def _wait_port(port: int, timeout_s: float) -> None:
 
 
 def _rerun_exe() -> str:
-    import rerun_cli
+    import rerun_cli  # here: the rerun CLI's package, needed by this tool alone
 
     return os.path.join(os.path.dirname(rerun_cli.__file__), "rerun")
 
@@ -85,7 +85,7 @@ def screenshot(rrd: Path, out: Path, *, wait_s: float = 60.0, size=(1600, 1000),
     ``when``: time cursor as ``TIMELINE@VALUE`` (e.g. ``frame@8``); ``colours``: quantise the
     PNG to this many palette colours (small files for the docs), None to keep it RGB.
     """
-    from websockets.sync.client import connect
+    from websockets.sync.client import connect  # here: rerun's dependency, this tool's alone
 
     chromium = shutil.which("chromium") or shutil.which("chromium-browser")
     if chromium is None:
@@ -120,7 +120,7 @@ def screenshot(rrd: Path, out: Path, *, wait_s: float = 60.0, size=(1600, 1000),
         out.parent.mkdir(parents=True, exist_ok=True)
         out.write_bytes(base64.b64decode(png))
         if colours:
-            from PIL import Image
+            from PIL import Image  # here: matplotlib's dependency, only for quantising
 
             Image.open(out).convert("RGB").quantize(
                 colours, method=Image.Quantize.FASTOCTREE).save(out, optimize=True)
