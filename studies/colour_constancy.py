@@ -21,7 +21,7 @@ Every correction is applied to the normal and dark frames too (a method cannot k
 frames are cast). The database's references are the normal-light learning views,
 uncorrected.
 
-    python benchmarks/colour_constancy.py --scenes S --db DB.npz [--limit 20] [--smooth 1]
+    python studies/colour_constancy.py --scenes S --db DB.npz [--limit 20] [--smooth 1]
 """
 
 from __future__ import annotations

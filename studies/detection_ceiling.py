@@ -21,7 +21,7 @@ scale) at every point of a ``--stride`` grid and at the centre of every true box
 A row far below the targets here cannot be lifted by the search (particles, map,
 candidates): only by features that tell the objects apart.
 
-    python benchmarks/detection_ceiling.py --scenes S --db DB.npz [--limit 20]
+    python studies/detection_ceiling.py --scenes S --db DB.npz [--limit 20]
         [--stride 10] [--workers 2]
 """
 

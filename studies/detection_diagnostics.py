@@ -9,9 +9,9 @@ score forms and reports, per condition and method, the best F-measure over one g
 threshold (the Table 1 IoU >= 0.5 rule) and the threshold reaching it, so a decision
 change can be judged without re-running the filter.
 
-    python benchmarks/detection_diagnostics.py collect --scenes /tmp/pf/eval/tune \
+    python studies/detection_diagnostics.py collect --scenes /tmp/pf/eval/tune \
         --db /tmp/pf/eval/db3.npz --per-condition 8 --out /tmp/pf/diag.jsonl
-    python benchmarks/detection_diagnostics.py analyse /tmp/pf/diag.jsonl
+    python studies/detection_diagnostics.py analyse /tmp/pf/diag.jsonl
 
 ``collect --set NAME=VALUE`` (repeatable; VALUE read as JSON, else as text) changes a field
 of every method's configuration, e.g. ``--set lambda_depth=16 --set min_score=0.52``; the

@@ -1,6 +1,6 @@
 """Where a Table 1 run's detections go: true, or which kind of false detection.
 
-    python benchmarks/false_detections.py --run T --scenes S [--methods proposed,colour_only]
+    python studies/false_detections.py --run T --scenes S [--methods proposed,colour_only]
 
 reads ``T/detections.jsonl`` and each scene's ``gt.json`` and sorts every detection, per
 condition and method, the way Table 1 matches them (IoU >= 0.5 with an unmatched true box of

@@ -9,7 +9,7 @@ boxes. Wrong windows: particles at the box centres of the other objects in the s
 a feature is the probability that a correct window has a smaller distance than a wrong one
 (ties count half): 1 separates perfectly, 0.5 is chance, below 0.5 is inverted.
 
-    python benchmarks/feature_auc.py --scenes /tmp/pf/eval/tune --db DB.npz [--limit 10]
+    python studies/feature_auc.py --scenes /tmp/pf/eval/tune --db DB.npz [--limit 10]
         [--objects a,b] [--conditions normal,dark] [--random 20] [--seed 0]
 
 Prints one row per condition: n correct / n wrong, the AUC of colour, texture, depth and

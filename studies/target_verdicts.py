@@ -1,6 +1,6 @@
 """Where each target is lost: the verdict of the best candidate on every true box.
 
-    python benchmarks/target_verdicts.py --scenes S --db DB.npz [--limit 20] [--workers 2]
+    python studies/target_verdicts.py --scenes S --db DB.npz [--limit 20] [--workers 2]
         [--methods proposed,colour_only] [--seed 2026]
 
 runs the first ``--limit`` scenes of each condition as Table 1 runs them (the database's

@@ -14,7 +14,7 @@ condition and per CCT smoothing sigma:
 Histograms use every pixel of the box (``features.cct_histogram``), the detector's radius
 and relative threshold.
 
-    python benchmarks/texture_light.py --scenes /tmp/pf/eval/tune --sigmas 0,1,1.5,2
+    python studies/texture_light.py --scenes /tmp/pf/eval/tune --sigmas 0,1,1.5,2
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from benchmarks.feature_auc import auc  # noqa: E402  (tie-aware, smaller distance = closer)
+from studies.feature_auc import auc  # noqa: E402  (tie-aware, smaller distance = closer)
 
 CONDITIONS = ("normal", "dark", "different_colour")
 

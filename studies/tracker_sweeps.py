@@ -7,7 +7,7 @@ Markdown row per object with the dark-half success-plot AUC and success rate of 
 tracker, then the means; ``--set NAME=VALUE`` changes a field of our tracker's
 configuration (e.g. ``--set tracker_motion_gain=0.3``) to compare variants on equal frames.
 
-    python benchmarks/tracker_sweeps.py --db DB.npz [--objects a,b] [--motion pan]
+    python studies/tracker_sweeps.py --db DB.npz [--objects a,b] [--motion pan]
         [--to different_colour] [--seed 1] [--frames 60] [--workers 2]
         [--trackers proposed,colour_only,mil] [--hold N] [--set NAME=VALUE ...]
 
@@ -28,7 +28,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from pfmf.experiments.executor.local import interrupt_on_sigterm, stop_workers  # noqa: E402
 
-from benchmarks.detection_diagnostics import parse_overrides  # noqa: E402
+from studies.detection_diagnostics import parse_overrides  # noqa: E402
 
 
 def run_object(args) -> dict:

@@ -105,7 +105,7 @@ def run_scene_task(task: SceneTask, *, min_score: float | None = None,
     (``calibration.room_banks.replay_room_check``): each record's final eq. 5 ``weights`` and
     each detection's candidate ``centre`` [x, y] in pixels. ``keep_candidates`` adds every
     candidate of the query with what became of it (``candidates``: ``box``, ``score``,
-    ``verdict``; ``benchmarks/target_verdicts.py``)."""
+    ``verdict``; ``studies/target_verdicts.py``)."""
     frame = read_frame(task.scene.path)
     db, cals = worker_database(task.db_path)
     colour, depth, _ = check_frame(frame, need_depth=False)

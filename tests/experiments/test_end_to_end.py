@@ -375,7 +375,7 @@ def test_sweep_levels_and_resume(tiny):
 
 def test_candidates_kept_in_the_records_are_the_detections(tiny, capsys):
     """``run_scene_task(keep_candidates=True)`` adds every candidate and its verdict and
-    changes nothing else; ``benchmarks/target_verdicts.py`` counts every true box once."""
+    changes nothing else; ``studies/target_verdicts.py`` counts every true box once."""
     import importlib.util
 
     from pfmf.experiments.metrics import iou_matrix
@@ -403,7 +403,7 @@ def test_candidates_kept_in_the_records_are_the_detections(tiny, capsys):
             hit = iou_matrix([d["box"] for d in p["detections"]], boxes).max(axis=0) >= 0.5
             n_found[ref.condition] = n_found.get(ref.condition, 0) + int(
                 (hit & ~difficult).sum())
-    path = Path(__file__).resolve().parents[2] / "benchmarks" / "target_verdicts.py"
+    path = Path(__file__).resolve().parents[2] / "studies" / "target_verdicts.py"
     spec = importlib.util.spec_from_file_location("target_verdicts", path)
     tv = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(tv)

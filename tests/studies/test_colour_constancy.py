@@ -1,4 +1,4 @@
-"""The cast-correction helpers of benchmarks/colour_constancy.py against hand computations."""
+"""The cast-correction helpers of studies/colour_constancy.py against hand computations."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-_PATH = Path(__file__).resolve().parents[2] / "benchmarks" / "colour_constancy.py"
+_PATH = Path(__file__).resolve().parents[2] / "studies" / "colour_constancy.py"
 _spec = importlib.util.spec_from_file_location("colour_constancy", _PATH)
 cc = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(cc)

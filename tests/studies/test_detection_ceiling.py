@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from pfmf.experiments import metrics
 
-_PATH = Path(__file__).resolve().parents[2] / "benchmarks" / "detection_ceiling.py"
+_PATH = Path(__file__).resolve().parents[2] / "studies" / "detection_ceiling.py"
 _spec = importlib.util.spec_from_file_location("detection_ceiling", _PATH)
 dc = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(dc)

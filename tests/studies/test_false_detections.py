@@ -1,4 +1,4 @@
-"""The detection kinds of benchmarks/false_detections.py on hand-made boxes."""
+"""The detection kinds of studies/false_detections.py on hand-made boxes."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-_PATH = Path(__file__).resolve().parents[2] / "benchmarks" / "false_detections.py"
+_PATH = Path(__file__).resolve().parents[2] / "studies" / "false_detections.py"
 _spec = importlib.util.spec_from_file_location("false_detections", _PATH)
 fd = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(fd)

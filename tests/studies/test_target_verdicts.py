@@ -1,4 +1,4 @@
-"""The target kinds of benchmarks/target_verdicts.py on hand-made boxes."""
+"""The target kinds of studies/target_verdicts.py on hand-made boxes."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-_PATH = Path(__file__).resolve().parents[2] / "benchmarks" / "target_verdicts.py"
+_PATH = Path(__file__).resolve().parents[2] / "studies" / "target_verdicts.py"
 _spec = importlib.util.spec_from_file_location("target_verdicts", _PATH)
 tv = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(tv)
