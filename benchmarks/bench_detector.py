@@ -34,7 +34,8 @@ from pathlib import Path  # noqa: E402
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 from pfmf.detector.config import preset  # noqa: E402
-from pfmf.detector.detect import detect, query_features  # noqa: E402
+from pfmf.detector.detect import detect  # noqa: E402
+from pfmf.detector.frame_input import query_features  # noqa: E402
 from pfmf.detector.track import Tracker  # noqa: E402
 from pfmf.experiments.commands.track import target_model  # noqa: E402
 from pfmf.experiments.rgbd_folder import RgbdFolder  # noqa: E402
@@ -80,7 +81,7 @@ def bench_checks(frame, db_path: str, model, repeats: int) -> dict | None:
     alone, then with the object's room bank; None without a room bank for it."""
     from pfmf.detector.calibration import calibrated, load_calibrations, room_banks
     from pfmf.detector.database import load_database
-    from pfmf.detector.detect import SharedQueryFeatures
+    from pfmf.detector.frame_input import SharedQueryFeatures
 
     cals = load_calibrations(db_path)
     room = room_banks("proposed", cals).get(model.name)

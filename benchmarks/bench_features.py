@@ -27,9 +27,11 @@ import time  # noqa: E402
 
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
+from pfmf.detector import cct, window_sampling  # noqa: E402
 from pfmf.detector import features as F  # noqa: E402
 from pfmf.detector import windows as W  # noqa: E402
-from pfmf.detector.model import LearningImage, build_object_model  # noqa: E402
+from pfmf.detector.learning_image import LearningImage  # noqa: E402
+from pfmf.detector.model import build_object_model  # noqa: E402
 
 
 def _scene(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
@@ -83,11 +85,12 @@ def main() -> None:
     rng = np.random.default_rng(0)
     img, depth = _scene(rng)
     model = _model(rng, img, depth)
-    table = F.cct_class_table()
+    table = cct.cct_class_table()
     kw = dict(cct_radius=model.cct_radius, cct_threshold=model.cct_threshold)
 
-    t_pre = _median_ms(lambda: W.precompute(img, depth, class_table=table, **kw), args.repeats)
-    ff = W.precompute(img, depth, class_table=table, **kw)
+    t_pre = _median_ms(lambda: window_sampling.precompute(img, depth, class_table=table, **kw),
+                       args.repeats)
+    ff = window_sampling.precompute(img, depth, class_table=table, **kw)
     n = args.windows
     xy = rng.integers(0, [580, 420], (n, 2))
     boxes = np.c_[xy, rng.integers(54, 67, (n, 2))]
@@ -122,10 +125,10 @@ def main() -> None:
 
     def plain_loop():
         out = {f: np.ones(n) for f in feats}
-        for i, (x, y, w, h) in enumerate(W.clip_boxes(boxes, ff.shape)):
+        for i, (x, y, w, h) in enumerate(window_sampling.clip_boxes(boxes, ff.shape)):
             hc = cv2.calcHist([hsv[y : y + h, x : x + w]], [0, 1], None, [32, 10],
                               [0, 180, 0, 256]).ravel()
-            ht = np.bincount(ff.cct[y : y + h, x : x + w].ravel(), minlength=F.N_CCT)
+            ht = np.bincount(ff.cct[y : y + h, x : x + w].ravel(), minlength=cct.N_CCT)
             hd = F.hod_window(ff.depth_m[y : y + h, x : x + w], extent_m=extent, n_bins=nd)
             for f, hist in zip(feats, (hc, ht, hd), strict=True):
                 hist = np.asarray(hist, np.float64) / max(float(hist.sum()), 1e-300)

@@ -57,7 +57,7 @@ def grey_world_gains(colour: np.ndarray) -> np.ndarray:
 def identified(colour, depth, K, gt, db, refs, cfg) -> list[int]:
     """1 / 0 per true box: whether its own model has the smallest colour distance there."""
     from pfmf.detector import likelihood as lk
-    from pfmf.detector.detect import shared_frame_features
+    from pfmf.detector.frame_input import shared_frame_features
 
     names = list(db)
     truths = [(n, b) for n, (boxes, diff) in gt.items()
@@ -77,7 +77,7 @@ def main(argv=None) -> int:
     from pfmf.detector import white_balance as wb
     from pfmf.detector.config import preset
     from pfmf.detector.database import load_database
-    from pfmf.detector.detect import check_frame
+    from pfmf.detector.frame_input import check_frame
     from pfmf.experiments.table1 import list_scenes, load_ground_truth
     from pfmf.scenes.conditions import CONDITIONS
     from pfmf.sim.io import read_frame

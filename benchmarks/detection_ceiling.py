@@ -51,7 +51,7 @@ def scene_job(args) -> dict:
     from pfmf.detector import likelihood as lk
     from pfmf.detector.config import preset
     from pfmf.detector.database import load_database
-    from pfmf.detector.detect import check_frame, query_features
+    from pfmf.detector.frame_input import check_frame, query_features
     from pfmf.experiments.table1 import SceneRef, load_ground_truth
     from pfmf.sim.io import read_frame
 

@@ -97,7 +97,7 @@ def _query(frame, model, features, method: str, seed: int, gt, overrides=None,
 def _scene(args) -> list[dict]:
     path, condition, scene, db_path, methods, objects, overrides = args
     from pfmf.detector.database import load_database
-    from pfmf.detector.detect import SharedQueryFeatures, check_frame
+    from pfmf.detector.frame_input import SharedQueryFeatures, check_frame
     from pfmf.experiments.table1 import SceneRef, item_seed, load_ground_truth
     from pfmf.sim.io import read_frame
 
@@ -150,7 +150,7 @@ def score_forms(rec: dict) -> dict[str, np.ndarray]:
     """Form name -> (K,) score of each candidate of the query ``rec``: as collected
     (``current``), the weight-normalised eq. 3 likelihood (``absolute``), the scene-relative
     score (``relative``) and their blend with the present configuration (``detector``)."""
-    from pfmf.detector.detect import detection_score
+    from pfmf.detector.candidates import detection_score
     from pfmf.detector.likelihood import relative_score
 
     cfg = config_of(rec["method"], rec.get("overrides"))
@@ -189,7 +189,7 @@ def best_f(items) -> tuple[float, float, float, float]:
 
 def _status(rec: dict, scores: np.ndarray, nms_iou: float = 0.3) -> tuple:
     """Greedy Table 1 matching of all candidates (after per-object NMS), by score."""
-    from pfmf.detector.detect import nms
+    from pfmf.detector.candidates import nms
     from pfmf.experiments.metrics import score_query
 
     cands = rec["candidates"]

@@ -64,7 +64,7 @@ def scene_dirs(root: Path, conditions: list[str], limit: int | None) -> dict[str
 def collect(scene: Path, models: dict, refs: dict, rng: np.random.Generator, n_random: int,
             config) -> dict[str, dict[str, list[float]]]:
     """feature (and "cost") -> {"pos": [...], "neg": [...]} over the models for one scene."""
-    from pfmf.detector.detect import query_features
+    from pfmf.detector.frame_input import query_features
     from pfmf.detector.likelihood import evaluate
     from pfmf.sim.io import read_frame
 

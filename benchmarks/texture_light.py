@@ -11,7 +11,7 @@ condition and per CCT smoothing sigma:
   size elsewhere in the normal frame;
 - ``AUC``: probability that ``same`` < ``other`` (1: the texture still finds the box).
 
-Histograms use every pixel of the box (``features.cct_histogram``), the detector's radius
+Histograms use every pixel of the box (``cct.cct_histogram``), the detector's radius
 and relative threshold.
 
     python benchmarks/texture_light.py --scenes /tmp/pf/eval/tune --sigmas 0,1,1.5,2
@@ -35,15 +35,15 @@ CONDITIONS = ("normal", "dark", "different_colour")
 
 
 def _codes(bgr: np.ndarray, sigma: float, table: np.ndarray) -> np.ndarray:
-    from pfmf.detector import features as F
+    from pfmf.detector import cct
 
     gray = cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY)
-    return F.cct_codes(gray, radius=F.DEFAULT_CCT_RADIUS, threshold=F.DEFAULT_CCT_THRESHOLD,
-                       relative=F.DEFAULT_CCT_RELATIVE, smooth=sigma, class_table=table)
+    return cct.cct_codes(gray, radius=cct.DEFAULT_CCT_RADIUS, threshold=cct.DEFAULT_CCT_THRESHOLD,
+                         relative=cct.DEFAULT_CCT_RELATIVE, smooth=sigma, class_table=table)
 
 
 def _hist(codes: np.ndarray, box) -> np.ndarray:
-    from pfmf.detector.features import N_CCT
+    from pfmf.detector.cct import N_CCT
 
     x, y, w, h = box
     v = np.bincount(codes[y:y + h, x:x + w].ravel(), minlength=N_CCT).astype(np.float64)
@@ -52,7 +52,8 @@ def _hist(codes: np.ndarray, box) -> np.ndarray:
 
 def measure(scenes_dir: Path, sigma: float, count: int, per_box: int = 5) -> dict:
     """Condition -> (same distances, other distances) for one smoothing sigma."""
-    from pfmf.detector.features import bhattacharyya, cct_class_table
+    from pfmf.detector.cct import cct_class_table
+    from pfmf.detector.features import bhattacharyya
     from pfmf.sim.io import read_frame
 
     table = cct_class_table()

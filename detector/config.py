@@ -123,7 +123,7 @@ class DetectorConfig:
     """A number q: the detection score is ``detect.detection_score ** (1 - a) *
     likelihood.relative_score ** a`` (a: ``score_relative_weight``), the relative score
     against the q-th quantile of each feature's distances over the first round's (uniform)
-    particles, the frame's background for the object. None: ``detect.detection_score``
+    particles, the frame's background for the object. None: ``candidates.detection_score``
     alone (absolute)."""
     score_relative_weight: float = 0.75
     """Exponent a of the relative score in the detection score (in [0, 1]). Measured on the

@@ -19,14 +19,12 @@ import io
 import zipfile
 from collections.abc import Iterable, Mapping
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
+from pfmf.detector.model import ObjectModel
 
 from pfmf.errors import FileFormatError, InputError
-
-if TYPE_CHECKING:
-    from pfmf.detector.model import ObjectModel
+from pfmf.fileio import atomic_write_bytes
 
 FORMAT_VERSION = 4
 """Version of the database file layout written by ``save_database`` (2: with the depth floor
@@ -60,8 +58,6 @@ def save_database(path: str | Path, models: Mapping[str, ObjectModel] | Iterable
     Keys: ``format_version``, ``names`` (unicode array) and ``<name>/<field>`` per model.
     Returns the path written.
     """
-    from pfmf.fileio import atomic_write_bytes  # the project's one atomic writer
-
     items = list(models.values()) if isinstance(models, Mapping) else list(models)
     names = [m.name for m in items]
     if len(set(names)) != len(names) or not names:
@@ -93,9 +89,6 @@ def load_database(path: str | Path) -> dict[str, ObjectModel]:
     A missing or truncated file, another ``format_version``, or a missing or malformed array
     raises FileFormatError naming the file and the field.
     """
-    # imported here, not at the top: detector.model imports this module to re-export it
-    from pfmf.detector.model import ObjectModel
-
     path = Path(path)
     if not path.is_file():
         raise FileFormatError(path, "file not found")

@@ -42,7 +42,7 @@
 minimum over all their particles.
 
 The frame checks and the frame preparation are in ``detector.frame_input``, the map and the
-candidates in ``detector.candidates``; their public names are re-exported here.
+candidates in ``detector.candidates``.
 """
 
 from __future__ import annotations
@@ -56,36 +56,24 @@ from pfmf.detector.candidates import (
     Candidate,
     _candidates,
     _support_boxes,
-    detection_score,
-    iou_matrix,
     nms,
     probability_map,
 )
 from pfmf.detector.config import DetectorConfig
 from pfmf.detector.frame_input import (
-    SharedQueryFeatures,
-    balance_params,
     check_frame,
-    colour_gains,
-    colour_key,
     features_key,
     frame_features,
     prepare_colour,
-    query_features,
     shared_frame_features,
 )
 from pfmf.detector.room import room_verdicts
 
 from pfmf.errors import InputError, UnknownNameError
 
-# the query's public names, with those of its frame input and candidates (imported from here
-# by the tracker, the experiments and the tests)
 __all__ = [
-    "Candidate", "Detection", "IterationTrace", "SharedQueryFeatures", "Trace",
-    "balance_params", "check_frame", "colour_gains", "colour_key", "detect", "detect_many",
-    "detection_score", "features_key", "fits_at", "frame_features", "iou_matrix", "nms",
-    "prepare_colour", "probability_map", "query_features", "select_models",
-    "shared_frame_features", "suppress_across_objects",
+    "Detection", "IterationTrace", "Trace", "detect", "detect_many", "fits_at", "select_models",
+    "suppress_across_objects",
 ]
 
 

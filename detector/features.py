@@ -4,7 +4,7 @@
   32 x 10 = ``N_HS`` = 320 bins, bin = h_bin * 10 + s_bin (the order of ``cv2.calcHist``
   with ``[32, 10]`` flattened).
 - Texture: circular census transform (CCT), ``N_CCT`` = 834 rotation-invariant classes. The
-  texture feature lives in ``detector.cct``; its names are re-exported here.
+  texture feature lives in ``detector.cct``.
 - Depth: histogram of depth (HOD), the learning-phase range ``hod`` and the detection-time
   window version ``hod_window`` (depths from the window's near end to that plus the
   object's learned extent), with an optional trailing "beyond the range" bin. The near end
@@ -31,20 +31,6 @@ import math
 
 import cv2
 import numpy as np
-from pfmf.detector.cct import CCT_P as CCT_P  # the texture feature, re-exported (module doc)
-from pfmf.detector.cct import DEFAULT_CCT_RADIUS as DEFAULT_CCT_RADIUS
-from pfmf.detector.cct import DEFAULT_CCT_RELATIVE as DEFAULT_CCT_RELATIVE
-from pfmf.detector.cct import DEFAULT_CCT_SMOOTH as DEFAULT_CCT_SMOOTH
-from pfmf.detector.cct import DEFAULT_CCT_THRESHOLD as DEFAULT_CCT_THRESHOLD
-from pfmf.detector.cct import N_CCT as N_CCT
-from pfmf.detector.cct import N_CCT_CODES as N_CCT_CODES
-from pfmf.detector.cct import cct_class_table as cct_class_table
-from pfmf.detector.cct import cct_codes as cct_codes
-from pfmf.detector.cct import cct_histogram as cct_histogram
-from pfmf.detector.cct import cct_kernels as cct_kernels
-from pfmf.detector.cct import cct_offsets as cct_offsets
-from pfmf.detector.cct import cct_raw_codes as cct_raw_codes
-from pfmf.detector.cct import check_cct_smooth as check_cct_smooth
 from pfmf.detector.feature_input import _check_bgr, _check_depth, _check_mask, _normalise
 
 from pfmf.errors import InputError

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from pfmf.detector.features import _check_bgr, _check_depth
+from pfmf.detector.feature_input import _check_bgr, _check_depth
 
 from pfmf.errors import InputError
 

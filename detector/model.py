@@ -33,12 +33,11 @@ How a model is built from learning images (colour, depth, mask, K, capture dista
   against some negatives) against 0.80 now (``benchmarks/feature_auc.py``).
 - The CCT threshold has a part relative to local intensity (``cct_relative``) and the grey
   image is smoothed before the census (``cct_smooth``); the references and
-  ``windows.precompute`` use the same ones.
+  ``window_sampling.precompute`` use the same ones.
 
-The database file that holds the models is in ``detector.database``; its public names
-(``FORMAT_VERSION``, ``save_database``, ``load_database``) are re-exported here. The
-learning images and what is read off each (``LearningImage``, re-exported, the per-view
-checks, statistics and rescaling) are in ``detector.learning_image``.
+The database file that holds the models (``save_database``, ``load_database``) is
+``detector.database``'s; the learning images and what is read off each (``LearningImage``,
+the per-view checks, statistics and rescaling) are ``detector.learning_image``'s.
 """
 
 from __future__ import annotations
@@ -48,35 +47,24 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-
-# the database file's public names, re-exported: part of this module's interface
-from pfmf.detector.database import FORMAT_VERSION as FORMAT_VERSION
-from pfmf.detector.database import load_database as load_database
-from pfmf.detector.database import save_database as save_database
-from pfmf.detector.features import (
+from pfmf.detector.cct import (
     DEFAULT_CCT_RADIUS,
     DEFAULT_CCT_RELATIVE,
     DEFAULT_CCT_SMOOTH,
     DEFAULT_CCT_THRESHOLD,
-    DEFAULT_DEPTH_FLOOR_QUANTILE,
-    DEFAULT_N_DEPTH_BINS,
     N_CCT,
-    N_HS,
     cct_class_table,
     check_cct_smooth,
 )
-from pfmf.detector.learning_image import LearningImage as LearningImage  # re-exported
+from pfmf.detector.features import DEFAULT_DEPTH_FLOOR_QUANTILE, DEFAULT_N_DEPTH_BINS, N_HS
 from pfmf.detector.learning_image import _as_image, _resize, _view_stats, _ViewStats
 from pfmf.detector.reference_windows import (
     DEPTH_REFERENCE_MODES,
     part_boxes_unit,
     reference_histograms,
 )
-from pfmf.detector.windows import (
-    DEPTH_ANCHORS,
-    FOREGROUND_MODES,
-    foreground_mode,
-)
+from pfmf.detector.window_depth import FOREGROUND_MODES, foreground_mode
+from pfmf.detector.windows import DEPTH_ANCHORS
 
 from pfmf.errors import InputError
 
@@ -129,7 +117,7 @@ class ObjectModel:
     "centre" was best (91 % against 87.5 % whole, 75 % "floor"). Only possible for
     references of object pixels from a segmentation mask (not a box)."""
     foreground_mode: str = "floor"
-    """The foreground mode meant when ``query_foreground`` (``windows.FOREGROUND_MODES``)."""
+    """The foreground mode meant when ``query_foreground`` (``window_depth.FOREGROUND_MODES``)."""
     depth_region: float = 1.0
     """Central fraction of a window's side whose depths make its depth histogram (pass it
     to ``window_histograms``; the references were made with it), fraction."""
@@ -138,11 +126,11 @@ class ObjectModel:
     the object's depths plus background in the beyond bin, "window" every valid depth of
     the reference window exactly as detection reads a window."""
     cct_relative: float = DEFAULT_CCT_RELATIVE
-    """CCT threshold part relative to local grey (``features.cct_raw_codes``; pass it to
+    """CCT threshold part relative to local grey (``cct.cct_raw_codes``; pass it to
     ``precompute`` as ``cct_relative``), fraction."""
     cct_smooth: float = DEFAULT_CCT_SMOOTH
     """Std of the Gaussian smoothing of the grey image before the CCT
-    (``features.cct_raw_codes``; pass it to ``precompute`` as ``cct_smooth``), pixels."""
+    (``cct.cct_raw_codes``; pass it to ``precompute`` as ``cct_smooth``), pixels."""
     depth_anchor: str = "centre"
     """Where the depth range of a window (and of the references) starts
     (``windows.DEPTH_ANCHORS``; pass it to ``window_histograms``)."""

@@ -13,16 +13,15 @@ import math
 
 import cv2
 import numpy as np
+from pfmf.detector.cct import N_CCT, cct_codes
 from pfmf.detector.features import (
     DEFAULT_DEPTH_FLOOR_QUANTILE,
-    N_CCT,
     N_HS,
-    cct_codes,
     depth_floor,
     hod_counts,
     hs_bin_index,
 )
-from pfmf.detector.windows import central_boxes, check_region
+from pfmf.detector.window_sampling import central_boxes, check_region
 
 from pfmf.errors import InputError
 

@@ -35,7 +35,7 @@
   first). Histograms do not say where in a window the target lies; the correlation does,
   and it ignores the light's gain and offset.
 
-A frame whose estimate scores below ``lost_score`` (``detect.detection_score``) is a miss;
+A frame whose estimate scores below ``lost_score`` (``candidates.detection_score``) is a miss;
 after ``lost_after`` consecutive misses the target is *lost*: from the next frame on, the
 step runs a detection over the whole image, and a detection re-initialises the particles
 around it (*re-found*).
@@ -50,16 +50,12 @@ from pfmf.detector import likelihood as lk
 from pfmf.detector import particle_filter as pf
 from pfmf.detector import template as tm
 from pfmf.detector import white_balance as wb
+from pfmf.detector.candidates import detection_score
+from pfmf.detector.cct import cct_class_table
 from pfmf.detector.config import FEATURES, DetectorConfig
-from pfmf.detector.detect import (
-    Detection,
-    balance_params,
-    check_frame,
-    detect,
-    detection_score,
-    frame_features,
-)
-from pfmf.detector.features import bhattacharyya_from_sqrt, cct_class_table
+from pfmf.detector.detect import Detection, detect
+from pfmf.detector.features import bhattacharyya_from_sqrt
+from pfmf.detector.frame_input import balance_params, check_frame, frame_features
 from pfmf.detector.windows import window_histograms
 
 from pfmf.errors import InputError
@@ -215,7 +211,7 @@ def track_step(state: TrackState, frame, model, *, config: DetectorConfig,
                rng: np.random.Generator, observer=None, class_table: np.ndarray | None = None
                ) -> tuple[TrackState, StepResult]:
     """One frame of tracking -> (new state, what happened). ``class_table``: a
-    ``features.cct_class_table()`` to reuse (``Tracker`` keeps one; built each step when
+    ``cct.cct_class_table()`` to reuse (``Tracker`` keeps one; built each step when
     None)."""
     colour, depth, K = check_frame(frame)
     h, w = depth.shape

@@ -16,17 +16,15 @@ from functools import cached_property
 
 import cv2
 import numpy as np
-from pfmf.detector.features import (
+from pfmf.detector.cct import (
     DEFAULT_CCT_RADIUS,
     DEFAULT_CCT_THRESHOLD,
     N_CCT,
-    N_HS,
-    _check_bgr,
-    _check_depth,
     cct_class_table,
     cct_codes,
-    hs_bin_index,
 )
+from pfmf.detector.feature_input import _check_bgr, _check_depth
+from pfmf.detector.features import N_HS, hs_bin_index
 
 from pfmf.errors import InputError
 

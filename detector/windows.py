@@ -11,9 +11,9 @@ leaves unused point into a margin of ``FrameFeatures.padded`` (bins past the las
 depth), so no gather needs a mask; a window's centre depth comes from the central block of
 its grid only (its central third is a contiguous range of grid rows and columns), and its
 floor only where the depth range falls back to it. ``features`` leaves out the histograms
-not needed (the colour-only method builds colour alone). The per-frame features and the
-sampling grids are ``detector.window_sampling``'s, the depth helpers ``detector.window_depth``'s;
-their public names are importable from here.
+not needed (the colour-only method builds colour alone). The per-frame features
+(``precompute``) and the sampling grids are ``detector.window_sampling``'s, the depth helpers
+``detector.window_depth``'s.
 
 Windows are clipped to the image. A window with no pixel left, or no valid depth, gets an
 all-zero histogram (distance 1 to everything) and ``depth_valid`` False.
@@ -41,16 +41,13 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from pfmf.detector.cct import N_CCT
 from pfmf.detector.features import (
     DEFAULT_DEPTH_FLOOR_QUANTILE,
     DEFAULT_N_DEPTH_BINS,
-    N_CCT,
     N_HS,
     _check_quantile,
     hod_bin_index,
-)
-from pfmf.detector.window_depth import (
-    FOREGROUND_MODES as FOREGROUND_MODES,  # re-exported: part of this module's interface
 )
 from pfmf.detector.window_depth import (
     _centre_depths,
@@ -67,12 +64,6 @@ from pfmf.detector.window_sampling import (
     check_region,
     clip_boxes,
     strided_samples,
-)
-from pfmf.detector.window_sampling import (
-    grid_samples as grid_samples,  # re-exported: part of this module's interface
-)
-from pfmf.detector.window_sampling import (
-    precompute as precompute,  # re-exported: part of this module's interface
 )
 
 from pfmf.errors import InputError

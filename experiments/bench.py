@@ -109,7 +109,8 @@ def resize_frame(frame, width: int, height: int):
 
 def build_model(frames, name: str):
     """A model of ten views of the target at four scales, from rendered frames."""
-    from pfmf.detector.model import LearningImage, build_object_model
+    from pfmf.detector.learning_image import LearningImage
+    from pfmf.detector.model import build_object_model
 
     views = [LearningImage(f.frame.colour, f.frame.depth, f.frame.segmentation == 1, f.frame.K,
                            1.0, (float(k), 0.0)) for k, f in enumerate(frames)]
@@ -144,10 +145,11 @@ def bench_rig(world, rig, repeats: int, rng) -> dict:
 def bench_features(frame, model, repeats: int, rng, n_windows: int = 500) -> dict:
     """Precompute, and n windows' three histograms batched vs a per-window loop."""
     import cv2
+    from pfmf.detector import cct, window_sampling
     from pfmf.detector import features as F
     from pfmf.detector import windows as W
     from pfmf.detector.config import preset
-    from pfmf.detector.detect import query_features
+    from pfmf.detector.frame_input import query_features
 
     cfg = preset("proposed")
     ff = query_features(frame.colour, frame.depth, [model], cfg)[0]
@@ -163,9 +165,9 @@ def bench_features(frame, model, repeats: int, rng, n_windows: int = 500) -> dic
         return W.window_histograms(ff, boxes, depth_extent_m=ext, n_depth_bins=nd)
 
     def loop():
-        for x, y, bw, bh in W.clip_boxes(boxes, ff.shape):
+        for x, y, bw, bh in window_sampling.clip_boxes(boxes, ff.shape):
             cv2.calcHist([hsv[y:y + bh, x:x + bw]], [0, 1], None, [32, 10], [0, 180, 0, 256])
-            np.bincount(ff.cct[y:y + bh, x:x + bw].ravel(), minlength=F.N_CCT)
+            np.bincount(ff.cct[y:y + bh, x:x + bw].ravel(), minlength=cct.N_CCT)
             F.hod_window(ff.depth_m[y:y + bh, x:x + bw], extent_m=ext, n_bins=nd)
 
     t_b = median_ms(batched, repeats)
@@ -177,7 +179,8 @@ def bench_features(frame, model, repeats: int, rng, n_windows: int = 500) -> dic
 def bench_detect(frame, model, repeats: int, seed: int, *, particles=None) -> dict:
     """One detection query per method (features shared, as Table 1 runs it), ms."""
     from pfmf.detector.config import preset
-    from pfmf.detector.detect import detect, query_features
+    from pfmf.detector.detect import detect
+    from pfmf.detector.frame_input import query_features
 
     ff = query_features(frame.colour, frame.depth, [model], preset("proposed"))[0]
     out = {}
@@ -224,7 +227,8 @@ def bench_throughput(frame, model, seed: int, n_objects: int = 18) -> dict:
     """Table-1 object queries per second on one core (n queries on one frame, both methods,
     one precompute) -- what a scene costs a worker, reading the scene excluded."""
     from pfmf.detector.config import preset
-    from pfmf.detector.detect import detect, query_features
+    from pfmf.detector.detect import detect
+    from pfmf.detector.frame_input import query_features
 
     t0 = time.perf_counter()
     ff = query_features(frame.colour, frame.depth, [model], preset("proposed"))[0]

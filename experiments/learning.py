@@ -21,19 +21,20 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from pfmf.detector.database import save_database
-from pfmf.detector.features import (
+from pfmf.detector.cct import (
     DEFAULT_CCT_RADIUS,
     DEFAULT_CCT_RELATIVE,
     DEFAULT_CCT_SMOOTH,
     DEFAULT_CCT_THRESHOLD,
-    DEFAULT_N_DEPTH_BINS,
-    bhattacharyya_matrix,
     cct_class_table,
 )
+from pfmf.detector.database import save_database
+from pfmf.detector.features import DEFAULT_N_DEPTH_BINS, bhattacharyya_matrix
+from pfmf.detector.learning_image import LearningImage
 from pfmf.detector.likelihood import window_rules
-from pfmf.detector.model import LearningImage, ObjectModel, build_object_model
-from pfmf.detector.windows import FrameFeatures, precompute, window_histograms
+from pfmf.detector.model import ObjectModel, build_object_model
+from pfmf.detector.window_sampling import FrameFeatures, precompute
+from pfmf.detector.windows import window_histograms
 
 from pfmf.errors import InputError, UnknownNameError
 

@@ -88,7 +88,7 @@ def run_bank_task(task: BankTask) -> list[tuple[str, str, dict[str, np.ndarray]]
     """Read one scene's room windows (in a worker) -> [(method, object, feature -> (k, M)
     histograms)] in the task's order."""
     from pfmf.detector.config import preset
-    from pfmf.detector.detect import SharedQueryFeatures, check_frame
+    from pfmf.detector.frame_input import SharedQueryFeatures, check_frame
     from pfmf.detector.room import window_readings
     from pfmf.experiments.table1 import worker_database
     from pfmf.sim.io import read_frame
@@ -152,7 +152,7 @@ def run_replay_task(task: ReplayTask) -> list[dict]:
     would write them, in the task's order."""
     from pfmf.detector.calibration import calibrated, room_banks
     from pfmf.detector.config import preset
-    from pfmf.detector.detect import SharedQueryFeatures, check_frame
+    from pfmf.detector.frame_input import SharedQueryFeatures, check_frame
     from pfmf.detector.room import room_verdicts
     from pfmf.experiments.table1 import SceneTask, run_scene_task, worker_database
     from pfmf.sim.io import read_frame

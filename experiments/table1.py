@@ -154,7 +154,8 @@ def run_scene_task(task: SceneTask, *, min_score: float | None = None,
     ``verdict``; ``benchmarks/target_verdicts.py``)."""
     from pfmf.detector.calibration import calibrated, room_banks
     from pfmf.detector.config import preset
-    from pfmf.detector.detect import SharedQueryFeatures, check_frame, detect
+    from pfmf.detector.detect import detect
+    from pfmf.detector.frame_input import SharedQueryFeatures, check_frame
     from pfmf.sim.io import read_frame
 
     frame = read_frame(task.scene.path)

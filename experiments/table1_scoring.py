@@ -62,7 +62,7 @@ def exclusive_records(records: Sequence[dict], *, iou: float = EXCLUSIVE_IOU) ->
     best-scoring survives (the paper queries each object on its own; a robot that asks for
     every object at once would resolve such clashes this way). Pure: detections.jsonl is
     not changed, only how it is scored."""
-    from pfmf.detector.detect import nms
+    from pfmf.detector.candidates import nms
 
     groups: dict[tuple[str, str, str], list[tuple[int, int]]] = {}
     for i, rec in enumerate(records):

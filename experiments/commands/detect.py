@@ -39,7 +39,8 @@ def run(args: argparse.Namespace) -> int:
 
     from pfmf.detector.config import preset
     from pfmf.detector.database import load_database
-    from pfmf.detector.detect import check_frame, detect_many, prepare_colour, select_models
+    from pfmf.detector.detect import detect_many, select_models
+    from pfmf.detector.frame_input import check_frame, prepare_colour
 
     config = preset(args.method)  # a bad method fails before anything is read
     scene = Path(args.scene)

@@ -71,7 +71,8 @@ def record_examples(rec, scenes_dir: str, db: Path, seed: int) -> None:
     from pfmf.detector.calibration import calibrated, load_calibrations, room_banks
     from pfmf.detector.config import preset
     from pfmf.detector.database import load_database
-    from pfmf.detector.detect import detect, prepare_colour
+    from pfmf.detector.detect import detect
+    from pfmf.detector.frame_input import prepare_colour
     from pfmf.experiments.recording import RerunObserver
     from pfmf.experiments.table1 import item_seed, list_scenes, load_ground_truth
     from pfmf.sim.io import read_frame

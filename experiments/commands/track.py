@@ -62,7 +62,7 @@ def target_model(frame, box_xywh, *, name: str = "target"):
 
 def run(args: argparse.Namespace) -> int:
     from pfmf.detector.config import preset
-    from pfmf.detector.detect import check_frame
+    from pfmf.detector.frame_input import check_frame
     from pfmf.detector.track import Tracker
     from pfmf.experiments.rgbd_folder import RgbdFolder
 

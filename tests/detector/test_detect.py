@@ -17,6 +17,7 @@ from types import SimpleNamespace
 import cv2
 import numpy as np
 import pytest
+from pfmf.detector import candidates
 from pfmf.detector import detect as dt
 from pfmf.detector.config import PRESETS, DetectorConfig, preset
 from pfmf.detector.model import build_object_model
@@ -88,7 +89,7 @@ def models():
 
 
 def iou(a, b):
-    return float(dt.iou_matrix(np.array([a]), np.array([b]))[0, 0])
+    return float(candidates.iou_matrix(np.array([a]), np.array([b]))[0, 0])
 
 
 def best_iou(dets, box, name):
@@ -177,7 +178,7 @@ def test_probability_map_matches_a_loop():
     for (x, y, w, h), vi in zip(boxes, v, strict=True):
         want[max(y, 0):max(y + h, 0), max(x, 0):max(x + w, 0)] += vi
     want /= want.max()
-    got = dt.probability_map(boxes, p, width=40, height=30)
+    got = candidates.probability_map(boxes, p, width=40, height=30)
     np.testing.assert_allclose(got, want, atol=1e-6)
     assert got.dtype == np.float32 and got.max() == pytest.approx(1.0)
 
@@ -194,7 +195,7 @@ def test_density_normalised_map_matches_a_loop():
         count[y:y + h, x:x + w] += 1
     want = total / (count + 4.0)
     want /= want.max()
-    got = dt.probability_map(boxes, p, width=40, height=30, density_prior=4.0)
+    got = candidates.probability_map(boxes, p, width=40, height=30, density_prior=4.0)
     np.testing.assert_allclose(got, want, atol=1e-6)
 
 
@@ -203,17 +204,17 @@ def test_coarse_map_equals_the_full_map_on_its_grid():
     boxes = 2 * np.column_stack([rng.integers(0, 20, 25), rng.integers(0, 15, 25),
                                  rng.integers(1, 8, 25), rng.integers(1, 8, 25)])
     p = rng.random(25)
-    full = dt.probability_map(boxes, p, width=40, height=30, density_prior=4.0)
-    coarse = dt.probability_map(boxes, p, width=40, height=30, density_prior=4.0, stride=2)
+    full = candidates.probability_map(boxes, p, width=40, height=30, density_prior=4.0)
+    coarse = candidates.probability_map(boxes, p, width=40, height=30, density_prior=4.0, stride=2)
     np.testing.assert_allclose(coarse, full, atol=1e-6)
 
 
 def test_iou_and_nms_hand_cases():
     a = np.array([[0, 0, 10, 10], [5, 0, 10, 10], [20, 20, 5, 5]])
-    assert dt.iou_matrix(a[:1], a[1:2])[0, 0] == pytest.approx(50 / 150)
-    assert dt.iou_matrix(a[:1], a[2:])[0, 0] == 0
-    np.testing.assert_array_equal(dt.nms(a, np.array([0.5, 0.9, 0.1]), iou=0.4), [1, 0, 2])
-    np.testing.assert_array_equal(dt.nms(a, np.array([0.5, 0.9, 0.1]), iou=0.3), [1, 2])
+    assert candidates.iou_matrix(a[:1], a[1:2])[0, 0] == pytest.approx(50 / 150)
+    assert candidates.iou_matrix(a[:1], a[2:])[0, 0] == 0
+    np.testing.assert_array_equal(candidates.nms(a, np.array([0.5, 0.9, 0.1]), iou=0.4), [1, 0, 2])
+    np.testing.assert_array_equal(candidates.nms(a, np.array([0.5, 0.9, 0.1]), iou=0.3), [1, 2])
 
 
 def test_detection_score_is_the_normalised_eq3_likelihood():
@@ -221,9 +222,9 @@ def test_detection_score_is_the_normalised_eq3_likelihood():
     w = {"colour": 0.125, "texture": 0.0, "depth": 1.0}
     lam = {"colour": 8.0, "texture": 8.0, "depth": 8.0}
     want = np.exp(-(0.125 * 8.0 * 1.0 + 1.0 * 8.0 * 0.0625) / 1.125)
-    assert dt.detection_score(d, w, lam)[0] == pytest.approx(want)
+    assert candidates.detection_score(d, w, lam)[0] == pytest.approx(want)
     # one feature: its eq. 3 likelihood, whatever its weight
-    one = dt.detection_score({"colour": np.array([0.5])}, {"colour": 0.2}, lam)[0]
+    one = candidates.detection_score({"colour": np.array([0.5])}, {"colour": 0.2}, lam)[0]
     assert one == pytest.approx(np.exp(-8.0 * 0.25))
 
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from pfmf.detector import candidates, frame_input
 from pfmf.detector import detect as dt
 from pfmf.detector.config import preset
 from test_detect import SIZES_M, K, best_iou, iou, make_frame
@@ -120,12 +121,12 @@ def test_fits_at_is_the_log_of_the_detection_score(models):
     cfg = preset("proposed")
     xy = np.array([[250.0, 220.0], [100.0, 400.0], [500.0, 120.0]])
     weights = {"colour": 0.4, "texture": 1.0, "depth": 0.7}
-    pairs = [(m, dt.frame_features(fr.colour, fr.depth, m)) for m in models.values()]
+    pairs = [(m, frame_input.frame_features(fr.colour, fr.depth, m)) for m in models.values()]
     fits = dt.fits_at(pairs, fr.depth, K, xy, weights, cfg)
     assert fits.shape == (len(models), 3)
     for (m, ff), row in zip(pairs, fits, strict=True):
         ev = lk.evaluate(ff, fr.depth, K, m, lk.references(m, cfg.features), xy, cfg)
-        want = np.log(dt.detection_score(ev.distances, weights, cfg.lambdas))
+        want = np.log(candidates.detection_score(ev.distances, weights, cfg.lambdas))
         np.testing.assert_allclose(row, want, rtol=1e-9, atol=1e-12)
     with pytest.raises(InputError, match="rival_margin"):
         cfg.with_(rival_margin=-0.1)

@@ -10,6 +10,7 @@ import cv2
 import numpy as np
 import pytest
 from pfmf.detector import detect as dt
+from pfmf.detector import frame_input
 from pfmf.detector.config import DetectorConfig, preset
 from test_detect import H, K, W, iou, make_frame
 from test_detect import models as models  # noqa: F401  (module fixture)
@@ -51,7 +52,7 @@ def test_frame_of_another_size_than_its_intrinsics_is_refused(models):
                   rng=np.random.default_rng(0))
     mismatched = SimpleNamespace(colour=fr.colour, depth=fr.depth[:, :320], K=K)
     with pytest.raises(InputError, match="frame.depth must be"):
-        dt.check_frame(mismatched)
+        frame_input.check_frame(mismatched)
 
 
 # --- pfmf detect ------------------------------------------------------------------------------

@@ -64,7 +64,7 @@ def test_hs_bin_layout_is_h_major():
 
 # ----------------------------------------------------------------------------- texture
 def test_class_table_has_834_classes_covering_all_codes():
-    table = F.cct_class_table()
+    table = cct.cct_class_table()
     assert table.shape == (6561,) and table.dtype == np.int16
     assert set(np.unique(table).tolist()) == set(range(834))
     # brute force with digit strings: a class is the set of cyclic rotations of a code
@@ -91,7 +91,7 @@ def _brute_cct(gray: np.ndarray, radius: float, threshold: float, weights,
     g = gray.astype(np.float64)
     H, W = g.shape
     out = np.zeros((H, W), np.int64)
-    offs = F.cct_offsets(radius)
+    offs = cct.cct_offsets(radius)
     half = int(np.ceil(radius))
     for y, x in itertools.product(range(H), range(W)):
         code = 0
@@ -118,7 +118,7 @@ def _brute_cct(gray: np.ndarray, radius: float, threshold: float, weights,
 @pytest.mark.parametrize("relative", [0.0, 0.02])
 def test_cct_raw_codes_equal_a_per_pixel_loop(radius, threshold, relative):
     gray = cv2.cvtColor(_image(3, (20, 24)), cv2.COLOR_BGR2GRAY)
-    got = F.cct_raw_codes(gray, radius=radius, threshold=threshold, relative=relative)
+    got = cct.cct_raw_codes(gray, radius=radius, threshold=threshold, relative=relative)
     brute = _brute_cct(gray, radius, threshold, "quantised", relative)
     if relative == 0:
         np.testing.assert_array_equal(got, brute)
@@ -147,12 +147,12 @@ def _gauss_blur_reference(g: np.ndarray, sigma: float) -> np.ndarray:
 @pytest.mark.parametrize("relative", [0.0, 0.02])
 def test_smoothed_cct_equals_a_per_pixel_loop_on_a_numpy_blur(sigma, relative):
     gray = cv2.cvtColor(_image(5, (20, 24)), cv2.COLOR_BGR2GRAY)
-    got = F.cct_raw_codes(gray, radius=2.0, threshold=1.0, relative=relative, smooth=sigma)
+    got = cct.cct_raw_codes(gray, radius=2.0, threshold=1.0, relative=relative, smooth=sigma)
     brute = _brute_cct(_gauss_blur_reference(gray, sigma), 2.0, 1.0, "quantised", relative)
     # float32 OpenCV blur against float64: a digit may flip where |d| is at T
     assert (got == brute).mean() > 0.97
-    assert not np.array_equal(got, F.cct_raw_codes(gray, radius=2.0, threshold=1.0,
-                                                   relative=relative))
+    assert not np.array_equal(got, cct.cct_raw_codes(gray, radius=2.0, threshold=1.0,
+                                                     relative=relative))
 
 
 @pytest.mark.parametrize("seed", SEEDS)
@@ -168,9 +168,9 @@ def test_smoothing_keeps_texture_through_a_dark_noisy_exposure(seed):
 
     def dist(smooth):
         kw = dict(radius=2.0, threshold=0.0, relative=0.015, smooth=smooth)
-        return F.bhattacharyya(F.cct_histogram(bright, **kw), F.cct_histogram(dark, **kw))
+        return F.bhattacharyya(cct.cct_histogram(bright, **kw), cct.cct_histogram(dark, **kw))
 
-    raw, smooth = dist(0.0), dist(F.DEFAULT_CCT_SMOOTH)
+    raw, smooth = dist(0.0), dist(cct.DEFAULT_CCT_SMOOTH)
     assert smooth < raw - 0.1, (raw, smooth)
 
 
@@ -178,7 +178,7 @@ def test_cct_smoothing_out_of_range_is_refused():
     gray = np.zeros((8, 8), np.uint8)
     for bad in (-1.0, float("nan"), 9.0, "x"):
         with pytest.raises(InputError, match="smoothing"):
-            F.cct_raw_codes(gray, smooth=bad)
+            cct.cct_raw_codes(gray, smooth=bad)
 
 
 @pytest.mark.parametrize("seed", SEEDS)
@@ -186,14 +186,14 @@ def test_cct_smoothing_out_of_range_is_refused():
 @pytest.mark.parametrize("threshold", THRESHOLDS)
 def test_cct_histogram_invariant_under_rot90(seed, radius, threshold):
     gray = cv2.cvtColor(_image(seed), cv2.COLOR_BGR2GRAY)
-    ref = F.cct_histogram(gray, radius=radius, threshold=threshold)
-    cls = F.cct_codes(gray, radius=radius, threshold=threshold)
+    ref = cct.cct_histogram(gray, radius=radius, threshold=threshold)
+    cls = cct.cct_codes(gray, radius=radius, threshold=threshold)
     for k in (1, 2, 3):
         rot = np.ascontiguousarray(np.rot90(gray, k))
-        np.testing.assert_array_equal(F.cct_histogram(rot, radius=radius, threshold=threshold),
+        np.testing.assert_array_equal(cct.cct_histogram(rot, radius=radius, threshold=threshold),
                                       ref)
         # per pixel too: the class of a pixel moves with it
-        np.testing.assert_array_equal(F.cct_codes(rot, radius=radius, threshold=threshold),
+        np.testing.assert_array_equal(cct.cct_codes(rot, radius=radius, threshold=threshold),
                                       np.rot90(cls, k))
 
 
@@ -205,8 +205,8 @@ def test_cct_histogram_invariant_under_added_constant(seed, offset):
     brighter = (gray.astype(np.int64) + offset).astype(np.uint8)
     for r, t in [(1.0, 0.0), (2.0, 6.0), (3.0, 10.0)]:  # the absolute threshold alone
         np.testing.assert_array_equal(
-            F.cct_histogram(brighter, radius=r, threshold=t, relative=0.0),
-            F.cct_histogram(gray, radius=r, threshold=t, relative=0.0))
+            cct.cct_histogram(brighter, radius=r, threshold=t, relative=0.0),
+            cct.cct_histogram(gray, radius=r, threshold=t, relative=0.0))
 
 
 @pytest.mark.parametrize("seed", SEEDS)
@@ -217,17 +217,17 @@ def test_relative_cct_threshold_follows_dimming(seed):
     bright = (gray.astype(np.int64) * 2).astype(np.uint8)
     for r in (1.0, 2.0, 3.0):
         np.testing.assert_array_equal(
-            F.cct_raw_codes(bright, radius=r, threshold=0.0, relative=0.02),
-            F.cct_raw_codes(gray, radius=r, threshold=0.0, relative=0.02))
+            cct.cct_raw_codes(bright, radius=r, threshold=0.0, relative=0.02),
+            cct.cct_raw_codes(gray, radius=r, threshold=0.0, relative=0.02))
     # an absolute threshold does not survive it
-    assert not np.array_equal(F.cct_raw_codes(bright, radius=2.0, threshold=3.0, relative=0.0),
-                              F.cct_raw_codes(gray, radius=2.0, threshold=3.0, relative=0.0))
+    assert not np.array_equal(cct.cct_raw_codes(bright, radius=2.0, threshold=3.0, relative=0.0),
+                              cct.cct_raw_codes(gray, radius=2.0, threshold=3.0, relative=0.0))
 
 
 def test_cct_flat_and_black_images_are_class_zero():
     for img in (np.zeros((10, 12), np.uint8), np.full((10, 12), 200, np.uint8)):
         for t in (0.0, 4.0):
-            h = F.cct_histogram(img, radius=1.5, threshold=t)
+            h = cct.cct_histogram(img, radius=1.5, threshold=t)
             assert h[0] == 1.0 and h.sum() == 1.0
 
 
@@ -235,9 +235,9 @@ def test_cct_masked_histogram_counts_masked_pixels_of_full_image_codes():
     gray = cv2.cvtColor(_image(5), cv2.COLOR_BGR2GRAY)
     mask = np.zeros(gray.shape, bool)
     mask[10:30, 5:40] = True
-    cls = F.cct_codes(gray, radius=2.0, threshold=4.0)
+    cls = cct.cct_codes(gray, radius=2.0, threshold=4.0)
     ref = np.bincount(cls[10:30, 5:40].ravel(), minlength=834) / mask.sum()
-    np.testing.assert_allclose(F.cct_histogram(gray, mask, radius=2.0, threshold=4.0), ref)
+    np.testing.assert_allclose(cct.cct_histogram(gray, mask, radius=2.0, threshold=4.0), ref)
 
 
 # ----------------------------------------------------------------------------- depth
@@ -339,7 +339,7 @@ def test_degenerate_inputs_give_zero_histograms_never_nan():
     empty = np.zeros((6, 7), bool)
     assert F.hs_histogram(img)[0] == 1.0  # all black: H = S = 0
     assert not F.hs_histogram(img, empty).any()
-    assert not F.cct_histogram(img[..., 0], empty).any()
+    assert not cct.cct_histogram(img[..., 0], empty).any()
     nan = np.full((6, 7), np.nan, np.float32)
     assert not F.hod(nan, z_min=0.5, z_max=1.0).any()
     assert not F.hod_window(nan, extent_m=0.2).any()
@@ -356,10 +356,10 @@ def test_degenerate_inputs_give_zero_histograms_never_nan():
         lambda: F.hs_histogram(np.zeros((4, 4, 3), np.float32)),
         lambda: F.hs_histogram(np.zeros((4, 4), np.uint8)),
         lambda: F.hs_histogram(np.zeros((4, 4, 3), np.uint8), np.zeros((4, 5), bool)),
-        lambda: F.cct_codes(np.zeros((4, 4, 3), np.uint8)),
-        lambda: F.cct_codes(np.zeros((4, 4), np.int32)),
-        lambda: F.cct_codes(np.zeros((4, 4), np.uint8), radius=0.0),
-        lambda: F.cct_codes(np.zeros((4, 4), np.uint8), threshold=-1.0),
+        lambda: cct.cct_codes(np.zeros((4, 4, 3), np.uint8)),
+        lambda: cct.cct_codes(np.zeros((4, 4), np.int32)),
+        lambda: cct.cct_codes(np.zeros((4, 4), np.uint8), radius=0.0),
+        lambda: cct.cct_codes(np.zeros((4, 4), np.uint8), threshold=-1.0),
         lambda: F.hod(np.zeros((4, 4), np.uint16), z_min=0, z_max=1),
         lambda: F.hod(np.zeros((4, 4), np.float32), z_min=1, z_max=1),
         lambda: F.hod_window(np.zeros((4, 4), np.float32), extent_m=0.0),

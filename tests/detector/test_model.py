@@ -8,9 +8,11 @@ import zipfile
 import cv2
 import numpy as np
 import pytest
+from pfmf.detector import cct
 from pfmf.detector import database as D
 from pfmf.detector import features as F
 from pfmf.detector import model as M
+from pfmf.detector.learning_image import LearningImage
 from pfmf.detector.reference_windows import part_boxes_unit
 
 from pfmf.errors import FileFormatError, InputError
@@ -20,7 +22,7 @@ DISTANCES = (0.6, 0.9)
 
 
 def synthetic_view(obj: int, view: int, distance_m: float, *, rng: np.random.Generator,
-                   shape=(200, 260), f=280.0) -> M.LearningImage:
+                   shape=(200, 260), f=280.0) -> LearningImage:
     """An elliptic dome of object-specific colours, stripes and depth profile, turned by
     ``view`` (the stripes rotate), in front of a grey wall 0.6 m behind it."""
     H, W = shape
@@ -47,7 +49,7 @@ def synthetic_view(obj: int, view: int, distance_m: float, *, rng: np.random.Gen
     colour = np.clip(colour + rng.normal(0, 2.0, colour.shape), 0, 255).astype(np.uint8)
     depth = (depth + rng.normal(0, 0.002, depth.shape)).astype(np.float32)
     depth[rng.random(depth.shape) < 0.02] = np.nan
-    return M.LearningImage(colour, depth, mask, K, distance_m, (36.0 * view, 10.0))
+    return LearningImage(colour, depth, mask, K, distance_m, (36.0 * view, 10.0))
 
 
 def _views(obj: int, seed: int = 0, n_views: int = 4, distances=DISTANCES):
@@ -106,8 +108,8 @@ def test_part_zero_equals_one_image_features_on_the_window(models, depth_rule):
     sel = win & img.mask
     np.testing.assert_allclose(m.colour[0, 0, 0], F.hs_histogram(img.colour, sel), atol=1e-6)
     gray = cv2.cvtColor(img.colour, cv2.COLOR_BGR2GRAY)
-    ref_t = F.cct_histogram(gray, sel, radius=m.cct_radius, threshold=m.cct_threshold,
-                            relative=m.cct_relative, smooth=m.cct_smooth)
+    ref_t = cct.cct_histogram(gray, sel, radius=m.cct_radius, threshold=m.cct_threshold,
+                              relative=m.cct_relative, smooth=m.cct_smooth)
     np.testing.assert_allclose(m.texture[0, 0, 0], ref_t, atol=1e-6)
     if depth_rule[0] == "window":  # every valid depth of the window, range from its centre
         ys0, ys1 = max(y0, 0), min(y0 + int(size[1]), img.mask.shape[0])
@@ -144,7 +146,7 @@ def test_query_foreground_only_for_segmentation_masks(models):
     assert m.query_foreground and m.foreground_mode == "centre"
     box = np.zeros_like(img.mask)
     box[40:120, 60:200] = True
-    boxed = M.build_object_model("b", [M.LearningImage(img.colour, img.depth_m, box, img.K, 0.6)],
+    boxed = M.build_object_model("b", [LearningImage(img.colour, img.depth_m, box, img.K, 0.6)],
                                  query_foreground=True)
     assert not boxed.query_foreground
     assert not M.build_object_model("w", [img], reference_pixels="window",
@@ -181,14 +183,14 @@ def test_own_references_are_nearest_on_new_views(models, obj):
     assert wins == queries.n_views
 
 
-def _lying(img: M.LearningImage) -> M.LearningImage:
+def _lying(img: LearningImage) -> LearningImage:
     """The view turned by 90 degrees in the image (the object on its side)."""
     K = img.K.copy()
     K[0, 2], K[1, 2] = img.K[1, 2], img.K[0, 2]
-    return M.LearningImage(np.ascontiguousarray(np.rot90(img.colour)),
-                           np.ascontiguousarray(np.rot90(img.depth_m)),
-                           np.ascontiguousarray(np.rot90(img.mask)), K, img.distance_m,
-                           img.view_deg, True)
+    return LearningImage(np.ascontiguousarray(np.rot90(img.colour)),
+                         np.ascontiguousarray(np.rot90(img.depth_m)),
+                         np.ascontiguousarray(np.rot90(img.mask)), K, img.distance_m,
+                         img.view_deg, True)
 
 
 def test_lying_views_take_the_turned_window_and_not_the_size():
@@ -218,8 +220,8 @@ def test_a_view_without_depth_is_sized_from_the_others():
     views = _views(2, n_views=3, distances=(0.6,))
     ref = M.build_object_model("obj2", views)
     v = views[1]
-    views[1] = M.LearningImage(v.colour, np.full_like(v.depth_m, np.nan), v.mask, v.K,
-                               v.distance_m, v.view_deg)
+    views[1] = LearningImage(v.colour, np.full_like(v.depth_m, np.nan), v.mask, v.K,
+                             v.distance_m, v.view_deg)
     m = M.build_object_model("obj2", views)
     np.testing.assert_allclose(m.scale_wh_px, ref.scale_wh_px, rtol=0.05)
     assert not m.depth[1].any()  # no depth evidence: zero histograms (distance 1)
@@ -235,8 +237,8 @@ def test_build_rejects_bad_views():
                               good[0].K, 0.6)
     with pytest.raises(InputError, match="mask has 0 pixels"):
         M.build_object_model("x", [empty])
-    nodepth = M.LearningImage(good[0].colour, np.full_like(good[0].depth_m, np.nan),
-                              good[0].mask, good[0].K, 0.6)
+    nodepth = LearningImage(good[0].colour, np.full_like(good[0].depth_m, np.nan),
+                            good[0].mask, good[0].K, 0.6)
     with pytest.raises(InputError, match="valid depths"):
         M.build_object_model("x", [nodepth])
     with pytest.raises(InputError):
@@ -288,7 +290,7 @@ def test_version_2_database_loads_with_the_depth_rules_it_was_made_with(models, 
 
 def test_version_3_database_loads_without_cct_smoothing(models, tmp_path):
     path = D.save_database(tmp_path / "db.npz", {"obj0": models["obj0"]})
-    assert models["obj0"].cct_smooth == F.DEFAULT_CCT_SMOOTH > 0
+    assert models["obj0"].cct_smooth == cct.DEFAULT_CCT_SMOOTH > 0
     old = tmp_path / "v3.npz"
     _rewrite(path, old, drop=("obj0/cct_smooth",), replace={"format_version": np.array(3)})
     m = D.load_database(old)["obj0"]

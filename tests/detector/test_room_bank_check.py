@@ -8,8 +8,10 @@ import cv2
 import numpy as np
 import pytest
 from pfmf.detector import detect as dt
+from pfmf.detector import frame_input
+from pfmf.detector.cct import N_CCT
 from pfmf.detector.config import FEATURES, preset
-from pfmf.detector.features import N_CCT, N_HS
+from pfmf.detector.features import N_HS
 from pfmf.detector.room import RoomBank, room_fits, stack_banks, window_readings
 from test_detect import SIZES_M, K, best_iou, iou, make_frame
 from test_detect import models as models  # noqa: F401  (module fixture)
@@ -79,7 +81,7 @@ def test_an_empty_bank_fits_nothing_and_a_bank_is_checked():
 
 
 def _bank_at(fr, model, xy, cfg, source="normal/900"):
-    ff = dt.query_features(fr.colour, fr.depth, [model], cfg)[0]
+    ff = frame_input.query_features(fr.colour, fr.depth, [model], cfg)[0]
     _, hists = window_readings(ff, fr.depth, K, model, np.asarray(xy, float), cfg)
     return stack_banks(model.name, [(source, hists)], cfg.features)
 

@@ -184,7 +184,7 @@ def test_online_appearance_is_the_running_histogram(models, rate, cast, smooth):
     frame alone; a
     frame scored as a miss (the target absent) leaves it as it was."""
     from pfmf.detector import likelihood as lk
-    from pfmf.detector.detect import frame_features, prepare_colour
+    from pfmf.detector.frame_input import frame_features, prepare_colour
     from pfmf.detector.windows import window_histograms
 
     model = models["stripes"]

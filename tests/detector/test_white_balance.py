@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from pfmf.detector import white_balance as wb
 from pfmf.detector.config import PRESETS, preset
-from pfmf.detector.detect import colour_key, prepare_colour
+from pfmf.detector.frame_input import colour_key, prepare_colour
 from pfmf.scenes.conditions import CAST_COLOURS
 
 from pfmf.errors import InputError
@@ -126,7 +126,7 @@ def test_every_method_but_the_ablation_balances_the_same_way(name):
 @pytest.mark.parametrize("smooth", [0.5, 1.0, 2.0])
 def test_colour_smoothing_reaches_the_hs_bins_only(smooth):
     from pfmf.detector.features import hs_bin_index
-    from pfmf.detector.windows import precompute
+    from pfmf.detector.window_sampling import precompute
 
     img = _scene_like(1)
     depth = np.full(img.shape[:2], 1.5, np.float32)
@@ -146,7 +146,8 @@ def test_detect_on_query_features_equals_detect_on_the_frame(name):
     ``detect`` gets computing them itself, rivals included."""
     from types import SimpleNamespace
 
-    from pfmf.detector.detect import detect, query_features
+    from pfmf.detector.detect import detect
+    from pfmf.detector.frame_input import query_features
     from pfmf.detector.model import build_object_model
 
     K = np.array([[525.0, 0, 79.5], [0, 525.0, 59.5], [0, 0, 1]])
@@ -294,7 +295,7 @@ def test_a_black_frame_stays_black_and_an_empty_one_is_refused():
 def test_shared_query_features_computes_once_per_colour_preparation():
     """Proposed and colour only prepare the frame alike and get the same features object;
     an ablation that does not balance gets its own, equal to ``query_features`` for it."""
-    from pfmf.detector.detect import SharedQueryFeatures, query_features
+    from pfmf.detector.frame_input import SharedQueryFeatures, query_features
     from pfmf.detector.model import build_object_model
 
     K = np.array([[525.0, 0, 79.5], [0, 525.0, 59.5], [0, 0, 1]])
@@ -319,7 +320,7 @@ def test_the_tracker_shows_its_frames_as_its_features_see_them():
     frame); with white balance off, the frame as it came."""
     from types import SimpleNamespace
 
-    from pfmf.detector.detect import prepare_colour
+    from pfmf.detector.frame_input import prepare_colour
     from pfmf.detector.track import init_state, prepared_colour, track_step
 
     K, img, depth, model = _warm_stage_model(3)

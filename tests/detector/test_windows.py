@@ -5,6 +5,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 import pytest
+from pfmf.detector import cct, window_depth
 from pfmf.detector import features as F
 from pfmf.detector import window_sampling as WS
 from pfmf.detector import windows as W
@@ -82,24 +83,24 @@ def _brute(ff, box, rc, rc_t, *, foreground="none", anchor="floor"):
 
 
 def _grid_rc(box, samples):
-    xs, ys, xo, yo = W.grid_samples(box[None], int(np.ceil(np.sqrt(samples))))
+    xs, ys, xo, yo = WS.grid_samples(box[None], int(np.ceil(np.sqrt(samples))))
     return ys[0][yo[0]], xs[0][xo[0]]
 
 
 @pytest.mark.parametrize("seed", [0, 1])
 @pytest.mark.parametrize("stride", [None, 1, 2, 3])
-@pytest.mark.parametrize("foreground", W.FOREGROUND_MODES)
+@pytest.mark.parametrize("foreground", window_depth.FOREGROUND_MODES)
 @pytest.mark.parametrize("texture_samples", [400, 1024])
 @pytest.mark.parametrize("anchor", W.DEPTH_ANCHORS)
 def test_window_histograms_equal_brute_force_on_same_pixels(seed, stride, foreground,
                                                             texture_samples, anchor):
     img, depth = _frame(seed)
-    ff = W.precompute(img, depth, cct_radius=2.0, cct_threshold=5.0)
+    ff = WS.precompute(img, depth, cct_radius=2.0, cct_threshold=5.0)
     boxes = _boxes(seed)
     wh = W.window_histograms(ff, boxes, depth_extent_m=EXTENT, n_depth_bins=16, stride=stride,
                              foreground=foreground, texture_samples=texture_samples,
                              depth_anchor=anchor)
-    clipped = W.clip_boxes(boxes, ff.shape)
+    clipped = WS.clip_boxes(boxes, ff.shape)
     np.testing.assert_array_equal(wh.boxes_xywh, clipped)
     for i, (x, y, w, h) in enumerate(clipped):
         if stride is None:
@@ -129,7 +130,7 @@ def test_foreground_drops_the_background_behind_the_object():
     img[20:40, 30:50] = (200, 0, 0)  # a blue object in front
     depth = np.full((60, 80), 2.0, np.float32)
     depth[20:40, 30:50] = 1.0
-    ff = W.precompute(img, depth)
+    ff = WS.precompute(img, depth)
     box = np.array([[20, 10, 40, 40]])
     plain = W.window_histograms(ff, box, depth_extent_m=0.2, stride=1)
     obj = F.hs_histogram(img[20:40, 30:50])
@@ -142,20 +143,20 @@ def test_foreground_drops_the_background_behind_the_object():
 
 def test_automatic_grid_keeps_enough_pixels():
     img, depth = _frame(2)
-    ff = W.precompute(img, depth)
+    ff = WS.precompute(img, depth)
     boxes = np.array([[10, 10, 60, 60], [0, 0, 160, 120], [5, 5, 25, 30], [5, 5, 12, 9]])
     wh = W.window_histograms(ff, boxes, depth_extent_m=0.1)
     np.testing.assert_array_equal(wh.n_samples, [400, 400, 20 * 20, 12 * 9])
-    counts_t = WS._grid_cells(W.clip_boxes(boxes, ff.shape), 1024, ff.shape)[3]
+    counts_t = WS._grid_cells(WS.clip_boxes(boxes, ff.shape), 1024, ff.shape)[3]
     np.testing.assert_array_equal(counts_t, [32 * 32, 32 * 32, 25 * 30, 12 * 9])
 
 
 def test_precompute_matches_the_feature_functions():
     img, depth = _frame(3)
-    ff = W.precompute(img, depth, cct_radius=1.5, cct_threshold=3.0)
+    ff = WS.precompute(img, depth, cct_radius=1.5, cct_threshold=3.0)
     np.testing.assert_array_equal(ff.hs_bins, F.hs_bin_index(img))
     gray = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
-    np.testing.assert_array_equal(ff.cct, F.cct_codes(gray, radius=1.5, threshold=3.0))
+    np.testing.assert_array_equal(ff.cct, cct.cct_codes(gray, radius=1.5, threshold=3.0))
     np.testing.assert_array_equal(np.isnan(ff.depth_m), np.isnan(depth))
     assert ff.shape == (H_IMG, W_IMG) and ff.hs_bins.dtype == np.int16
     assert ff.cct.dtype == np.int16 and ff.depth_m.dtype == np.float32
@@ -163,7 +164,7 @@ def test_precompute_matches_the_feature_functions():
 
 def test_without_beyond_bin_matches_hod_window():
     img, depth = _frame(4)
-    ff = W.precompute(img, depth)
+    ff = WS.precompute(img, depth)
     boxes = np.array([[30, 30, 50, 40], [90, 60, 33, 21]])
     wh = W.window_histograms(ff, boxes, depth_extent_m=EXTENT, n_depth_bins=8, stride=1,
                              beyond_bin=False, depth_anchor="floor")
@@ -176,7 +177,7 @@ def test_without_beyond_bin_matches_hod_window():
 
 def test_distances_by_matrix_product_equal_one_pair_function():
     img, depth = _frame(5)
-    ff = W.precompute(img, depth)
+    ff = WS.precompute(img, depth)
     rng = np.random.default_rng(0)
     boxes = np.c_[rng.integers(0, 100, (30, 2)), rng.integers(20, 60, (30, 2))]
     wh = W.window_histograms(ff, boxes, depth_extent_m=EXTENT)
@@ -190,7 +191,7 @@ def test_distances_by_matrix_product_equal_one_pair_function():
 def test_empty_and_degenerate_windows_are_zero_not_nan():
     img = np.zeros((40, 50, 3), np.uint8)
     depth = np.full((40, 50), np.nan, np.float32)
-    ff = W.precompute(img, depth)
+    ff = WS.precompute(img, depth)
     wh = W.window_histograms(ff, np.array([[0, 0, 10, 10], [60, 60, 5, 5], [3, 3, 0, 4]]),
                              depth_extent_m=0.1)
     assert wh.colour[0, 0] == 1 and wh.texture[0, 0] == 1  # black: bin 0, class 0
@@ -213,7 +214,7 @@ def test_empty_and_degenerate_windows_are_zero_not_nan():
 )
 def test_bad_window_arguments_raise_input_error(kwargs):
     img, depth = _frame(0)
-    ff = W.precompute(img, depth)
+    ff = WS.precompute(img, depth)
     kw = dict(depth_extent_m=0.1) | kwargs
     with pytest.raises(InputError):
         W.window_histograms(ff, **kw)
@@ -222,8 +223,8 @@ def test_bad_window_arguments_raise_input_error(kwargs):
 def test_precompute_rejects_mismatched_or_wrong_inputs():
     img, depth = _frame(0)
     with pytest.raises(InputError):
-        W.precompute(img, depth[:, :-1])
+        WS.precompute(img, depth[:, :-1])
     with pytest.raises(InputError):
-        W.precompute(img.astype(np.float32), depth)
+        WS.precompute(img.astype(np.float32), depth)
     with pytest.raises(InputError):
-        W.precompute(img, np.zeros(depth.shape, np.uint16))
+        WS.precompute(img, np.zeros(depth.shape, np.uint16))

@@ -19,6 +19,7 @@ from types import SimpleNamespace
 import cv2
 import numpy as np
 import pytest
+from pfmf.detector import cct, window_depth
 from pfmf.detector import features as F
 from pfmf.detector import likelihood as lk
 from pfmf.detector import window_sampling as WS
@@ -36,7 +37,7 @@ FOREGROUNDS = [False, True, "none", "floor", "centre"]
 def _old_grid(ff, boxes, samples, *, with_depth=True):
     n, width = len(boxes), ff.shape[1]
     grid = math.ceil(math.sqrt(samples))
-    xs, ys, xs_ok, ys_ok = W.grid_samples(boxes, grid)
+    xs, ys, xs_ok, ys_ok = WS.grid_samples(boxes, grid)
     flat = (ys[:, :, None] * width + xs[:, None, :]).reshape(n, grid * grid)
     win = np.broadcast_to(np.arange(n)[:, None], flat.shape)
     z = ff.depth_m.ravel()[flat] if with_depth else None
@@ -61,7 +62,7 @@ def _old_grid_floor(z, q):
 
 def _old_centre_depths(z, flat, win, boxes, width, n):
     if z.ndim == 1:  # strided samples: that code is unchanged (windows._centre_depths)
-        return W._centre_depths(z, flat, win, boxes, width, n)
+        return window_depth._centre_depths(z, flat, win, boxes, width, n)
     x, y = flat % width, flat // width
     b = boxes[:, None, :]
     dx, dy = x - b[..., 0], y - b[..., 1]
@@ -83,29 +84,29 @@ def _old_window_histograms(ff, boxes_xywh, *, depth_extent_m, n_depth_bins=8, st
                            foreground=False, texture_samples=400, depth_region=None,
                            depth_anchor=None):
     n_cols = n_depth_bins + (1 if beyond_bin else 0)
-    boxes = W.clip_boxes(boxes_xywh, ff.shape)
+    boxes = WS.clip_boxes(boxes_xywh, ff.shape)
     n, width = len(boxes), ff.shape[1]
     if stride is None:
         flat, win, counts, z = _old_grid(ff, boxes, min_samples)
         zmin = _old_grid_floor(z, floor_quantile)
         strides = np.maximum(boxes[:, 2:].max(axis=1) / math.ceil(math.sqrt(min_samples)), 1.0)
     else:
-        flat, counts = W.strided_samples(boxes, stride, width)
+        flat, counts = WS.strided_samples(boxes, stride, width)
         win = np.repeat(np.arange(n, dtype=np.int64), counts)
         z = ff.depth_m.ravel()[flat]
-        zmin = W._segment_floor(z, win, counts, floor_quantile)
+        zmin = window_depth._segment_floor(z, win, counts, floor_quantile)
         strides = np.full(n, float(stride))
     region = W.DEFAULT_DEPTH_REGION if depth_region is None else depth_region
     if region < 1.0:
-        dboxes = W.central_boxes(boxes, region)
+        dboxes = WS.central_boxes(boxes, region)
         if stride is None:
             dflat, dwin, _, dz = _old_grid(ff, dboxes, min_samples)
             dmin = _old_grid_floor(dz, floor_quantile)
         else:
-            dflat, dcounts = W.strided_samples(dboxes, stride, width)
+            dflat, dcounts = WS.strided_samples(dboxes, stride, width)
             dwin = np.repeat(np.arange(n, dtype=np.int64), dcounts)
             dz = ff.depth_m.ravel()[dflat]
-            dmin = W._segment_floor(dz, dwin, dcounts, floor_quantile)
+            dmin = window_depth._segment_floor(dz, dwin, dcounts, floor_quantile)
     else:
         dboxes, dflat, dwin, dz, dmin = boxes, flat, win, z, zmin
     anchor = W.DEFAULT_DEPTH_ANCHOR if depth_anchor is None else depth_anchor
@@ -121,12 +122,12 @@ def _old_window_histograms(ff, boxes_xywh, *, depth_extent_m, n_depth_bins=8, st
     depth = np.bincount(
         np.where(keep, dwin * n_cols + b, n * n_cols).ravel(), minlength=(n + 1) * n_cols
     )
-    mode = W.foreground_mode(foreground)
+    mode = window_depth.foreground_mode(foreground)
     totals = None if mode != "none" else counts
     if mode != "none":
         ref = zlo if mode == "floor" else _old_centre_depths(z, flat, win, boxes, width, n)
         ref_s = ref[:, None] if stride is None else ref[np.minimum(win, max(n - 1, 0))]
-        keep_c = W._in_foreground(z, ref_s, mode, depth_extent_m, n_depth_bins)
+        keep_c = window_depth._in_foreground(z, ref_s, mode, depth_extent_m, n_depth_bins)
         win_c = np.where(~keep_c, n, win)
     else:
         win_c = win
@@ -138,21 +139,22 @@ def _old_window_histograms(ff, boxes_xywh, *, depth_extent_m, n_depth_bins=8, st
                                                  with_depth=mode != "none")
         totals_t = None if mode != "none" else counts_t
         if mode != "none":
-            keep_t = W._in_foreground(z_t, ref[:, None], mode, depth_extent_m, n_depth_bins)
+            keep_t = window_depth._in_foreground(z_t, ref[:, None], mode, depth_extent_m,
+                                                 n_depth_bins)
             win_t = np.where(keep_t, win_t, n)
         flat_t, win_t = flat_t.ravel(), win_t.ravel()
     else:
         flat_t, win_t, totals_t = flat.ravel(), win_c, totals
-    texture = np.bincount(win_t * F.N_CCT + ff.cct.ravel()[flat_t], minlength=(n + 1) * F.N_CCT)
+    texture = np.bincount(win_t * cct.N_CCT + ff.cct.ravel()[flat_t], minlength=(n + 1) * cct.N_CCT)
     return SimpleNamespace(
         colour=W._row_normalise(colour[: n * F.N_HS].reshape(n, F.N_HS), totals),
-        texture=W._row_normalise(texture[: n * F.N_CCT].reshape(n, F.N_CCT), totals_t),
+        texture=W._row_normalise(texture[: n * cct.N_CCT].reshape(n, cct.N_CCT), totals_t),
         depth=W._row_normalise(depth[: n * n_cols].reshape(n, n_cols)),
         depth_valid=depth_valid, n_samples=counts, boxes_xywh=boxes, strides=strides)
 
 
 # --------------------------------------------------------------------------- test inputs
-def _frame(seed: int) -> W.FrameFeatures:
+def _frame(seed: int) -> WS.FrameFeatures:
     """A textured frame with depth steps, scattered and large holes, and a few +inf."""
     rng = np.random.default_rng(seed)
     img = rng.integers(0, 256, (H_IMG // 6, W_IMG // 6, 3), np.uint8)
@@ -165,7 +167,7 @@ def _frame(seed: int) -> W.FrameFeatures:
     depth[rng.random(depth.shape) < 0.002] = np.inf
     depth[:25, :35] = np.nan  # larger than some windows: no valid depth there
     depth[60:, 100:] = np.round(depth[60:, 100:], 1)  # ties between samples
-    return W.precompute(img, depth, cct_radius=2.0, cct_threshold=4.0)
+    return WS.precompute(img, depth, cct_radius=2.0, cct_threshold=4.0)
 
 
 def _boxes(seed: int) -> np.ndarray:
@@ -253,7 +255,7 @@ def test_no_boxes_and_a_frame_without_depth(stride):
                                       foreground="centre", features=features)
             _assert_same_result(new, old, features)
     img = cv2.cvtColor(np.zeros((H_IMG, W_IMG), np.uint8), cv2.COLOR_GRAY2BGR)
-    dry = W.precompute(img, np.full((H_IMG, W_IMG), np.nan, np.float32))
+    dry = WS.precompute(img, np.full((H_IMG, W_IMG), np.nan, np.float32))
     for mode, anchor in itertools.product(FOREGROUNDS, W.DEPTH_ANCHORS):
         kw = dict(depth_extent_m=0.1, stride=stride, foreground=mode, depth_anchor=anchor)
         old = _old_window_histograms(dry, _boxes(3), **kw)
@@ -264,11 +266,11 @@ def test_no_boxes_and_a_frame_without_depth(stride):
 @pytest.mark.parametrize("region", [1.0, 0.5])
 def test_grid_centre_depth_is_the_lower_median_of_the_central_third(seed, region):
     ff = _frame(seed)
-    boxes = W.central_boxes(W.clip_boxes(_boxes(seed), ff.shape), region)
+    boxes = WS.central_boxes(WS.clip_boxes(_boxes(seed), ff.shape), region)
     xs, ys, _, _ = WS._grid_cells(boxes, 400, ff.shape)
-    got = W._grid_centre_depths(ff.padded[2], xs, ys, boxes, ff.shape)
+    got = window_depth._grid_centre_depths(ff.padded[2], xs, ys, boxes, ff.shape)
     for i, (x0, y0, w, h) in enumerate(boxes):  # brute force over the window's grid pixels
-        gx, gy = W.grid_samples(boxes[i : i + 1], 20)[:2]
+        gx, gy = WS.grid_samples(boxes[i : i + 1], 20)[:2]
         cols = [x for x in gx[0, : min(w, 20)] if w <= 3 * (x - x0) < 2 * w]
         rows = [y for y in gy[0, : min(h, 20)] if h <= 3 * (y - y0) < 2 * h]
         z = sorted(float(ff.depth_m[y, x]) for y in rows for x in cols
@@ -281,12 +283,12 @@ def test_grid_centre_depth_is_the_lower_median_of_the_central_third(seed, region
 
 def test_padded_features_hold_the_image_and_sentinels():
     ff = _frame(0)
-    hs, cct, z = (a.reshape(H_IMG + 1, W_IMG + 1) for a in ff.padded)
+    hs, cc, z = (a.reshape(H_IMG + 1, W_IMG + 1) for a in ff.padded)
     np.testing.assert_array_equal(hs[:H_IMG, :W_IMG], ff.hs_bins)
-    np.testing.assert_array_equal(cct[:H_IMG, :W_IMG], ff.cct)
+    np.testing.assert_array_equal(cc[:H_IMG, :W_IMG], ff.cct)
     np.testing.assert_array_equal(z[:H_IMG, :W_IMG], ff.depth_m)
     assert (hs[H_IMG] == F.N_HS).all() and (hs[:, W_IMG] == F.N_HS).all()
-    assert (cct[H_IMG] == F.N_CCT).all() and (cct[:, W_IMG] == F.N_CCT).all()
+    assert (cc[H_IMG] == cct.N_CCT).all() and (cc[:, W_IMG] == cct.N_CCT).all()
     assert np.isnan(z[H_IMG]).all() and np.isnan(z[:, W_IMG]).all()
     assert ff.padded is ff.padded  # made once per frame
 
@@ -332,7 +334,7 @@ def test_best_distances_equal_the_old_code_for_the_enabled_features(foreground, 
     boxes = lk.boxes_at(xy, wh, width=W_IMG, height=H_IMG)
     half = lk.boxes_at(xy, wh / 2, width=W_IMG, height=H_IMG)
     scale = rng.integers(0, n_scales, n)
-    sizes = {"colour": F.N_HS, "texture": F.N_CCT, "depth": 9}
+    sizes = {"colour": F.N_HS, "texture": cct.N_CCT, "depth": 9}
     hists = {}
     for f, m in sizes.items():  # references: normalised random histograms (V, S, P, M)
         h = rng.random((n_views, n_scales, n_parts, m)) ** 4

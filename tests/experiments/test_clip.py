@@ -8,8 +8,8 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from pfmf.detector.candidates import iou_matrix
 from pfmf.detector.config import preset
-from pfmf.detector.detect import iou_matrix
 from pfmf.detector.track import Tracker
 from pfmf.experiments.cli import main
 from pfmf.experiments.commands.track import parse_box, target_model

@@ -8,7 +8,8 @@ import cv2
 import numpy as np
 import pytest
 from pfmf.detector.database import load_database
-from pfmf.detector.model import LearningImage, build_object_model
+from pfmf.detector.learning_image import LearningImage
+from pfmf.detector.model import build_object_model
 from pfmf.experiments import learning as L
 
 from pfmf.errors import UnknownNameError

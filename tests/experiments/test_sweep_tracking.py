@@ -7,7 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from pfmf.detector.model import LearningImage, build_object_model
+from pfmf.detector.learning_image import LearningImage
+from pfmf.detector.model import build_object_model
 from pfmf.experiments import metrics, report, sweep
 from pfmf.experiments.recording_synthetic import SyntheticScene, synthetic_frame, target_box
 

@@ -9,10 +9,12 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
+from pfmf.detector import cct
 from pfmf.detector import features as F
 from pfmf.detector import particle_filter as pf
 from pfmf.detector.likelihood import adaptive_weights, likelihood
-from pfmf.detector.windows import precompute, window_histograms
+from pfmf.detector.window_sampling import precompute
+from pfmf.detector.windows import window_histograms
 
 SETTINGS = settings(max_examples=40, deadline=None,
                     suppress_health_check=[HealthCheck.too_slow])
@@ -59,8 +61,8 @@ def test_hs_histogram_sums_to_one(data):
 def test_cct_histogram_sums_to_one(data, radius, threshold):
     img, mask = data
     gray = img[..., 0]
-    hist = F.cct_histogram(gray, mask, radius=radius, threshold=threshold)
-    assert hist.shape == (F.N_CCT,)
+    hist = cct.cct_histogram(gray, mask, radius=radius, threshold=threshold)
+    assert hist.shape == (cct.N_CCT,)
     _sums_to_one_or_empty(hist, mask.sum())
 
 
