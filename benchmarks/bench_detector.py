@@ -146,8 +146,9 @@ def main(argv: list[str] | None = None) -> int:
     else:
         model, det_frames, what = face, frames[1:], "clip frames 1-10, face model"
     cfg = preset("proposed")
-    print(f"one core; {cfg.n_particles} particles x {cfg.n_iterations} iterations; "
-          f"tracker {cfg.tracker_particles} particles; {args.repeats} repeats")
+    print(f"one core; {cfg.particles.n_particles} particles x {cfg.particles.n_iterations} "
+          "iterations; "
+          f"tracker {cfg.tracker.n_particles} particles; {args.repeats} repeats")
     print(f"detection query, 640 x 480 ({what}; {model.n_views} views x {model.n_scales} "
           f"scales x {model.n_parts} parts):")
     print(f"  load average now {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores "

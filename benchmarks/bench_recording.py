@@ -157,7 +157,7 @@ def main() -> None:
             runs[label].append(once(recorded(**kw)))
             sizes[label] = (tmp / "run.rrd").stat().st_size / 1e6 / a.frames
     print(f"B. tracker only, {a.frames} frames of 640 x 480 (+ TOF 176 x 144), "
-          f"{cfg.n_particles} detection / {cfg.tracker_particles} tracking particles, "
+          f"{cfg.particles.n_particles} detection / {cfg.tracker.n_particles} tracking particles, "
           f"{a.repeats} interleaved repeats")
     print(HEADER)
     print(row("no recording (baseline)", base, base, a.frames, None))

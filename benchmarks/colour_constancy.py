@@ -91,7 +91,7 @@ def main(argv=None) -> int:
     a = p.parse_args(argv)
     db = load_database(a.db)
     cfg = preset("proposed")
-    refs = {n: lk.references(m, cfg.features) for n, m in db.items()}
+    refs = {n: lk.references(m, cfg.likelihood.features) for n, m in db.items()}
     scenes = {(r.condition, r.scene): r for r in list_scenes(a.scenes)}
     pairs = sorted(s for c, s in scenes if c == "normal")
     corrections = {

@@ -69,12 +69,12 @@ def scene_job(args) -> dict:
     truths = [(n, b) for n, (boxes, diff) in gt.items()
               for b, d in zip(boxes, diff, strict=True) if not d]
     centres = np.array([[b[0] + b[2] / 2, b[1] + b[3] / 2] for _, b in truths]).reshape(-1, 2)
-    lam = np.array([cfg.lambdas[f] for f in FEATURES])
+    lam = np.array([cfg.likelihood.lambdas[f] for f in FEATURES])
     at_truth = np.zeros((len(names), len(truths), 3))  # model x true box x feature
     queries = {}
     for i, n in enumerate(names):
         m = db[n]
-        refs = lk.references(m, cfg.features)
+        refs = lk.references(m, cfg.likelihood.features)
         if len(truths):
             ev = lk.evaluate(ffs[n], depth, K, m, refs, centres, cfg)
             at_truth[i] = np.stack([ev.distances[f] for f in FEATURES], 1)
@@ -192,7 +192,7 @@ def main(argv=None) -> int:
         cells = [f"{np.mean([x[k] for x in rows]):.2f}" if rows else "-"
                  for k in (*FEATURES, "combined")]
         print(f"| {c} | {len(rows)} | " + " | ".join(cells) + " |")
-    lam = np.array([preset("proposed").lambdas[f] for f in FEATURES])
+    lam = np.array([preset("proposed").likelihood.lambdas[f] for f in FEATURES])
     print("\nDense-scan ceiling: best F (recall / precision) per condition\n")
     print("| windows | features | " + " | ".join(conds) + " |")
     print("|---|---|" + "---|" * len(conds))

@@ -14,8 +14,9 @@ change can be judged without re-running the filter.
     python benchmarks/detection_diagnostics.py analyse /tmp/pf/diag.jsonl
 
 ``collect --set NAME=VALUE`` (repeatable; VALUE read as JSON, else as text) changes a field
-of every method's configuration, e.g. ``--set lambda_depth=16 --set min_score=0.52``; the
-changes are stored in each line and ``analyse`` re-scores with them.
+of every method's configuration by its dotted name (``detector.config.override_names``),
+e.g. ``--set likelihood.lambda_depth=16 --set candidates.min_score=0.52``; the changes are
+stored in each line and ``analyse`` re-scores with them.
 """
 
 from __future__ import annotations
@@ -35,9 +36,9 @@ QUANTILES = (0.05, 0.25, 0.5)
 
 def config_of(method: str, overrides: dict | None = None):
     """The configuration of ``method`` with the ``--set`` changes."""
-    from pfmf.detector.config import preset
+    from pfmf.detector.config import preset, with_overrides
 
-    return preset(method).with_(**(overrides or {}))
+    return with_overrides(preset(method), overrides or {})
 
 
 def parse_overrides(items) -> dict:
@@ -53,19 +54,10 @@ def parse_overrides(items) -> dict:
             out[name] = value
         if isinstance(out[name], list):
             out[name] = tuple(out[name])
-    from dataclasses import fields
-
-    from pfmf.detector.config import DetectorConfig
-
     from pfmf.errors import InputError
 
-    names = [f.name for f in fields(DetectorConfig)]
-    for name in out:
-        if name not in names:
-            raise SystemExit(f"--set: unknown configuration field {name!r}; valid: "
-                             f"{', '.join(names)}")
-    try:
-        config_of("proposed", out)  # a bad value fails here, before any work
+    try:  # an unknown name (the valid ones listed) or a bad value fails here, before any work
+        config_of("proposed", out)
     except InputError as exc:
         raise SystemExit(f"--set: {exc}") from None
     return out
@@ -159,10 +151,11 @@ def score_forms(rec: dict) -> dict[str, np.ndarray]:
     if not rec["candidates"]:
         return {n: np.zeros(0) for n in ("current", "absolute", "relative", "detector")}
     d = {f: np.array([c["distances"][f] for c in rec["candidates"]]) for f in feats}
-    q = QUANTILES.index(cfg.score_background_quantile or QUANTILES[0])
-    absolute = detection_score(d, w, cfg.lambdas)
+    q = QUANTILES.index(cfg.candidates.score_background_quantile or QUANTILES[0])
+    absolute = detection_score(d, w, cfg.likelihood.lambdas)
     relative = relative_score(d, {f: rec["background"][f][q] for f in feats}, w)
-    a = cfg.score_relative_weight if cfg.score_background_quantile is not None else 0.0
+    a = (cfg.candidates.score_relative_weight
+         if cfg.candidates.score_background_quantile is not None else 0.0)
     return {"current": np.array([c["score"] for c in rec["candidates"]]),
             "absolute": absolute, "relative": relative,
             "detector": absolute ** (1 - a) * relative ** a}
@@ -228,7 +221,7 @@ def analyse(args) -> None:
             f, t, rc, p = best_f(items)
             row.append(f"F{f:.3f} t{t:+.3f} R{rc:.2f} P{p:.2f}")
         print(f"{cond:18s} {method:12s} " + " ".join(f"{x:>26s}" for x in row))
-        t = config_of(method, rs[0].get("overrides")).min_score
+        t = config_of(method, rs[0].get("overrides")).candidates.min_score
         items = [_status(r, score_forms(r)["detector"]) for r in rs]
         tp = sum(int((s_ >= t)[st == 1].sum()) for s_, st, _ in items)
         fp = sum(int((s_ >= t)[st == 0].sum()) for s_, st, _ in items)

@@ -81,7 +81,7 @@ def collect(scene: Path, models: dict, refs: dict, rng: np.random.Generator, n_r
         else np.zeros(0, np.int64)
     rand_xy = np.stack([pick % w, pick // w], axis=1).astype(np.float64)
     out = {f: {"pos": [], "neg": [], "obj": []} for f in (*FEATURES, "cost")}
-    lam = config.lambdas
+    lam = config.likelihood.lambdas
     for name, model in models.items():
         pos = np.array(centres.get(name, []), np.float64).reshape(-1, 2)
         other = np.array([c for n, cs in centres.items() if n != name for c in cs],

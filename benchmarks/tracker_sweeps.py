@@ -5,7 +5,8 @@ carried along the table or the rig panning while the light ramps from normal to 
 colour cast) is rendered once and every tracker runs on the same frames. Prints one
 Markdown row per object with the dark-half success-plot AUC and success rate of each
 tracker, then the means; ``--set NAME=VALUE`` changes a field of our tracker's
-configuration (e.g. ``--set tracker_motion_gain=0.3``) to compare variants on equal frames.
+configuration by its dotted name (e.g. ``--set tracker.motion_gain=0.3``,
+``detector.config.override_names``) to compare variants on equal frames.
 
     python benchmarks/tracker_sweeps.py --db DB.npz [--objects a,b] [--motion pan]
         [--to different_colour] [--seed 1] [--frames 60] [--workers 2]
@@ -40,7 +41,7 @@ def run_object(args) -> dict:
 
     obj, db_path, motion, to, seed, frames, hold, trackers, overrides = args
     if overrides:  # our tracker is made from the preset by name: change the preset here
-        C.PRESETS["proposed"] = C.PRESETS["proposed"].with_(**overrides)
+        C.PRESETS["proposed"] = C.with_overrides(C.PRESETS["proposed"], overrides)
     cfg = S.SweepConfig(object=obj, frames=frames, motion=motion, to=to, seed=seed,
                         trackers=tuple(trackers), hold=hold)
     model = S.load_model(db_path, obj)

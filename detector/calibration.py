@@ -1,14 +1,14 @@
 """Per-object score thresholds learnt from scenes that do not hold the object.
 
-One ``min_score`` for every object lets through the objects whose models match some part of
-the room well (a red toy car on a red-patterned rug, a white cup among white crockery):
-on the tuning scenes most false detections were of objects absent from the scene, and a
-handful of objects made most of them. A *calibration* runs the detector, as Table 1 does,
+One ``candidates.min_score`` for every object lets through the objects whose models match
+some part of the room well (a red toy car on a red-patterned rug, a white cup among white
+crockery): on the tuning scenes most false detections were of objects absent from the
+scene, and a handful of objects made most of them. A *calibration* runs the detector, as Table 1 does,
 on normal-light scenes rendered for it (the learning light; never the test scenes) and
 takes, per object, the ``quantile`` of its *null scores* -- the best detection score it
 reached in each scene that does not contain it (0 where it found nothing). The object's
-threshold is that, never below ``min_score``; ``DetectorConfig.object_min_scores`` carries
-it into the detector.
+threshold is that, never below ``min_score``; the configuration's
+``calibration.object_min_scores`` carries it into the detector.
 
 A calibration belongs to one method (its scores are that configuration's) and is stored in
 the database (``save_calibrations`` / ``load_calibrations``: extra ``.npz`` keys under
@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from pfmf.detector.config import FEATURES, DetectorConfig
+from pfmf.detector.config import FEATURES, DetectorConfig, with_overrides
 from pfmf.detector.room import RoomBank
 
 from pfmf.errors import FileFormatError, InputError
@@ -60,9 +60,9 @@ class Calibration:
     """Smallest candidate score the room windows were collected down to (None: no bank)."""
 
     def apply(self, config: DetectorConfig) -> DetectorConfig:
-        """``config`` with these thresholds as its ``object_min_scores``."""
-        return config.with_(object_min_scores=tuple(sorted(
-            (str(n), float(t)) for n, t in self.thresholds.items())))
+        """``config`` with these thresholds as its ``calibration.object_min_scores``."""
+        return with_overrides(config, {"calibration.object_min_scores": tuple(sorted(
+            (str(n), float(t)) for n, t in self.thresholds.items()))})
 
     def info(self) -> dict:
         """Everything but the thresholds, as JSON values."""
@@ -113,7 +113,7 @@ def calibrate(method: str, records: Sequence[Mapping], present, *, config: Detec
     """A method's calibration from its records on a calibration scene set."""
     nulls = null_scores([r for r in records if r["method"] == method], present)
     thr = thresholds_from({o: nulls.get(o, []) for o in objects}, quantile=quantile,
-                          floor=config.min_score)
+                          floor=config.candidates.min_score)
     return Calibration(method=method, thresholds=thr, quantile=float(quantile),
                        scenes=len(present), seed=int(seed),
                        null_counts={o: len(nulls.get(o, [])) for o in objects})

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 from pfmf.detector import likelihood as lk
+from pfmf.detector.config import with_overrides
 
 
 @dataclass(frozen=True)
@@ -122,11 +123,10 @@ def detection_score(distances: dict[str, np.ndarray], weights: dict[str, float],
     geometric mean of the per-feature similarities ``exp(-lambda_f D_f^2)``.
 
     With one feature it is that feature's eq. 3 likelihood. The normalisation makes scores
-    of frames with different weights comparable (one threshold, ``min_score``): a feature
-    eq. 5 turned down counts for less, and does not multiply the score by a constant.
-    (Measured on a tuning scene set: against the weighted arithmetic mean of similarities,
-    this form raised the normal-light F-measure from 0.09 to 0.36 with per-query weights,
-    because depth and texture, similar everywhere in a room, no longer lift every box.)
+    of frames with different weights comparable (one threshold, ``candidates.min_score``): a
+    feature eq. 5 turned down counts for less, and does not multiply the score by a
+    constant. A geometric rather than arithmetic mean, so that depth and texture, similar
+    everywhere in a room, do not lift every box (``docs/results/detector_config.md``).
     """
     if sum(weights[f] for f in distances) <= 0:
         return np.zeros(len(next(iter(distances.values()))))
@@ -147,9 +147,9 @@ def _refine_positions(best: np.ndarray, mean: np.ndarray, peak: np.ndarray,
 
 def _shapes(model, config) -> list[np.ndarray]:
     """Physical window shapes (2,) tried for candidate boxes: the model's, and with
-    ``box_shapes`` the same turned by 90 degrees and a square of the same area."""
+    ``candidates.box_shapes`` the same turned by 90 degrees and a square of the same area."""
     size = np.asarray(model.size_m, dtype=np.float64)
-    if not config.box_shapes:
+    if not config.candidates.box_shapes:
         return [size]
     sq = np.full(2, np.sqrt(size[0] * size[1]))
     return [size, size[::-1].copy(), sq]
@@ -162,7 +162,7 @@ def _candidates(ff, depth, K, model, refs, config, pmap, xy, p, wh, weights,
     particles find partial views, but half-window matches are offset from the centre), over
     the window shapes of ``_shapes``; its score (module doc, step 5) uses the distances of
     the full configuration there."""
-    thr = config.map_threshold
+    thr = config.candidates.map_threshold
     binary = (pmap >= thr).astype(np.uint8)
     n_lab, labels, stats, _ = cv2.connectedComponentsWithStats(binary, connectivity=8)
     if n_lab <= 1:
@@ -173,7 +173,8 @@ def _candidates(ff, depth, K, model, refs, config, pmap, xy, p, wh, weights,
     for lab in range(1, n_lab):
         x, y, bw, bh = (int(v) for v in stats[lab, :4])
         peak_of[lab] = pmap[y:y + bh, x:x + bw][labels[y:y + bh, x:x + bw] == lab].max()
-    keep_labels = 1 + np.argsort(-peak_of[1:], kind="stable")[:2 * config.max_detections]
+    cap = 2 * config.candidates.max_detections
+    keep_labels = 1 + np.argsort(-peak_of[1:], kind="stable")[:cap]
     ix = np.clip(np.rint(xy[:, 0]).astype(np.intp), 0, w - 1)
     iy = np.clip(np.rint(xy[:, 1]).astype(np.intp), 0, h - 1)
     lab_of = labels[iy, ix]
@@ -195,8 +196,9 @@ def _candidates(ff, depth, K, model, refs, config, pmap, xy, p, wh, weights,
         regions.append((x, y, bw, bh))
         peaks.append(float(sub.max()))
     pos = np.concatenate(tries)
-    lam = config.lambdas
-    whole_cfg = config.with_(use_parts=False) if config.use_parts else config
+    lam = config.likelihood.lambdas
+    whole_cfg = (with_overrides(config, {"windows.use_parts": False})
+                 if config.windows.use_parts else config)
     shapes = _shapes(model, config)
     evs = [lk.evaluate(ff, depth, K, model, refs, pos, whole_cfg, size_m=sz) for sz in shapes]
     # (shape, position) pairs of each candidate, flattened shape-major
@@ -210,18 +212,18 @@ def _candidates(ff, depth, K, model, refs, config, pmap, xy, p, wh, weights,
     boxes = np.array([evs[si].boxes_xywh[j] for si, j in chosen])
     if whole_cfg is config:
         dist = {f: np.array([evs[si].distances[f][j] for si, j in chosen])
-                for f in config.features}
+                for f in config.likelihood.features}
     else:  # the full configuration (parts) at the chosen position and shape
-        dist = {f: np.zeros(len(chosen)) for f in config.features}
+        dist = {f: np.zeros(len(chosen)) for f in config.likelihood.features}
         for si in {si for si, _ in chosen}:
             ks = [k for k, (s_, _) in enumerate(chosen) if s_ == si]
             ev = lk.evaluate(ff, depth, K, model, refs, pos[[chosen[k][1] for k in ks]],
                              config, size_m=shapes[si])
-            for f in config.features:
+            for f in config.likelihood.features:
                 dist[f][ks] = ev.distances[f]
     score = detection_score(dist, weights, lam)
     if background is not None:  # how well it matches x how far it stands out of the frame
-        a = config.score_relative_weight
+        a = config.candidates.score_relative_weight
         score = score ** (1 - a) * lk.relative_score(dist, background, weights) ** a
     out = []
     for k, (reg, peak) in enumerate(zip(regions, peaks, strict=True)):

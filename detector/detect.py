@@ -1,45 +1,47 @@
 """Detection with the particle filter: iterations, the eq. 6 probability map, candidates.
 
-``detect`` runs, for one object model on one frame:
+``detect`` runs, for one object model on one frame (the configuration's sections in
+``detector.config``):
 
 1. particles uniformly over the image (PAPER.md "Detection");
-2. ``n_iterations`` rounds of weighting (eq. 3 with the eq. 5 weights of the round),
-   resampling, diffusion (annealed from ``diffusion_px`` to ``diffusion_final_px``), and
-   re-drawing ``uniform_fraction`` of the particles uniformly. Resampling is a mixture
-   (our choice): a ``local_fraction`` of the slots is resampled inside the particle's own
-   ``mode_cell_px`` image cell, the rest over the whole image, so that a second instance
-   keeps particles instead of losing them all to the best one;
-3. the eq. 6 probability map over the particles of the rounds from ``map_first_iteration``
-   on: particle n adds ``(P_n - P_min) / (P_max - P_min)`` over its support, the central
-   ``map_support`` fraction of its window. The 1 / P_max factor of eq. 6 is one constant
-   over the map; we divide by the map's peak instead, so the map lies in [0, 1] and the
-   threshold is a fraction of the peak. With ``map_density_prior`` the sum is divided by the
-   (shrunk) number of supports covering each pixel, so the map reads likelihood, not
-   particle count (a weaker instance with few particles still forms a region);
-4. candidates: connected components of the map above ``map_threshold``
+2. ``particles.n_iterations`` rounds of weighting (eq. 3 with the eq. 5 weights of the
+   round), resampling, diffusion (annealed from ``particles.diffusion_px`` to
+   ``diffusion_final_px``), and re-drawing ``uniform_fraction`` of the particles uniformly.
+   Resampling is a mixture (our choice): a ``local_fraction`` of the slots is resampled
+   inside the particle's own ``mode_cell_px`` image cell, the rest over the whole image, so
+   that a second instance keeps particles instead of losing them all to the best one;
+3. the eq. 6 probability map over the particles of the rounds from
+   ``candidates.map_first_iteration`` on: particle n adds ``(P_n - P_min) / (P_max -
+   P_min)`` over its support, the central ``map_support`` fraction of its window. The 1 /
+   P_max factor of eq. 6 is one constant over the map; we divide by the map's peak instead,
+   so the map lies in [0, 1] and the threshold is a fraction of the peak. With
+   ``map_density_prior`` the sum is divided by the (shrunk) number of supports covering each
+   pixel, so the map reads likelihood, not particle count (a weaker instance with few
+   particles still forms a region);
+4. candidates: connected components of the map above ``candidates.map_threshold``
    (``cv2.connectedComponentsWithStats``); the 2 x ``max_detections`` regions with the
    highest peaks are re-scored at 12 positions (best particle, weighted mean, map peak, a
    3 x 3 grid around the best); the position where the whole window fits best wins and the
    box is the depth-sized model window there (not the blob's extent);
-5. the score is a weighted geometric mean (``score_relative_weight``) of
-   ``detection_score`` (eq. 3 with the weights normalised to sum 1: how well the box
-   matches) and ``likelihood.relative_score`` (how far its distances lie below the
+5. the score is a weighted geometric mean (``candidates.score_relative_weight``) of
+   ``candidates.detection_score`` (eq. 3 with the weights normalised to sum 1: how well
+   the box matches) and ``likelihood.relative_score`` (how far its distances lie below the
    frame's background, the ``score_background_quantile`` of the first round's uniform
    particles: whether it stands out of the scene);
-   candidates below ``min_score`` (or the object's calibrated threshold,
-   ``object_min_scores``) are dropped, overlaps merged by non-maximum suppression;
-   with ``rivals`` (the database's other objects) a candidate is dropped when another
-   object's model fits its box better by more than ``rival_margin`` (weight-normalised
-   eq. 3 exponent, each model with its own window: a box is claimed by the object it
-   looks most like); with a ``room`` bank (``detector.room``: the object's windows on the
-   room in the calibration frames) a candidate is dropped when a bank window fits its box
-   better than the object's model by more than ``room_margin`` (the room is one more
-   rival); at most ``max_detections`` kept. Candidate boxes try the model
-   window, the same turned by 90 degrees and a square of its area (``box_shapes``; lying
+   candidates below ``candidates.min_score`` (or the object's calibrated threshold,
+   ``calibration.object_min_scores``) are dropped, overlaps merged by non-maximum
+   suppression; with ``rivals`` (the database's other objects) a candidate is dropped when
+   another object's model fits its box better by more than ``candidates.rival_margin``
+   (weight-normalised eq. 3 exponent, each model with its own window: a box is claimed by
+   the object it looks most like); with a ``room`` bank (``detector.room``: the object's
+   windows on the room in the calibration frames) a candidate is dropped when a bank window
+   fits its box better than the object's model by more than ``room_margin`` (the room is
+   one more rival); at most ``max_detections`` kept. Candidate boxes try the model window,
+   the same turned by 90 degrees and a square of its area (``candidates.box_shapes``; lying
    objects) and keep the best whole-window fit.
 
-``detect_many`` runs several models in lock-step; with ``scene_weights`` eq. 5 takes its
-minimum over all their particles.
+``detect_many`` runs several models in lock-step; with ``likelihood.scene_weights`` eq. 5
+takes its minimum over all their particles.
 
 The frame checks and the frame preparation are in ``detector.frame_input``, the map and the
 candidates in ``detector.candidates``.
@@ -139,18 +141,19 @@ def detect(frame, model, *, config: DetectorConfig, rng: np.random.Generator,
     ``features``: a ``precompute`` result for this frame and the model's CCT parameters,
     to share between queries (``detect_many`` does); computed here when None. ``rivals``:
     the other objects' models (e.g. the rest of the database; ``model`` itself is skipped),
-    against which each detection is checked (``config.rival_margin``); ``rival_features``
-    their ``precompute`` results, in the same order (computed when None). ``room``: the
-    object's ``room.RoomBank`` (``config.room_margin``; None: no room check). Features
-    passed in must be ``query_features`` of the frame for ``config``.
+    against which each detection is checked (``config.candidates.rival_margin``);
+    ``rival_features`` their ``precompute`` results, in the same order (computed when None).
+    ``room``: the object's ``room.RoomBank`` (``config.candidates.room_margin``; None: no
+    room check). Features passed in must be ``query_features`` of the frame for ``config``.
     """
-    colour, depth, K = check_frame(frame, need_depth=config.depth_window)
+    colour, depth, K = check_frame(frame, need_depth=config.windows.depth_window)
     if features is None or (rivals and rival_features is None):
         colour = prepare_colour(colour, config)
+    smooth = config.frame.colour_smooth_px
     if features is None:
-        features = frame_features(colour, depth, model, colour_smooth=config.colour_smooth_px)
+        features = frame_features(colour, depth, model, colour_smooth=smooth)
     pairs = _rival_pairs(colour, depth, model, features, rivals, rival_features,
-                         colour_smooth=config.colour_smooth_px)
+                         colour_smooth=smooth)
     (dets, trace), = _run(depth, K, [model], [features], config=config, rng=rng,
                           observer=observer, scene_weights=False, rivals=[pairs],
                           rooms=[room])
@@ -182,19 +185,19 @@ def fits_at(pairs, depth, K, xy: np.ndarray, weights: dict[str, float],
     own depth-sized window (higher: fits better)."""
     out = []
     for m, ff in pairs:
-        ev = lk.evaluate(ff, depth, K, m, lk.references(m, config.features), xy, config)
-        out.append(lk.normalised_log_likelihood(ev.distances, weights, config.lambdas))
+        ev = lk.evaluate(ff, depth, K, m, lk.references(m, config.likelihood.features), xy, config)
+        out.append(lk.normalised_log_likelihood(ev.distances, weights, config.likelihood.lambdas))
     return np.stack(out) if out else np.zeros((0, len(xy)))
 
 
 def _claimed_elsewhere(own, rivals, room, depth, K, cands, weights, config
                        ) -> tuple[np.ndarray, np.ndarray]:
     """((K,) bool, (K,) bool): candidates whose box another object's model fits better
-    than ``own``'s by more than ``config.rival_margin``, and those a window of the ``room``
-    bank fits better by more than ``config.room_margin`` (all False without rivals and
-    room, or their margins)."""
-    check_rivals = config.rival_margin is not None and bool(rivals)
-    check_room = config.room_margin is not None and room is not None and len(room) > 0
+    than ``own``'s by more than ``config.candidates.rival_margin``, and those a window of the
+    ``room`` bank fits better by more than ``config.candidates.room_margin`` (all False without
+    rivals and room, or their margins)."""
+    check_rivals = config.candidates.rival_margin is not None and bool(rivals)
+    check_room = config.candidates.room_margin is not None and room is not None and len(room) > 0
     by_rival, by_room = np.zeros(len(cands), bool), np.zeros(len(cands), bool)
     if not cands or not (check_rivals or check_room):
         return by_rival, by_room
@@ -206,14 +209,15 @@ def _claimed_elsewhere(own, rivals, room, depth, K, cands, weights, config
         mine = fits_at([own], depth, K, xy, weights, config)[0]
     if check_rivals:
         by_rival = fits_at(rivals, depth, K, xy, weights, config).max(axis=0) - mine > (
-            config.rival_margin)
+            config.candidates.rival_margin)
     return by_rival, by_room
 
 
 def _scene_eq5(evs, config) -> dict[str, float]:
     """Eq. 5 over the particles of every query of the frame (all objects together)."""
-    joint = {f: np.concatenate([ev.distances[f] for ev in evs]) for f in config.features}
-    return lk.adaptive_weights(joint, config.lambdas, adaptive=config.adaptive_weights)
+    lc = config.likelihood
+    joint = {f: np.concatenate([ev.distances[f] for ev in evs]) for f in lc.features}
+    return lk.adaptive_weights(joint, lc.lambdas, adaptive=lc.adaptive_weights)
 
 
 def _run(depth, K, models, features, *, config, rng, observer, scene_weights: bool,
@@ -227,21 +231,22 @@ def _run(depth, K, models, features, *, config, rng, observer, scene_weights: bo
     ``rooms``: per model, its room bank or None.
     """
     h, w = depth.shape
-    lam = config.lambdas
-    n = config.n_particles
-    refs = [lk.references(m, config.features) for m in models]
+    cc = config.candidates
+    lam = config.likelihood.lambdas
+    n = config.particles.n_particles
+    refs = [lk.references(m, config.likelihood.features) for m in models]
     xys = [pf.init_uniform(rng, n, width=w, height=h) for _ in models]
     iters = [[] for _ in models]
     pooled = [([], [], [], []) for _ in models]  # supports, likelihoods, positions, sizes
     weights = [{} for _ in models]
-    for it in range(config.n_iterations):
+    for it in range(config.particles.n_iterations):
         evs = [lk.evaluate(ff, depth, K, m, r, xy, config)
                for ff, m, r, xy in zip(features, models, refs, xys, strict=True)]
         shared = _scene_eq5(evs, config) if scene_weights else None
         for q, (m, ev) in enumerate(zip(models, evs, strict=True)):
             xy = xys[q]
             wq = shared if shared is not None else lk.adaptive_weights(
-                ev.distances, lam, adaptive=config.adaptive_weights)
+                ev.distances, lam, adaptive=config.likelihood.adaptive_weights)
             weights[q] = wq
             p = lk.likelihood(ev.distances, wq, lam)
             tr = IterationTrace(particles_xy=xy, likelihoods=p,
@@ -253,21 +258,21 @@ def _run(depth, K, models, features, *, config, rng, observer, scene_weights: bo
                 observer.on_iteration(object_name=m.name, iteration=it, particles_xy=xy,
                                       likelihoods=p, window_wh=tr.window_wh, weights=wq,
                                       distances=ev.distances)
-            if it >= config.map_first_iteration:
-                for lst, v in zip(pooled[q], (_support_boxes(ev.boxes_xywh, config.map_support),
+            if it >= cc.map_first_iteration:
+                for lst, v in zip(pooled[q], (_support_boxes(ev.boxes_xywh, cc.map_support),
                                               p, xy, tr.window_wh), strict=True):
                     lst.append(v)
-            if it < config.n_iterations - 1:
+            if it < config.particles.n_iterations - 1:
                 xys[q] = _next_particles(rng, xy, p, it, config, w, h)
     out = []
     for q, m in enumerate(models):
         sup, ps, xy_all, wh_all = (np.concatenate(v) for v in pooled[q])
-        pmap = probability_map(sup, ps, width=w, height=h, density_prior=config.map_density_prior,
-                               stride=config.map_stride_px)
+        pmap = probability_map(sup, ps, width=w, height=h, density_prior=cc.map_density_prior,
+                               stride=cc.map_stride_px)
         if observer is not None:
             observer.on_map(object_name=m.name, probability_map=pmap,
-                            threshold=config.map_threshold)
-        bq = config.score_background_quantile
+                            threshold=cc.map_threshold)
+        bq = cc.score_background_quantile
         background = None if bq is None else {
             f: float(np.quantile(d, bq)) for f, d in iters[q][0].distances.items()}
         cands = _candidates(features[q], depth, K, m, refs[q], config, pmap, xy_all, ps,
@@ -278,7 +283,7 @@ def _run(depth, K, models, features, *, config, rng, observer, scene_weights: bo
         dets: list[Detection] = []
         if kept:
             keep = nms(np.array([cands[i].box_xywh for i in kept]),
-                       np.array([cands[i].score for i in kept]), iou=config.nms_iou)
+                       np.array([cands[i].score for i in kept]), iou=cc.nms_iou)
             survivors = [kept[i] for i in keep]  # indices into cands, best score first
             by_rival, by_room = _claimed_elsewhere(
                 (m, features[q]), rivals[q] if rivals else None, rooms[q] if rooms else None,
@@ -286,10 +291,10 @@ def _run(depth, K, models, features, *, config, rng, observer, scene_weights: bo
             for i, rival, room in zip(survivors, by_rival, by_room, strict=True):
                 verdict[i] = "rival" if rival else "room" if room else "over the cap"
             survivors = [i for i in survivors if verdict[i] == "over the cap"]
-            for i in survivors[:config.max_detections]:
+            for i in survivors[:cc.max_detections]:
                 verdict[i] = "kept"
             dets = [Detection(object=m.name, box_xywh=cands[i].box_xywh, score=cands[i].score)
-                    for i in survivors[:config.max_detections]]
+                    for i in survivors[:cc.max_detections]]
         cands = [replace(c, verdict=v) for c, v in zip(cands, verdict, strict=True)]
         if observer is not None:
             observer.on_detections(object_name=m.name, candidates=cands, detections=dets)
@@ -301,15 +306,15 @@ def _run(depth, K, models, features, *, config, rng, observer, scene_weights: bo
 def _next_particles(rng, xy, p, it, config, w, h):
     """Resample (mixture of in-cell and global), diffuse, re-draw a uniform fraction."""
     n = len(xy)
-    if config.local_fraction > 0:
-        idx = pf.resample_mixture(rng, p, _cells(xy, config.mode_cell_px, w),
-                                  local_fraction=config.local_fraction, scheme=config.resampling)
+    pc = config.particles
+    if pc.local_fraction > 0:
+        idx = pf.resample_mixture(rng, p, _cells(xy, pc.mode_cell_px, w),
+                                  local_fraction=pc.local_fraction, scheme=pc.resampling)
     else:
-        idx = pf.resample(rng, p, scheme=config.resampling)
-    sigma = pf.annealed_sigma(config.diffusion_px, config.diffusion_final_px, it,
-                              config.n_iterations - 1)
+        idx = pf.resample(rng, p, scheme=pc.resampling)
+    sigma = pf.annealed_sigma(pc.diffusion_px, pc.diffusion_final_px, it, pc.n_iterations - 1)
     xy = pf.diffuse(rng, xy[idx], sigma_px=sigma, width=w, height=h)
-    k = int(round(config.uniform_fraction * n))
+    k = int(round(pc.uniform_fraction * n))
     if k:
         which = rng.choice(n, size=k, replace=False)
         xy[which] = pf.init_uniform(rng, k, width=w, height=h)
@@ -333,33 +338,34 @@ def detect_many(frame, models, *, config: DetectorConfig, rng: np.random.Generat
                 ) -> tuple[list[Detection], dict[str, Trace]]:
     """``detect`` for several models on one frame, sharing the per-frame precompute.
 
-    With ``config.scene_weights`` the models' filters run in lock-step and eq. 5 takes its
-    minimum over the particles of all of them: a feature is turned down when it matches
+    With ``config.likelihood.scene_weights`` the models' filters run in lock-step and eq. 5
+    takes its minimum over the particles of all of them: a feature is turned down when it matches
     badly *everywhere in the scene for every object* (colour in the dark), not merely
     because the object queried is absent (PAPER.md 4.1: "the distances of all particles").
 
     Each detection is checked against the other models queried and ``rivals`` (more
-    models, e.g. the rest of the database; ``config.rival_margin``) and, with ``rooms``
-    (object name -> ``room.RoomBank``), its object's room bank. Boxes of different
-    objects overlapping more than ``cross_object_iou`` keep only the best-scoring one (one
+    models, e.g. the rest of the database; ``config.candidates.rival_margin``) and, with
+    ``rooms`` (object name -> ``room.RoomBank``), its object's room bank. Boxes of different
+    objects overlapping more than ``candidates.cross_object_iou`` keep only the best one (one
     place holds one object). Returns (detections sorted by score descending, object ->
     trace).
     """
     models = select_models(models)
-    colour, depth, K = check_frame(frame, need_depth=config.depth_window)
+    colour, depth, K = check_frame(frame, need_depth=config.windows.depth_window)
     colour = prepare_colour(colour, config)
     names = {m.name for m in models}
     pool = models + [r for r in dict((r.name, r) for r in rivals or ()).values()
                      if r.name not in names]
-    pool_ff = shared_frame_features(colour, depth, pool, colour_smooth=config.colour_smooth_px)
+    pool_ff = shared_frame_features(colour, depth, pool,
+                                    colour_smooth=config.frame.colour_smooth_px)
     pairs = [[(r, ff) for r, ff in zip(pool, pool_ff, strict=True) if r.name != m.name]
              for m in models]
     res = _run(depth, K, models, pool_ff[:len(models)], config=config, rng=rng,
-               observer=observer, scene_weights=config.scene_weights, rivals=pairs,
+               observer=observer, scene_weights=config.likelihood.scene_weights, rivals=pairs,
                rooms=[(rooms or {}).get(m.name) for m in models])
     dets = [d for ds, _ in res for d in ds]
     traces = {m.name: tr for m, (_, tr) in zip(models, res, strict=True)}
-    return suppress_across_objects(dets, iou=config.cross_object_iou), traces
+    return suppress_across_objects(dets, iou=config.candidates.cross_object_iou), traces
 
 
 def suppress_across_objects(detections: list[Detection], *, iou: float) -> list[Detection]:

@@ -47,23 +47,23 @@ def check_frame(frame, *, need_depth: bool = True) -> tuple[np.ndarray, np.ndarr
 def balance_params(config: DetectorConfig) -> dict[str, float]:
     """``config``'s keyword arguments of ``white_balance.gains_from_white_points`` and
     ``gains_to_reference`` (max gain and the cast gate)."""
-    return {"max_gain": config.white_balance_max_gain,
-            "ratio_from": config.white_balance_ratio_from,
-            "ratio_full": config.white_balance_ratio_full}
+    return {"max_gain": config.frame.white_balance_max_gain,
+            "ratio_from": config.frame.white_balance_ratio_from,
+            "ratio_full": config.frame.white_balance_ratio_full}
 
 
 def colour_gains(colour: np.ndarray, config: DetectorConfig) -> np.ndarray | None:
     """(3,) white-balance gains of a raw colour frame for ``config``
-    (``detector.white_balance.gains``), or None when ``config.white_balance`` is off."""
-    if not config.white_balance:
+    (``detector.white_balance.gains``), or None when ``config.frame.white_balance`` is off."""
+    if not config.frame.white_balance:
         return None
-    return wb.gains_from_white_points(wb.white_points(colour, config.white_point_percentile),
-                                      **balance_params(config))
+    wp = wb.white_points(colour, config.frame.white_point_percentile)
+    return wb.gains_from_white_points(wp, **balance_params(config))
 
 
 def prepare_colour(colour: np.ndarray, config: DetectorConfig) -> np.ndarray:
     """The colour frame the features are computed on: white-balanced when
-    ``config.white_balance`` (``colour_gains``), else ``colour`` itself."""
+    ``config.frame.white_balance`` (``colour_gains``), else ``colour`` itself."""
     g = colour_gains(colour, config)
     return colour if g is None else wb.apply_gains(colour, g)
 
@@ -71,10 +71,10 @@ def prepare_colour(colour: np.ndarray, config: DetectorConfig) -> np.ndarray:
 def colour_key(config: DetectorConfig) -> tuple:
     """What a frame's features depend on in ``config`` (``prepare_colour`` and the colour
     smoothing): configurations sharing a key share the per-frame precompute."""
-    balance = ((True, float(config.white_point_percentile),
+    balance = ((True, float(config.frame.white_point_percentile),
                 *(float(v) for v in balance_params(config).values()))
-               if config.white_balance else (False,))
-    return (*balance, float(config.colour_smooth_px))
+               if config.frame.white_balance else (False,))
+    return (*balance, float(config.frame.colour_smooth_px))
 
 
 def features_key(model) -> tuple[float, float, float, float]:
@@ -87,7 +87,7 @@ def features_key(model) -> tuple[float, float, float, float]:
 def frame_features(colour: np.ndarray, depth_m: np.ndarray, model, *,
                    colour_smooth: float = 0.0, class_table: np.ndarray | None = None):
     """Per-frame precompute for ``model``'s CCT parameters (as its references were made);
-    ``colour_smooth``: the configuration's ``colour_smooth_px``; ``class_table``: a
+    ``colour_smooth``: the configuration's ``frame.colour_smooth_px``; ``class_table``: a
     ``cct.cct_class_table()`` to reuse (built here when None: about 3 ms)."""
     radius, threshold, relative, smooth = features_key(model)
     return precompute(colour, depth_m, cct_radius=radius, cct_threshold=threshold,
@@ -116,7 +116,7 @@ def query_features(colour: np.ndarray, depth_m: np.ndarray, models, config: Dete
     of ``models``: ``prepare_colour`` then ``shared_frame_features`` with the
     configuration's colour smoothing. Pass them to ``detect(..., features=)``."""
     return shared_frame_features(prepare_colour(colour, config), depth_m, models,
-                                 colour_smooth=config.colour_smooth_px)
+                                 colour_smooth=config.frame.colour_smooth_px)
 
 
 class SharedQueryFeatures:

@@ -3,7 +3,7 @@
 For each particle (x, y):
 
 1. **Depth at the particle.** The registered depth at the pixel; when it is NaN, the valid
-   depth nearest to the pixel within ``depth_search_radius_px`` (sensor holes are small and
+   depth nearest to the pixel within ``windows.depth_search_radius_px`` (sensor holes are small and
    the surface around them is usually the same one). When there is none, the particle sits
    on a large hole (out of range, absorbing surface, sensor shadow): its window takes the
    model's middle reference scale, and its depth histogram is whatever valid depth the window
@@ -12,14 +12,14 @@ For each particle (x, y):
    the term would favour particles on invalid depth over particles on real surfaces. When a
    whole frame lacks depth, every depth distance is 1 and eq. 5 turns the depth weight down.
 2. **Window size** ``size_px = f_px * size_m / z`` (width with fx, height with fy), clipped to
-   [min_window_px, max_window_px] (section 4.2).
+   [``windows.min_window_px``, ``max_window_px``] (section 4.2).
 3. **Scale**: the reference scale whose capture pixel size is nearest (in log ratio) to the
    window's size (section 4.2).
 4. **Distances**: Bhattacharyya distances of the window's colour, texture and depth
    histograms to every view's reference of that scale. Parts (section 4.3): the whole
    window is compared with part 0 (the whole reference); a half-size window centred at the
    particle is compared with every other part (a 2 x 2 grid: the quarters). Per feature the
-   smallest distance over all (view, part) references is kept. With ``part_matching``
+   smallest distance over all (view, part) references is kept. With ``windows.part_matching``
    "layout" instead, each grid part of the particle's window is compared with the same
    part of the same view, and per view the root mean square of the whole's and the parts'
    distances is taken before the minimum over views.
@@ -27,7 +27,7 @@ For each particle (x, y):
    particles, recomputed at every call.
 6. **Likelihood** (eq. 3): ``P_n = exp(-sum_f w_f lambda_f D_f,n^2)``.
 
-``fixed-scale`` configurations (``depth_window=False``) evaluate every particle at every
+``fixed-scale`` configurations (``windows.depth_window`` False) evaluate every particle at every
 reference scale's own window size and keep, per particle, the scale with the smallest
 unweighted sum ``sum_f lambda_f D_f^2``.
 """
@@ -246,9 +246,9 @@ def _part_windows(xy, wh, model, refs: References, config: DetectorConfig, width
     """(part boxes or None, layout?) for ``_best_distances``: none without ``use_parts`` or
     part references; the half-size window at the particle (``best``); the grid parts of the
     window (``layout``)."""
-    if not config.use_parts or not any(p.shape[1] for p in refs.parts.values()):
+    if not config.windows.use_parts or not any(p.shape[1] for p in refs.parts.values()):
         return None, False
-    if config.part_matching == "layout":
+    if config.windows.part_matching == "layout":
         return layout_boxes(xy, wh, np.asarray(model.parts_unit)[1:], width=width,
                             height=height), True
     return boxes_at(xy, wh / 2, width=width, height=height), False
@@ -261,12 +261,12 @@ def depth_windows(depth_m: np.ndarray, K: np.ndarray, model, refs: References,
     window width, height (N, 2) pixels, depth (N,) metres, NaN where none was found: those
     windows get the middle reference scale's size)."""
     h, w = depth_m.shape
-    z = depth_at(depth_m, xy, radius_px=config.depth_search_radius_px)
+    z = depth_at(depth_m, xy, radius_px=config.windows.depth_search_radius_px)
     size_m = np.asarray(model.size_m if size_m is None else size_m, dtype=np.float64)
     aspect = size_m / np.sqrt(size_m[0] * size_m[1])
     mid = refs.scales_px[len(refs.scales_px) // 2]
     wh = window_size_px(z, K=K, size_m=size_m, fallback_px=mid * aspect,
-                        min_px=config.min_window_px, max_px=config.max_window_px)
+                        min_px=config.windows.min_window_px, max_px=config.windows.max_window_px)
     return boxes_at(xy, wh, width=w, height=h), wh, z
 
 
@@ -281,9 +281,9 @@ def evaluate(ff, depth_m: np.ndarray, K: np.ndarray, model, refs: References,
     if xy.ndim != 2 or xy.shape[1] != 2 or xy.shape[0] == 0:
         raise InputError(f"particles must be (N, 2) with N >= 1, got shape {xy.shape}")
     size_m = np.asarray(model.size_m if size_m is None else size_m, dtype=np.float64)
-    feats = config.features
+    feats = config.likelihood.features
     h, w = depth_m.shape
-    if config.depth_window:
+    if config.windows.depth_window:
         boxes, wh, z = depth_windows(depth_m, K, model, refs, xy, config, size_m=size_m)
         scale = nearest_scale(_window_size_scalar(wh), refs.scales_px)
         half, layout = _part_windows(xy, wh, model, refs, config, w, h)
@@ -291,11 +291,11 @@ def evaluate(ff, depth_m: np.ndarray, K: np.ndarray, model, refs: References,
         return Evaluation(boxes_xywh=boxes, scale=scale, depth_m=z, distances=d,
                           histograms=hists)
     # fixed-scale search: every scale's own window size at every particle
-    z = depth_at(depth_m, xy, radius_px=config.depth_search_radius_px)
+    z = depth_at(depth_m, xy, radius_px=config.windows.depth_search_radius_px)
     aspect = size_m / np.sqrt(size_m[0] * size_m[1])
-    lo, hi = config.min_window_px, config.max_window_px
+    lo, hi = config.windows.min_window_px, config.windows.max_window_px
     n, n_scales = xy.shape[0], refs.scales_px.size
-    lam = config.lambdas
+    lam = config.likelihood.lambdas
     best_cost = np.full(n, np.inf)
     best = (np.zeros((n, 4), np.int64), np.zeros(n, np.intp), {f: np.ones(n) for f in feats})
     for s in range(n_scales):

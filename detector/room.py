@@ -4,21 +4,18 @@ frames that do not hold it.
 Most false detections kept by the calibrated detector are absent objects on the room (a
 tea box on a shelf of books, a soda can on a red cushion): their boxes fit the object's
 model about as well as its true boxes do, and better than any other object's model, so
-neither the score threshold nor the rival check (``DetectorConfig.rival_margin``) drops
-them. The room itself can: a ``RoomBank`` holds, per object, the whole-window histograms
-(colour, texture, depth, read by that object's rules, ``likelihood.window_rules``) of its
-candidates on the room in the calibration frames -- scenes without the object, boxes
-overlapping no true box (IoU < ``ROOM_IOU``). At detection time a candidate is dropped when
-the bank window that fits its box best fits it better than the object's own model does, by
-more than ``DetectorConfig.room_margin``, in the same weight-normalised eq. 3 exponent as the
-rival check (``-sum_f w_f lambda_f D_f^2 / sum_f w_f``, the query's final eq. 5 weights).
+neither the score threshold nor the rival check (the configuration's
+``candidates.rival_margin``) drops them. The room itself can: a ``RoomBank`` holds, per
+object, the whole-window histograms (colour, texture, depth, read by that object's rules,
+``likelihood.window_rules``) of its candidates on the room in the calibration frames --
+scenes without the object, boxes overlapping no true box (IoU < ``ROOM_IOU``). At detection
+time a candidate is dropped when the bank window that fits its box best fits it better than
+the object's own model does, by more than ``candidates.room_margin``, in the same
+weight-normalised eq. 3 exponent as the rival check (``-sum_f w_f lambda_f D_f^2 / sum_f w_f``, the query's final eq. 5 weights).
 
-Measured (``docs/reference_run/detection_ceiling.md``, the last section): on the held-out
-reference run (seed 2026) proposed F went 0.590 / 0.308 / 0.502 -> 0.625 / 0.314 / 0.480
-(normal / different colour / dark) and colour only 0.507 / 0.153 / 0.365 -> 0.567 / 0.160
-/ 0.367 with a bank of normal light; with the calibration scenes rendered under the cast
-and in the dark as well (the default), proposed gives 0.625 / 0.319 / 0.515 and colour
-only 0.569 / 0.167 / 0.378.
+The bank is made of the calibration scenes under every light they are rendered in (normal,
+cast and dark); the check's effect on the reference run: ``docs/results/detector_config.md``
+(``candidates.room_margin``).
 
 The calibration step (``experiments.calibration``) makes the bank and stores it with the
 method's thresholds (``detector.calibration``); each window carries its ``source`` (the
@@ -102,12 +99,13 @@ def window_readings(ff, depth_m: np.ndarray, K: np.ndarray, model, xy: np.ndarra
     windows at positions xy (N, 2): the depth-sized window (or, for fixed-scale
     configurations, the best scale's) read by the model's rules -- what the bank holds and
     what the check compares with it."""
-    ev = lk.evaluate(ff, depth_m, K, model, lk.references(model, config.features), xy, config)
+    features = config.likelihood.features
+    ev = lk.evaluate(ff, depth_m, K, model, lk.references(model, features), xy, config)
     wh = ev.histograms  # the depth-sized windows' own rows; the fixed-scale search keeps none
     if wh is None:
         wh = window_histograms(ff, ev.boxes_xywh, **lk.window_rules(model),
-                               features=tuple(config.features))
-    return ev, {f: np.asarray(getattr(wh, f), np.float32) for f in config.features}
+                               features=tuple(features))
+    return ev, {f: np.asarray(getattr(wh, f), np.float32) for f in features}
 
 
 def room_fits(histograms: Mapping[str, np.ndarray], bank: RoomBank,
@@ -118,13 +116,13 @@ def room_fits(histograms: Mapping[str, np.ndarray], bank: RoomBank,
     if not len(bank):
         return np.full(n, -np.inf)
     distances = {}  # feature -> (N, B)
-    for f in config.features:
+    for f in config.likelihood.features:
         if f not in bank.histograms:
             raise InputError(f"room bank of {bank.object!r} has no {f} windows; it holds "
                              f"{', '.join(bank.histograms) or 'none'}")
         a = np.sqrt(np.maximum(np.asarray(histograms[f], np.float32), 0))
         distances[f] = bhattacharyya_from_sqrt(a, bank.sqrt(f))
-    return lk.normalised_log_likelihood(distances, weights, config.lambdas).max(axis=1)
+    return lk.normalised_log_likelihood(distances, weights, config.likelihood.lambdas).max(axis=1)
 
 
 def room_verdicts(ff, depth_m: np.ndarray, K: np.ndarray, model, xy: np.ndarray,
@@ -132,8 +130,8 @@ def room_verdicts(ff, depth_m: np.ndarray, K: np.ndarray, model, xy: np.ndarray,
                   ) -> tuple[np.ndarray, np.ndarray]:
     """((N,) bool beaten, (N,) own fit) of candidates at positions xy (N, 2): beaten where
     the ``bank`` window that fits the candidate's window best does so better than
-    ``model``, by more than ``config.room_margin``; the own fit is the model's
+    ``model``, by more than ``config.candidates.room_margin``; the own fit is the model's
     weight-normalised eq. 3 exponent there (what the rival check compares with)."""
     ev, hists = window_readings(ff, depth_m, K, model, xy, config)
-    mine = lk.normalised_log_likelihood(ev.distances, weights, config.lambdas)
-    return room_fits(hists, bank, weights, config) - mine > config.room_margin, mine
+    mine = lk.normalised_log_likelihood(ev.distances, weights, config.likelihood.lambdas)
+    return room_fits(hists, bank, weights, config) - mine > config.candidates.room_margin, mine

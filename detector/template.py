@@ -11,7 +11,7 @@ the same target in a dim frame (down to where noise and 8-bit steps drown its st
 
 The template is taken from the raw frame (no white balance: the correlation needs none),
 grey smoothed by ``SMOOTH_SIGMA_PX``, from the initial box on the first frame (or the box a
-re-detection found), and with ``tracker_template_rate`` > 0 follows the tracker's boxes; at
+re-detection found), and with ``tracker.template_rate`` > 0 follows the tracker's boxes; at
 the default 0 it stays the first frame's (a following template learns the boxes' errors).
 """
 
@@ -31,10 +31,8 @@ MAX_SIDE_PX = 64
 """Longest template side the correlation is computed at (pixels): a larger template and the
 image are shrunk alike first (area interpolation), and the coefficients are read between
 the shrunk positions bilinearly. ``cv2.matchTemplate`` grows with the template's area
-times the image's: a close target (a 130-pixel box in a 400 x 480 region) took 5 ms a
-frame at full size. The tracker's cost of the template, A/B on the demo sweep's frames:
-+6.4 ms a step (+56 %) at full size, +1.1 ms (+7 %) at 64. Mean dark-half AUC of the 18
-held carry-to-dark tuning sweeps: 0.886 at full size, 0.884 at 64, 0.875 at 40."""
+times the image's, so a close target would cost more than the rest of the step; at 64
+pixels the tracking stays as good as at full size (``docs/results/tracker.md``)."""
 
 
 def grey(colour: np.ndarray) -> np.ndarray:

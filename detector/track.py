@@ -3,42 +3,41 @@
 ``track_step`` is a pure function of (state, frame, rng); ``Tracker`` only holds the state.
 
 - **predict**: the particles shifted by the box's smoothed motion of the previous frames
-  (``tracker_velocity_smoothing``; a constant-velocity prior, our addition: without it the
+  (``tracker.velocity_smoothing``; a constant-velocity prior, our addition: without it the
   estimate lags a moving target by about its per-frame motion), then Gaussian diffusion
-  (``tracker_diffusion_px``);
+  (``tracker.diffusion_px``);
 - **update**: the likelihood of ``detector.likelihood`` (whole window only unless
-  ``tracker_parts``) with the eq. 5 weights recomputed
-  over this frame's particles (so the weights follow the light); features are computed only
-  in a region around the particles (``tracker_roi_margin``), which keeps a step cheap;
+  ``tracker.parts``) with the eq. 5 weights recomputed over this frame's particles (so the
+  weights follow the light); features are computed only in a region around the particles
+  (``tracker.roi_margin``), which keeps a step cheap;
 - **estimate**: the box centre is the weighted mean of the particles, weights the eq. 3
-  likelihood raised to ``tracker_sharpness`` (eq. 3's lambdas are set for detection, where
+  likelihood raised to ``tracker.sharpness`` (eq. 3's lambdas are set for detection, where
   a broad likelihood lets particles find the object; a frame-to-frame estimate needs a
   sharper one), its size the target's physical size at the depth there (``f * size_m / z``;
-  with ``tracker_box_from_init`` the physical size is the initial box's at the depth of its
+  with ``tracker.box_from_init`` the physical size is the initial box's at the depth of its
   centre, so a tracker started on a box keeps that box's shape, else the model's
   ``size_m``);
-- **resample** (``resampling`` scheme) with those weights.
-- **running appearance** (``tracker_online_rate`` a > 0, our addition): the tracker also
+- **resample** (``particles.resampling`` scheme) with those weights.
+- **running appearance** (``tracker.online_rate`` a > 0, our addition): the tracker also
   keeps the histograms of its own estimated boxes, h <- (1 - a) h + a h_box after each
   frame not scored as a miss, and adds to the exponent a second eq. 3 term comparing each
   particle's window with them (its eq. 5 weights over those distances). The database was
-  learnt in normal light; as the light fades, the particles' distances to it flatten
-  (in the dark every window is about as far from the references: measured on the demo
-  sweep, the log likelihood varies by less than 0.2 within 40 px of the target), while the
-  target of the last frames still stands out of its neighbourhood. The reported weights stay
-  the database's (eq. 5 as in the paper).
-- **grey template** (``tracker_template_weight`` > 0, our addition, ``detector.template``):
+  learnt in normal light; as the light fades, the particles' distances to it flatten (in
+  the dark every window is about as far from the references, ``docs/results/tracker.md``),
+  while the target of the last frames still stands out of its neighbourhood. The reported
+  weights stay the database's (eq. 5 as in the paper).
+- **grey template** (``tracker.template_weight`` > 0, our addition, ``detector.template``):
   each particle's exponent also gains ``-weight * (1 - c)``, c the normalised correlation
   coefficient of the target's grey template centred at the particle, the template taken
   from the raw frame at the initial box (or a re-detection's) and, with
-  ``tracker_template_rate`` > 0, following the boxes (at the default 0 it stays the
+  ``tracker.template_rate`` > 0, following the boxes (at the default 0 it stays the
   first). Histograms do not say where in a window the target lies; the correlation does,
   and it ignores the light's gain and offset.
 
-A frame whose estimate scores below ``lost_score`` (``candidates.detection_score``) is a miss;
-after ``lost_after`` consecutive misses the target is *lost*: from the next frame on, the
-step runs a detection over the whole image, and a detection re-initialises the particles
-around it (*re-found*).
+A frame whose estimate scores below ``tracker.lost_score`` (``candidates.detection_score``)
+is a miss; after ``tracker.lost_after`` consecutive misses the target is *lost*: from the
+next frame on, the step runs a detection over the whole image, and a detection
+re-initialises the particles around it (*re-found*).
 """
 
 from __future__ import annotations
@@ -52,7 +51,7 @@ from pfmf.detector import template as tm
 from pfmf.detector import white_balance as wb
 from pfmf.detector.candidates import detection_score
 from pfmf.detector.cct import cct_class_table
-from pfmf.detector.config import FEATURES, DetectorConfig
+from pfmf.detector.config import FEATURES, DetectorConfig, with_overrides
 from pfmf.detector.detect import Detection, detect
 from pfmf.detector.features import bhattacharyya_from_sqrt
 from pfmf.detector.frame_input import balance_params, check_frame, frame_features
@@ -72,26 +71,26 @@ class TrackState:
     size_px: tuple[float, float]
     """Last known window width, height (pixels), used for the region and re-detection."""
     misses: int
-    """Consecutive frames scored below ``lost_score`` (frames)."""
+    """Consecutive frames scored below ``tracker.lost_score`` (frames)."""
     lost: bool
-    """True once ``lost_after`` consecutive misses happened, until re-found."""
+    """True once ``tracker.lost_after`` consecutive misses happened, until re-found."""
     frame_index: int
     """Frames processed so far (frames)."""
     velocity_px: tuple[float, float] = (0.0, 0.0)
     """Smoothed motion of the box centre per frame (pixels / frame)."""
     size_m: tuple[float, float] | None = None
     """Physical window width, height of the target (metres); None: not yet measured (the
-    first step takes it from the initial box with ``tracker_box_from_init``, else from the
+    first step takes it from the initial box with ``tracker.box_from_init``, else from the
     model)."""
     appearance: dict[str, np.ndarray] | None = None
     """Feature -> (M,) square root of the target's running histogram in this sequence
-    (``tracker_online_rate``); None before the first estimate, after a loss, or when off."""
+    (``tracker.online_rate``); None before the first estimate, after a loss, or when off."""
     white_reference: tuple[float, float, float] | None = None
-    """White points (B, G, R) the frames are balanced to (``tracker_white_balance``
+    """White points (B, G, R) the frames are balanced to (``tracker.white_balance``
     "initial"): those of the first frame after its own white balance; None before it."""
     template: np.ndarray | None = None
     """(h, w) float32 running grey template of the target (``detector.template``,
-    ``tracker_template_weight``); None before the first frame, after a loss, or when off."""
+    ``tracker.template_weight``); None before the first frame, after a loss, or when off."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -122,7 +121,7 @@ class StepResult:
 
 def init_state(box_xywh, *, config: DetectorConfig, rng: np.random.Generator, width: int,
                height: int) -> TrackState:
-    """A state with ``tracker_particles`` particles around the centre of ``box_xywh`` (or a
+    """A state with ``tracker.n_particles`` particles around the centre of ``box_xywh`` (or a
     ``Detection``), spread by a sixth of the box size."""
     if isinstance(box_xywh, Detection):
         box_xywh = box_xywh.box_xywh
@@ -134,7 +133,7 @@ def init_state(box_xywh, *, config: DetectorConfig, rng: np.random.Generator, wi
         raise InputError(f"initial box centre ({centre[0]:g}, {centre[1]:g}) lies outside the "
                          f"{width} x {height} image")
     sigma = float(min(b[2], b[3])) / 6.0
-    xy = pf.init_around(rng, config.tracker_particles, centre, sigma_px=sigma, width=width,
+    xy = pf.init_around(rng, config.tracker.n_particles, centre, sigma_px=sigma, width=width,
                         height=height)
     box = tuple(int(round(v)) for v in b)
     return TrackState(particles_xy=xy, box_xywh=box, size_px=(float(b[2]), float(b[3])),
@@ -142,13 +141,13 @@ def init_state(box_xywh, *, config: DetectorConfig, rng: np.random.Generator, wi
 
 
 def _target_size_m(state: TrackState, depth, K, model, config) -> np.ndarray:
-    """(2,) physical window size of the target, metres: with ``tracker_box_from_init`` the
+    """(2,) physical window size of the target, metres: with ``tracker.box_from_init`` the
     state's box (pixels) times the depth at its centre over the focal length, else (or
     without a valid depth there) the model's ``size_m``."""
-    if config.tracker_box_from_init and state.box_xywh is not None:
+    if config.tracker.box_from_init and state.box_xywh is not None:
         b = np.asarray(state.box_xywh, dtype=np.float64)
         z = lk.depth_at(depth, (b[:2] + b[2:] / 2)[None, :],
-                        radius_px=config.depth_search_radius_px)[0]
+                        radius_px=config.windows.depth_search_radius_px)[0]
         if np.isfinite(z) and z > 0:
             return b[2:] * z / np.array([K[0, 0], K[1, 1]])
     return np.asarray(model.size_m, dtype=np.float64)
@@ -177,20 +176,20 @@ def _prepared_crop(colour: np.ndarray, roi, config: DetectorConfig, reference
     """The frame's colour cut to ``roi`` (x0, y0, x1, y1) and white-balanced with gains taken
     from the whole frame -> (crop, white reference to carry on).
 
-    ``tracker_white_balance`` "frame": each frame balanced on its own (``detect.
+    ``tracker.white_balance`` "frame": each frame balanced on its own (``detect.
     prepare_colour``). "initial": the first frame so, and every later one brought towards
     the first's balanced white points (``reference``; ``white_balance.gains_to_reference``),
     so that a scene with nothing white in it keeps the look it had when tracking started
     while the light changes."""
     x0, y0, x1, y1 = roi
     crop = np.ascontiguousarray(colour[y0:y1, x0:x1])
-    if not config.white_balance:
+    if not config.frame.white_balance:
         return crop, None
-    wp = wb.white_points(colour, config.white_point_percentile)
+    wp = wb.white_points(colour, config.frame.white_point_percentile)
     kw = balance_params(config)
-    if reference is None or config.tracker_white_balance == "frame":
+    if reference is None or config.tracker.white_balance == "frame":
         g = wb.gains_from_white_points(wp, **kw)  # the frame on its own (detect.colour_gains)
-        if config.tracker_white_balance == "initial":
+        if config.tracker.white_balance == "initial":
             reference = tuple(float(v) for v in np.maximum(wp, 1.0) * g)
     else:
         g = wb.gains_to_reference(wp, reference, **kw)
@@ -200,7 +199,7 @@ def _prepared_crop(colour: np.ndarray, roi, config: DetectorConfig, reference
 def prepared_colour(colour: np.ndarray, state: TrackState, config: DetectorConfig
                     ) -> np.ndarray:
     """The whole colour frame as the tracker's features see it after ``state``'s step (its
-    white balance towards ``state.white_reference``; unchanged with ``white_balance`` off):
+    white balance towards ``state.white_reference``; unchanged with ``frame.white_balance`` off):
     for review, e.g. in a recording."""
     h, w = np.asarray(colour).shape[:2]
     out, _ = _prepared_crop(np.asarray(colour), (0, 0, w, h), config, state.white_reference)
@@ -216,7 +215,7 @@ def track_step(state: TrackState, frame, model, *, config: DetectorConfig,
     colour, depth, K = check_frame(frame)
     h, w = depth.shape
     index = state.frame_index
-    lam = config.lambdas
+    lam = config.likelihood.lambdas
     refound = False
     white_reference = state.white_reference
     if state.lost:
@@ -232,34 +231,35 @@ def track_step(state: TrackState, frame, model, *, config: DetectorConfig,
         state, refound = found[0], True
         xy = state.particles_xy
     else:
-        moved = state.particles_xy + config.tracker_motion_gain * np.asarray(
+        moved = state.particles_xy + config.tracker.motion_gain * np.asarray(
             state.velocity_px)[None, :]
-        xy = pf.diffuse(rng, moved, sigma_px=config.tracker_diffusion_px, width=w, height=h)
+        xy = pf.diffuse(rng, moved, sigma_px=config.tracker.diffusion_px, width=w, height=h)
     size_m = state.size_m if state.size_m is not None else _target_size_m(
         state, depth, K, model, config)
-    x0, y0, x1, y1 = _roi(xy, state.size_px, config.tracker_roi_margin, w, h)
+    x0, y0, x1, y1 = _roi(xy, state.size_px, config.tracker.roi_margin, w, h)
     crop_depth = depth[y0:y1, x0:x1]
     crop, white_reference = _prepared_crop(colour, (x0, y0, x1, y1), config, white_reference)
     ff = frame_features(crop, np.ascontiguousarray(crop_depth), model,
-                        colour_smooth=config.tracker_colour_smooth_px, class_table=class_table)
+                        colour_smooth=config.tracker.colour_smooth_px, class_table=class_table)
     K_crop = K.copy()
     K_crop[0, 2] -= x0
     K_crop[1, 2] -= y0
-    refs = lk.references(model, config.features)
+    refs = lk.references(model, config.likelihood.features)
     local = xy - np.array([x0, y0], dtype=np.float64)
-    step_cfg = config.with_(use_parts=config.use_parts and config.tracker_parts)
+    step_cfg = with_overrides(
+        config, {"windows.use_parts": config.windows.use_parts and config.tracker.parts})
     ev = lk.evaluate(ff, crop_depth, K_crop, model, refs, local, step_cfg, size_m=size_m)
-    weights = lk.adaptive_weights(ev.distances, lam, adaptive=config.adaptive_weights)
+    weights = lk.adaptive_weights(ev.distances, lam, adaptive=config.likelihood.adaptive_weights)
     p = lk.likelihood(ev.distances, weights, lam)
     # the filter's posterior weights: the eq. 3 likelihood sharpened by an exponent
     logp = lk.log_likelihood(ev.distances, weights, lam)
-    online = state.appearance if config.tracker_online_rate > 0 and not refound else None
+    online = state.appearance if config.tracker.online_rate > 0 and not refound else None
     if online is not None:
-        d_on = _online_distances(_histograms(ev, ff, model, config.features), online)
-        w_on = lk.adaptive_weights(d_on, lam, adaptive=config.adaptive_weights)
+        d_on = _online_distances(_histograms(ev, ff, model, config.likelihood.features), online)
+        w_on = lk.adaptive_weights(d_on, lam, adaptive=config.likelihood.adaptive_weights)
         logp = logp + lk.log_likelihood(d_on, w_on, lam)
     template, grey_crop, ncc = state.template, None, None
-    if config.tracker_template_weight > 0:
+    if config.tracker.template_weight > 0:
         grey_crop = tm.grey(colour[y0:y1, x0:x1])
         if template is None and state.box_xywh is not None:  # first frame, or re-found
             b = state.box_xywh
@@ -267,17 +267,17 @@ def track_step(state: TrackState, frame, model, *, config: DetectorConfig,
         if template is not None:
             ncc = tm.correlation_at(grey_crop, tm.resized(template, state.size_px), local)
             if ncc is not None:
-                logp = logp - config.tracker_template_weight * (1.0 - ncc)
-    logp = logp * config.tracker_sharpness
+                logp = logp - config.tracker.template_weight * (1.0 - ncc)
+    logp = logp * config.tracker.sharpness
     pn = pf.normalise(np.exp(logp - logp.max()))
     template_ncc = None if ncc is None else float(np.clip((pn * ncc).sum(), -1.0, 1.0))
     centre = (pn[:, None] * local).sum(axis=0)
-    whole_cfg = config.with_(use_parts=False)
-    if config.tracker_depth_centring > 0 and config.depth_window:
+    whole_cfg = with_overrides(config, {"windows.use_parts": False})
+    if config.tracker.depth_centring > 0 and config.windows.depth_window:
         boxes, _, z = lk.depth_windows(crop_depth, K_crop, model, refs, centre[None, :],
                                        whole_cfg, size_m=size_m)
         moved = _depth_centred(centre, boxes[0], z[0], crop_depth, model,
-                               config.tracker_depth_centring)
+                               config.tracker.depth_centring)
         centre = centre if moved is None else moved
     est = lk.evaluate(ff, crop_depth, K_crop, model, refs, centre[None, :], whole_cfg,
                       size_m=size_m)
@@ -290,14 +290,14 @@ def track_step(state: TrackState, frame, model, *, config: DetectorConfig,
     if np.isfinite(z):
         size = tuple(float(v) for v in lk.window_size_px(
             np.array([z]), K=K, size_m=size_m, fallback_px=np.array(size),
-            min_px=config.min_window_px, max_px=config.max_window_px)[0])
-    misses = 0 if score >= config.lost_score else state.misses + 1
-    lost = misses >= config.lost_after
+            min_px=config.windows.min_window_px, max_px=config.windows.max_window_px)[0])
+    misses = 0 if score >= config.tracker.lost_score else state.misses + 1
+    lost = misses >= config.tracker.lost_after
     appearance = None
-    if config.tracker_online_rate > 0 and not lost:
+    if config.tracker.online_rate > 0 and not lost:
         now = {f: np.sqrt(np.asarray(h[0], dtype=np.float64))
-               for f, h in _histograms(est, ff, model, config.features).items()}
-        a = config.tracker_online_rate
+               for f, h in _histograms(est, ff, model, config.likelihood.features).items()}
+        a = config.tracker.online_rate
         old = state.appearance if (state.appearance is not None and not refound) else None
         if misses:  # a frame scored as a miss does not teach the appearance
             appearance = old
@@ -309,13 +309,13 @@ def track_step(state: TrackState, frame, model, *, config: DetectorConfig,
         template = None
     elif not misses:  # a frame scored as a miss does not teach it
         template = tm.blend(template, tm.patch(grey_crop, (bx, by, bw, bh)),
-                            config.tracker_template_rate)
-    xy_next = xy[pf.resample(rng, pn, scheme=config.resampling)]
+                            config.tracker.template_rate)
+    xy_next = xy[pf.resample(rng, pn, scheme=config.particles.resampling)]
     velocity = (0.0, 0.0)
     if state.box_xywh is not None and not refound and not lost:
         moved_px = (np.array(box[:2]) + np.array(box[2:]) / 2
                     - np.array(state.box_xywh[:2]) - np.array(state.box_xywh[2:]) / 2)
-        a = config.tracker_velocity_smoothing
+        a = config.tracker.velocity_smoothing
         velocity = tuple(float(v) for v in a * np.asarray(state.velocity_px) + (1 - a) * moved_px)
     new = TrackState(particles_xy=xy_next, box_xywh=None if lost else box, size_px=size,
                      misses=misses, lost=lost, frame_index=index + 1, velocity_px=velocity,

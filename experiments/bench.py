@@ -178,14 +178,15 @@ def bench_features(frame, model, repeats: int, rng, n_windows: int = 500) -> dic
 
 def bench_detect(frame, model, repeats: int, seed: int, *, particles=None) -> dict:
     """One detection query per method (features shared, as Table 1 runs it), ms."""
-    from pfmf.detector.config import preset
+    from pfmf.detector.config import preset, with_overrides
     from pfmf.detector.detect import detect
     from pfmf.detector.frame_input import query_features
 
     ff = query_features(frame.colour, frame.depth, [model], preset("proposed"))[0]
     out = {}
     for m in ("proposed", "colour_only"):  # the two share their frame preparation
-        cfg = preset(m) if particles is None else preset(m).with_(n_particles=particles)
+        cfg = (preset(m) if particles is None
+               else with_overrides(preset(m), {"particles.n_particles": particles}))
         rng = np.random.default_rng(seed)
         out[f"{m}_ms"] = median_ms(
             lambda c=cfg, r=rng: detect(frame, model, config=c, rng=r, features=ff), repeats)
@@ -244,12 +245,12 @@ def bench_throughput(frame, model, seed: int, n_objects: int = 18) -> dict:
 
 def bench_growth(frame, model, repeats: int, seed: int) -> dict:
     """Detection (proposed) time against particle count and image size, ms."""
-    from pfmf.detector.config import preset
+    from pfmf.detector.config import preset, with_overrides
     from pfmf.detector.detect import detect
 
     rows_p = []
     for n in PARTICLES:
-        cfg = preset("proposed").with_(n_particles=n)
+        cfg = with_overrides(preset("proposed"), {"particles.n_particles": n})
         rng = np.random.default_rng(seed)
         rows_p.append({"particles": n, "ms": median_ms(
             lambda c=cfg, r=rng: detect(frame, model, config=c, rng=r), max(2, repeats // 2))})

@@ -252,7 +252,7 @@ def prepare_calibration(db_path: str | Path, *, methods: Sequence[str], count: i
     from pfmf.detector.config import preset
 
     for c in cals.values():
-        print(f"calibration: {summary(c, preset(c.method).min_score)}", file=sys.stderr)
+        print(f"calibration: {summary(c, preset(c.method).candidates.min_score)}", file=sys.stderr)
     return cals
 
 

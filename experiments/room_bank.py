@@ -126,7 +126,7 @@ def collect_room_banks(records: Sequence[Mapping], scenes: Sequence, db_path: st
             pieces.setdefault((method, obj), []).append((source, hists))
     out: dict[str, dict[str, RoomBank]] = {}
     for m in methods:
-        feats = preset(m).features
+        feats = preset(m).likelihood.features
         out[m] = {}
         for o in objects:
             bank = stack_banks(o, pieces.get((m, o), []), feats)
@@ -168,12 +168,12 @@ def run_replay_task(task: ReplayTask) -> list[dict]:
         listed = r["detections"]
         dets = [d for d in listed if d["score"] >= cfg.min_score_for(obj)]
         room = room_banks(method, cals).get(obj)
-        if dets and room is not None and cfg.room_margin is not None:
+        if dets and room is not None and cfg.candidates.room_margin is not None:
             room = room.without(task.scene.scene)
             beaten, _ = room_verdicts(shared.of(cfg, obj), depth, K, db[obj],
                                       np.array([d["centre"] for d in dets], np.float64),
                                       r["weights"], room, cfg)
-            if beaten.any() and len(dets) == len(listed) == cfg.max_detections:
+            if beaten.any() and len(dets) == len(listed) == cfg.candidates.max_detections:
                 out += run_scene_task(SceneTask(task.scene, task.db_path,
                                                 ((method, obj, r["seed"]),)),
                                       leave_own_room_out=True)

@@ -153,7 +153,7 @@ def run_scene_task(task: SceneTask, *, min_score: float | None = None,
     candidate of the query with what became of it (``candidates``: ``box``, ``score``,
     ``verdict``; ``benchmarks/target_verdicts.py``)."""
     from pfmf.detector.calibration import calibrated, room_banks
-    from pfmf.detector.config import preset
+    from pfmf.detector.config import preset, with_overrides
     from pfmf.detector.detect import detect
     from pfmf.detector.frame_input import SharedQueryFeatures, check_frame
     from pfmf.sim.io import read_frame
@@ -171,7 +171,8 @@ def run_scene_task(task: SceneTask, *, min_score: float | None = None,
     for method, obj, seed in task.queries:
         cfg = calibrated(preset(method), method, cals)  # the database's thresholds, if any
         if min_score is not None:
-            cfg = cfg.with_(min_score=float(min_score), object_min_scores=())
+            cfg = with_overrides(cfg, {"candidates.min_score": float(min_score),
+                                       "calibration.object_min_scores": ()})
         room = room_banks(method, cals).get(obj)
         if room is not None and leave_own_room_out:
             room = room.without(task.scene.scene)

@@ -61,6 +61,7 @@ _PUBLIC: dict[str, tuple[str, str]] = {
     "DetectorConfig": ("pfmf.detector.config", "DetectorConfig"),
     "PRESETS": ("pfmf.detector.config", "PRESETS"),
     "preset": ("pfmf.detector.config", "preset"),
+    "with_overrides": ("pfmf.detector.config", "with_overrides"),
     "ObjectModel": ("pfmf.detector.model", "ObjectModel"),
     "load_database": ("pfmf.detector.database", "load_database"),
     "save_database": ("pfmf.detector.database", "save_database"),

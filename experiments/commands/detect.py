@@ -62,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
     config = calibrated(config, method, cals)
     models = select_models(db, None if args.object is None else [args.object])
     frame = read_frame(scene)
-    check_frame(frame, need_depth=config.depth_window)
+    check_frame(frame, need_depth=config.windows.depth_window)
     observer = None
     if rec is not None:
         from pfmf.experiments.recording import RerunObserver

@@ -7,7 +7,7 @@ import pytest
 from pfmf.detector import calibration as C
 from pfmf.detector import database as D
 from pfmf.detector import model as M
-from pfmf.detector.config import DetectorConfig, preset
+from pfmf.detector.config import DetectorConfig, preset, with_overrides
 from test_model import _views
 
 from pfmf.errors import FileFormatError, InputError
@@ -58,11 +58,13 @@ def test_calibrate_keeps_to_its_method_and_counts_its_samples():
 
 
 def test_config_thresholds_never_lower_min_score_and_are_checked():
-    cfg = DetectorConfig(min_score=0.6, object_min_scores=(("a", 0.55), ("b", 0.7)))
+    cfg = with_overrides(DetectorConfig(), {"candidates.min_score": 0.6,
+                                            "calibration.object_min_scores": (("a", 0.55),
+                                                                              ("b", 0.7))})
     assert cfg.min_score_for("a") == 0.6 and cfg.min_score_for("b") == 0.7
     for bad in ((("a", 0.5), ("a", 0.6)), (("a", 1.5),), ((3, 0.5),)):
         with pytest.raises(InputError, match="object_min_scores"):
-            DetectorConfig(object_min_scores=bad)
+            with_overrides(DetectorConfig(), {"calibration.object_min_scores": bad})
 
 
 @pytest.fixture(scope="module")
@@ -94,7 +96,7 @@ def test_calibrations_round_trip_in_the_database_and_models_stay(db, tmp_path):
             np.testing.assert_array_equal(getattr(before[name], field),
                                           getattr(after[name], field))
     cfg = C.calibrated(preset("colour_only"), "colour_only", back)
-    assert cfg.object_min_scores == (("obj0", 0.7), ("obj1", 0.5))
+    assert cfg.calibration.object_min_scores == (("obj0", 0.7), ("obj1", 0.5))
     assert C.calibrated(preset("no_parts"), "no_parts", back) == preset("no_parts")
 
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from pfmf.detector import detect as dt
 from pfmf.detector.candidates import VERDICTS
-from pfmf.detector.config import preset
+from pfmf.detector.config import preset, with_overrides
 from test_detect import SIZES_M, iou, make_frame
 from test_detect import models as models  # noqa: F401  (module fixture)
 from test_room_bank_check import _bank_at
@@ -28,9 +28,9 @@ def _check_consistent(dets, trace, config, name):
     for c in above:
         if c.verdict == "overlap":
             assert any(o is not c and o.score >= c.score and o.verdict != "overlap"
-                       and iou(o.box_xywh, c.box_xywh) > config.nms_iou for o in above)
+                       and iou(o.box_xywh, c.box_xywh) > config.candidates.nms_iou for o in above)
     capped = [c for c in cands if c.verdict == "over the cap"]
-    assert not capped or len(kept) == config.max_detections
+    assert not capped or len(kept) == config.candidates.max_detections
     assert all(c.score <= min(k.score for k in kept) for c in capped)
 
 
@@ -39,17 +39,17 @@ def _check_consistent(dets, trace, config, name):
 def test_verdicts_follow_the_steps(models, name, method):
     fr, boxes, _ = make_frame(np.random.default_rng(3), [(name, 260, 230, 1.1)])
     m = models[name]
-    every = preset(method).with_(min_score=0.0)
+    every = with_overrides(preset(method), {"candidates.min_score": 0.0})
     dets, trace = dt.detect(fr, m, config=every, rng=np.random.default_rng(0))
     _check_consistent(dets, trace, every, name)
     # a threshold between the candidates' scores: those below it say so
     scores = sorted(c.score for c in trace.candidates)
-    mid = preset(method).with_(min_score=float(np.median(scores)) + 1e-9)
+    mid = with_overrides(preset(method), {"candidates.min_score": float(np.median(scores)) + 1e-9})
     dets, trace = dt.detect(fr, m, config=mid, rng=np.random.default_rng(0))
     _check_consistent(dets, trace, mid, name)
     assert any(c.verdict == "below threshold" for c in trace.candidates)
     # one detection at most: the other survivors are over the cap
-    one = every.with_(max_detections=1)
+    one = with_overrides(every, {"candidates.max_detections": 1})
     dets, trace = dt.detect(fr, m, config=one, rng=np.random.default_rng(0))
     _check_consistent(dets, trace, one, name)
     assert len(dets) == 1
@@ -66,7 +66,8 @@ def test_a_rival_names_the_candidate_it_takes(models):
     rival's; without rivals it is kept."""
     fr, boxes, _ = make_frame(np.random.default_rng(10), [("stripes", 250, 220, 1.0)])
     box = boxes[0][1]
-    cfg = preset("proposed").with_(min_score=0.0, rival_margin=0.0)
+    cfg = with_overrides(preset("proposed"), {"candidates.min_score": 0.0,
+                                              "candidates.rival_margin": 0.0})
     for rivals, want in ((None, "kept"), ([models["stripes"]], "rival")):
         dets, trace = dt.detect(fr, models["checks"], config=cfg,
                                 rng=np.random.default_rng(0), rivals=rivals)

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 from pfmf.detector import candidates
 from pfmf.detector import detect as dt
-from pfmf.detector.config import PRESETS, DetectorConfig, preset
+from pfmf.detector.config import PRESETS, DetectorConfig, preset, with_overrides
 from pfmf.detector.model import build_object_model
 
 H, W = 480, 640
@@ -134,25 +134,29 @@ def test_dark_frame_colour_weight_falls_depth_weight_stays(models):
 
 
 def test_colour_only_and_proposed_differ_only_in_configuration():
+    """Section by section, field by field: the feature set is the one difference."""
     a, b = PRESETS["proposed"], PRESETS["colour_only"]
-    diff = [f.name for f in dataclasses.fields(DetectorConfig)
-            if getattr(a, f.name) != getattr(b, f.name)]
-    assert diff == ["features"]
-    assert b.features == ("colour",)
+    diff = [(s.name, f.name) for s in dataclasses.fields(DetectorConfig)
+            for f in dataclasses.fields(getattr(a, s.name))
+            if getattr(getattr(a, s.name), f.name) != getattr(getattr(b, s.name), f.name)]
+    assert diff == [("likelihood", "features")]
+    assert [s.name for s in dataclasses.fields(DetectorConfig)
+            if getattr(a, s.name) != getattr(b, s.name)] == ["likelihood"]
+    assert b.likelihood.features == ("colour",)
     assert preset("colour") is b
 
 
 @pytest.mark.parametrize("name", sorted(PRESETS))
 def test_every_preset_runs_and_reports_its_features(models, name):
     fr, boxes, _ = make_frame(np.random.default_rng(5), [("checks", 300, 250, 1.0)])
-    cfg = preset(name).with_(n_particles=60, n_iterations=3)
+    cfg = with_overrides(preset(name), {"particles.n_particles": 60, "particles.n_iterations": 3})
     dets, tr = dt.detect(fr, models["checks"], config=cfg, rng=np.random.default_rng(0))
     w = tr.iterations[-1].weights
     for f in ("colour", "texture", "depth"):
-        assert (w[f] > 0) == (f in cfg.features)
-        if not cfg.adaptive_weights and f in cfg.features:
+        assert (w[f] > 0) == (f in cfg.likelihood.features)
+        if not cfg.likelihood.adaptive_weights and f in cfg.likelihood.features:
             assert w[f] == 1.0
-    assert set(tr.iterations[-1].distances) == set(cfg.features)
+    assert set(tr.iterations[-1].distances) == set(cfg.likelihood.features)
 
 
 def test_same_seed_same_particles_and_detections(models):
@@ -254,10 +258,10 @@ def test_observer_sees_every_iteration_and_does_not_change_results(models):
     d2, _ = dt.detect(fr, models["stripes"], config=cfg, rng=np.random.default_rng(0))
     assert d1 == d2
     kinds = [k for k, _ in obs.calls]
-    assert kinds == ["iteration"] * cfg.n_iterations + ["map", "detections"]
+    assert kinds == ["iteration"] * cfg.particles.n_iterations + ["map", "detections"]
     it = obs.calls[0][1]
-    assert it["particles_xy"].shape == (cfg.n_particles, 2)
-    assert it["window_wh"].shape == (cfg.n_particles, 2)
+    assert it["particles_xy"].shape == (cfg.particles.n_particles, 2)
+    assert it["window_wh"].shape == (cfg.particles.n_particles, 2)
     assert obs.calls[-1][1]["detections"] == d1
 
 
@@ -269,7 +273,8 @@ def test_white_balance_gives_colour_back_under_a_cast(models, cast):
     fr.colour = np.rint(fr.colour * np.asarray(cast)).astype(np.uint8)
     cfg = preset("colour_only")
     on, t_on = dt.detect(fr, models["stripes"], config=cfg, rng=np.random.default_rng(0))
-    off, t_off = dt.detect(fr, models["stripes"], config=cfg.with_(white_balance=False),
+    off, t_off = dt.detect(fr, models["stripes"],
+                           config=with_overrides(cfg, {"frame.white_balance": False}),
                            rng=np.random.default_rng(0))
     assert best_iou(on, boxes[0][1], "stripes") >= 0.5
     assert best_iou(off, boxes[0][1], "stripes") < 0.5

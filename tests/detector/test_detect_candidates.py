@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from pfmf.detector import candidates, frame_input
 from pfmf.detector import detect as dt
-from pfmf.detector.config import preset
+from pfmf.detector.config import preset, with_overrides
 from test_detect import SIZES_M, K, best_iou, iou, make_frame
 from test_detect import models as models  # noqa: F401  (module fixture)
 
@@ -42,7 +42,7 @@ def test_a_turned_object_gets_a_turned_box(models):
     box = boxes[0][1]
     got = {}
     for shapes in (True, False):
-        cfg = preset("proposed").with_(box_shapes=shapes)
+        cfg = with_overrides(preset("proposed"), {"candidates.box_shapes": shapes})
         _, tr = dt.detect(fr, models["checks"], config=cfg, rng=np.random.default_rng(0))
         got[shapes] = max(tr.candidates, key=lambda c: iou(c.box_xywh, box))
     assert got[True].box_xywh[3] > got[True].box_xywh[2]  # taller than wide, as placed
@@ -57,7 +57,7 @@ def test_absent_object_scores_below_a_present_one(models, method):
     for name in SIZES_M:
         _, tr = dt.detect(fr, models[name], config=cfg, rng=np.random.default_rng(0))
         best[name] = max((c.score for c in tr.candidates), default=0.0)
-    assert best["stripes"] >= cfg.min_score
+    assert best["stripes"] >= cfg.candidates.min_score
     # (the absent checks' best box lies on the stripes, whose dome depth and edges it shares;
     # the census smoothing of the models, sigma 1.5, narrows the gap from 0.17 to 0.14 here)
     assert best["stripes"] > best["checks"] + 0.12
@@ -73,10 +73,12 @@ def test_an_object_threshold_drops_only_that_objects_weaker_detections(models, m
     assert len(scores) >= 2 and scores[0] < scores[-1]
     cut = (scores[0] + scores[-1]) / 2
     raised, _ = dt.detect(fr, models["stripes"], rng=np.random.default_rng(0),
-                          config=cfg.with_(object_min_scores=(("stripes", cut),)))
+                          config=with_overrides(cfg, {"calibration.object_min_scores":
+                                                      (("stripes", cut),)}))
     assert [d.score for d in raised] == [d.score for d in dets if d.score >= cut]
     other, _ = dt.detect(fr, models["stripes"], rng=np.random.default_rng(0),
-                         config=cfg.with_(object_min_scores=(("checks", 0.99),)))
+                         config=with_overrides(cfg, {"calibration.object_min_scores":
+                                                     (("checks", 0.99),)}))
     assert [(d.box_xywh, d.score) for d in other] == [(d.box_xywh, d.score) for d in dets]
 
 
@@ -92,7 +94,8 @@ def test_a_rival_that_fits_better_removes_the_detection(models):
     the checks as a rival."""
     fr, boxes, _ = make_frame(np.random.default_rng(10), [("stripes", 250, 220, 1.0)])
     box = boxes[0][1]
-    cfg = preset("proposed").with_(min_score=0.0, rival_margin=0.0)
+    cfg = with_overrides(preset("proposed"), {"candidates.min_score": 0.0,
+                                              "candidates.rival_margin": 0.0})
     alone = _run_with_rivals(models, fr, "checks", None, cfg)
     assert any(iou(d.box_xywh, box) > 0.3 for d in alone)  # the absent object "found"
     checked = _run_with_rivals(models, fr, "checks", [models["stripes"], models["checks"]],
@@ -105,10 +108,11 @@ def test_a_rival_that_fits_better_removes_the_detection(models):
 @pytest.mark.parametrize("method", ["proposed", "colour_only"])
 def test_no_margin_or_one_no_fit_reaches_changes_nothing(models, method):
     fr, _, _ = make_frame(np.random.default_rng(10), [("stripes", 250, 220, 1.0)])
-    cfg = preset(method).with_(min_score=0.0)
+    cfg = with_overrides(preset(method), {"candidates.min_score": 0.0})
     alone = _run_with_rivals(models, fr, "checks", None, cfg)
     assert alone
-    for loose in (cfg.with_(rival_margin=1e9), cfg.with_(rival_margin=None)):
+    for loose in (with_overrides(cfg, {"candidates.rival_margin": 1e9}),
+                  with_overrides(cfg, {"candidates.rival_margin": None})):
         assert _run_with_rivals(models, fr, "checks", [models["stripes"]], loose) == alone
 
 
@@ -125,8 +129,8 @@ def test_fits_at_is_the_log_of_the_detection_score(models):
     fits = dt.fits_at(pairs, fr.depth, K, xy, weights, cfg)
     assert fits.shape == (len(models), 3)
     for (m, ff), row in zip(pairs, fits, strict=True):
-        ev = lk.evaluate(ff, fr.depth, K, m, lk.references(m, cfg.features), xy, cfg)
-        want = np.log(candidates.detection_score(ev.distances, weights, cfg.lambdas))
+        ev = lk.evaluate(ff, fr.depth, K, m, lk.references(m, cfg.likelihood.features), xy, cfg)
+        want = np.log(candidates.detection_score(ev.distances, weights, cfg.likelihood.lambdas))
         np.testing.assert_allclose(row, want, rtol=1e-9, atol=1e-12)
     with pytest.raises(InputError, match="rival_margin"):
-        cfg.with_(rival_margin=-0.1)
+        with_overrides(cfg, {"candidates.rival_margin": -0.1})

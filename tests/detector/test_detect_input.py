@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from pfmf.detector import detect as dt
 from pfmf.detector import frame_input
-from pfmf.detector.config import DetectorConfig, preset
+from pfmf.detector.config import DetectorConfig, preset, with_overrides
 from test_detect import H, K, W, iou, make_frame
 from test_detect import models as models  # noqa: F401  (module fixture)
 
@@ -26,7 +26,7 @@ def test_unknown_object_lists_those_in_the_database(models):
 
 def test_zero_particles_is_refused():
     with pytest.raises(InputError, match="n_particles"):
-        DetectorConfig(n_particles=0)
+        with_overrides(DetectorConfig(), {"particles.n_particles": 0})
     with pytest.raises(UnknownNameError, match="proposed"):
         preset("best")
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from pfmf.detector import likelihood as lk
-from pfmf.detector.config import DetectorConfig
+from pfmf.detector.config import DetectorConfig, with_overrides
 
 LAM = {"colour": 8.0, "texture": 8.0, "depth": 8.0}
 
@@ -128,8 +128,10 @@ def test_boxes_at_are_centred_and_inside_the_image():
 
 
 def test_config_lambdas_feed_the_likelihood():
-    c = DetectorConfig(lambda_colour=2.0, lambda_texture=3.0, lambda_depth=4.0)
-    assert c.lambdas == {"colour": 2.0, "texture": 3.0, "depth": 4.0}
+    c = with_overrides(DetectorConfig(), {"likelihood.lambda_colour": 2.0,
+                                          "likelihood.lambda_texture": 3.0,
+                                          "likelihood.lambda_depth": 4.0})
+    assert c.likelihood.lambdas == {"colour": 2.0, "texture": 3.0, "depth": 4.0}
 
 
 def test_relative_score_hand_case_and_range():
@@ -169,10 +171,11 @@ def test_config_rejects_a_bad_background_quantile():
     from pfmf.errors import InputError
 
     with pytest.raises(InputError, match="score_background_quantile"):
-        DetectorConfig(score_background_quantile=1.5)
+        with_overrides(DetectorConfig(), {"candidates.score_background_quantile": 1.5})
     with pytest.raises(InputError, match="score_relative_weight"):
-        DetectorConfig(score_relative_weight=-0.1)
-    assert DetectorConfig(score_background_quantile=None).score_background_quantile is None
+        with_overrides(DetectorConfig(), {"candidates.score_relative_weight": -0.1})
+    absolute = with_overrides(DetectorConfig(), {"candidates.score_background_quantile": None})
+    assert absolute.candidates.score_background_quantile is None
 
 
 def test_layout_boxes_hand_case():
@@ -249,8 +252,9 @@ def test_layout_matching_needs_the_parts_in_place():
         img = image(order)
         ff = precompute(img, depth)
         for mode in PART_MATCHING:
-            cfg = DetectorConfig(features=("colour",), part_matching=mode)
-            ev = lk.evaluate(ff, depth, K, model, lk.references(model, cfg.features), xy,
+            cfg = with_overrides(DetectorConfig(), {"likelihood.features": ("colour",),
+                                                    "windows.part_matching": mode})
+            ev = lk.evaluate(ff, depth, K, model, lk.references(model, cfg.likelihood.features), xy,
                              cfg)
             out[tuple(order), mode] = float(ev.distances["colour"][0])
     assert out[(3, 2, 1, 0), "best"] == pytest.approx(out[(0, 1, 2, 3), "best"], abs=0.02)
@@ -275,14 +279,15 @@ def test_evaluation_histograms_are_the_whole_windows(parts):
     mask[30:90, 40:120] = True
     model = build_object_model("noise", [(img, depth, mask, K, 1.0)])
     use_parts, mode = parts
-    cfg = DetectorConfig(use_parts=use_parts, part_matching=mode)
+    cfg = with_overrides(DetectorConfig(), {"windows.use_parts": use_parts,
+                                            "windows.part_matching": mode})
     ff = precompute(img, depth)
     xy = rng.uniform([20, 20], [W - 20, H - 20], (15, 2))
-    ev = lk.evaluate(ff, depth, K, model, lk.references(model, cfg.features), xy, cfg)
+    ev = lk.evaluate(ff, depth, K, model, lk.references(model, cfg.likelihood.features), xy, cfg)
     want = window_histograms(ff, ev.boxes_xywh, **lk.window_rules(model),
-                             features=cfg.features)
-    for feat in cfg.features:
+                             features=cfg.likelihood.features)
+    for feat in cfg.likelihood.features:
         np.testing.assert_array_equal(getattr(ev.histograms, feat), getattr(want, feat))
-    fixed = lk.evaluate(ff, depth, K, model, lk.references(model, cfg.features), xy,
-                        cfg.with_(depth_window=False))
+    fixed = lk.evaluate(ff, depth, K, model, lk.references(model, cfg.likelihood.features), xy,
+                        with_overrides(cfg, {"windows.depth_window": False}))
     assert fixed.histograms is None

@@ -10,7 +10,7 @@ import pytest
 from pfmf.detector import detect as dt
 from pfmf.detector import frame_input
 from pfmf.detector.cct import N_CCT
-from pfmf.detector.config import FEATURES, preset
+from pfmf.detector.config import FEATURES, preset, with_overrides
 from pfmf.detector.features import N_HS
 from pfmf.detector.room import RoomBank, room_fits, stack_banks, window_readings
 from test_detect import SIZES_M, K, best_iou, iou, make_frame
@@ -40,13 +40,13 @@ def test_room_fit_is_the_best_window_by_opencv_bhattacharyya(method, weights):
     bank = RoomBank("obj", _hists(rng, 7, FEATURES), np.array([f"normal/{i:03d}"
                                                                 for i in range(7)]))
     got = room_fits(wins, bank, weights, cfg)
-    wsum = sum(weights[f] for f in cfg.features)
+    wsum = sum(weights[f] for f in cfg.likelihood.features)
     for n in range(5):
         fits = []
         for b in range(7):
-            e = sum(weights[f] * cfg.lambdas[f] * cv2.compareHist(
+            e = sum(weights[f] * cfg.likelihood.lambdas[f] * cv2.compareHist(
                 wins[f][n], bank.histograms[f][b], cv2.HISTCMP_BHATTACHARYYA) ** 2
-                for f in cfg.features)
+                for f in cfg.likelihood.features)
             fits.append(-e / wsum)
         assert got[n] == pytest.approx(max(fits), abs=1e-5)
 
@@ -75,7 +75,7 @@ def test_an_empty_bank_fits_nothing_and_a_bank_is_checked():
     with pytest.raises(InputError, match="no texture windows"):
         room_fits(wins, colour_bank, dict.fromkeys(FEATURES, 1.0), preset("proposed"))
     with pytest.raises(InputError, match="room_margin"):
-        preset("proposed").with_(room_margin=-0.1)
+        with_overrides(preset("proposed"), {"candidates.room_margin": -0.1})
     assert stack_banks("obj", [("normal/000", {"colour": np.zeros((0, N_HS))})],
                        ("colour",)) is None
 
@@ -83,7 +83,7 @@ def test_an_empty_bank_fits_nothing_and_a_bank_is_checked():
 def _bank_at(fr, model, xy, cfg, source="normal/900"):
     ff = frame_input.query_features(fr.colour, fr.depth, [model], cfg)[0]
     _, hists = window_readings(ff, fr.depth, K, model, np.asarray(xy, float), cfg)
-    return stack_banks(model.name, [(source, hists)], cfg.features)
+    return stack_banks(model.name, [(source, hists)], cfg.likelihood.features)
 
 
 @pytest.mark.parametrize("method", ["proposed", "colour_only"])
@@ -94,7 +94,7 @@ def test_a_room_window_that_fits_better_removes_the_detection(models, name, meth
     bank, changes nothing."""
     fr, boxes, _ = make_frame(np.random.default_rng(3), [(name, 260, 230, 1.1)])
     box = boxes[0][1]
-    cfg = preset(method).with_(min_score=0.0)
+    cfg = with_overrides(preset(method), {"candidates.min_score": 0.0})
     m = models[name]
 
     def run(config, room):
@@ -107,7 +107,7 @@ def test_a_room_window_that_fits_better_removes_the_detection(models, name, meth
     own = _bank_at(fr, m, [hit.centre_xy], cfg)
     checked, _ = run(cfg, own)
     assert best_iou(checked, box, name) < 0.5, checked
-    assert run(cfg.with_(room_margin=None), own)[0] == alone
+    assert run(with_overrides(cfg, {"candidates.room_margin": None}), own)[0] == alone
     assert run(cfg, own.without("900"))[0] == alone
     # the room: windows of a frame without the object, on a grid over it
     empty, _, _ = make_frame(np.random.default_rng(4), [])
@@ -121,7 +121,7 @@ def test_a_room_window_that_fits_better_removes_the_detection(models, name, meth
 def test_detect_many_checks_each_object_against_its_own_bank(models):
     fr, boxes, _ = make_frame(np.random.default_rng(5), [("stripes", 180, 200, 1.1),
                                                          ("checks", 470, 300, 1.0)])
-    cfg = preset("proposed").with_(min_score=0.0)
+    cfg = with_overrides(preset("proposed"), {"candidates.min_score": 0.0})
     ms = list(models.values())
     dets, traces = dt.detect_many(fr, ms, config=cfg, rng=np.random.default_rng(0))
     truth = dict(boxes)

@@ -7,7 +7,7 @@ import cv2
 import numpy as np
 import pytest
 from pfmf.detector import template as tm
-from pfmf.detector.config import preset
+from pfmf.detector.config import preset, with_overrides
 from test_detect import iou
 from test_detect import models as models  # noqa: F401  (module fixture)
 from test_track import sequence, tracked
@@ -121,13 +121,14 @@ def test_tracker_template_is_the_running_patch(models, rate):
     reported box, recomputed here from the whole frame and brought to T's size; T starts as
     the grey under the initial box in the first frame and keeps that size; a miss leaves it
     as it was (at rate 0 it stays the first frame's throughout)."""
-    cfg = preset("proposed").with_(tracker_template_weight=2.0, tracker_template_rate=rate)
+    cfg = with_overrides(preset("proposed"), {"tracker.template_weight": 2.0,
+                                              "tracker.template_rate": rate})
     frames, boxes = sequence(6, 6, step=(4, 1), absent=(3,))
     x, y, w, h = boxes[0]
     want = _grey(frames[0].colour)[y:y + h, x:x + w].astype(np.float64)
     for i, (fr, (state, r)) in enumerate(zip(frames, tracked(models["stripes"], cfg, frames,
                                                               boxes[0]), strict=True)):
-        assert (r.score < cfg.lost_score) == (i == 3)
+        assert (r.score < cfg.tracker.lost_score) == (i == 3)
         if i != 3:
             assert iou(r.box_xywh, boxes[i]) >= 0.5
             bx, by, bw, bh = r.box_xywh
@@ -141,7 +142,7 @@ def test_tracker_template_is_the_running_patch(models, rate):
 
 
 def test_template_off_keeps_none(models):
-    off = preset("proposed").with_(tracker_template_weight=0.0)
+    off = with_overrides(preset("proposed"), {"tracker.template_weight": 0.0})
     frames, boxes = sequence(7, 3)
     for state, r in tracked(models["stripes"], off, frames, boxes[0]):
         assert state.template is None and r.template_ncc is None
@@ -160,10 +161,10 @@ def test_template_fit_is_reported(models):
     assert abs(fits[3]) < 0.3
 
 
-@pytest.mark.parametrize("bad", [dict(tracker_template_weight=-1.0),
-                                 dict(tracker_template_rate=1.5),
-                                 dict(tracker_template_rate=-0.1)])
+@pytest.mark.parametrize("bad", [{"tracker.template_weight": -1.0},
+                                 {"tracker.template_rate": 1.5},
+                                 {"tracker.template_rate": -0.1}])
 def test_template_options_are_checked(bad):
-    with pytest.raises(InputError, match="tracker_template"):
-        preset("proposed").with_(**bad)
+    with pytest.raises(InputError, match="template_"):
+        with_overrides(preset("proposed"), bad)
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from pfmf.detector.config import preset
+from pfmf.detector.config import preset, with_overrides
 from pfmf.detector.detect import Detection
 from pfmf.detector.track import Tracker, init_state, track_step
 from test_detect import SIZES_M, K, iou, make_frame  # noqa: F401  (the synthetic frames)
@@ -68,7 +68,7 @@ def test_lost_then_refound(models):
                  width=640, height=480)
     res = [tr.step(f) for f in frames]
     assert not any(r.lost for r in res[:3])
-    assert res[3 + cfg.lost_after - 1].lost and res[7].lost
+    assert res[3 + cfg.tracker.lost_after - 1].lost and res[7].lost
     assert res[7].box_xywh is None
     refound = [r.frame_index for r in res if r.refound]
     assert refound == [8]
@@ -107,7 +107,7 @@ def test_initialised_from_a_detection(models):
     det = Detection(object="stripes", box_xywh=box, score=0.9)
     cfg = preset("proposed")
     s = init_state(det, config=cfg, rng=np.random.default_rng(0), width=640, height=480)
-    assert s.box_xywh == box and s.particles_xy.shape == (cfg.tracker_particles, 2)
+    assert s.box_xywh == box and s.particles_xy.shape == (cfg.tracker.n_particles, 2)
     centre = np.array(box[:2]) + np.array(box[2:]) / 2
     assert np.linalg.norm(s.particles_xy.mean(axis=0) - centre) < 5
 
@@ -128,7 +128,7 @@ def test_observer_sees_every_step(models):
     res = [tr.step(f) for f in frames]
     assert [s["frame_index"] for s in obs.steps] == [0, 1, 2, 3]
     assert [s["box_xywh"] for s in obs.steps] == [r.box_xywh for r in res]
-    assert obs.steps[0]["particles_xy"].shape == (preset("proposed").tracker_particles, 2)
+    assert obs.steps[0]["particles_xy"].shape == (preset("proposed").tracker.n_particles, 2)
 
 
 @pytest.mark.parametrize("box", [(10, 10, 0, 20), (10, 10, 20, -1), (900, 10, 20, 20),
@@ -142,7 +142,7 @@ def test_bad_initial_box(box):
 @pytest.mark.parametrize("from_init", [True, False])
 def test_box_shape_from_the_initial_box(models, from_init):
     """The tracked box keeps the initial box's shape and physical size, scaled by depth
-    (hand computation: init_px * z0 / z), or with ``tracker_box_from_init`` off the model's
+    (hand computation: init_px * z0 / z), or with ``tracker.box_from_init`` off the model's
     physical size (f * size_m / z). The object recedes from 1.1 m to 1.4 m."""
     rng = np.random.default_rng(11)
     zs = np.linspace(1.1, 1.4, 8)
@@ -150,7 +150,7 @@ def test_box_shape_from_the_initial_box(models, from_init):
     x, y, w, h = first_box()
     x, y = x + 60, y + 10  # the first box of the sequence (centre 260, 230)
     init = (x - 12, y, w + 24, h)  # 24 px wider than the object: a loose hand-drawn box
-    cfg = preset("proposed").with_(tracker_box_from_init=from_init)
+    cfg = with_overrides(preset("proposed"), {"tracker.box_from_init": from_init})
     tr = Tracker(models["stripes"], init, config=cfg, rng=np.random.default_rng(0),
                  width=640, height=480)
     res = [tr.step(f) for f in frames]
@@ -168,9 +168,9 @@ def test_box_shape_from_the_initial_box(models, from_init):
 
 
 def test_online_appearance_off(models):
-    """With ``tracker_online_rate`` 0 (the paper's tracker) no appearance is kept."""
+    """With ``tracker.online_rate`` 0 (the paper's tracker) no appearance is kept."""
     frames, boxes = sequence(4, 3)
-    cfg = preset("proposed").with_(tracker_online_rate=0.0)
+    cfg = with_overrides(preset("proposed"), {"tracker.online_rate": 0.0})
     for state, _ in tracked(models["stripes"], cfg, frames, boxes[0]):
         assert state.appearance is None
 
@@ -189,8 +189,9 @@ def test_online_appearance_is_the_running_histogram(models, rate, cast, smooth):
 
     model = models["stripes"]
     # frames balanced each on its own, as prepare_colour does ("initial" has its own test)
-    cfg = preset("proposed").with_(tracker_online_rate=rate, tracker_colour_smooth_px=smooth,
-                                   tracker_white_balance="frame")
+    cfg = with_overrides(preset("proposed"), {"tracker.online_rate": rate,
+                                              "tracker.colour_smooth_px": smooth,
+                                              "tracker.white_balance": "frame"})
     frames, boxes = sequence(5, 7, step=(4, 1), absent=(4,))
     if cast is not None:  # a colour cast (BGR gains): the balance's gains are the whole frame's
         for fr in frames:
@@ -198,17 +199,18 @@ def test_online_appearance_is_the_running_histogram(models, rate, cast, smooth):
     want = None
     for i, (fr, (state, r)) in enumerate(zip(frames, tracked(model, cfg, frames, boxes[0]),
                                              strict=True)):
-        assert (r.score < cfg.lost_score) == (i == 4), (i, r.score)  # the miss is frame 4
+        assert (r.score < cfg.tracker.lost_score) == (i == 4), (i, r.score)  # the miss is frame 4
         if i != 4:
             ff = frame_features(prepare_colour(fr.colour, cfg), fr.depth, model,
-                                colour_smooth=cfg.tracker_colour_smooth_px)
+                                colour_smooth=cfg.tracker.colour_smooth_px)
             wh = window_histograms(ff,
                                    np.array([r.box_xywh]), **lk.window_rules(model),
-                                   features=cfg.features)
-            now = {f: getattr(wh, f)[0].astype(np.float64) for f in cfg.features}
+                                   features=cfg.likelihood.features)
+            now = {f: getattr(wh, f)[0].astype(np.float64) for f in cfg.likelihood.features}
             want = now if want is None else {f: (1 - rate) * want[f] + rate * now[f]
                                              for f in now}
-        for f in cfg.features:  # crop-local features equal the whole frame's inside the box
+        # crop-local features equal the whole frame's inside the box
+        for f in cfg.likelihood.features:
             np.testing.assert_allclose(state.appearance[f] ** 2, want[f], atol=2e-6)
         if i != 4:
             assert iou(r.box_xywh, boxes[i]) >= 0.5
@@ -216,8 +218,8 @@ def test_online_appearance_is_the_running_histogram(models, rate, cast, smooth):
 
 def test_online_rate_is_checked():
     for bad in (-0.1, 1.5):
-        with pytest.raises(InputError, match="tracker_online_rate"):
-            preset("proposed").with_(tracker_online_rate=bad)
+        with pytest.raises(InputError, match="tracker.online_rate"):
+            with_overrides(preset("proposed"), {"tracker.online_rate": bad})
 
 
 def test_depth_centring_moves_towards_the_near_pixels_by_hand():
@@ -246,5 +248,5 @@ def test_depth_centring_moves_towards_the_near_pixels_by_hand():
 
 def test_depth_centring_is_checked():
     for bad in (-0.1, 1.5):
-        with pytest.raises(InputError, match="tracker_depth_centring"):
-            preset("proposed").with_(tracker_depth_centring=bad)
+        with pytest.raises(InputError, match="tracker.depth_centring"):
+            with_overrides(preset("proposed"), {"tracker.depth_centring": bad})

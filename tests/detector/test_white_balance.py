@@ -6,7 +6,7 @@ import cv2
 import numpy as np
 import pytest
 from pfmf.detector import white_balance as wb
-from pfmf.detector.config import PRESETS, preset
+from pfmf.detector.config import PRESETS, preset, with_overrides
 from pfmf.detector.frame_input import colour_key, prepare_colour
 from pfmf.scenes.conditions import CAST_COLOURS
 
@@ -105,7 +105,7 @@ def test_bad_parameters_are_refused(kw):
                                          ("white_balance_ratio_from", 3.0)])
 def test_config_refuses_bad_white_balance(field, value):
     with pytest.raises(InputError, match=field):
-        preset("proposed").with_(**{field: value})
+        with_overrides(preset("proposed"), {f"frame.{field}": value})
 
 
 @pytest.mark.parametrize("name", sorted(PRESETS))
@@ -116,7 +116,7 @@ def test_every_method_but_the_ablation_balances_the_same_way(name):
     cfg = preset(name)
     if name == "no_white_balance":
         assert prepare_colour(img, cfg) is img
-        assert colour_key(cfg) == (False, cfg.colour_smooth_px)
+        assert colour_key(cfg) == (False, cfg.frame.colour_smooth_px)
     else:  # the last entry of the key is the colour smoothing (an ablation of its own)
         assert colour_key(cfg)[:-1] == colour_key(preset("proposed"))[:-1]
         cast = np.ascontiguousarray(np.rint(img * [0.2, 0.7, 1.0]).astype(np.uint8))
@@ -160,7 +160,7 @@ def test_detect_on_query_features_equals_detect_on_the_frame(name):
     a = build_object_model("a", [(img, depth, mask, K, 1.2)])
     b = build_object_model("b", [(np.ascontiguousarray(img[..., ::-1]), depth, mask, K, 1.2)])
     frame = SimpleNamespace(colour=img, depth=depth, K=K)
-    cfg = preset(name).with_(n_particles=60)
+    cfg = with_overrides(preset(name), {"particles.n_particles": 60})
     ffs = query_features(img, depth, [a, b], cfg)
     got = detect(frame, a, config=cfg, rng=np.random.default_rng(3), features=ffs[0],
                  rivals=[a, b], rival_features=ffs)[0]
@@ -207,7 +207,7 @@ def _warm_without_white(seed: int) -> np.ndarray:
 @pytest.mark.parametrize("cast", [(0.3, 0.6, 1.0), (1.0, 0.5, 0.35), (0.5, 0.5, 0.5)])
 @pytest.mark.parametrize("seed", SEEDS)
 def test_the_tracker_brings_later_frames_to_its_first(cast, seed):
-    """``tracker_white_balance`` "initial": a later frame under a cast (or dimmed) comes back
+    """``tracker.white_balance`` "initial": a later frame under a cast (or dimmed) comes back
     to the first frame's balanced look, within the rounding the cast causes; balanced on its
     own ("frame"), the warm scene without white is recoloured instead."""
     from pfmf.detector.track import _prepared_crop
@@ -227,7 +227,8 @@ def test_the_tracker_brings_later_frames_to_its_first(cast, seed):
     # the cast's rounding of the pixels and of the white points (0.5 level each) magnified
     # by the gain 1 / k, plus the two outputs' own rounding
     np.testing.assert_array_less(err, 1.0 / k * 255 / wp0.max() + 1.5)
-    own, _ = _prepared_crop(later, roi, cfg.with_(tracker_white_balance="frame"), None)
+    own, _ = _prepared_crop(later, roi, with_overrides(cfg, {"tracker.white_balance": "frame"}),
+                            None)
     if np.ptp(k) > 0:  # a cast: balanced on its own, the warm scene turns grey-white
         assert np.abs(own.astype(np.int64) - crop0.astype(np.int64)).mean() > 10
 
@@ -253,7 +254,8 @@ def test_the_tracker_keeps_its_reference_through_a_loss():
     from pfmf.detector.track import init_state, track_step
 
     K, img, depth, model = _warm_stage_model(0)
-    cfg = preset("proposed").with_(lost_after=1, lost_score=1.0)  # every frame a miss
+    # every frame a miss
+    cfg = with_overrides(preset("proposed"), {"tracker.lost_after": 1, "tracker.lost_score": 1.0})
     state = init_state((60, 40, 40, 40), config=cfg, rng=np.random.default_rng(0),
                        width=160, height=120)
     rng = np.random.default_rng(1)
@@ -336,7 +338,7 @@ def test_the_tracker_shows_its_frames_as_its_features_see_them():
         state, _ = track_step(state, SimpleNamespace(colour=cast, depth=depth, K=K), model,
                               config=cfg, rng=rng)
         seen = prepared_colour(cast, state, cfg)
-        if cfg.white_balance:
+        if cfg.frame.white_balance:
             # as close to the first frame's balanced look as the cast's rounding allows
             err = np.abs(seen.astype(int) - prepare_colour(img, cfg).astype(int)).mean()
             assert err < 4 < np.abs(cast.astype(int) - img.astype(int)).mean()

@@ -9,7 +9,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 from pfmf.detector.candidates import iou_matrix
-from pfmf.detector.config import preset
+from pfmf.detector.config import preset, with_overrides
 from pfmf.detector.track import Tracker
 from pfmf.experiments.cli import main
 from pfmf.experiments.commands.track import parse_box, target_model
@@ -137,7 +137,8 @@ def test_white_balance_keeps_colour_under_every_cast(clip, cast):
     res, ious = track(cast_frames, box, "proposed", learn_from=frames[0])
     assert (ious >= 0.5).all() and np.mean([r.weights["colour"] for r in res]) > 0.5
     _, ious_raw = track(cast_frames, box, "colour_only", learn_from=frames[0],
-                        config=preset("colour_only").with_(white_balance=False))
+                        config=with_overrides(preset("colour_only"),
+                                              {"frame.white_balance": False}))
     assert ious_raw.mean() < 0.5, ious_raw
 
 

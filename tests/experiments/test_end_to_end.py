@@ -183,7 +183,7 @@ def test_room_check_replay_runs_a_full_list_again_whole(tiny, monkeypatch):
     base = next(r for r in map(json.loads, (work / "candidates" / "detections.jsonl")
                                .read_text().splitlines())
                 if r["scene"] == ref.scene and r["object"] in room_banks(r["method"], cals))
-    k = preset(base["method"]).max_detections
+    k = preset(base["method"]).candidates.max_detections
 
     def listed(scores):
         return dict(base, detections=[{"box": [10.0 * i, 0.0, 20.0, 20.0], "score": s,

@@ -230,7 +230,7 @@ def test_recording_does_not_change_detection_or_tracking(tmp_path):
         np.testing.assert_array_equal(a.particles_xy, b.particles_xy)
     rrd_verify(tmp_path / "same.rrd")
     rows = read_back(tmp_path / "same.rrd")
-    assert len(rows[f"{CCD}/target/particles"]) == cfg.n_iterations + len(seq)
+    assert len(rows[f"{CCD}/target/particles"]) == cfg.particles.n_iterations + len(seq)
 
 
 # ----------------------------------------------------------------------------- the room
