@@ -3,11 +3,11 @@
 One ``candidates.min_score`` for every object lets through the objects whose models match
 some part of the room well (a red toy car on a red-patterned rug, a white cup among white
 crockery): on the tuning scenes most false detections were of objects absent from the
-scene, and a handful of objects made most of them. A *calibration* runs the detector, as Table 1 does,
-on normal-light scenes rendered for it (the learning light; never the test scenes) and
-takes, per object, the ``quantile`` of its *null scores* -- the best detection score it
-reached in each scene that does not contain it (0 where it found nothing). The object's
-threshold is that, never below ``min_score``; the configuration's
+scene, and a handful of objects made most of them. A *calibration* runs the detector, as
+Table 1 does, on normal-light scenes rendered for it (the learning light; never the test
+scenes) and takes, per object, the ``quantile`` of its *null scores* -- the best detection
+score it reached in each scene that does not contain it (0 where it found nothing). The
+object's threshold is that, never below ``min_score``; the configuration's
 ``calibration.object_min_scores`` carries it into the detector.
 
 A calibration belongs to one method (its scores are that configuration's) and is stored in

@@ -4,18 +4,15 @@
   threshold T, ``N_CCT`` = 834 rotation-invariant classes ordered by their smallest rotation's
   code. The paper fixes T in intensity units; we make it T = T_abs + r * (local mean grey)
   with T_abs = 0 and r = 0.015 by default (``DEFAULT_CCT_RELATIVE``): a fixed T turns
-  dimmed or shadowed texture into "flat" codes, while d and a relative T scale together
-  (texture AUC of ``benchmarks/feature_auc.py`` on the tuning scenes, normal / different
-  colour / dark: 0.77 / 0.71 / 0.53 with T = 3, 0.88 / 0.83 / 0.78 relative).
+  dimmed or shadowed texture into "flat" codes, while d and a relative T scale together.
 - Texture noise: the detector smooths the grey image with a Gaussian of
   ``DEFAULT_CCT_SMOOTH`` pixels before the census (``smooth`` of ``cct_raw_codes``; the
   feature functions themselves default to 0, the paper's CCT on raw pixels). In a dark
   frame the CCD's shot and read noise, amplified by the gain, is larger than any relative
-  threshold and turns the codes into noise: the texture distance of one window between
-  normal light and dark (same scene and pose) was 0.585, as far as random windows
-  (0.575); with sigma 1.5 it is 0.298 against 0.605 (AUC 0.51 -> 0.99; different colour
-  0.302 -> 0.193, AUC 0.97 -> 0.997; normal light unchanged at 1.0), measured by
-  ``benchmarks/texture_light.py`` on the tuning scenes.
+  threshold and turns the codes into noise; smoothed first, a window's codes in the dark
+  stay close to its codes in normal light.
+
+The measurements behind both choices: ``docs/results/texture.md``.
 
 Degenerate input as in ``detector.features`` (module doc): an empty mask gives the all-zero
 histogram, an all-black image CCT class 0, wrong dtype or shape raises ``InputError``.
@@ -47,11 +44,8 @@ DEFAULT_CCT_RADIUS = 2.0
 """Default CCT radius, pixels."""
 DEFAULT_CCT_THRESHOLD = 0.0
 """Default absolute part of the CCT ternary threshold, 8-bit intensity units (0: the
-threshold is relative to the local intensity alone, ``DEFAULT_CCT_RELATIVE``). Before, an
-absolute T = 3 (own-object nearest by texture alone on the learning views: 87 % at T = 3,
-81 % at 4, 72 % at 6) but on rendered scenes it lost texture as light dimmed: AUC of the
-texture distance (``benchmarks/feature_auc.py``, tuning set) 0.77 normal / 0.53 dark at
-T = 3, 0.81 / 0.56 at T = 2."""
+threshold is relative to the local intensity alone, ``DEFAULT_CCT_RELATIVE``): an absolute
+threshold loses texture as the light dims (``docs/results/texture.md``)."""
 DEFAULT_CCT_SMOOTH = 1.5
 """Std (pixels) of the Gaussian the detector and the learning phase apply to the grey image
 before the CCT (module doc, "Texture noise"); ``cct_raw_codes`` itself defaults to 0."""
@@ -59,10 +53,8 @@ DEFAULT_CCT_RELATIVE = 0.015
 """Default CCT threshold part relative to local intensity: a fraction of the mean grey of
 the (2 ceil(R) + 1)^2 box around the pixel (0 = the absolute threshold alone, the paper's
 fixed T). Read at call time when ``relative=None``. A brightness-relative threshold keeps
-the same codes when the light dims or a shadow falls (d and T scale together). Texture AUC
-on the tuning scenes (normal / different colour / dark), T = 0 and relative 0.01: 0.87 /
-0.83 / 0.76; 0.015: 0.88 / 0.83 / 0.78; 0.02: 0.86 / 0.81 / 0.77; 0.03: 0.82 / 0.77 / 0.76
-(absolute T = 3: 0.77 / 0.71 / 0.53)."""
+the same codes when the light dims or a shadow falls (d and T scale together); the value
+chosen on the tuning scenes: ``docs/results/texture.md``."""
 _WEIGHT_QUANTUM = 256
 """CCT bilinear weights are multiples of 1 / _WEIGHT_QUANTUM."""
 
@@ -113,8 +105,8 @@ def cct_kernels(radius: float) -> list[np.ndarray]:
 
 @functools.lru_cache(maxsize=8)
 def _cached_kernels(radius: float) -> tuple[np.ndarray, ...]:
-    """``cct_kernels``, built once per radius (about 0.1 ms a build, once per frame before)
-    and read-only."""
+    """``cct_kernels``, built once per radius and read-only (so that a frame does not rebuild
+    them)."""
     half = math.ceil(radius)
     kernels = []
     for dx, dy in cct_offsets(radius):

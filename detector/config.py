@@ -209,6 +209,7 @@ class CandidateConfig:
     ``detector.room``) by more than ``room_margin``; both margins are in the weight-normalised
     eq. 3 exponent (mean ``lambda_f D_f^2`` over the features, weighted by eq. 5), each model
     with its own window at the box centre, and 0 drops a box whenever another fits it better.
+    Evidence: ``docs/results/detector_config.md``.
     """
 
     map_first_iteration: int = 1

@@ -10,11 +10,11 @@
   object's learned extent), with an optional trailing "beyond the range" bin. The near end
   is a low quantile (2 %) of the window's valid depths rather than the paper's minimum:
   rendered TOF frames put a few isolated samples well in front of the object, and the
-  minimum follows them (measured: one view's histogram fell 99.8 % into the beyond bin).
-  The detector itself now anchors the range on the window's centre instead
-  (``windows.DEFAULT_DEPTH_ANCHOR``): in scenes the table top in front of an object is the
-  nearest thing in its window, so any floor rule slid the object's depths out of range.
-  8 bins (``DEFAULT_N_DEPTH_BINS``) rather than 16: a window has ~400 samples.
+  minimum follows them. The detector's windows anchor the range on the window's centre
+  instead (``windows.DEFAULT_DEPTH_ANCHOR``): in scenes the table top in front of an object
+  is the nearest thing in its window, so any floor rule slides the object's depths out of
+  range. 8 bins (``DEFAULT_N_DEPTH_BINS``) rather than 16: a window has ~400 samples.
+  Evidence: ``docs/results/depth.md``.
 
 Conventions for degenerate input (never NaN): a histogram over zero pixels (empty mask,
 all-NaN depth) is the all-zero vector. Its Bhattacharyya distance to any histogram is 1, the
@@ -42,10 +42,8 @@ N_S = 10
 N_HS = N_H * N_S
 """Length of the colour histogram."""
 DEFAULT_N_DEPTH_BINS = 8
-"""Default number of HOD bins inside the range (the beyond bin comes on top). Depth AUC on
-the tuning scenes (normal / different colour / dark, centre-anchored window references):
-16 bins 0.77 / 0.79 / 0.76, 8 bins 0.80 / 0.81 / 0.78, 6 bins 0.80 / 0.80 / 0.79, 4 bins
-0.77 / 0.78 / 0.77 (the window's ~400 samples fill fewer bins more reliably)."""
+"""Default number of HOD bins inside the range (the beyond bin comes on top): a window's
+~400 samples fill fewer bins more reliably (``docs/results/depth.md``)."""
 DEFAULT_DEPTH_FLOOR_QUANTILE = 0.02
 """Default quantile of a window's valid depths taken as its near end (0 = the minimum)."""
 

@@ -88,7 +88,7 @@ def frame_features(colour: np.ndarray, depth_m: np.ndarray, model, *,
                    colour_smooth: float = 0.0, class_table: np.ndarray | None = None):
     """Per-frame precompute for ``model``'s CCT parameters (as its references were made);
     ``colour_smooth``: the configuration's ``frame.colour_smooth_px``; ``class_table``: a
-    ``cct.cct_class_table()`` to reuse (built here when None: about 3 ms)."""
+    ``cct.cct_class_table()`` to reuse (built here, once per call, when None)."""
     radius, threshold, relative, smooth = features_key(model)
     return precompute(colour, depth_m, cct_radius=radius, cct_threshold=threshold,
                       cct_relative=relative, cct_smooth=smooth, colour_smooth=colour_smooth,

@@ -27,10 +27,9 @@ How a model is built from learning images (colour, depth, mask, K, capture dista
   ``windows.window_histograms`` makes a detection window's: every valid depth of the part,
   the range anchored as ``depth_anchor`` says (default "centre": half the extent either
   side of the central third's median depth), the rest in the trailing beyond bin. The
-  former rule ("object", "floor": the object's depths from their floor, every background
-  pixel in the beyond bin, valid or not) read differently from scene windows, whose floor
-  is the table in front of the object: depth AUC on rendered scenes 0.59 (below chance
-  against some negatives) against 0.80 now (``benchmarks/feature_auc.py``).
+  other rule ("object", "floor": the object's depths from their floor, every background
+  pixel in the beyond bin, valid or not) reads differently from scene windows, whose floor
+  is the table in front of the object (``docs/results/depth.md``).
 - The CCT threshold has a part relative to local intensity (``cct_relative``) and the grey
   image is smoothed before the census (``cct_smooth``); the references and
   ``window_sampling.precompute`` use the same ones.
@@ -110,11 +109,8 @@ class ObjectModel:
     ``window_histograms``; 0 = the paper's minimum), fraction."""
     query_foreground: bool = False
     """Compare with foreground windows (``window_histograms(..., foreground=
-    foreground_mode)``) when True, whole windows when False (default). Measured on 30
-    rendered normal scenes (50 true boxes, the particle-filter detector, IoU >= 0.5): whole
-    windows found 27, "floor" 16, "centre" 21 (colour only: 15, 6, 8); the foreground makes
-    off-centre windows look like the object. On true windows alone (80, own model nearest)
-    "centre" was best (91 % against 87.5 % whole, 75 % "floor"). Only possible for
+    foreground_mode)``) when True, whole windows when False (default): the foreground makes
+    off-centre windows look like the object (``docs/results/depth.md``). Only possible for
     references of object pixels from a segmentation mask (not a box)."""
     foreground_mode: str = "floor"
     """The foreground mode meant when ``query_foreground`` (``window_depth.FOREGROUND_MODES``)."""

@@ -11,7 +11,8 @@ object, the whole-window histograms (colour, texture, depth, read by that object
 scenes without the object, boxes overlapping no true box (IoU < ``ROOM_IOU``). At detection
 time a candidate is dropped when the bank window that fits its box best fits it better than
 the object's own model does, by more than ``candidates.room_margin``, in the same
-weight-normalised eq. 3 exponent as the rival check (``-sum_f w_f lambda_f D_f^2 / sum_f w_f``, the query's final eq. 5 weights).
+weight-normalised eq. 3 exponent as the rival check (``-sum_f w_f lambda_f D_f^2 / sum_f
+w_f``, the query's final eq. 5 weights).
 
 The bank is made of the calibration scenes under every light they are rendered in (normal,
 cast and dark); the check's effect on the reference run: ``docs/results/detector_config.md``

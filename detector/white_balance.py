@@ -9,22 +9,13 @@ not set it. All channels are stretched alike so that the brightest white point r
 
 The references are learnt under the normal lamps, which are not white either, and a frame
 need not hold anything white: equalising every frame would recolour normal ones (a warm
-close-up of the sweep stage has white points B 134, G 174, R 255). So the chromatic part is
-applied by the ratio r of the largest to the smallest white point: not at all below
-``DEFAULT_RATIO_FROM`` (2; normal frames measured at most 1.64 in the living-room scenes,
-1.9 on the sweep stage), fully from ``DEFAULT_RATIO_FULL`` (2.5; cast scenes measured at
-least 2.63, median 6), log-linearly between, so that a gradual sweep into a cast is
-corrected gradually.
+close-up of the sweep stage is far from grey). So the chromatic part is applied by the
+ratio r of the largest to the smallest white point: not at all below ``DEFAULT_RATIO_FROM``
+(above the ratios of normal frames), fully from ``DEFAULT_RATIO_FULL`` (below those of cast
+scenes), log-linearly between, so that a gradual sweep into a cast is corrected gradually.
 
-Measured on the tuning scenes (seed 303, 60 per condition, 154 true boxes each; the
-reference database learnt in normal light, uncorrected), share of true boxes whose own
-model has the smallest colour distance, raw -> white patch (as gated here) -> white patch
-then the detector's 1-px colour smoothing: normal 0.88 -> 0.88 -> 0.89; different colour
-0.06 -> 0.50 -> 0.51 (rescaling by the channel means of the same scene in normal light, the
-best any global rescaling could do: 0.55; grey world 0.36); dark 0.46 -> 0.46 -> 0.70.
-Equalising every frame regardless of the ratio gave normal 0.86 and dark 0.48, and lost the
-warm sweep stage's target at once. ``benchmarks/colour_constancy.py --limit 60`` prints
-these figures.
+The ratios measured, and what the correction does to colour identification
+(``benchmarks/colour_constancy.py``): ``docs/results/white_balance.md``.
 """
 
 from __future__ import annotations
@@ -68,8 +59,8 @@ def _at_least_one(wp) -> np.ndarray:
 def subsampled(a: np.ndarray) -> np.ndarray:
     """``a[::SUBSAMPLE, ::SUBSAMPLE]`` as a contiguous array. When both sides are multiples
     of SUBSAMPLE, ``cv2.resize`` with nearest-neighbour picks exactly those pixels (source
-    index ``floor(SUBSAMPLE * i)``), about ten times faster than numpy's strided copy
-    (0.09 against 1.0 ms for 640 x 480)."""
+    index ``floor(SUBSAMPLE * i)``), much faster than numpy's strided copy
+    (``docs/results/white_balance.md``)."""
     h, w = a.shape[:2]
     if h and w and h % SUBSAMPLE == 0 and w % SUBSAMPLE == 0:
         return cv2.resize(a, (w // SUBSAMPLE, h // SUBSAMPLE), interpolation=cv2.INTER_NEAREST)

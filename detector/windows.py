@@ -24,15 +24,12 @@ learned extent). We anchor the range on the window's centre by default
 the valid samples in the window's central third, to half the extent behind it (windows
 without a valid central depth fall back to the floor rule); every other valid depth goes
 to the beyond bin. Why: on a table the nearest surface in an object's window is the table
-top in front of it, so the floor slid the object out of its own range (depth AUC of
-``benchmarks/feature_auc.py`` on the tuning scenes, normal / different colour / dark: 0.59
-/ 0.61 / 0.61 floor-anchored with object-only references, 0.63 / 0.63 / 0.64 floor with
-window references, 0.77 / 0.79 / 0.76 centre, 0.80 / 0.81 / 0.79 centre with 8 bins). The
-references (``reference_windows.reference_histograms``, ``depth_pixels="window"``) are
-made by the same rule on the reference window: every valid depth of it, same anchor, same beyond bin, invalid
-depths not counted, so a correct window and its reference read alike. A central
-``depth_region`` (depths of the window's central part only) was measured and is off (1.0):
-0.6 gave 0.65 / 0.65 / 0.60, 0.4 worse.
+top in front of it, so the floor slides the object out of its own range. The references
+(``reference_windows.reference_histograms``, ``depth_pixels="window"``) are made by the
+same rule on the reference window: every valid depth of it, same anchor, same beyond bin,
+invalid depths not counted, so a correct window and its reference read alike. A central
+``depth_region`` (depths of the window's central part only) is off (1.0): it separates
+objects less well. Evidence: ``docs/results/depth.md``.
 """
 
 from __future__ import annotations
@@ -84,8 +81,7 @@ WINDOW_FEATURES = ("colour", "texture", "depth")
 """The histograms ``window_histograms`` can build (its ``features``)."""
 DEFAULT_TEXTURE_SAMPLES = 400
 """Pixels sampled per window for the texture histogram (834 bins), the same way; more
-helps texture (1024: own-object texture matches 10 -> 15 % of 80 true scene windows,
-67 -> 87 % of foreground learning views) at about twice the cost of all windows."""
+helps texture at about twice the cost of all windows (``docs/results/texture.md``)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -130,15 +126,15 @@ def window_histograms(
     ``stride`` None (the fast path) samples each window on a G x G grid, G =
     ceil(sqrt(min_samples)), with an even stride of w / G pixels (every pixel of a side
     shorter than G; see ``grid_samples``); texture on its own grid of ``texture_samples``
-    when that differs (its 834 bins gain from more samples; see DEFAULT_TEXTURE_SAMPLES). An int samples every ``stride``-th pixel in x
-    and y from the window's corner (1 = every pixel). The depth histogram of a window keeps
-    its valid depths in [floor, floor + depth_extent_m], the floor being the
-    ``floor_quantile`` quantile of its valid samples (``features.hod_window``), with the
-    trailing outside-the-range bin when ``beyond_bin``. ``foreground`` removes background
-    from colour and texture (the model's references count only the object's pixels; see
-    ``FOREGROUND_MODES``): "none" (False) whole windows; "floor" (True) the samples whose
-    depth is in the depth histogram's range; "centre" the samples within depth_extent_m of
-    the window's centre depth (lower median of the valid depths in its central third);
+    when that differs (its 834 bins gain from more samples; see DEFAULT_TEXTURE_SAMPLES). An
+    int samples every ``stride``-th pixel in x and y from the window's corner (1 = every
+    pixel). The depth histogram of a window keeps its valid depths in [floor, floor +
+    depth_extent_m], the floor being the ``floor_quantile`` quantile of its valid samples
+    (``features.hod_window``), with the trailing outside-the-range bin when ``beyond_bin``.
+    ``foreground`` removes background from colour and texture (the model's references count
+    only the object's pixels; see ``window_depth.FOREGROUND_MODES``): "none" (False) whole
+    windows; "floor" (True) the samples whose depth is in the depth histogram's range;
+    "centre" the samples within depth_extent_m of the window's centre depth (lower median of the valid depths in its central third);
     samples without depth are always kept. ``depth_region`` (None: DEFAULT_DEPTH_REGION)
     takes the depth histogram (its samples, floor and ``depth_valid``) from the window's
     central ``central_boxes`` region only, sampled the same way; the foreground's floor
@@ -184,7 +180,7 @@ class _Options:
     quantile: float
     """Floor quantile of the valid depths."""
     mode: str
-    """Foreground mode (``FOREGROUND_MODES``)."""
+    """Foreground mode (``window_depth.FOREGROUND_MODES``)."""
     region: float
     """Side of the depth histogram's central region, fraction of the window's."""
     anchor: str
