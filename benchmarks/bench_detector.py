@@ -34,7 +34,8 @@ from pathlib import Path  # noqa: E402
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 from pfmf.detector.config import preset  # noqa: E402
-from pfmf.detector.detect import detect, query_features  # noqa: E402
+from pfmf.detector.detect import detect  # noqa: E402
+from pfmf.detector.frame_input import query_features  # noqa: E402
 from pfmf.detector.track import Tracker  # noqa: E402
 from pfmf.experiments.commands.track import target_model  # noqa: E402
 from pfmf.experiments.rgbd_folder import RgbdFolder  # noqa: E402
@@ -80,7 +81,7 @@ def bench_checks(frame, db_path: str, model, repeats: int) -> dict | None:
     alone, then with the object's room bank; None without a room bank for it."""
     from pfmf.detector.calibration import calibrated, load_calibrations, room_banks
     from pfmf.detector.database import load_database
-    from pfmf.detector.detect import SharedQueryFeatures
+    from pfmf.detector.frame_input import SharedQueryFeatures
 
     cals = load_calibrations(db_path)
     room = room_banks("proposed", cals).get(model.name)
@@ -145,8 +146,9 @@ def main(argv: list[str] | None = None) -> int:
     else:
         model, det_frames, what = face, frames[1:], "clip frames 1-10, face model"
     cfg = preset("proposed")
-    print(f"one core; {cfg.n_particles} particles x {cfg.n_iterations} iterations; "
-          f"tracker {cfg.tracker_particles} particles; {args.repeats} repeats")
+    print(f"one core; {cfg.particles.n_particles} particles x {cfg.particles.n_iterations} "
+          "iterations; "
+          f"tracker {cfg.tracker.n_particles} particles; {args.repeats} repeats")
     print(f"detection query, 640 x 480 ({what}; {model.n_views} views x {model.n_scales} "
           f"scales x {model.n_parts} parts):")
     print(f"  load average now {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores "

@@ -4,17 +4,17 @@
   32 x 10 = ``N_HS`` = 320 bins, bin = h_bin * 10 + s_bin (the order of ``cv2.calcHist``
   with ``[32, 10]`` flattened).
 - Texture: circular census transform (CCT), ``N_CCT`` = 834 rotation-invariant classes. The
-  texture feature lives in ``detector.cct``; its names are re-exported here.
+  texture feature lives in ``detector.cct``.
 - Depth: histogram of depth (HOD), the learning-phase range ``hod`` and the detection-time
   window version ``hod_window`` (depths from the window's near end to that plus the
   object's learned extent), with an optional trailing "beyond the range" bin. The near end
   is a low quantile (2 %) of the window's valid depths rather than the paper's minimum:
   rendered TOF frames put a few isolated samples well in front of the object, and the
-  minimum follows them (measured: one view's histogram fell 99.8 % into the beyond bin).
-  The detector itself now anchors the range on the window's centre instead
-  (``windows.DEFAULT_DEPTH_ANCHOR``): in scenes the table top in front of an object is the
-  nearest thing in its window, so any floor rule slid the object's depths out of range.
-  8 bins (``DEFAULT_N_DEPTH_BINS``) rather than 16: a window has ~400 samples.
+  minimum follows them. The detector's windows anchor the range on the window's centre
+  instead (``windows.DEFAULT_DEPTH_ANCHOR``): in scenes the table top in front of an object
+  is the nearest thing in its window, so any floor rule slides the object's depths out of
+  range. 8 bins (``DEFAULT_N_DEPTH_BINS``) rather than 16: a window has ~400 samples.
+  Evidence: ``docs/results/depth.md``.
 
 Conventions for degenerate input (never NaN): a histogram over zero pixels (empty mask,
 all-NaN depth) is the all-zero vector. Its Bhattacharyya distance to any histogram is 1, the
@@ -31,20 +31,6 @@ import math
 
 import cv2
 import numpy as np
-from pfmf.detector.cct import CCT_P as CCT_P  # the texture feature, re-exported (module doc)
-from pfmf.detector.cct import DEFAULT_CCT_RADIUS as DEFAULT_CCT_RADIUS
-from pfmf.detector.cct import DEFAULT_CCT_RELATIVE as DEFAULT_CCT_RELATIVE
-from pfmf.detector.cct import DEFAULT_CCT_SMOOTH as DEFAULT_CCT_SMOOTH
-from pfmf.detector.cct import DEFAULT_CCT_THRESHOLD as DEFAULT_CCT_THRESHOLD
-from pfmf.detector.cct import N_CCT as N_CCT
-from pfmf.detector.cct import N_CCT_CODES as N_CCT_CODES
-from pfmf.detector.cct import cct_class_table as cct_class_table
-from pfmf.detector.cct import cct_codes as cct_codes
-from pfmf.detector.cct import cct_histogram as cct_histogram
-from pfmf.detector.cct import cct_kernels as cct_kernels
-from pfmf.detector.cct import cct_offsets as cct_offsets
-from pfmf.detector.cct import cct_raw_codes as cct_raw_codes
-from pfmf.detector.cct import check_cct_smooth as check_cct_smooth
 from pfmf.detector.feature_input import _check_bgr, _check_depth, _check_mask, _normalise
 
 from pfmf.errors import InputError
@@ -56,10 +42,8 @@ N_S = 10
 N_HS = N_H * N_S
 """Length of the colour histogram."""
 DEFAULT_N_DEPTH_BINS = 8
-"""Default number of HOD bins inside the range (the beyond bin comes on top). Depth AUC on
-the tuning scenes (normal / different colour / dark, centre-anchored window references):
-16 bins 0.77 / 0.79 / 0.76, 8 bins 0.80 / 0.81 / 0.78, 6 bins 0.80 / 0.80 / 0.79, 4 bins
-0.77 / 0.78 / 0.77 (the window's ~400 samples fill fewer bins more reliably)."""
+"""Default number of HOD bins inside the range (the beyond bin comes on top): a window's
+~400 samples fill fewer bins more reliably (``docs/results/depth.md``)."""
 DEFAULT_DEPTH_FLOOR_QUANTILE = 0.02
 """Default quantile of a window's valid depths taken as its near end (0 = the minimum)."""
 

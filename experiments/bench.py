@@ -29,11 +29,14 @@ from dataclasses import dataclass, replace
 import cv2
 import mujoco
 import numpy as np
+from pfmf.detector import cct, window_sampling
 from pfmf.detector import features as F
 from pfmf.detector import windows as W
-from pfmf.detector.config import preset
-from pfmf.detector.detect import detect, query_features
-from pfmf.detector.model import LearningImage, build_object_model
+from pfmf.detector.config import preset, with_overrides
+from pfmf.detector.detect import detect
+from pfmf.detector.frame_input import query_features
+from pfmf.detector.learning_image import LearningImage
+from pfmf.detector.model import build_object_model
 from pfmf.experiments import peers
 from pfmf.experiments.report import markdown_table
 from pfmf.experiments.sweep.sequence import (
@@ -166,9 +169,9 @@ def bench_features(frame, model, repeats: int, rng, n_windows: int = 500) -> dic
         return W.window_histograms(ff, boxes, depth_extent_m=ext, n_depth_bins=nd)
 
     def loop():
-        for x, y, bw, bh in W.clip_boxes(boxes, ff.shape):
+        for x, y, bw, bh in window_sampling.clip_boxes(boxes, ff.shape):
             cv2.calcHist([hsv[y:y + bh, x:x + bw]], [0, 1], None, [32, 10], [0, 180, 0, 256])
-            np.bincount(ff.cct[y:y + bh, x:x + bw].ravel(), minlength=F.N_CCT)
+            np.bincount(ff.cct[y:y + bh, x:x + bw].ravel(), minlength=cct.N_CCT)
             F.hod_window(ff.depth_m[y:y + bh, x:x + bw], extent_m=ext, n_bins=nd)
 
     t_b = median_ms(batched, repeats)
@@ -182,7 +185,8 @@ def bench_detect(frame, model, repeats: int, seed: int, *, particles=None) -> di
     ff = query_features(frame.colour, frame.depth, [model], preset("proposed"))[0]
     out = {}
     for m in ("proposed", "colour_only"):  # the two share their frame preparation
-        cfg = preset(m) if particles is None else preset(m).with_(n_particles=particles)
+        cfg = (preset(m) if particles is None
+               else with_overrides(preset(m), {"particles.n_particles": particles}))
         rng = np.random.default_rng(seed)
         out[f"{m}_ms"] = median_ms(
             lambda c=cfg, r=rng: detect(frame, model, config=c, rng=r, features=ff), repeats)
@@ -237,7 +241,7 @@ def bench_growth(frame, model, repeats: int, seed: int) -> dict:
     """Detection (proposed) time against particle count and image size, ms."""
     rows_p = []
     for n in PARTICLES:
-        cfg = preset("proposed").with_(n_particles=n)
+        cfg = with_overrides(preset("proposed"), {"particles.n_particles": n})
         rng = np.random.default_rng(seed)
         rows_p.append({"particles": n, "ms": median_ms(
             lambda c=cfg, r=rng: detect(frame, model, config=c, rng=r), max(2, repeats // 2))})

@@ -64,7 +64,7 @@ def scene_dirs(root: Path, conditions: list[str], limit: int | None) -> dict[str
 def collect(scene: Path, models: dict, refs: dict, rng: np.random.Generator, n_random: int,
             config) -> dict[str, dict[str, list[float]]]:
     """feature (and "cost") -> {"pos": [...], "neg": [...]} over the models for one scene."""
-    from pfmf.detector.detect import query_features
+    from pfmf.detector.frame_input import query_features
     from pfmf.detector.likelihood import evaluate
     from pfmf.sim.io import read_frame
 
@@ -81,7 +81,7 @@ def collect(scene: Path, models: dict, refs: dict, rng: np.random.Generator, n_r
         else np.zeros(0, np.int64)
     rand_xy = np.stack([pick % w, pick // w], axis=1).astype(np.float64)
     out = {f: {"pos": [], "neg": [], "obj": []} for f in (*FEATURES, "cost")}
-    lam = config.lambdas
+    lam = config.likelihood.lambdas
     for name, model in models.items():
         pos = np.array(centres.get(name, []), np.float64).reshape(-1, 2)
         other = np.array([c for n, cs in centres.items() if n != name for c in cs],

@@ -270,12 +270,6 @@ PACKAGES = sorted(m for m in FILES if _is_package(m, FILES))
 
 #: circles of this tree that a change in flight removes; once it lands the test passes, and
 #: a strict xfail then fails until its entry here is deleted
-KNOWN_CIRCLES: dict[str, str] = {
-    "pfmf.detector": "circle detector.database <-> detector.model: model.py re-exports "
-                     "database's names; removed with the re-export shims (issue 22, item 2)",
-}
-
-
 def _fail(problems: list[str]) -> None:
     if problems:
         pytest.fail(f"{len(problems)} problem(s):\n" + "\n".join(problems), pytrace=False)
@@ -305,9 +299,7 @@ def test_no_circle_between_packages():
     _fail(package_circles(IMPORTS, PACKAGES))
 
 
-@pytest.mark.parametrize("layer", [
-    pytest.param(p, marks=pytest.mark.xfail(reason=KNOWN_CIRCLES[p], strict=True))
-    if p in KNOWN_CIRCLES else p for p in ALLOWED])
+@pytest.mark.parametrize("layer", sorted(ALLOWED))
 def test_no_circle_among_the_modules_of_a_layer(layer):
     _fail(module_circles(IMPORTS, layer))
 

@@ -29,7 +29,7 @@ import numpy as np
 from pfmf.detector.calibration import calibrated, room_banks
 from pfmf.detector.candidates import iou_matrix
 from pfmf.detector.config import preset
-from pfmf.detector.detect import SharedQueryFeatures, check_frame
+from pfmf.detector.frame_input import SharedQueryFeatures, check_frame
 from pfmf.detector.room import ROOM_IOU, RoomBank, room_verdicts, stack_banks, window_readings
 from pfmf.experiments.executor.choice import make_executor
 from pfmf.experiments.executor.database_cache import worker_database
@@ -122,7 +122,7 @@ def collect_room_banks(records: Sequence[Mapping], scenes: Sequence, db_path: st
             pieces.setdefault((method, obj), []).append((source, hists))
     out: dict[str, dict[str, RoomBank]] = {}
     for m in methods:
-        feats = preset(m).features
+        feats = preset(m).likelihood.features
         out[m] = {}
         for o in objects:
             bank = stack_banks(o, pieces.get((m, o), []), feats)
@@ -157,12 +157,12 @@ def run_replay_task(task: ReplayTask) -> list[dict]:
         listed = r["detections"]
         dets = [d for d in listed if d["score"] >= cfg.min_score_for(obj)]
         room = room_banks(method, cals).get(obj)
-        if dets and room is not None and cfg.room_margin is not None:
+        if dets and room is not None and cfg.candidates.room_margin is not None:
             room = room.without(task.scene.scene)
             beaten, _ = room_verdicts(shared.of(cfg, obj), depth, K, db[obj],
                                       np.array([d["centre"] for d in dets], np.float64),
                                       r["weights"], room, cfg)
-            if beaten.any() and len(dets) == len(listed) == cfg.max_detections:
+            if beaten.any() and len(dets) == len(listed) == cfg.candidates.max_detections:
                 out += run_scene_task(SceneTask(task.scene, task.db_path,
                                                 ((method, obj, r["seed"]),)),
                                       leave_own_room_out=True)

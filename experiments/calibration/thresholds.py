@@ -235,7 +235,7 @@ def prepare_calibration(db_path: str | Path, *, methods: Sequence[str], count: i
                               quantile=quantile, seed=seed, workers=workers,
                               progress=progress, room_scenes=room_scenes)
     for c in cals.values():
-        print(f"calibration: {summary(c, preset(c.method).min_score)}", file=sys.stderr)
+        print(f"calibration: {summary(c, preset(c.method).candidates.min_score)}", file=sys.stderr)
     return cals
 
 

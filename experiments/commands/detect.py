@@ -11,7 +11,8 @@ import numpy as np
 from pfmf.detector.calibration import calibrated, load_calibrations, room_banks
 from pfmf.detector.config import METHOD_ALIASES, preset
 from pfmf.detector.database import load_database
-from pfmf.detector.detect import check_frame, detect_many, prepare_colour, select_models
+from pfmf.detector.detect import detect_many, select_models
+from pfmf.detector.frame_input import check_frame, prepare_colour
 from pfmf.experiments.recording.observer import RerunObserver
 from pfmf.experiments.recording.sinks import close_recording, open_recording
 from pfmf.sim.io import read_frame
@@ -56,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
     config = calibrated(config, method, cals)
     models = select_models(db, None if args.object is None else [args.object])
     frame = read_frame(scene)
-    check_frame(frame, need_depth=config.depth_window)
+    check_frame(frame, need_depth=config.windows.depth_window)
     observer = None
     if rec is not None:
         observer = RerunObserver(rec)

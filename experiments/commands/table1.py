@@ -10,7 +10,8 @@ import numpy as np
 from pfmf.detector.calibration import calibrated, load_calibrations, room_banks
 from pfmf.detector.config import METHOD_ALIASES, preset
 from pfmf.detector.database import load_database
-from pfmf.detector.detect import detect, prepare_colour
+from pfmf.detector.detect import detect
+from pfmf.detector.frame_input import prepare_colour
 from pfmf.experiments.calibration.thresholds import DEFAULT_SCENES, ensure_calibrated
 from pfmf.experiments.commands.learn import check_calibration_args
 from pfmf.experiments.executor.choice import default_workers

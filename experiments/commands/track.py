@@ -8,7 +8,7 @@ import json
 import numpy as np
 import rerun as rr
 from pfmf.detector.config import preset
-from pfmf.detector.detect import check_frame
+from pfmf.detector.frame_input import check_frame
 from pfmf.detector.model import build_object_model
 from pfmf.detector.track import Tracker
 from pfmf.experiments.recording.observer import CCD, RerunObserver

@@ -22,9 +22,10 @@ from pathlib import Path
 
 import numpy as np
 from pfmf.detector.calibration import calibrated, load_calibrations, room_banks
-from pfmf.detector.config import PRESETS, preset
+from pfmf.detector.config import PRESETS, preset, with_overrides
 from pfmf.detector.database import load_database
-from pfmf.detector.detect import SharedQueryFeatures, check_frame, detect
+from pfmf.detector.detect import detect
+from pfmf.detector.frame_input import SharedQueryFeatures, check_frame
 from pfmf.experiments import metrics, report
 from pfmf.experiments.executor.choice import make_executor
 from pfmf.experiments.executor.database_cache import worker_database
@@ -119,7 +120,8 @@ def run_scene_task(task: SceneTask, *, min_score: float | None = None,
     for method, obj, seed in task.queries:
         cfg = calibrated(preset(method), method, cals)  # the database's thresholds, if any
         if min_score is not None:
-            cfg = cfg.with_(min_score=float(min_score), object_min_scores=())
+            cfg = with_overrides(cfg, {"candidates.min_score": float(min_score),
+                                       "calibration.object_min_scores": ()})
         room = room_banks(method, cals).get(obj)
         if room is not None and leave_own_room_out:
             room = room.without(task.scene.scene)

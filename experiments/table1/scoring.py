@@ -12,7 +12,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from pfmf.detector.detect import nms
+from pfmf.detector.candidates import nms
 from pfmf.experiments import metrics
 from pfmf.experiments.metrics import SIZE_RANGES
 from pfmf.experiments.report import PAPER_TABLE1

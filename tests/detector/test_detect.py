@@ -17,8 +17,9 @@ from types import SimpleNamespace
 import cv2
 import numpy as np
 import pytest
+from pfmf.detector import candidates
 from pfmf.detector import detect as dt
-from pfmf.detector.config import PRESETS, DetectorConfig, preset
+from pfmf.detector.config import PRESETS, DetectorConfig, preset, with_overrides
 from pfmf.detector.model import build_object_model
 
 H, W = 480, 640
@@ -88,7 +89,7 @@ def models():
 
 
 def iou(a, b):
-    return float(dt.iou_matrix(np.array([a]), np.array([b]))[0, 0])
+    return float(candidates.iou_matrix(np.array([a]), np.array([b]))[0, 0])
 
 
 def best_iou(dets, box, name):
@@ -133,25 +134,29 @@ def test_dark_frame_colour_weight_falls_depth_weight_stays(models):
 
 
 def test_colour_only_and_proposed_differ_only_in_configuration():
+    """Section by section, field by field: the feature set is the one difference."""
     a, b = PRESETS["proposed"], PRESETS["colour_only"]
-    diff = [f.name for f in dataclasses.fields(DetectorConfig)
-            if getattr(a, f.name) != getattr(b, f.name)]
-    assert diff == ["features"]
-    assert b.features == ("colour",)
+    diff = [(s.name, f.name) for s in dataclasses.fields(DetectorConfig)
+            for f in dataclasses.fields(getattr(a, s.name))
+            if getattr(getattr(a, s.name), f.name) != getattr(getattr(b, s.name), f.name)]
+    assert diff == [("likelihood", "features")]
+    assert [s.name for s in dataclasses.fields(DetectorConfig)
+            if getattr(a, s.name) != getattr(b, s.name)] == ["likelihood"]
+    assert b.likelihood.features == ("colour",)
     assert preset("colour") is b
 
 
 @pytest.mark.parametrize("name", sorted(PRESETS))
 def test_every_preset_runs_and_reports_its_features(models, name):
     fr, boxes, _ = make_frame(np.random.default_rng(5), [("checks", 300, 250, 1.0)])
-    cfg = preset(name).with_(n_particles=60, n_iterations=3)
+    cfg = with_overrides(preset(name), {"particles.n_particles": 60, "particles.n_iterations": 3})
     dets, tr = dt.detect(fr, models["checks"], config=cfg, rng=np.random.default_rng(0))
     w = tr.iterations[-1].weights
     for f in ("colour", "texture", "depth"):
-        assert (w[f] > 0) == (f in cfg.features)
-        if not cfg.adaptive_weights and f in cfg.features:
+        assert (w[f] > 0) == (f in cfg.likelihood.features)
+        if not cfg.likelihood.adaptive_weights and f in cfg.likelihood.features:
             assert w[f] == 1.0
-    assert set(tr.iterations[-1].distances) == set(cfg.features)
+    assert set(tr.iterations[-1].distances) == set(cfg.likelihood.features)
 
 
 def test_same_seed_same_particles_and_detections(models):
@@ -177,7 +182,7 @@ def test_probability_map_matches_a_loop():
     for (x, y, w, h), vi in zip(boxes, v, strict=True):
         want[max(y, 0):max(y + h, 0), max(x, 0):max(x + w, 0)] += vi
     want /= want.max()
-    got = dt.probability_map(boxes, p, width=40, height=30)
+    got = candidates.probability_map(boxes, p, width=40, height=30)
     np.testing.assert_allclose(got, want, atol=1e-6)
     assert got.dtype == np.float32 and got.max() == pytest.approx(1.0)
 
@@ -194,7 +199,7 @@ def test_density_normalised_map_matches_a_loop():
         count[y:y + h, x:x + w] += 1
     want = total / (count + 4.0)
     want /= want.max()
-    got = dt.probability_map(boxes, p, width=40, height=30, density_prior=4.0)
+    got = candidates.probability_map(boxes, p, width=40, height=30, density_prior=4.0)
     np.testing.assert_allclose(got, want, atol=1e-6)
 
 
@@ -203,17 +208,17 @@ def test_coarse_map_equals_the_full_map_on_its_grid():
     boxes = 2 * np.column_stack([rng.integers(0, 20, 25), rng.integers(0, 15, 25),
                                  rng.integers(1, 8, 25), rng.integers(1, 8, 25)])
     p = rng.random(25)
-    full = dt.probability_map(boxes, p, width=40, height=30, density_prior=4.0)
-    coarse = dt.probability_map(boxes, p, width=40, height=30, density_prior=4.0, stride=2)
+    full = candidates.probability_map(boxes, p, width=40, height=30, density_prior=4.0)
+    coarse = candidates.probability_map(boxes, p, width=40, height=30, density_prior=4.0, stride=2)
     np.testing.assert_allclose(coarse, full, atol=1e-6)
 
 
 def test_iou_and_nms_hand_cases():
     a = np.array([[0, 0, 10, 10], [5, 0, 10, 10], [20, 20, 5, 5]])
-    assert dt.iou_matrix(a[:1], a[1:2])[0, 0] == pytest.approx(50 / 150)
-    assert dt.iou_matrix(a[:1], a[2:])[0, 0] == 0
-    np.testing.assert_array_equal(dt.nms(a, np.array([0.5, 0.9, 0.1]), iou=0.4), [1, 0, 2])
-    np.testing.assert_array_equal(dt.nms(a, np.array([0.5, 0.9, 0.1]), iou=0.3), [1, 2])
+    assert candidates.iou_matrix(a[:1], a[1:2])[0, 0] == pytest.approx(50 / 150)
+    assert candidates.iou_matrix(a[:1], a[2:])[0, 0] == 0
+    np.testing.assert_array_equal(candidates.nms(a, np.array([0.5, 0.9, 0.1]), iou=0.4), [1, 0, 2])
+    np.testing.assert_array_equal(candidates.nms(a, np.array([0.5, 0.9, 0.1]), iou=0.3), [1, 2])
 
 
 def test_detection_score_is_the_normalised_eq3_likelihood():
@@ -221,9 +226,9 @@ def test_detection_score_is_the_normalised_eq3_likelihood():
     w = {"colour": 0.125, "texture": 0.0, "depth": 1.0}
     lam = {"colour": 8.0, "texture": 8.0, "depth": 8.0}
     want = np.exp(-(0.125 * 8.0 * 1.0 + 1.0 * 8.0 * 0.0625) / 1.125)
-    assert dt.detection_score(d, w, lam)[0] == pytest.approx(want)
+    assert candidates.detection_score(d, w, lam)[0] == pytest.approx(want)
     # one feature: its eq. 3 likelihood, whatever its weight
-    one = dt.detection_score({"colour": np.array([0.5])}, {"colour": 0.2}, lam)[0]
+    one = candidates.detection_score({"colour": np.array([0.5])}, {"colour": 0.2}, lam)[0]
     assert one == pytest.approx(np.exp(-8.0 * 0.25))
 
 
@@ -253,10 +258,10 @@ def test_observer_sees_every_iteration_and_does_not_change_results(models):
     d2, _ = dt.detect(fr, models["stripes"], config=cfg, rng=np.random.default_rng(0))
     assert d1 == d2
     kinds = [k for k, _ in obs.calls]
-    assert kinds == ["iteration"] * cfg.n_iterations + ["map", "detections"]
+    assert kinds == ["iteration"] * cfg.particles.n_iterations + ["map", "detections"]
     it = obs.calls[0][1]
-    assert it["particles_xy"].shape == (cfg.n_particles, 2)
-    assert it["window_wh"].shape == (cfg.n_particles, 2)
+    assert it["particles_xy"].shape == (cfg.particles.n_particles, 2)
+    assert it["window_wh"].shape == (cfg.particles.n_particles, 2)
     assert obs.calls[-1][1]["detections"] == d1
 
 
@@ -268,7 +273,8 @@ def test_white_balance_gives_colour_back_under_a_cast(models, cast):
     fr.colour = np.rint(fr.colour * np.asarray(cast)).astype(np.uint8)
     cfg = preset("colour_only")
     on, t_on = dt.detect(fr, models["stripes"], config=cfg, rng=np.random.default_rng(0))
-    off, t_off = dt.detect(fr, models["stripes"], config=cfg.with_(white_balance=False),
+    off, t_off = dt.detect(fr, models["stripes"],
+                           config=with_overrides(cfg, {"frame.white_balance": False}),
                            rng=np.random.default_rng(0))
     assert best_iou(on, boxes[0][1], "stripes") >= 0.5
     assert best_iou(off, boxes[0][1], "stripes") < 0.5

@@ -10,7 +10,8 @@ import cv2
 import numpy as np
 import pytest
 from pfmf.detector import detect as dt
-from pfmf.detector.config import DetectorConfig, preset
+from pfmf.detector import frame_input
+from pfmf.detector.config import DetectorConfig, preset, with_overrides
 from test_detect import H, K, W, iou, make_frame
 from test_detect import models as models  # noqa: F401  (module fixture)
 
@@ -25,7 +26,7 @@ def test_unknown_object_lists_those_in_the_database(models):
 
 def test_zero_particles_is_refused():
     with pytest.raises(InputError, match="n_particles"):
-        DetectorConfig(n_particles=0)
+        with_overrides(DetectorConfig(), {"particles.n_particles": 0})
     with pytest.raises(UnknownNameError, match="proposed"):
         preset("best")
 
@@ -51,7 +52,7 @@ def test_frame_of_another_size_than_its_intrinsics_is_refused(models):
                   rng=np.random.default_rng(0))
     mismatched = SimpleNamespace(colour=fr.colour, depth=fr.depth[:, :320], K=K)
     with pytest.raises(InputError, match="frame.depth must be"):
-        dt.check_frame(mismatched)
+        frame_input.check_frame(mismatched)
 
 
 # --- pfmf detect ------------------------------------------------------------------------------

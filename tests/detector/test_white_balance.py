@@ -6,8 +6,8 @@ import cv2
 import numpy as np
 import pytest
 from pfmf.detector import white_balance as wb
-from pfmf.detector.config import PRESETS, preset
-from pfmf.detector.detect import colour_key, prepare_colour
+from pfmf.detector.config import PRESETS, preset, with_overrides
+from pfmf.detector.frame_input import colour_key, prepare_colour
 from pfmf.scenes.conditions import CAST_COLOURS
 
 from pfmf.errors import InputError
@@ -105,7 +105,7 @@ def test_bad_parameters_are_refused(kw):
                                          ("white_balance_ratio_from", 3.0)])
 def test_config_refuses_bad_white_balance(field, value):
     with pytest.raises(InputError, match=field):
-        preset("proposed").with_(**{field: value})
+        with_overrides(preset("proposed"), {f"frame.{field}": value})
 
 
 @pytest.mark.parametrize("name", sorted(PRESETS))
@@ -116,7 +116,7 @@ def test_every_method_but_the_ablation_balances_the_same_way(name):
     cfg = preset(name)
     if name == "no_white_balance":
         assert prepare_colour(img, cfg) is img
-        assert colour_key(cfg) == (False, cfg.colour_smooth_px)
+        assert colour_key(cfg) == (False, cfg.frame.colour_smooth_px)
     else:  # the last entry of the key is the colour smoothing (an ablation of its own)
         assert colour_key(cfg)[:-1] == colour_key(preset("proposed"))[:-1]
         cast = np.ascontiguousarray(np.rint(img * [0.2, 0.7, 1.0]).astype(np.uint8))
@@ -126,7 +126,7 @@ def test_every_method_but_the_ablation_balances_the_same_way(name):
 @pytest.mark.parametrize("smooth", [0.5, 1.0, 2.0])
 def test_colour_smoothing_reaches_the_hs_bins_only(smooth):
     from pfmf.detector.features import hs_bin_index
-    from pfmf.detector.windows import precompute
+    from pfmf.detector.window_sampling import precompute
 
     img = _scene_like(1)
     depth = np.full(img.shape[:2], 1.5, np.float32)
@@ -146,7 +146,8 @@ def test_detect_on_query_features_equals_detect_on_the_frame(name):
     ``detect`` gets computing them itself, rivals included."""
     from types import SimpleNamespace
 
-    from pfmf.detector.detect import detect, query_features
+    from pfmf.detector.detect import detect
+    from pfmf.detector.frame_input import query_features
     from pfmf.detector.model import build_object_model
 
     K = np.array([[525.0, 0, 79.5], [0, 525.0, 59.5], [0, 0, 1]])
@@ -159,7 +160,7 @@ def test_detect_on_query_features_equals_detect_on_the_frame(name):
     a = build_object_model("a", [(img, depth, mask, K, 1.2)])
     b = build_object_model("b", [(np.ascontiguousarray(img[..., ::-1]), depth, mask, K, 1.2)])
     frame = SimpleNamespace(colour=img, depth=depth, K=K)
-    cfg = preset(name).with_(n_particles=60)
+    cfg = with_overrides(preset(name), {"particles.n_particles": 60})
     ffs = query_features(img, depth, [a, b], cfg)
     got = detect(frame, a, config=cfg, rng=np.random.default_rng(3), features=ffs[0],
                  rivals=[a, b], rival_features=ffs)[0]
@@ -206,7 +207,7 @@ def _warm_without_white(seed: int) -> np.ndarray:
 @pytest.mark.parametrize("cast", [(0.3, 0.6, 1.0), (1.0, 0.5, 0.35), (0.5, 0.5, 0.5)])
 @pytest.mark.parametrize("seed", SEEDS)
 def test_the_tracker_brings_later_frames_to_its_first(cast, seed):
-    """``tracker_white_balance`` "initial": a later frame under a cast (or dimmed) comes back
+    """``tracker.white_balance`` "initial": a later frame under a cast (or dimmed) comes back
     to the first frame's balanced look, within the rounding the cast causes; balanced on its
     own ("frame"), the warm scene without white is recoloured instead."""
     from pfmf.detector.track import _prepared_crop
@@ -226,7 +227,8 @@ def test_the_tracker_brings_later_frames_to_its_first(cast, seed):
     # the cast's rounding of the pixels and of the white points (0.5 level each) magnified
     # by the gain 1 / k, plus the two outputs' own rounding
     np.testing.assert_array_less(err, 1.0 / k * 255 / wp0.max() + 1.5)
-    own, _ = _prepared_crop(later, roi, cfg.with_(tracker_white_balance="frame"), None)
+    own, _ = _prepared_crop(later, roi, with_overrides(cfg, {"tracker.white_balance": "frame"}),
+                            None)
     if np.ptp(k) > 0:  # a cast: balanced on its own, the warm scene turns grey-white
         assert np.abs(own.astype(np.int64) - crop0.astype(np.int64)).mean() > 10
 
@@ -252,7 +254,8 @@ def test_the_tracker_keeps_its_reference_through_a_loss():
     from pfmf.detector.track import init_state, track_step
 
     K, img, depth, model = _warm_stage_model(0)
-    cfg = preset("proposed").with_(lost_after=1, lost_score=1.0)  # every frame a miss
+    # every frame a miss
+    cfg = with_overrides(preset("proposed"), {"tracker.lost_after": 1, "tracker.lost_score": 1.0})
     state = init_state((60, 40, 40, 40), config=cfg, rng=np.random.default_rng(0),
                        width=160, height=120)
     rng = np.random.default_rng(1)
@@ -294,7 +297,7 @@ def test_a_black_frame_stays_black_and_an_empty_one_is_refused():
 def test_shared_query_features_computes_once_per_colour_preparation():
     """Proposed and colour only prepare the frame alike and get the same features object;
     an ablation that does not balance gets its own, equal to ``query_features`` for it."""
-    from pfmf.detector.detect import SharedQueryFeatures, query_features
+    from pfmf.detector.frame_input import SharedQueryFeatures, query_features
     from pfmf.detector.model import build_object_model
 
     K = np.array([[525.0, 0, 79.5], [0, 525.0, 59.5], [0, 0, 1]])
@@ -319,7 +322,7 @@ def test_the_tracker_shows_its_frames_as_its_features_see_them():
     frame); with white balance off, the frame as it came."""
     from types import SimpleNamespace
 
-    from pfmf.detector.detect import prepare_colour
+    from pfmf.detector.frame_input import prepare_colour
     from pfmf.detector.track import init_state, prepared_colour, track_step
 
     K, img, depth, model = _warm_stage_model(3)
@@ -335,7 +338,7 @@ def test_the_tracker_shows_its_frames_as_its_features_see_them():
         state, _ = track_step(state, SimpleNamespace(colour=cast, depth=depth, K=K), model,
                               config=cfg, rng=rng)
         seen = prepared_colour(cast, state, cfg)
-        if cfg.white_balance:
+        if cfg.frame.white_balance:
             # as close to the first frame's balanced look as the cast's rounding allows
             err = np.abs(seen.astype(int) - prepare_colour(img, cfg).astype(int)).mean()
             assert err < 4 < np.abs(cast.astype(int) - img.astype(int)).mean()
