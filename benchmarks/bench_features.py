@@ -27,11 +27,12 @@ import time  # noqa: E402
 
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
-from pfmf.detector import cct, window_sampling  # noqa: E402
+from pfmf.detector import cct  # noqa: E402
 from pfmf.detector import features as F  # noqa: E402
-from pfmf.detector import windows as W  # noqa: E402
 from pfmf.detector.learning_image import LearningImage  # noqa: E402
 from pfmf.detector.model import build_object_model  # noqa: E402
+from pfmf.detector.windows import histograms as W
+from pfmf.detector.windows import sampling as window_sampling
 
 
 def _scene(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:

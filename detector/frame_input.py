@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 from pfmf.detector import white_balance as wb
 from pfmf.detector.config import DetectorConfig
-from pfmf.detector.window_sampling import precompute
+from pfmf.detector.windows.sampling import precompute
 
 from pfmf.errors import InputError
 

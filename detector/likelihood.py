@@ -39,7 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 from pfmf.detector.config import FEATURES, DetectorConfig
 from pfmf.detector.features import bhattacharyya_from_sqrt
-from pfmf.detector.windows import window_histograms
+from pfmf.detector.windows.histograms import window_histograms
 
 from pfmf.errors import InputError
 

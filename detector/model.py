@@ -62,8 +62,8 @@ from pfmf.detector.reference_windows import (
     part_boxes_unit,
     reference_histograms,
 )
-from pfmf.detector.window_depth import FOREGROUND_MODES, foreground_mode
-from pfmf.detector.windows import DEPTH_ANCHORS
+from pfmf.detector.windows.depth import FOREGROUND_MODES, foreground_mode
+from pfmf.detector.windows.histograms import DEPTH_ANCHORS
 
 from pfmf.errors import InputError
 

@@ -21,7 +21,7 @@ from pfmf.detector.features import (
     hod_counts,
     hs_bin_index,
 )
-from pfmf.detector.window_sampling import central_boxes, check_region
+from pfmf.detector.windows.sampling import central_boxes, check_region
 
 from pfmf.errors import InputError
 

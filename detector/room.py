@@ -34,7 +34,7 @@ import numpy as np
 from pfmf.detector import likelihood as lk
 from pfmf.detector.config import FEATURES, DetectorConfig
 from pfmf.detector.features import bhattacharyya_from_sqrt
-from pfmf.detector.windows import window_histograms
+from pfmf.detector.windows.histograms import window_histograms
 
 from pfmf.errors import InputError
 

@@ -55,7 +55,7 @@ from pfmf.detector.config import FEATURES, DetectorConfig, with_overrides
 from pfmf.detector.detect import Detection, detect
 from pfmf.detector.features import bhattacharyya_from_sqrt
 from pfmf.detector.frame_input import balance_params, check_frame, frame_features
-from pfmf.detector.windows import window_histograms
+from pfmf.detector.windows.histograms import window_histograms
 
 from pfmf.errors import InputError
 

@@ -29,14 +29,15 @@ from dataclasses import dataclass, replace
 import cv2
 import mujoco
 import numpy as np
-from pfmf.detector import cct, window_sampling
+from pfmf.detector import cct
 from pfmf.detector import features as F
-from pfmf.detector import windows as W
 from pfmf.detector.config import preset, with_overrides
 from pfmf.detector.detect import detect
 from pfmf.detector.frame_input import query_features
 from pfmf.detector.learning_image import LearningImage
 from pfmf.detector.model import build_object_model
+from pfmf.detector.windows import histograms as W
+from pfmf.detector.windows import sampling as window_sampling
 from pfmf.experiments import peers
 from pfmf.experiments.report import markdown_table
 from pfmf.experiments.sweep.sequence import (

@@ -33,8 +33,8 @@ from pfmf.detector.features import DEFAULT_N_DEPTH_BINS, bhattacharyya_matrix
 from pfmf.detector.learning_image import LearningImage
 from pfmf.detector.likelihood import window_rules
 from pfmf.detector.model import ObjectModel, build_object_model
-from pfmf.detector.window_sampling import FrameFeatures, precompute
-from pfmf.detector.windows import window_histograms
+from pfmf.detector.windows.histograms import window_histograms
+from pfmf.detector.windows.sampling import FrameFeatures, precompute
 from pfmf.experiments.executor.choice import make_executor
 from pfmf.scenes.catalogue import OBJECT_NAMES
 from pfmf.sim.capture import DEFAULT_DISTANCES_M, capture_object

@@ -228,7 +228,7 @@ def test_layout_matching_needs_the_parts_in_place():
     with ``layout``."""
     from pfmf.detector.config import PART_MATCHING
     from pfmf.detector.model import build_object_model
-    from pfmf.detector.window_sampling import precompute
+    from pfmf.detector.windows.sampling import precompute
 
     H, W, f = 120, 160, 200.0
     K = np.array([[f, 0, W / 2 - 0.5], [0, f, H / 2 - 0.5], [0, 0, 1]])
@@ -267,8 +267,8 @@ def test_evaluation_histograms_are_the_whole_windows(parts):
     the evaluation's own boxes, computed separately, whatever part windows came with them;
     the fixed-scale search leaves it None."""
     from pfmf.detector.model import build_object_model
-    from pfmf.detector.window_sampling import precompute
-    from pfmf.detector.windows import window_histograms
+    from pfmf.detector.windows.histograms import window_histograms
+    from pfmf.detector.windows.sampling import precompute
 
     rng = np.random.default_rng(3)
     H, W, f = 120, 160, 200.0

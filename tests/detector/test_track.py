@@ -185,7 +185,7 @@ def test_online_appearance_is_the_running_histogram(models, rate, cast, smooth):
     frame scored as a miss (the target absent) leaves it as it was."""
     from pfmf.detector import likelihood as lk
     from pfmf.detector.frame_input import frame_features, prepare_colour
-    from pfmf.detector.windows import window_histograms
+    from pfmf.detector.windows.histograms import window_histograms
 
     model = models["stripes"]
     # frames balanced each on its own, as prepare_colour does ("initial" has its own test)

@@ -126,7 +126,7 @@ def test_every_method_but_the_ablation_balances_the_same_way(name):
 @pytest.mark.parametrize("smooth", [0.5, 1.0, 2.0])
 def test_colour_smoothing_reaches_the_hs_bins_only(smooth):
     from pfmf.detector.features import hs_bin_index
-    from pfmf.detector.window_sampling import precompute
+    from pfmf.detector.windows.sampling import precompute
 
     img = _scene_like(1)
     depth = np.full(img.shape[:2], 1.5, np.float32)

@@ -19,11 +19,12 @@ from types import SimpleNamespace
 import cv2
 import numpy as np
 import pytest
-from pfmf.detector import cct, window_depth
+from pfmf.detector import cct
 from pfmf.detector import features as F
 from pfmf.detector import likelihood as lk
-from pfmf.detector import window_sampling as WS
-from pfmf.detector import windows as W
+from pfmf.detector.windows import depth as window_depth
+from pfmf.detector.windows import histograms as W
+from pfmf.detector.windows import sampling as WS
 
 from pfmf.errors import InputError
 

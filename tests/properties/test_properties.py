@@ -13,8 +13,8 @@ from pfmf.detector import cct
 from pfmf.detector import features as F
 from pfmf.detector import particle_filter as pf
 from pfmf.detector.likelihood import adaptive_weights, likelihood
-from pfmf.detector.window_sampling import precompute
-from pfmf.detector.windows import window_histograms
+from pfmf.detector.windows.histograms import window_histograms
+from pfmf.detector.windows.sampling import precompute
 
 SETTINGS = settings(max_examples=40, deadline=None,
                     suppress_health_check=[HealthCheck.too_slow])

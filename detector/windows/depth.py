@@ -1,4 +1,4 @@
-"""Depth helpers of ``detector.windows``: the foreground of a window (the samples within the
+"""Depth helpers of ``detector.windows.histograms``: the foreground of a window (the samples within the
 object's depth extent of its reference depth), a window's centre depth and its depth floor,
 over the strided samples and over the sub-sampled grid."""
 

@@ -12,8 +12,8 @@ depth), so no gather needs a mask; a window's centre depth comes from the centra
 its grid only (its central third is a contiguous range of grid rows and columns), and its
 floor only where the depth range falls back to it. ``features`` leaves out the histograms
 not needed (the colour-only method builds colour alone). The per-frame features
-(``precompute``) and the sampling grids are ``detector.window_sampling``'s, the depth helpers
-``detector.window_depth``'s.
+(``precompute``) and the sampling grids are ``detector.windows.sampling``'s, the depth helpers
+``detector.windows.depth``'s.
 
 Windows are clipped to the image. A window with no pixel left, or no valid depth, gets an
 all-zero histogram (distance 1 to everything) and ``depth_valid`` False.
@@ -46,7 +46,7 @@ from pfmf.detector.features import (
     _check_quantile,
     hod_bin_index,
 )
-from pfmf.detector.window_depth import (
+from pfmf.detector.windows.depth import (
     _centre_depths,
     _grid_centre_depths,
     _grid_floor,
@@ -54,7 +54,7 @@ from pfmf.detector.window_depth import (
     _segment_floor,
     foreground_mode,
 )
-from pfmf.detector.window_sampling import (
+from pfmf.detector.windows.sampling import (
     FrameFeatures,
     _grid_cells,
     central_boxes,

@@ -1,4 +1,4 @@
-"""What ``detector.windows`` reads its histograms from: a frame's per-pixel features and the
+"""What ``detector.windows.histograms`` reads its histograms from: a frame's per-pixel features and the
 pixels each window samples of them.
 
 Per frame, ``precompute`` turns the image into per-pixel bins once (HS bin, CCT class, valid
