@@ -4,13 +4,18 @@ and tracking under changing light.
 The public API, importable from here (each name lives in, and is documented by, the module
 named in ``_PUBLIC``)::
 
+    import numpy as np
     import pfmf
-    world = pfmf.build_world(pfmf.living_room(), rig=pfmf.RigConfig(),
-                             T_world_rig=pfmf.get_viewpoint(0).T_world_rig)
+
+    rng, config = np.random.default_rng(0), pfmf.preset("proposed")
+    room = pfmf.living_room().merged(  # a tea box on the coffee table
+        pfmf.get_object("tea_box").world_fragment(1, (-0.75, 0.0, 0.57)))
+    world = pfmf.build_world(room, rig=pfmf.RigConfig(),
+                             T_world_rig=pfmf.get_viewpoint("table_close").T_world_rig)
+    model = pfmf.load_database("db.npz")["tea_box"]  # made by ``pfmf learn``
     with pfmf.SensorRig(world) as rig:
-        frame = rig.capture(rng, lighting=pfmf.lighting_preset("normal", world.desc.lamps))
-    detections, trace = pfmf.detect(frame, models["tea_box"], config=pfmf.preset("proposed"),
-                                    rng=rng)
+        frame = rig.capture(rng, lighting=pfmf.lighting_preset("normal", room.lamps))
+        detections, trace = pfmf.detect(frame, model, config=config, rng=rng)
 
 Subpackages, one per layer (each imports only from those before it):
 ``pfmf.scenes`` describes what is in the room, ``pfmf.sim`` compiles and renders it,
@@ -49,14 +54,18 @@ _PUBLIC: dict[str, tuple[str, str]] = {
     "CONDITIONS": ("pfmf.scenes.conditions", "CONDITIONS"),
     "SceneSpec": ("pfmf.scenes.spec", "SceneSpec"),
     "synthesise_spec": ("pfmf.scenes.synthesis", "synthesise_spec"),
-    # sim: the world, the rig and its lighting
+    "Lighting": ("pfmf.scenes.lighting", "Lighting"),
+    "lighting_preset": ("pfmf.scenes.lighting", "preset"),
+    "lighting_ramp": ("pfmf.scenes.lighting", "ramp"),
+    "light_level": ("pfmf.scenes.lighting", "light_level"),
+    # sim: the world, the rig, the robot
     "build_world": ("pfmf.sim.world", "build_world"),
     "RigConfig": ("pfmf.sim.rig", "RigConfig"),
     "SensorRig": ("pfmf.sim.rig", "SensorRig"),
     "Frame": ("pfmf.sim.frame", "Frame"),
-    "Lighting": ("pfmf.scenes.lighting", "Lighting"),
-    "lighting_preset": ("pfmf.scenes.lighting", "preset"),
-    "lighting_ramp": ("pfmf.scenes.lighting", "ramp"),
+    "RobotConfig": ("pfmf.sim.robot", "RobotConfig"),
+    "build_robot_world": ("pfmf.sim.robot", "build_robot_world"),
+    "robot_at_viewpoint": ("pfmf.sim.robot", "robot_at_viewpoint"),
     # detector: detection and tracking
     "DetectorConfig": ("pfmf.detector.config", "DetectorConfig"),
     "PRESETS": ("pfmf.detector.config", "PRESETS"),
@@ -69,6 +78,7 @@ _PUBLIC: dict[str, tuple[str, str]] = {
     "detect": ("pfmf.detector.detect", "detect"),
     "detect_many": ("pfmf.detector.detect", "detect_many"),
     "Tracker": ("pfmf.detector.track", "Tracker"),
+    "TrackerConfig": ("pfmf.detector.config", "TrackerConfig"),
     "Observer": ("pfmf.detector.observer", "Observer"),
 }
 
