@@ -32,7 +32,7 @@ How a model is built from learning images (colour, depth, mask, K, capture dista
   is the table in front of the object (``docs/results/depth.md``).
 - The CCT threshold has a part relative to local intensity (``cct_relative``) and the grey
   image is smoothed before the census (``cct_smooth``); the references and
-  ``window_sampling.precompute`` use the same ones.
+  ``windows.sampling.precompute`` use the same ones.
 
 The database file that holds the models (``save_database``, ``load_database``) is
 ``detector.database``'s; the learning images and what is read off each (``LearningImage``,
@@ -113,7 +113,7 @@ class ObjectModel:
     off-centre windows look like the object (``docs/results/depth.md``). Only possible for
     references of object pixels from a segmentation mask (not a box)."""
     foreground_mode: str = "floor"
-    """The foreground mode meant when ``query_foreground`` (``window_depth.FOREGROUND_MODES``)."""
+    """The foreground mode meant when ``query_foreground`` (``windows.depth.FOREGROUND_MODES``)."""
     depth_region: float = 1.0
     """Central fraction of a window's side whose depths make its depth histogram (pass it
     to ``window_histograms``; the references were made with it), fraction."""

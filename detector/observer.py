@@ -2,7 +2,7 @@
 
 The detector calls these hooks when an observer is given and skips them entirely when it is
 ``None`` (so an absent observer costs nothing). The rerun observer in
-``experiments/recording.py`` implements it; tests can implement it to inspect a run.
+``experiments/recording/observer.py`` implements it; tests can implement it to inspect a run.
 """
 
 from __future__ import annotations

@@ -15,7 +15,7 @@ ratio r of the largest to the smallest white point: not at all below ``DEFAULT_R
 scenes), log-linearly between, so that a gradual sweep into a cast is corrected gradually.
 
 The ratios measured, and what the correction does to colour identification
-(``benchmarks/colour_constancy.py``): ``docs/results/white_balance.md``.
+(``studies/colour_constancy.py``): ``docs/results/white_balance.md``.
 """
 
 from __future__ import annotations

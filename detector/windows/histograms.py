@@ -132,7 +132,7 @@ def window_histograms(
     depth_extent_m], the floor being the ``floor_quantile`` quantile of its valid samples
     (``features.hod_window``), with the trailing outside-the-range bin when ``beyond_bin``.
     ``foreground`` removes background from colour and texture (the model's references count
-    only the object's pixels; see ``window_depth.FOREGROUND_MODES``): "none" (False) whole
+    only the object's pixels; see ``windows.depth.FOREGROUND_MODES``): "none" (False) whole
     windows; "floor" (True) the samples whose depth is in the depth histogram's range;
     "centre" the samples within depth_extent_m of the window's centre depth (lower median of the valid depths in its central third);
     samples without depth are always kept. ``depth_region`` (None: DEFAULT_DEPTH_REGION)
@@ -180,7 +180,7 @@ class _Options:
     quantile: float
     """Floor quantile of the valid depths."""
     mode: str
-    """Foreground mode (``window_depth.FOREGROUND_MODES``)."""
+    """Foreground mode (``windows.depth.FOREGROUND_MODES``)."""
     region: float
     """Side of the depth histogram's central region, fraction of the window's."""
     anchor: str
