@@ -92,6 +92,7 @@ def cells_table(conditions: Mapping[str, Mapping[str, Mapping]], methods: Sequen
 def table1_markdown(doc: Mapping) -> str:
     """table1.md: ours beside the paper's, the centre rule, ablations, per-object F."""
     methods = [m for m in ("colour_only", "proposed") if m in doc["methods"]]
+    methods += list(doc.get("user_detectors", {}))
     per_cond = doc.get("scenes_per_condition", {})
     parts = [
         "# Table 1: detection rate in the three kinds of scenes\n",
@@ -100,7 +101,7 @@ def table1_markdown(doc: Mapping) -> str:
         f"Match rule: {doc['match_rule']}. The paper's figures (Attamimi et al. 2018, "
         "Table 1) are beside ours.\n",
         _partial_note(doc),
-        _calibration_note(doc),
+        _calibration_note(doc) + _user_detectors_note(doc),
         cells_table(doc["conditions"], methods, doc.get("paper", PAPER_TABLE1)),
         "\n## Looser rule: centre of the detection inside the true box\n",
         cells_table(doc["centre_rule"]["conditions"], methods),
@@ -143,6 +144,16 @@ def size_table(sizes: Mapping, methods: Sequence[str]) -> str:
                 f"{per[m][k]['f_measure']:.3f} ({per[m][k]['recall']:.2f} / "
                 f"{per[m][k]['precision']:.2f}), {per[m][k]['true_regions']}" for k in ranges])
     return (f"Match rule: {sizes['match_rule']}.\n\n" + markdown_table(header, rows))
+
+
+def _user_detectors_note(doc: Mapping) -> str:
+    """The user detectors of the run (docs/plugins.md), when it has any."""
+    users = doc.get("user_detectors")
+    if not users:
+        return ""
+    return ("\nUser detectors (docs/plugins.md), scored like the built-in methods, without "
+            "calibrated thresholds or room check: "
+            + ", ".join((f"`{p}`" if n == p else f"{n} = `{p}`") for n, p in users.items()) + ".\n")
 
 
 def _calibration_note(doc: Mapping) -> str:
@@ -204,6 +215,7 @@ def ablation_table(doc: Mapping, abl: Mapping) -> str:
 def per_object_table(doc: Mapping) -> str:
     conds = ordered(doc["per_object"])
     methods = [m for m in ("proposed", "colour_only") if m in doc["methods"]]
+    methods += list(doc.get("user_detectors", {}))
     header = ["object"] + [f"{_cond(c)} {METHOD_LABEL.get(m, m).split(' ')[0]}"
                            for c in conds for m in methods]
     rows = []
@@ -263,6 +275,9 @@ def sweep_markdown(doc: Mapping) -> str:
                      f"{verdict} (higher success rate, or the same and a higher AUC).\n")
     if s.get("skipped"):
         lines.append("\n" + "\n".join(f"- {n}" for n in s["skipped"]) + "\n")
+    if doc.get("plugins"):
+        lines.append("\nUser trackers (docs/plugins.md): " + ", ".join(
+            (f"`{p}`" if n == p else f"{n} = `{p}`") for n, p in doc["plugins"].items()) + ".\n")
     return "\n".join(lines)
 
 

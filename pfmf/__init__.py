@@ -80,6 +80,11 @@ _PUBLIC: dict[str, tuple[str, str]] = {
     "Tracker": ("pfmf.detector.track", "Tracker"),
     "TrackerConfig": ("pfmf.detector.config", "TrackerConfig"),
     "Observer": ("pfmf.detector.observer", "Observer"),
+    # experiments: your own tracker or detector in the testbed (docs/plugins.md)
+    "PluginFrame": ("pfmf.experiments.plugins", "PluginFrame"),
+    "TrackerPlugin": ("pfmf.experiments.plugins", "TrackerPlugin"),
+    "DetectorPlugin": ("pfmf.experiments.plugins", "DetectorPlugin"),
+    "load_factory": ("pfmf.experiments.plugins", "load_factory"),
 }
 
 __all__ = sorted(_PUBLIC)

@@ -11,12 +11,21 @@ from pfmf.experiments import report
 from pfmf.experiments.commands.table1 import learn_into
 from pfmf.experiments.executor.choice import default_workers
 from pfmf.experiments.executor.records import ensure_out_dir
+from pfmf.experiments.peers import PEER_NAMES
+from pfmf.experiments.plugins import make_plugin_tracker, parse_specs
 from pfmf.experiments.recording.observer import RerunObserver
 from pfmf.experiments.recording.sinks import close_recording, open_recording
 from pfmf.experiments.sweep.levels import run_levels
-from pfmf.experiments.sweep.sequence import DEFAULT_TRACKERS, MOTIONS, TARGETS, SweepConfig
+from pfmf.experiments.sweep.sequence import (
+    DEFAULT_TRACKERS,
+    MOTIONS,
+    PF_TRACKERS,
+    TARGETS,
+    SweepConfig,
+)
 from pfmf.experiments.sweep.tracking import run_sweep
 
+from pfmf.errors import InputError
 from pfmf.fileio import atomic_write_text
 
 HELP = ("lighting sweep: track an object while the light ramps normal -> dark (or "
@@ -55,6 +64,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="object database (default: learn the target into OUT/db.npz)")
     parser.add_argument("--trackers", type=_names, default=DEFAULT_TRACKERS, metavar="T,T",
                         help=f"trackers, ours first (default {','.join(DEFAULT_TRACKERS)})")
+    parser.add_argument("--tracker", action="append", default=None,
+                        metavar="[NAME=]PACKAGE.MODULE:FACTORY",
+                        help="your own tracker run beside the built-in ones and scored like "
+                             "them, made by FACTORY(object_name, seed) (repeatable or a comma "
+                             "list; named NAME or the path; the current directory is on the "
+                             "import path; docs/plugins.md), e.g. "
+                             "examples.template_tracker:make")
     parser.add_argument("--quality", default="fast", help="render quality preset (default fast)")
     parser.add_argument("--workers", type=int, default=default_workers(),
                         help="worker processes for --levels (default: the cores this process "
@@ -77,13 +93,27 @@ def ensure_database(db: str | None, out: Path, objects: tuple[str, ...], seed: i
     return str(path)
 
 
+def user_trackers(args: argparse.Namespace) -> tuple[tuple[str, str], ...]:
+    """The --tracker plugins as (name, path), each loaded and made once here so that a bad
+    one fails before any learning or rendering."""
+    plugins = parse_specs(args.tracker, kind="tracker", reserved=PF_TRACKERS + PEER_NAMES)
+    if plugins and args.levels is not None:
+        raise InputError("--tracker runs in the tracking sweep, not with --levels (a "
+                         "detection sweep of the built-in methods)")
+    for name, path in plugins:
+        make_plugin_tracker(name, path, object_name=args.object, seed=args.seed)
+    return plugins
+
+
 def run(args: argparse.Namespace) -> int:
+    plugins = user_trackers(args)
     out = ensure_out_dir(args.out)
     frames = args.frames if args.levels is None or args.frames != 120 else 4
     cfg = SweepConfig(object=args.object, frames=frames, to=args.to,
                             motion=args.motion, trackers=args.trackers, seed=args.seed,
                             quality=args.quality,
-                            hold=args.hold if args.levels is None else None)
+                            hold=args.hold if args.levels is None else None,
+                            plugins=plugins)
     db = ensure_database(args.db, out, (args.object,), args.seed, not args.no_progress)
     if args.levels is not None:
         doc = run_levels(cfg, args.levels, str(out), db, frames_per_level=frames,

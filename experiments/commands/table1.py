@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 from pfmf.detector.calibration import calibrated, load_calibrations, room_banks
-from pfmf.detector.config import METHOD_ALIASES, preset
+from pfmf.detector.config import METHOD_ALIASES, PRESETS, preset
 from pfmf.detector.database import load_database
 from pfmf.detector.detect import detect
 from pfmf.detector.frame_input import prepare_colour
@@ -17,6 +17,7 @@ from pfmf.experiments.commands.learn import check_calibration_args
 from pfmf.experiments.executor.choice import default_workers
 from pfmf.experiments.executor.records import ensure_out_dir
 from pfmf.experiments.learning import learn_parallel, learn_to_file
+from pfmf.experiments.plugins import load_factory, parse_specs
 from pfmf.experiments.recording.observer import RerunObserver
 from pfmf.experiments.recording.sinks import close_recording, open_recording
 from pfmf.experiments.table1.protocol import ABLATIONS, Table1Run, item_seed, run_table1
@@ -53,6 +54,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              f"({', '.join(ABLATIONS)})")
     parser.add_argument("--objects", type=_names, default=None, metavar="O,O",
                         help="objects queried, comma-separated (default: every database object)")
+    parser.add_argument("--detector", action="append", default=None,
+                        metavar="[NAME=]PACKAGE.MODULE:FACTORY",
+                        help="your own detector run as one more method and scored like the "
+                             "others (no calibrated threshold, no room check), made by "
+                             "FACTORY(object_names, seed, database) (repeatable or a comma "
+                             "list; named NAME or the path; the current directory is on the "
+                             "import path; docs/plugins.md), e.g. "
+                             "examples.colour_detector:make")
     parser.add_argument("--score-only", action="store_true",
                         help="run nothing: score the scenes already complete in OUT "
                              "(table1.json marked partial)")
@@ -111,14 +120,18 @@ def run(args: argparse.Namespace) -> int:
     for a in ablations:
         if a not in ABLATIONS:
             raise UnknownNameError("ablation", a, (*ABLATIONS, "all"))
+    detectors = parse_specs(args.detector, kind="detector",
+                            reserved=(*PRESETS, *METHOD_ALIASES))
+    for _, path in detectors:  # a path that does not import fails before any learning
+        load_factory(path, kind="detector")
     rec = open_recording(args, application_id="pfmf-table1")  # a bad --rrd fails here
     try:
-        return _run(args, methods, ablations, rec)
+        return _run(args, methods, ablations, rec, detectors)
     finally:
         close_recording(rec)
 
 
-def _run(args: argparse.Namespace, methods, ablations, rec) -> int:
+def _run(args: argparse.Namespace, methods, ablations, rec, detectors=()) -> int:
     n_cal = DEFAULT_SCENES if args.calibration_scenes is None else args.calibration_scenes
     workers = args.workers if args.executor == "local" else 1
     check_calibration_args(n_cal, (), max(workers, 1))
@@ -137,7 +150,7 @@ def _run(args: argparse.Namespace, methods, ablations, rec) -> int:
         scenes_dir=args.scenes, out_dir=str(out), db_path=str(db), methods=methods,
         ablations=tuple(ablations), objects=args.objects, seed=args.seed,
         workers=args.workers, executor=args.executor, address=args.address,
-        progress=not args.no_progress, score_only=args.score_only))
+        progress=not args.no_progress, score_only=args.score_only, detectors=detectors))
     if rec is not None:
         record_examples(rec, args.scenes, db, args.seed)
     for c, per in doc["conditions"].items():

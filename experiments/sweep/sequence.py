@@ -61,6 +61,9 @@ class SweepConfig:
     """``carry`` (object moves along the table) or ``pan`` (the rig pans)."""
     trackers: tuple[str, ...] = DEFAULT_TRACKERS
     """Trackers run side by side (ours first)."""
+    plugins: tuple[tuple[str, str], ...] = ()
+    """User trackers run after them: (name, ``package.module:factory``) each
+    (``experiments.plugins``, docs/plugins.md)."""
     seed: int = 0
     """Seed of the sensor noise and of every tracker's random stream."""
     quality: str = "fast"
@@ -86,6 +89,10 @@ class SweepConfig:
         for t in self.trackers:
             if t not in PF_TRACKERS + PEER_NAMES:
                 raise UnknownNameError("tracker", t, PF_TRACKERS + PEER_NAMES)
+        for name, _ in self.plugins:
+            if name in PF_TRACKERS + PEER_NAMES:
+                raise InputError(f"user tracker name {name!r} is a built-in tracker's; give "
+                                 "another with name=package.module:factory")
 
 
 def stream_seed(seed: int, *names: str) -> np.random.Generator:

@@ -21,6 +21,7 @@ import numpy as np
 from pfmf.detector.database import load_database
 from pfmf.experiments import metrics, plots
 from pfmf.experiments.peers import ParticleFilterTracker, available_peers
+from pfmf.experiments.plugins import make_plugin_tracker
 from pfmf.experiments.sweep.sequence import (
     PF_TRACKERS,
     SweepConfig,
@@ -34,8 +35,11 @@ from pfmf.errors import InputError, UnknownNameError
 from pfmf.fileio import atomic_write_json
 
 
-def make_trackers(names: Sequence[str], model, *, seed: int, observer=None):
-    """Name -> tracker (peer interface) for every available one, and the skip notices."""
+def make_trackers(names: Sequence[str], model, *, seed: int, observer=None,
+                  plugins: Sequence[tuple[str, str]] = (), object_name: str | None = None):
+    """Name -> tracker (peer interface) for every available one, then the user trackers
+    ``plugins`` ((name, package.module:factory) each, made with ``(object_name, seed)``),
+    and the skip notices."""
     peer_names = tuple(n for n in names if n not in PF_TRACKERS)
     factories, notices = available_peers(peer_names)
     out = {}
@@ -45,6 +49,8 @@ def make_trackers(names: Sequence[str], model, *, seed: int, observer=None):
                                            observer=observer if n == "proposed" else None)
         elif n in factories:
             out[n] = factories[n]()
+    for name, path in plugins:
+        out[name] = make_plugin_tracker(name, path, object_name=object_name, seed=seed)
     return out, notices
 
 
@@ -155,7 +161,8 @@ def run_sweep(cfg: SweepConfig, out_dir: str, db_path: str, *, observer=None,
               progress: bool = True) -> dict:
     """Render and track the sweep; write sweep.json, sweep.png, success.png; -> the doc."""
     model = load_model(db_path, cfg.object)
-    trackers, notices = make_trackers(cfg.trackers, model, seed=cfg.seed, observer=observer)
+    trackers, notices = make_trackers(cfg.trackers, model, seed=cfg.seed, observer=observer,
+                                      plugins=cfg.plugins, object_name=cfg.object)
     for msg in notices:
         print(f"pfmf sweep: {msg}", flush=True)
     bar = tqdm(total=cfg.frames, unit="frame", desc="sweep", disable=not progress,
@@ -167,6 +174,8 @@ def run_sweep(cfg: SweepConfig, out_dir: str, db_path: str, *, observer=None,
         bar.close()
     doc.update({"object": cfg.object, "from": "normal", "to": cfg.to, "motion": cfg.motion,
                 "seed": cfg.seed, "quality": cfg.quality, "hold": hold_frames(cfg)})
+    if cfg.plugins:
+        doc["plugins"] = dict(cfg.plugins)
     doc["summary"] = summarise(doc, notices=notices)
     out = Path(out_dir)
     atomic_write_json(out / "sweep.json", doc)

@@ -8,6 +8,10 @@ derived from (seed, condition, scene, method, object) alone, so results depend n
 the order of the work nor on the number of workers, and ``table1.json`` -- computed from the
 lines and each scene's ``gt.json`` only -- is identical after a kill and a rerun.
 
+Beside the detector's methods, a run may hold user detectors (``experiments.plugins``,
+docs/plugins.md): each is one more method, its records made by its ``detect`` and scored
+like the others; it gets no calibrated threshold and no room check.
+
 The scenes come from ``table1.scenes``; the scoring of the records against their ground
 truth is ``table1.scoring``.
 """
@@ -36,6 +40,7 @@ from pfmf.experiments.executor.records import (
     file_digest,
     read_records,
 )
+from pfmf.experiments.plugins import plugin_detector, plugin_frame, run_plugin_detector
 from pfmf.experiments.report import lights_in_order
 from pfmf.experiments.table1.scenes import SceneRef, list_scenes
 from pfmf.experiments.table1.scoring import (
@@ -58,6 +63,25 @@ RECORD_FIELDS = ("condition", "scene", "method", "object", "seed", "detections")
 
 
 @dataclass(frozen=True)
+class UserDetectors:
+    """The user detectors of a run and what their factories are given."""
+
+    detectors: tuple[tuple[str, str], ...]
+    """(method name, ``package.module:factory``) per user detector."""
+    objects: tuple[str, ...]
+    """The run's queried objects (the factories' ``object_names``)."""
+    seed: int
+    """The run seed (the factories' ``seed``)."""
+    database: str
+    """The object database, absolute path (the factories' ``database``)."""
+
+    def make(self) -> dict[str, tuple[str, object]]:
+        """Method name -> (path, the detector), made once per process."""
+        return {n: (p, plugin_detector(p, object_names=self.objects, seed=self.seed,
+                                       database=self.database)) for n, p in self.detectors}
+
+
+@dataclass(frozen=True)
 class SceneTask:
     """The queries of one scene still to run (what a worker receives)."""
 
@@ -67,6 +91,8 @@ class SceneTask:
     """Object database (.npz)."""
     queries: tuple[tuple[str, str, int], ...]
     """(method, object, seed) per query."""
+    user: UserDetectors | None = None
+    """The run's user detectors (their queries' methods are their names), or None."""
 
 
 def item_seed(seed: int, condition: str, scene: str, method: str, obj: str) -> int:
@@ -116,8 +142,17 @@ def run_scene_task(task: SceneTask, *, min_score: float | None = None,
     # every database object: the queried ones and the rivals each detection is checked against
     everyone = list(db.values())
     shared = SharedQueryFeatures(colour, depth, everyone)  # per colour preparation
+    users = task.user.make() if task.user is not None else {}
+    view = plugin_frame(frame) if users else None
     out = []
     for method, obj, seed in task.queries:
+        if method in users:  # a user detector: its detections, nothing more
+            path, detector = users[method]
+            dets = run_plugin_detector(detector, method, path, view, obj,
+                                       where=f"scene {task.scene.condition}/{task.scene.scene}")
+            out.append({"condition": task.scene.condition, "scene": task.scene.scene,
+                        "method": method, "object": obj, "seed": seed, "detections": dets})
+            continue
         cfg = calibrated(preset(method), method, cals)  # the database's thresholds, if any
         if min_score is not None:
             cfg = with_overrides(cfg, {"candidates.min_score": float(min_score),
@@ -152,7 +187,7 @@ def add_check_inputs(record: dict, detections, trace) -> None:
 
 def plan(
     scenes: Sequence[SceneRef], methods: Sequence[str], objects: Sequence[str], seed: int,
-    db_path: str, done: set[Key],
+    db_path: str, done: set[Key], user: UserDetectors | None = None,
 ) -> list[SceneTask]:
     """One task per scene with the queries not in ``done``; scenes with none left dropped.
 
@@ -166,7 +201,7 @@ def plan(
             for m in methods for o in objects if (s.condition, s.scene, m, o) not in done
         )
         if q:
-            tasks.append(SceneTask(s, db_path, q))
+            tasks.append(SceneTask(s, db_path, q, user))
     return tasks
 
 
@@ -201,6 +236,19 @@ def validate_names(methods: Sequence[str], objects: Sequence[str], db_objects: S
         raise InputError("no objects to query: the database is empty")
 
 
+def validate_user_detectors(run: Table1Run, methods: Sequence[str], objects: Sequence[str]
+                            ) -> UserDetectors | None:
+    """The run's user detectors (their names clear of the methods'), or None without any."""
+    if not run.detectors:
+        return None
+    for name, _ in run.detectors:
+        if name in PRESETS or name in methods:
+            raise InputError(f"user detector name {name!r} is a built-in method's; give "
+                             "another with name=package.module:factory")
+    return UserDetectors(tuple(run.detectors), tuple(objects), int(run.seed),
+                         str(Path(run.db_path).resolve()))
+
+
 # --- the whole run -------------------------------------------------------------------------
 
 @dataclass(frozen=True)
@@ -232,6 +280,9 @@ class Table1Run:
     score_only: bool = False
     """Run nothing: score the scenes whose every query is already in detections.jsonl
     (``table1.json`` then says ``partial``)."""
+    detectors: tuple[tuple[str, str], ...] = ()
+    """User detectors, (method name, ``package.module:factory``) each, run as more methods
+    (reported beside the main ones; ``experiments.plugins``)."""
 
 
 def run_table1(
@@ -254,6 +305,8 @@ def run_table1(
     objects = list(run.objects) if run.objects else list(db_objects)
     methods = list(dict.fromkeys([*run.methods, *run.ablations]))
     validate_names(methods, objects, db_objects)
+    user = validate_user_detectors(run, methods, objects)
+    methods += [n for n, _ in run.detectors]
     digest = file_digest(run.db_path)
     check_run_file(out, {"seed": int(run.seed), "database_sha256": digest})
 
@@ -261,10 +314,13 @@ def run_table1(
     records, valid = read_records(jsonl, RECORD_FIELDS)
     done = {record_key(r) for r in records
             if r["seed"] == item_seed(run.seed, *record_key(r))}
-    tasks = plan(scenes, methods, objects, run.seed, str(Path(run.db_path).resolve()), done)
+    tasks = plan(scenes, methods, objects, run.seed, str(Path(run.db_path).resolve()), done,
+                 user)
     if run.score_only:
         return score_partial(out, run, scenes, methods, objects, digest,
                              {t.scene for t in tasks}, calibration)
+    if user is not None and tasks:
+        user.make()  # a factory that fails or returns no detector fails here, before any work
     executor = make_executor(run.executor, workers=run.workers, address=run.address)
     bar = tqdm(total=len(scenes), initial=len(scenes) - len(tasks), unit="scene",
                desc="table1", disable=not run.progress, dynamic_ncols=True)
@@ -289,7 +345,8 @@ def _score_and_write(out: Path, run: Table1Run, records: Sequence[dict],
     exclusive = score_records(exclusive_records(records), scenes, methods, objects)
     doc = table1_json(scored, scenes=scenes, methods=methods, ablations=list(run.ablations),
                       objects=objects, seed=run.seed, database_sha256=digest,
-                      exclusive=exclusive, calibration=calibration)
+                      exclusive=exclusive, calibration=calibration,
+                      user_detectors=dict(run.detectors))
     if partial is not None:
         doc["partial"] = partial
     write_outputs(out, doc, scored)

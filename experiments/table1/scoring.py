@@ -104,14 +104,18 @@ def table1_json(
     scored: dict, *, scenes: Sequence[SceneRef], methods: Sequence[str],
     ablations: Sequence[str], objects: Sequence[str], seed: int, database_sha256: str,
     exclusive: dict | None = None, calibration: dict | None = None,
+    user_detectors: dict[str, str] | None = None,
 ) -> dict:
     """The table1.json document (DESIGN.md keys, plus the centre rule, ablations, per-object
-    cells, the exclusive-label scoring and what the run was made of)."""
+    cells, the exclusive-label scoring and what the run was made of). ``user_detectors``
+    (method name -> ``package.module:factory``) are rows beside the main methods in every
+    table, listed under ``user_detectors``; they have no calibration entry."""
+    users = dict(user_detectors or {})
     def cells(rule: str, keep: Sequence[str]) -> dict:
         return {c: {m: per[m].to_dict() for m in keep if m in per}
                 for c, per in scored["counts"][rule].items()}
 
-    main = [m for m in methods if m in MAIN_METHODS]
+    main = [m for m in methods if m in MAIN_METHODS or m in users]
     n_by_cond: dict[str, int] = {}
     for s in scenes:
         n_by_cond[s.condition] = n_by_cond.get(s.condition, 0) + 1
@@ -144,7 +148,7 @@ def table1_json(
     }
     if calibration is not None:
         # method -> its thresholds and how they were learnt, or None: min_score for all
-        doc["calibration"] = {m: calibration.get(m) for m in methods}
+        doc["calibration"] = {m: calibration.get(m) for m in methods if m not in users}
     if exclusive is not None:
         doc["exclusive"] = {
             "match_rule": f"as match_rule, after keeping one object label per region (of "
@@ -153,6 +157,8 @@ def table1_json(
             "conditions": {c: {m: per[m].to_dict() for m in main if m in per}
                            for c, per in exclusive["counts"]["iou"].items()},
         }
+    if users:
+        doc["user_detectors"] = users
     if ablations:
         doc["ablations"] = {"methods": list(ablations), "conditions": cells("iou", ablations),
                             "centre_rule": cells("centre", ablations)}

@@ -1,0 +1,1 @@
+"""Worked examples of your own methods in the testbed (docs/plugins.md)."""
