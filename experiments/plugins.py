@@ -35,6 +35,9 @@ Box = tuple[float, float, float, float]
 
 #: the methods each kind of plugin must have
 PROTOCOL_METHODS = {"tracker": ("init", "update"), "detector": ("detect",)}
+#: how pfmf calls each kind's factory
+FACTORY_CALLS = {"tracker": "factory(object_name, seed)",
+                 "detector": "factory(object_names, seed, database)"}
 
 
 @dataclass(frozen=True, eq=False)
@@ -160,8 +163,8 @@ def load_factory(path: str, *, kind: str) -> Callable[..., object]:
         try:
             made = factory(*args)
         except Exception as exc:
-            raise InputError(f"{kind} factory {path!r} raised {type(exc).__name__}: {exc}"
-                             ) from exc
+            raise InputError(f"{kind} factory {path!r} raised {type(exc).__name__}: {exc} "
+                             f"(pfmf calls {FACTORY_CALLS[kind]})") from exc
         missing = [m for m in methods if not callable(getattr(made, m, None))]
         if missing:
             raise InputError(f"{kind} factory {path!r} returned a {type(made).__name__} "

@@ -288,9 +288,9 @@ def test_no_import_points_up_the_layers():
 
 
 def test_tests_and_scripts_use_no_old_name():
-    """Outside the packages too (tests, benchmarks, studies): only ``pfmf.*``."""
+    """Outside the packages too (tests, benchmarks, studies, examples): only ``pfmf.*``."""
     files = {f.relative_to(ROOT).with_suffix("").as_posix(): f
-             for d in ("tests", "benchmarks", "studies") if (ROOT / d).is_dir()
+             for d in ("tests", "benchmarks", "studies", "examples") if (ROOT / d).is_dir()
              for f in sorted((ROOT / d).rglob("*.py"))}
     _fail(old_name_problems(read_imports(files)))
 
