@@ -187,10 +187,13 @@ def parse_specs(values: Iterable[str] | None, *, kind: str,
             if not text:
                 continue
             name, path = parse_spec(text, kind=kind)
-            if name in out or name in reserved:
-                raise InputError(f"{kind} name {name!r} is taken (by "
-                                 f"{'a built-in method' if name in reserved else out[name]}); "
-                                 f"give another with name=package.module:factory")
+            if name in reserved:
+                raise InputError(f"{kind} name {name!r} is a built-in one (built-in names: "
+                                 f"{', '.join(sorted(reserved))}); give another with "
+                                 "name=package.module:factory")
+            if name in out:
+                raise InputError(f"{kind} name {name!r} is taken (by {out[name]}); give "
+                                 "another with name=package.module:factory")
             out[name] = path
     return tuple(out.items())
 

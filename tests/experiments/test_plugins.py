@@ -163,7 +163,8 @@ def test_specs_take_names_repeats_and_comma_lists():
     assert got == (("a.b:c", "a.b:c"), ("mine", "x.y:z"), ("other", "x.y:w"))
     with pytest.raises(InputError, match="'mine' is taken"):
         P.parse_specs(["mine=a.b:c,mine=a.b:d"], kind="tracker")
-    with pytest.raises(InputError, match="'proposed' is taken .by a built-in method"):
+    with pytest.raises(InputError, match="'proposed' is a built-in one .built-in names: "
+                                         "proposed."):
         P.parse_specs(["proposed=a.b:c"], kind="detector", reserved=("proposed",))
     with pytest.raises(InputError, match="name before '=' is empty"):
         P.parse_specs(["=a.b:c"], kind="tracker")
@@ -347,13 +348,13 @@ def test_the_example_detector_runs_in_pfmf_table1(tiny_set, monkeypatch):
         return json.loads((root / out / "table1.json").read_text())
 
     plain = table1("plain")
-    doc = table1("mine", "--detector", "colour=examples.colour_detector:make")
-    assert doc["methods"] == ["proposed", "colour"]
-    assert doc["user_detectors"] == {"colour": "examples.colour_detector:make"}
+    doc = table1("mine", "--detector", "hs=examples.colour_detector:make")
+    assert doc["methods"] == ["proposed", "hs"]
+    assert doc["user_detectors"] == {"hs": "examples.colour_detector:make"}
     assert set(doc["calibration"]) == {"proposed"}
     lines = (root / "mine" / "detections.jsonl").read_text().splitlines()
     recs = [json.loads(line) for line in lines]
-    mine = [r for r in recs if r["method"] == "colour"]
+    mine = [r for r in recs if r["method"] == "hs"]
     assert len(mine) == 3 * 2 and all(0 <= d["score"] <= 1 for r in mine
                                       for d in r["detections"])
     # the built-in method's records are those of a run without the user detector
@@ -362,10 +363,10 @@ def test_the_example_detector_runs_in_pfmf_table1(tiny_set, monkeypatch):
     assert builtin == sorted((root / "plain" / "detections.jsonl").read_text().splitlines())
     for c, per in plain["conditions"].items():
         assert doc["conditions"][c]["proposed"] == per["proposed"]
-        assert set(doc["conditions"][c]) == {"proposed", "colour"}
-    assert "| normal | colour |" in (root / "mine" / "table1.md").read_text()
+        assert set(doc["conditions"][c]) == {"proposed", "hs"}
+    assert "| normal | hs |" in (root / "mine" / "table1.md").read_text()
     # a rerun resumes: nothing runs again, the same table
     before = (root / "mine" / "table1.json").read_bytes()
-    table1("mine", "--detector", "colour=examples.colour_detector:make")
+    table1("mine", "--detector", "hs=examples.colour_detector:make")
     assert (root / "mine" / "detections.jsonl").read_text().splitlines() == lines
     assert (root / "mine" / "table1.json").read_bytes() == before
