@@ -30,6 +30,7 @@ COMMANDS: dict[str, tuple[str, bool, str]] = {
     "track": ("pfmf.experiments.commands.track", True, "track a box through a folder of RGB-D frames"),
     "table1": ("pfmf.experiments.commands.table1", True, "the paper's Table 1 on a scene set"),
     "sweep": ("pfmf.experiments.commands.sweep", True, "a lighting-sweep tracking study with peers"),
+    "follow": ("pfmf.experiments.commands.follow", True, "closed loop: a robot head follows a moving object"),
     "bench": ("pfmf.experiments.commands.bench", False, "benchmarks, side by side with baselines"),
     "view": ("pfmf.experiments.commands.view", False, "open a rerun recording in the viewer"),
 }

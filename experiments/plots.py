@@ -25,7 +25,7 @@ COLOURS = {
     "proposed": "tab:blue", "colour_only": "tab:red", "texture_only": "tab:olive",
     "depth_only": "tab:brown", "fixed_weights": "tab:purple", "no_parts": "tab:pink",
     "fixed_scale": "tab:gray", "no_white_balance": "gold", "no_colour_smoothing": "teal",
-    "camshift": "tab:orange", "mil": "tab:green",
+    "camshift": "tab:orange", "mil": "tab:green", "oracle": "darkviolet", "still": "tab:gray",
     "csrt": "tab:cyan", "kcf": "black",
     "colour": "tab:red", "texture": "tab:olive", "depth": "tab:brown",
 }
@@ -176,5 +176,35 @@ def bench_growth(path: str | os.PathLike, growth: Mapping) -> Path:
     b.set(xlabel="megapixels", ylabel="detection query, ms", title="against image size")
     for ax in (a, b):
         ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def follow_figure(
+    path: str | os.PathLike,
+    *,
+    t: Sequence[float],
+    light_level: Sequence[float],
+    errors: Mapping[str, Sequence[float]],
+    centred_deg: float,
+    title: str,
+) -> Path:
+    """A follow episode: each head's angular error of the true target (degrees, log scale)
+    against time, the centred limit dotted, the light level dashed on the right axis."""
+    t = np.asarray(t, float)
+    fig, ax = plt.subplots(figsize=(7.5, 3.8))
+    for name, e in errors.items():
+        ax.plot(t, np.maximum(np.asarray(e, float), 0.05), color=COLOURS.get(name),
+                label=LABELS.get(name, name), lw=2.0 if name == "proposed" else 1.2,
+                ls="--" if name in ("oracle", "still") else "-")
+    ax.axhline(centred_deg, color="k", lw=0.6, ls=":")
+    ax.set(yscale="log", xlabel="time, s", ylabel="angle to target, deg", title=title)
+    ax2 = ax.twinx()
+    ax2.plot(t, np.asarray(light_level, float), "k--", lw=1.0, label="light level")
+    ax2.set(ylim=(-0.03, 1.3), ylabel="light level")
+    h1, l1 = ax.get_legend_handles_labels()
+    h2, l2 = ax2.get_legend_handles_labels()
+    ax.legend(h1 + h2, l1 + l2, loc="upper left", fontsize=7, ncol=4)
+    ax.grid(alpha=0.3)
     fig.tight_layout()
     return _save(fig, path)

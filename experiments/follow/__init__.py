@@ -1,0 +1,2 @@
+"""Closed-loop following: a robot head driven by what a tracker sees (``pfmf follow``, the
+ActiveTrack-v0 Gymnasium environment)."""

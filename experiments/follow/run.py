@@ -1,0 +1,245 @@
+"""``pfmf follow`` runs: every head drives its own run of the same episode; the figures per
+head, follow.json, follow.md, the angle-error plot, the success plot and a contact sheet of
+the first head's frames; and the sweep over objects, one record per object written as it
+finishes (a killed sweep resumes where it stopped).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import cv2
+import numpy as np
+from pfmf.experiments import metrics, plots
+from pfmf.experiments.executor.records import RecordWriter, check_run_file, read_records
+from pfmf.experiments.follow.control import DEFAULT_GAIN
+from pfmf.experiments.follow.loop import (
+    BOUNDS,
+    CENTRED_DEG,
+    Loop,
+    controller_for,
+    summarise_run,
+)
+from pfmf.experiments.follow.stage import EpisodeWorld
+from pfmf.experiments.peers import PEER_NAMES
+from pfmf.experiments.sweep.sequence import PF_TRACKERS
+from pfmf.experiments.sweep.tracking import load_model, make_trackers
+from pfmf.scenes.episode import Episode
+
+from pfmf.errors import InputError, UnknownNameError
+from pfmf.fileio import atomic_write_bytes, atomic_write_json, atomic_write_text
+
+HEADS: tuple[str, ...] = PF_TRACKERS + PEER_NAMES + BOUNDS
+"""Every head ``--trackers`` accepts."""
+DEFAULT_HEADS: tuple[str, ...] = ("proposed", "colour_only", "mil", "camshift", "oracle",
+                                  "still")
+_FIELDS = ("in_view", "centred", "pan_error_deg", "tilt_error_deg", "auc", "lost_events",
+           "refound_events", "ticks_until_lost")
+
+
+def check_heads(names: Sequence[str]) -> tuple[str, ...]:
+    """``names`` if every one is a known head (UnknownNameError naming the valid ones)."""
+    if not names:
+        raise InputError(f"--trackers names no head; valid: {', '.join(HEADS)}")
+    for n in names:
+        if n not in HEADS:
+            raise UnknownNameError("tracker", n, HEADS)
+    return tuple(names)
+
+
+def needs_database(names: Sequence[str]) -> bool:
+    """Whether any head is one of the particle-filter trackers (they need the model)."""
+    return any(n in PF_TRACKERS for n in names)
+
+
+class ContactSheet:
+    """Thumbnails of every ``every``-th frame with the head's box (green) and the true box
+    (white), laid out in a grid."""
+
+    def __init__(self, every: int, width: int = 256):
+        self.every, self.width, self.tiles = max(1, every), width, []
+
+    def __call__(self, k, frame, row) -> None:
+        if k % self.every:
+            return
+        img = frame.colour.copy()
+        for b, col in ((row["gt_box"], (255, 255, 255)), (row["box"], (0, 220, 0))):
+            if b is not None:
+                x, y, w, h = (int(round(v)) for v in b)
+                cv2.rectangle(img, (x, y), (x + w, y + h), col, 3)
+        s = self.width / img.shape[1]
+        img = cv2.resize(img, (self.width, int(round(img.shape[0] * s))),
+                         interpolation=cv2.INTER_AREA)
+        cv2.putText(img, f"t {row['t']:.1f}s  err {row['error_deg']:.1f} deg", (4, 14),
+                    cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 255, 255), 1, cv2.LINE_AA)
+        self.tiles.append(img)
+
+    def png(self, cols: int = 6) -> bytes:
+        h, w = self.tiles[0].shape[:2]
+        rows = -(-len(self.tiles) // cols)
+        sheet = np.zeros((rows * h, cols * w, 3), np.uint8)
+        for i, tile in enumerate(self.tiles):
+            r, c = divmod(i, cols)
+            sheet[r * h:(r + 1) * h, c * w:(c + 1) * w] = tile
+        ok, buf = cv2.imencode(".png", sheet)
+        if not ok:
+            raise InputError("the contact sheet cannot be encoded as PNG")
+        return buf.tobytes()
+
+
+def run_episode_heads(episode: Episode, heads: Sequence[str], *, db_path: str | None,
+                      seed: int = 0, latency: int = 0, gain: float = DEFAULT_GAIN,
+                      quality: str = "fast", observer=None, sheet: ContactSheet | None = None,
+                      progress=None) -> dict:
+    """Every head's run of ``episode`` -> {"episode", "runs": {head: {"summary", "ticks"}}}."""
+    heads = check_heads(heads)
+    model = load_model(db_path, episode.object) if needs_database(heads) else None
+    ew = EpisodeWorld(episode, quality=quality)
+    loop = Loop(ew)
+    K = loop.rig.K["ccd_left"]
+    runs = {}
+    try:
+        for i, name in enumerate(heads):
+            tracker = None
+            if name not in BOUNDS:
+                made, notices = make_trackers((name,), model, seed=seed,
+                                              observer=observer if i == 0 else None)
+                if name not in made:
+                    raise InputError("; ".join(notices) or f"tracker {name!r} is not available")
+                tracker = made[name]
+            ctrl = controller_for(name, K, gain=gain, tick_s=episode.tick_s, latency=latency)
+
+            def on_tick(k, frame, row, first=(i == 0), tr=tracker):
+                if first and sheet is not None:
+                    sheet(k, frame, row)
+                if first and observer is not None:
+                    observer.log_frame(frame, frame_index=k, light_level=row["light_level"])
+                    if getattr(tr, "tracker", None) is not None:
+                        observer.log_tracker(tr.tracker, frame.colour, frame_index=k)
+                if progress is not None:
+                    progress.update(1)
+
+            rows = loop.run(name, tracker, ctrl, seed=seed, latency=latency, on_tick=on_tick)
+            runs[name] = {"summary": summarise_run(rows, name), "ticks": rows}
+    finally:
+        loop.close()
+    return {"episode": {"object": episode.object, "motion": episode.motion,
+                        "light": episode.light, "ticks": episode.ticks,
+                        "tick_s": episode.tick_s},
+            "seed": seed, "latency": latency, "gain": gain, "quality": quality,
+            "centred_deg": CENTRED_DEG, "runs": runs}
+
+
+def _cell(v) -> str:
+    if v is None:
+        return "-"
+    return f"{v:.3f}" if isinstance(v, float) else str(v)
+
+
+def follow_markdown(doc: dict) -> str:
+    """The per-head table of one episode."""
+    ep = doc["episode"]
+    lines = [f"# Follow: {ep['object']}, {ep['motion']}, {ep['light']}", "",
+             f"{ep['ticks']} ticks of {ep['tick_s']} s, seed {doc['seed']}, latency "
+             f"{doc['latency']} ticks, gain {doc['gain']}/s. In view: any target pixel; "
+             f"centred: within {doc['centred_deg']} deg of the optical axis; errors: mean "
+             "absolute angle of the true target from the axis; AUC: IoU success plot over "
+             "ticks 1..N-1; until lost: first tick of 10 lost in a row (- never).", "",
+             "| head | in view | centred | pan err deg | tilt err deg | AUC | lost | re-found "
+             "| until lost |", "|---|---|---|---|---|---|---|---|---|"]
+    for name, run in doc["runs"].items():
+        s = run["summary"]
+        lines.append(f"| {name} | " + " | ".join(_cell(s[f]) for f in _FIELDS) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def write_follow(doc: dict, out: Path, sheet: ContactSheet | None = None) -> list[Path]:
+    """follow.json, follow.md, follow.png (angle error, light level), success.png and
+    (with ``sheet``) contact.png in ``out``."""
+    ep = doc["episode"]
+    atomic_write_json(out / "follow.json", doc)
+    atomic_write_text(out / "follow.md", follow_markdown(doc))
+    first = next(iter(doc["runs"].values()))["ticks"]
+    title = f"{ep['object']}: {ep['motion']}, {ep['light'].replace('_', ' ')}"
+    plots.follow_figure(out / "follow.png", t=[r["t"] for r in first],
+                        light_level=[r["light_level"] for r in first],
+                        errors={n: [r["error_deg"] for r in run["ticks"]]
+                                for n, run in doc["runs"].items()},
+                        centred_deg=doc["centred_deg"], title=title)
+    curves = {}
+    for n, run in doc["runs"].items():
+        if n == "still":
+            continue
+        ious = [r["iou"] for r in run["ticks"][1:]]
+        thr, s = metrics.success_curve(ious)
+        curves[n] = (thr, s, metrics.success_auc(ious))
+    plots.success_plot(out / "success.png", curves, title=f"success plot ({title})")
+    paths = [out / f for f in ("follow.json", "follow.md", "follow.png", "success.png")]
+    if sheet is not None and sheet.tiles:
+        atomic_write_bytes(out / "contact.png", sheet.png())
+        paths.append(out / "contact.png")
+    return paths
+
+
+# --- the sweep over objects --------------------------------------------------------------------
+
+RECORDS = "follow_records.jsonl"
+
+
+def run_sweep(objects: Sequence[str], *, motion: str, light: str, ticks: int,
+              heads: Sequence[str], out: Path, db_path: str | None, seed: int = 0,
+              latency: int = 0, gain: float = DEFAULT_GAIN, quality: str = "fast",
+              tick_s: float = 0.1, log=print) -> dict:
+    """Every object's episode with every head; one record per object appended to
+    OUT/follow_records.jsonl as it finishes (objects already there are not redone), then
+    follow_sweep.json and follow_sweep.md (per object and head: in view, centred)."""
+    heads = check_heads(heads)
+    episodes = [Episode(o, motion=motion, light=light, ticks=ticks, tick_s=tick_s)
+                for o in objects]
+    run = {"motion": motion, "light": light, "ticks": ticks, "tick_s": tick_s,
+           "heads": list(heads), "seed": seed, "latency": latency, "gain": gain,
+           "quality": quality}
+    check_run_file(out, run)
+    path = out / RECORDS
+    done, valid = read_records(path, required=("object", "summaries"))
+    have = {r["object"] for r in done}
+    with RecordWriter(path, valid) as writer:
+        for ep in episodes:
+            if ep.object in have:
+                continue
+            doc = run_episode_heads(ep, heads, db_path=db_path, seed=seed, latency=latency,
+                                    gain=gain, quality=quality)
+            rec = {"object": ep.object,
+                   "summaries": {n: r["summary"] for n, r in doc["runs"].items()}}
+            writer.write([rec])
+            done.append(rec)
+            have.add(ep.object)
+            log(f"{ep.object}: " + "  ".join(
+                f"{n} {s['in_view']:.2f}/{s['centred']:.2f}" for n, s in rec["summaries"].items()))
+    order = {o: i for i, o in enumerate(objects)}
+    done = sorted((r for r in done if r["object"] in order), key=lambda r: order[r["object"]])
+    mean = {n: {f: float(np.mean([r["summaries"][n][f] for r in done]))
+                for f in ("in_view", "centred", "pan_error_deg", "tilt_error_deg")}
+            for n in heads}
+    doc = {**run, "objects": done, "mean": mean}
+    atomic_write_json(out / "follow_sweep.json", doc)
+    atomic_write_text(out / "follow_sweep.md", sweep_markdown(doc))
+    return doc
+
+
+def sweep_markdown(doc: dict) -> str:
+    """Per object and head: share of ticks in view / centred; the mean row last."""
+    heads = doc["heads"]
+    lines = [f"# Follow sweep: {doc['motion']}, {doc['light']}", "",
+             f"{doc['ticks']} ticks of {doc['tick_s']} s, seed {doc['seed']}; each cell: "
+             "in view / centred (share of ticks).", "",
+             "| object | " + " | ".join(heads) + " |", "|---|" + "---|" * len(heads)]
+    for r in doc["objects"]:
+        lines.append(f"| {r['object']} | " + " | ".join(
+            f"{r['summaries'][n]['in_view']:.2f} / {r['summaries'][n]['centred']:.2f}"
+            for n in heads) + " |")
+    lines.append("| **mean** | " + " | ".join(
+        f"{doc['mean'][n]['in_view']:.2f} / {doc['mean'][n]['centred']:.2f}" for n in heads)
+        + " |")
+    return "\n".join(lines) + "\n"
