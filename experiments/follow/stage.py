@@ -61,9 +61,10 @@ class EpisodeWorld:
     """A compiled episode: ``world`` (a ``sim.robot.RobotWorld``), ``driver`` (the target's
     motion), ``body`` (the target's MuJoCo body); ``reset()`` restores the start state."""
 
-    def __init__(self, episode: E.Episode, *, rig: RigConfig = RigConfig(),
+    def __init__(self, episode: E.Episode, *, rig: RigConfig | None = None,
                  quality: str = "fast"):
         self.episode = episode
+        rig = RigConfig() if rig is None else rig
         asset = get_object(episode.object)
         pos, quat, z0, z1 = start_pose(episode.motion, episode.object)
         frag = asset.world_fragment(INSTANCE, tuple(pos), quat)
