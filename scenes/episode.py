@@ -151,12 +151,14 @@ def light_programme(name: str, lamps: Sequence[LampDesc], ticks: int
         dark = L.preset("dark", lamps)
         seq = L.ramp(normal, dark, n - hold) + [dark] * hold
     elif name == "cast":
+        # normal for the first eighth, ramp to the cast over a sixth, hold, ramp back over a
+        # sixth ending at three quarters, normal to the end
         cast = L.preset("different_colour", lamps)
-        k = max(1, n // 4)
-        up = L.ramp(normal, cast, k + 1)
-        down = L.ramp(cast, normal, k + 1)
-        body = [cast] * max(0, n - 2 * (k + 1) - k // 2)
-        seq = ([normal] * (k // 2) + up + body + down + [normal] * n)[:n]
+        a, r, b = n // 8, max(2, n // 6), (3 * n) // 4
+        up, down = L.ramp(normal, cast, r), L.ramp(cast, normal, r)[1:-1]
+        seq = [normal] * a + up
+        seq += [cast] * max(0, b - len(down) - len(seq)) + down
+        seq = (seq + [normal] * n)[:n]
     elif name == "lamp_off":
         names = {lp.name for lp in normal.lamps}
         if LAMP_OFF_NAME not in names:

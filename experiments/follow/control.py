@@ -4,8 +4,10 @@
 offset from the optical axis (from the intrinsics K) times a proportional gain gives the
 pan and tilt rates. With registered depth in the box it works on the target's 3D position
 instead: the point is put in the world with the camera pose, a constant-velocity estimate
-predicts where it will be ``lead_s`` later (the tick and any latency), and the offset is
-that of the predicted point. ``StillHead`` never moves. The oracle bound is a
+predicts where it will be ``lead_s`` later (the tick and any latency), the offset is that
+of the predicted point, and the predicted point's own angular rate is fed forward (so a
+target moving at constant velocity is followed without a lag error at a low gain, and the
+image moves little between ticks). ``StillHead`` never moves. The oracle bound is a
 ``VisualServo`` fed the true box. The default gain is measured: docs/results/follow.md.
 """
 
@@ -17,6 +19,12 @@ import numpy as np
 
 DEFAULT_GAIN = 8.0
 """Proportional gain, neck rate per radian of angular error (1/s)."""
+
+
+MAX_SPEED_M_S = 3.0
+"""Largest target speed the velocity estimate believes, metres per second."""
+_FF_STEP_S = 0.05
+"""Time step of the feedforward's finite difference, seconds."""
 
 
 def box_depth(depth: np.ndarray, box) -> float | None:
@@ -74,9 +82,17 @@ class VisualServo:
                 self._vel = self.smoothing * self._vel + (1 - self.smoothing) * v_new
             else:
                 self._vel = np.zeros(3)
+            speed = float(np.linalg.norm(self._vel))
+            if speed > MAX_SPEED_M_S:
+                self._vel *= MAX_SPEED_M_S / speed
             self._last = (t, p_world)
+            R, o = T[:3, :3].T, T[:3, 3]
             pred = p_world + self._vel * self.lead_s
-            ex, ey = angular_offset(T[:3, :3].T @ (pred - T[:3, 3]))
+            ex, ey = angular_offset(R @ (pred - o))
+            # feedforward: the predicted point's own angular rate seen from the camera
+            ahead = angular_offset(R @ (pred + self._vel * _FF_STEP_S - o))
+            ff_x, ff_y = (ahead[0] - ex) / _FF_STEP_S, (ahead[1] - ey) / _FF_STEP_S
+            return -(self.gain * ex + ff_x), -(self.gain * ey + ff_y)
         # image right = clockwise pan (negative); image down = tilt down (negative)
         return -self.gain * ex, -self.gain * ey
 

@@ -45,7 +45,7 @@ ENV_ID = "pfmf/ActiveTrack-v0"
 MAX_EPISODE_STEPS = 120
 REWARD_SPAN_DEG = 30.0
 """Angle at which the in-view reward reaches 0, degrees (about the half field of view)."""
-START_JITTER_DEG = 3.0
+START_JITTER_DEG = 1.5
 """Largest random offset of the head from the target at reset, degrees (pan and tilt)."""
 DEPTH_MAX_M = 20.0
 """Upper bound of the depth spaces, metres."""

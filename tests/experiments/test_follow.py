@@ -1,0 +1,129 @@
+"""The follow loop: motions under physics, the visual servo, the figures, pfmf follow."""
+
+import json
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from pfmf.experiments.cli import main
+from pfmf.experiments.follow.control import VisualServo
+from pfmf.experiments.follow.loop import summarise_run
+from pfmf.experiments.follow.stage import EpisodeWorld
+from pfmf.scenes import episode as E
+from pfmf.scenes.episode import Episode
+
+
+def _run_physics(ew, seconds):
+    out = []
+    for _ in range(int(round(seconds / ew.episode.tick_s))):
+        ew.advance()
+        out.append(ew.target_position())
+    return np.array(out)
+
+
+def test_carry_lifts_carries_and_puts_down():
+    ew = EpisodeWorld(Episode("tea_box", motion="carry", ticks=90))
+    z0 = ew.target_position()[2]
+    p = _run_physics(ew, 9.0)
+    assert p[:, 2].max() > z0 + 0.4                      # lifted
+    assert np.linalg.norm(p[-1, :2] - E.STAND_END) < 0.05  # put down on the TV stand
+    assert abs(p[-1, 2] - p[-5, 2]) < 1e-3                # and at rest there, let go
+    assert ew.world.data.eq_active[0] == 0
+
+
+def test_roll_and_push_move_then_stop():
+    ew = EpisodeWorld(Episode("ball", motion="roll", ticks=60))
+    p = _run_physics(ew, 6.0)
+    assert p[-1, 0] - p[0, 0] > 1.0                       # rolled east across the floor
+    assert np.linalg.norm(p[-1] - p[-3]) < 0.01           # friction has stopped it
+    ew = EpisodeWorld(Episode("tea_box", motion="push", ticks=50))
+    p = _run_physics(ew, 5.0)
+    assert p[-1, 1] - p[0, 1] > 0.4 and abs(p[-1, 2] - p[0, 2]) < 0.02  # along the table
+
+
+def test_reset_restores_the_start():
+    ew = EpisodeWorld(Episode("tea_box", motion="carry", ticks=30))
+    start = ew.target_position(), ew.world.neck_state()
+    ew.world.command_neck(0.5, 0.2)
+    _run_physics(ew, 2.5)
+    ew.reset()
+    assert np.allclose(ew.target_position(), start[0]) and ew.world.neck_state() == start[1]
+
+
+def test_servo_turns_towards_the_box():
+    K = np.array([[500.0, 0, 319.5], [0, 500.0, 239.5], [0, 0, 1]])
+    frame = SimpleNamespace(depth=np.full((480, 640), np.nan, np.float32), T_world_ccd=np.eye(4))
+    servo = VisualServo(K, gain=8.0)
+    pan, tilt = servo.command(frame, (400, 200, 40, 40), 0.0)  # right of, above centre
+    assert pan == pytest.approx(-8.0 * math.atan(100 / 500), rel=1e-6)
+    assert tilt > 0
+    assert servo.command(frame, None, 0.1) == (0.0, 0.0)
+
+
+def test_servo_predicts_with_depth():
+    K = np.array([[500.0, 0, 319.5], [0, 500.0, 239.5], [0, 0, 1]])
+    frame = SimpleNamespace(depth=np.full((480, 640), 2.0, np.float32), T_world_ccd=np.eye(4))
+    servo = VisualServo(K, gain=8.0, lead_s=0.1, smoothing=0.0)
+    servo.command(frame, (300, 220, 40, 40), 0.0)                  # centred
+    pan, _ = servo.command(frame, (350, 220, 40, 40), 0.1)         # moving right
+    assert pan < -8.0 * math.atan(50 / 500) * 1.5                  # leads the motion
+
+
+def test_summary_counts_lost_and_refound():
+    def row(in_view, iou):
+        return {"in_view": in_view, "centred": in_view, "pan_error_deg": 1.0,
+                "tilt_error_deg": -2.0, "box": None if iou is None else [0, 0, 1, 1],
+                "iou": float("nan") if not in_view else (iou or 0.0)}
+    rows = [row(True, 1.0)] * 5 + [row(True, None)] * 3 + [row(True, 0.8)] * 2 + \
+        [row(False, None)] * 12
+    s = summarise_run(rows, "mil")
+    assert s["lost_events"] == 2 and s["refound_events"] == 1
+    assert s["ticks_until_lost"] == 10 and s["in_view"] == pytest.approx(10 / 22)
+    assert s["pan_error_deg"] == 1.0 and s["tilt_error_deg"] == 2.0
+    assert summarise_run(rows, "oracle")["lost_events"] == 1
+
+
+@pytest.mark.parametrize("flag,bad,valid", [("--motion", "throw", "carry"),
+                                            ("--light", "disco", "lamp_off"),
+                                            ("--trackers", "oracle,magic", "camshift")])
+def test_bad_input_names_what_is_valid(tmp_path, capsys, flag, bad, valid):
+    rc = main(["follow", "--object", "tea_box", flag, bad, "--out", str(tmp_path)])
+    err = capsys.readouterr().err
+    assert rc == 2 and bad.split(",")[-1] in err and valid in err
+
+
+@pytest.mark.slow
+@pytest.mark.xdist_group("e2e_follow")
+def test_follow_command_writes_its_files_and_is_deterministic(tmp_path):
+    args = ["follow", "--object", "tea_box", "--motion", "carry", "--light", "flicker",
+            "--ticks", "10", "--trackers", "mil,oracle,still", "--no-progress"]
+    assert main(args + ["--out", str(tmp_path / "a")]) == 0
+    for f in ("follow.json", "follow.md", "follow.png", "success.png", "contact.png"):
+        assert (tmp_path / "a" / f).is_file()
+    doc = json.loads((tmp_path / "a" / "follow.json").read_text())
+    s = {n: r["summary"] for n, r in doc["runs"].items()}
+    assert s["oracle"]["in_view"] == 1.0 and s["oracle"]["centred"] >= s["still"]["centred"]
+    assert "| mil |" in (tmp_path / "a" / "follow.md").read_text()
+    assert main(args + ["--out", str(tmp_path / "b")]) == 0
+    again = json.loads((tmp_path / "b" / "follow.json").read_text())
+    assert again["runs"] == doc["runs"]
+
+
+@pytest.mark.slow
+@pytest.mark.xdist_group("e2e_follow")
+def test_follow_sweep_resumes_after_a_kill(tmp_path, capsys):
+    args = ["follow", "--sweep", "--objects", "tea_box,ball", "--ticks", "6", "--trackers",
+            "oracle,still", "--out", str(tmp_path), "--no-progress"]
+    assert main(args) == 0
+    rec = tmp_path / "follow_records.jsonl"
+    lines = rec.read_bytes().splitlines(keepends=True)
+    assert len(lines) == 2
+    rec.write_bytes(lines[0] + lines[1][:20])       # killed while writing the second record
+    capsys.readouterr()
+    assert main(args) == 0
+    out = capsys.readouterr().out
+    assert "ball:" in out and "tea_box:" not in out  # only the unfinished object redone
+    doc = json.loads((tmp_path / "follow_sweep.json").read_text())
+    assert [r["object"] for r in doc["objects"]] == ["tea_box", "ball"]
+    assert "| **mean** |" in (tmp_path / "follow_sweep.md").read_text()
