@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-DEFAULT_GAIN = 8.0
+DEFAULT_GAIN = 4.0
 """Proportional gain, neck rate per radian of angular error (1/s)."""
 
 
