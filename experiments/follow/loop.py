@@ -7,7 +7,8 @@ frame from the true box; ``oracle`` (the true box from the segmentation) and ``s
 (no box, the head never moves) are the bounds. With ``latency`` ticks, the command made
 from a frame takes effect that many ticks later (zero rates until then). Every run of an
 episode sees the same sensor noise (the render stream depends on the seed alone) and the
-same target motion and light; only the head differs.
+same target motion and light; only the head differs. (``cv2.TrackerMIL`` repeats only its
+first run in a process: see ``experiments.peers.OpenCVTrackerPeer``.)
 
 Per tick the true target is scored in the frame's reference (left) CCD: in view (any
 pixel in the segmentation), its angular offset from the optical axis (pan and tilt

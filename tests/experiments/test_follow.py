@@ -97,14 +97,14 @@ def test_bad_input_names_what_is_valid(tmp_path, capsys, flag, bad, valid):
 @pytest.mark.xdist_group("e2e_follow")
 def test_follow_command_writes_its_files_and_is_deterministic(tmp_path):
     args = ["follow", "--object", "tea_box", "--motion", "carry", "--light", "flicker",
-            "--ticks", "10", "--trackers", "mil,oracle,still", "--no-progress"]
+            "--ticks", "10", "--trackers", "camshift,oracle,still", "--no-progress"]
     assert main(args + ["--out", str(tmp_path / "a")]) == 0
     for f in ("follow.json", "follow.md", "follow.png", "success.png", "contact.png"):
         assert (tmp_path / "a" / f).is_file()
     doc = json.loads((tmp_path / "a" / "follow.json").read_text())
     s = {n: r["summary"] for n, r in doc["runs"].items()}
     assert s["oracle"]["in_view"] == 1.0 and s["oracle"]["centred"] >= s["still"]["centred"]
-    assert "| mil |" in (tmp_path / "a" / "follow.md").read_text()
+    assert "| camshift |" in (tmp_path / "a" / "follow.md").read_text()
     assert main(args + ["--out", str(tmp_path / "b")]) == 0
     again = json.loads((tmp_path / "b" / "follow.json").read_text())
     assert again["runs"] == doc["runs"]
