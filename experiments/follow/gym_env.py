@@ -28,9 +28,14 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-import gymnasium as gym
 import numpy as np
-from gymnasium import spaces
+
+try:
+    import gymnasium as gym
+    from gymnasium import spaces
+except ModuleNotFoundError:  # the gym extra is not installed
+    raise ModuleNotFoundError("pfmf/ActiveTrack-v0 needs gymnasium>=1.0,<2: pip install "
+                              "'pfmf[gym]' (or pip install 'gymnasium>=1.0,<2')") from None
 from pfmf.experiments.follow.control import DEFAULT_GAIN, VisualServo
 from pfmf.experiments.follow.loop import LOST_RUN, target_offset_deg
 from pfmf.experiments.follow.stage import INSTANCE, EpisodeWorld
