@@ -79,6 +79,8 @@ def _check(args) -> tuple[str, ...]:
     for o in objects:
         if o not in OBJECT_NAMES:
             raise UnknownNameError("object", o, OBJECT_NAMES)
+    if args.latency < 0:
+        raise InputError(f"--latency must be >= 0 ticks, got {args.latency}")
     if args.gain <= 0:
         raise InputError(f"--gain must be > 0, got {args.gain}")
     return heads, tuple(objects)
