@@ -127,3 +127,21 @@ def test_follow_sweep_resumes_after_a_kill(tmp_path, capsys):
     doc = json.loads((tmp_path / "follow_sweep.json").read_text())
     assert [r["object"] for r in doc["objects"]] == ["tea_box", "ball"]
     assert "| **mean** |" in (tmp_path / "follow_sweep.md").read_text()
+
+
+def test_latency_delays_the_command_by_whole_ticks():
+    from pfmf.experiments.follow.loop import Loop, controller_for
+    ew = EpisodeWorld(Episode("tea_box", motion="carry", ticks=3))
+    loop = Loop(ew)
+    try:
+        K = loop.rig.K["ccd_left"]
+        now = loop.run("oracle", None, controller_for("oracle", K, gain=4.0, tick_s=0.1,
+                                                      latency=0), seed=0)
+        late = loop.run("oracle", None, controller_for("oracle", K, gain=4.0, tick_s=0.1,
+                                                       latency=1), seed=0, latency=1)
+    finally:
+        loop.close()
+    assert now[0]["pan_cmd_deg_s"] != 0.0
+    assert late[0]["pan_cmd_deg_s"] == 0.0 and late[0]["tilt_cmd_deg_s"] == 0.0
+    assert now[0]["box"] == late[0]["box"]   # the same first frame
+    assert late[1]["pan_cmd_deg_s"] != 0.0    # the first frame's command, a tick late
