@@ -3,8 +3,9 @@ target's motions and the lighting programmes, all as plain values and pure funct
 time. Applying them to a compiled world is ``pfmf.sim.motion`` (motions) and
 ``pfmf.sim.lighting.apply`` (one ``Lighting`` per control tick).
 
-Stage: the living room; the robot stands in the open floor south of the coffee table
-(``ROBOT_XY``) facing north, about 1.8 m from the table and from the TV stand.
+Stage: the living room; the robot stands on the open floor south-east of the coffee table
+(``ROBOT_XY``) facing north, about 1.8 m from the table and from
+the TV stand.
 
 Motions (times in seconds of simulated time from the episode start):
 

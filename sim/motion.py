@@ -1,6 +1,6 @@
 """Target motion under physics in a follow episode (``pfmf.scenes.episode`` describes it):
 a hand (a mocap body welded to the free target) for ``carry``, an initial velocity and
-rolling friction for ``roll``, a horizontal force that holds a walking-the-object speed for
+rolling friction for ``roll``, a horizontal force that pushes it along at a set speed for
 ``push``.
 
 ``prepare_spec`` adds what a motion needs to the MjSpec before it is compiled;
