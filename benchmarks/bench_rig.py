@@ -3,8 +3,9 @@
     python benchmarks/bench_rig.py [--room living|calibration] [--quality fast|quality]
                                    [--repeats 15] [--cores 1]
 
-The bare calls are the rig's renders on the same scene and sizes: left CCD colour and
-segmentation, right CCD colour (640 x 480), TOF depth and segmentation (176 x 144).
+The bare calls are the rig's render passes made with plain ``mujoco.Renderer`` on the same
+scene and sizes: left CCD colour and segmentation, right CCD colour (640 x 480), TOF depth
+and segmentation (176 x 144); the three colour and depth renders alone are timed too.
 Pinned to ``--cores`` CPUs (llvmpipe and OpenCV limited to as many threads). Prints the
 medians side by side with their ratio (target <= 1.3) and the rig's frames per second
 (target >= 10 for ``fast`` on one core).
@@ -61,21 +62,23 @@ def main(argv: list[str] | None = None) -> int:
     ccd = mujoco.Renderer(m, cfg.ccd.height, cfg.ccd.width)
     tof = mujoco.Renderer(m, cfg.tof.height, cfg.tof.width)
 
-    def bare() -> None:
+    def colour_depth() -> None:
         ccd.update_scene(d, camera="ccd_left")
         ccd.render()
-        ccd.enable_segmentation_rendering()
-        ccd.render()
-        ccd.disable_segmentation_rendering()
         ccd.update_scene(d, camera="ccd_right")
         ccd.render()
         tof.update_scene(d, camera="tof")
         tof.enable_depth_rendering()
         tof.render()
         tof.disable_depth_rendering()
-        tof.enable_segmentation_rendering()
-        tof.render()
-        tof.disable_segmentation_rendering()
+
+    def bare() -> None:
+        colour_depth()
+        for r, cam in ((ccd, "ccd_left"), (tof, "tof")):
+            r.update_scene(d, camera=cam)
+            r.enable_segmentation_rendering()
+            r.render()
+            r.disable_segmentation_rendering()
 
     rng = np.random.default_rng(0)
     holder = {}
@@ -89,8 +92,8 @@ def main(argv: list[str] | None = None) -> int:
     def full() -> None:
         rig.capture(rng)
 
-    fns = {"bare renders": bare, "rig ideal": ideal, "rig sensor models": sense,
-           "rig frame": full}
+    fns = {"bare renders": bare, "colour + depth": colour_depth, "rig ideal": ideal,
+           "rig sensor models": sense, "rig frame": full}
     for f in fns.values():  # warm up
         f()
     wall = {k: [] for k in fns}
@@ -112,8 +115,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  {k:<20s} {med[k]:9.1f} {medc[k]:9.1f}")
     for what, m in (("wall", med), ("CPU", medc)):
         ratio = m["rig frame"] / m["bare renders"]
+        ratio3 = m["rig frame"] / m["colour + depth"]
         fps = 1000.0 / m["rig frame"]
-        print(f"{what:>4s}: rig frame / bare renders = {ratio:.2f}x (target <= 1.3); "
+        print(f"{what:>4s}: rig frame / bare renders = {ratio:.2f}x (target <= 1.3), "
+              f"/ colour + depth renders alone = {ratio3:.2f}x; "
               f"{fps:.1f} rig frames/s (target >= 10 for fast on one core)")
     rig.close()
     ccd.close()

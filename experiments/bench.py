@@ -1,7 +1,8 @@
 """``pfmf bench``: what a run costs, measured side by side in one process (medians of repeats).
 
-- rig frame (``SensorRig.capture``: three renders, segmentation, noise, registration) vs the
-  bare MuJoCo render calls it makes (two CCD colour renders and one TOF depth render);
+- rig frame (``SensorRig.capture``: three renders, two segmentation passes, noise, mosaic,
+  registration) vs the bare ``mujoco.Renderer`` calls of its five render passes, and vs the
+  three colour and depth renders alone;
 - per-frame feature precompute, and 500 windows' histograms batched vs a plain loop
   (``cv2.calcHist`` / ``np.bincount`` / ``features.hod_window`` per window);
 - a detection query of each method; a tracking step of ours vs ``cv2.TrackerMIL`` and
@@ -131,27 +132,72 @@ def build_model(frames, name: str):
     return build_object_model(name, views, rescale_factors=(1.0, 0.8, 0.64, 0.5))
 
 
+def interleaved_medians(fns: dict[str, Callable[[], object]], repeats: int, *,
+                        warmup: int = 1) -> tuple[dict[str, float], dict[str, float]]:
+    """(wall, CPU) median ms of each of ``fns``, called in turn ``repeats`` times after
+    ``warmup`` rounds, so that a change of the machine's load hits all of them alike. CPU
+    time counts this process's threads (the renderer's included)."""
+    for _ in range(warmup):
+        for fn in fns.values():
+            fn()
+    wall: dict[str, list[float]] = {k: [] for k in fns}
+    cpu: dict[str, list[float]] = {k: [] for k in fns}
+    for _ in range(max(1, repeats)):
+        for k, fn in fns.items():
+            t0, c0 = time.perf_counter(), time.process_time()
+            fn()
+            wall[k].append(time.perf_counter() - t0)
+            cpu[k].append(time.process_time() - c0)
+    med = {k: 1e3 * float(np.median(v)) for k, v in wall.items()}
+    medc = {k: 1e3 * float(np.median(v)) for k, v in cpu.items()}
+    return med, medc
+
+
 def bench_rig(world, rig, repeats: int, rng) -> dict:
-    """SensorRig.capture against the bare renders it makes."""
+    """SensorRig.capture beside the bare ``mujoco.Renderer`` calls of the render passes
+    it makes (left CCD colour and segmentation, right CCD colour, TOF depth and
+    segmentation), and beside the three colour and depth renders alone; its two halves
+    (``render_ideal``, ``sense``) apart. Interleaved repeats, wall and CPU medians, ms."""
     ccd, tof = world.rig.ccd, world.rig.tof
     r_ccd = mujoco.Renderer(world.model, ccd.height, ccd.width)
     r_tof = mujoco.Renderer(world.model, tof.height, tof.width)
-    r_tof.enable_depth_rendering()
+    ids = world.camera_ids
+
+    def colour_depth():
+        for cam in ("ccd_left", "ccd_right"):
+            r_ccd.update_scene(world.data, camera=ids[cam])
+            r_ccd.render()
+        r_tof.update_scene(world.data, camera=ids["tof"])
+        r_tof.enable_depth_rendering()
+        r_tof.render()
+        r_tof.disable_depth_rendering()
 
     def bare():
-        for cam in ("ccd_left", "ccd_right"):
-            r_ccd.update_scene(world.data, camera=world.camera_ids[cam])
-            r_ccd.render()
-        r_tof.update_scene(world.data, camera=world.camera_ids["tof"])
-        r_tof.render()
+        colour_depth()
+        for r, cam in ((r_ccd, "ccd_left"), (r_tof, "tof")):
+            r.update_scene(world.data, camera=ids[cam])
+            r.enable_segmentation_rendering()
+            r.render()
+            r.disable_segmentation_rendering()
 
+    holder = {}
+
+    def ideal():
+        holder["ideal"] = rig.render_ideal()
+
+    fns = {"bare": bare, "colour_depth": colour_depth, "capture": lambda: rig.capture(rng),
+           "ideal": ideal, "sense": lambda: rig.sense(holder["ideal"], rng=rng)}
     try:
-        t_bare = median_ms(bare, repeats)
-        t_cap = median_ms(lambda: rig.capture(rng), repeats)
+        wall, cpu = interleaved_medians(fns, repeats)
     finally:
         r_ccd.close()
         r_tof.close()
-    return {"capture_ms": t_cap, "bare_render_ms": t_bare, "ratio": t_cap / t_bare}
+    return {"capture_ms": wall["capture"], "bare_render_ms": wall["bare"],
+            "ratio": wall["capture"] / wall["bare"],
+            "colour_depth_render_ms": wall["colour_depth"],
+            "ratio_colour_depth": wall["capture"] / wall["colour_depth"],
+            "render_ideal_ms": wall["ideal"], "sense_ms": wall["sense"],
+            "cpu_ms": cpu, "cpu_ratio": cpu["capture"] / cpu["bare"]}
 
 
 def bench_features(frame, model, repeats: int, rng, n_windows: int = 500) -> dict:
@@ -318,8 +364,15 @@ def table(doc: dict) -> str:
     """The figures as a Markdown table (figure, ours, baseline, ratio)."""
     r, f, d, t, q = doc["rig"], doc["features"], doc["detect"], doc["track"], doc["table1"]
     rows = [
-        ["rig frame (capture)", f"{r['capture_ms']:.1f} ms",
-         f"bare renders {r['bare_render_ms']:.1f} ms", f"{r['ratio']:.2f}x"],
+        ["rig frame (capture: 5 render passes, noise, mosaic, registration)",
+         f"{r['capture_ms']:.1f} ms",
+         f"its 5 bare mujoco.Renderer calls {r['bare_render_ms']:.1f} ms",
+         f"{r['ratio']:.2f}x (CPU {r['cpu_ratio']:.2f}x)"],
+        ["rig frame against colour + depth renders only", f"{r['capture_ms']:.1f} ms",
+         f"3 bare renders (2 CCD colour, TOF depth) {r['colour_depth_render_ms']:.1f} ms",
+         f"{r['ratio_colour_depth']:.2f}x"],
+        ["rig sensor models (SensorRig.sense)", f"{r['sense_ms']:.1f} ms",
+         f"its renders (render_ideal) {r['render_ideal_ms']:.1f} ms", "-"],
         ["feature precompute 640x480", f"{f['precompute_ms']:.1f} ms", "-", "-"],
         [f"{f['windows']} windows' histograms", f"{f['batched_ms']:.1f} ms",
          f"plain loop {f['loop_ms']:.1f} ms", f"{f['speedup']:.1f}x faster"],

@@ -155,6 +155,16 @@ def backproject(depth: np.ndarray, K: np.ndarray) -> np.ndarray:
     return pts[:, :, :3]
 
 
+def backproject_valid(depth: np.ndarray, K: np.ndarray) -> np.ndarray:
+    """(h, w) planar depth (metres, NaN invalid) -> (N, 3) float32 camera-frame points of
+    its finite pixels in row-major order (``backproject(depth)[isfinite(depth)]``)."""
+    ok = np.isfinite(depth)
+    pts = cv2.depthTo3d(np.ascontiguousarray(np.where(ok, depth, 0.0), dtype=np.float32),
+                        K.astype(np.float64))
+    pts = pts.reshape(-1, pts.shape[-1])
+    return np.compress(ok.reshape(-1), pts, axis=0)[:, :3].copy()
+
+
 def depth_gradient(depth: np.ndarray, *, jump_m: float) -> tuple[np.ndarray, np.ndarray]:
     """(gx, gy) (h, w) float32 depth change per pixel along u and v: central differences,
     one-sided next to a depth step (> ``jump_m``), 0 where neither side is smooth."""

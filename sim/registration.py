@@ -17,6 +17,13 @@ import cv2
 import numpy as np
 
 
+def _is_identity(R: np.ndarray) -> bool:
+    """``np.allclose(R, np.eye(3), atol=1e-12)`` for a (3, 3) rotation, without its
+    general-purpose overhead (the same test: |R - I| <= 1e-12 + 1e-5 |I| everywhere)."""
+    eye = np.eye(3)
+    return bool(np.all(np.abs(np.asarray(R, dtype=np.float64) - eye) <= 1e-12 + 1e-5 * eye))
+
+
 def project_points(points: np.ndarray, T_dst_src: np.ndarray, K_dst: np.ndarray
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(N, 3) points in the source frame -> (u, v) float pixel coordinates (N,), (N,) and
@@ -28,15 +35,29 @@ def project_points(points: np.ndarray, T_dst_src: np.ndarray, K_dst: np.ndarray
 def project_xyz(x: np.ndarray, y: np.ndarray, z: np.ndarray, T_dst_src: np.ndarray,
                 K_dst: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``project_points`` on coordinate arrays of any (equal) shape, element-wise."""
+    qx, qy, qz = _transform(x, y, z, T_dst_src)
+    return _pixels(qx, qy, qz, K_dst)
+
+
+def _transform(x: np.ndarray, y: np.ndarray, z: np.ndarray, T_dst_src: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Coordinates in the source frame -> (x, y, z) in the destination frame (float32)."""
     R = T_dst_src[:3, :3]
     t = T_dst_src[:3, 3]
     f = np.float32
-    if np.allclose(R, np.eye(3), atol=1e-12):  # rectified rig: translation only
-        qx, qy, qz = x + f(t[0]), y + f(t[1]), z + f(t[2])
-    else:
-        qx = f(R[0, 0]) * x + f(R[0, 1]) * y + f(R[0, 2]) * z + f(t[0])
-        qy = f(R[1, 0]) * x + f(R[1, 1]) * y + f(R[1, 2]) * z + f(t[1])
-        qz = f(R[2, 0]) * x + f(R[2, 1]) * y + f(R[2, 2]) * z + f(t[2])
+    if _is_identity(R):  # rectified rig: translation only
+        return x + f(t[0]), y + f(t[1]), z + f(t[2])
+    qx = f(R[0, 0]) * x + f(R[0, 1]) * y + f(R[0, 2]) * z + f(t[0])
+    qy = f(R[1, 0]) * x + f(R[1, 1]) * y + f(R[1, 2]) * z + f(t[1])
+    qz = f(R[2, 0]) * x + f(R[2, 1]) * y + f(R[2, 2]) * z + f(t[2])
+    return qx, qy, qz
+
+
+def _pixels(qx: np.ndarray, qy: np.ndarray, qz: np.ndarray, K_dst: np.ndarray
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Destination-frame coordinates -> (u, v, z) pixels and planar depth (u, v NaN
+    behind the camera)."""
+    f = np.float32
     inv = np.where(qz > 1e-6, f(1.0) / qz, f(np.nan))
     u = qx * inv * f(K_dst[0, 0]) + f(K_dst[0, 2])
     v = qy * inv * f(K_dst[1, 1]) + f(K_dst[1, 2])
@@ -62,24 +83,39 @@ def fill_sampling_holes(depth: np.ndarray, *, jump_m: float, rel: float = 0.04,
                         min_neighbours: int = 6) -> np.ndarray:
     """Fill a NaN pixel with the mean of its valid 8-neighbours when at least
     ``min_neighbours`` are valid and they span less than ``jump_m + rel * depth`` (a gap
-    between samples of one noisy surface, not an occlusion shadow or an edge). One pass."""
-    valid = np.isfinite(depth)
-    holes = np.flatnonzero(~valid)
+    between samples of one noisy surface, not an occlusion shadow or an edge). One pass.
+
+    The sums are one box filter over the image; the neighbours' span is gathered at the
+    candidate holes only (a minimum and a maximum do not depend on the order)."""
     out = depth.astype(np.float32, copy=True)
-    if holes.size == 0:
-        return out
-    d0 = np.where(valid, depth, np.float32(0.0))
+    valid = np.isfinite(out)
+    H, W = out.shape
     # at a NaN pixel the 3 x 3 box sums are the sums over its 8 neighbours
     cnt = cv2.boxFilter(valid.view(np.uint8), cv2.CV_16U, (3, 3), normalize=False,
-                        borderType=cv2.BORDER_CONSTANT).reshape(-1)[holes]
-    holes, cnt = holes[cnt >= min_neighbours], cnt[cnt >= min_neighbours]
+                        borderType=cv2.BORDER_CONSTANT)
+    holes = np.flatnonzero(~valid)
+    holes = holes[cnt.reshape(-1)[holes] >= min_neighbours]
     if holes.size == 0:
         return out
-    kernel = np.ones((3, 3), np.uint8)
+    cnt = cnt.reshape(-1)[holes]
+    d0 = out.copy()
+    if np.isinf(d0).any():
+        d0[~valid] = 0.0
+    else:
+        cv2.patchNaNs(d0, 0.0)
     tot = cv2.boxFilter(d0, -1, (3, 3), normalize=False,
                         borderType=cv2.BORDER_CONSTANT).reshape(-1)[holes]
-    hi = cv2.dilate(d0, kernel).reshape(-1)[holes]
-    lo = cv2.erode(np.where(valid, depth, np.float32(1e6)), kernel).reshape(-1)[holes]
+    # span of the valid neighbours, gathered from a NaN-bordered copy: max with 0 (the
+    # hole's own 0 in a 3 x 3 dilation of d0) and min with 1e6 (a 3 x 3 erosion's fill)
+    pad = cv2.copyMakeBorder(out, 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=float("nan"))
+    r, c = np.divmod(holes, W)
+    centre = (r + 1) * (W + 2) + (c + 1)
+    offsets = np.array([dr * (W + 2) + dc for dr in (-1, 0, 1) for dc in (-1, 0, 1)
+                        if dr or dc])
+    nb = pad.reshape(-1)[centre[None, :] + offsets[:, None]]  # (8, holes)
+    ok_nb = np.isfinite(nb)
+    hi = np.where(ok_nb, nb, np.float32(0.0)).max(axis=0)
+    lo = np.where(ok_nb, nb, np.float32(1e6)).min(axis=0)
     mean = tot / cnt
     ok = (hi - lo) < jump_m + rel * mean
     out.reshape(-1)[holes[ok]] = mean[ok]
@@ -166,7 +202,7 @@ def register(depth_tof: np.ndarray, K_tof: np.ndarray, K_dst: np.ndarray,
     # pixel index = floor(coordinate + shift): nearest pixel (footprint 1) or the top-left
     # pixel of the 2 x 2 splat; valid indices are [lo, W - 1]
     shift, lo = (f32(0.5), 0) if footprint == 1 else (f32(0.0), -1)
-    if np.allclose(R, np.eye(3), atol=1e-12) and t[1] == 0.0 and t[2] == 0.0:
+    if _is_identity(R) and t[1] == 0.0 and t[2] == 0.0:
         # rectified rig, baseline along x: u = fx (x/z + tx/z) + cx and v = fy y/z + cy,
         # so rows keep their row and only the parallax fx tx / z depends on depth
         v = f32(K_dst[1, 1]) * ys + f32(K_dst[1, 2]) + shift
@@ -194,12 +230,19 @@ def visible(points: np.ndarray, T_dst_src: np.ndarray, K_dst: np.ndarray, zbuf: 
     """Which of the (N, 3) source-frame points the destination camera sees: inside the
     image and not behind the z-buffer (within tol_m + tol_rel * z). Returns (seen (N,)
     bool, column (N,) int, row (N,) int; columns and rows clipped into the image)."""
+    p = np.asarray(points, dtype=np.float32)
+    q = _transform(p[:, 0], p[:, 1], p[:, 2], T_dst_src)
+    return _visible(*_pixels(*q, K_dst), zbuf, tol_m=tol_m, tol_rel=tol_rel)
+
+
+def _visible(u: np.ndarray, v: np.ndarray, z: np.ndarray, zbuf: np.ndarray, *,
+             tol_m: float, tol_rel: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``visible`` from the points' pixel coordinates and depths in the z-buffer's camera."""
     H, W = zbuf.shape
-    u, v, z = project_points(points, T_dst_src, K_dst)
     inside = (u >= -0.5) & (u < W - 0.5) & (v >= -0.5) & (v < H - 0.5)  # NaN: False
     uc = np.clip(np.where(inside, u, 0.0) + 0.5, 0, W - 1).astype(np.int32)
     vc = np.clip(np.where(inside, v, 0.0) + 0.5, 0, H - 1).astype(np.int32)
-    zb = zbuf[vc, uc]
+    zb = np.take(zbuf.reshape(-1), vc * np.int32(W) + uc)
     seen = inside & (z <= zb + tol_m + tol_rel * z)  # NaN z-buffer: False
     return seen, uc, vc
 
@@ -211,21 +254,24 @@ def colour_points(points: np.ndarray, *, views: list[tuple]) -> tuple[np.ndarray
     zbuf (h, w)), ...]; the z-buffer may be smaller than the image (its own intrinsics).
     Returns (colours (N, 3) uint8, source (N,) int8: index of the view, -1 for none).
     """
-    n = len(points)
+    p = np.asarray(points, dtype=np.float32)
+    n = len(p)
     colours = np.zeros((n, 3), np.uint8)
     source = np.full(n, -1, np.int8)
-    todo = np.arange(n)
+    xyz = [np.ascontiguousarray(p[:, i]) for i in range(3)]
+    todo = None  # None: every point
     for k, (T, K, img, K_zb, zb) in enumerate(views):
-        seen, uc, vc = visible(points[todo], T, K_zb, zb)
-        take = todo[seen]
+        q = _transform(*(xyz if todo is None else [c[todo] for c in xyz]), T)
+        seen, uc, vc = _visible(*_pixels(*q, K_zb), zb, tol_m=0.02, tol_rel=0.01)
+        take = np.flatnonzero(seen) if todo is None else todo[seen]
+        H, W = img.shape[:2]
         if zb.shape != img.shape[:2] or not np.array_equal(K, K_zb):
-            u, v, _ = project_points(points[take], T, K)
-            H, W = img.shape[:2]
+            u, v, _ = _pixels(*(c[seen] for c in q), K)
             uc = np.clip(u + 0.5, 0, W - 1).astype(np.int32)
             vc = np.clip(v + 0.5, 0, H - 1).astype(np.int32)
         else:
             uc, vc = uc[seen], vc[seen]
-        colours[take] = img[vc, uc]
+        colours[take] = np.take(img.reshape(-1, img.shape[2]), vc * np.int32(W) + uc, axis=0)
         source[take] = k
-        todo = todo[~seen]
+        todo = np.flatnonzero(~seen) if todo is None else todo[~seen]
     return colours, source

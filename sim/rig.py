@@ -137,11 +137,18 @@ class SensorRig:
             raise RenderBackendError(f"cannot create offscreen renderers ({exc}); "
                                      f"{gl.PACKAGES_HINT}") from None
         self._geom_type = int(mujoco.mjtObj.mjOBJ_GEOM)
+        self._flag_segment = int(mujoco.mjtRndFlag.mjRND_SEGMENT)
+        self._flag_idcolor = int(mujoco.mjtRndFlag.mjRND_IDCOLOR)
         self.K = {n: camera_K(config, n) for n in CAMERA_NAMES}
         self._rays = noise.ray_norms(self.K["tof"], config.tof.width, config.tof.height)
         self._normal_table = noise.normal_table()
         self._lin_table = noise.linearise_table(config.ccd.gamma)
         self._normal = preset("normal", world.desc.lamps)
+        # per-rig constants of the sensor models: the calibration, the right CCD's
+        # quarter-size z-buffer intrinsics, and the CCD table of the last boost
+        self._T_cam_tof = {n: self.T_cam_tof(n) for n in CAMERA_NAMES}
+        self._K_right4 = registration.scaled_K(self.K["ccd_right"], 0.25)
+        self._ccd_tables: dict[float, np.ndarray] = {}
         # look-up tables indexed by geom id + 1 (index 0: nothing hit)
         self._inst_lut = np.concatenate([[0], world.geom_instance]).astype(np.int32)
         self._nir_lut = np.concatenate([[0.0], world.geom_nir_albedo]).astype(np.float32)
@@ -170,15 +177,32 @@ class SensorRig:
                           T_world_cam=self.world.T_world_cam(name))
 
     # --- ideal renders ---
-    def _segment(self, renderer) -> np.ndarray:
-        renderer.enable_segmentation_rendering()
+    def _segment(self, renderer, table: np.ndarray) -> np.ndarray:
+        """(H, W) ``table[geom id + 1]`` for the geom each pixel sees (``table[0]``: nothing,
+        or not a geom), from one segmentation render of ``renderer``'s current scene.
+
+        The render is ``mujoco.Renderer``'s segmentation pass (the scene's segment and
+        id-colour flags on), decoded straight through a look-up table of the scene's geoms
+        instead of through the renderer's general (object id, type) image."""
+        scene = renderer.scene
+        flags = scene.flags.copy()
+        scene.flags[self._flag_segment] = True
+        scene.flags[self._flag_idcolor] = True
         try:
-            seg = renderer.render()
+            rgb = renderer.render()
         finally:
-            renderer.disable_segmentation_rendering()
-        ids = seg[:, :, 0].copy()
-        ids[seg[:, :, 1] != self._geom_type] = -1  # nothing (-1, -1) or not a geom
-        return ids
+            np.copyto(scene.flags, flags)
+        # id colour = segid + 1 in (r, g, b) bytes, little end first; 0: nothing
+        n = scene.ngeom
+        lut = np.full(max(n + 1, 256), table[0], dtype=table.dtype)
+        for g in scene.geoms[:n]:
+            if g.segid != -1 and g.objtype == self._geom_type:
+                lut[g.segid + 1] = table[g.objid + 1]
+        r, g, b = cv2.split(rgb)
+        if cv2.countNonZero(g) == 0 and cv2.countNonZero(b) == 0:
+            return cv2.LUT(r, lut[:256])
+        code = r.astype(np.int64) | (g.astype(np.int64) << 8) | (b.astype(np.int64) << 16)
+        return lut[code]
 
     def _depth(self, renderer) -> np.ndarray:
         renderer.enable_depth_rendering()
@@ -209,17 +233,15 @@ class SensorRig:
         try:
             self._ccd.update_scene(data, camera="ccd_left")
             left = cv2.cvtColor(self._ccd.render(), cv2.COLOR_RGB2BGR)
-            g = self._segment(self._ccd)
+            seg = self._segment(self._ccd, self._inst_lut)
             self._ccd.update_scene(data, camera="ccd_right")
             right = cv2.cvtColor(self._ccd.render(), cv2.COLOR_RGB2BGR)
         finally:
             if boost != 1.0:
                 _lighting.scale_model_lights(m, 1.0 / boost)
-        seg = self._inst_lut[g + 1]  # geom id -> instance id, -1 (nothing) -> 0
         self._tof.update_scene(data, camera="tof")
         tof_depth = self._depth(self._tof)
-        tg = self._segment(self._tof)
-        alb = self._nir_lut[tg + 1]
+        alb = self._segment(self._tof, self._nir_lut)
         return IdealCapture(raw_left=left, raw_right=right, boost=boost, tof_depth=tof_depth,
                             tof_nir_albedo=alb, segmentation=seg)
 
@@ -234,8 +256,7 @@ class SensorRig:
         d_fill = np.where(np.isfinite(d_true), d_true, np.float32(2.0 * cfg.tof.max_range_m))
         cos_inc = noise.cos_incidence(d_fill, Kt, jump_m=cfg.tof.flying_jump_m)
         amp = noise.tof_amplitude(d_true, ideal.tof_nir_albedo, cos_inc, self._rays)
-        table = noise.ccd_table(cfg.ccd, boost=ideal.boost, lin_table=self._lin_table,
-                                noise=cfg.noise)
+        table = self._ccd_table(ideal.boost)
         if cfg.noise:
             tof = noise.tof_noise(rng, d_true, amp, self._rays, cfg.tof, table=self._normal_table)
         else:
@@ -245,16 +266,15 @@ class SensorRig:
                        for raw in (ideal.raw_left, ideal.raw_right))
         size = (cfg.ccd.width, cfg.ccd.height)
         jump = cfg.tof.flying_jump_m
-        T_l, T_r = self.T_cam_tof("ccd_left"), self.T_cam_tof("ccd_right")
+        T_l, T_r = self._T_cam_tof["ccd_left"], self._T_cam_tof["ccd_right"]
         depth, zb_left = registration.register(tof, Kt, self.K["ccd_left"], T_l, size,
                                                jump_m=jump)
         # the right CCD only colours what the left cannot see: a quarter-size z-buffer
-        K_r4 = registration.scaled_K(self.K["ccd_right"], 0.25)
+        K_r4 = self._K_right4
         size4 = (cfg.ccd.width // 4, cfg.ccd.height // 4)
         _, zb_right = registration.register(tof, Kt, K_r4, T_r, size4, upsample=1,
                                             jump_m=jump, fill=False)
-        ok = np.isfinite(tof)
-        pts = noise.backproject(np.where(ok, tof, 0.0), Kt)[ok]
+        pts = noise.backproject_valid(tof, Kt)
         colours, source = registration.colour_points(pts, views=[
             (T_l, self.K["ccd_left"], left, self.K["ccd_left"], zb_left),
             (T_r, self.K["ccd_right"], right, K_r4, zb_right)])
@@ -268,6 +288,15 @@ class SensorRig:
             lighting=current.to_dict(),
             light_level=light_level(current, reference=self._normal),
             time=float(time))
+
+    def _ccd_table(self, boost: float) -> np.ndarray:
+        """``noise.ccd_table`` of this rig's CCD at ``boost`` (the last boost's is kept)."""
+        table = self._ccd_tables.get(boost)
+        if table is None:
+            table = noise.ccd_table(self.config.ccd, boost=boost, lin_table=self._lin_table,
+                                    noise=self.config.noise)
+            self._ccd_tables = {boost: table}
+        return table
 
     def _ccd_image(self, raw: np.ndarray, table: np.ndarray,
                    rng: np.random.Generator) -> np.ndarray:
