@@ -197,7 +197,8 @@ def bench_rig(world, rig, repeats: int, rng) -> dict:
             "colour_depth_render_ms": wall["colour_depth"],
             "ratio_colour_depth": wall["capture"] / wall["colour_depth"],
             "render_ideal_ms": wall["ideal"], "sense_ms": wall["sense"],
-            "cpu_ms": cpu, "cpu_ratio": cpu["capture"] / cpu["bare"]}
+            "cpu_ms": cpu, "cpu_ratio": cpu["capture"] / cpu["bare"],
+            "cpu_ratio_colour_depth": cpu["capture"] / cpu["colour_depth"]}
 
 
 def bench_features(frame, model, repeats: int, rng, n_windows: int = 500) -> dict:
@@ -370,7 +371,7 @@ def table(doc: dict) -> str:
          f"{r['ratio']:.2f}x (CPU {r['cpu_ratio']:.2f}x)"],
         ["rig frame against colour + depth renders only", f"{r['capture_ms']:.1f} ms",
          f"3 bare renders (2 CCD colour, TOF depth) {r['colour_depth_render_ms']:.1f} ms",
-         f"{r['ratio_colour_depth']:.2f}x"],
+         f"{r['ratio_colour_depth']:.2f}x (CPU {r['cpu_ratio_colour_depth']:.2f}x)"],
         ["rig sensor models (SensorRig.sense)", f"{r['sense_ms']:.1f} ms",
          f"its renders (render_ideal) {r['render_ideal_ms']:.1f} ms", "-"],
         ["feature precompute 640x480", f"{f['precompute_ms']:.1f} ms", "-", "-"],
