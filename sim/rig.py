@@ -195,9 +195,9 @@ class SensorRig:
         # id colour = segid + 1 in (r, g, b) bytes, little end first; 0: nothing
         n = scene.ngeom
         lut = np.full(max(n + 1, 256), table[0], dtype=table.dtype)
-        for g in scene.geoms[:n]:
-            if g.segid != -1 and g.objtype == self._geom_type:
-                lut[g.segid + 1] = table[g.objid + 1]
+        for geom in scene.geoms[:n]:
+            if geom.segid != -1 and geom.objtype == self._geom_type:
+                lut[geom.segid + 1] = table[geom.objid + 1]
         r, g, b = cv2.split(rgb)
         if cv2.countNonZero(g) == 0 and cv2.countNonZero(b) == 0:
             return cv2.LUT(r, lut[:256])
