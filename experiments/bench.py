@@ -9,7 +9,10 @@
   CamShift updates on the same frames;
 - Table-1 throughput: object queries per second on one core (precompute shared per scene);
 - growth: detection time against particle count and image size;
-- memory: peak RSS before and after a soak of ``--soak-frames`` rendered, tracked frames.
+- memory: peak RSS before and after a soak of ``--soak-frames`` rendered, tracked frames;
+- the closed loop of ``pfmf follow`` on one core, fast preset: one tick (capture, tracker
+  step, servo, one tick of physics) vs capture + tracker step alone, and ticks per second of
+  a whole episode run (``follow.loop.Loop.run``).
 
 Frames come from the sweep's stage (the living room, the target on the coffee table); the
 model is ``--db``'s, or one built from ten rendered views of the target at four scales.
@@ -24,7 +27,8 @@ import os
 import platform
 import resource
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, replace
 
 import cv2
@@ -40,15 +44,20 @@ from pfmf.detector.model import build_object_model
 from pfmf.detector.windows import histograms as W
 from pfmf.detector.windows import sampling as window_sampling
 from pfmf.experiments import peers
+from pfmf.experiments.follow.control import DEFAULT_GAIN
+from pfmf.experiments.follow.loop import Loop, controller_for
+from pfmf.experiments.follow.stage import INSTANCE, EpisodeWorld
 from pfmf.experiments.report import markdown_table
 from pfmf.experiments.sweep.sequence import (
     SweepConfig,
     build_stage,
+    gt_box,
     lighting_schedule,
     render_sequence,
     stream_seed,
 )
 from pfmf.experiments.sweep.tracking import load_model, make_trackers, summarise, track_frames
+from pfmf.scenes.episode import Episode
 from pfmf.sim.rig import SensorRig
 
 PARTICLES = (100, 200, 500, 1000, 2000)
@@ -69,6 +78,9 @@ class BenchConfig:
     """Database to take the model from (None: build one from rendered views)."""
     seed: int = 0
     """Seed of the sensor noise and the filters."""
+    ticks: int = 30
+    """Closed-loop ticks: interleaved rounds of the tick figure, and the length of the
+    episode whose ticks per second are reported, count."""
 
 
 def median_ms(fn: Callable[[], object], repeats: int, *, warmup: int = 1) -> float:
@@ -326,6 +338,91 @@ def soak(cfg: BenchConfig, model, frames: int) -> dict:
             "success_rate": summarise(doc)["trackers"]["proposed"]["all"]["success_rate"]}
 
 
+@contextmanager
+def one_core() -> Iterator[int | None]:
+    """Every thread of this process (and those it starts meanwhile) on one CPU, the first it
+    may use; the affinity is put back after. Yields the CPU (None where affinity cannot be
+    set)."""
+    try:
+        before = os.sched_getaffinity(0)
+        cpu = min(before)
+        tids = [int(t) for t in os.listdir("/proc/self/task")]
+    except (AttributeError, OSError):
+        yield None
+        return
+    for tid in tids:
+        try:
+            os.sched_setaffinity(tid, {cpu})
+        except OSError:  # a thread that ended meanwhile
+            pass
+    try:
+        yield cpu
+    finally:
+        for tid in (int(t) for t in os.listdir("/proc/self/task")):
+            try:
+                os.sched_setaffinity(tid, before)
+            except OSError:
+                pass
+
+
+def bench_tick(make_tracker: Callable[[], object], obj: str, *, ticks: int, seed: int,
+               head: str = "proposed", quality: str = "fast") -> dict:
+    """The closed loop of ``pfmf follow`` (``obj`` carried, the light fading to dark), on
+    one core: one tick (rig capture under the tick's lighting, tracker step, servo command,
+    one tick of physics) beside capture + tracker step alone, interleaved over ``ticks``
+    rounds (wall and CPU medians, ms; the tick's physics and servo parts apart); then
+    ``Loop.run`` over a ``ticks``-tick episode with a fresh tracker, its ticks per second
+    of wall and of CPU time. ``make_tracker()`` gives a fresh tracker (peer interface)."""
+    episode = Episode(obj, motion="carry", light="fade_dark", ticks=max(2, ticks))
+    with one_core() as cpu:
+        ew = EpisodeWorld(episode, quality=quality)
+        loop = Loop(ew)
+        try:
+            rng = stream_seed(seed, "render")
+            ctrl = controller_for(head, loop.rig.K["ccd_left"], gain=DEFAULT_GAIN,
+                                  tick_s=episode.tick_s, latency=0)
+            tracker = make_tracker()
+            done = [0]
+            parts: dict[str, list[float]] = {"servo": [], "physics": []}
+
+            def capture():
+                k = min(done[0], len(loop.lightings) - 1)
+                return loop.rig.capture(rng, time=ew.time, lighting=loop.lightings[k])
+
+            def sense():
+                tracker.update(capture())
+
+            def tick():
+                frame = capture()
+                box = tracker.update(frame)
+                t0 = time.perf_counter()
+                ew.world.command_neck(*ctrl.command(frame, box, ew.time))
+                t1 = time.perf_counter()
+                ew.advance()
+                parts["servo"].append(t1 - t0)
+                parts["physics"].append(time.perf_counter() - t1)
+                done[0] += 1
+
+            first = capture()
+            tracker.init(first, gt_box(first.segmentation, INSTANCE))
+            wall, cpu_ms = interleaved_medians({"capture_track": sense, "tick": tick},
+                                               max(1, ticks))
+            t0, c0 = time.perf_counter(), time.process_time()
+            rows = loop.run(head, make_tracker(), ctrl, seed=seed)
+            loop_s, loop_cpu_s = time.perf_counter() - t0, time.process_time() - c0
+        finally:
+            loop.close()
+    return {"object": obj, "motion": episode.motion, "light": episode.light, "head": head,
+            "quality": quality, "cpu": cpu, "rounds": max(1, ticks),
+            "tick_ms": wall["tick"], "capture_track_ms": wall["capture_track"],
+            "ratio": wall["tick"] / wall["capture_track"],
+            "servo_ms": 1e3 * float(np.median(parts["servo"])),
+            "physics_ms": 1e3 * float(np.median(parts["physics"])),
+            "cpu_ms": cpu_ms, "cpu_ratio": cpu_ms["tick"] / cpu_ms["capture_track"],
+            "loop_ticks": len(rows), "loop_s": loop_s, "loop_cpu_s": loop_cpu_s,
+            "ticks_per_s": len(rows) / loop_s, "ticks_per_cpu_s": len(rows) / loop_cpu_s}
+
+
 def run_bench(cfg: BenchConfig, *, progress: Callable[[str], None] = print) -> dict:
     """Every figure of the module docstring -> the bench document."""
     rng = np.random.default_rng(cfg.seed)
@@ -354,6 +451,10 @@ def run_bench(cfg: BenchConfig, *, progress: Callable[[str], None] = print) -> d
     doc["table1"] = bench_throughput(frame, model, cfg.seed)
     progress("growth with particles and image size")
     doc["growth"] = bench_growth(frame, model, cfg.repeats, cfg.seed)
+    progress(f"closed-loop tick: {cfg.ticks} ticks, one core")
+    doc["tick"] = bench_tick(
+        lambda: make_trackers(("proposed",), model, seed=cfg.seed)[0]["proposed"], cfg.object,
+        ticks=cfg.ticks, seed=cfg.seed)
     if cfg.soak_frames > 0:
         progress(f"soak: {cfg.soak_frames} frames")
         doc["soak"] = soak(cfg, model, cfg.soak_frames)
@@ -387,6 +488,7 @@ def table(doc: dict) -> str:
         ["Table-1 queries per second (1 core)", f"{q['queries_per_s']:.1f}",
          f"300 scenes x 36 queries on 2 workers: {q['full_protocol_s_two_workers']:.0f} s", "-"],
     ]
+    rows += tick_rows(doc["tick"])
     rows += [[f"detection, {g['particles']} particles", f"{g['ms']:.1f} ms", "", ""]
              for g in doc["growth"]["particles"]]
     rows += [[f"detection, {g['width']}x{g['height']}", f"{g['ms']:.1f} ms", "", ""]
@@ -397,3 +499,18 @@ def table(doc: dict) -> str:
                      f"{s['rss_start_mb']:.0f} -> {s['rss_end_mb']:.0f} MiB",
                      f"peak {s['peak_rss_mb']:.0f} MiB, {s['seconds']:.0f} s", ""])
     return markdown_table(["figure", "ours", "baseline", "ratio"], rows)
+
+
+def tick_rows(k: dict) -> list[list[str]]:
+    """The closed-loop rows of the bench table (figure, ours, baseline, ratio)."""
+    return [
+        ["closed-loop tick (capture, tracker step, servo, physics; 1 core)",
+         f"{k['tick_ms']:.1f} ms", f"capture + tracker step {k['capture_track_ms']:.1f} ms",
+         f"{k['ratio']:.2f}x (CPU {k['cpu_ratio']:.2f}x)"],
+        ["the tick's servo / physics", f"{k['servo_ms']:.2f} ms / {k['physics_ms']:.1f} ms",
+         "-", "-"],
+        [f"follow loop, ticks per second (1 core, {k['quality']} preset)",
+         f"{k['ticks_per_s']:.1f}",
+         f"{k['loop_ticks']} ticks in {k['loop_s']:.1f} s; per CPU second "
+         f"{k['ticks_per_cpu_s']:.1f}", "-"],
+    ]

@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import json
+import os
 
 import numpy as np
 import pytest
-from pfmf.experiments import bench
+from pfmf.experiments import bench, peers
 from pfmf.experiments.recording.synthetic import synthetic_frame
 
 
@@ -45,10 +46,11 @@ def test_bench_command(tmp_path):
     from pfmf.experiments.cli import main
 
     out = tmp_path / "bench.json"
-    assert main(["bench", "--out", str(out), "--repeats", "1", "--soak-frames", "4"]) == 0
+    assert main(["bench", "--out", str(out), "--repeats", "1", "--soak-frames", "4",
+                 "--ticks", "2"]) == 0
     doc = json.loads(out.read_text())
-    for key in ("machine", "rig", "features", "detect", "track", "table1", "growth", "soak",
-                "rss_mb"):
+    for key in ("machine", "rig", "features", "detect", "track", "table1", "growth", "tick",
+                "soak", "rss_mb"):
         assert key in doc, key
     assert [g["particles"] for g in doc["growth"]["particles"]] == list(bench.PARTICLES)
     assert [(g["width"], g["height"]) for g in doc["growth"]["image_size"]] == list(bench.SIZES)
@@ -57,3 +59,29 @@ def test_bench_command(tmp_path):
     md = out.with_suffix(".md").read_text()
     assert "| rig frame" in md
     assert "than MIL" in md and "than CamShift" in md
+    tick = doc["tick"]
+    assert tick["head"] == "proposed" and tick["loop_ticks"] == 2
+    assert tick["ratio"] == pytest.approx(tick["tick_ms"] / tick["capture_track_ms"])
+    assert "| closed-loop tick" in md and "| follow loop, ticks per second" in md
+
+
+def test_closed_loop_tick_rows_are_sane():
+    # CamShift needs no model, so a few ticks of the loop stay quick
+    affinity = os.sched_getaffinity(0)
+    tick = bench.bench_tick(peers.CamShiftPeer, "tea_box", ticks=3, seed=0, head="camshift")
+    for key in ("tick_ms", "capture_track_ms", "servo_ms", "physics_ms", "loop_s",
+                "ticks_per_s", "ticks_per_cpu_s"):
+        assert tick[key] > 0, key
+    assert tick["ratio"] == pytest.approx(tick["tick_ms"] / tick["capture_track_ms"])
+    assert tick["cpu_ratio"] == pytest.approx(
+        tick["cpu_ms"]["tick"] / tick["cpu_ms"]["capture_track"])
+    assert tick["loop_ticks"] == 3
+    assert tick["ticks_per_s"] == pytest.approx(tick["loop_ticks"] / tick["loop_s"])
+    # the tick holds the capture + tracker step, plus its servo and physics
+    assert tick["tick_ms"] > tick["physics_ms"] > 0
+    rows = bench.tick_rows(tick)
+    assert [r[0].split(" (")[0] for r in rows] == [
+        "closed-loop tick", "the tick's servo / physics", "follow loop, ticks per second"]
+    assert f"{tick['ratio']:.2f}x" in rows[0][3]
+    # pinned to one CPU while measuring, put back after
+    assert tick["cpu"] in affinity and os.sched_getaffinity(0) == affinity
