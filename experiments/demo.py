@@ -1,10 +1,13 @@
 """The demo: a small scene set, the database, Table 1 on it, one lighting sweep with peers,
-``DIR/report.md`` with the tables and plots, and ``DIR/demo.rrd``.
+one short closed-loop follow episode, ``DIR/report.md`` with the tables and plots, and
+``DIR/demo.rrd``.
 
 Each stage writes into its own folder of DIR and is skipped when its outputs are already
 there (so a rerun after an interruption resumes): ``scenes/`` (``pfmf scenes``), ``db.npz``
 (``pfmf learn``), ``table1/`` (``pfmf table1``), ``sweep/`` (``pfmf sweep``, recorded into
-``demo.rrd``). Stages run through the same command-line entry points a user types.
+``demo.rrd``), ``follow/`` (``pfmf follow``: the sweep's target carried while the light
+fades to dark, the head driven by the proposed tracker, by MIL and by the oracle bound).
+Stages run through the same command-line entry points a user types.
 """
 
 from __future__ import annotations
@@ -48,6 +51,10 @@ class DemoConfig:
     thresholds; ``pfmf learn`` renders 40), count; 0: none."""
     objects: tuple[str, ...] | None = None
     """Objects learned and queried (None: all 18; the sweep target is added)."""
+    follow_ticks: int = 80
+    """Control ticks of the follow episode (10 Hz: 8 s, the whole carry), count."""
+    follow_heads: tuple[str, ...] = ("proposed", "mil", "oracle")
+    """Heads of the follow episode, each its own run (``pfmf follow --trackers``)."""
     log_every: int = 3
     """Every how many sweep frames go into demo.rrd (frames)."""
     progress: bool = True
@@ -65,9 +72,9 @@ def _call(argv: list[str]) -> None:
 def run_demo(cfg: DemoConfig, *, rrd: str | None = None) -> dict:
     """Run every stage (skipping finished ones) and write report.md; -> stage timings."""
     if (cfg.scenes_per_condition < 1 or cfg.sweep_frames < 2 or cfg.workers < 1
-            or cfg.calibration_scenes < 0):
-        raise InputError("scenes_per_condition and workers must be >= 1, sweep_frames >= 2 "
-                         "and calibration_scenes >= 0")
+            or cfg.calibration_scenes < 0 or cfg.follow_ticks < 2):
+        raise InputError("scenes_per_condition and workers must be >= 1, sweep_frames and "
+                         "follow_ticks >= 2, and calibration_scenes >= 0")
     objects = None
     if cfg.objects is not None:
         wanted = set(cfg.objects) | {cfg.sweep_object}
@@ -113,8 +120,14 @@ def run_demo(cfg: DemoConfig, *, rrd: str | None = None) -> dict:
           ["sweep", "--object", cfg.sweep_object, "--frames", str(cfg.sweep_frames),
            "--db", str(db), "--out", str(out / "sweep"), "--rrd", rrd_path,
            "--log-every", str(cfg.log_every), *seed, *quiet])
+    follow = out / "follow"
+    stage("follow", (follow / "follow.json").is_file(),
+          ["follow", "--object", cfg.sweep_object, "--motion", "carry", "--light",
+           "fade_dark", "--ticks", str(cfg.follow_ticks), "--trackers",
+           ",".join(cfg.follow_heads), "--db", str(db), "--out", str(follow), *seed, *quiet])
     t0 = time.perf_counter()
-    text = report.demo_report(out, timings=timings, rrd=rrd_path)
+    text = report.demo_report(out, timings=timings, rrd=rrd_path,
+                              follow_heads=cfg.follow_heads)
     atomic_write_text(out / "report.md", text)
     timings["report"] = time.perf_counter() - t0
     return timings
@@ -135,6 +148,7 @@ def main_message(out: Path, timings: dict[str, float]) -> str:
             f"  recording:  {out / 'demo.rrd'}   (open with: pfmf view {out / 'demo.rrd'})\n"
             f"  Table 1:    {out / 'table1'}/table1.md, table1.json, pr_<condition>.png\n"
             f"  sweep:      {out / 'sweep'}/sweep.json, sweep.png, success.png\n"
+            f"  follow:     {out / 'follow'}/follow.json, follow.md, follow.png, contact.png\n"
             f"  scene set:  {out / 'scenes'}   database: {out / 'db.npz'}")
 
 

@@ -266,12 +266,15 @@ def sweep_markdown(doc: Mapping) -> str:
     return "\n".join(lines)
 
 
-def demo_report(out, *, timings: Mapping[str, float], rrd: str) -> str:
-    """DIR/report.md of the demo from DIR/table1/table1.json and DIR/sweep/sweep.json; images
-    linked relative to DIR."""
+def demo_report(out, *, timings: Mapping[str, float], rrd: str,
+                follow_heads: Sequence[str] | None = None) -> str:
+    """DIR/report.md of the demo from DIR/table1/table1.json, DIR/sweep/sweep.json and
+    DIR/follow/follow.json (its heads in the order ``follow_heads``, the order of the follow
+    run); images linked relative to DIR."""
     out = Path(out)
     t1 = read_json(out / "table1" / "table1.json", required=("conditions", "methods"))
     sw = read_json(out / "sweep" / "sweep.json", required=("frames", "summary"))
+    fo = read_json(out / "follow" / "follow.json", required=("episode", "runs"))
     methods = [m for m in ("colour_only", "proposed") if m in t1["methods"]]
     per_cond = t1.get("scenes_per_condition", {})
     total = sum(timings.values())
@@ -296,11 +299,43 @@ def demo_report(out, *, timings: Mapping[str, float], rrd: str) -> str:
         "\n## Tracking: lighting sweep with peer trackers\n",
         sweep_markdown(sw),
         "\n![sweep](sweep/sweep.png)\n\n![success plot](sweep/success.png)\n",
+        "\n## Closed loop: a robot head follows the carried target\n",
+        follow_section(fo, follow_heads),
         "\n## Files\n",
         "- `scenes/`: the scene set (`index.json`, `<condition>/<NNN>/`)\n"
         "- `db.npz`: the object database of the learning phase\n"
         "- `table1/`: `table1.json`, `table1.md`, `detections.jsonl`, `pr_curves.json`, PNGs\n"
         "- `sweep/`: `sweep.json`, `sweep.md`, `sweep.png`, `success.png`\n"
+        "- `follow/`: `follow.json`, `follow.md`, `follow.png`, `success.png`, `contact.png`\n"
         f"- `{Path(rrd).name}`: rerun recording of the sweep\n",
     ]
     return "\n".join(parts)
+
+
+def follow_section(doc: Mapping, heads: Sequence[str] | None = None) -> str:
+    """The demo's follow episode (``pfmf follow``'s follow.json): per head, the share of ticks
+    in view and centred, the mean pan and tilt error; the angle-error plot and the contact
+    sheet linked (relative to DIR). ``heads``: the run's order (its first head's frames
+    are the contact sheet); follow.json's keys are sorted."""
+    ep = doc["episode"]
+    order = ordered(doc["runs"], tuple(heads) if heads else TRACKER_ORDER + ("oracle", "still"))
+    rows = []
+    for name in order:
+        s = doc["runs"][name]["summary"]
+        until = "-" if s["ticks_until_lost"] is None else s["ticks_until_lost"]
+        rows.append([METHOD_LABEL.get(name, name), f"{s['in_view']:.2f}", f"{s['centred']:.2f}",
+                     f"{s['pan_error_deg']:.1f}", f"{s['tilt_error_deg']:.1f}", until])
+    sheet = (f"contact sheet, {METHOD_LABEL.get(heads[0], heads[0])}" if heads
+             else "contact sheet, the first head")
+    return (f"`pfmf follow`: {ep['object']} carried across the room ({ep['motion']}) while "
+            f"the light fades to dark ({ep['light']}), {ep['ticks']} ticks of {ep['tick_s']} s; "
+            "each head drives its own run of the same episode (same seed, motion and light); "
+            "the oracle is the servo fed the true box, a bound. In view: any target pixel in "
+            f"the left CCD; centred: within {doc['centred_deg']:g} deg of the optical axis; "
+            "errors: mean absolute angle of the true target from the axis; until lost: first "
+            "tick of 10 lost in a row (- never). One short episode: a sketch, not a "
+            "benchmark (`pfmf follow --sweep` runs every object).\n\n"
+            + markdown_table(["head", "in view", "centred", "pan err deg", "tilt err deg",
+                              "until lost"], rows)
+            + "\n![angle error and light level](follow/follow.png)\n\n"
+            f"![{sheet}](follow/contact.png)\n")
