@@ -78,9 +78,9 @@ class BenchConfig:
     """Database to take the model from (None: build one from rendered views)."""
     seed: int = 0
     """Seed of the sensor noise and the filters."""
-    ticks: int = 30
+    ticks: int = 80
     """Closed-loop ticks: interleaved rounds of the tick figure, and the length of the
-    episode whose ticks per second are reported, count."""
+    episode whose ticks per second are reported (80 at 10 Hz: the whole carry), count."""
 
 
 def median_ms(fn: Callable[[], object], repeats: int, *, warmup: int = 1) -> float:

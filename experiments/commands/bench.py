@@ -23,9 +23,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--repeats", type=int, default=7, help="repeats per figure (default 7)")
     parser.add_argument("--soak-frames", type=int, default=200,
                         help="frames of the memory soak (default 200; 0 = none)")
-    parser.add_argument("--ticks", type=int, default=30,
+    parser.add_argument("--ticks", type=int, default=80,
                         help="closed-loop ticks: rounds of the tick figure and the episode "
-                             "timed for ticks per second (default 30)")
+                             "timed for ticks per second (default 80: the whole carry)")
     parser.add_argument("--db", default=None, metavar="DB.npz",
                         help="take the model from this database (default: built from renders)")
 
