@@ -262,14 +262,32 @@ def module_circles(imports: Imports, layer: str) -> list[str]:
     return [_describe(c, edges) for c in _cycles({a: set(bs) for a, bs in edges.items()})]
 
 
+def backend_order_problems(sources: Mapping[str, str]) -> list[str]:
+    """Modules outside ``pfmf.sim`` that import ``mujoco`` at their top level before any
+    ``pfmf.sim`` import: there MuJoCo would load before ``pfmf.sim.gl`` chooses the
+    offscreen backend (PITFALLS: ``MUJOCO_GL`` must be set before mujoco is imported)."""
+    problems = []
+    for module, source in sorted(sources.items()):
+        if module == "pfmf.sim" or module.startswith("pfmf.sim."):
+            continue  # pfmf.sim's __init__ imports the backend first
+        for node in ast.parse(source).body:
+            names = ([a.name for a in node.names] if isinstance(node, ast.Import)
+                     else [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
+            if any(n == "pfmf.sim" or n.startswith("pfmf.sim.") for n in names):
+                break
+            if any(n == "mujoco" or n.startswith("mujoco.") for n in names):
+                problems.append(f"{module}:{node.lineno} imports mujoco before pfmf.sim "
+                                "(import pfmf.sim.gl first)")
+                break
+    return problems
+
+
 # --- the tree ---
 
 FILES = module_files()
 IMPORTS = read_imports(FILES)
 PACKAGES = sorted(m for m in FILES if _is_package(m, FILES))
 
-#: circles of this tree that a change in flight removes; once it lands the test passes, and
-#: a strict xfail then fails until its entry here is deleted
 def _fail(problems: list[str]) -> None:
     if problems:
         pytest.fail(f"{len(problems)} problem(s):\n" + "\n".join(problems), pytrace=False)
@@ -293,6 +311,19 @@ def test_tests_and_scripts_use_no_old_name():
              for d in ("tests", "benchmarks", "studies", "examples") if (ROOT / d).is_dir()
              for f in sorted((ROOT / d).rglob("*.py"))}
     _fail(old_name_problems(read_imports(files)))
+
+
+def test_mujoco_loads_after_the_backend_is_chosen():
+    _fail(backend_order_problems({m: f.read_text() for m, f in FILES.items()}))
+
+
+def test_backend_order_check_fails_on_mujoco_first():
+    bad = "import mujoco\nfrom pfmf.sim.rig import RigConfig\n"
+    good = "import pfmf.sim.gl\nimport mujoco\n"
+    assert backend_order_problems({"pfmf.experiments.bad": bad}) == [
+        "pfmf.experiments.bad:1 imports mujoco before pfmf.sim (import pfmf.sim.gl first)"]
+    assert backend_order_problems({"pfmf.experiments.good": good,
+                                   "pfmf.sim.world": bad}) == []
 
 
 def test_no_circle_between_packages():

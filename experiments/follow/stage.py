@@ -5,6 +5,9 @@ robot on the open floor with its head turned to the target, the motion's physics
 
 from __future__ import annotations
 
+import pfmf.sim.gl  # noqa: F401  (chooses MuJoCo's offscreen backend before mujoco loads)
+
+# isort: split
 import math
 
 import mujoco
