@@ -7,7 +7,7 @@ that what it returns has the protocol's methods; every mistake is one ``InputErr
 signatures are in ``docs/plugins.md``:
 
 - tracker: ``factory(object_name, seed)`` -> an object with ``init(frame, box_xywh)`` and
-  ``update(frame) -> box_xywh | None`` (``pfmf sweep --tracker``);
+  ``update(frame) -> box_xywh | None`` (``pfmf sweep --tracker``, ``pfmf follow --tracker``);
 - detector: ``factory(object_names, seed, database)`` -> an object with
   ``detect(frame, object_name) -> [(box_xywh, score), ...]`` (``pfmf table1 --detector``).
 

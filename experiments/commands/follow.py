@@ -14,6 +14,7 @@ from pfmf.experiments.follow.run import (
     HEADS,
     ContactSheet,
     check_heads,
+    check_plugins,
     needs_database,
     run_episode_heads,
     run_sweep,
@@ -57,6 +58,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--trackers", type=_names, default=DEFAULT_HEADS, metavar="T,T",
                         help=f"heads, each its own run (default {','.join(DEFAULT_HEADS)}; "
                              f"valid: {','.join(HEADS)})")
+    parser.add_argument("--tracker", action="append", default=None,
+                        metavar="[NAME=]PACKAGE.MODULE:FACTORY",
+                        help="your own tracker driving its own run through the visual servo "
+                             "beside the heads and scored like them, made by "
+                             "FACTORY(object_name, seed) (repeatable or a comma list; named "
+                             "NAME or the path; the current directory is on the import path; "
+                             "docs/plugins.md), e.g. examples.template_tracker:make")
     parser.add_argument("--out", required=True, metavar="DIR", help="output directory")
     parser.add_argument("--db", metavar="DB.npz", default=None,
                         help="object database (default: learn the targets into OUT/db.npz)")
@@ -64,7 +72,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
-def _check(args) -> tuple[str, ...]:
+def _check(args) -> tuple[tuple[str, ...], tuple[str, ...], tuple[tuple[str, str], ...]]:
     if args.motion not in MOTIONS:
         raise UnknownNameError("motion", args.motion, MOTIONS)
     if args.light not in LIGHT_PROGRAMMES:
@@ -83,11 +91,12 @@ def _check(args) -> tuple[str, ...]:
         raise InputError(f"--latency must be >= 0 ticks, got {args.latency}")
     if args.gain <= 0:
         raise InputError(f"--gain must be > 0, got {args.gain}")
-    return heads, tuple(objects)
+    plugins = check_plugins(args.tracker, object_name=objects[0], seed=args.seed)
+    return heads, tuple(objects), plugins
 
 
 def run(args: argparse.Namespace) -> int:
-    heads, objects = _check(args)
+    heads, objects, plugins = _check(args)
     # an episode's own checks (ticks, tick length) before any work
     for o in objects:
         Episode(o, motion=args.motion, light=args.light, ticks=args.ticks, tick_s=args.tick)
@@ -98,7 +107,7 @@ def run(args: argparse.Namespace) -> int:
         doc = run_sweep(objects, motion=args.motion, light=args.light, ticks=args.ticks,
                         heads=heads, out=out, db_path=db, seed=args.seed,
                         latency=args.latency, gain=args.gain, quality=args.quality,
-                        tick_s=args.tick)
+                        tick_s=args.tick, plugins=plugins)
         for n, m in doc["mean"].items():
             print(f"{n:12s} mean in view {m['in_view']:.3f} centred {m['centred']:.3f}")
         print(f"wrote {out / 'follow_sweep.json'}, {out / 'follow_sweep.md'}")
@@ -108,12 +117,13 @@ def run(args: argparse.Namespace) -> int:
     rec = open_recording(args, application_id="pfmf_follow")
     observer = RerunObserver(rec) if rec is not None else None
     sheet = ContactSheet(every=max(1, args.ticks // 18))
-    bar = tqdm(total=args.ticks * len(heads), unit="tick", desc="follow",
+    bar = tqdm(total=args.ticks * (len(heads) + len(plugins)), unit="tick", desc="follow",
                disable=args.no_progress, dynamic_ncols=True)
     try:
         doc = run_episode_heads(episode, heads, db_path=db, seed=args.seed,
                                 latency=args.latency, gain=args.gain, quality=args.quality,
-                                observer=observer, sheet=sheet, progress=bar)
+                                observer=observer, sheet=sheet, progress=bar,
+                                plugins=plugins)
         if observer is not None:
             observer.send_blueprint(objects=[episode.object])
     finally:

@@ -23,6 +23,7 @@ from pfmf.experiments.follow.loop import (
 )
 from pfmf.experiments.follow.stage import EpisodeWorld
 from pfmf.experiments.peers import PEER_NAMES
+from pfmf.experiments.plugins import make_plugin_tracker, parse_specs
 from pfmf.experiments.sweep.sequence import PF_TRACKERS
 from pfmf.experiments.sweep.tracking import load_model, make_trackers
 from pfmf.scenes.episode import Episode
@@ -46,6 +47,16 @@ def check_heads(names: Sequence[str]) -> tuple[str, ...]:
         if n not in HEADS:
             raise UnknownNameError("tracker", n, HEADS)
     return tuple(names)
+
+
+def check_plugins(values: Sequence[str] | None, *, object_name: str, seed: int) -> tuple[tuple[str, str], ...]:
+    """The ``--tracker`` plugins as (name, path), refused when a name is a built-in head
+    (``HEADS``); each is loaded and made once here so that a bad one fails before any
+    learning or rendering."""
+    plugins = parse_specs(values, kind="tracker", reserved=HEADS)
+    for name, path in plugins:
+        make_plugin_tracker(name, path, object_name=object_name, seed=seed)
+    return plugins
 
 
 def needs_database(names: Sequence[str]) -> bool:
@@ -91,18 +102,24 @@ class ContactSheet:
 def run_episode_heads(episode: Episode, heads: Sequence[str], *, db_path: str | None,
                       seed: int = 0, latency: int = 0, gain: float = DEFAULT_GAIN,
                       quality: str = "fast", observer=None, sheet: ContactSheet | None = None,
-                      progress=None) -> dict:
-    """Every head's run of ``episode`` -> {"episode", "runs": {head: {"summary", "ticks"}}}."""
+                      progress=None, plugins: Sequence[tuple[str, str]] = ()) -> dict:
+    """Every head's run of ``episode`` -> {"episode", "runs": {head: {"summary", "ticks"}}};
+    then each of ``plugins`` ((name, package.module:factory), made with ``(object, seed)``)
+    drives its own run through the visual servo, under its name."""
     heads = check_heads(heads)
+    plugins = tuple(plugins)
     model = load_model(db_path, episode.object) if needs_database(heads) else None
     ew = EpisodeWorld(episode, quality=quality)
     loop = Loop(ew)
     K = loop.rig.K["ccd_left"]
     runs = {}
     try:
-        for i, name in enumerate(heads):
+        for i, name in enumerate((*heads, *(n for n, _ in plugins))):
             tracker = None
-            if name not in BOUNDS:
+            if i >= len(heads):
+                tracker = make_plugin_tracker(name, dict(plugins)[name],
+                                              object_name=episode.object, seed=seed)
+            elif name not in BOUNDS:
                 made, notices = make_trackers((name,), model, seed=seed,
                                               observer=observer if i == 0 else None)
                 if name not in made:
@@ -128,7 +145,8 @@ def run_episode_heads(episode: Episode, heads: Sequence[str], *, db_path: str | 
                         "light": episode.light, "ticks": episode.ticks,
                         "tick_s": episode.tick_s},
             "seed": seed, "latency": latency, "gain": gain, "quality": quality,
-            "centred_deg": CENTRED_DEG, "runs": runs}
+            "centred_deg": CENTRED_DEG, "runs": runs,
+            **({"plugins": dict(plugins)} if plugins else {})}
 
 
 def _cell(v) -> str:
@@ -190,16 +208,20 @@ RECORDS = "follow_records.jsonl"
 def run_sweep(objects: Sequence[str], *, motion: str, light: str, ticks: int,
               heads: Sequence[str], out: Path, db_path: str | None, seed: int = 0,
               latency: int = 0, gain: float = DEFAULT_GAIN, quality: str = "fast",
-              tick_s: float = 0.1, log=print) -> dict:
-    """Every object's episode with every head; one record per object appended to
-    OUT/follow_records.jsonl as it finishes (objects already there are not redone), then
-    follow_sweep.json and follow_sweep.md (per object and head: in view, centred)."""
+              tick_s: float = 0.1, log=print,
+              plugins: Sequence[tuple[str, str]] = ()) -> dict:
+    """Every object's episode with every head (and each of ``plugins`` after them, under
+    its name); one record per object appended to OUT/follow_records.jsonl as it finishes
+    (objects already there are not redone), then follow_sweep.json and follow_sweep.md (per
+    object and head: in view, centred)."""
     heads = check_heads(heads)
+    plugins = tuple(plugins)
     episodes = [Episode(o, motion=motion, light=light, ticks=ticks, tick_s=tick_s)
                 for o in objects]
     run = {"motion": motion, "light": light, "ticks": ticks, "tick_s": tick_s,
-           "heads": list(heads), "seed": seed, "latency": latency, "gain": gain,
-           "quality": quality}
+           "heads": list(heads) + [n for n, _ in plugins], "seed": seed, "latency": latency,
+           "gain": gain, "quality": quality,
+           **({"plugins": dict(plugins)} if plugins else {})}
     check_run_file(out, run)
     path = out / RECORDS
     done, valid = read_records(path, required=("object", "summaries"))
@@ -209,7 +231,7 @@ def run_sweep(objects: Sequence[str], *, motion: str, light: str, ticks: int,
             if ep.object in have:
                 continue
             doc = run_episode_heads(ep, heads, db_path=db_path, seed=seed, latency=latency,
-                                    gain=gain, quality=quality)
+                                    gain=gain, quality=quality, plugins=plugins)
             rec = {"object": ep.object,
                    "summaries": {n: r["summary"] for n, r in doc["runs"].items()}}
             writer.write([rec])
@@ -221,7 +243,7 @@ def run_sweep(objects: Sequence[str], *, motion: str, light: str, ticks: int,
     done = sorted((r for r in done if r["object"] in order), key=lambda r: order[r["object"]])
     mean = {n: {f: float(np.mean([r["summaries"][n][f] for r in done]))
                 for f in ("in_view", "centred", "pan_error_deg", "tilt_error_deg")}
-            for n in heads}
+            for n in run["heads"]}
     doc = {**run, "objects": done, "mean": mean}
     atomic_write_json(out / "follow_sweep.json", doc)
     atomic_write_text(out / "follow_sweep.md", sweep_markdown(doc))

@@ -1,5 +1,5 @@
 """Your own tracker or detector: the loader's every error, the adapters' checks, the runs
-with a user tracker (sweep) and a user detector (Table 1), and the two examples through
+with a user tracker (sweep, follow) and a user detector (Table 1), and the two examples through
 the command line (slow)."""
 
 from __future__ import annotations
@@ -296,7 +296,21 @@ def test_bad_plugin_flags_fail_before_any_work(tmp_path, capsys):
     assert "its callables: ColourDetector, load_database, make" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("command, flag", [("sweep", "--tracker"), ("table1", "--detector")])
+def test_bad_follow_tracker_flags_fail_before_any_work(tmp_path, capsys):
+    out = tmp_path / "f"
+    assert main(["follow", "--object", "tea_box", "--ticks", "6", "--out", str(out),
+                 "--tracker", "nocolon"]) == 2
+    assert "expected package.module:factory" in capsys.readouterr().err
+    assert not out.exists()
+    assert main(["follow", "--object", "tea_box", "--ticks", "6", "--out", str(out),
+                 "--tracker", "oracle=examples.template_tracker:make"]) == 2
+    err = capsys.readouterr().err
+    assert "'oracle' is a built-in one" in err and "still" in err and "mil" in err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("command, flag", [("sweep", "--tracker"), ("table1", "--detector"),
+                                           ("follow", "--tracker")])
 def test_the_flags_are_in_the_help(command, flag, capsys):
     with pytest.raises(SystemExit):
         main([command, "--help"])
@@ -322,6 +336,33 @@ def test_the_example_tracker_runs_in_pfmf_sweep(tmp_path, monkeypatch):
     assert doc["summary"]["trackers"][name]["all"]["frames"] == 7
     assert f"| {name} |" in (out / "sweep.md").read_text()
     assert (out / "success.png").stat().st_size > 0
+
+
+@pytest.mark.slow
+@pytest.mark.xdist_group("e2e_plugins")
+def test_the_example_tracker_drives_a_head_in_pfmf_follow(tmp_path, monkeypatch):
+    monkeypatch.chdir(ROOT)  # as a user runs it: from the repository's root
+    monkeypatch.delitem(sys.modules, "examples.template_tracker", raising=False)
+    out = tmp_path / "follow"
+    name = "examples.template_tracker:make"
+    assert main(["follow", "--object", "tea_box", "--motion", "roll", "--light", "lamp_off",
+                 "--ticks", "6", "--trackers", "oracle", "--tracker", name, "--out", str(out),
+                 "--no-progress"]) == 0
+    doc = json.loads((out / "follow.json").read_text())
+    assert set(doc["runs"]) == {"oracle", name} and doc["plugins"] == {name: name}
+    run = doc["runs"][name]
+    assert len(run["ticks"]) == 6
+    assert set(run["summary"]) >= {"in_view", "centred", "pan_error_deg", "auc"}
+    assert f"| {name} |" in (out / "follow.md").read_text()
+    # the sweep: the user tracker is one more column, resumed by its name
+    sweep = tmp_path / "sweep"
+    args = ["follow", "--sweep", "--objects", "tea_box", "--motion", "roll", "--light",
+            "lamp_off", "--ticks", "4", "--trackers", "oracle", "--tracker", f"mine={name}",
+            "--out", str(sweep), "--no-progress"]
+    assert main(args) == 0 and main(args) == 0
+    doc = json.loads((sweep / "follow_sweep.json").read_text())
+    assert doc["heads"] == ["oracle", "mine"] and set(doc["mean"]) == {"oracle", "mine"}
+    assert len((sweep / "follow_records.jsonl").read_text().splitlines()) == 1
 
 
 @pytest.fixture(scope="module")
