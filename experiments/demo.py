@@ -6,7 +6,8 @@ Each stage writes into its own folder of DIR and is skipped when its outputs are
 there (so a rerun after an interruption resumes): ``scenes/`` (``pfmf scenes``), ``db.npz``
 (``pfmf learn``), ``table1/`` (``pfmf table1``), ``sweep/`` (``pfmf sweep``, recorded into
 ``demo.rrd``), ``follow/`` (``pfmf follow``: the sweep's target carried while the light
-fades to dark, the head driven by the proposed tracker, by MIL and by the oracle bound).
+fades to dark, the head driven by the proposed tracker, by MIL and by the oracle bound;
+recorded into ``follow/follow.rrd``).
 Stages run through the same command-line entry points a user types.
 """
 
@@ -56,7 +57,8 @@ class DemoConfig:
     follow_heads: tuple[str, ...] = ("proposed", "mil", "oracle")
     """Heads of the follow episode, each its own run (``pfmf follow --trackers``)."""
     log_every: int = 3
-    """Every how many sweep frames go into demo.rrd (frames)."""
+    """Every how many sweep frames go into demo.rrd, and follow ticks' images into
+    follow/follow.rrd (frames)."""
     progress: bool = True
     """Show progress bars."""
 
@@ -121,10 +123,12 @@ def run_demo(cfg: DemoConfig, *, rrd: str | None = None) -> dict:
            "--db", str(db), "--out", str(out / "sweep"), "--rrd", rrd_path,
            "--log-every", str(cfg.log_every), *seed, *quiet])
     follow = out / "follow"
-    stage("follow", (follow / "follow.json").is_file(),
+    follow_rrd = follow / "follow.rrd"
+    stage("follow", (follow / "follow.json").is_file() and follow_rrd.is_file(),
           ["follow", "--object", cfg.sweep_object, "--motion", "carry", "--light",
            "fade_dark", "--ticks", str(cfg.follow_ticks), "--trackers",
-           ",".join(cfg.follow_heads), "--db", str(db), "--out", str(follow), *seed, *quiet])
+           ",".join(cfg.follow_heads), "--db", str(db), "--out", str(follow),
+           "--rrd", str(follow_rrd), "--log-every", str(cfg.log_every), *seed, *quiet])
     t0 = time.perf_counter()
     text = report.demo_report(out, timings=timings, rrd=rrd_path,
                               follow_heads=cfg.follow_heads)
@@ -148,7 +152,8 @@ def main_message(out: Path, timings: dict[str, float]) -> str:
             f"  recording:  {out / 'demo.rrd'}   (open with: pfmf view {out / 'demo.rrd'})\n"
             f"  Table 1:    {out / 'table1'}/table1.md, table1.json, pr_<condition>.png\n"
             f"  sweep:      {out / 'sweep'}/sweep.json, sweep.png, success.png\n"
-            f"  follow:     {out / 'follow'}/follow.json, follow.md, follow.png, contact.png\n"
+            f"  follow:     {out / 'follow'}/follow.json, follow.md, follow.png, contact.png, "
+            f"follow.rrd\n"
             f"  scene set:  {out / 'scenes'}   database: {out / 'db.npz'}")
 
 

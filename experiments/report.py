@@ -297,7 +297,8 @@ def demo_report(out, *, timings: Mapping[str, float], rrd: str,
         "# pfmf demo report\n",
         f"Seed {t1['seed']}. Everything below was made by `pfmf demo` in {total:.0f} s "
         f"({', '.join(f'{k} {v:.0f} s' for k, v in timings.items())}). The rerun recording "
-        f"of the sweep is `{rrd}` (`pfmf view {rrd}`).\n",
+        f"of the sweep is `{rrd}` (`pfmf view {rrd}`), that of the follow episode "
+        "`follow/follow.rrd`.\n",
         "## Detection: Table 1 on a small scene set\n",
         f"{t1['scenes']} scenes ({_per_condition(per_cond)}) "
         f"x {len(t1['objects'])} objects x {len(methods)} methods. {t1['match_rule']}. "
@@ -321,7 +322,8 @@ def demo_report(out, *, timings: Mapping[str, float], rrd: str,
         "- `db.npz`: the object database of the learning phase\n"
         "- `table1/`: `table1.json`, `table1.md`, `detections.jsonl`, `pr_curves.json`, PNGs\n"
         "- `sweep/`: `sweep.json`, `sweep.md`, `sweep.png`, `success.png`\n"
-        "- `follow/`: `follow.json`, `follow.md`, `follow.png`, `success.png`, `contact.png`\n"
+        "- `follow/`: `follow.json`, `follow.md`, `follow.png`, `success.png`, `contact.png`, "
+        "`follow.rrd` (rerun recording of the episode, every head; its Follow tab)\n"
         f"- `{Path(rrd).name}`: rerun recording of the sweep\n",
     ]
     return "\n".join(parts)

@@ -69,6 +69,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--db", metavar="DB.npz", default=None,
                         help="object database (default: learn the targets into OUT/db.npz)")
     parser.add_argument("--quality", default="fast", help="render quality preset (default fast)")
+    parser.add_argument("--log-every", type=int, default=1, metavar="N",
+                        help="with --rrd/--connect: record every N-th tick's images, point "
+                             "cloud and tracker (default 1; the robots, the target and the "
+                             "plots every tick)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -91,6 +95,11 @@ def _check(args) -> tuple[tuple[str, ...], tuple[str, ...], tuple[tuple[str, str
         raise InputError(f"--latency must be >= 0 ticks, got {args.latency}")
     if args.gain <= 0:
         raise InputError(f"--gain must be > 0, got {args.gain}")
+    if args.sweep and (args.rrd is not None or args.connect is not None):
+        raise InputError("--rrd / --connect record one episode: give --object NAME "
+                         "instead of --sweep")
+    if args.log_every < 1:
+        raise InputError(f"--log-every must be >= 1, got {args.log_every}")
     plugins = check_plugins(args.tracker, object_name=objects[0], seed=args.seed)
     return heads, tuple(objects), plugins
 
@@ -115,7 +124,8 @@ def run(args: argparse.Namespace) -> int:
     episode = Episode(objects[0], motion=args.motion, light=args.light, ticks=args.ticks,
                       tick_s=args.tick)
     rec = open_recording(args, application_id="pfmf_follow")
-    observer = RerunObserver(rec) if rec is not None else None
+    observer = (RerunObserver(rec, log_every=args.log_every, frame_s=episode.tick_s)
+                if rec is not None else None)
     sheet = ContactSheet(every=max(1, args.ticks // 18))
     bar = tqdm(total=args.ticks * (len(heads) + len(plugins)), unit="tick", desc="follow",
                disable=args.no_progress, dynamic_ncols=True)
@@ -125,7 +135,8 @@ def run(args: argparse.Namespace) -> int:
                                 observer=observer, sheet=sheet, progress=bar,
                                 plugins=plugins)
         if observer is not None:
-            observer.send_blueprint(objects=[episode.object])
+            observer.send_blueprint(objects=[episode.object],
+                                    follow_heads=[*heads, *(n for n, _ in plugins)])
     finally:
         bar.close()
         close_recording(rec)

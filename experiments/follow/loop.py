@@ -66,9 +66,11 @@ class Loop:
         self.rig.close()
 
     def run(self, name: str, tracker, controller, *, seed: int, latency: int = 0,
-            on_tick: Callable | None = None) -> list[dict]:
+            on_tick: Callable | None = None, on_capture: Callable | None = None
+            ) -> list[dict]:
         """One run of the episode with head ``name`` (a tracker, or None for a bound) ->
-        one record per tick. ``on_tick(k, frame, row)`` sees every frame."""
+        one record per tick. ``on_capture(k, frame)`` sees every frame before the head
+        does, ``on_tick(k, frame, row)`` after (before its command takes effect)."""
         if int(latency) != latency or latency < 0:
             raise InputError(f"latency must be an integer >= 0 ticks, got {latency!r}")
         ew, world = self.ew, self.ew.world
@@ -80,6 +82,8 @@ class Loop:
         for k in range(ew.episode.ticks):
             t = ew.time
             frame = self.rig.capture(rng, time=t, lighting=self.lightings[k])
+            if on_capture is not None:
+                on_capture(k, frame)
             gt = gt_box(frame.segmentation, INSTANCE)
             if k == 0:
                 if gt is None:

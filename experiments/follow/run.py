@@ -24,6 +24,7 @@ from pfmf.experiments.follow.loop import (
 from pfmf.experiments.follow.stage import EpisodeWorld
 from pfmf.experiments.peers import PEER_NAMES
 from pfmf.experiments.plugins import make_plugin_tracker, parse_specs
+from pfmf.experiments.recording.episode import EpisodeRecording
 from pfmf.experiments.sweep.sequence import PF_TRACKERS
 from pfmf.experiments.sweep.tracking import load_model, make_trackers
 from pfmf.scenes.episode import Episode
@@ -105,13 +106,19 @@ def run_episode_heads(episode: Episode, heads: Sequence[str], *, db_path: str | 
                       progress=None, plugins: Sequence[tuple[str, str]] = ()) -> dict:
     """Every head's run of ``episode`` -> {"episode", "runs": {head: {"summary", "ticks"}}};
     then each of ``plugins`` ((name, package.module:factory), made with ``(object, seed)``)
-    drives its own run through the visual servo, under its name."""
+    drives its own run through the visual servo, under its name.
+
+    ``observer`` (a ``recording.observer.RerunObserver``) logs the first head's frames and
+    (the proposed tracker's) steps, and every head's robot, frame, box and angles and the
+    target's path (``recording.episode``)."""
     heads = check_heads(heads)
     plugins = tuple(plugins)
     model = load_model(db_path, episode.object) if needs_database(heads) else None
     ew = EpisodeWorld(episode, quality=quality)
     loop = Loop(ew)
     K = loop.rig.K["ccd_left"]
+    episode_rec = (EpisodeRecording(observer, ew.world.model, ew.world.desc)
+                   if observer is not None else None)
     runs = {}
     try:
         for i, name in enumerate((*heads, *(n for n, _ in plugins))):
@@ -127,17 +134,24 @@ def run_episode_heads(episode: Episode, heads: Sequence[str], *, db_path: str | 
                 tracker = made[name]
             ctrl = controller_for(name, K, gain=gain, tick_s=episode.tick_s, latency=latency)
 
-            def on_tick(k, frame, row, first=(i == 0), tr=tracker):
+            def on_capture(k, frame):
+                observer.log_frame(frame, frame_index=k, light_level=loop.levels[k])
+
+            def on_tick(k, frame, row, first=(i == 0), tr=tracker, name=name):
                 if first and sheet is not None:
                     sheet(k, frame, row)
                 if first and observer is not None:
-                    observer.log_frame(frame, frame_index=k, light_level=row["light_level"])
                     if getattr(tr, "tracker", None) is not None:
                         observer.log_tracker(tr.tracker, frame.colour, frame_index=k)
+                if episode_rec is not None:
+                    neck = ew.world.neck_state()
+                    episode_rec.log_tick(name, k, frame, row, ew.world.link_poses(),
+                                         (neck.pan_rate_rad_s, neck.tilt_rate_rad_s))
                 if progress is not None:
                     progress.update(1)
 
-            rows = loop.run(name, tracker, ctrl, seed=seed, latency=latency, on_tick=on_tick)
+            rows = loop.run(name, tracker, ctrl, seed=seed, latency=latency, on_tick=on_tick,
+                            on_capture=on_capture if i == 0 and observer is not None else None)
             runs[name] = {"summary": summarise_run(rows, name), "ticks": rows}
     finally:
         loop.close()

@@ -5,6 +5,10 @@ ground-truth boxes on top; below it the registered depth, the colour frame as th
 saw it (white-balanced: ``prepared``) and the probability map(s).
 Right: the rig in 3D with the coloured TOF point cloud; the feature weights, likelihood
 spread and light level plotted over frames (and, in a second tab, over iterations).
+A follow episode (``follow_heads``) adds the "Follow (closed loop)" tab, where it opens:
+the room, the target's path and every head's robot in 3D; each head's frame with its box
+and the true box; the angles, rate commands, errors and IoU per head over ticks
+(``recording.episode``).
 """
 
 from __future__ import annotations
@@ -12,6 +16,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import rerun.blueprint as rrb
+from pfmf.experiments.recording.episode import PLOTS, QUANTITIES, camera_path
 
 CCD = "/world/rig/ccd_left"
 
@@ -31,11 +36,44 @@ def _map_views(object_parts: Sequence[str], templates: Sequence[str] = ()
     return rrb.Tabs(*views, active_tab=len(object_parts) if templates else 0)
 
 
+def follow_layout(heads: Sequence[str]) -> rrb.Container:
+    """The Follow tab of an episode with ``heads`` (names as logged)."""
+    views = [f"- /{camera_path(h)}/view/**" for h in heads]
+    scene = rrb.Spatial3DView(
+        name="Room, target path, robot heads", origin="/world",
+        contents=["+ $origin/**", f"- {CCD}/**", "- /world/rig/tof/sensor/**",
+                  "- /world/rig/ccd_right/**", *views])
+    frames = [rrb.Spatial2DView(name=f"{h}: frame, its box, true box",
+                                origin=f"/{camera_path(h)}",
+                                contents=["+ $origin/view/**"]) for h in heads]
+
+    def series(q: str) -> rrb.TimeSeriesView:
+        return rrb.TimeSeriesView(name=QUANTITIES[q][1], origin=f"/{PLOTS}/{q}")
+
+    plots = rrb.Vertical(
+        series("error_deg"),
+        rrb.Horizontal(series("pan_error_deg"), series("tilt_error_deg")),
+        rrb.Horizontal(series("pan_deg"), series("tilt_deg")),
+        rrb.Horizontal(series("pan_cmd_deg_s"), series("tilt_cmd_deg_s")),
+        rrb.Horizontal(series("pan_rate_deg_s"), series("tilt_rate_deg_s")),
+        rrb.Horizontal(
+            rrb.TimeSeriesView(name=QUANTITIES["iou"][1], origin=f"/{PLOTS}/iou",
+                               axis_y=rrb.ScalarAxis(range=(0.0, 1.05))),
+            rrb.TimeSeriesView(name="Light level", origin="/plots/light_level",
+                               axis_y=rrb.ScalarAxis(range=(0.0, 1.05)))),
+        row_shares=[2, 1, 1, 1, 1, 1])
+    left = rrb.Vertical(scene, frames[0] if len(frames) == 1 else rrb.Tabs(*frames),
+                        row_shares=[1, 1])
+    return rrb.Horizontal(left, plots, column_shares=[1, 1], name="Follow (closed loop)")
+
+
 def build_blueprint(object_parts: Sequence[str] = (), *, play_state: str | None = None,
-                    templates: Sequence[str] = ()) -> rrb.Blueprint:
+                    templates: Sequence[str] = (),
+                    follow_heads: Sequence[str] = ()) -> rrb.Blueprint:
     """The layout; ``object_parts`` are escaped entity-path parts of the queried objects;
     ``play_state``: ``paused``, ``playing`` or ``following`` (None: the viewer's default);
-    ``templates``: the parts of the objects whose tracker template was logged."""
+    ``templates``: the parts of the objects whose tracker template was logged;
+    ``follow_heads``: the heads of a follow episode (adds the Follow tab, opened first)."""
     colour = rrb.Spatial2DView(
         name="Colour + particles + boxes", origin=CCD,
         contents=["+ $origin/**", f"- {CCD}/depth", f"- {CCD}/prepared"])
@@ -71,14 +109,18 @@ def build_blueprint(object_parts: Sequence[str] = (), *, play_state: str | None 
                            origin="/plots/iterations/distance"),
         name="Per iteration",
     )
+    tracker = rrb.Horizontal(
+        rrb.Vertical(colour, rrb.Horizontal(depth, prepared,
+                                            _map_views(object_parts, templates)),
+                     row_shares=[3, 2]),
+        rrb.Vertical(scene, rrb.Tabs(per_frame, per_iteration), row_shares=[1, 1]),
+        column_shares=[3, 2],
+        **({"name": "Detector / tracker"} if follow_heads else {}),
+    )
+    if follow_heads:
+        tracker = rrb.Tabs(follow_layout(follow_heads), tracker, active_tab=0)
     return rrb.Blueprint(
-        rrb.Horizontal(
-            rrb.Vertical(colour, rrb.Horizontal(depth, prepared,
-                                                         _map_views(object_parts, templates)),
-                         row_shares=[3, 2]),
-            rrb.Vertical(scene, rrb.Tabs(per_frame, per_iteration), row_shares=[1, 1]),
-            column_shares=[3, 2],
-        ),
+        tracker,
         rrb.BlueprintPanel(state="collapsed"),
         rrb.SelectionPanel(state="collapsed"),
         rrb.TimePanel(state="collapsed", timeline="frame", play_state=play_state),

@@ -33,7 +33,8 @@ Entity tree (mirrors the frame tree; the rig frame is the TOF's optical centre):
 
 Timelines: ``frame`` (sequence) for everything; ``iteration`` (sequence) in addition for
 per-iteration detection data; frame data is also stamped ``iteration = 0`` so the colour
-image stays visible while scrubbing iterations.
+image stays visible while scrubbing iterations; with ``frame_s``, ``sim_time`` (duration)
+too. A follow episode's robot, target and heads: ``recording.episode``.
 
 The stateless helpers below the observer's constants (styling, subsampling, boxes and
 ground truth, transforms, depth images and entity-path parts as rerun types) are pure
@@ -230,17 +231,22 @@ class RerunObserver:
 
     ``log_every``: only frames whose index is a multiple of it are logged (queries, rig frames
     and track steps alike); ``max_particles``: at most this many particles per Points2D
-    (systematic subsample; statistics still use all particles).
+    (systematic subsample; statistics still use all particles); ``frame_s``: seconds of
+    simulated time per frame, with which everything is also stamped on the ``sim_time``
+    timeline (a duration: frame index times ``frame_s``).
     """
 
     def __init__(self, rec: rr.RecordingStream, *, log_every: int = 1,
-                 max_particles: int | None = None):
+                 max_particles: int | None = None, frame_s: float | None = None):
         if log_every < 1:
             raise InputError(f"log_every must be >= 1, got {log_every}")
         if max_particles is not None and max_particles < 1:
             raise InputError(f"max_particles must be >= 1 or None, got {max_particles}")
+        if frame_s is not None and not frame_s > 0:
+            raise InputError(f"frame_s must be > 0 seconds or None, got {frame_s}")
         self.rec = rec
         self.log_every = int(log_every)
+        self.frame_s = frame_s
         self.max_particles = max_particles
         self.objects: list[str] = []
         self._object: str | None = None
@@ -262,8 +268,15 @@ class RerunObserver:
     def _at(self, frame_index: int, iteration: int | None) -> None:
         self.rec.reset_time()
         self.rec.set_time("frame", sequence=int(frame_index))
+        if self.frame_s is not None:
+            self.rec.set_time("sim_time", duration=int(frame_index) * self.frame_s)
         if iteration is not None:
             self.rec.set_time("iteration", sequence=int(iteration))
+
+    def set_frame(self, frame_index: int) -> None:
+        """File what is logged next on this stream at frame ``frame_index`` (and its
+        ``sim_time``), outside any iteration."""
+        self._at(frame_index, None)
 
     def _see(self, object_name: str) -> str:
         if object_name not in self.objects:
@@ -516,10 +529,13 @@ class RerunObserver:
         return log_world(self.rec, desc)
 
     def send_blueprint(self, *, objects: Sequence[str] | None = None,
-                       play_state: str | None = None) -> None:
+                       play_state: str | None = None, follow_heads: Sequence[str] = ()
+                       ) -> None:
         """Send the default layout (objects: one probability-map tab each; default: those
-        seen so far; play_state: ``paused`` / ``playing`` / ``following``)."""
+        seen so far; play_state: ``paused`` / ``playing`` / ``following``; follow_heads:
+        the heads of a follow episode, ``recording.episode``, which add the Follow tab)."""
         names = list(objects) if objects is not None else list(self.objects)
         self.rec.send_blueprint(build_blueprint([_part(n) for n in names],
                                                 templates=[_part(n) for n in self._templates],
-                                                play_state=play_state))
+                                                play_state=play_state,
+                                                follow_heads=follow_heads))

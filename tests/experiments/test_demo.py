@@ -25,6 +25,8 @@ def test_demo_end_to_end(tmp_path, capsys):
                 "sweep/success.png", "follow/follow.png", "follow/contact.png"):
         assert f"({rel})" in report and (out / rel).stat().st_size > 5000, rel
     assert (out / "demo.rrd").read_bytes()[:3] == b"RRF"
+    assert (out / "follow" / "follow.rrd").read_bytes()[:3] == b"RRF"
+    assert "follow/follow.rrd" in report and str(out / "follow") in said
     t1 = json.loads((out / "table1" / "table1.json").read_text())
     assert set(t1["objects"]) == {"coffee_mug", "cereal_box", "bowl", "ball", "tea_box"}
     want = brute_force(out / "table1" / "detections.jsonl", out / "scenes")
