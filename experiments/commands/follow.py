@@ -20,10 +20,11 @@ from pfmf.experiments.follow.run import (
     run_sweep,
     write_follow,
 )
+from pfmf.experiments.recording.episode import eye_beside
 from pfmf.experiments.recording.observer import RerunObserver
 from pfmf.experiments.recording.sinks import close_recording, open_recording
 from pfmf.scenes.catalogue import OBJECT_NAMES
-from pfmf.scenes.episode import LIGHT_PROGRAMMES, MOTIONS, Episode
+from pfmf.scenes.episode import LIGHT_PROGRAMMES, MOTIONS, ROBOT_XY, ROBOT_YAW_DEG, Episode
 from tqdm import tqdm
 
 from pfmf.errors import InputError, UnknownNameError
@@ -136,7 +137,8 @@ def run(args: argparse.Namespace) -> int:
                                 plugins=plugins)
         if observer is not None:
             observer.send_blueprint(objects=[episode.object],
-                                    follow_heads=[*heads, *(n for n, _ in plugins)])
+                                    follow_heads=[*heads, *(n for n, _ in plugins)],
+                                    follow_eye=eye_beside(ROBOT_XY, ROBOT_YAW_DEG))
     finally:
         bar.close()
         close_recording(rec)

@@ -36,13 +36,16 @@ def _map_views(object_parts: Sequence[str], templates: Sequence[str] = ()
     return rrb.Tabs(*views, active_tab=len(object_parts) if templates else 0)
 
 
-def follow_layout(heads: Sequence[str]) -> rrb.Container:
-    """The Follow tab of an episode with ``heads`` (names as logged)."""
+def follow_layout(heads: Sequence[str], eye=None) -> rrb.Container:
+    """The Follow tab of an episode with ``heads`` (names as logged); ``eye``: (position,
+    look target) of its 3D view in world metres (None: the viewer's choice)."""
     views = [f"- /{camera_path(h)}/view/**" for h in heads]
     scene = rrb.Spatial3DView(
         name="Room, target path, robot heads", origin="/world",
         contents=["+ $origin/**", f"- {CCD}/**", "- /world/rig/tof/sensor/**",
-                  "- /world/rig/ccd_right/**", *views])
+                  "- /world/rig/ccd_right/**", *views],
+        eye_controls=None if eye is None else rrb.EyeControls3D(
+            position=eye[0], look_target=eye[1], eye_up=(0.0, 0.0, 1.0)))
     frames = [rrb.Spatial2DView(name=f"{h}: frame, its box, true box",
                                 origin=f"/{camera_path(h)}",
                                 contents=["+ $origin/view/**"]) for h in heads]
@@ -69,11 +72,12 @@ def follow_layout(heads: Sequence[str]) -> rrb.Container:
 
 def build_blueprint(object_parts: Sequence[str] = (), *, play_state: str | None = None,
                     templates: Sequence[str] = (),
-                    follow_heads: Sequence[str] = ()) -> rrb.Blueprint:
+                    follow_heads: Sequence[str] = (), follow_eye=None) -> rrb.Blueprint:
     """The layout; ``object_parts`` are escaped entity-path parts of the queried objects;
     ``play_state``: ``paused``, ``playing`` or ``following`` (None: the viewer's default);
     ``templates``: the parts of the objects whose tracker template was logged;
-    ``follow_heads``: the heads of a follow episode (adds the Follow tab, opened first)."""
+    ``follow_heads``: the heads of a follow episode (adds the Follow tab, opened first),
+    ``follow_eye``: its 3D view's (position, look target), metres."""
     colour = rrb.Spatial2DView(
         name="Colour + particles + boxes", origin=CCD,
         contents=["+ $origin/**", f"- {CCD}/depth", f"- {CCD}/prepared"])
@@ -118,7 +122,7 @@ def build_blueprint(object_parts: Sequence[str] = (), *, play_state: str | None 
         **({"name": "Detector / tracker"} if follow_heads else {}),
     )
     if follow_heads:
-        tracker = rrb.Tabs(follow_layout(follow_heads), tracker, active_tab=0)
+        tracker = rrb.Tabs(follow_layout(follow_heads, follow_eye), tracker, active_tab=0)
     return rrb.Blueprint(
         tracker,
         rrb.BlueprintPanel(state="collapsed"),

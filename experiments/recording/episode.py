@@ -78,6 +78,18 @@ def camera_path(head: str) -> str:
     return f"{link_path(head)}/ccd_left"
 
 
+def eye_beside(base_xy, yaw_deg: float, *, left_m: float = 1.7, ahead_m: float = 0.3,
+               up_m: float = 2.3, look_m: float = 1.3) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """(position, look target) of a 3D view's eye ``left_m`` to the left of, ``ahead_m``
+    ahead of and ``up_m`` above a robot at ``base_xy`` (metres) heading ``yaw_deg``,
+    looking at a point ``look_m`` in front of it at table height: the robot, its turning
+    head and the room it faces in one view."""
+    c, s = float(np.cos(np.radians(yaw_deg))), float(np.sin(np.radians(yaw_deg)))
+    x, y = (float(v) for v in base_xy)
+    return ((x + ahead_m * c - left_m * s, y + ahead_m * s + left_m * c, up_m),
+            (x + look_m * c, y + look_m * s, 0.7))
+
+
 def _transform(T: np.ndarray) -> rr.Transform3D:
     T = np.asarray(T, np.float64)
     return rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3])

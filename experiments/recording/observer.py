@@ -529,13 +529,15 @@ class RerunObserver:
         return log_world(self.rec, desc)
 
     def send_blueprint(self, *, objects: Sequence[str] | None = None,
-                       play_state: str | None = None, follow_heads: Sequence[str] = ()
-                       ) -> None:
+                       play_state: str | None = None, follow_heads: Sequence[str] = (),
+                       follow_eye=None) -> None:
         """Send the default layout (objects: one probability-map tab each; default: those
         seen so far; play_state: ``paused`` / ``playing`` / ``following``; follow_heads:
-        the heads of a follow episode, ``recording.episode``, which add the Follow tab)."""
+        the heads of a follow episode, ``recording.episode``, which add the Follow tab;
+        follow_eye: its 3D view's (position, look target), metres)."""
         names = list(objects) if objects is not None else list(self.objects)
         self.rec.send_blueprint(build_blueprint([_part(n) for n in names],
                                                 templates=[_part(n) for n in self._templates],
                                                 play_state=play_state,
-                                                follow_heads=follow_heads))
+                                                follow_heads=follow_heads,
+                                                follow_eye=follow_eye))
