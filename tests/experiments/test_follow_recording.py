@@ -14,7 +14,13 @@ import pytest
 import rerun.blueprint as rrb
 from pfmf.experiments.cli import main
 from pfmf.experiments.recording.blueprint import build_blueprint
-from pfmf.experiments.recording.episode import GEOM_KINDS, QUANTITIES, camera_path, link_path
+from pfmf.experiments.recording.episode import (
+    GEOM_KINDS,
+    QUANTITIES,
+    camera_path,
+    eye_beside,
+    link_path,
+)
 from test_recording import read_back, rrd_verify
 
 HEADS = ("proposed", "camshift", "oracle", "still")
@@ -27,12 +33,19 @@ def test_geom_kinds_are_mujocos():
 
 def test_blueprint_gains_the_follow_tab_only_for_an_episode():
     plain = build_blueprint(["tea_box"])
-    follow = build_blueprint(["tea_box"], follow_heads=HEADS)
+    follow = build_blueprint(["tea_box"], follow_heads=HEADS,
+                             follow_eye=eye_beside((0.6, -1.3), 90.0))
     assert isinstance(plain, rrb.Blueprint) and isinstance(follow, rrb.Blueprint)
     top = follow.root_container
     assert isinstance(top, rrb.Tabs)
     assert [c.name for c in top.contents][0] == "Follow (closed loop)"
     assert not isinstance(plain.root_container, rrb.Tabs)
+
+
+def test_eye_beside_sits_left_of_the_robot_and_looks_ahead():
+    pos, look = eye_beside((0.6, -1.3), 90.0, left_m=1.7, ahead_m=0.3, up_m=2.3, look_m=1.3)
+    assert np.allclose(pos, (0.6 - 1.7, -1.3 + 0.3, 2.3))   # facing +y: left is -x
+    assert np.allclose(look, (0.6, -1.3 + 1.3, 0.7))
 
 
 def _mat(flat) -> np.ndarray:
