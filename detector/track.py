@@ -34,6 +34,13 @@
   first). Histograms do not say where in a window the target lies; the correlation does,
   and it ignores the light's gain and offset.
 
+**camera motion** (``camera_motion``, optional; ``detector.ego_motion``): a (3, 3)
+homography taking the previous frame's pixels to this frame's, e.g. the pure rotation of a
+head that turned between the two captures. Before predict, the particles and the previous
+box's centre are mapped by it, so the search region moves with the image and the
+constant-velocity prior measures the target's own image motion, not the camera's. Without
+it (None) a step is exactly the one described above.
+
 A frame whose estimate scores below ``tracker.lost_score`` (``candidates.detection_score``)
 is a miss; after ``tracker.lost_after`` consecutive misses the target is *lost*: from the
 next frame on, the step runs a detection over the whole image, and a detection
@@ -45,6 +52,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
+from pfmf.detector import ego_motion as ego
 from pfmf.detector import likelihood as lk
 from pfmf.detector import particle_filter as pf
 from pfmf.detector import template as tm
@@ -207,11 +215,12 @@ def prepared_colour(colour: np.ndarray, state: TrackState, config: DetectorConfi
 
 
 def track_step(state: TrackState, frame, model, *, config: DetectorConfig,
-               rng: np.random.Generator, observer=None, class_table: np.ndarray | None = None
-               ) -> tuple[TrackState, StepResult]:
+               rng: np.random.Generator, observer=None, class_table: np.ndarray | None = None,
+               camera_motion=None) -> tuple[TrackState, StepResult]:
     """One frame of tracking -> (new state, what happened). ``class_table``: a
     ``cct.cct_class_table()`` to reuse (``Tracker`` keeps one; built each step when
-    None)."""
+    None). ``camera_motion``: (3, 3) homography from the previous frame's pixels to this
+    frame's (``detector.ego_motion``, pixel centres at integers), or None."""
     colour, depth, K = check_frame(frame)
     h, w = depth.shape
     index = state.frame_index
@@ -231,7 +240,10 @@ def track_step(state: TrackState, frame, model, *, config: DetectorConfig,
         state, refound = found[0], True
         xy = state.particles_xy
     else:
-        moved = state.particles_xy + config.tracker.motion_gain * np.asarray(
+        prior_xy = state.particles_xy
+        if camera_motion is not None:
+            state, prior_xy = _moved_with_camera(state, camera_motion)
+        moved = prior_xy + config.tracker.motion_gain * np.asarray(
             state.velocity_px)[None, :]
         xy = pf.diffuse(rng, moved, sigma_px=config.tracker.diffusion_px, width=w, height=h)
     size_m = state.size_m if state.size_m is not None else _target_size_m(
@@ -328,6 +340,19 @@ def track_step(state: TrackState, frame, model, *, config: DetectorConfig,
     return new, res
 
 
+def _moved_with_camera(state: TrackState, H) -> tuple[TrackState, np.ndarray]:
+    """``state`` with its previous box's centre mapped by the camera-motion homography
+    ``H`` (size kept, rounded to whole pixels as boxes are), and the (N, 2) particles
+    mapped by it."""
+    xy = ego.apply_homography(H, state.particles_xy, offset=0.5)
+    if state.box_xywh is None:
+        return state, xy
+    b = np.asarray(state.box_xywh, dtype=np.float64)
+    c = ego.apply_homography(H, (b[:2] + b[2:] / 2)[None, :], offset=0.5)[0]
+    box = (int(round(c[0] - b[2] / 2)), int(round(c[1] - b[3] / 2)), int(b[2]), int(b[3]))
+    return replace(state, box_xywh=box), xy
+
+
 def _depth_centred(centre, box_xywh, z, depth, model, gain):
     """``centre`` (2,) moved ``gain`` of the way to the centroid of the pixels of its window
     ``box_xywh`` within half the model's depth extent of the window's depth ``z`` (metres);
@@ -383,10 +408,14 @@ class Tracker:
         self.history: list[StepResult] = []
         self.class_table = cct_class_table()  # the CCT's constant code -> class table
 
-    def step(self, frame) -> StepResult:
-        """Track into ``frame`` (the next one of the sequence)."""
+    def step(self, frame, camera_motion=None) -> StepResult:
+        """Track into ``frame`` (the next one of the sequence); ``camera_motion``: the
+        (3, 3) homography of the camera's own motion since the previous frame, or None
+        (``track_step``)."""
+        if camera_motion is not None:
+            camera_motion = ego.check_homography(camera_motion)
         self.state, res = track_step(self.state, frame, self.model, config=self.config,
                                      rng=self.rng, observer=self.observer,
-                                     class_table=self.class_table)
+                                     class_table=self.class_table, camera_motion=camera_motion)
         self.history.append(res)
         return res

@@ -9,6 +9,12 @@ it reports the target lost). ``frame`` is a ``sim.frame.Frame`` (its ``colour`` 
 - ``mil``: ``cv2.TrackerMIL`` (main wheel).
 - ``csrt``, ``kcf``: only in the contrib build of OpenCV; skipped with a notice otherwise.
 
+The follow loop's optional hook: a tracker with ``note_camera_motion(H)`` is told, before
+each ``update``, the (3, 3) homography of the head's own rotation from the previous frame's
+pixels to the next one's (``detector.ego_motion``; pixel centres at integers). The particle
+filters hand it to their step; CamShift moves its search window's centre by it; MIL has no
+state that can be moved from outside (``cv2.TrackerMIL``) and does without.
+
 ``ParticleFilterTracker`` puts the project's own tracker (``proposed``, and the colour-only
 particle filter that is also a peer in the sweeps) behind the same interface.
 """
@@ -22,6 +28,7 @@ from typing import Protocol
 import cv2
 import numpy as np
 from pfmf.detector.config import preset
+from pfmf.detector.ego_motion import apply_homography, check_homography
 from pfmf.detector.track import Tracker
 
 from pfmf.errors import InputError, UnknownNameError
@@ -99,6 +106,21 @@ class CamShiftPeer:
         hsv = cv2.cvtColor(img[y:y + h, x:x + w], cv2.COLOR_BGR2HSV)
         hist = cv2.calcHist([hsv], [0], self._mask(hsv), [self.config.hue_bins], [0, 180])
         self._hist = cv2.normalize(hist, None, 0, 255, cv2.NORM_MINMAX)
+        self._window = (x, y, w, h)
+        self._size = (img.shape[1], img.shape[0])
+
+    def note_camera_motion(self, H) -> None:
+        """Move the search window's centre by the camera's own motion ``H`` (a (3, 3)
+        homography, previous frame's pixels to the next one's), size kept, kept inside the
+        image."""
+        if self._window is None:
+            return
+        x, y, w, h = self._window
+        c = apply_homography(H, [[x + w / 2, y + h / 2]], offset=0.5)[0]
+        W, Hh = self._size
+        w, h = min(w, W), min(h, Hh)
+        x = int(np.clip(round(c[0] - w / 2), 0, W - w))
+        y = int(np.clip(round(c[1] - h / 2), 0, Hh - h))
         self._window = (x, y, w, h)
 
     def update(self, frame: object) -> Box | None:
@@ -205,6 +227,7 @@ class ParticleFilterTracker:
         self.observer = observer
         self._tracker = None
         self.last = None
+        self._camera_motion = None
 
     def init(self, frame, box_xywh) -> None:
         w, h = frame.size
@@ -216,7 +239,14 @@ class ParticleFilterTracker:
         """The ``detector.track.Tracker`` (None before ``init``), for a recording."""
         return self._tracker
 
+    def note_camera_motion(self, H) -> None:
+        """The camera's own motion (a (3, 3) homography, previous frame's pixels to the next
+        one's) for the next ``update`` only (``detector.track.track_step``
+        ``camera_motion``)."""
+        self._camera_motion = check_homography(H)
+
     def update(self, frame):
-        self.last = self._tracker.step(frame)
+        H, self._camera_motion = self._camera_motion, None
+        self.last = self._tracker.step(frame, camera_motion=H)
         return None if self.last.box_xywh is None else tuple(float(v) for v in
                                                              self.last.box_xywh)

@@ -248,6 +248,23 @@ class PluginTracker:
                              ) from exc
         return check_box(out, where=self._where("update"))
 
+    @property
+    def note_camera_motion(self):
+        """The user tracker's optional ``note_camera_motion(H)`` hook (the follow loop's
+        ego-motion; docs/plugins.md), errors named like ``update``'s; AttributeError
+        when it has none, so the loop leaves it out."""
+        hook = getattr(self._tracker, "note_camera_motion", None)
+        if hook is None:
+            raise AttributeError("note_camera_motion")
+
+        def call(H) -> None:
+            try:
+                hook(np.array(H, dtype=np.float64))
+            except Exception as exc:
+                raise InputError(f"{self._where('note_camera_motion')} raised "
+                                 f"{type(exc).__name__}: {exc}") from exc
+        return call
+
 
 def make_plugin_tracker(name: str, path: str, *, object_name: str, seed: int) -> PluginTracker:
     """Load ``path``, call its factory with ``(object_name, seed)``, wrap the tracker."""

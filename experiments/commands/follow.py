@@ -55,6 +55,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="ticks between a capture and its command (default 0)")
     parser.add_argument("--gain", type=float, default=DEFAULT_GAIN,
                         help=f"visual servo gain, 1/s (default {DEFAULT_GAIN:g})")
+    parser.add_argument("--no-ego-motion", dest="ego_motion", action="store_false",
+                        help="do not tell the trackers how the image moved because the head "
+                             "turned (default: trackers with the hook are told; "
+                             "docs/results/follow.md)")
     parser.add_argument("--trackers", type=_names, default=DEFAULT_HEADS, metavar="T,T",
                         help=f"heads, each its own run (default {','.join(DEFAULT_HEADS)}; "
                              f"valid: {','.join(HEADS)})")
@@ -107,7 +111,7 @@ def run(args: argparse.Namespace) -> int:
         doc = run_sweep(objects, motion=args.motion, light=args.light, ticks=args.ticks,
                         heads=heads, out=out, db_path=db, seed=args.seed,
                         latency=args.latency, gain=args.gain, quality=args.quality,
-                        tick_s=args.tick, plugins=plugins)
+                        tick_s=args.tick, plugins=plugins, ego_motion=args.ego_motion)
         for n, m in doc["mean"].items():
             print(f"{n:12s} mean in view {m['in_view']:.3f} centred {m['centred']:.3f}")
         print(f"wrote {out / 'follow_sweep.json'}, {out / 'follow_sweep.md'}")
@@ -123,7 +127,7 @@ def run(args: argparse.Namespace) -> int:
         doc = run_episode_heads(episode, heads, db_path=db, seed=args.seed,
                                 latency=args.latency, gain=args.gain, quality=args.quality,
                                 observer=observer, sheet=sheet, progress=bar,
-                                plugins=plugins)
+                                plugins=plugins, ego_motion=args.ego_motion)
         if observer is not None:
             observer.send_blueprint(objects=[episode.object])
     finally:

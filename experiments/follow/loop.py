@@ -10,6 +10,12 @@ episode sees the same sensor noise (the render stream depends on the seed alone)
 same target motion and light; only the head differs. (``cv2.TrackerMIL`` repeats only its
 first run in a process: see ``experiments.peers.OpenCVTrackerPeer``.)
 
+Ego-motion (``ego_motion``, on by default): before each ``update`` a tracker that has the
+optional hook ``note_camera_motion(H)`` is told how the image moved because the head
+turned since its previous frame: ``H`` is the pure-rotation homography of the reference
+CCD between the two captures' poses (``detector.ego_motion.rotation_homography``), the
+joint state the loop itself drove. Trackers without the hook are updated as before.
+
 Per tick the true target is scored in the frame's reference (left) CCD: in view (any
 pixel in the segmentation), its angular offset from the optical axis (pan and tilt
 components, degrees), centred (within ``CENTRED_DEG``), the box's IoU with the true box.
@@ -22,6 +28,7 @@ from collections import deque
 from collections.abc import Callable
 
 import numpy as np
+from pfmf.detector.ego_motion import rotation_homography
 from pfmf.experiments import metrics
 from pfmf.experiments.follow.control import StillHead, VisualServo, angular_offset
 from pfmf.experiments.follow.stage import INSTANCE, EpisodeWorld
@@ -66,9 +73,11 @@ class Loop:
         self.rig.close()
 
     def run(self, name: str, tracker, controller, *, seed: int, latency: int = 0,
-            on_tick: Callable | None = None) -> list[dict]:
+            ego_motion: bool = True, on_tick: Callable | None = None) -> list[dict]:
         """One run of the episode with head ``name`` (a tracker, or None for a bound) ->
-        one record per tick. ``on_tick(k, frame, row)`` sees every frame."""
+        one record per tick. ``on_tick(k, frame, row)`` sees every frame. ``ego_motion``:
+        tell a tracker with ``note_camera_motion`` the head's own image motion before each
+        update."""
         if int(latency) != latency or latency < 0:
             raise InputError(f"latency must be an integer >= 0 ticks, got {latency!r}")
         ew, world = self.ew, self.ew.world
@@ -76,6 +85,8 @@ class Loop:
         controller.reset()
         rng = stream_seed(seed, "render")
         pending: deque = deque()
+        hook = getattr(tracker, "note_camera_motion", None) if ego_motion else None
+        prev_pose = None
         rows = []
         for k in range(ew.episode.ticks):
             t = ew.time
@@ -95,7 +106,10 @@ class Loop:
             elif tracker is None:
                 box = None
             else:
+                if hook is not None:
+                    hook(rotation_homography(frame.K, prev_pose, frame.T_world_ccd))
                 box = tracker.update(frame)
+            prev_pose = frame.T_world_ccd
             cmd = controller.command(frame, box, t)
             if latency:
                 pending.append(cmd)

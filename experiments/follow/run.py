@@ -102,10 +102,12 @@ class ContactSheet:
 def run_episode_heads(episode: Episode, heads: Sequence[str], *, db_path: str | None,
                       seed: int = 0, latency: int = 0, gain: float = DEFAULT_GAIN,
                       quality: str = "fast", observer=None, sheet: ContactSheet | None = None,
-                      progress=None, plugins: Sequence[tuple[str, str]] = ()) -> dict:
+                      progress=None, plugins: Sequence[tuple[str, str]] = (),
+                      ego_motion: bool = True) -> dict:
     """Every head's run of ``episode`` -> {"episode", "runs": {head: {"summary", "ticks"}}};
     then each of ``plugins`` ((name, package.module:factory), made with ``(object, seed)``)
-    drives its own run through the visual servo, under its name."""
+    drives its own run through the visual servo, under its name. ``ego_motion``: trackers
+    with the hook are told the head's own image motion (``follow.loop``)."""
     heads = check_heads(heads)
     plugins = tuple(plugins)
     model = load_model(db_path, episode.object) if needs_database(heads) else None
@@ -137,7 +139,8 @@ def run_episode_heads(episode: Episode, heads: Sequence[str], *, db_path: str | 
                 if progress is not None:
                     progress.update(1)
 
-            rows = loop.run(name, tracker, ctrl, seed=seed, latency=latency, on_tick=on_tick)
+            rows = loop.run(name, tracker, ctrl, seed=seed, latency=latency,
+                            ego_motion=ego_motion, on_tick=on_tick)
             runs[name] = {"summary": summarise_run(rows, name), "ticks": rows}
     finally:
         loop.close()
@@ -145,7 +148,7 @@ def run_episode_heads(episode: Episode, heads: Sequence[str], *, db_path: str | 
                         "light": episode.light, "ticks": episode.ticks,
                         "tick_s": episode.tick_s},
             "seed": seed, "latency": latency, "gain": gain, "quality": quality,
-            "centred_deg": CENTRED_DEG, "runs": runs,
+            "ego_motion": bool(ego_motion), "centred_deg": CENTRED_DEG, "runs": runs,
             **({"plugins": dict(plugins)} if plugins else {})}
 
 
@@ -160,7 +163,8 @@ def follow_markdown(doc: dict) -> str:
     ep = doc["episode"]
     lines = [f"# Follow: {ep['object']}, {ep['motion']}, {ep['light']}", "",
              f"{ep['ticks']} ticks of {ep['tick_s']} s, seed {doc['seed']}, latency "
-             f"{doc['latency']} ticks, gain {doc['gain']}/s. In view: any target pixel; "
+             f"{doc['latency']} ticks, gain {doc['gain']}/s, ego-motion "
+             f"{'on' if doc.get('ego_motion') else 'off'}. In view: any target pixel; "
              f"centred: within {doc['centred_deg']} deg of the optical axis; errors: mean "
              "absolute angle of the true target from the axis; AUC: IoU success plot over "
              "ticks 1..N-1; until lost: first tick of 10 lost in a row (- never).", "",
@@ -209,7 +213,7 @@ def run_sweep(objects: Sequence[str], *, motion: str, light: str, ticks: int,
               heads: Sequence[str], out: Path, db_path: str | None, seed: int = 0,
               latency: int = 0, gain: float = DEFAULT_GAIN, quality: str = "fast",
               tick_s: float = 0.1, log=print,
-              plugins: Sequence[tuple[str, str]] = ()) -> dict:
+              plugins: Sequence[tuple[str, str]] = (), ego_motion: bool = True) -> dict:
     """Every object's episode with every head (and each of ``plugins`` after them, under
     its name); one record per object appended to OUT/follow_records.jsonl as it finishes
     (objects already there are not redone), then follow_sweep.json and follow_sweep.md (per
@@ -220,7 +224,7 @@ def run_sweep(objects: Sequence[str], *, motion: str, light: str, ticks: int,
                 for o in objects]
     run = {"motion": motion, "light": light, "ticks": ticks, "tick_s": tick_s,
            "heads": list(heads) + [n for n, _ in plugins], "seed": seed, "latency": latency,
-           "gain": gain, "quality": quality,
+           "gain": gain, "quality": quality, "ego_motion": bool(ego_motion),
            **({"plugins": dict(plugins)} if plugins else {})}
     check_run_file(out, run)
     path = out / RECORDS
@@ -231,7 +235,8 @@ def run_sweep(objects: Sequence[str], *, motion: str, light: str, ticks: int,
             if ep.object in have:
                 continue
             doc = run_episode_heads(ep, heads, db_path=db_path, seed=seed, latency=latency,
-                                    gain=gain, quality=quality, plugins=plugins)
+                                    gain=gain, quality=quality, plugins=plugins,
+                                    ego_motion=ego_motion)
             rec = {"object": ep.object,
                    "summaries": {n: r["summary"] for n, r in doc["runs"].items()}}
             writer.write([rec])
@@ -254,7 +259,8 @@ def sweep_markdown(doc: dict) -> str:
     """Per object and head: share of ticks in view / centred; the mean row last."""
     heads = doc["heads"]
     lines = [f"# Follow sweep: {doc['motion']}, {doc['light']}", "",
-             f"{doc['ticks']} ticks of {doc['tick_s']} s, seed {doc['seed']}; each cell: "
+             f"{doc['ticks']} ticks of {doc['tick_s']} s, seed {doc['seed']}, ego-motion "
+             f"{'on' if doc.get('ego_motion') else 'off'}; each cell: "
              "in view / centred (share of ticks).", "",
              "| object | " + " | ".join(heads) + " |", "|---|" + "---|" * len(heads)]
     for r in doc["objects"]:
