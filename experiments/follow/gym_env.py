@@ -36,6 +36,7 @@ try:
 except ModuleNotFoundError:  # the gym extra is not installed
     raise ModuleNotFoundError("pfmf/ActiveTrack-v0 needs gymnasium>=1.0,<2: pip install "
                               "'pfmf[gym]' (or pip install 'gymnasium>=1.0,<2')") from None
+from pfmf.detector.ego_motion import rotation_homography
 from pfmf.experiments.follow.control import DEFAULT_GAIN, VisualServo
 from pfmf.experiments.follow.loop import LOST_RUN, target_offset_deg
 from pfmf.experiments.follow.stage import INSTANCE, EpisodeWorld
@@ -181,11 +182,15 @@ class ActiveTrackEnv(gym.Env):
 
 class TrackerPolicy:
     """The built-in policy: a tracker (``sweep.tracking.make_trackers`` name, started from
-    the true box at reset) and the visual servo; ``oracle`` servoes on the true box."""
+    the true box at reset) and the visual servo; ``oracle`` servoes on the true box. With
+    ``ego_motion`` a tracker with the hook is told the head's own image motion before each
+    update, as in the follow loop (``follow.loop``)."""
 
     def __init__(self, env: ActiveTrackEnv, name: str = "mil", *, model=None, seed: int = 0,
-                 gain: float = DEFAULT_GAIN):
+                 gain: float = DEFAULT_GAIN, ego_motion: bool = True):
         self.env, self.name, self.model, self.seed = env, name, model, seed
+        self.ego_motion = bool(ego_motion)
+        self._pose = None
         self.servo = VisualServo(env.K, gain=gain, lead_s=env.tick_s)
         self.tracker = None
         self._first = False
@@ -204,6 +209,7 @@ class TrackerPolicy:
         self.tracker.init(self.env.frame, info["gt_box"])
         if getattr(self.tracker, "steps_on_first_frame", False):
             self.tracker.update(self.env.frame)
+        self._pose = self.env.frame.T_world_ccd
 
     def act(self, obs, info: dict) -> np.ndarray:
         frame = self.env.frame
@@ -212,7 +218,11 @@ class TrackerPolicy:
         elif self.tracker is None:
             box = info["gt_box"]
         else:
+            hook = getattr(self.tracker, "note_camera_motion", None)
+            if self.ego_motion and hook is not None and self._pose is not None:
+                hook(rotation_homography(frame.K, self._pose, frame.T_world_ccd))
             box = self.tracker.update(frame)
+            self._pose = frame.T_world_ccd
         pan, tilt = self.servo.command(frame, box, self.env._ew.time)
         return np.clip(np.array([pan, tilt], np.float32), self.env.action_space.low,
                        self.env.action_space.high)

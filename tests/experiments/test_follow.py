@@ -145,3 +145,70 @@ def test_latency_delays_the_command_by_whole_ticks():
     assert late[0]["pan_cmd_deg_s"] == 0.0 and late[0]["tilt_cmd_deg_s"] == 0.0
     assert now[0]["box"] == late[0]["box"]   # the same first frame
     assert late[1]["pan_cmd_deg_s"] != 0.0    # the first frame's command, a tick late
+
+
+class _HookRecorder:
+    """A tracker that keeps its first box and records the camera motion it is told."""
+
+    def __init__(self):
+        self.told, self.frames = [], []
+
+    def init(self, frame, box):
+        self.box = tuple(box)
+        self.frames.append(frame)
+
+    def note_camera_motion(self, H):
+        self.told.append(np.array(H))
+
+    def update(self, frame):
+        self.frames.append(frame)
+        return self.box
+
+
+def test_the_loop_tells_the_head_motion_that_moves_a_still_target_in_the_image():
+    # the carried target stands still for its first second while the head centres it: the
+    # homography the hook gets must carry the true box's centre from one frame to the next
+    from pfmf.detector.ego_motion import apply_homography
+    from pfmf.experiments.follow.loop import INSTANCE, Loop, controller_for
+    from pfmf.experiments.sweep.sequence import gt_box
+    ew = EpisodeWorld(Episode("tea_box", motion="carry", ticks=8))
+    loop = Loop(ew)
+    rec = _HookRecorder()
+    try:
+        K = loop.rig.K["ccd_left"]
+        servo = controller_for("mine", K, gain=4.0, tick_s=0.1, latency=0)
+        # the servo follows the true box (the oracle's), the recorder's box is ignored
+        servo.command = (lambda c: lambda frame, box, t: c(
+            frame, gt_box(frame.segmentation, INSTANCE), t))(servo.command)
+        loop.run("mine", rec, servo, seed=0)
+    finally:
+        loop.close()
+    assert len(rec.told) == 7 and len(rec.frames) == 8
+    moved = []
+    for H, a, b in zip(rec.told, rec.frames[:-1], rec.frames[1:], strict=True):
+        ga, gb = gt_box(a.segmentation, INSTANCE), gt_box(b.segmentation, INSTANCE)
+        ca = np.array(ga[:2]) + np.array(ga[2:]) / 2
+        cb = np.array(gb[:2]) + np.array(gb[2:]) / 2
+        pred = apply_homography(H, ca[None, :], offset=0.5)[0]
+        moved.append(np.linalg.norm(cb - ca))
+        assert np.linalg.norm(pred - cb) < 1.5, (ca, cb, pred)
+    assert max(moved) > 4.0  # the head did turn
+
+
+def test_a_tracker_without_the_hook_runs_as_before():
+    from pfmf.experiments.follow.loop import Loop, controller_for
+    from pfmf.experiments.plugins import make_plugin_tracker
+    ew = EpisodeWorld(Episode("tea_box", motion="carry", ticks=14))
+    loop = Loop(ew)
+    try:
+        K = loop.rig.K["ccd_left"]
+        rows = {}
+        for on in (True, False):
+            tr = make_plugin_tracker("t", "examples.template_tracker:make",
+                                     object_name="tea_box", seed=0)
+            assert getattr(tr, "note_camera_motion", None) is None
+            rows[on] = loop.run("t", tr, controller_for("t", K, gain=4.0, tick_s=0.1,
+                                                        latency=0), seed=0, ego_motion=on)
+    finally:
+        loop.close()
+    assert rows[True] == rows[False]

@@ -76,6 +76,22 @@ def test_camshift_reports_lost_in_black_frame():
     assert tr.update(frames[1]) is not None  # picks the target up again
 
 
+def test_camshift_moves_its_window_with_the_camera():
+    # a jump of 60 px between frames: with the window moved by the camera's motion
+    # CamShift stays on the patch; the window is kept inside the image
+    frames, boxes = _sequence(2)
+    img = np.roll(frames[1], 60, axis=1)
+    gt = (boxes[1][0] + 60, *boxes[1][1:])
+    tr = peers.CamShiftPeer()
+    tr.init(frames[0], boxes[0])
+    tr.note_camera_motion(np.array([[1.0, 0, 60.0], [0, 1.0, 0], [0, 0, 1.0]]))
+    assert metrics.iou(tr.update(img), gt) >= 0.5
+    tr.note_camera_motion(np.array([[1.0, 0, 500.0], [0, 1.0, 0], [0, 0, 1.0]]))
+    x, y, w, h = tr._window
+    assert 0 <= x and x + w <= 160 and (w, h) == tr._window[2:]
+    assert not hasattr(peers.OpenCVTrackerPeer("mil", lambda: None), "note_camera_motion")
+
+
 def test_frame_objects_are_accepted():
     class F:
         def __init__(self, c):
