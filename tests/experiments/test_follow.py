@@ -191,7 +191,7 @@ def test_the_loop_tells_the_head_motion_that_moves_a_still_target_in_the_image()
         cb = np.array(gb[:2]) + np.array(gb[2:]) / 2
         pred = apply_homography(H, ca[None, :], offset=0.5)[0]
         moved.append(np.linalg.norm(cb - ca))
-        assert np.linalg.norm(pred - cb) < 1.5, (ca, cb, pred)
+        assert np.linalg.norm(pred - cb) < 2.0, (ca, cb, pred)  # whole-pixel true boxes
     assert max(moved) > 4.0  # the head did turn
 
 
