@@ -27,7 +27,7 @@ from typing import Protocol
 
 import cv2
 import numpy as np
-from pfmf.detector.config import preset
+from pfmf.detector.config import preset, with_overrides
 from pfmf.detector.ego_motion import apply_homography, check_homography
 from pfmf.detector.track import Tracker
 
@@ -216,12 +216,16 @@ class ParticleFilterTracker:
 
     ``last`` holds the latest ``detector.track.StepResult`` (weights, score, lost); it is
     also stepped on the frame it starts on (``steps_on_first_frame``), so its weights exist
-    there."""
+    there. ``overrides``: dotted configuration fields changed from the preset
+    (``detector.config.with_overrides``), e.g. the follow loop's ``--diffusion``; None: the
+    preset as it is."""
 
     steps_on_first_frame = True
 
-    def __init__(self, name: str, model, *, rng: np.random.Generator, observer=None):
+    def __init__(self, name: str, model, *, rng: np.random.Generator, observer=None,
+                 overrides: dict | None = None):
         self.name = name
+        self.overrides = dict(overrides) if overrides else None
         self.model = model
         self.rng = rng
         self.observer = observer
@@ -231,7 +235,10 @@ class ParticleFilterTracker:
 
     def init(self, frame, box_xywh) -> None:
         w, h = frame.size
-        self._tracker = Tracker(self.model, box_xywh, config=preset(self.name), rng=self.rng,
+        config = preset(self.name)
+        if self.overrides:
+            config = with_overrides(config, self.overrides)
+        self._tracker = Tracker(self.model, box_xywh, config=config, rng=self.rng,
                                 width=w, height=h, observer=self.observer)
 
     @property

@@ -59,6 +59,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="do not tell the trackers how the image moved because the head "
                              "turned (default: trackers with the hook are told; "
                              "docs/results/follow.md)")
+    parser.add_argument("--diffusion", type=float, default=None, metavar="PX",
+                        help="the particle-filter heads' per-frame diffusion, pixels "
+                             "(tracker.diffusion_px; default: their presets', as in pfmf "
+                             "sweep; docs/results/follow.md)")
     parser.add_argument("--trackers", type=_names, default=DEFAULT_HEADS, metavar="T,T",
                         help=f"heads, each its own run (default {','.join(DEFAULT_HEADS)}; "
                              f"valid: {','.join(HEADS)})")
@@ -93,6 +97,8 @@ def _check(args) -> tuple[tuple[str, ...], tuple[str, ...], tuple[tuple[str, str
             raise UnknownNameError("object", o, OBJECT_NAMES)
     if args.latency < 0:
         raise InputError(f"--latency must be >= 0 ticks, got {args.latency}")
+    if args.diffusion is not None and not args.diffusion > 0:
+        raise InputError(f"--diffusion must be > 0 pixels, got {args.diffusion}")
     if args.gain <= 0:
         raise InputError(f"--gain must be > 0, got {args.gain}")
     plugins = check_plugins(args.tracker, object_name=objects[0], seed=args.seed)
@@ -111,7 +117,8 @@ def run(args: argparse.Namespace) -> int:
         doc = run_sweep(objects, motion=args.motion, light=args.light, ticks=args.ticks,
                         heads=heads, out=out, db_path=db, seed=args.seed,
                         latency=args.latency, gain=args.gain, quality=args.quality,
-                        tick_s=args.tick, plugins=plugins, ego_motion=args.ego_motion)
+                        tick_s=args.tick, plugins=plugins, ego_motion=args.ego_motion,
+                        diffusion_px=args.diffusion)
         for n, m in doc["mean"].items():
             print(f"{n:12s} mean in view {m['in_view']:.3f} centred {m['centred']:.3f}")
         print(f"wrote {out / 'follow_sweep.json'}, {out / 'follow_sweep.md'}")
@@ -127,7 +134,8 @@ def run(args: argparse.Namespace) -> int:
         doc = run_episode_heads(episode, heads, db_path=db, seed=args.seed,
                                 latency=args.latency, gain=args.gain, quality=args.quality,
                                 observer=observer, sheet=sheet, progress=bar,
-                                plugins=plugins, ego_motion=args.ego_motion)
+                                plugins=plugins, ego_motion=args.ego_motion,
+                                diffusion_px=args.diffusion)
         if observer is not None:
             observer.send_blueprint(objects=[episode.object])
     finally:

@@ -103,11 +103,14 @@ def run_episode_heads(episode: Episode, heads: Sequence[str], *, db_path: str | 
                       seed: int = 0, latency: int = 0, gain: float = DEFAULT_GAIN,
                       quality: str = "fast", observer=None, sheet: ContactSheet | None = None,
                       progress=None, plugins: Sequence[tuple[str, str]] = (),
-                      ego_motion: bool = True) -> dict:
+                      ego_motion: bool = True, diffusion_px: float | None = None) -> dict:
     """Every head's run of ``episode`` -> {"episode", "runs": {head: {"summary", "ticks"}}};
     then each of ``plugins`` ((name, package.module:factory), made with ``(object, seed)``)
     drives its own run through the visual servo, under its name. ``ego_motion``: trackers
-    with the hook are told the head's own image motion (``follow.loop``)."""
+    with the hook are told the head's own image motion (``follow.loop``). ``diffusion_px``:
+    the particle filters' per-frame diffusion (``tracker.diffusion_px``, pixels) in place
+    of their presets' (None: the presets')."""
+    pf_overrides = None if diffusion_px is None else {"tracker.diffusion_px": float(diffusion_px)}
     heads = check_heads(heads)
     plugins = tuple(plugins)
     model = load_model(db_path, episode.object) if needs_database(heads) else None
@@ -122,7 +125,7 @@ def run_episode_heads(episode: Episode, heads: Sequence[str], *, db_path: str | 
                 tracker = make_plugin_tracker(name, dict(plugins)[name],
                                               object_name=episode.object, seed=seed)
             elif name not in BOUNDS:
-                made, notices = make_trackers((name,), model, seed=seed,
+                made, notices = make_trackers((name,), model, seed=seed, pf_overrides=pf_overrides,
                                               observer=observer if i == 0 else None)
                 if name not in made:
                     raise InputError("; ".join(notices) or f"tracker {name!r} is not available")
@@ -148,7 +151,9 @@ def run_episode_heads(episode: Episode, heads: Sequence[str], *, db_path: str | 
                         "light": episode.light, "ticks": episode.ticks,
                         "tick_s": episode.tick_s},
             "seed": seed, "latency": latency, "gain": gain, "quality": quality,
-            "ego_motion": bool(ego_motion), "centred_deg": CENTRED_DEG, "runs": runs,
+            "ego_motion": bool(ego_motion),
+            **({} if diffusion_px is None else {"diffusion_px": float(diffusion_px)}),
+            "centred_deg": CENTRED_DEG, "runs": runs,
             **({"plugins": dict(plugins)} if plugins else {})}
 
 
@@ -164,7 +169,9 @@ def follow_markdown(doc: dict) -> str:
     lines = [f"# Follow: {ep['object']}, {ep['motion']}, {ep['light']}", "",
              f"{ep['ticks']} ticks of {ep['tick_s']} s, seed {doc['seed']}, latency "
              f"{doc['latency']} ticks, gain {doc['gain']}/s, ego-motion "
-             f"{'on' if doc.get('ego_motion') else 'off'}. In view: any target pixel; "
+             f"{'on' if doc.get('ego_motion') else 'off'}"
+             + (f", particle-filter diffusion {doc['diffusion_px']:g} px"
+                if doc.get("diffusion_px") is not None else "") + ". In view: any target pixel; "
              f"centred: within {doc['centred_deg']} deg of the optical axis; errors: mean "
              "absolute angle of the true target from the axis; AUC: IoU success plot over "
              "ticks 1..N-1; until lost: first tick of 10 lost in a row (- never).", "",
@@ -213,7 +220,8 @@ def run_sweep(objects: Sequence[str], *, motion: str, light: str, ticks: int,
               heads: Sequence[str], out: Path, db_path: str | None, seed: int = 0,
               latency: int = 0, gain: float = DEFAULT_GAIN, quality: str = "fast",
               tick_s: float = 0.1, log=print,
-              plugins: Sequence[tuple[str, str]] = (), ego_motion: bool = True) -> dict:
+              plugins: Sequence[tuple[str, str]] = (), ego_motion: bool = True,
+              diffusion_px: float | None = None) -> dict:
     """Every object's episode with every head (and each of ``plugins`` after them, under
     its name); one record per object appended to OUT/follow_records.jsonl as it finishes
     (objects already there are not redone), then follow_sweep.json and follow_sweep.md (per
@@ -225,6 +233,7 @@ def run_sweep(objects: Sequence[str], *, motion: str, light: str, ticks: int,
     run = {"motion": motion, "light": light, "ticks": ticks, "tick_s": tick_s,
            "heads": list(heads) + [n for n, _ in plugins], "seed": seed, "latency": latency,
            "gain": gain, "quality": quality, "ego_motion": bool(ego_motion),
+           **({} if diffusion_px is None else {"diffusion_px": float(diffusion_px)}),
            **({"plugins": dict(plugins)} if plugins else {})}
     check_run_file(out, run)
     path = out / RECORDS
@@ -236,7 +245,7 @@ def run_sweep(objects: Sequence[str], *, motion: str, light: str, ticks: int,
                 continue
             doc = run_episode_heads(ep, heads, db_path=db_path, seed=seed, latency=latency,
                                     gain=gain, quality=quality, plugins=plugins,
-                                    ego_motion=ego_motion)
+                                    ego_motion=ego_motion, diffusion_px=diffusion_px)
             rec = {"object": ep.object,
                    "summaries": {n: r["summary"] for n, r in doc["runs"].items()}}
             writer.write([rec])
@@ -260,7 +269,9 @@ def sweep_markdown(doc: dict) -> str:
     heads = doc["heads"]
     lines = [f"# Follow sweep: {doc['motion']}, {doc['light']}", "",
              f"{doc['ticks']} ticks of {doc['tick_s']} s, seed {doc['seed']}, ego-motion "
-             f"{'on' if doc.get('ego_motion') else 'off'}; each cell: "
+             f"{'on' if doc.get('ego_motion') else 'off'}"
+             + (f", particle-filter diffusion {doc['diffusion_px']:g} px"
+                if doc.get("diffusion_px") is not None else "") + "; each cell: "
              "in view / centred (share of ticks).", "",
              "| object | " + " | ".join(heads) + " |", "|---|" + "---|" * len(heads)]
     for r in doc["objects"]:

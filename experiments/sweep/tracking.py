@@ -36,17 +36,20 @@ from pfmf.fileio import atomic_write_json
 
 
 def make_trackers(names: Sequence[str], model, *, seed: int, observer=None,
-                  plugins: Sequence[tuple[str, str]] = (), object_name: str | None = None):
+                  plugins: Sequence[tuple[str, str]] = (), object_name: str | None = None,
+                  pf_overrides: dict | None = None):
     """Name -> tracker (peer interface) for every available one, then the user trackers
     ``plugins`` ((name, package.module:factory) each, made with ``(object_name, seed)``),
-    and the skip notices."""
+    and the skip notices. ``pf_overrides``: configuration fields changed from the presets
+    of the particle-filter trackers (``ParticleFilterTracker``)."""
     peer_names = tuple(n for n in names if n not in PF_TRACKERS)
     factories, notices = available_peers(peer_names)
     out = {}
     for n in names:
         if n in PF_TRACKERS:
             out[n] = ParticleFilterTracker(n, model, rng=stream_seed(seed, "tracker", n),
-                                           observer=observer if n == "proposed" else None)
+                                           observer=observer if n == "proposed" else None,
+                                           overrides=pf_overrides)
         elif n in factories:
             out[n] = factories[n]()
     for name, path in plugins:

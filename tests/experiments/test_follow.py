@@ -110,6 +110,27 @@ def test_follow_command_writes_its_files_and_is_deterministic(tmp_path):
     assert again["runs"] == doc["runs"]
 
 
+def test_diffusion_must_be_positive(tmp_path, capsys):
+    rc = main(["follow", "--object", "tea_box", "--diffusion", "0", "--out", str(tmp_path)])
+    assert rc == 2 and "--diffusion must be > 0" in capsys.readouterr().err
+
+
+def test_diffusion_reaches_the_particle_filters_only():
+    from pfmf.detector.config import preset
+    from pfmf.experiments.peers import ParticleFilterTracker
+    from pfmf.experiments.sweep.tracking import make_trackers
+    frame = SimpleNamespace(size=(640, 480))
+    made, _ = make_trackers(("proposed", "colour_only", "camshift"), object(), seed=0,
+                            pf_overrides={"tracker.diffusion_px": 20.0})
+    for n in ("proposed", "colour_only"):
+        made[n].init(frame, (300, 200, 40, 30))
+        assert made[n].tracker.config.tracker.diffusion_px == 20.0
+        assert made[n].tracker.config.likelihood == preset(n).likelihood
+    plain = ParticleFilterTracker("proposed", object(), rng=np.random.default_rng(0))
+    plain.init(frame, (300, 200, 40, 30))
+    assert plain.tracker.config is preset("proposed")
+
+
 @pytest.mark.slow
 @pytest.mark.xdist_group("e2e_follow")
 def test_follow_sweep_resumes_after_a_kill(tmp_path, capsys):
