@@ -56,6 +56,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="ticks between a capture and its command (default 0)")
     parser.add_argument("--gain", type=float, default=DEFAULT_GAIN,
                         help=f"visual servo gain, 1/s (default {DEFAULT_GAIN:g})")
+    parser.add_argument("--no-ego-motion", dest="ego_motion", action="store_false",
+                        help="do not tell the trackers how the image moved because the head "
+                             "turned (default: trackers with the hook are told; "
+                             "docs/results/follow.md)")
+    parser.add_argument("--diffusion", type=float, default=None, metavar="PX",
+                        help="the particle-filter heads' per-frame diffusion, pixels "
+                             "(tracker.diffusion_px; default: their presets', as in pfmf "
+                             "sweep; docs/results/follow.md)")
     parser.add_argument("--trackers", type=_names, default=DEFAULT_HEADS, metavar="T,T",
                         help=f"heads, each its own run (default {','.join(DEFAULT_HEADS)}; "
                              f"valid: {','.join(HEADS)})")
@@ -94,6 +102,8 @@ def _check(args) -> tuple[tuple[str, ...], tuple[str, ...], tuple[tuple[str, str
             raise UnknownNameError("object", o, OBJECT_NAMES)
     if args.latency < 0:
         raise InputError(f"--latency must be >= 0 ticks, got {args.latency}")
+    if args.diffusion is not None and not args.diffusion > 0:
+        raise InputError(f"--diffusion must be > 0 pixels, got {args.diffusion}")
     if args.gain <= 0:
         raise InputError(f"--gain must be > 0, got {args.gain}")
     if args.sweep and (args.rrd is not None or args.connect is not None):
@@ -117,7 +127,8 @@ def run(args: argparse.Namespace) -> int:
         doc = run_sweep(objects, motion=args.motion, light=args.light, ticks=args.ticks,
                         heads=heads, out=out, db_path=db, seed=args.seed,
                         latency=args.latency, gain=args.gain, quality=args.quality,
-                        tick_s=args.tick, plugins=plugins)
+                        tick_s=args.tick, plugins=plugins, ego_motion=args.ego_motion,
+                        diffusion_px=args.diffusion)
         for n, m in doc["mean"].items():
             print(f"{n:12s} mean in view {m['in_view']:.3f} centred {m['centred']:.3f}")
         print(f"wrote {out / 'follow_sweep.json'}, {out / 'follow_sweep.md'}")
@@ -134,7 +145,8 @@ def run(args: argparse.Namespace) -> int:
         doc = run_episode_heads(episode, heads, db_path=db, seed=args.seed,
                                 latency=args.latency, gain=args.gain, quality=args.quality,
                                 observer=observer, sheet=sheet, progress=bar,
-                                plugins=plugins)
+                                plugins=plugins, ego_motion=args.ego_motion,
+                                diffusion_px=args.diffusion)
         if observer is not None:
             observer.send_blueprint(objects=[episode.object],
                                     follow_heads=[*heads, *(n for n, _ in plugins)],
