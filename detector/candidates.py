@@ -29,10 +29,13 @@ class Candidate:
     """Enabled feature -> Bhattacharyya distance of the box (with parts)."""
     verdict: str = "kept"
     """What became of it (``VERDICTS``): kept as a detection, or the step that dropped it."""
+    verifier_score: float | None = None
+    """The extended method's verifier probability for the box (None: not verified)."""
 
 
 #: Candidate.verdict values, in the order of the steps (``detect`` module doc, step 5)
-VERDICTS = ("below threshold", "overlap", "rival", "room", "over the cap", "kept")
+VERDICTS = ("below threshold", "not verified", "overlap", "rival", "room", "over the cap",
+            "kept")
 
 
 def _box_sum(boxes_xywh: np.ndarray, values: np.ndarray, width: int, height: int) -> np.ndarray:

@@ -8,11 +8,15 @@ A ``DetectorConfig`` is made of frozen sections, one per stage of a query:
 - ``windows`` (``WindowConfig``): the window at a particle (size from depth, limits, parts);
 - ``candidates`` (``CandidateConfig``): eq. 6's map, the boxes, their score and checks;
 - ``calibration`` (``CalibrationConfig``): the per-object thresholds a calibration learnt;
-- ``tracker`` (``TrackerConfig``): the tracker's own parameters (section 4.5).
+- ``tracker`` (``TrackerConfig``): the tracker's own parameters (section 4.5);
+- ``verifier`` (``VerifierConfig``): the ``extended`` method's verifier (ours, beyond the
+  paper; off in the paper's methods).
 
 ``PRESETS`` holds the methods compared in the experiments. ``colour_only`` (the paper's
 "previous method") is the *same code* as ``proposed`` with only the colour feature enabled;
-the ablations switch one thing off each. ``with_overrides`` changes fields by their dotted
+the ablations switch one thing off each. ``extended`` (ours) is ``proposed`` with its
+candidates scored by a verifier; its ablations use verifiers trained without one cue each,
+or in normal light only. ``with_overrides`` changes fields by their dotted
 names (``"tracker.roi_margin"``). The evidence behind the defaults:
 ``docs/results/detector_config.md``.
 """
@@ -286,6 +290,42 @@ class CalibrationConfig:
                              f"score in [0, 1]) pairs, got {self.object_min_scores}")
 
 
+VERIFIER_CUES: tuple[str, ...] = ("grey", "colour", "shape", "light")
+"""The extended method's verifier cues (``detector.verifier.CUES``)."""
+
+
+@dataclass(frozen=True)
+class VerifierConfig:
+    """The ``extended`` method's verifier (``detector.extended``, ``detector.verifier``): a
+    classifier of cues beyond the three histograms gives each candidate of the paper's
+    filter the probability p that its box shows the queried object; it vetoes the paper's
+    detections it doubts and adds the candidates it is sure of. Off for the paper's
+    methods."""
+
+    enabled: bool = False
+    """Decide with the verifier (False: the paper's decision alone)."""
+    name: str = "extended"
+    """Which verifier of the database (``verifier/<name>/``): the full one, or an
+    ablation's (trained without a cue, or in normal light only)."""
+    calibration_of: str = "proposed"
+    """The method whose calibrated thresholds and room banks the filter's own decision
+    uses (the extended filter is that method's)."""
+    veto: float = 0.05
+    """A candidate the paper's decision keeps is dropped when p is below this (in [0, 1])."""
+    rescue: float = 0.9
+    """A candidate the paper's decision drops is kept when p is at least this (in [0, 1])."""
+    filter_weight: float = 0.5
+    """Exponent a of the filter's own score s in the detection score ``p^(1-a) s^a`` (in
+    [0, 1]; 0: p alone)."""
+
+    def __post_init__(self) -> None:
+        if not all(0 <= v <= 1 for v in (self.veto, self.rescue, self.filter_weight)):
+            raise InputError(f"verifier.veto ({self.veto}), rescue ({self.rescue}) and "
+                             f"filter_weight ({self.filter_weight}) must be in [0, 1]")
+        if not self.name or "/" in self.name:
+            raise InputError(f"verifier.name must be a plain name, got {self.name!r}")
+
+
 @dataclass(frozen=True)
 class TrackerConfig:
     """The tracker (section 4.5, ``detector.track``); re-detection after a loss uses the
@@ -391,6 +431,8 @@ class DetectorConfig:
     """Per-object thresholds learnt by a calibration."""
     tracker: TrackerConfig = field(default_factory=TrackerConfig)
     """The tracker."""
+    verifier: VerifierConfig = field(default_factory=VerifierConfig)
+    """The extended method's verifier (off for the paper's methods)."""
 
     def __post_init__(self) -> None:
         for f in fields(self):  # each section's type is its default factory
@@ -443,8 +485,13 @@ def _presets() -> dict[str, DetectorConfig]:
         "no_white_balance": {"frame.white_balance": False},
         "no_colour_smoothing": {"frame.colour_smooth_px": 0.0},
     }
+    extended = with_overrides(base, {"verifier.enabled": True})
+    extended_ablations = {f"extended_no_{c}": c for c in VERIFIER_CUES}
     return {"proposed": base,
-            **{name: with_overrides(base, changes) for name, changes in ablations.items()}}
+            **{name: with_overrides(base, changes) for name, changes in ablations.items()},
+            "extended": extended,
+            **{name: with_overrides(extended, {"verifier.name": name})
+               for name in (*extended_ablations, "extended_normal_light")}}
 
 
 #: method name -> configuration (a fresh dict of frozen values; never mutated)

@@ -22,14 +22,16 @@ from pfmf.fileio import atomic_write_bytes  # noqa: E402
 
 #: one colour per method / tracker, stable across figures
 COLOURS = {
-    "proposed": "tab:blue", "colour_only": "tab:red", "texture_only": "tab:olive",
+    "proposed": "tab:blue", "colour_only": "tab:red", "extended": "seagreen",
+    "texture_only": "tab:olive",
     "depth_only": "tab:brown", "fixed_weights": "tab:purple", "no_parts": "tab:pink",
     "fixed_scale": "tab:gray", "no_white_balance": "gold", "no_colour_smoothing": "teal",
     "camshift": "tab:orange", "mil": "tab:green", "oracle": "darkviolet", "still": "tab:gray",
     "csrt": "tab:cyan", "kcf": "black",
     "colour": "tab:red", "texture": "tab:olive", "depth": "tab:brown",
 }
-LABELS = {"colour_only": "colour only (previous)", "proposed": "proposed"}
+LABELS = {"colour_only": "colour only (previous)", "proposed": "proposed",
+          "extended": "extended (ours)"}
 
 
 def _save(fig: plt.Figure, path: str | os.PathLike) -> Path:
@@ -143,14 +145,15 @@ def table1_bars(
 ) -> Path:
     """F-measure per condition: ours and the paper's, both methods, as grouped bars."""
     conds = ordered(conditions)
-    methods = ["colour_only", "proposed"]
+    methods = ["colour_only", "proposed"] + (
+        ["extended"] if any("extended" in conditions[c] for c in conds) else [])
     fig, ax = plt.subplots(figsize=(6.4, 3.6))
     x = np.arange(len(conds))
-    w = 0.2
+    w = 0.4 / len(methods)
     for i, m in enumerate(methods):
         ours = [conditions[c].get(m, {}).get("f_measure", np.nan) for c in conds]
         theirs = [paper.get(c, {}).get(m, {}).get("f_measure", np.nan) for c in conds]
-        off = (i - 0.5) * 2 * w
+        off = (i - (len(methods) - 1) / 2) * 2 * w
         ax.bar(x + off - w / 2, ours, w, color=COLOURS[m], label=f"{LABELS.get(m, m)}: ours")
         ax.bar(x + off + w / 2, theirs, w, color=COLOURS[m], alpha=0.35, hatch="//",
                label=f"{LABELS.get(m, m)}: paper")

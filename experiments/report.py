@@ -27,7 +27,8 @@ PAPER_TABLE1: dict = {
     },
 }
 METRICS = ("recall", "precision", "f_measure")
-METHOD_LABEL = {"proposed": "proposed", "colour_only": "colour only (previous)"}
+METHOD_LABEL = {"proposed": "proposed", "colour_only": "colour only (previous)",
+                "extended": "extended (ours)"}
 
 
 CONDITION_ORDER = ("normal", "different_colour", "dark")
@@ -91,7 +92,7 @@ def cells_table(conditions: Mapping[str, Mapping[str, Mapping]], methods: Sequen
 
 def table1_markdown(doc: Mapping) -> str:
     """table1.md: ours beside the paper's, the centre rule, ablations, per-object F."""
-    methods = [m for m in ("colour_only", "proposed") if m in doc["methods"]]
+    methods = [m for m in ("colour_only", "proposed", "extended") if m in doc["methods"]]
     methods += list(doc.get("user_detectors", {}))
     per_cond = doc.get("scenes_per_condition", {})
     parts = [
@@ -112,7 +113,8 @@ def table1_markdown(doc: Mapping) -> str:
                   cells_table(doc["exclusive"]["conditions"], methods)]
     abl = doc.get("ablations")
     if abl:
-        parts += ["\n## Ablations (IoU rule; `proposed` with one thing changed)\n",
+        parts += ["\n## Ablations (IoU rule; `proposed` with one thing changed, `extended_*` with "
+                  "a verifier trained without one cue or in normal light only)\n",
                   ablation_table(doc, abl)]
     if doc.get("sizes"):
         parts += ["\n## By apparent size (IoU rule)\n", size_table(doc["sizes"], methods)]
@@ -199,7 +201,8 @@ def _partial_note(doc: Mapping) -> str:
 def ablation_table(doc: Mapping, abl: Mapping) -> str:
     """F-measure (recall / precision) per condition of each ablation beside proposed."""
     conds = ordered(doc["conditions"])
-    names = [m for m in ("proposed", "colour_only") if m in doc["methods"]] + list(abl["methods"])
+    names = [m for m in ("proposed", "colour_only", "extended") if m in doc["methods"]] + list(
+        abl["methods"])
     rows = []
     for m in names:
         src = doc["conditions"] if m in doc["methods"] else abl["conditions"]
@@ -214,7 +217,7 @@ def ablation_table(doc: Mapping, abl: Mapping) -> str:
 
 def per_object_table(doc: Mapping) -> str:
     conds = ordered(doc["per_object"])
-    methods = [m for m in ("proposed", "colour_only") if m in doc["methods"]]
+    methods = [m for m in ("proposed", "colour_only", "extended") if m in doc["methods"]]
     methods += list(doc.get("user_detectors", {}))
     header = ["object"] + [f"{_cond(c)} {METHOD_LABEL.get(m, m).split(' ')[0]}"
                            for c in conds for m in methods]
@@ -290,7 +293,7 @@ def demo_report(out, *, timings: Mapping[str, float], rrd: str,
     t1 = read_json(out / "table1" / "table1.json", required=("conditions", "methods"))
     sw = read_json(out / "sweep" / "sweep.json", required=("frames", "summary"))
     fo = read_json(out / "follow" / "follow.json", required=("episode", "runs"))
-    methods = [m for m in ("colour_only", "proposed") if m in t1["methods"]]
+    methods = [m for m in ("colour_only", "proposed", "extended") if m in t1["methods"]]
     per_cond = t1.get("scenes_per_condition", {})
     total = sum(timings.values())
     parts = [

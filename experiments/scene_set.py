@@ -25,7 +25,11 @@ from pathlib import Path
 import cv2
 import numpy as np
 from pfmf.scenes.catalogue import OBJECT_NAMES, get_object
-from pfmf.scenes.conditions import CONDITIONS
+from pfmf.scenes.conditions import (
+    CONDITIONS,
+    training_light_names,
+    training_lightings,
+)
 from pfmf.scenes.groundtruth import coco_export, rle_encode, scene_objects
 from pfmf.scenes.placement import CameraView
 from pfmf.scenes.room import living_room, supports_of
@@ -57,6 +61,8 @@ from pfmf.fileio import (
 )
 
 INDEX_VERSION = 1
+TRAINING_LIGHT_STREAM = 7
+"""The stream of a scene's training lightings, beside ``scene_streams``' three."""
 
 
 def _names(names: Sequence[str] | None, valid: tuple[str, ...], kind: str) -> tuple[str, ...]:
@@ -76,9 +82,11 @@ class SceneSetWriter:
     """Everything one process needs to synthesise and write scenes of one set."""
 
     def __init__(self, out: str, seed: int, quality: str, objects: tuple[str, ...],
-                 viewpoints: tuple[str, ...], conditions: tuple[str, ...]):
+                 viewpoints: tuple[str, ...], conditions: tuple[str, ...],
+                 training_lights: str | None = None):
         self.out, self.seed, self.quality = Path(out), int(seed), quality
         self.conditions = conditions
+        self.training_lights = training_lights
         self.rig = RigConfig()
         self.room = living_room()
         self.supports = supports_of(self.room)
@@ -108,8 +116,8 @@ class SceneSetWriter:
         spec_text = to_json(spec.to_dict())
         with SensorRig(world, self.rig) as sensor:
             alone = alone_pixel_counts(world, sensor.render_depth)
-            for condition in self.conditions:
-                lighting.apply(world.model, spec.lighting_of(condition))
+            for condition, light in self._lightings(index, spec).items():
+                lighting.apply(world.model, light)
                 frame = sensor.capture(rng_noise)
                 objects = scene_objects(frame.segmentation, world.instances, alone)
                 tb = time.perf_counter()
@@ -127,6 +135,18 @@ class SceneSetWriter:
         # rendering: compiling the world, the renderers, the alone counts and the captures
         return {"index": index, "attempts": attempts, "physics": t1 - t0,
                 "render": total - (t1 - t0) - t_write, "write": t_write}
+
+
+    def _lightings(self, index: int, spec: SceneSpec) -> dict:
+        """Name -> lighting scene ``index`` is rendered in: its conditions, or with
+        ``training_lights`` that many lightings drawn by ``training_lightings`` under the
+        names of ``conditions``."""
+        if self.training_lights is None:
+            return {c: spec.lighting_of(c) for c in self.conditions}
+        rng = np.random.default_rng([self.seed, index, TRAINING_LIGHT_STREAM])
+        lights = training_lightings(self.room.lamps, rng, len(self.conditions),
+                                    mode=self.training_lights)
+        return dict(zip(self.conditions, lights, strict=True))
 
 
 def _work_chunk(settings: dict, indices: list[int]) -> list[dict]:
@@ -177,11 +197,16 @@ def write_scene_set(out: str | os.PathLike, *, count: int, seed: int = 0,
                     quality: str = "fast", objects: Sequence[str] | None = None,
                     viewpoints: Sequence[str] | None = None,
                     conditions: Sequence[str] | None = None, workers: int = 1,
-                    progress: bool = True) -> SceneSetResult:
+                    progress: bool = True, training_lights: str | None = None,
+                    lights_per_scene: int = 3) -> SceneSetResult:
     """Write (or finish) the scene set of ``count`` scenes in ``out``: scenes ``0..count-1``
     drawn from ``seed``, the catalogue ``objects`` and base ``viewpoints`` (None: all),
     each rendered in ``conditions`` (None: all three) at render ``quality``, on ``workers``
-    processes. A set made with another seed, quality, objects or viewpoints is refused."""
+    processes. A set made with another seed, quality, objects or viewpoints is refused.
+
+    ``training_lights`` (``scenes.conditions.TRAINING_LIGHTS``) renders each scene instead in
+    ``lights_per_scene`` lightings drawn for training (``training_lightings``), written as
+    the conditions ``light_0``, ``light_1``, ...: a verifier's training set."""
     if count < 1:
         raise InputError(f"--count must be >= 1 (scenes per condition), got {count}")
     if workers < 1:
@@ -191,10 +216,18 @@ def write_scene_set(out: str | os.PathLike, *, count: int, seed: int = 0,
     quality_preset(quality)
     objects = _names(objects, OBJECT_NAMES, "object")
     viewpoints = _names(viewpoints, VIEWPOINT_NAMES, "viewpoint")
-    conditions = _names(conditions, CONDITIONS, "condition")
+    if training_lights is None:
+        conditions = _names(conditions, CONDITIONS, "condition")
+    else:
+        if lights_per_scene < 1:
+            raise InputError(f"lights_per_scene must be >= 1, got {lights_per_scene}")
+        training_lightings((), np.random.default_rng(0), 0, mode=training_lights)  # the name
+        conditions = training_light_names(lights_per_scene)
     out = Path(out)
     header = {"version": INDEX_VERSION, "seed": seed, "quality": quality,
               "objects": list(objects), "viewpoints": list(viewpoints)}
+    if training_lights is not None:
+        header["training_lights"] = training_lights
     _check_existing(out, header)
     # the header goes first, so an interrupted set cannot be resumed with other options
     if not (out / "index.json").exists():
@@ -202,7 +235,8 @@ def write_scene_set(out: str | os.PathLike, *, count: int, seed: int = 0,
     pending = [i for i in range(count)
                if not all(is_complete(scene_dir(out, c, i)) for c in conditions)]
     settings = dict(out=str(out), seed=seed, quality=quality, objects=objects,
-                    viewpoints=viewpoints, conditions=conditions)
+                    viewpoints=viewpoints, conditions=conditions,
+                    training_lights=training_lights)
     stats = _run_pending(pending, settings, workers, progress)
     index = write_set_files(out, header, count, conditions)
     return SceneSetResult(out, count, conditions, tuple(stats), index)

@@ -12,7 +12,7 @@ from collections.abc import Sequence
 
 import numpy as np
 from pfmf.scenes.description import LampDesc
-from pfmf.scenes.lighting import preset
+from pfmf.scenes.lighting import preset, ramp
 
 from pfmf.errors import UnknownNameError
 
@@ -66,3 +66,56 @@ def scene_lightings(lamps: Sequence[LampDesc], rng: np.random.Generator) -> dict
             d["name"] = f"different_colour:{params['cast']}"
         out[c] = d
     return out
+
+
+TRAINING_LIGHTS: tuple[str, ...] = ("random", "normal")
+"""How a verifier's training views are lit: ``random`` (randomised light, below) or
+``normal`` only (as the paper's learning phase is)."""
+
+
+def training_lightings(lamps: Sequence[LampDesc], rng: np.random.Generator, count: int, *,
+                       mode: str = "random") -> list:
+    """``count`` lightings for the training views of one scene whose room has ``lamps``.
+
+    ``normal``: the normal preset every time. ``random``: the first is normal at a random
+    level (0.6-1.2 of normal); the others are, in turn, a colour cast of random hue and
+    saturation at a random strength (blended with normal by 0.35-1), and the dark at a random
+    level (1.5-15 % of normal). The hues are drawn over the whole circle, not from the test
+    casts (``CAST_COLOURS``), so a verifier trained on them has not seen the test lights.
+    """
+    if mode not in TRAINING_LIGHTS:
+        raise UnknownNameError("training light", mode, TRAINING_LIGHTS)
+    normal = preset("normal", lamps)
+    if mode == "normal":
+        return [normal] * count
+    out = []
+    for k in range(count):
+        kind = ("level", "cast", "dark")[0 if k == 0 else 1 + (k - 1) % 2]
+        if kind == "level":
+            out.append(normal.scaled(float(rng.uniform(0.6, 1.2)), name="normal"))
+        elif kind == "dark":
+            out.append(preset("dark", lamps, dark_fraction=float(rng.uniform(0.015, 0.15))))
+        else:
+            hue, sat = float(rng.uniform(0.0, 1.0)), float(rng.uniform(0.55, 1.0))
+            rgb = _hsv_rgb(hue, sat)
+            full = preset("different_colour", lamps, cast_rgb=rgb)
+            t = float(rng.uniform(0.35, 1.0))
+            out.append(_blend(normal, full, t))
+    return out
+
+
+def _hsv_rgb(h: float, s: float) -> tuple[float, float, float]:
+    """Colour of hue ``h`` (0-1) and saturation ``s`` at value 1, linear RGB."""
+    i, f = int(h * 6.0) % 6, h * 6.0 - int(h * 6.0)
+    p, q, t = 1.0 - s, 1.0 - s * f, 1.0 - s * (1.0 - f)
+    return [(1, t, p), (q, 1, p), (p, 1, t), (p, q, 1), (t, p, 1), (1, p, q)][i]
+
+
+def _blend(a, b, t: float):
+    """The lighting a fraction ``t`` (to 0.01) of the way from ``a`` to ``b``."""
+    return ramp(a, b, 101)[int(round(t * 100))]
+
+
+def training_light_names(count: int) -> tuple[str, ...]:
+    """The names the ``count`` training lightings of a scene are written under."""
+    return tuple(f"light_{k}" for k in range(count))

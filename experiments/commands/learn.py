@@ -1,11 +1,13 @@
 """``pfmf learn --out DB.npz [--objects A,B] [--views N] [--lying-views N] [--distances D,D]
-[--calibration-scenes N] [--calibrate M,M] [--room-lights C,C] [--workers N] [--confusion]``.
+[--calibration-scenes N] [--calibrate M,M] [--methods M,M] [--verifier-scenes N]
+[--verifier-lights random|normal] [--room-lights C,C] [--workers N] [--confusion]``.
 
 The objects are learned on ``--workers`` processes (the same database for any count). After
 the models, the calibration step (``experiments.calibration``) renders normal-light
 scenes (and the same scenes under the ``--room-lights``, by default the cast and the dark,
 for the room banks) and stores each object's score threshold and room bank, per method, in
-the database."""
+the database. With ``--methods ...,extended`` the extended method's verifiers are then
+trained (``experiments.extended.training``) and stored in the database too."""
 
 from __future__ import annotations
 
@@ -22,6 +24,12 @@ from pfmf.experiments.calibration.thresholds import (
     prepare_calibration,
 )
 from pfmf.experiments.executor.choice import default_workers
+from pfmf.experiments.extended.training import (
+    CANDIDATE_METHOD,
+    VerifierTraining,
+    train_verifiers,
+    verifier_methods,
+)
 from pfmf.experiments.learning import (
     FEATURES,
     LearningConfig,
@@ -32,6 +40,7 @@ from pfmf.experiments.learning import (
     nearest_counts,
 )
 from pfmf.experiments.table1.scoring import MAIN_METHODS
+from pfmf.scenes.conditions import TRAINING_LIGHTS
 
 from pfmf.errors import InputError, UnknownNameError
 
@@ -77,6 +86,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "all); kept in DB.calibration/")
     parser.add_argument("--calibrate", type=_names, default=None, metavar="M,M",
                         help="methods calibrated (default proposed,colour_only)")
+    parser.add_argument("--methods", type=_names, default=None, metavar="M,M",
+                        help="methods the database is made ready for: the paper's are "
+                             "calibrated (as --calibrate), extended and its ablations "
+                             "(extended_no_grey, ..., extended_normal_light) get their "
+                             "verifiers trained on a training set rendered for them "
+                             "(default: --calibrate's)")
+    parser.add_argument("--verifier-scenes", type=int, default=None, metavar="N",
+                        help="training scenes the verifiers are trained on, each in 3 "
+                             "randomised lights (default 150)")
+    parser.add_argument("--verifier-lights", choices=TRAINING_LIGHTS, default="random",
+                        help="lights the verifier extended is trained in: random "
+                             "(randomised, the default) or normal (normal light only, as the "
+                             "paper's learning phase)")
     add_room_lights_argument(parser)
     parser.add_argument("--workers", type=int, default=default_workers(),
                         help="worker processes, for the objects and the calibration (default: "
@@ -103,9 +125,33 @@ def check_calibration_args(count: int, methods, workers: int) -> None:
             raise UnknownNameError("method", m, PRESETS)
 
 
+def split_methods(methods) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """(methods calibrated, methods whose verifiers are trained) of ``--methods``; an unknown
+    name lists the valid ones. The verifiers' filter, ``proposed``, is calibrated too."""
+    methods = tuple(METHOD_ALIASES.get(m, m) for m in methods)
+    for m in methods:
+        if m not in PRESETS:
+            raise UnknownNameError("method", m, PRESETS)
+    trained = tuple(m for m in methods if m in verifier_methods())
+    calibrated = tuple(m for m in methods if m not in trained)
+    if trained:
+        calibrated = tuple(dict.fromkeys((*calibrated, CANDIDATE_METHOD)))
+    return calibrated, trained
+
+
 def run(args: argparse.Namespace) -> int:
     n_cal = DEFAULT_SCENES if args.calibration_scenes is None else args.calibration_scenes
+    trained: tuple[str, ...] = ()
+    if args.methods is not None:
+        calibrate, trained = split_methods(args.methods)
+        args.calibrate = tuple(dict.fromkeys((*(args.calibrate or ()), *calibrate)))
     check_calibration_args(n_cal, args.calibrate, args.workers)
+    if trained and not n_cal:
+        raise InputError("the verifiers of " + ", ".join(trained) + " need the calibrated "
+                         "filter; give --calibration-scenes > 0")
+    training = VerifierTraining(**({} if args.verifier_scenes is None
+                                   else {"scenes": args.verifier_scenes}),
+                                lights=args.verifier_lights)
     check_room_lights(args.room_lights)
     lying = {} if args.lying_views is None else {"lying_views": args.lying_views}
     config = LearningConfig(views=args.views, distances_m=args.distances, **lying,
@@ -128,6 +174,9 @@ def run(args: argparse.Namespace) -> int:
         prepare_calibration(path, methods=args.calibrate or MAIN_METHODS, count=n_cal,
                             learning_seed=args.seed, workers=args.workers,
                             progress=not args.no_progress, room_lights=args.room_lights)
+    if trained:
+        train_verifiers(path, trained, learning_seed=args.seed, training=training,
+                        workers=args.workers, progress=not args.no_progress)
     for name, mod in models.items():
         print(f"{name:<15} size {100 * mod.size_m[0]:5.1f} x {100 * mod.size_m[1]:5.1f} cm  "
               f"depth extent {100 * mod.depth_extent_m:5.1f} cm  scales px "

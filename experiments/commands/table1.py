@@ -12,20 +12,26 @@ from pfmf.detector.config import METHOD_ALIASES, PRESETS, preset
 from pfmf.detector.database import load_database
 from pfmf.detector.detect import detect
 from pfmf.detector.frame_input import prepare_colour
+from pfmf.detector.verifier import load_verifiers
 from pfmf.experiments.calibration.thresholds import DEFAULT_SCENES, ensure_calibrated
 from pfmf.experiments.commands.learn import check_calibration_args
 from pfmf.experiments.executor.choice import default_workers
 from pfmf.experiments.executor.records import ensure_out_dir
+from pfmf.experiments.extended.training import (
+    CANDIDATE_METHOD,
+    ensure_verifiers,
+    verifier_methods,
+)
 from pfmf.experiments.learning import learn_parallel, learn_to_file
 from pfmf.experiments.plugins import load_factory, parse_specs
 from pfmf.experiments.recording.observer import RerunObserver
 from pfmf.experiments.recording.sinks import close_recording, open_recording
 from pfmf.experiments.table1.protocol import ABLATIONS, Table1Run, item_seed, run_table1
 from pfmf.experiments.table1.scenes import list_scenes, load_ground_truth
-from pfmf.experiments.table1.scoring import MAIN_METHODS
+from pfmf.experiments.table1.scoring import ROW_METHODS
 from pfmf.sim.io import read_frame
 
-from pfmf.errors import UnknownNameError
+from pfmf.errors import InputError, UnknownNameError
 
 HELP = ("Table 1: every scene x every database object x both methods, recall/precision/F "
         "per condition (learns the database first when --db is not given)")
@@ -47,8 +53,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="where the work runs (default local)")
     parser.add_argument("--address", default=None,
                         help="Ray cluster address with --executor ray (default: a local one)")
-    parser.add_argument("--methods", type=_names, default=MAIN_METHODS, metavar="M,M",
-                        help=f"main methods, comma-separated (default {','.join(MAIN_METHODS)})")
+    parser.add_argument("--methods", type=_names, default=ROW_METHODS, metavar="M,M",
+                        help="methods, comma-separated: the paper's colour_only and proposed, "
+                             "and ours, extended (default all three; extended's verifier is "
+                             "trained with the database when --db is not given)")
     parser.add_argument("--ablations", type=_names, default=(), metavar="A,A",
                         help="ablations run beside them, comma-separated, or 'all' "
                              f"({', '.join(ABLATIONS)})")
@@ -114,8 +122,8 @@ def record_examples(rec, scenes_dir: str, db: Path, seed: int) -> None:
 def run(args: argparse.Namespace) -> int:
     methods = tuple(METHOD_ALIASES.get(m, m) for m in args.methods)
     for m in methods:
-        if m not in MAIN_METHODS:
-            raise UnknownNameError("method", m, MAIN_METHODS)
+        if m not in ROW_METHODS:
+            raise UnknownNameError("method", m, ROW_METHODS)
     ablations = ABLATIONS if args.ablations == ("all",) else args.ablations
     for a in ablations:
         if a not in ABLATIONS:
@@ -131,6 +139,17 @@ def run(args: argparse.Namespace) -> int:
         close_recording(rec)
 
 
+def check_verifiers(db: Path, methods) -> None:
+    """Refuse, before any query, a database without the verifiers ``methods`` need."""
+    have = load_verifiers(db) if methods else {}
+    missing = sorted({preset(m).verifier.name for m in methods} - set(have))
+    if missing:
+        raise InputError(f"the database {db} holds no verifier {', '.join(missing)} (it "
+                         f"holds: {', '.join(sorted(have)) or 'none'}); train them with "
+                         f"pfmf learn --out {db} --methods "
+                         f"{','.join(missing)}")
+
+
 def _run(args: argparse.Namespace, methods, ablations, rec, detectors=()) -> int:
     n_cal = DEFAULT_SCENES if args.calibration_scenes is None else args.calibration_scenes
     workers = args.workers if args.executor == "local" else 1
@@ -143,9 +162,16 @@ def _run(args: argparse.Namespace, methods, ablations, rec, detectors=()) -> int
         else:
             learn_into(db, seed=args.seed, objects=args.objects,
                        progress=not args.no_progress, workers=workers)
-        ensure_calibrated(db, methods=(*methods, *ablations), count=n_cal,
-                          learning_seed=args.seed, workers=workers,
+    trained = tuple(m for m in (*methods, *ablations) if m in verifier_methods())
+    if args.db is None:
+        calibrate = tuple(m for m in (*methods, *ablations) if m not in trained)
+        ensure_calibrated(db, methods=(*calibrate, *((CANDIDATE_METHOD,) if trained else ())),
+                          count=n_cal, learning_seed=args.seed, workers=workers,
                           progress=not args.no_progress)
+        if trained and n_cal:
+            ensure_verifiers(db, trained, learning_seed=args.seed, workers=workers,
+                             progress=not args.no_progress)
+    check_verifiers(db, trained)
     doc = run_table1(Table1Run(
         scenes_dir=args.scenes, out_dir=str(out), db_path=str(db), methods=methods,
         ablations=tuple(ablations), objects=args.objects, seed=args.seed,

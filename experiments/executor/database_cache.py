@@ -11,17 +11,34 @@ import os
 
 from pfmf.detector.calibration import load_calibrations
 from pfmf.detector.database import load_database
+from pfmf.detector.verifier import load_verifiers
 
 _DATABASE: dict[str, tuple[tuple, dict, dict]] = {}  # this process's last database read
+_VERIFIERS: dict[str, tuple[tuple, dict]] = {}  # and its verifiers
+
+
+def _stamp(path: str) -> tuple:
+    st = os.stat(path)
+    return st.st_size, st.st_mtime_ns, st.st_ino
 
 
 def worker_database(path: str) -> tuple[dict, dict]:
     """(models, calibrations) of the database at ``path``, read once per worker process and
     read again when the file changes (its size, modification time or inode)."""
-    st = os.stat(path)
-    stamp = (st.st_size, st.st_mtime_ns, st.st_ino)
+    stamp = _stamp(path)
     hit = _DATABASE.get(path)
     if hit is None or hit[0] != stamp:
         _DATABASE.clear()  # one database at a time
         _DATABASE[path] = hit = (stamp, load_database(path), load_calibrations(path))
     return hit[1], hit[2]
+
+
+def worker_verifiers(path: str) -> dict:
+    """Name -> verifier stored in the database at ``path`` (``detector.verifier``), read
+    once per worker process and again when the file changes."""
+    stamp = _stamp(path)
+    hit = _VERIFIERS.get(path)
+    if hit is None or hit[0] != stamp:
+        _VERIFIERS.clear()
+        _VERIFIERS[path] = hit = (stamp, load_verifiers(path))
+    return hit[1]

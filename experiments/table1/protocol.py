@@ -29,10 +29,12 @@ from pfmf.detector.calibration import calibrated, load_calibrations, room_banks
 from pfmf.detector.config import PRESETS, preset, with_overrides
 from pfmf.detector.database import load_database
 from pfmf.detector.detect import detect
+from pfmf.detector.extended import detect_extended
 from pfmf.detector.frame_input import SharedQueryFeatures, check_frame
+from pfmf.detector.verifier import frame_cues
 from pfmf.experiments import metrics, report
 from pfmf.experiments.executor.choice import make_executor
-from pfmf.experiments.executor.database_cache import worker_database
+from pfmf.experiments.executor.database_cache import worker_database, worker_verifiers
 from pfmf.experiments.executor.records import (
     RecordWriter,
     check_run_file,
@@ -58,7 +60,11 @@ from pfmf.errors import FileFormatError, InputError, UnknownNameError
 from pfmf.fileio import atomic_write_json, atomic_write_text
 
 ABLATIONS = ("texture_only", "depth_only", "fixed_weights", "no_parts", "fixed_scale",
-             "no_white_balance", "no_colour_smoothing")
+             "no_white_balance", "no_colour_smoothing", "extended_no_grey",
+             "extended_no_colour", "extended_no_shape", "extended_no_light",
+             "extended_normal_light")
+"""Ablations: ``proposed`` with one thing changed, and ``extended`` with a verifier trained
+without one cue or in normal light only."""
 RECORD_FIELDS = ("condition", "scene", "method", "object", "seed", "detections")
 
 
@@ -144,6 +150,7 @@ def run_scene_task(task: SceneTask, *, min_score: float | None = None,
     shared = SharedQueryFeatures(colour, depth, everyone)  # per colour preparation
     users = task.user.make() if task.user is not None else {}
     view = plugin_frame(frame) if users else None
+    cues = None  # the verifier's per-frame part, made for the first extended query
     out = []
     for method, obj, seed in task.queries:
         if method in users:  # a user detector: its detections, nothing more
@@ -153,16 +160,24 @@ def run_scene_task(task: SceneTask, *, min_score: float | None = None,
             out.append({"condition": task.scene.condition, "scene": task.scene.scene,
                         "method": method, "object": obj, "seed": seed, "detections": dets})
             continue
-        cfg = calibrated(preset(method), method, cals)  # the database's thresholds, if any
+        base = preset(method)
+        cal_name = base.verifier.calibration_of if base.verifier.enabled else method
+        cfg = calibrated(base, cal_name, cals)  # the database's thresholds, if any
         if min_score is not None:
             cfg = with_overrides(cfg, {"candidates.min_score": float(min_score),
                                        "calibration.object_min_scores": ()})
-        room = room_banks(method, cals).get(obj)
+        room = room_banks(cal_name, cals).get(obj)
         if room is not None and leave_own_room_out:
             room = room.without(task.scene.scene)
-        dets, trace = detect(frame, db[obj], config=cfg, rng=np.random.default_rng(seed),
-                             features=shared.of(cfg, obj), rivals=everyone,
-                             rival_features=shared.features(cfg), room=room)
+        query = dict(config=cfg, rng=np.random.default_rng(seed), features=shared.of(cfg, obj),
+                     rivals=everyone, rival_features=shared.features(cfg), room=room)
+        if cfg.verifier.enabled:
+            cues = frame_cues(colour, depth, frame.K) if cues is None else cues
+            dets, trace = detect_extended(
+                frame, db[obj], query_verifier(task.db_path, cfg.verifier.name, method),
+                cues=cues, **query)
+        else:
+            dets, trace = detect(frame, db[obj], **query)
         rec = {"condition": task.scene.condition, "scene": task.scene.scene,
                "method": method, "object": obj, "seed": seed,
                "detections": detections_to_json(dets)}
@@ -173,6 +188,18 @@ def run_scene_task(task: SceneTask, *, min_score: float | None = None,
                                   "verdict": c.verdict} for c in trace.candidates]
         out.append(rec)
     return out
+
+
+def query_verifier(db_path: str, name: str, method: str):
+    """The verifier ``name`` of the database at ``db_path`` for ``method``; a database
+    without it raises InputError saying how to train it."""
+    verifiers = worker_verifiers(db_path)
+    if name not in verifiers:
+        have = ", ".join(sorted(verifiers)) or "none"
+        raise InputError(f"method {method} needs the verifier {name!r}, which the database "
+                         f"{db_path} does not hold (it holds: {have}); train it with pfmf "
+                         f"learn --methods {method}")
+    return verifiers[name]
 
 
 def add_check_inputs(record: dict, detections, trace) -> None:

@@ -22,6 +22,10 @@ from pfmf.errors import InputError
 
 #: the methods of the table proper (any others of a run are reported as ablations)
 MAIN_METHODS = ("proposed", "colour_only")
+"""The paper's methods: calibrated by the learning phase, the default rows of Table 1."""
+ROW_METHODS = (*MAIN_METHODS, "extended")
+"""The methods Table 1 may show as rows (ours, ``extended``, beside the paper's); the rest
+of the presets are ablations."""
 
 Key = tuple[str, str, str, str]  # (condition, scene, method, object)
 
@@ -115,7 +119,7 @@ def table1_json(
         return {c: {m: per[m].to_dict() for m in keep if m in per}
                 for c, per in scored["counts"][rule].items()}
 
-    main = [m for m in methods if m in MAIN_METHODS or m in users]
+    main = [m for m in methods if m in ROW_METHODS or m in users]
     n_by_cond: dict[str, int] = {}
     for s in scenes:
         n_by_cond[s.condition] = n_by_cond.get(s.condition, 0) + 1
