@@ -19,11 +19,13 @@ A small multilayer perceptron (``Verifier``: one ReLU hidden layer, softmax over
 objects and ``BACKGROUND``) maps a descriptor to class probabilities; a candidate of object
 o scores p(o | box). It is trained by ``train`` (Adam on the cross-entropy, seeded), on
 views the testbed renders (``pfmf.experiments.extended``). Its parameters are plain arrays
-(``to_arrays`` / ``from_arrays``), stored beside the database as ``.npz``.
+(``to_arrays`` / ``from_arrays``), stored beside the database (``DB.verifiers.npz``,
+tied to the database's bytes).
 """
 
 from __future__ import annotations
 
+import hashlib
 import io
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -325,42 +327,65 @@ def train(descriptors: np.ndarray, labels: Sequence[str], classes: Sequence[str]
                     scale=scale, w1=params[0], b1=params[1], w2=params[2], b2=params[3])
 
 
-KEY = "verifier"
-"""npz key prefix of the verifiers stored in a database."""
+def verifiers_path(db_path) -> Path:
+    """The file holding the verifiers of database ``DB.npz``: ``DB.verifiers.npz`` beside it."""
+    p = Path(db_path)
+    return p.with_name(p.stem + ".verifiers.npz")
 
 
-def save_verifiers(path, verifiers: Mapping[str, Verifier]) -> Path:
-    """Rewrite database ``path`` with ``verifiers`` (name -> Verifier) added under
-    ``verifier/<name>/<array>`` (a name already stored is replaced; every other array is
-    copied unchanged). Atomic."""
-    path = Path(path)
-    keep = dict(load_verifiers(path))
+def _digest(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def save_verifiers(db_path, verifiers: Mapping[str, Verifier]) -> Path:
+    """Store ``verifiers`` (name -> Verifier) for database ``db_path`` in
+    ``verifiers_path(db_path)``, beside those already there (a name stored is replaced), as
+    plain arrays ``<name>/<array>`` with ``names`` and the database's ``database_sha256``:
+    the database itself is not rewritten, and a verifier is never used with a database it
+    was not trained for. Atomic."""
+    db_path = Path(db_path)
+    try:
+        keep = dict(load_verifiers(db_path))
+    except FileFormatError:
+        keep = {}  # made for another database: replaced whole
     keep.update(verifiers)
-    with load_npz(path) as data:
-        arrays = {k: data[k] for k in data.files if not k.startswith(f"{KEY}/")}
-    arrays[f"{KEY}/names"] = np.array(sorted(keep), dtype=np.str_)
+    arrays = {"names": np.array(sorted(keep), dtype=np.str_),
+              "database_sha256": np.array(_digest(db_path))}
     for name, ver in keep.items():
         if not name or "/" in name:
             raise InputError(f"a verifier's name must be a plain name, got {name!r}")
-        arrays.update({f"{KEY}/{name}/{k}": v for k, v in ver.to_arrays().items()})
+        arrays.update({f"{name}/{k}": v for k, v in ver.to_arrays().items()})
     buf = io.BytesIO()
     np.savez_compressed(buf, **arrays)
-    return atomic_write_bytes(path, buf.getvalue())
+    return atomic_write_bytes(verifiers_path(db_path), buf.getvalue())
 
 
-def load_verifiers(path) -> dict[str, Verifier]:
-    """Name -> Verifier stored in database ``path`` (empty when it holds none); malformed
-    arrays raise FileFormatError naming the file and the field."""
-    path = Path(path)
+def load_verifiers(db_path) -> dict[str, Verifier]:
+    """Name -> Verifier stored for database ``db_path`` (empty when none is); a file made
+    for another database, or malformed arrays, raise FileFormatError naming the file and
+    the field."""
+    path = verifiers_path(db_path)
+    if not path.is_file():
+        return {}
     with load_npz(path) as data:
-        if f"{KEY}/names" not in data.files:
-            return {}
-        names = data[f"{KEY}/names"]
+        for key in ("names", "database_sha256"):
+            if key not in data.files:
+                raise FileFormatError(path, "missing array", field=key)
+        if str(data["database_sha256"]) != _digest(Path(db_path)):
+            raise FileFormatError(path, f"made for another version of {db_path} (it was "
+                                  "learnt or calibrated again since): train the verifiers "
+                                  "again with pfmf learn --methods extended",
+                                  field="database_sha256")
+        names = data["names"]
         if names.dtype.kind != "U" or names.ndim != 1:
-            raise FileFormatError(path, "expected a 1-D text array", field=f"{KEY}/names")
+            raise FileFormatError(path, "expected a 1-D text array", field="names")
         out = {}
         for name in names.tolist():
-            prefix = f"{KEY}/{name}/"
+            prefix = f"{name}/"
             arrays = {k[len(prefix):]: data[k] for k in data.files if k.startswith(prefix)}
             out[name] = Verifier.from_arrays(arrays, source=f"{path} {prefix}")
     return out

@@ -7,7 +7,7 @@ the models, the calibration step (``experiments.calibration``) renders normal-li
 scenes (and the same scenes under the ``--room-lights``, by default the cast and the dark,
 for the room banks) and stores each object's score threshold and room bank, per method, in
 the database. With ``--methods ...,extended`` the extended method's verifiers are then
-trained (``experiments.extended.training``) and stored in the database too."""
+trained (``experiments.extended.training``) and stored beside it (``DB.verifiers.npz``)."""
 
 from __future__ import annotations
 

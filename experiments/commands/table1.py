@@ -28,7 +28,7 @@ from pfmf.experiments.recording.observer import RerunObserver
 from pfmf.experiments.recording.sinks import close_recording, open_recording
 from pfmf.experiments.table1.protocol import ABLATIONS, Table1Run, item_seed, run_table1
 from pfmf.experiments.table1.scenes import list_scenes, load_ground_truth
-from pfmf.experiments.table1.scoring import ROW_METHODS
+from pfmf.experiments.table1.scoring import MAIN_METHODS, ROW_METHODS
 from pfmf.sim.io import read_frame
 
 from pfmf.errors import InputError, UnknownNameError
@@ -53,10 +53,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="where the work runs (default local)")
     parser.add_argument("--address", default=None,
                         help="Ray cluster address with --executor ray (default: a local one)")
-    parser.add_argument("--methods", type=_names, default=ROW_METHODS, metavar="M,M",
-                        help="methods, comma-separated: the paper's colour_only and proposed, "
-                             "and ours, extended (default all three; extended's verifier is "
-                             "trained with the database when --db is not given)")
+    parser.add_argument("--methods", type=_names, default=MAIN_METHODS, metavar="M,M",
+                        help="methods, comma-separated: the paper's colour_only and proposed "
+                             "(the default), and ours, extended (its verifier is trained with "
+                             "the database when --db is not given; pfmf learn --methods "
+                             "extended trains it for a given --db)")
     parser.add_argument("--ablations", type=_names, default=(), metavar="A,A",
                         help="ablations run beside them, comma-separated, or 'all' "
                              f"({', '.join(ABLATIONS)})")

@@ -11,7 +11,7 @@ import os
 
 from pfmf.detector.calibration import load_calibrations
 from pfmf.detector.database import load_database
-from pfmf.detector.verifier import load_verifiers
+from pfmf.detector.verifier import load_verifiers, verifiers_path
 
 _DATABASE: dict[str, tuple[tuple, dict, dict]] = {}  # this process's last database read
 _VERIFIERS: dict[str, tuple[tuple, dict]] = {}  # and its verifiers
@@ -36,7 +36,8 @@ def worker_database(path: str) -> tuple[dict, dict]:
 def worker_verifiers(path: str) -> dict:
     """Name -> verifier stored in the database at ``path`` (``detector.verifier``), read
     once per worker process and again when the file changes."""
-    stamp = _stamp(path)
+    side = verifiers_path(path)
+    stamp = (_stamp(path), _stamp(str(side)) if side.is_file() else None)
     hit = _VERIFIERS.get(path)
     if hit is None or hit[0] != stamp:
         _VERIFIERS.clear()

@@ -13,7 +13,7 @@
    (``proposed``, every candidate kept) for the objects present and a few absent, labelled by
    the true box they hit (IoU >= 0.5) or background (IoU < 0.3) -- the hard negatives
    a verifier meets in use.
-3. The verifiers (``detector.verifier.train``), stored in the database: ``extended`` on
+3. The verifiers (``detector.verifier.train``), stored beside the database (``DB.verifiers.npz``): ``extended`` on
    every cue and light, ``extended_no_<cue>`` without one cue each, and
    ``extended_normal_light`` on the normal-light views alone.
 """
@@ -42,6 +42,7 @@ from pfmf.detector.verifier import (
 )
 from pfmf.experiments import metrics
 from pfmf.experiments.executor.choice import make_executor
+from pfmf.experiments.executor.database_cache import worker_database
 from pfmf.experiments.scene_set import write_scene_set
 from pfmf.experiments.table1.protocol import SceneTask, item_seed, run_scene_task
 from pfmf.experiments.table1.scenes import SceneRef, list_scenes
@@ -184,8 +185,9 @@ def scene_samples(task: SampleTask) -> tuple[np.ndarray, list[str], np.ndarray]:
         add([cx - bw / 2, cy - bh / 2, bw, bh],
             _label([cx - bw / 2, cy - bh / 2, bw, bh], truths, hit=1.1, miss=0.3))
     if task.candidates:
-        present = sorted({t["name"] for t in truths})
-        absent = [o for o in OBJECT_NAMES if o not in present]
+        known = worker_database(task.db_path)[0]
+        present = sorted({t["name"] for t in truths} & set(known))
+        absent = [o for o in known if o not in present]
         picked = rng.choice(len(absent), size=min(st.absent_queries, len(absent)),
                             replace=False)
         objs = present + [absent[i] for i in sorted(picked)]
@@ -274,9 +276,9 @@ def train_verifiers(db_path: str | Path, names: Sequence[str], *, learning_seed:
                     training: VerifierTraining = VerifierTraining(), workers: int = 1,
                     progress: bool = True) -> dict:
     """Train the verifiers ``names`` (``verifier_methods``) of the database at ``db_path``
-    (learnt and calibrated for ``CANDIDATE_METHOD``) and store them in it -> name ->
+    (learnt and calibrated for ``CANDIDATE_METHOD``) and store them beside it -> name ->
     Verifier. ``normal`` light trains on the first light of each scene (normal, at a random
-    level) alone."""
+    level) alone. The scenes' objects the database lacks count as background."""
     names = list(dict.fromkeys(preset(n).verifier.name for n in names))
     for n in names:
         verifier_recipe(n, training)
@@ -290,6 +292,7 @@ def train_verifiers(db_path: str | Path, names: Sequence[str], *, learning_seed:
         cues, light = verifier_recipe(n, training)
         x, y = _training_arrays(samples, lights if light == "random" else lights[:1],
                                 training.hard_repeats)
+        y = np.where(np.isin(y, classes), y, BACKGROUND)  # objects the database lacks
         out[n] = train(x, y, classes, cues=cues, seed=learning_seed,
                        settings=training.settings)
         print(f"verifier {n}: {len(x)} samples ({', '.join(cues)}; {light} light), "

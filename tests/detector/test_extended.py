@@ -1,0 +1,91 @@
+"""The extended method's decision: the paper's candidates, vetoed and rescued by the
+verifier's probability, recomputed here from the paper's own trace; and the paper's methods
+untouched by it."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from pfmf.detector import detect as dt
+from pfmf.detector.candidates import nms
+from pfmf.detector.config import PRESETS, preset, with_overrides
+from pfmf.detector.extended import PASSED, detect_extended
+from test_detect import SIZES_M, make_frame
+from test_detect import models as models  # noqa: F401  (module fixture)
+
+from pfmf.errors import InputError
+
+
+class FixedVerifier:
+    """A verifier whose probability for a box is a fixed function of the box."""
+
+    def __init__(self, p_of_box):
+        self.p_of_box = p_of_box
+        self.boxes = None
+
+    def score(self, descriptors, object_name):
+        return np.array([self.p_of_box(b) for b in self.boxes], float)
+
+
+def _run(models, name, p_of_box, *, veto=0.05, rescue=0.9, weight=0.5, dark=False):  # noqa: F811
+    fr, _, _ = make_frame(np.random.default_rng(3), [(name, 260, 230, 1.1)], dark=dark)
+    cfg = with_overrides(preset("extended"), {"verifier.veto": veto, "verifier.rescue": rescue,
+                                              "verifier.filter_weight": weight})
+    rivals = list(models.values())
+    paper, trace = dt.detect(fr, models[name], config=cfg, rng=np.random.default_rng(9),
+                             rivals=rivals)
+    ver = FixedVerifier(p_of_box)
+    ver.boxes = [c.box_xywh for c in trace.candidates]
+    dets, etrace = detect_extended(fr, models[name], ver, config=cfg,
+                                   rng=np.random.default_rng(9), rivals=rivals)
+    return paper, trace, dets, etrace, cfg
+
+
+@pytest.mark.parametrize("name", list(SIZES_M))
+@pytest.mark.parametrize("dark", [False, True])
+def test_a_sure_verifier_keeps_every_candidate_and_a_doubting_one_none(models, name, dark):  # noqa: F811
+    _, trace, dets, etrace, cfg = _run(models, name, lambda b: 1.0, dark=dark)
+    boxes = np.array([c.box_xywh for c in trace.candidates])
+    scores = np.sqrt([c.score for c in trace.candidates])  # p = 1: sqrt(p s) = sqrt(s)
+    keep = nms(boxes, scores, iou=cfg.candidates.nms_iou)[:cfg.candidates.max_detections]
+    assert [d.box_xywh for d in dets] == [tuple(boxes[i]) for i in keep]
+    np.testing.assert_allclose([d.score for d in dets], scores[keep])
+    _, _, none, etrace0, _ = _run(models, name, lambda b: 0.0, dark=dark)
+    assert none == [] and all(c.verdict in ("not verified", "below threshold", "rival", "room")
+                              for c in etrace0.candidates)
+
+
+@pytest.mark.parametrize("name", list(SIZES_M))
+def test_veto_and_rescue_follow_the_papers_verdicts(models, name):  # noqa: F811
+    """With p = 0.5 a candidate is kept exactly when the paper's decision passed it; with
+    rescue 0.4 every candidate is a contender whatever the paper said."""
+    paper, trace, dets, etrace, cfg = _run(models, name, lambda b: 0.5)
+    passed = [c for c in trace.candidates if c.verdict in PASSED]
+    kept = [c.box_xywh for c in passed]
+    assert {d.box_xywh for d in dets} <= set(kept)
+    assert sorted(d.box_xywh for d in dets) == sorted(d.box_xywh for d in paper)
+    assert all(c.verifier_score == 0.5 for c in etrace.candidates)
+    _, trace2, dets2, _, _ = _run(models, name, lambda b: 0.5, rescue=0.4)
+    assert len(dets2) >= len(dets)
+
+
+def test_the_paper_methods_do_not_verify():
+    for name, cfg in PRESETS.items():
+        assert cfg.verifier.enabled == name.startswith("extended"), name
+    stripped = with_overrides(preset("extended"), {"verifier.enabled": False})
+    assert stripped == preset("proposed")
+
+
+def test_extended_needs_its_verifier_enabled(models):  # noqa: F811
+    fr, _, _ = make_frame(np.random.default_rng(3), [("stripes", 260, 230, 1.1)])
+    with pytest.raises(InputError, match="verifier.enabled"):
+        detect_extended(fr, models["stripes"], FixedVerifier(lambda b: 1.0),
+                        config=preset("proposed"), rng=np.random.default_rng(0))
+
+
+@pytest.mark.parametrize("field,value", [("verifier.veto", 1.5), ("verifier.rescue", -0.1),
+                                         ("verifier.filter_weight", 2.0),
+                                         ("verifier.name", "a/b")])
+def test_bad_verifier_settings_are_refused(field, value):
+    with pytest.raises(InputError, match=field.split(".")[1]):
+        with_overrides(preset("extended"), {field: value})

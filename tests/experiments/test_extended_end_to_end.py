@@ -1,0 +1,90 @@
+"""The extended method end to end (slow): pfmf learn --methods ...,extended renders its
+training set, trains and stores the verifiers (resuming when run again); pfmf table1 shows
+the three methods, counted again here from the records; the paper's detections are the same
+with and without extended beside them; a database without the verifier is refused."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from pfmf.detector.verifier import load_verifiers, verifiers_path
+from pfmf.experiments.cli import main
+from test_table1_protocol import brute_force
+
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("e2e_extended")]
+
+OBJECTS = "coffee_mug,ball,tea_box"
+
+
+@pytest.fixture(scope="module")
+def learnt(tmp_path_factory):
+    root = tmp_path_factory.mktemp("extended")
+    assert main(["scenes", "--count", "1", "--out", str(root / "scenes"), "--objects", OBJECTS,
+                 "--seed", "5", "--no-progress"]) == 0
+    assert main(["learn", "--out", str(root / "db.npz"), "--seed", "0", "--objects", OBJECTS,
+                 "--calibration-scenes", "2", "--methods", "colour_only,extended,"
+                 "extended_no_grey", "--verifier-scenes", "2", "--workers", "2",
+                 "--no-progress"]) == 0
+    return root
+
+
+def _records(path):
+    return sorted(path.read_text().splitlines())
+
+
+def test_learning_trains_and_stores_the_verifiers(learnt):
+    db = learnt / "db.npz"
+    vers = load_verifiers(db)
+    assert sorted(vers) == ["extended", "extended_no_grey"]
+    assert vers["extended"].classes == ("coffee_mug", "ball", "tea_box", "background") or set(
+        vers["extended"].classes) == {"coffee_mug", "ball", "tea_box", "background"}
+    assert "grey" not in vers["extended_no_grey"].cues
+    frames = learnt / "db.verifier" / "frames"
+    assert sorted(p.name for p in frames.iterdir() if p.is_dir()) == [
+        "light_0", "light_1", "light_2"]
+    samples = sorted((learnt / "db.verifier" / "samples").rglob("*.npz"))
+    assert len(samples) == 6  # 2 scenes x 3 lights, one file each: a rerun resumes from them
+    stamp = verifiers_path(db).read_bytes()
+    from pfmf.experiments.extended.training import VerifierTraining, train_verifiers
+    train_verifiers(db, ["extended"], learning_seed=0, training=VerifierTraining(scenes=2),
+                    progress=False)
+    assert verifiers_path(db).read_bytes() == stamp  # same samples, same seed: same arrays
+
+
+def test_table1_shows_three_methods_and_keeps_the_papers_detections(learnt):
+    common = ["table1", "--scenes", str(learnt / "scenes"), "--db", str(learnt / "db.npz"),
+              "--objects", OBJECTS, "--no-progress", "--workers", "2"]
+    assert main([*common, "--out", str(learnt / "t3"), "--methods",
+                 "colour_only,proposed,extended", "--ablations", "extended_no_grey"]) == 0
+    assert main([*common, "--out", str(learnt / "t2")]) == 0
+    doc = json.loads((learnt / "t3" / "table1.json").read_text())
+    assert all(set(per) == {"colour_only", "proposed", "extended"}
+               for per in doc["conditions"].values())
+    want = brute_force(learnt / "t3" / "detections.jsonl", learnt / "scenes")
+    for c, per in doc["conditions"].items():
+        for m, cell in per.items():
+            assert [cell["true_detected"], cell["detected"], cell["true_regions"]] == want[c][m]
+    paper = [r for r in _records(learnt / "t3" / "detections.jsonl")
+             if json.loads(r)["method"] in ("colour_only", "proposed")]
+    assert paper == _records(learnt / "t2" / "detections.jsonl")
+    md = (learnt / "t3" / "table1.md").read_text()
+    assert "extended (ours)" in md and "extended_no_grey" in md
+    for line in _records(learnt / "t3" / "detections.jsonl"):
+        for d in json.loads(line)["detections"]:
+            assert 0.0 <= d["score"] <= 1.0 and np.isfinite(d["box"]).all()
+
+
+def test_a_database_without_the_verifier_is_refused(learnt, tmp_path, capsys):
+    import shutil
+    shutil.copy(learnt / "db.npz", tmp_path / "plain.npz")
+    rc = main(["table1", "--scenes", str(learnt / "scenes"), "--db", str(tmp_path / "plain.npz"),
+               "--out", str(tmp_path / "t"), "--objects", OBJECTS, "--methods", "extended",
+               "--no-progress"])
+    assert rc != 0
+    err = capsys.readouterr().err
+    assert "holds no verifier extended" in err and "pfmf learn" in err
+    rc = main(["learn", "--out", str(tmp_path / "x.npz"), "--methods", "extendd",
+               "--no-progress"])
+    assert rc != 0 and "extended" in capsys.readouterr().err
