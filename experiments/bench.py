@@ -5,7 +5,8 @@
   three colour and depth renders alone;
 - per-frame feature precompute, and 500 windows' histograms batched vs a plain loop
   (``cv2.calcHist`` / ``np.bincount`` / ``features.hod_window`` per window);
-- a detection query of each method; a tracking step of ours vs ``cv2.TrackerMIL`` and
+- a detection query of each method (``extended`` with ``--db``'s verifier, or one of the
+  same shape on random weights: the query costs the same); a tracking step of ours vs ``cv2.TrackerMIL`` and
   CamShift updates on the same frames;
 - Table-1 throughput: object queries per second on one core (precompute shared per scene);
 - growth: detection time against particle count and image size;
@@ -38,12 +39,15 @@ from pfmf.detector import cct
 from pfmf.detector import features as F
 from pfmf.detector.config import preset, with_overrides
 from pfmf.detector.detect import detect
+from pfmf.detector.extended import detect_extended
 from pfmf.detector.frame_input import query_features
 from pfmf.detector.learning_image import LearningImage
 from pfmf.detector.model import build_object_model
+from pfmf.detector.verifier import BACKGROUND, DESCRIPTOR_LEN, load_verifiers, train
 from pfmf.detector.windows import histograms as W
 from pfmf.detector.windows import sampling as window_sampling
 from pfmf.experiments import peers
+from pfmf.experiments.extended.training import VerifierTraining
 from pfmf.experiments.follow.control import DEFAULT_GAIN
 from pfmf.experiments.follow.loop import Loop, controller_for
 from pfmf.experiments.follow.stage import INSTANCE, EpisodeWorld
@@ -240,17 +244,42 @@ def bench_features(frame, model, repeats: int, rng, n_windows: int = 500) -> dic
             "batched_ms": t_b, "loop_ms": t_l, "speedup": t_l / t_b}
 
 
-def bench_detect(frame, model, repeats: int, seed: int, *, particles=None) -> dict:
-    """One detection query per method (features shared, as Table 1 runs it), ms."""
+def bench_verifier(model, db_path: str | None, seed: int):
+    """(verifier, where it came from): the database's ``extended`` verifier, or, without
+    one, a verifier of the same shape fitted for one epoch on random descriptors (its query
+    costs the same: the descriptor and the perceptron do not depend on the weights)."""
+    if db_path:
+        have = load_verifiers(db_path)
+        if "extended" in have:
+            return have["extended"], db_path
+    rng = np.random.default_rng(seed)
+    classes = (model.name, "other", BACKGROUND)
+    x = rng.normal(size=(300, DESCRIPTOR_LEN)).astype(np.float32)
+    y = [classes[i] for i in rng.integers(0, 3, 300)]
+    st = VerifierTraining().settings
+    return train(x, y, classes, seed=seed, settings=replace(st, epochs=1)), "random weights"
+
+
+def bench_detect(frame, model, repeats: int, seed: int, *, particles=None,
+                 verifier=None) -> dict:
+    """One detection query per method (features shared, as Table 1 runs it, and for
+    ``extended`` with ``verifier`` the frame's verifier cues made in the query), ms,
+    interleaved."""
     ff = query_features(frame.colour, frame.depth, [model], preset("proposed"))[0]
-    out = {}
-    for m in ("proposed", "colour_only"):  # the two share their frame preparation
+    fns = {}
+    for m in ("proposed", "colour_only", "extended"):  # they share their frame preparation
+        if m == "extended" and verifier is None:
+            continue
         cfg = (preset(m) if particles is None
                else with_overrides(preset(m), {"particles.n_particles": particles}))
         rng = np.random.default_rng(seed)
-        out[f"{m}_ms"] = median_ms(
-            lambda c=cfg, r=rng: detect(frame, model, config=c, rng=r, features=ff), repeats)
-    return out
+        if m == "extended":
+            fns[m] = lambda c=cfg, r=rng: detect_extended(frame, model, verifier, config=c,
+                                                          rng=r, features=ff)
+        else:
+            fns[m] = lambda c=cfg, r=rng: detect(frame, model, config=c, rng=r, features=ff)
+    wall, _ = interleaved_medians(fns, repeats)
+    return {f"{m}_ms": v for m, v in wall.items()}
 
 
 def _faster_or_slower(time_ratio: float) -> str:
@@ -444,7 +473,9 @@ def run_bench(cfg: BenchConfig, *, progress: Callable[[str], None] = print) -> d
     progress("features")
     doc["features"] = bench_features(frame, model, cfg.repeats, rng)
     progress("detection")
-    doc["detect"] = bench_detect(frame, model, cfg.repeats, cfg.seed)
+    verifier, source = bench_verifier(model, cfg.db_path, cfg.seed)
+    doc["detect"] = bench_detect(frame, model, cfg.repeats, cfg.seed, verifier=verifier)
+    doc["detect"]["extended_verifier"] = source
     progress("tracking")
     doc["track"] = bench_track(frames, model, cfg.seed)
     progress("Table-1 throughput")
@@ -481,6 +512,8 @@ def table(doc: dict) -> str:
         ["detection query, proposed", f"{d['proposed_ms']:.1f} ms",
          f"colour only {d['colour_only_ms']:.1f} ms",
          f"{d['proposed_ms'] / d['colour_only_ms']:.2f}x"],
+        ["detection query, extended", f"{d['extended_ms']:.1f} ms",
+         f"proposed {d['proposed_ms']:.1f} ms", f"{d['extended_ms'] / d['proposed_ms']:.2f}x"],
         ["tracking step, proposed", f"{t['proposed_ms']:.2f} ms",
          f"TrackerMIL {t['mil_ms']:.2f} ms / CamShift {t['camshift_ms']:.2f} ms",
          f"{_faster_or_slower(t['proposed_vs_mil'])} than MIL / "

@@ -55,9 +55,11 @@ def test_bench_command(tmp_path):
     assert [g["particles"] for g in doc["growth"]["particles"]] == list(bench.PARTICLES)
     assert [(g["width"], g["height"]) for g in doc["growth"]["image_size"]] == list(bench.SIZES)
     assert doc["rig"]["capture_ms"] > 0 and doc["track"]["mil_ms"] > 0
+    assert doc["detect"]["extended_ms"] > 0 and doc["detect"]["extended_verifier"] == (
+        "random weights")
     assert out.with_suffix(".png").stat().st_size > 5000
     md = out.with_suffix(".md").read_text()
-    assert "| rig frame" in md
+    assert "| rig frame" in md and "| detection query, extended" in md
     assert "than MIL" in md and "than CamShift" in md
     tick = doc["tick"]
     assert tick["head"] == "proposed" and tick["loop_ticks"] == 2
@@ -85,3 +87,17 @@ def test_closed_loop_tick_rows_are_sane():
     assert f"{tick['ratio']:.2f}x" in rows[0][3]
     # pinned to one CPU while measuring, put back after
     assert tick["cpu"] in affinity and os.sched_getaffinity(0) == affinity
+
+
+def test_detection_bench_times_the_three_methods():
+    from pfmf.detector.model import build_object_model
+
+    frames = [synthetic_frame(np.random.default_rng(i)) for i in range(3)]
+    model = build_object_model("target", [(f.colour, f.depth, f.segmentation == 1, f.K, 1.3)
+                                          for f in frames])
+    fr = frames[0]
+    verifier, source = bench.bench_verifier(model, None, 0)
+    out = bench.bench_detect(fr, model, 1, 0, verifier=verifier)
+    assert source == "random weights" and set(out) == {"proposed_ms", "colour_only_ms",
+                                                       "extended_ms"}
+    assert all(v > 0 for v in out.values())
