@@ -11,13 +11,15 @@ import numpy as np
 from pfmf.detector.calibration import calibrated, load_calibrations, room_banks
 from pfmf.detector.config import METHOD_ALIASES, preset
 from pfmf.detector.database import load_database
-from pfmf.detector.detect import detect_many, select_models
+from pfmf.detector.detect import detect_many, select_models, suppress_across_objects
+from pfmf.detector.extended import detect_extended
 from pfmf.detector.frame_input import check_frame, prepare_colour
+from pfmf.detector.verifier import frame_cues, load_verifiers
 from pfmf.experiments.recording.observer import RerunObserver
 from pfmf.experiments.recording.sinks import close_recording, open_recording
 from pfmf.sim.io import read_frame
 
-from pfmf.errors import FileFormatError
+from pfmf.errors import FileFormatError, InputError
 
 HELP = "detect database objects in one rendered scene directory (--json: machine-readable)"
 
@@ -53,6 +55,13 @@ def run(args: argparse.Namespace) -> int:
     # the database's per-object thresholds and room banks for this method, when it was
     # calibrated
     method = METHOD_ALIASES.get(args.method, args.method)
+    if config.verifier.enabled:  # extended: the filter is calibrated as its own method
+        method = config.verifier.calibration_of
+        verifiers = load_verifiers(args.db)
+        if config.verifier.name not in verifiers:
+            raise InputError(f"method {args.method} needs the verifier "
+                             f"{config.verifier.name!r}, which {args.db} lacks; train it with "
+                             f"pfmf learn --methods {args.method}")
     cals = load_calibrations(args.db)
     config = calibrated(config, method, cals)
     models = select_models(db, None if args.object is None else [args.object])
@@ -69,8 +78,18 @@ def run(args: argparse.Namespace) -> int:
         # each detection checked against every database object (rival_margin) and its
         # object's windows on the room in the calibration frames (room_margin), overlapping
         # boxes of different objects resolved by score (cross_object_iou)
-        dets, _ = detect_many(frame, models, config=config, rng=rng, observer=observer,
-                              rivals=list(db.values()), rooms=room_banks(method, cals))
+        if config.verifier.enabled:  # extended: each object on its own, as Table 1 asks
+            rooms, found = room_banks(method, cals), []
+            cues = frame_cues(frame.colour, frame.depth, frame.K)
+            for m in models:
+                found += detect_extended(frame, m, verifiers[config.verifier.name],
+                                         config=config, rng=rng, observer=observer,
+                                         rivals=list(db.values()), room=rooms.get(m.name),
+                                         cues=cues)[0]
+            dets = suppress_across_objects(found, iou=config.candidates.cross_object_iou)
+        else:
+            dets, _ = detect_many(frame, models, config=config, rng=rng, observer=observer,
+                                  rivals=list(db.values()), rooms=room_banks(method, cals))
         if observer is not None:
             observer.send_blueprint()
     finally:

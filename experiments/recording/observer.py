@@ -157,15 +157,19 @@ def boxes_and_labels(items: Sequence[Any], default_label: str) -> tuple[np.ndarr
 #: colour of a candidate's box per ``Candidate.verdict`` (RGB); anything else: the first
 VERDICT_RGB = {"below threshold": (255, 210, 0), "overlap": (150, 150, 150),
                "rival": (190, 60, 255), "room": (255, 130, 0), "over the cap": (150, 150, 150),
-               "kept": (255, 60, 40)}
+               "kept": (255, 60, 40), "not verified": (0, 170, 255)}
 
 
 def candidate_boxes(items: Sequence[Any]) -> tuple[np.ndarray, list[str], np.ndarray]:
     """Candidates -> (M, 4) boxes, labels ("candidate 0.52 room": the score and what became
-    of it, ``Candidate.verdict``, when it has one) and (M, 3) uint8 colours per verdict."""
+    of it, ``Candidate.verdict``, when it has one, and the extended method's verifier
+    probability, "verifier 0.93", when it has one) and (M, 3) uint8 colours per verdict."""
     boxes, labels = boxes_and_labels(items, "candidate")
     verdicts = [getattr(item, "verdict", None) for item in items]
     labels = [t if v is None else f"{t} {v}" for t, v in zip(labels, verdicts, strict=True)]
+    checked = [getattr(item, "verifier_score", None) for item in items]
+    labels = [t if p is None else f"{t} verifier {p:.2f}"  # the extended method's evidence
+              for t, p in zip(labels, checked, strict=True)]
     first = next(iter(VERDICT_RGB.values()))
     colours = np.array([VERDICT_RGB.get(v, first) for v in verdicts], np.uint8).reshape(-1, 3)
     return boxes, labels, colours
@@ -485,6 +489,10 @@ class RerunObserver:
             weights, lk = self._last.pop(object_name)
             self._at(self._frame, None)
             self._stats("plots", o, weights, lk)
+            checked = [c.verifier_score for c in candidates
+                       if getattr(c, "verifier_score", None) is not None]
+            if checked:  # the extended method's evidence beside the three weights
+                self.rec.log(f"plots/verifier/{o}/best", rr.Scalars(float(max(checked))))
 
     def on_track_step(self, *, object_name: str, frame_index: int, particles_xy: np.ndarray,
                       likelihoods: np.ndarray, box_xywh: tuple[float, float, float, float] | None,

@@ -88,3 +88,23 @@ def test_a_database_without_the_verifier_is_refused(learnt, tmp_path, capsys):
     rc = main(["learn", "--out", str(tmp_path / "x.npz"), "--methods", "extendd",
                "--no-progress"])
     assert rc != 0 and "extended" in capsys.readouterr().err
+
+
+def test_detect_records_the_verifiers_evidence(learnt, tmp_path, capsys):
+    import shutil
+    import subprocess
+
+    rrd = tmp_path / "extended.rrd"
+    assert main(["detect", "--scene", str(learnt / "scenes" / "normal" / "000"), "--db",
+                 str(learnt / "db.npz"), "--method", "extended", "--rrd", str(rrd),
+                 "--json"]) == 0
+    dets = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert all(d["object"] in OBJECTS.split(",") for d in dets)
+    rerun = shutil.which("rerun")
+    if rerun is None:
+        pytest.skip("the rerun command-line tool is not on PATH")
+    subprocess.run([rerun, "rrd", "verify", str(rrd)], check=True, capture_output=True)
+    text = subprocess.run([rerun, "rrd", "print", "--verbose", str(rrd)], check=True,
+                          capture_output=True, text=True).stdout
+    for o in OBJECTS.split(","):  # each query's best verifier probability, beside its weights
+        assert f"/plots/verifier/{o}/best" in text and f"/plots/weights/{o}/colour" in text

@@ -181,3 +181,13 @@ def test_quaternion_helpers_match_rotation_matrices():
         K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
         R = np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * K @ K
         np.testing.assert_allclose(quat_rotate(a, v), R @ v, atol=1e-12)
+
+
+def test_candidate_labels_carry_the_verifiers_probability():
+    from pfmf.detector.candidates import Candidate
+
+    c = Candidate((0, 0, 4, 4), (2.0, 2.0), (0, 0, 4, 4), 0.25, 0.5, {}, verdict="not verified",
+                  verifier_score=0.031)
+    _, labels, colours = candidate_boxes([c])
+    assert labels == ["candidate 0.25 not verified verifier 0.03"]
+    assert tuple(colours[0]) == VERDICT_RGB["not verified"]
