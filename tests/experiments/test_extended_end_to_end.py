@@ -59,6 +59,7 @@ def test_table1_shows_three_methods_and_keeps_the_papers_detections(learnt):
     assert main([*common, "--out", str(learnt / "t3"), "--methods",
                  "colour_only,proposed,extended", "--ablations", "extended_no_grey"]) == 0
     assert main([*common, "--out", str(learnt / "t2")]) == 0
+    _study(learnt)
     doc = json.loads((learnt / "t3" / "table1.json").read_text())
     assert all(set(per) == {"colour_only", "proposed", "extended"}
                for per in doc["conditions"].values())
@@ -108,3 +109,26 @@ def test_detect_records_the_verifiers_evidence(learnt, tmp_path, capsys):
                           capture_output=True, text=True).stdout
     for o in OBJECTS.split(","):  # each query's best verifier probability, beside its weights
         assert f"/plots/verifier/{o}/best" in text and f"/plots/weights/{o}/colour" in text
+
+
+def _study(learnt):
+    """studies/extended_verifier.py on the run: its confusion and false-detection kinds."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    out = subprocess.run(
+        [sys.executable, str(root / "studies" / "extended_verifier.py"), "--scenes",
+         str(learnt / "scenes"), "--db", str(learnt / "db.npz"), "--run", str(learnt / "t3"),
+         "--out", str(learnt / "study")], capture_output=True, text=True, timeout=600,
+        env={**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")})
+    assert out.returncode == 0, out.stderr[-3000:]
+    doc = json.loads((learnt / "study" / "verifier_study.json").read_text())
+    assert set(doc["conditions"]) == {"normal", "different_colour", "dark"}
+    for cell in doc["conditions"].values():
+        n = np.asarray(cell["confusion"])
+        assert n.shape == (4, 4) and n.sum() == cell["true_boxes"]
+        assert cell["verifier_accuracy"] == pytest.approx(np.trace(n) / max(n.sum(), 1),
+                                                          abs=1e-4)

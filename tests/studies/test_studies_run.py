@@ -17,7 +17,9 @@ ROOT = Path(__file__).resolve().parents[2]
 OBJECTS = "coffee_mug,ball,tea_box"
 STUDIES = ("colour_constancy", "detection_ceiling", "detection_diagnostics",
            "false_detections", "feature_auc", "target_verdicts", "texture_light",
-           "tracker_sweeps")
+           "tracker_sweeps", "extended_verifier")
+"""Every probe; ``extended_verifier`` runs in tests/experiments/test_extended_end_to_end.py,
+beside the database whose verifiers it needs."""
 
 
 @pytest.fixture(scope="module")
