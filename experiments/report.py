@@ -173,6 +173,10 @@ def _calibration_note(doc: Mapping) -> str:
             f"phase (quantile {c0['quantile']:g} of each object's best score in the "
             f"{c0['scenes']} normal-light calibration scenes without it, seed {c0['seed']}; "
             f"never below `min_score`) for {', '.join(done)}.")
+    borrowed = {m: c["calibration_of"] for m, c in done.items() if c.get("calibration_of")}
+    if borrowed:
+        text += " " + "; ".join(f"{m} runs with {o}'s thresholds and room banks, then its "
+                                "verifier" for m, o in borrowed.items()) + "."
     if rest:
         text += f" Without calibration (`min_score` for every object): {', '.join(rest)}."
     banks = {m: sum(c.get("room_windows", {}).values()) for m, c in done.items()

@@ -9,10 +9,11 @@ per (rule, condition, method), per object and as pooled precision-recall data (I
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 from pfmf.detector.candidates import nms
+from pfmf.detector.config import preset
 from pfmf.experiments import metrics
 from pfmf.experiments.metrics import SIZE_RANGES
 from pfmf.experiments.report import PAPER_TABLE1
@@ -55,6 +56,16 @@ def exclusive_records(records: Sequence[dict], *, iou: float = EXCLUSIVE_IOU) ->
         keep.update(members[k] for k in nms(boxes.reshape(-1, 4), scores, iou=iou))
     return [{**rec, "detections": [d for j, d in enumerate(rec["detections"]) if (i, j) in keep]}
             for i, rec in enumerate(records)]
+
+
+def _calibration_of(method: str, calibration: Mapping) -> dict | None:
+    """The calibration entry ``method`` runs with: its own, or for a verified method
+    (``extended``) its filter's, marked ``calibration_of``."""
+    cfg = preset(method)
+    if not cfg.verifier.enabled:
+        return calibration.get(method)
+    own = calibration.get(cfg.verifier.calibration_of)
+    return None if own is None else {**own, "calibration_of": cfg.verifier.calibration_of}
 
 
 def score_records(
@@ -151,8 +162,10 @@ def table1_json(
         },
     }
     if calibration is not None:
-        # method -> its thresholds and how they were learnt, or None: min_score for all
-        doc["calibration"] = {m: calibration.get(m) for m in methods if m not in users}
+        # method -> its thresholds and how they were learnt, or None: min_score for all; a
+        # verified method runs with its filter's calibration
+        doc["calibration"] = {m: _calibration_of(m, calibration) for m in methods
+                              if m not in users}
     if exclusive is not None:
         doc["exclusive"] = {
             "match_rule": f"as match_rule, after keeping one object label per region (of "
