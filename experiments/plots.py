@@ -155,8 +155,9 @@ def table1_bars(
         theirs = [paper.get(c, {}).get(m, {}).get("f_measure", np.nan) for c in conds]
         off = (i - (len(methods) - 1) / 2) * 2 * w
         ax.bar(x + off - w / 2, ours, w, color=COLOURS[m], label=f"{LABELS.get(m, m)}: ours")
-        ax.bar(x + off + w / 2, theirs, w, color=COLOURS[m], alpha=0.35, hatch="//",
-               label=f"{LABELS.get(m, m)}: paper")
+        if np.isfinite(theirs).any():  # the paper has no row of ours
+            ax.bar(x + off + w / 2, theirs, w, color=COLOURS[m], alpha=0.35, hatch="//",
+                   label=f"{LABELS.get(m, m)}: paper")
     ax.set_xticks(x, [c.replace("_", " ") for c in conds])
     ax.set(ylim=(0, 1.25), ylabel="F-measure", title="Table 1: F-measure per condition")
     ax.grid(alpha=0.3, axis="y")
