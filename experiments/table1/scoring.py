@@ -9,10 +9,11 @@ per (rule, condition, method), per object and as pooled precision-recall data (I
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 from pfmf.detector.candidates import nms
+from pfmf.detector.config import preset
 from pfmf.experiments import metrics
 from pfmf.experiments.metrics import SIZE_RANGES
 from pfmf.experiments.report import PAPER_TABLE1
@@ -22,6 +23,10 @@ from pfmf.errors import InputError
 
 #: the methods of the table proper (any others of a run are reported as ablations)
 MAIN_METHODS = ("proposed", "colour_only")
+"""The paper's methods: calibrated by the learning phase, the default rows of Table 1."""
+ROW_METHODS = (*MAIN_METHODS, "extended")
+"""The methods Table 1 may show as rows (ours, ``extended``, beside the paper's); the rest
+of the presets are ablations."""
 
 Key = tuple[str, str, str, str]  # (condition, scene, method, object)
 
@@ -51,6 +56,16 @@ def exclusive_records(records: Sequence[dict], *, iou: float = EXCLUSIVE_IOU) ->
         keep.update(members[k] for k in nms(boxes.reshape(-1, 4), scores, iou=iou))
     return [{**rec, "detections": [d for j, d in enumerate(rec["detections"]) if (i, j) in keep]}
             for i, rec in enumerate(records)]
+
+
+def _calibration_of(method: str, calibration: Mapping) -> dict | None:
+    """The calibration entry ``method`` runs with: its own, or for a verified method
+    (``extended``) its filter's, marked ``calibration_of``."""
+    cfg = preset(method)
+    if not cfg.verifier.enabled:
+        return calibration.get(method)
+    own = calibration.get(cfg.verifier.calibration_of)
+    return None if own is None else {**own, "calibration_of": cfg.verifier.calibration_of}
 
 
 def score_records(
@@ -115,7 +130,7 @@ def table1_json(
         return {c: {m: per[m].to_dict() for m in keep if m in per}
                 for c, per in scored["counts"][rule].items()}
 
-    main = [m for m in methods if m in MAIN_METHODS or m in users]
+    main = [m for m in methods if m in ROW_METHODS or m in users]
     n_by_cond: dict[str, int] = {}
     for s in scenes:
         n_by_cond[s.condition] = n_by_cond.get(s.condition, 0) + 1
@@ -147,8 +162,10 @@ def table1_json(
         },
     }
     if calibration is not None:
-        # method -> its thresholds and how they were learnt, or None: min_score for all
-        doc["calibration"] = {m: calibration.get(m) for m in methods if m not in users}
+        # method -> its thresholds and how they were learnt, or None: min_score for all; a
+        # verified method runs with its filter's calibration
+        doc["calibration"] = {m: _calibration_of(m, calibration) for m in methods
+                              if m not in users}
     if exclusive is not None:
         doc["exclusive"] = {
             "match_rule": f"as match_rule, after keeping one object label per region (of "
