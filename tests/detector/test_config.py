@@ -37,9 +37,15 @@ def _differences(a: DetectorConfig, b: DetectorConfig) -> list[tuple[str, str]]:
             if getattr(getattr(a, s.name), f.name) != getattr(getattr(b, s.name), f.name)]
 
 
-def test_presets_are_proposed_and_its_ablations():
-    assert list(PRESETS) == ["proposed", *ABLATIONS]
+def test_presets_are_proposed_its_ablations_and_extended():
+    extended = ["extended", "extended_no_grey", "extended_no_colour", "extended_no_shape",
+                "extended_no_light", "extended_normal_light"]
+    assert list(PRESETS) == ["proposed", *ABLATIONS, *extended]
     assert PRESETS["proposed"] == DetectorConfig()
+    for name in extended:  # proposed's filter with its verifier on, and only that
+        diffs = set(_differences(PRESETS["proposed"], PRESETS[name]))
+        assert ("verifier", "enabled") in diffs <= {("verifier", "enabled"), ("verifier", "name")}
+        assert PRESETS[name].verifier.name == name
 
 
 @pytest.mark.parametrize("name", sorted(ABLATIONS))

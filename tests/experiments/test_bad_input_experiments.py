@@ -44,7 +44,7 @@ def test_table1_missing_and_truncated_database(tmp_path, scene_set, capsys):
 
 
 @pytest.mark.parametrize("flag,value,valid", [
-    ("--methods", "best", "colour_only, proposed"),
+    ("--methods", "best", "colour_only, extended, proposed"),
     ("--ablations", "no_colour", "depth_only"),
     ("--executor", "dask", "local"),
 ])
