@@ -9,7 +9,10 @@ signatures are in ``docs/plugins.md``:
 - tracker: ``factory(object_name, seed)`` -> an object with ``init(frame, box_xywh)`` and
   ``update(frame) -> box_xywh | None`` (``pfmf sweep --tracker``, ``pfmf follow --tracker``);
 - detector: ``factory(object_names, seed, database)`` -> an object with
-  ``detect(frame, object_name) -> [(box_xywh, score), ...]`` (``pfmf table1 --detector``).
+  ``detect(frame, object_name) -> [(box_xywh, score), ...]`` (``pfmf table1 --detector``,
+  ``pfmf search --detector``);
+- policy: ``factory(object_name, seed)`` -> an object with ``reset(info)`` and
+  ``act(obs, info) -> action`` (``pfmf search --policy``; ``experiments.search.policy``).
 
 ``frame`` is a ``PluginFrame``: the rig frame's ``colour``, ``depth`` and ``K`` only (no
 ground truth), read-only. Boxes are (x, y, w, h) in pixels of the colour image.
@@ -34,10 +37,12 @@ from pfmf.errors import InputError, UnknownNameError
 Box = tuple[float, float, float, float]
 
 #: the methods each kind of plugin must have
-PROTOCOL_METHODS = {"tracker": ("init", "update"), "detector": ("detect",)}
+PROTOCOL_METHODS = {"tracker": ("init", "update"), "detector": ("detect",),
+                    "policy": ("reset", "act")}
 #: how pfmf calls each kind's factory
 FACTORY_CALLS = {"tracker": "factory(object_name, seed)",
-                 "detector": "factory(object_names, seed, database)"}
+                 "detector": "factory(object_names, seed, database)",
+                 "policy": "factory(object_name, seed)"}
 
 
 @dataclass(frozen=True, eq=False)
@@ -105,13 +110,16 @@ def parse_spec(text: str, *, kind: str) -> tuple[str, str]:
     return name, path
 
 
+_EXAMPLES = {"tracker": "template_tracker", "detector": "colour_detector",
+             "policy": "search_policy"}
+
+
 def _split_path(path: str, *, kind: str) -> tuple[str, str]:
     module, sep, attr = path.partition(":")
     if not sep or not module.strip() or not attr.strip() or ":" in attr:
         raise InputError(f"{kind} factory {path!r}: expected package.module:factory (a module "
                          "to import, one colon, the name of a callable in it), for example "
-                         f"examples.{'template_tracker' if kind == 'tracker' else 'colour_detector'}"
-                         ":make")
+                         f"examples.{_EXAMPLES.get(kind, 'colour_detector')}:make")
     return module.strip(), attr.strip()
 
 

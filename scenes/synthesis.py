@@ -69,6 +69,7 @@ def synthesise_spec(
     lamps: Sequence[LampDesc],
     max_attempts: int = 40,
     viewpoint_attempts: int = 12,
+    n_range: tuple[int, int] | None = None,
 ) -> tuple[SceneSpec, int]:
     """The spec of scene ``index`` of set ``seed`` and the number of placements drawn.
 
@@ -77,6 +78,8 @@ def synthesise_spec(
     A clutter item that will not settle is taken out and the rest settled again; any
     other failure draws a new placement. The base viewpoint is drawn once per scene (so
     every viewpoint is as likely), and again only after ``viewpoint_attempts`` failures.
+    ``n_range`` (low, high) overrides ``draw_placement``'s number of targets drawn (None:
+    its default).
     """
     rng_place, rng_light, _ = scene_streams(seed, index)
     cams = dict(viewpoints)
@@ -86,7 +89,8 @@ def synthesise_spec(
         if attempt % viewpoint_attempts == 0:
             vi = int(rng_place.integers(len(viewpoints)))
         placement = draw_placement(rng_place, viewpoints=[viewpoints[vi]], supports=supports,
-                                   sizes=sizes)
+                                   sizes=sizes,
+                                   **({} if n_range is None else {"n_range": tuple(n_range)}))
         if not placement.targets:
             last = "no target fits in view"
             continue

@@ -4,7 +4,7 @@ Importing this module registers the id (``import pfmf.experiments.follow.gym_env
 ``gymnasium.make("pfmf/ActiveTrack-v0", ...)``); it needs the ``gym`` extra
 (``pip install pfmf[gym]``).
 
-- Observation (``Dict``): ``colour`` (480, 640, 3) uint8 RGB of the left CCD; ``depth``
+- Observation (``Dict``, ``experiments.robot_env``): ``colour`` (480, 640, 3) uint8 RGB of the left CCD; ``depth``
   (480, 640) float32 registered TOF depth, metres, 0 where invalid (the space needs finite
   values); ``tof_depth`` (144, 176) float32 raw TOF depth, metres, 0 where invalid;
   ``neck`` (4,) float32 pan, tilt (rad), pan rate, tilt rate (rad/s).
@@ -37,6 +37,7 @@ except ModuleNotFoundError:  # the gym extra is not installed
     raise ModuleNotFoundError("pfmf/ActiveTrack-v0 needs gymnasium>=1.0,<2: pip install "
                               "'pfmf[gym]' (or pip install 'gymnasium>=1.0,<2')") from None
 from pfmf.experiments.follow.control import DEFAULT_GAIN, VisualServo
+from pfmf.experiments.robot_env import RobotEnv
 from pfmf.experiments.follow.loop import LOST_RUN, target_offset_deg
 from pfmf.experiments.follow.stage import INSTANCE, EpisodeWorld
 from pfmf.experiments.sweep.sequence import gt_box
@@ -52,8 +53,6 @@ REWARD_SPAN_DEG = 30.0
 """Angle at which the in-view reward reaches 0, degrees (about the half field of view)."""
 START_JITTER_DEG = 1.5
 """Largest random offset of the head from the target at reset, degrees (pan and tilt)."""
-DEPTH_MAX_M = 20.0
-"""Upper bound of the depth spaces, metres."""
 
 
 def _names(value, valid, what) -> tuple[str, ...]:
@@ -64,40 +63,24 @@ def _names(value, valid, what) -> tuple[str, ...]:
     return names
 
 
-class ActiveTrackEnv(gym.Env):
+class ActiveTrackEnv(RobotEnv):
     """Keep a moving target centred with the robot's pan-tilt head."""
-
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
 
     def __init__(self, render_mode: str | None = None, *, objects: str | Sequence[str] =
                  "tea_box", motions: str | Sequence[str] = "carry",
                  lights: str | Sequence[str] = "fade_dark", ticks: int = MAX_EPISODE_STEPS,
                  tick_s: float = 0.1, quality: str = "fast"):
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise UnknownNameError("render mode", render_mode, self.metadata["render_modes"])
-        self.render_mode = render_mode
+        self._init_base(render_mode, float(tick_s))
         self.objects = _names(objects, OBJECT_NAMES, "object")
         self.motions = _names(motions, MOTIONS, "motion")
         self.lights = _names(lights, LIGHT_PROGRAMMES, "light programme")
         self.ticks, self.tick_s, self.quality = int(ticks), float(tick_s), quality
-        self.metadata = {**self.metadata, "render_fps": int(round(1.0 / self.tick_s))}
         self._worlds: dict[tuple[str, str], tuple[EpisodeWorld, SensorRig]] = {}
         ew, rig = self._world(self.objects[0], self.motions[0])
-        lo, hi = ew.world.neck_limits()
         rate = math.radians(ew.world.robot.neck_rate_deg_s)
         self.K = rig.K["ccd_left"]
-        cw, ch = rig.config.ccd.width, rig.config.ccd.height
-        tw, th = rig.config.tof.width, rig.config.tof.height
-        self.observation_space = spaces.Dict({
-            "colour": spaces.Box(0, 255, (ch, cw, 3), np.uint8),
-            "depth": spaces.Box(0.0, DEPTH_MAX_M, (ch, cw), np.float32),
-            "tof_depth": spaces.Box(0.0, DEPTH_MAX_M, (th, tw), np.float32),
-            "neck": spaces.Box(np.array([lo[0], lo[1], -2 * rate, -2 * rate], np.float32),
-                               np.array([hi[0], hi[1], 2 * rate, 2 * rate], np.float32),
-                               dtype=np.float32),
-        })
+        self.observation_space = self._observation_space(ew.world, rig)
         self.action_space = spaces.Box(-rate, rate, (2,), np.float32)
-        self.frame = None
         self._ew = None
 
     def _world(self, obj: str, motion: str) -> tuple[EpisodeWorld, SensorRig]:
@@ -106,6 +89,7 @@ class ActiveTrackEnv(gym.Env):
             ew = EpisodeWorld(Episode(obj, motion=motion, ticks=self.ticks, tick_s=self.tick_s),
                               quality=self.quality)
             self._worlds[key] = (ew, SensorRig(ew.world))
+            self._sensors.append(self._worlds[key][1])
         return self._worlds[key]
 
     # --- gymnasium API -------------------------------------------------------------------
@@ -145,34 +129,17 @@ class ActiveTrackEnv(gym.Env):
             reward = -1.0
         return obs, float(reward), self._lost >= LOST_RUN, False, info
 
-    def render(self):
-        if self.render_mode == "rgb_array" and self.frame is not None:
-            return np.ascontiguousarray(self.frame.colour[:, :, ::-1])
-        return None
-
     def close(self):
-        for _, rig in self._worlds.values():
-            rig.close()
+        super().close()
         self._worlds = {}
 
     # --- helpers ---------------------------------------------------------------------------
     def _observe(self):
         k = min(self._tick, len(self._lightings) - 1)
         f = self._rig.capture(self._noise, time=self._ew.time, lighting=self._lightings[k])
-        self.frame = f
+        obs = self._rig_observation(f, self._ew.world)
         gt = gt_box(f.segmentation, INSTANCE)
         _, _, err = target_offset_deg(f, self._ew.target_position())
-        n = self._ew.world.neck_state()
-        box = self.observation_space["neck"]
-        neck = np.clip(np.array([n.pan_rad, n.tilt_rad, n.pan_rate_rad_s, n.tilt_rate_rad_s],
-                                np.float32), box.low, box.high)
-
-        def metres(d):
-            d = np.nan_to_num(np.asarray(d, np.float32), nan=0.0, posinf=0.0, neginf=0.0)
-            return np.clip(d, 0.0, DEPTH_MAX_M)
-
-        obs = {"colour": np.ascontiguousarray(f.colour[:, :, ::-1]), "depth": metres(f.depth),
-               "tof_depth": metres(f.tof_depth), "neck": neck}
         info = {"gt_box": gt, "in_view": gt is not None, "error_deg": float(err),
                 "light_level": float(self._levels[k]), "T_world_ccd": f.T_world_ccd.copy(),
                 **self.episode}
