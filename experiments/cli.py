@@ -31,6 +31,7 @@ COMMANDS: dict[str, tuple[str, bool, str]] = {
     "table1": ("pfmf.experiments.commands.table1", True, "the paper's Table 1 on a scene set"),
     "sweep": ("pfmf.experiments.commands.sweep", True, "a lighting-sweep tracking study with peers"),
     "follow": ("pfmf.experiments.commands.follow", True, "closed loop: a robot head follows a moving object"),
+    "search": ("pfmf.experiments.commands.search", True, "active object search: find a named object in a room"),
     "bench": ("pfmf.experiments.commands.bench", False, "benchmarks, side by side with baselines"),
     "view": ("pfmf.experiments.commands.view", False, "open a rerun recording in the viewer"),
 }

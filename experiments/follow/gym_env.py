@@ -37,9 +37,9 @@ except ModuleNotFoundError:  # the gym extra is not installed
     raise ModuleNotFoundError("pfmf/ActiveTrack-v0 needs gymnasium>=1.0,<2: pip install "
                               "'pfmf[gym]' (or pip install 'gymnasium>=1.0,<2')") from None
 from pfmf.experiments.follow.control import DEFAULT_GAIN, VisualServo
-from pfmf.experiments.robot_env import RobotEnv
 from pfmf.experiments.follow.loop import LOST_RUN, target_offset_deg
 from pfmf.experiments.follow.stage import INSTANCE, EpisodeWorld
+from pfmf.experiments.robot_env import RobotEnv
 from pfmf.experiments.sweep.sequence import gt_box
 from pfmf.scenes.catalogue import OBJECT_NAMES
 from pfmf.scenes.episode import LIGHT_PROGRAMMES, MOTIONS, Episode, light_programme

@@ -52,6 +52,8 @@ class SearchDetector:
             dets = run_plugin_detector(self._plugin, self.name, self.name, plugin_frame(frame),
                                        object_name, where="a search frame")
             out = [(tuple(d["box"]), float(d["score"])) for d in dets]
+        elif not np.isfinite(np.asarray(frame.depth, float)).any():
+            out = []  # nothing within the TOF's range (a wall too close, say): nothing found
         else:
             dets, _ = detect(frame, self.models[object_name], config=self.config, rng=rng,
                              rivals=self.rivals, room=self.rooms.get(object_name))

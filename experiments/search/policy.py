@@ -200,7 +200,7 @@ class ScanPolicy:
         return out
 
     def _note(self, dets, where_xy) -> None:
-        for box, score, p in dets:
+        for _box, score, p in dets:
             if any(np.linalg.norm(p - r) < MERGE_M for r in self.rejected):
                 continue
             for c in self.candidates:

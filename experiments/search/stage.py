@@ -102,7 +102,7 @@ class RoomSynthesiser:
         check_object(obj)
         rng = episode_stream(seed, "room", obj, index, "present" if present else "absent")
         others = [n for n in OBJECT_NAMES if n != obj]
-        for attempt in range(8):
+        for _ in range(8):
             k = int(rng.integers(2, 5))
             names = [others[int(i)] for i in rng.choice(len(others), size=k, replace=False)]
             if present:
@@ -116,7 +116,7 @@ class RoomSynthesiser:
             if (obj in placed) == present:
                 return spec
         raise InputError(f"no room with {obj!r} {'placed' if present else 'absent'} after "
-                         f"{attempt + 1} syntheses (seed {seed}, episode {index})")
+                         f"8 syntheses (seed {seed}, episode {index})")
 
 
 @dataclass
@@ -279,7 +279,6 @@ class SearchEpisode:
         vx, vy = (float(np.clip(c * v[2] - s * v[3], -vmax, vmax)),
                   float(np.clip(s * v[2] + c * v[3], -vmax, vmax)))
         tick = w.robot.tick_s
-        ahead = (b.x_m + vx * tick, b.y_m + vy * tick)
         fwd, left = v[2], v[3]
         fl = self.stage.floor
         if (vx or vy) and not all(fl.is_safe((b.x_m + vx * tick * t, b.y_m + vy * tick * t))
