@@ -25,7 +25,10 @@ def is_plugin(name: str) -> bool:
 def check_detector(name: str) -> str:
     """``name`` if it is a preset or a plugin path (UnknownNameError naming the presets)."""
     if not is_plugin(name) and name not in PRESETS:
-        raise UnknownNameError("detector", name, (*PRESETS, "package.module:factory"))
+        err = UnknownNameError("detector", name, PRESETS)
+        err.args = (f"unknown detector {name!r}; valid detectors: {', '.join(PRESETS)} or "
+                    "package.module:factory",)
+        raise err
     return name
 
 

@@ -450,7 +450,10 @@ def check_policy(name: str) -> str:
     if name in POLICIES:
         return name
     if ":" not in name:
-        raise UnknownNameError("policy", name, (*POLICIES, "package.module:factory"))
+        err = UnknownNameError("policy", name, POLICIES)
+        err.args = (f"unknown policy {name!r}; valid policies: {', '.join(POLICIES)} or "
+                    "package.module:factory",)
+        raise err
     from pfmf.experiments.plugins import load_factory
 
     load_factory(name, kind="policy")("tea_box", 0)

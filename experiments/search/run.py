@@ -18,7 +18,6 @@ positives, misses at IoU >= 0.5), so the value of looking again is one line of t
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -110,7 +109,6 @@ def single_frame(stage: SearchStage, condition: str, detector, obj: str, rng) ->
 def run_episode(task: EpisodeTask, *, on_tick: Callable | None = None) -> dict:
     """Run one episode -> its record (``on_tick(k, frame, row, policy, episode)`` sees
     every tick, for recordings)."""
-    t0 = time.perf_counter()
     spec = _synthesiser().spec(task.seed, task.object, task.index, task.present)
     stage = SearchStage(spec, task.object, quality=task.quality, tick_s=task.tick_s)
     names = (task.object, task.index, "present" if task.present else "absent")
@@ -154,10 +152,8 @@ def run_episode(task: EpisodeTask, *, on_tick: Callable | None = None) -> dict:
         stage.close()
     success = bool(judged and judged["success"])
     ticks_used = ep.tick
-    if shortest == math.inf or not task.present:
-        spl = None
-    else:
-        spl = float(success) * (shortest / max(shortest, ep.path_m) if shortest > 0 else 1.0)
+    spl = None if (shortest == math.inf or not task.present) else spl_of(
+        success, shortest, ep.path_m)
     centre = stage.object_centre()
     rec = {**{k: v for k, v in asdict(task).items() if k not in ("db_path", "out_dir")},
            "targets": [t.name for t in spec.targets],
@@ -170,12 +166,19 @@ def run_episode(task: EpisodeTask, *, on_tick: Callable | None = None) -> dict:
            "judged": judged, "single_frame": sf, "start": list(start),
            "object_xy": None if centre is None else [float(centre[0]), float(centre[1])],
            "path": [[round(x, 4), round(y, 4)] for x, y in ep.path],
-           "modes": [r["mode"] for r in rows],
-           "wall_s": round(time.perf_counter() - t0, 3)}
+           "modes": [r["mode"] for r in rows]}
     if task.out_dir:
         atomic_write_bytes(Path(task.out_dir) / "maps" / f"{task.tag}.png",
                            map_png(stage.floor, rec, goals=goals))
     return rec
+
+
+def spl_of(success: bool, shortest_m: float, taken_m: float) -> float:
+    """Success weighted by path length: ``success x shortest / max(shortest, taken)``
+    (1 for a success from a start that already sees the object)."""
+    if not success:
+        return 0.0
+    return 1.0 if shortest_m <= 0 else float(shortest_m / max(shortest_m, taken_m))
 
 
 def _info(ep: SearchEpisode, obj: str) -> dict:

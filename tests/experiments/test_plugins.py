@@ -101,7 +101,7 @@ def test_a_malformed_path_names_the_form(path):
 
 
 def test_an_unknown_kind_lists_the_kinds():
-    with pytest.raises(UnknownNameError, match="detector, tracker"):
+    with pytest.raises(UnknownNameError, match="detector, policy, tracker"):
         P.load_factory("fake_plugins:good", kind="segmenter")
 
 
