@@ -1,0 +1,107 @@
+"""pfmf search end to end (short episodes): the command's files, a recording, the same
+results with one or two workers, a rerun that redoes nothing; pfmf/ObjectSearch-v0:
+check_env, a random and the built-in policies, seeded determinism."""
+
+import json
+import subprocess
+
+import numpy as np
+import pytest
+from pfmf.experiments.cli import main
+
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("e2e_search")]
+
+
+@pytest.fixture(scope="module")
+def db(tmp_path_factory):
+    root = tmp_path_factory.mktemp("search_db")
+    assert main(["learn", "--out", str(root / "db.npz"), "--seed", "0", "--objects", "tea_box",
+                 "--calibration-scenes", "0", "--no-progress"]) == 0
+    return root / "db.npz"
+
+
+def _search(db, out, *extra):
+    argv = ["search", "--object", "tea_box", "--condition", "normal", "--episodes", "1",
+            "--absent", "1", "--ticks", "24", "--seed", "7", "--db", str(db), "--out", str(out),
+            *extra]
+    assert main(argv) == 0
+    return json.loads((out / "search.json").read_text())
+
+
+def test_the_command_writes_its_files_and_does_not_depend_on_workers(db, tmp_path):
+    one = _search(db, tmp_path / "one", "--workers", "1", "--rrd", str(tmp_path / "s.rrd"))
+    assert len(one["records"]) == 2
+    assert {r["present"] for r in one["records"]} == {True, False}
+    for name in ("search.json", "search.md", "search_records.jsonl", "run.json"):
+        assert (tmp_path / "one" / name).is_file()
+    maps = sorted(p.name for p in (tmp_path / "one" / "maps").iterdir())
+    assert maps == ["tea_box_normal_a00.png", "tea_box_normal_p00.png"]
+    rec = next(r for r in one["records"] if r["present"])
+    assert rec["shortest_m"] is not None and rec["ticks_to_stop"] <= 24
+    assert rec["blocked_ticks"] == 0  # the scan policy drives on the free floor
+    verify = subprocess.run(["rerun", "rrd", "verify", str(tmp_path / "s.rrd")],
+                            capture_output=True, text=True)
+    assert verify.returncode == 0, verify.stderr
+    two = _search(db, tmp_path / "two", "--workers", "2")
+    a = (tmp_path / "one" / "search.json").read_text().replace(str(tmp_path / "one"), "OUT")
+    b = (tmp_path / "two" / "search.json").read_text().replace(str(tmp_path / "two"), "OUT")
+    assert a == b
+    before = (tmp_path / "one" / "search_records.jsonl").read_bytes()
+    _search(db, tmp_path / "one")  # everything is there: nothing is redone
+    assert (tmp_path / "one" / "search_records.jsonl").read_bytes() == before
+
+
+gym = pytest.importorskip("gymnasium")
+
+
+@pytest.fixture(scope="module")
+def env():
+    import pfmf.experiments.search.gym_env  # noqa: F401  (registers the id)
+    e = gym.make("pfmf/ObjectSearch-v0", render_mode="rgb_array", max_episode_steps=10,
+                 rooms=1)
+    yield e
+    e.close()
+
+
+def test_check_env_passes(env):
+    from gymnasium.utils.env_checker import check_env
+    check_env(env.unwrapped, skip_render_check=False)
+
+
+def _episode(env, policy, seed):
+    obs, info = env.reset(seed=seed)
+    if policy is not None:
+        policy.reset(info)
+    env.action_space.seed(seed)
+    seen, ret = [obs], 0.0
+    while True:
+        a = env.action_space.sample() if policy is None else policy.act(obs, info)
+        obs, r, term, trunc, info = env.step(a)
+        seen.append(obs)
+        ret += r
+        if term or trunc:
+            return seen, ret, term, trunc, info
+
+
+def test_random_and_builtin_policies(env, db):
+    from pfmf.experiments.search.detectors import SearchDetector
+    from pfmf.experiments.search.gym_env import BuiltinPolicy
+    _, r_random, _, _, _ = _episode(env, None, 1)
+    assert r_random <= 1.0
+    _, r_oracle, term, _, info = _episode(env, BuiltinPolicy(env.unwrapped, "oracle"), 1)
+    assert term and info["answer"] == "here" and info["judged"]["success"]
+    assert r_oracle > 0.8 and r_oracle >= r_random
+    seen, r_scan, term, trunc, _ = _episode(
+        env, BuiltinPolicy(env.unwrapped, "scan", detector=SearchDetector("proposed", db)), 1)
+    assert (term or trunc) and np.isfinite(r_scan)
+    assert env.render().shape == (480, 640, 3)
+    assert env.observation_space.contains(seen[-1])
+
+
+def test_same_seed_same_observations(env):
+    a, ra, *_ = _episode(env, None, 5)
+    b, rb, *_ = _episode(env, None, 5)
+    assert ra == rb and len(a) == len(b)
+    for x, y in zip(a, b, strict=True):
+        for k in x:
+            assert np.array_equal(x[k], y[k])
