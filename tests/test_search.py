@@ -253,3 +253,15 @@ def test_names_are_checked_by_the_library_too():
     assert check_detector("pkg.mod:make") == "pkg.mod:make"
     with pytest.raises(UnknownNameError, match="scan, random, oracle"):
         check_policy("spin")
+
+
+def test_the_example_policy_loads_through_the_plugin_loader():
+    from pfmf.experiments.search.policy import check_policy, make_policy
+
+    assert check_policy("examples.search_policy:make") == "examples.search_policy:make"
+    p = make_policy("examples.search_policy:make", None, None, "ball",
+                    rng=np.random.default_rng(0), seed=0, ticks=10)
+    obs = {"colour": np.zeros((480, 640, 3), np.uint8), "neck": np.zeros(4, np.float32)}
+    p.reset({"time_s": 0.0, "frame": None})
+    a = p.act(obs, {"time_s": 0.5, "frame": None})
+    assert a["stop"] == 0 and a["velocity"].shape == (5,)
