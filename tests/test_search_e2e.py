@@ -42,7 +42,7 @@ def test_the_command_writes_its_files_and_does_not_depend_on_workers(db, tmp_pat
     verify = subprocess.run(["rerun", "rrd", "verify", str(tmp_path / "s.rrd")],
                             capture_output=True, text=True)
     assert verify.returncode == 0, verify.stderr
-    two = _search(db, tmp_path / "two", "--workers", "2")
+    _search(db, tmp_path / "two", "--workers", "2")
     a = (tmp_path / "one" / "search.json").read_text().replace(str(tmp_path / "one"), "OUT")
     b = (tmp_path / "two" / "search.json").read_text().replace(str(tmp_path / "two"), "OUT")
     assert a == b
