@@ -13,6 +13,8 @@ from pfmf.detector.calibration import load_calibrations
 from pfmf.detector.database import load_database
 from pfmf.detector.verifier import load_verifiers, verifiers_path
 
+from pfmf.errors import InputError
+
 _DATABASE: dict[str, tuple[tuple, dict, dict]] = {}  # this process's last database read
 _VERIFIERS: dict[str, tuple[tuple, dict]] = {}  # and its verifiers
 
@@ -43,3 +45,15 @@ def worker_verifiers(path: str) -> dict:
         _VERIFIERS.clear()
         _VERIFIERS[path] = hit = (stamp, load_verifiers(path))
     return hit[1]
+
+
+def query_verifier(db_path: str, name: str, method: str):
+    """The verifier ``name`` of the database at ``db_path`` for ``method``; a database
+    without it raises InputError saying how to train it."""
+    verifiers = worker_verifiers(db_path)
+    if name not in verifiers:
+        have = ", ".join(sorted(verifiers)) or "none"
+        raise InputError(f"method {method} needs the verifier {name!r}, which the database "
+                         f"{db_path} does not hold (it holds: {have}); train it with pfmf "
+                         f"learn --methods {method}")
+    return verifiers[name]

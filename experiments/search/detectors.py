@@ -11,7 +11,8 @@ import numpy as np
 from pfmf.detector.calibration import calibrated, room_banks
 from pfmf.detector.config import PRESETS, preset
 from pfmf.detector.detect import detect
-from pfmf.experiments.executor.database_cache import worker_database
+from pfmf.detector.extended import detect_extended
+from pfmf.experiments.executor.database_cache import query_verifier, worker_database
 from pfmf.experiments.plugins import plugin_detector, plugin_frame, run_plugin_detector
 
 from pfmf.errors import UnknownNameError
@@ -44,9 +45,13 @@ class SearchDetector:
                                            seed=int(seed), database=self.db_path)
         else:
             self._plugin = None
-            self.config = calibrated(preset(name), name, cals)
-            self.rooms = room_banks(name, cals)
+            base = preset(name)
+            own = base.verifier.calibration_of if base.verifier.enabled else name
+            self.config = calibrated(base, own, cals)
+            self.rooms = room_banks(own, cals)
             self.rivals = list(self.models.values())
+            self.verifier = (query_verifier(self.db_path, base.verifier.name, name)
+                             if base.verifier.enabled else None)
 
     def detect(self, frame, object_name: str, rng: np.random.Generator) -> list:
         if object_name not in self.models:
@@ -58,7 +63,12 @@ class SearchDetector:
         elif not np.isfinite(np.asarray(frame.depth, float)).any():
             out = []  # nothing within the TOF's range (a wall too close, say): nothing found
         else:
-            dets, _ = detect(frame, self.models[object_name], config=self.config, rng=rng,
-                             rivals=self.rivals, room=self.rooms.get(object_name))
+            query = dict(config=self.config, rng=rng, rivals=self.rivals,
+                         room=self.rooms.get(object_name))
+            if self.verifier is not None:  # extended: the paper's query, then its verifier
+                dets, _ = detect_extended(frame, self.models[object_name], self.verifier,
+                                          **query)
+            else:
+                dets, _ = detect(frame, self.models[object_name], **query)
             out = [(tuple(float(v) for v in d.box_xywh), float(d.score)) for d in dets]
         return sorted(out, key=lambda d: -d[1])

@@ -34,7 +34,7 @@ from pfmf.detector.frame_input import SharedQueryFeatures, check_frame
 from pfmf.detector.verifier import frame_cues
 from pfmf.experiments import metrics, report
 from pfmf.experiments.executor.choice import make_executor
-from pfmf.experiments.executor.database_cache import worker_database, worker_verifiers
+from pfmf.experiments.executor.database_cache import query_verifier, worker_database
 from pfmf.experiments.executor.records import (
     RecordWriter,
     check_run_file,
@@ -188,18 +188,6 @@ def run_scene_task(task: SceneTask, *, min_score: float | None = None,
                                   "verdict": c.verdict} for c in trace.candidates]
         out.append(rec)
     return out
-
-
-def query_verifier(db_path: str, name: str, method: str):
-    """The verifier ``name`` of the database at ``db_path`` for ``method``; a database
-    without it raises InputError saying how to train it."""
-    verifiers = worker_verifiers(db_path)
-    if name not in verifiers:
-        have = ", ".join(sorted(verifiers)) or "none"
-        raise InputError(f"method {method} needs the verifier {name!r}, which the database "
-                         f"{db_path} does not hold (it holds: {have}); train it with pfmf "
-                         f"learn --methods {method}")
-    return verifiers[name]
 
 
 def add_check_inputs(record: dict, detections, trace) -> None:

@@ -132,3 +132,32 @@ def _study(learnt):
         assert n.shape == (4, 4) and n.sum() == cell["true_boxes"]
         assert cell["verifier_accuracy"] == pytest.approx(np.trace(n) / max(n.sum(), 1),
                                                           abs=1e-4)
+
+
+def test_search_runs_the_extended_detector(learnt, tmp_path):
+    """pfmf search's detector by name: extended is the paper's query then the verifier, as
+    in Table 1; without the verifier it is refused."""
+    import shutil
+
+    from pfmf.detector.calibration import calibrated, load_calibrations, room_banks
+    from pfmf.detector.config import preset
+    from pfmf.detector.database import load_database
+    from pfmf.detector.extended import detect_extended
+    from pfmf.experiments.search.detectors import SearchDetector
+    from pfmf.sim.io import read_frame
+
+    from pfmf.errors import InputError
+
+    db = learnt / "db.npz"
+    frame = read_frame(learnt / "scenes" / "normal" / "000")
+    got = SearchDetector("extended", db).detect(frame, "ball", np.random.default_rng(4))
+    models, cals = load_database(db), load_calibrations(db)
+    want, _ = detect_extended(frame, models["ball"], load_verifiers(db)["extended"],
+                              config=calibrated(preset("extended"), "proposed", cals),
+                              rng=np.random.default_rng(4), rivals=list(models.values()),
+                              room=room_banks("proposed", cals).get("ball"))
+    assert got == sorted([(tuple(float(v) for v in d.box_xywh), float(d.score)) for d in want],
+                         key=lambda d: -d[1])
+    shutil.copy(db, tmp_path / "plain.npz")
+    with pytest.raises(InputError, match="pfmf learn"):
+        SearchDetector("extended", tmp_path / "plain.npz")
