@@ -36,7 +36,7 @@
 
 **camera motion** (``camera_motion``, optional; ``detector.ego_motion``): a (3, 3)
 homography taking the previous frame's pixels to this frame's, e.g. the pure rotation of a
-head that turned between the two captures. Before predict, the particles and the previous
+head that turned between the two captures. Ahead of the prediction, the particles and the previous
 box's centre are mapped by it, so the search region moves with the image and the
 constant-velocity prior measures the target's own image motion, not the camera's. Without
 it (None) a step is exactly the one described above.
