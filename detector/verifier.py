@@ -25,7 +25,6 @@ tied to the database's bytes).
 
 from __future__ import annotations
 
-import hashlib
 import io
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -35,7 +34,7 @@ import cv2
 import numpy as np
 
 from pfmf.errors import FileFormatError, InputError, UnknownNameError
-from pfmf.fileio import atomic_write_bytes, load_npz
+from pfmf.fileio import atomic_write_bytes, file_digest, load_npz
 
 BACKGROUND = "background"
 """The class of a box that shows no object of the database."""
@@ -333,14 +332,6 @@ def verifiers_path(db_path) -> Path:
     return p.with_name(p.stem + ".verifiers.npz")
 
 
-def _digest(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
-
-
 def save_verifiers(db_path, verifiers: Mapping[str, Verifier]) -> Path:
     """Store ``verifiers`` (name -> Verifier) for database ``db_path`` in
     ``verifiers_path(db_path)``, beside those already there (a name stored is replaced), as
@@ -354,7 +345,7 @@ def save_verifiers(db_path, verifiers: Mapping[str, Verifier]) -> Path:
         keep = {}  # made for another database: replaced whole
     keep.update(verifiers)
     arrays = {"names": np.array(sorted(keep), dtype=np.str_),
-              "database_sha256": np.array(_digest(db_path))}
+              "database_sha256": np.array(file_digest(db_path))}
     for name, ver in keep.items():
         if not name or "/" in name:
             raise InputError(f"a verifier's name must be a plain name, got {name!r}")
@@ -375,7 +366,7 @@ def load_verifiers(db_path) -> dict[str, Verifier]:
         for key in ("names", "database_sha256"):
             if key not in data.files:
                 raise FileFormatError(path, "missing array", field=key)
-        if str(data["database_sha256"]) != _digest(Path(db_path)):
+        if str(data["database_sha256"]) != file_digest(Path(db_path)):
             raise FileFormatError(path, f"made for another version of {db_path} (it was "
                                   "learnt or calibrated again since): train the verifiers "
                                   "again with pfmf learn --methods extended",

@@ -7,6 +7,7 @@ field that is wrong. No pickles, ever.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import tempfile
@@ -174,3 +175,12 @@ def read_png(
             path, f"expected {shape[1]} x {shape[0]} pixels, got {img.shape[1]} x {img.shape[0]}"
         )
     return img
+
+
+def file_digest(path: str | os.PathLike) -> str:
+    """sha256 of a file (hex), to tie results (and a database's verifiers) to the file they came from."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()

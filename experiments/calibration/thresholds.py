@@ -50,7 +50,6 @@ from pfmf.experiments.calibration.room_banks import (
 from pfmf.experiments.executor.records import (
     RecordWriter,
     ensure_out_dir,
-    file_digest,
     read_records,
 )
 from pfmf.experiments.scene_set import write_scene_set
@@ -66,7 +65,7 @@ from pfmf.scenes.conditions import CONDITIONS
 from pfmf.scenes.synthesis import COMPLETE_MARKER
 
 from pfmf.errors import InputError, UnknownNameError
-from pfmf.fileio import read_json
+from pfmf.fileio import file_digest, read_json
 
 #: scene-set seeds from this one on are drawn by calibrations (calibration_seed)
 CALIBRATION_SEED_BASE = 1_000_000

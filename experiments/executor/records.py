@@ -4,7 +4,6 @@
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import tempfile
@@ -70,13 +69,6 @@ class RecordWriter:
         self.close()
 
 
-def file_digest(path: str | os.PathLike) -> str:
-    """sha256 of a file (hex), to tie results to the database they came from."""
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
 
 
 def check_run_file(out_dir: Path, run: dict) -> None:

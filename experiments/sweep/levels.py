@@ -16,7 +16,7 @@ from pfmf.detector.detect import detect, select_models
 from pfmf.experiments import metrics
 from pfmf.experiments.executor.choice import make_executor
 from pfmf.experiments.executor.database_cache import worker_database
-from pfmf.experiments.executor.records import RecordWriter, file_digest, read_records
+from pfmf.experiments.executor.records import RecordWriter, read_records
 from pfmf.experiments.sweep.sequence import (
     PF_TRACKERS,
     SweepConfig,
@@ -28,7 +28,7 @@ from pfmf.experiments.sweep.sequence import (
 from tqdm import tqdm
 
 from pfmf.errors import InputError
-from pfmf.fileio import atomic_write_json
+from pfmf.fileio import atomic_write_json, file_digest
 
 
 @dataclass(frozen=True)
@@ -44,7 +44,7 @@ class LevelTask:
     frames: int
     """Frames rendered at this level (positions along the path)."""
     database_sha256: str
-    """Digest of the database file (``executor.records.file_digest``), recorded with the counts."""
+    """Digest of the database file (``pfmf.fileio.file_digest``), recorded with the counts."""
     methods: tuple[str, ...] = PF_TRACKERS
     """Detection methods scored."""
 

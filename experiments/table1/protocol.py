@@ -39,7 +39,6 @@ from pfmf.experiments.executor.records import (
     RecordWriter,
     check_run_file,
     ensure_out_dir,
-    file_digest,
     read_records,
 )
 from pfmf.experiments.plugins import plugin_detector, plugin_frame, run_plugin_detector
@@ -57,7 +56,7 @@ from pfmf.sim.io import read_frame
 from tqdm import tqdm
 
 from pfmf.errors import FileFormatError, InputError, UnknownNameError
-from pfmf.fileio import atomic_write_json, atomic_write_text
+from pfmf.fileio import atomic_write_json, atomic_write_text, file_digest
 
 ABLATIONS = ("texture_only", "depth_only", "fixed_weights", "no_parts", "fixed_scale",
              "no_white_balance", "no_colour_smoothing", "extended_no_grey",

@@ -184,7 +184,8 @@ def test_a_calibration_run_of_another_database_copy_starts_over(tmp_path, capsys
     import json
 
     from pfmf.experiments.calibration.thresholds import _drop_stale_run
-    from pfmf.experiments.executor.records import file_digest
+
+    from pfmf.fileio import file_digest
 
     db = tmp_path / "models.npz"
     db.write_bytes(b"models")

@@ -362,7 +362,8 @@ def test_sweep_levels_and_resume(tiny):
     assert (out / "levels.png").stat().st_size > 5000
     # the database's calibration is applied, and records of another database are not reused
     from pfmf.detector.database import load_database, save_database
-    from pfmf.experiments.executor.records import file_digest
+
+    from pfmf.fileio import file_digest
 
     assert doc["calibrated"] == ["colour_only", "proposed"]
     assert doc["database_sha256"] == file_digest(tiny / "db.npz")
