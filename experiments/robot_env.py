@@ -112,3 +112,22 @@ class RobotEnv(_Env):
         for sensor in self._sensors:
             sensor.close()
         self._sensors = []
+
+
+def run_policy(env, policy, seed: int) -> tuple[list, float, bool, bool, dict]:
+    """One episode of ``env`` (a Gymnasium environment) from ``reset(seed=seed)`` driven by
+    ``policy`` (``reset(info)`` and ``act(obs, info) -> action``; None: the action space's
+    samples, seeded with ``seed``) -> (every observation, the return, terminated, truncated,
+    the last info)."""
+    obs, info = env.reset(seed=seed)
+    if policy is not None:
+        policy.reset(info)
+    env.action_space.seed(seed)
+    seen, ret = [obs], 0.0
+    while True:
+        action = env.action_space.sample() if policy is None else policy.act(obs, info)
+        obs, reward, terminated, truncated, info = env.step(action)
+        seen.append(obs)
+        ret += float(reward)
+        if terminated or truncated:
+            return seen, ret, terminated, truncated, info

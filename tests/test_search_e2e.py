@@ -52,6 +52,7 @@ def test_the_command_writes_its_files_and_does_not_depend_on_workers(db, tmp_pat
 
 
 gym = pytest.importorskip("gymnasium")
+from pfmf.experiments.robot_env import run_policy  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -68,30 +69,15 @@ def test_check_env_passes(env):
     check_env(env.unwrapped, skip_render_check=False)
 
 
-def _episode(env, policy, seed):
-    obs, info = env.reset(seed=seed)
-    if policy is not None:
-        policy.reset(info)
-    env.action_space.seed(seed)
-    seen, ret = [obs], 0.0
-    while True:
-        a = env.action_space.sample() if policy is None else policy.act(obs, info)
-        obs, r, term, trunc, info = env.step(a)
-        seen.append(obs)
-        ret += r
-        if term or trunc:
-            return seen, ret, term, trunc, info
-
-
 def test_random_and_builtin_policies(env, db):
     from pfmf.experiments.search.detectors import SearchDetector
     from pfmf.experiments.search.gym_env import BuiltinPolicy
-    _, r_random, _, _, _ = _episode(env, None, 1)
+    _, r_random, _, _, _ = run_policy(env, None, 1)
     assert r_random <= 1.0
-    _, r_oracle, term, _, info = _episode(env, BuiltinPolicy(env.unwrapped, "oracle"), 1)
+    _, r_oracle, term, _, info = run_policy(env, BuiltinPolicy(env.unwrapped, "oracle"), 1)
     assert term and info["answer"] == "here" and info["judged"]["success"]
     assert r_oracle > 0.8 and r_oracle >= r_random
-    seen, r_scan, term, trunc, _ = _episode(
+    seen, r_scan, term, trunc, _ = run_policy(
         env, BuiltinPolicy(env.unwrapped, "scan", detector=SearchDetector("proposed", db)), 1)
     assert (term or trunc) and np.isfinite(r_scan)
     assert env.render().shape == (480, 640, 3)
@@ -99,8 +85,8 @@ def test_random_and_builtin_policies(env, db):
 
 
 def test_same_seed_same_observations(env):
-    a, ra, *_ = _episode(env, None, 5)
-    b, rb, *_ = _episode(env, None, 5)
+    a, ra, *_ = run_policy(env, None, 5)
+    b, rb, *_ = run_policy(env, None, 5)
     assert ra == rb and len(a) == len(b)
     for x, y in zip(a, b, strict=True):
         for k in x:
