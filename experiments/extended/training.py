@@ -217,10 +217,6 @@ def _load_samples(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return z["x"], z["y"], z["hard"]
 
 
-def _run_sample_task(task: SampleTask) -> tuple[np.ndarray, list[str], np.ndarray]:
-    return scene_samples(task)
-
-
 def collect_samples(db_path: str | Path, *, learning_seed: int, training: VerifierTraining,
                     workers: int = 1, progress: bool = True) -> dict[str, tuple]:
     """Render the training set (resumes) and make its samples (resumes) -> light name ->
@@ -240,7 +236,7 @@ def collect_samples(db_path: str | Path, *, learning_seed: int, training: Verifi
     bar = tqdm(total=len(todo), unit="view", desc="verifier samples", disable=not progress)
     try:
         for i, (x, y, hard) in make_executor("local", workers=workers).map_unordered(
-                _run_sample_task, todo):
+                scene_samples, todo):
             _save_samples(_sample_file(work, todo[i].scene), x, y, hard)
             bar.update(1)
     finally:
@@ -286,7 +282,7 @@ def train_verifiers(db_path: str | Path, names: Sequence[str], *, learning_seed:
     samples = collect_samples(db_path, learning_seed=learning_seed, training=training,
                               workers=workers, progress=progress)
     lights = sorted(samples)
-    classes = (*load_db_names(db_path), BACKGROUND)
+    classes = (*load_database(db_path), BACKGROUND)
     out = {}
     for n in names:
         cues, light = verifier_recipe(n, training)
@@ -299,11 +295,6 @@ def train_verifiers(db_path: str | Path, names: Sequence[str], *, learning_seed:
               f"{time.perf_counter() - t0:.0f} s", file=sys.stderr)
     save_verifiers(db_path, out)
     return out
-
-
-def load_db_names(db_path: str | Path) -> tuple[str, ...]:
-    """The object names of the database at ``db_path``, in its order."""
-    return tuple(load_database(db_path))
 
 
 def ensure_verifiers(db_path: str | Path, methods: Sequence[str], *, learning_seed: int,

@@ -66,7 +66,10 @@ def test_veto_and_rescue_follow_the_papers_verdicts(models, name):  # noqa: F811
     assert sorted(d.box_xywh for d in dets) == sorted(d.box_xywh for d in paper)
     assert all(c.verifier_score == 0.5 for c in etrace.candidates)
     _, trace2, dets2, _, _ = _run(models, name, lambda b: 0.5, rescue=0.4)
-    assert len(dets2) >= len(dets)
+    boxes = np.array([c.box_xywh for c in trace2.candidates])
+    scores = np.sqrt([0.5 * c.score for c in trace2.candidates])
+    keep = nms(boxes, scores, iou=cfg.candidates.nms_iou)[:cfg.candidates.max_detections]
+    assert [d.box_xywh for d in dets2] == [tuple(boxes[i]) for i in keep]
 
 
 def test_the_paper_methods_do_not_verify():

@@ -38,8 +38,9 @@ def test_learning_trains_and_stores_the_verifiers(learnt):
     db = learnt / "db.npz"
     vers = load_verifiers(db)
     assert sorted(vers) == ["extended", "extended_no_grey"]
-    assert vers["extended"].classes == ("coffee_mug", "ball", "tea_box", "background") or set(
-        vers["extended"].classes) == {"coffee_mug", "ball", "tea_box", "background"}
+    from pfmf.detector.database import load_database
+    assert vers["extended"].classes == (*load_database(db), "background")
+    assert set(vers["extended"].classes) == {*OBJECTS.split(","), "background"}
     assert "grey" not in vers["extended_no_grey"].cues
     frames = learnt / "db.verifier" / "frames"
     assert sorted(p.name for p in frames.iterdir() if p.is_dir()) == [
