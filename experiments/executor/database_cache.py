@@ -15,36 +15,36 @@ from pfmf.detector.verifier import load_verifiers, verifiers_path
 
 from pfmf.errors import InputError
 
-_DATABASE: dict[str, tuple[tuple, dict, dict]] = {}  # this process's last database read
-_VERIFIERS: dict[str, tuple[tuple, dict]] = {}  # and its verifiers
+_LAST: dict[str, tuple[tuple, object]] = {}  # kind -> (stamp, what) this process read last
 
 
-def _stamp(path: str) -> tuple:
+def _stamp(path) -> tuple:
     st = os.stat(path)
     return st.st_size, st.st_mtime_ns, st.st_ino
 
 
+def _last(kind: str, stamp: tuple, load):
+    """``load()``, kept per ``kind`` and made again when ``stamp`` changes (one database at a
+    time)."""
+    hit = _LAST.get(kind)
+    if hit is None or hit[0] != stamp:
+        _LAST[kind] = hit = (stamp, load())
+    return hit[1]
+
+
 def worker_database(path: str) -> tuple[dict, dict]:
     """(models, calibrations) of the database at ``path``, read once per worker process and
-    read again when the file changes (its size, modification time or inode)."""
-    stamp = _stamp(path)
-    hit = _DATABASE.get(path)
-    if hit is None or hit[0] != stamp:
-        _DATABASE.clear()  # one database at a time
-        _DATABASE[path] = hit = (stamp, load_database(path), load_calibrations(path))
-    return hit[1], hit[2]
+    read again when the file changes (its path, size, modification time or inode)."""
+    return _last("database", (path, _stamp(path)),
+                 lambda: (load_database(path), load_calibrations(path)))
 
 
 def worker_verifiers(path: str) -> dict:
-    """Name -> verifier stored in the database at ``path`` (``detector.verifier``), read
-    once per worker process and again when the file changes."""
+    """Name -> verifier stored for the database at ``path`` (``detector.verifier``), read
+    once per worker process and again when it or the database changes."""
     side = verifiers_path(path)
-    stamp = (_stamp(path), _stamp(str(side)) if side.is_file() else None)
-    hit = _VERIFIERS.get(path)
-    if hit is None or hit[0] != stamp:
-        _VERIFIERS.clear()
-        _VERIFIERS[path] = hit = (stamp, load_verifiers(path))
-    return hit[1]
+    return _last("verifiers", (path, _stamp(path), _stamp(side) if side.is_file() else None),
+                 lambda: load_verifiers(path))
 
 
 def query_verifier(db_path: str, name: str, method: str):
