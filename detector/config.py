@@ -368,6 +368,10 @@ class TrackerConfig:
     """Smoothed box motion applied at prediction (fraction, [0, 1]; 0: random walk)."""
     velocity_smoothing: float = 0.3
     """Weight of the previous velocity in the smoothed box motion (in [0, 1); 0: last move)."""
+    still_share: float = 0.0
+    """Share of the particles predicted without the box motion, each drawn at random per
+    frame (in [0, 1]; 0: every particle gets it): a second motion model for a target that
+    stops or turns back, which the constant-velocity prior overshoots."""
     online_rate: float = 0.5
     """Rate the running appearance follows each frame (in [0, 1]; 0: off, the paper's)."""
     box_from_init: bool = True
@@ -408,6 +412,8 @@ class TrackerConfig:
                              f"and template_rate in [0, 1] ({self.template_rate})")
         if not 0 <= self.online_rate <= 1:
             raise InputError(f"tracker.online_rate must be in [0, 1], got {self.online_rate}")
+        if not 0 <= self.still_share <= 1:
+            raise InputError(f"tracker.still_share must be in [0, 1], got {self.still_share}")
         if self.lost_after < 1:
             raise InputError(f"tracker.lost_after must be >= 1, got {self.lost_after}")
 

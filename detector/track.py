@@ -4,8 +4,9 @@
 
 - **predict**: the particles shifted by the box's smoothed motion of the previous frames
   (``tracker.velocity_smoothing``; a constant-velocity prior, our addition: without it the
-  estimate lags a moving target by about its per-frame motion), then Gaussian diffusion
-  (``tracker.diffusion_px``);
+  estimate lags a moving target by about its per-frame motion), except a random
+  ``tracker.still_share`` of them that stay put (a target that stops or turns back), then
+  Gaussian diffusion (``tracker.diffusion_px``);
 - **update**: the likelihood of ``detector.likelihood`` (whole window only unless
   ``tracker.parts``) with the eq. 5 weights recomputed over this frame's particles (so the
   weights follow the light); features are computed only in a region around the particles
@@ -243,8 +244,10 @@ def track_step(state: TrackState, frame, model, *, config: DetectorConfig,
         prior_xy = state.particles_xy
         if camera_motion is not None:
             state, prior_xy = _moved_with_camera(state, camera_motion)
-        moved = prior_xy + config.tracker.motion_gain * np.asarray(
-            state.velocity_px)[None, :]
+        step = config.tracker.motion_gain * np.asarray(state.velocity_px)[None, :]
+        if config.tracker.still_share > 0:  # those particles keep their place
+            step = step * (rng.random(len(prior_xy)) >= config.tracker.still_share)[:, None]
+        moved = prior_xy + step
         xy = pf.diffuse(rng, moved, sigma_px=config.tracker.diffusion_px, width=w, height=h)
     size_m = state.size_m if state.size_m is not None else _target_size_m(
         state, depth, K, model, config)

@@ -64,6 +64,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="the particle-filter heads' per-frame diffusion, pixels "
                              "(tracker.diffusion_px; default: their presets', as in pfmf "
                              "sweep; docs/results/follow.md)")
+    parser.add_argument("--still-share", type=float, default=None, metavar="F",
+                        help="the particle-filter heads' share of particles predicted without "
+                             "the box motion, in [0, 1] (tracker.still_share; default: their "
+                             "presets', 0; docs/results/follow.md)")
     parser.add_argument("--trackers", type=_names, default=DEFAULT_HEADS, metavar="T,T",
                         help=f"heads, each its own run (default {','.join(DEFAULT_HEADS)}; "
                              f"valid: {','.join(HEADS)})")
@@ -104,6 +108,8 @@ def _check(args) -> tuple[tuple[str, ...], tuple[str, ...], tuple[tuple[str, str
         raise InputError(f"--latency must be >= 0 ticks, got {args.latency}")
     if args.diffusion is not None and not args.diffusion > 0:
         raise InputError(f"--diffusion must be > 0 pixels, got {args.diffusion}")
+    if args.still_share is not None and not 0 <= args.still_share <= 1:
+        raise InputError(f"--still-share must be in [0, 1], got {args.still_share}")
     if args.gain <= 0:
         raise InputError(f"--gain must be > 0, got {args.gain}")
     if args.sweep and (args.rrd is not None or args.connect is not None):
@@ -128,7 +134,8 @@ def run(args: argparse.Namespace) -> int:
                         heads=heads, out=out, db_path=db, seed=args.seed,
                         latency=args.latency, gain=args.gain, quality=args.quality,
                         tick_s=args.tick, plugins=plugins, ego_motion=args.ego_motion,
-                        diffusion_px=args.diffusion)
+                        diffusion_px=args.diffusion,
+                        still_share=args.still_share)
         for n, m in doc["mean"].items():
             print(f"{n:12s} mean in view {m['in_view']:.3f} centred {m['centred']:.3f}")
         print(f"wrote {out / 'follow_sweep.json'}, {out / 'follow_sweep.md'}")
@@ -146,7 +153,7 @@ def run(args: argparse.Namespace) -> int:
                                 latency=args.latency, gain=args.gain, quality=args.quality,
                                 observer=observer, sheet=sheet, progress=bar,
                                 plugins=plugins, ego_motion=args.ego_motion,
-                                diffusion_px=args.diffusion)
+                                diffusion_px=args.diffusion, still_share=args.still_share)
         if observer is not None:
             observer.send_blueprint(objects=[episode.object],
                                     follow_heads=[*heads, *(n for n, _ in plugins)],

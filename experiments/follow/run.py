@@ -104,18 +104,21 @@ def run_episode_heads(episode: Episode, heads: Sequence[str], *, db_path: str | 
                       seed: int = 0, latency: int = 0, gain: float = DEFAULT_GAIN,
                       quality: str = "fast", observer=None, sheet: ContactSheet | None = None,
                       progress=None, plugins: Sequence[tuple[str, str]] = (),
-                      ego_motion: bool = True, diffusion_px: float | None = None) -> dict:
+                      ego_motion: bool = True, diffusion_px: float | None = None,
+                      still_share: float | None = None) -> dict:
     """Every head's run of ``episode`` -> {"episode", "runs": {head: {"summary", "ticks"}}};
     then each of ``plugins`` ((name, package.module:factory), made with ``(object, seed)``)
     drives its own run through the visual servo, under its name. ``ego_motion``: trackers
     with the hook are told the head's own image motion (``follow.loop``). ``diffusion_px``:
     the particle filters' per-frame diffusion (``tracker.diffusion_px``, pixels) in place
-    of their presets' (None: the presets').
+    of their presets' (None: the presets'); ``still_share`` likewise their share of particles
+    predicted without the box motion (``tracker.still_share``).
 
     ``observer`` (a ``recording.observer.RerunObserver``) logs the first head's frames and
     (the proposed tracker's) steps, and every head's robot, frame, box and angles and the
     target's path (``recording.episode``)."""
-    pf_overrides = None if diffusion_px is None else {"tracker.diffusion_px": float(diffusion_px)}
+    settings = loop_settings(diffusion_px, still_share)
+    pf_overrides = {f"tracker.{k}": v for k, v in settings.items()} or None
     heads = check_heads(heads)
     plugins = tuple(plugins)
     model = load_model(db_path, episode.object) if needs_database(heads) else None
@@ -165,10 +168,28 @@ def run_episode_heads(episode: Episode, heads: Sequence[str], *, db_path: str | 
                         "light": episode.light, "ticks": episode.ticks,
                         "tick_s": episode.tick_s},
             "seed": seed, "latency": latency, "gain": gain, "quality": quality,
-            "ego_motion": bool(ego_motion),
-            **({} if diffusion_px is None else {"diffusion_px": float(diffusion_px)}),
+            "ego_motion": bool(ego_motion), **settings,
             "centred_deg": CENTRED_DEG, "runs": runs,
             **({"plugins": dict(plugins)} if plugins else {})}
+
+
+def loop_settings(diffusion_px: float | None, still_share: float | None) -> dict:
+    """The particle filters' settings the loop changes from their presets, by
+    ``tracker`` field name (``diffusion_px``, ``still_share``); those left None are not
+    changed and not named."""
+    given = {"diffusion_px": diffusion_px, "still_share": still_share}
+    return {k: float(v) for k, v in given.items() if v is not None}
+
+
+def settings_text(doc: dict) -> str:
+    """", particle-filter diffusion 20 px, still share 0.5" for the settings ``doc`` names
+    (``loop_settings``); empty when it names none."""
+    text = ""
+    if doc.get("diffusion_px") is not None:
+        text += f", particle-filter diffusion {doc['diffusion_px']:g} px"
+    if doc.get("still_share") is not None:
+        text += f", particle-filter still share {doc['still_share']:g}"
+    return text
 
 
 def _cell(v) -> str:
@@ -183,9 +204,8 @@ def follow_markdown(doc: dict) -> str:
     lines = [f"# Follow: {ep['object']}, {ep['motion']}, {ep['light']}", "",
              f"{ep['ticks']} ticks of {ep['tick_s']} s, seed {doc['seed']}, latency "
              f"{doc['latency']} ticks, gain {doc['gain']}/s, ego-motion "
-             f"{'on' if doc.get('ego_motion') else 'off'}"
-             + (f", particle-filter diffusion {doc['diffusion_px']:g} px"
-                if doc.get("diffusion_px") is not None else "") + ". In view: any target pixel; "
+             f"{'on' if doc.get('ego_motion') else 'off'}" + settings_text(doc)
+             + ". In view: any target pixel; "
              f"centred: within {doc['centred_deg']} deg of the optical axis; errors: mean "
              "absolute angle of the true target from the axis; AUC: IoU success plot over "
              "ticks 1..N-1; until lost: first tick of 10 lost in a row (- never).", "",
@@ -235,7 +255,7 @@ def run_sweep(objects: Sequence[str], *, motion: str, light: str, ticks: int,
               latency: int = 0, gain: float = DEFAULT_GAIN, quality: str = "fast",
               tick_s: float = 0.1, log=print,
               plugins: Sequence[tuple[str, str]] = (), ego_motion: bool = True,
-              diffusion_px: float | None = None) -> dict:
+              diffusion_px: float | None = None, still_share: float | None = None) -> dict:
     """Every object's episode with every head (and each of ``plugins`` after them, under
     its name); one record per object appended to OUT/follow_records.jsonl as it finishes
     (objects already there are not redone), then follow_sweep.json and follow_sweep.md (per
@@ -247,7 +267,7 @@ def run_sweep(objects: Sequence[str], *, motion: str, light: str, ticks: int,
     run = {"motion": motion, "light": light, "ticks": ticks, "tick_s": tick_s,
            "heads": list(heads) + [n for n, _ in plugins], "seed": seed, "latency": latency,
            "gain": gain, "quality": quality, "ego_motion": bool(ego_motion),
-           **({} if diffusion_px is None else {"diffusion_px": float(diffusion_px)}),
+           **loop_settings(diffusion_px, still_share),
            **({"plugins": dict(plugins)} if plugins else {})}
     check_run_file(out, run)
     path = out / RECORDS
@@ -259,7 +279,8 @@ def run_sweep(objects: Sequence[str], *, motion: str, light: str, ticks: int,
                 continue
             doc = run_episode_heads(ep, heads, db_path=db_path, seed=seed, latency=latency,
                                     gain=gain, quality=quality, plugins=plugins,
-                                    ego_motion=ego_motion, diffusion_px=diffusion_px)
+                                    ego_motion=ego_motion, diffusion_px=diffusion_px,
+                                    still_share=still_share)
             rec = {"object": ep.object,
                    "summaries": {n: r["summary"] for n, r in doc["runs"].items()}}
             writer.write([rec])
@@ -283,9 +304,8 @@ def sweep_markdown(doc: dict) -> str:
     heads = doc["heads"]
     lines = [f"# Follow sweep: {doc['motion']}, {doc['light']}", "",
              f"{doc['ticks']} ticks of {doc['tick_s']} s, seed {doc['seed']}, ego-motion "
-             f"{'on' if doc.get('ego_motion') else 'off'}"
-             + (f", particle-filter diffusion {doc['diffusion_px']:g} px"
-                if doc.get("diffusion_px") is not None else "") + "; each cell: "
+             f"{'on' if doc.get('ego_motion') else 'off'}" + settings_text(doc)
+             + "; each cell: "
              "in view / centred (share of ticks).", "",
              "| object | " + " | ".join(heads) + " |", "|---|" + "---|" * len(heads)]
     for r in doc["objects"]:

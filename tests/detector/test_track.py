@@ -250,3 +250,34 @@ def test_depth_centring_is_checked():
     for bad in (-0.1, 1.5):
         with pytest.raises(InputError, match="tracker.depth_centring"):
             with_overrides(preset("proposed"), {"tracker.depth_centring": bad})
+
+
+@pytest.mark.parametrize("share", [0.0, 0.3, 0.5, 1.0])
+def test_still_share_keeps_the_drawn_particles_in_place(models, share):
+    """With the diffusion off, a particle is predicted at its place plus the state's
+    velocity, or (a still one) at its place: the still ones are exactly those whose uniform
+    draw, the step's first from its generator, falls below ``still_share`` (none at 0)."""
+    from dataclasses import replace
+
+    cfg = with_overrides(preset("proposed"), {"tracker.diffusion_px": 0.0,
+                                              "tracker.still_share": share})
+    frames, boxes = sequence(5, 1)
+    state = init_state(boxes[0], config=cfg, rng=np.random.default_rng(0), width=640,
+                       height=480)
+    state = replace(state, velocity_px=(12.0, -5.0))
+    _, res = track_step(state, frames[0], models["stripes"], config=cfg,
+                        rng=np.random.default_rng(9))
+    moved = res.particles_xy - state.particles_xy
+    still = (np.random.default_rng(9).random(len(moved)) < share) if share > 0 else \
+        np.zeros(len(moved), bool)
+    np.testing.assert_allclose(moved[still], 0.0, atol=1e-9)
+    np.testing.assert_allclose(moved[~still], np.tile([12.0, -5.0], ((~still).sum(), 1)),
+                               atol=1e-9)
+    if 0 < share < 1:
+        assert 0 < still.sum() < len(moved)
+
+
+def test_still_share_is_checked():
+    for bad in (-0.1, 1.5):
+        with pytest.raises(InputError, match="tracker.still_share"):
+            with_overrides(preset("proposed"), {"tracker.still_share": bad})

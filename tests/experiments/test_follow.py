@@ -115,6 +115,22 @@ def test_diffusion_must_be_positive(tmp_path, capsys):
     assert rc == 2 and "--diffusion must be > 0" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("share", ["-0.1", "1.5"])
+def test_still_share_must_be_a_share(tmp_path, capsys, share):
+    rc = main(["follow", "--object", "tea_box", "--still-share", share, "--out", str(tmp_path)])
+    assert rc == 2 and "--still-share must be in [0, 1]" in capsys.readouterr().err
+
+
+def test_loop_settings_name_only_what_is_given():
+    from pfmf.experiments.follow.run import loop_settings, settings_text
+    assert loop_settings(None, None) == {} and settings_text({}) == ""
+    both = loop_settings(20, 0.5)
+    assert both == {"diffusion_px": 20.0, "still_share": 0.5}
+    assert settings_text(both) == (", particle-filter diffusion 20 px, particle-filter still "
+                                   "share 0.5")
+    assert loop_settings(None, 0.0) == {"still_share": 0.0}
+
+
 def test_diffusion_reaches_the_particle_filters_only():
     from pfmf.detector.config import preset
     from pfmf.experiments.peers import ParticleFilterTracker
