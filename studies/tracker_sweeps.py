@@ -4,7 +4,9 @@ For every object named, the sweep of ``pfmf sweep`` (``experiments.sweep``: the 
 carried along the table or the rig panning while the light ramps from normal to dark or to a
 colour cast) is rendered once and every tracker runs on the same frames. Prints one
 Markdown row per object with the dark-half success-plot AUC and success rate of each
-tracker, then the means; ``--set NAME=VALUE`` changes a field of our tracker's
+tracker, then the means, and a second table of box tightness: the dark half's mean IoU over
+the frames where the tracker's box overlaps the true box, and what it would be with the
+true box's centre (the size's share of the loss) or with its size (the centre's); ``--set NAME=VALUE`` changes a field of our tracker's
 configuration by its dotted name (e.g. ``--set tracker.motion_gain=0.3``,
 ``detector.config.override_names``) to compare variants on equal frames.
 
@@ -51,8 +53,33 @@ def run_object(args) -> dict:
     series = {doc["tracker"]: [r["iou"] for r in doc["frames"]]}
     series.update({k: v["iou"] for k, v in doc["peers"].items()})
     half = max(frames // 2, 1)
+    gts = [r["gt_box"] for r in doc["frames"]][half:]
+    boxes = {doc["tracker"]: [r["box"] for r in doc["frames"]]}
+    boxes.update({k: v["box"] for k, v in doc["peers"].items()})
     return {"object": obj, "notices": notices,
-            "dark_half": {k: metrics.tracking_summary(v[half:]) for k, v in series.items()}}
+            "dark_half": {k: metrics.tracking_summary(v[half:]) for k, v in series.items()},
+            "tightness": {k: tightness(v[half:], gts) for k, v in boxes.items()}}
+
+
+def tightness(boxes, gts) -> dict:
+    """Mean IoU over the frames where ``boxes`` overlap the true boxes ``gts`` (x, y, w, h
+    each, None where absent), and the same with each box moved onto the true box's centre
+    ("size", the loss its size leaves) or given the true box's size at its own centre
+    ("centre", the loss its centre leaves); NaN without such frames."""
+    from pfmf.experiments import metrics
+
+    def at(centre_of, size_of):
+        cx, cy = centre_of[0] + centre_of[2] / 2, centre_of[1] + centre_of[3] / 2
+        return (cx - size_of[2] / 2, cy - size_of[3] / 2, size_of[2], size_of[3])
+
+    hit = [(b, g) for b, g in zip(boxes, gts, strict=True)
+           if b is not None and g is not None and metrics.iou(b, g) > 0]
+    if not hit:
+        return {"iou": float("nan"), "size": float("nan"), "centre": float("nan"), "frames": 0}
+    return {"iou": float(np.mean([metrics.iou(b, g) for b, g in hit])),
+            "size": float(np.mean([metrics.iou(at(g, b), g) for b, g in hit])),
+            "centre": float(np.mean([metrics.iou(at(b, g), g) for b, g in hit])),
+            "frames": len(hit)}
 
 
 def main(argv=None) -> int:
@@ -112,6 +139,20 @@ def main(argv=None) -> int:
     ahead = sum(all(r["dark_half"][names[0]]["auc"] > r["dark_half"][n]["auc"]
                     for n in names[1:]) for r in results)
     print(f"\n{names[0]} has the highest dark-half AUC on {ahead} of {len(results)} sweeps.")
+    print("\nBox tightness, dark half: mean IoU where the box overlaps the true box "
+          "(with the true centre / with the true size)\n")
+    print("| object | " + " | ".join(names) + " |")
+    print("|---" * (len(names) + 1) + "|")
+    for r in results:
+        cells = [f"{r['tightness'][n]['iou']:.3f} ({r['tightness'][n]['size']:.2f} / "
+                 f"{r['tightness'][n]['centre']:.2f})" for n in names]
+        print(f"| {r['object']} | " + " | ".join(cells) + " |")
+    tmeans = [" / ".join(f"{np.nanmean([r['tightness'][n][k] for r in results]):.3f}"
+                         for k in ("iou", "size", "centre")) for n in names]
+    print("| **mean** (IoU / true centre / true size) | " + " | ".join(tmeans) + " |")
+    tighter = sum(all(r["tightness"][names[0]]["iou"] >= r["tightness"][n]["iou"]
+                      for n in names[1:]) for r in results)
+    print(f"\n{names[0]}'s boxes are the tightest on {tighter} of {len(results)} sweeps.")
     return 0
 
 
