@@ -292,6 +292,15 @@ def success_auc(ious: object) -> float:
     return float(s.mean())
 
 
+def tightness(ious: object) -> float | None:
+    """Mean IoU over the frames where the box overlaps the true box (IoU > 0; NaN frames
+    skipped): how tight the boxes are while the target is held, apart from how often it is;
+    None without such frames."""
+    x = np.asarray(ious, dtype=np.float64).reshape(-1)
+    x = x[np.isfinite(x) & (x > 0)]
+    return float(x.mean()) if x.size else None
+
+
 def success_rate(ious: object, threshold: float = IOU_THRESHOLD) -> float:
     """Fraction of frames with IoU >= threshold (NaN frames skipped; 0 when none)."""
     x = np.asarray(ious, dtype=np.float64).reshape(-1)

@@ -173,6 +173,7 @@ def summarise_run(rows: list[dict], name: str) -> dict:
             "centred": float(centred.mean()),
             "pan_error_deg": float(pan.mean()), "tilt_error_deg": float(tilt.mean()),
             "auc": None if name == "still" else metrics.success_auc(ious),
+            "tightness": None if name == "still" else metrics.tightness(ious),
             "lost_events": events, "refound_events": refound,
             "ticks_until_lost": until}
 

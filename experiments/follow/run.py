@@ -36,8 +36,8 @@ HEADS: tuple[str, ...] = PF_TRACKERS + PEER_NAMES + BOUNDS
 """Every head ``--trackers`` accepts."""
 DEFAULT_HEADS: tuple[str, ...] = ("proposed", "colour_only", "mil", "camshift", "oracle",
                                   "still")
-_FIELDS = ("in_view", "centred", "pan_error_deg", "tilt_error_deg", "auc", "lost_events",
-           "refound_events", "ticks_until_lost")
+_FIELDS = ("in_view", "centred", "pan_error_deg", "tilt_error_deg", "auc", "tightness",
+           "lost_events", "refound_events", "ticks_until_lost")
 
 
 def check_heads(names: Sequence[str]) -> tuple[str, ...]:
@@ -208,9 +208,10 @@ def follow_markdown(doc: dict) -> str:
              + ". In view: any target pixel; "
              f"centred: within {doc['centred_deg']} deg of the optical axis; errors: mean "
              "absolute angle of the true target from the axis; AUC: IoU success plot over "
-             "ticks 1..N-1; until lost: first tick of 10 lost in a row (- never).", "",
-             "| head | in view | centred | pan err deg | tilt err deg | AUC | lost | re-found "
-             "| until lost |", "|---|---|---|---|---|---|---|---|---|"]
+             "ticks 1..N-1; tight: mean IoU over the ticks where the box overlaps the true "
+             "box; until lost: first tick of 10 lost in a row (- never).", "",
+             "| head | in view | centred | pan err deg | tilt err deg | AUC | tight | lost "
+             "| re-found | until lost |", "|---|---|---|---|---|---|---|---|---|---|"]
     for name, run in doc["runs"].items():
         s = run["summary"]
         lines.append(f"| {name} | " + " | ".join(_cell(s[f]) for f in _FIELDS) + " |")
@@ -293,6 +294,9 @@ def run_sweep(objects: Sequence[str], *, motion: str, light: str, ticks: int,
     mean = {n: {f: float(np.mean([r["summaries"][n][f] for r in done]))
                 for f in ("in_view", "centred", "pan_error_deg", "tilt_error_deg")}
             for n in run["heads"]}
+    for n in run["heads"]:  # over the objects the head held at some tick
+        tight = [t for r in done if (t := r["summaries"][n].get("tightness")) is not None]
+        mean[n]["tightness"] = float(np.mean(tight)) if tight else None
     doc = {**run, "objects": done, "mean": mean}
     atomic_write_json(out / "follow_sweep.json", doc)
     atomic_write_text(out / "follow_sweep.md", sweep_markdown(doc))
@@ -315,4 +319,6 @@ def sweep_markdown(doc: dict) -> str:
     lines.append("| **mean** | " + " | ".join(
         f"{doc['mean'][n]['in_view']:.2f} / {doc['mean'][n]['centred']:.2f}" for n in heads)
         + " |")
+    lines.append("| tightness (mean IoU where the box overlaps the true box) | " + " | ".join(
+        _cell(doc["mean"][n].get("tightness")) for n in heads) + " |")
     return "\n".join(lines) + "\n"

@@ -212,3 +212,9 @@ def test_calibration_note_names_the_room_lights_normal_first():
     older = {k: v for k, v in cal.items() if k != "room_windows_by_light"}  # earlier runs
     assert "calibration scenes, scores down to 0.3)" in _calibration_note(
         {"calibration": {"p": older}})
+
+
+def test_tightness_is_the_mean_iou_where_the_box_overlaps():
+    # 0 (missed) and NaN (no true box) frames do not count: (0.5 + 0.9) / 2
+    assert M.tightness([0.5, 0.0, np.nan, 0.9]) == pytest.approx(0.7)
+    assert M.tightness([0.0, np.nan]) is None and M.tightness([]) is None
