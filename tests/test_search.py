@@ -251,7 +251,7 @@ def test_names_are_checked_by_the_library_too():
     with pytest.raises(UnknownNameError, match="proposed"):
         check_detector("propsed")
     assert check_detector("pkg.mod:make") == "pkg.mod:make"
-    with pytest.raises(UnknownNameError, match="scan, random, oracle"):
+    with pytest.raises(UnknownNameError, match="scan, survey, random, oracle"):
         check_policy("spin")
 
 
@@ -265,3 +265,31 @@ def test_the_example_policy_loads_through_the_plugin_loader():
     p.reset({"time_s": 0.0, "frame": None})
     a = p.act(obs, {"time_s": 0.5, "frame": None})
     assert a["stop"] == 0 and a["velocity"].shape == (5,)
+
+
+def test_look_points_tile_each_support_by_hand():
+    from pfmf.experiments.search.policy import LOOK_ABOVE_M, look_points
+    from pfmf.scenes.room import Support
+
+    # 1.6 x 0.5 m at 0.8 m spacing: 2 x 1 cells, centres at x 0.4 and 1.2, y 0.25; a low
+    # shelf (clearance 0.1) puts its point half its clearance up
+    pts = look_points([Support("table", 0.45, (0.0, 0.0, 1.6, 0.5)),
+                       Support("shelf", 0.1, (2.0, 2.0, 2.3, 2.2), clearance=0.1)])
+    np.testing.assert_allclose(pts, [[0.4, 0.25, 0.45 + LOOK_ABOVE_M],
+                                     [1.2, 0.25, 0.45 + LOOK_ABOVE_M],
+                                     [2.15, 2.1, 0.15]])
+
+
+def test_cover_is_the_greedy_set_cover():
+    from pfmf.experiments.search.policy import cover
+
+    sees = np.array([[1, 0, 0, 0, 0],
+                     [0, 1, 1, 1, 0],
+                     [0, 0, 0, 1, 1],
+                     [0, 0, 0, 0, 0]], bool)
+    # the most first (1: points 1-3), then 0 and 2 add one each: the lower index first
+    assert cover(sees) == [(1, [1, 2, 3]), (0, [0]), (2, [4])]
+    # the start first with all it sees, whatever the others cover
+    assert cover(sees, start=2) == [(2, [3, 4]), (1, [1, 2]), (0, [0])]
+    assert cover(sees, start=3) == [(1, [1, 2, 3]), (0, [0]), (2, [4])]
+    assert cover(np.zeros((2, 3), bool)) == []

@@ -91,3 +91,45 @@ def test_same_seed_same_observations(env):
     for x, y in zip(a, b, strict=True):
         for k in x:
             assert np.array_equal(x[k], y[k])
+
+
+def test_the_survey_looks_at_its_points_and_answers_in_time(db, monkeypatch):
+    """With a detector that never fires, the survey answers "not here" within the limit,
+    driving on the free floor, after nearly every look point it planned was in the middle
+    of some frame: projected with the frame's own pose and intrinsics into the central
+    60 % of the image's width and height."""
+    from pfmf.experiments.search import run as R
+
+    class Blind:
+        def __init__(self, *args, **kwargs):
+            pass
+
+        def detect(self, frame, object_name, rng):
+            return []
+
+    monkeypatch.setattr(R, "SearchDetector", Blind)
+    views, plans = [], []
+
+    def on_tick(k, frame, row, policy, ep):
+        if k == 0:
+            plans.extend(np.asarray(p) for looks in policy.looks for p in looks)
+        views.append((frame.T_world_ccd.copy(), frame.K.copy(), frame.depth.shape))
+
+    task = R.EpisodeTask(seed=7, object="tea_box", condition="normal", index=0,
+                         present=False, detector="proposed", policy="survey",
+                         db_path=str(db), ticks=100, tick_s=0.5, quality="fast", out_dir=None)
+    rec = R.run_episode(task, on_tick=on_tick)
+    assert rec["answer"] == "not_here" and rec["blocked_ticks"] == 0
+    assert len(plans) >= 10
+
+    def in_middle(p):
+        for T, K, (h, w) in views:
+            q = T[:3, :3].T @ (p - T[:3, 3])
+            if q[2] <= 0:
+                continue
+            u, v = K[0, 0] * q[0] / q[2] + K[0, 2], K[1, 1] * q[1] / q[2] + K[1, 2]
+            if 0.2 * w <= u <= 0.8 * w and 0.2 * h <= v <= 0.8 * h:
+                return True
+        return False
+
+    assert np.mean([in_middle(p) for p in plans]) >= 0.9

@@ -13,6 +13,10 @@ never the objects).
 Built-in: ``scan`` (``ScanPolicy``: look around with the neck at each of a few viewpoints
 spread over the free floor, detect on every frame, approach a candidate, confirm it from
 the approach pose, centre it, stop; "not here" when every viewpoint is scanned),
+``survey`` (``SurveyPolicy``: the same candidates, approach, confirmation and stop, but it
+looks where objects can be: points spread over the room's support surfaces, each seen
+from a viewpoint within the detector's working range, the fewest viewpoints that see them
+all visited nearest first),
 ``random`` (random velocities, a stop at a random tick on the detector's best box: the
 floor) and ``oracle`` (knows where the object is: drives the shortest path to the nearest
 pose that sees it, aims, stops on its true box: the bound).
@@ -25,8 +29,9 @@ import math
 import numpy as np
 from pfmf.experiments.search.stage import SearchStage
 from pfmf.experiments.sweep.sequence import gt_box
+from pfmf.scenes.room import supports_of
 
-POLICIES = ("scan", "random", "oracle")
+POLICIES = ("scan", "survey", "random", "oracle")
 """Built-in policy names."""
 SCAN_PANS_DEG = (-140.0, -100.0, -60.0, -20.0, 20.0, 60.0, 100.0, 140.0)
 """Pan angles of one scan, degrees (the field of view is 40 deg wide)."""
@@ -52,6 +57,18 @@ LOOKAHEAD = 6
 """Path cells ahead of the nearest one that the base steers to."""
 ARRIVED_M = 0.08
 """Path end reached within this distance, metres."""
+LOOK_SPACING_M = 0.8
+"""Look points of the survey lie on a grid this fine over each support surface, metres."""
+LOOK_RANGE_M = (0.8, 1.8)
+"""A survey viewpoint sees its look points from this far (lens to point), metres."""
+LOOK_ABOVE_M = 0.08
+"""Look points lie this far above their surface (at most half its clearance), metres."""
+VIEW_STRIDE = 4
+"""Survey viewpoints are chosen among every this-many-th free floor cell in x and y."""
+AIM_DEG = 3.0
+"""The neck is on a look point when within this angle of it in pan and tilt, degrees."""
+AIM_TICKS = 2
+"""Ticks spent turning to one look point beyond those the neck needs at its top rate."""
 
 _GO = 0
 _HERE = 1
@@ -323,6 +340,123 @@ class ScanPolicy:
         return action(stop=_NOT_HERE)
 
 
+def look_points(supports) -> np.ndarray:
+    """(N, 3) world points over the support surfaces (``scenes.room.Support``): the centres
+    of a grid of about ``LOOK_SPACING_M`` cells over each surface's free rectangle, at
+    ``LOOK_ABOVE_M`` above it (at most half its clearance)."""
+    pts = []
+    for sup in supports:
+        x0, y0, x1, y1 = sup.rect
+        nx = max(1, math.ceil((x1 - x0) / LOOK_SPACING_M - 1e-9))
+        ny = max(1, math.ceil((y1 - y0) / LOOK_SPACING_M - 1e-9))
+        z = sup.z + min(LOOK_ABOVE_M, sup.clearance / 2)
+        for i in range(nx):
+            for j in range(ny):
+                pts.append((x0 + (i + 0.5) * (x1 - x0) / nx, y0 + (j + 0.5) * (y1 - y0) / ny, z))
+    return np.array(pts, float).reshape(-1, 3)
+
+
+def cover(sees: np.ndarray, start: int | None = None) -> list[tuple[int, list[int]]]:
+    """Greedy set cover: ``sees`` (V, N) bool, viewpoint v sees point n -> [(viewpoint,
+    the points it is the first to cover)], the viewpoint covering the most points still
+    uncovered first (ties: the lower index), until none covers more; with ``start`` that
+    viewpoint comes first with everything it sees."""
+    left = sees.any(axis=0)
+    out = []
+    if start is not None:
+        got = np.flatnonzero(sees[start] & left)
+        if got.size:
+            out.append((int(start), got.tolist()))
+            left &= ~sees[start]
+    while left.any():
+        gain = (sees & left[None, :]).sum(axis=1)
+        v = int(np.argmax(gain))
+        if gain[v] == 0:
+            break
+        out.append((v, np.flatnonzero(sees[v] & left).tolist()))
+        left &= ~sees[v]
+    return out
+
+
+class SurveyPolicy(ScanPolicy):
+    """Candidates, approach, confirmation and stop as ``ScanPolicy``; the looking is aimed:
+    at every point of ``look_points`` that some viewpoint sees within ``LOOK_RANGE_M``,
+    from the fewest viewpoints that see them all (``cover``; the start first with what it
+    sees), visited in nearest-first order along the free floor."""
+
+    name = "survey"
+
+    def reset(self, info: dict) -> None:
+        super().reset(info)
+        st = self.stage
+        b = st.world.base_state()
+        start = st.floor.cell_of((b.x_m, b.y_m))
+        pts = look_points(supports_of(st.desc))
+        free = np.argwhere(st.floor.free)
+        cells = [tuple(map(int, c)) for c in free
+                 if c[0] % VIEW_STRIDE == 0 and c[1] % VIEW_STRIDE == 0]
+        cells = [start] + [c for c in cells if c != start]
+        h = st.world.robot.lens_height_m
+        xy = np.array([st.floor.xy_of(c) for c in cells])
+        rng3 = np.sqrt(((xy[:, None, :] - pts[None, :, :2]) ** 2).sum(-1)
+                       + (h - pts[None, :, 2]) ** 2)
+        sees = (rng3 >= LOOK_RANGE_M[0]) & (rng3 <= LOOK_RANGE_M[1])
+        for v, n in zip(*np.nonzero(sees), strict=True):
+            sees[v, n] = st.sees(xy[v], pts[n])
+        plan = cover(sees, start=0)
+        # nearest first along the floor from the start
+        order, here = [], start
+        todo = list(plan)
+        if todo and todo[0][0] == 0:
+            order.append(todo.pop(0))
+        while todo:
+            dist = st.floor.distances(here)
+            k = min(range(len(todo)), key=lambda i: dist[cells[todo[i][0]]])
+            if not np.isfinite(dist[cells[todo[k][0]]]):
+                break
+            order.append(todo.pop(k))
+            here = cells[order[-1][0]]
+        self.viewpoints = [cells[v] for v, _ in order] or [start]
+        self.looks = [[pts[n] for n in ns] for _, ns in order] or [[]]
+        if not order or order[0][0] != 0:  # the first stop is the drive to a viewpoint
+            self.viewpoints.insert(0, start)
+            self.looks.insert(0, [])
+        self.scan = self._scan_plan()
+        self.aiming, self.aim_limit = 0, AIM_TICKS
+
+    def _scan_plan(self) -> list:
+        """This viewpoint's look points in one sweep of the pan, from the end nearer the
+        neck's pan now."""
+        looks = getattr(self, "looks", None)
+        if looks is None or self.vp >= len(looks) or not looks[self.vp]:
+            return []
+        w = self.stage.world
+        pans = [aim(w, p)[0] for p in looks[self.vp]]
+        plan = [looks[self.vp][i] for i in np.argsort(pans, kind="stable")]
+        now = w.neck_state().pan_rad
+        return plan if abs(min(pans) - now) <= abs(max(pans) - now) else plan[::-1]
+
+    def _scan_step(self) -> dict:
+        w = self.stage.world
+        step = math.radians(w.robot.neck_rate_deg_s) * w.robot.tick_s
+        while self.scan:
+            p = self.scan[0]
+            pan, tilt, turn = aim(w, p)
+            n = w.neck_state()
+            if self.aiming == 0:  # the ticks this point may take: the travel, and a margin
+                travel = max(abs(pan - n.pan_rad), abs(tilt - n.tilt_rad))
+                self.aim_limit = AIM_TICKS + math.ceil(travel / step) + (2 if turn else 0)
+            on = (abs(pan - n.pan_rad) <= math.radians(AIM_DEG)
+                  and abs(tilt - n.tilt_rad) <= math.radians(AIM_DEG) and not turn)
+            if on or self.aiming >= self.aim_limit:  # this tick's frame looked at it
+                self.scan.pop(0)
+                self.aiming = 0
+                continue
+            self.aiming += 1
+            return self._look(p)
+        return super()._scan_step()
+
+
 class OraclePolicy:
     """Drives the shortest path to the nearest pose that sees the object within the
     success range, aims at it, stops on its true box (segmentation); says "not here" at
@@ -434,6 +568,8 @@ def make_policy(name: str, stage: SearchStage, detector, object_name: str, *,
     """The policy called ``name`` (``POLICIES`` or ``package.module:factory``)."""
     if name == "scan":
         return ScanPolicy(stage, detector, object_name, rng)
+    if name == "survey":
+        return SurveyPolicy(stage, detector, object_name, rng)
     if name == "oracle":
         return OraclePolicy(stage, detector, object_name, rng)
     if name == "random":
