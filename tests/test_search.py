@@ -293,3 +293,14 @@ def test_cover_is_the_greedy_set_cover():
     assert cover(sees, start=2) == [(2, [3, 4]), (1, [1, 2]), (0, [0])]
     assert cover(sees, start=3) == [(1, [1, 2, 3]), (0, [0]), (2, [4])]
     assert cover(np.zeros((2, 3), bool)) == []
+
+
+def test_a_path_starts_from_the_nearest_free_cell_at_the_edge():
+    free = np.ones((5, 5), bool)
+    free[2, 1:] = False  # a wall from column 1 on, row 2
+    g = _grid(free)
+    at = g.xy_of((2, 3))
+    assert not g.free[g.cell_of(at)]
+    near = g.free_cell_at(at + np.array([0.0, 0.04]))  # just above the wall's middle
+    assert g.free[near] and near == (3, 3)
+    assert g.free_cell_at(g.xy_of((0, 4))) == (0, 4)

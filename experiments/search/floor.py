@@ -110,6 +110,12 @@ class FloorGrid:
         n = max(2, int(np.ceil(np.linalg.norm(b - a) / (step_m or self.cell_m / 2))) + 1)
         return all(self.is_free(a + (b - a) * t) for t in np.linspace(0.0, 1.0, n))
 
+    def free_cell_at(self, xy) -> tuple[int, int]:
+        """The cell of world point ``xy`` when it is free, else the nearest free cell: where
+        a path from a base that stopped at the edge of the free floor begins."""
+        cell = self.cell_of(xy)
+        return cell if self.free[cell] else self.nearest_free(xy)
+
     def nearest_free(self, xy) -> tuple[int, int]:
         """The free cell nearest to world point ``xy``."""
         X, Y = self.centres()

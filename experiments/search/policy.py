@@ -244,7 +244,7 @@ class ScanPolicy:
         sx, sy = cand["seen_from"]
         goals &= np.hypot(X - sx, Y - sy) >= SECOND_VIEW_M
         b = st.world.base_state()
-        cells, length = st.floor.path(st.floor.cell_of((b.x_m, b.y_m)), goals)
+        cells, length = st.floor.path(st.floor.free_cell_at((b.x_m, b.y_m)), goals)
         if not cells:
             return False
         self.path = _path_xy(st, cells)
@@ -328,7 +328,7 @@ class ScanPolicy:
             b = w.base_state()
             goal = np.zeros(st.floor.shape, bool)
             goal[self.viewpoints[self.vp]] = True
-            cells, _ = st.floor.path(st.floor.cell_of((b.x_m, b.y_m)), goal)
+            cells, _ = st.floor.path(st.floor.free_cell_at((b.x_m, b.y_m)), goal)
             if cells:
                 self.path = _path_xy(st, cells)
                 self.mode = "drive"
