@@ -15,8 +15,9 @@ A ``DetectorConfig`` is made of frozen sections, one per stage of a query:
 ``PRESETS`` holds the methods compared in the experiments. ``colour_only`` (the paper's
 "previous method") is the *same code* as ``proposed`` with only the colour feature enabled;
 the ablations switch one thing off each. ``extended`` (ours) is ``proposed`` with its
-candidates scored by a verifier; its ablations use verifiers trained without one cue each,
-or in normal light only. ``with_overrides`` changes fields by their dotted
+candidates scored by a verifier and, as a tracker, a wider diffusion and half its particles
+predicted without the box motion (the settings measured in the follow loop); its ablations
+use verifiers trained without one cue each, or in normal light only. ``with_overrides`` changes fields by their dotted
 names (``"tracker.roi_margin"``). The evidence behind the defaults:
 ``docs/results/detector_config.md``.
 """
@@ -491,7 +492,8 @@ def _presets() -> dict[str, DetectorConfig]:
         "no_white_balance": {"frame.white_balance": False},
         "no_colour_smoothing": {"frame.colour_smooth_px": 0.0},
     }
-    extended = with_overrides(base, {"verifier.enabled": True})
+    extended = with_overrides(base, {"verifier.enabled": True, "tracker.diffusion_px": 20.0,
+                                     "tracker.still_share": 0.5})
     extended_ablations = {f"extended_no_{c}": c for c in VERIFIER_CUES}
     return {"proposed": base,
             **{name: with_overrides(base, changes) for name, changes in ablations.items()},

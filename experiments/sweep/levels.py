@@ -18,7 +18,6 @@ from pfmf.experiments.executor.choice import make_executor
 from pfmf.experiments.executor.database_cache import worker_database
 from pfmf.experiments.executor.records import RecordWriter, read_records
 from pfmf.experiments.sweep.sequence import (
-    PF_TRACKERS,
     SweepConfig,
     build_stage,
     lighting_schedule,
@@ -45,8 +44,8 @@ class LevelTask:
     """Frames rendered at this level (positions along the path)."""
     database_sha256: str
     """Digest of the database file (``pfmf.fileio.file_digest``), recorded with the counts."""
-    methods: tuple[str, ...] = PF_TRACKERS
-    """Detection methods scored."""
+    methods: tuple[str, ...] = ("proposed", "colour_only")
+    """Detection methods scored (the paper's two)."""
 
 
 def run_level_task(task: LevelTask) -> dict:

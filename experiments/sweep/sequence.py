@@ -37,7 +37,9 @@ from pfmf.errors import InputError, UnknownNameError
 
 TARGETS = ("dark", "different_colour")
 MOTIONS = ("carry", "pan")
-PF_TRACKERS = ("proposed", "colour_only")
+PF_TRACKERS = ("proposed", "colour_only", "extended")
+"""The particle-filter trackers: the paper's two and ours (``extended``: its preset's tracker
+section, the loop's motion settings; docs/results/follow.md)."""
 DEFAULT_TRACKERS = ("proposed", "colour_only", "camshift", "mil", "csrt", "kcf")
 #: the sweep's stage: the coffee table seen from about a metre east of it
 TABLE_CENTRE = (-0.75, 0.0)

@@ -42,10 +42,15 @@ def test_presets_are_proposed_its_ablations_and_extended():
                 "extended_no_light", "extended_normal_light"]
     assert list(PRESETS) == ["proposed", *ABLATIONS, *extended]
     assert PRESETS["proposed"] == DetectorConfig()
-    for name in extended:  # proposed's filter with its verifier on, and only that
+    tracking = {("tracker", "diffusion_px"), ("tracker", "still_share")}
+    for name in extended:  # proposed's filter with its verifier on and its loop's motion
         diffs = set(_differences(PRESETS["proposed"], PRESETS[name]))
-        assert ("verifier", "enabled") in diffs <= {("verifier", "enabled"), ("verifier", "name")}
+        assert ("verifier", "enabled") in diffs <= {("verifier", "enabled"),
+                                                    ("verifier", "name"), *tracking}
+        assert tracking <= diffs
         assert PRESETS[name].verifier.name == name
+        assert PRESETS[name].tracker.diffusion_px == 20.0
+        assert PRESETS[name].tracker.still_share == 0.5
 
 
 @pytest.mark.parametrize("name", sorted(ABLATIONS))
