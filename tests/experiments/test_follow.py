@@ -147,6 +147,19 @@ def test_diffusion_reaches_the_particle_filters_only():
     assert plain.tracker.config is preset("proposed")
 
 
+def test_extended_is_a_particle_filter_head_with_its_presets_motion():
+    from pfmf.experiments.follow.run import HEADS, needs_database
+    from pfmf.experiments.sweep.sequence import SweepConfig
+    from pfmf.experiments.sweep.tracking import make_trackers
+    assert "extended" in HEADS and needs_database(["extended", "oracle"])
+    assert SweepConfig(object="tea_box", frames=10, trackers=("extended", "mil")).trackers[0] \
+        == "extended"
+    made, _ = make_trackers(("extended",), object(), seed=0)
+    made["extended"].init(SimpleNamespace(size=(640, 480)), (300, 200, 40, 30))
+    t = made["extended"].tracker.config.tracker
+    assert (t.diffusion_px, t.still_share) == (20.0, 0.5)
+
+
 @pytest.mark.slow
 @pytest.mark.xdist_group("e2e_follow")
 def test_follow_sweep_resumes_after_a_kill(tmp_path, capsys):
