@@ -383,6 +383,12 @@ class TrackerConfig:
     """Weight of the grey-template term in each particle's exponent (>= 0; 0: off)."""
     template_rate: float = 0.0
     """Rate the grey template follows the box in frames not missed (in [0, 1]; 0: fixed)."""
+    shape_search: bool = False
+    """Also score the estimate's window turned a quarter (width and height swapped) and
+    keep the turned shape when it scores ``shape_margin`` better: a target that falls
+    over or stands up (False: the shape stays the initial box's)."""
+    shape_margin: float = 0.05
+    """Score gain the turned window needs over the current one (score units, >= 0)."""
     roi_margin: float = 0.25
     """Features region's margin around the particles, past half a window (window sizes)."""
     lost_score: float = 0.15
@@ -413,6 +419,8 @@ class TrackerConfig:
                              f"and template_rate in [0, 1] ({self.template_rate})")
         if not 0 <= self.online_rate <= 1:
             raise InputError(f"tracker.online_rate must be in [0, 1], got {self.online_rate}")
+        if not self.shape_margin >= 0:
+            raise InputError(f"tracker.shape_margin must be >= 0, got {self.shape_margin}")
         if not 0 <= self.still_share <= 1:
             raise InputError(f"tracker.still_share must be in [0, 1], got {self.still_share}")
         if self.lost_after < 1:
@@ -493,7 +501,7 @@ def _presets() -> dict[str, DetectorConfig]:
         "no_colour_smoothing": {"frame.colour_smooth_px": 0.0},
     }
     extended = with_overrides(base, {"verifier.enabled": True, "tracker.diffusion_px": 20.0,
-                                     "tracker.still_share": 0.5})
+                                     "tracker.still_share": 0.5, "tracker.shape_search": True})
     extended_ablations = {f"extended_no_{c}": c for c in VERIFIER_CUES}
     return {"proposed": base,
             **{name: with_overrides(base, changes) for name, changes in ablations.items()},

@@ -17,7 +17,9 @@
   sharper one), its size the target's physical size at the depth there (``f * size_m / z``;
   with ``tracker.box_from_init`` the physical size is the initial box's at the depth of its
   centre, so a tracker started on a box keeps that box's shape, else the model's
-  ``size_m``);
+  ``size_m``); with ``tracker.shape_search`` the window turned a quarter (width and
+  height swapped) is scored there too and kept, with a grey template taken anew, when it
+  scores ``tracker.shape_margin`` better (a bottle that fell over);
 - **resample** (``particles.resampling`` scheme) with those weights.
 - **running appearance** (``tracker.online_rate`` a > 0, our addition): the tracker also
   keeps the histograms of its own estimated boxes, h <- (1 - a) h + a h_box after each
@@ -251,7 +253,10 @@ def track_step(state: TrackState, frame, model, *, config: DetectorConfig,
         xy = pf.diffuse(rng, moved, sigma_px=config.tracker.diffusion_px, width=w, height=h)
     size_m = state.size_m if state.size_m is not None else _target_size_m(
         state, depth, K, model, config)
-    x0, y0, x1, y1 = _roi(xy, state.size_px, config.tracker.roi_margin, w, h)
+    region = state.size_px
+    if config.tracker.shape_search:  # room for the turned window too
+        region = (max(state.size_px),) * 2
+    x0, y0, x1, y1 = _roi(xy, region, config.tracker.roi_margin, w, h)
     crop_depth = depth[y0:y1, x0:x1]
     crop, white_reference = _prepared_crop(colour, (x0, y0, x1, y1), config, white_reference)
     ff = frame_features(crop, np.ascontiguousarray(crop_depth), model,
@@ -297,6 +302,14 @@ def track_step(state: TrackState, frame, model, *, config: DetectorConfig,
     est = lk.evaluate(ff, crop_depth, K_crop, model, refs, centre[None, :], whole_cfg,
                       size_m=size_m)
     score = float(detection_score(est.distances, weights, lam)[0])
+    turned = False
+    if config.tracker.shape_search:
+        turn = np.asarray(size_m, dtype=np.float64)[::-1]
+        est_t = lk.evaluate(ff, crop_depth, K_crop, model, refs, centre[None, :], whole_cfg,
+                            size_m=turn)
+        score_t = float(detection_score(est_t.distances, weights, lam)[0])
+        if score_t >= score + config.tracker.shape_margin:
+            est, score, size_m, turned = est_t, score_t, turn, True
     bx, by, bw, bh = (int(v) for v in est.boxes_xywh[0])
     box = (bx + x0, by + y0, bw, bh)
     # the estimated box may be clipped by the crop: keep the unclipped size for the next ROI
@@ -322,6 +335,8 @@ def track_step(state: TrackState, frame, model, *, config: DetectorConfig,
             appearance = {f: np.sqrt((1 - a) * old[f] ** 2 + a * now[f] ** 2) for f in now}
     if grey_crop is None or lost:
         template = None
+    elif turned:  # the target's look has turned with it: take it anew
+        template = tm.patch(grey_crop, (bx, by, bw, bh))
     elif not misses:  # a frame scored as a miss does not teach it
         template = tm.blend(template, tm.patch(grey_crop, (bx, by, bw, bh)),
                             config.tracker.template_rate)

@@ -42,7 +42,8 @@ def test_presets_are_proposed_its_ablations_and_extended():
                 "extended_no_light", "extended_normal_light"]
     assert list(PRESETS) == ["proposed", *ABLATIONS, *extended]
     assert PRESETS["proposed"] == DetectorConfig()
-    tracking = {("tracker", "diffusion_px"), ("tracker", "still_share")}
+    tracking = {("tracker", "diffusion_px"), ("tracker", "still_share"),
+                ("tracker", "shape_search")}
     for name in extended:  # proposed's filter with its verifier on and its loop's motion
         diffs = set(_differences(PRESETS["proposed"], PRESETS[name]))
         assert ("verifier", "enabled") in diffs <= {("verifier", "enabled"),
@@ -50,7 +51,7 @@ def test_presets_are_proposed_its_ablations_and_extended():
         assert tracking <= diffs
         assert PRESETS[name].verifier.name == name
         assert PRESETS[name].tracker.diffusion_px == 20.0
-        assert PRESETS[name].tracker.still_share == 0.5
+        assert PRESETS[name].tracker.still_share == 0.5 and PRESETS[name].tracker.shape_search
 
 
 @pytest.mark.parametrize("name", sorted(ABLATIONS))

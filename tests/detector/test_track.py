@@ -281,3 +281,31 @@ def test_still_share_is_checked():
     for bad in (-0.1, 1.5):
         with pytest.raises(InputError, match="tracker.still_share"):
             with_overrides(preset("proposed"), {"tracker.still_share": bad})
+
+
+@pytest.mark.parametrize("name", list(SIZES_M))
+def test_shape_search_turns_the_box_with_a_target_that_falls_over(models, name):
+    """The object stands for three frames, then lies on its side (width and height
+    swapped): with ``tracker.shape_search`` the box turns with it and fits the lying
+    object; without, it keeps the standing shape over it."""
+    rng = np.random.default_rng(4)
+    frames, boxes = [], []
+    for i in range(10):
+        fr, b, _ = make_frame(rng, [(name, 300, 240, 1.1, i >= 3)])
+        frames.append(fr)
+        boxes.append(b[0][1])
+    ious = {}
+    for on in (False, True):
+        cfg = with_overrides(preset("proposed"), {"tracker.shape_search": on})
+        tr = Tracker(models[name], boxes[0], config=cfg, rng=np.random.default_rng(0),
+                     width=640, height=480)
+        res = [tr.step(f) for f in frames]
+        ious[on] = [iou(r.box_xywh, b) for r, b in zip(res, boxes, strict=True)]
+    assert min(ious[True][:3]) >= 0.6 and min(ious[False][:3]) >= 0.6
+    assert np.mean(ious[True][5:]) >= 0.7
+    assert np.mean(ious[True][5:]) >= np.mean(ious[False][5:]) + 0.2
+
+
+def test_shape_margin_is_checked():
+    with pytest.raises(InputError, match="tracker.shape_margin"):
+        with_overrides(preset("proposed"), {"tracker.shape_margin": -0.1})
