@@ -15,8 +15,9 @@ A ``DetectorConfig`` is made of frozen sections, one per stage of a query:
 ``PRESETS`` holds the methods compared in the experiments. ``colour_only`` (the paper's
 "previous method") is the *same code* as ``proposed`` with only the colour feature enabled;
 the ablations switch one thing off each. ``extended`` (ours) is ``proposed`` with its
-candidates scored by a verifier and, as a tracker, a wider diffusion and half its particles
-predicted without the box motion (the settings measured in the follow loop); its ablations
+candidates scored by a verifier and, as a tracker, a wider diffusion, half its particles
+predicted without the box motion and the window's quarter turn searched (the settings
+measured in the follow loop); its ablations
 use verifiers trained without one cue each, or in normal light only. ``with_overrides`` changes fields by their dotted
 names (``"tracker.roi_margin"``). The evidence behind the defaults:
 ``docs/results/detector_config.md``.
