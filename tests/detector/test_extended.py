@@ -4,6 +4,8 @@ untouched by it."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from pfmf.detector import detect as dt
@@ -75,8 +77,10 @@ def test_veto_and_rescue_follow_the_papers_verdicts(models, name):  # noqa: F811
 def test_the_paper_methods_do_not_verify():
     for name, cfg in PRESETS.items():
         assert cfg.verifier.enabled == name.startswith("extended"), name
+    # its detection is proposed's with the verifier; the tracker section is its own
     stripped = with_overrides(preset("extended"), {"verifier.enabled": False})
-    assert stripped == preset("proposed")
+    assert stripped.tracker != preset("proposed").tracker
+    assert replace(stripped, tracker=preset("proposed").tracker) == preset("proposed")
 
 
 def test_extended_needs_its_verifier_enabled(models):  # noqa: F811
