@@ -6,7 +6,8 @@
 - per-frame feature precompute, and 500 windows' histograms batched vs a plain loop
   (``cv2.calcHist`` / ``np.bincount`` / ``features.hod_window`` per window);
 - a detection query of each method (``extended`` with ``--db``'s verifier, or one of the
-  same shape on random weights: the query costs the same); a tracking step of ours vs ``cv2.TrackerMIL`` and
+  same shape on random weights: the query costs the same); a tracking step of ours (proposed,
+  colour only, extended) vs ``cv2.TrackerMIL`` and
   CamShift updates on the same frames;
 - Table-1 throughput: object queries per second on one core (precompute shared per scene);
 - growth: detection time against particle count and image size;
@@ -297,6 +298,8 @@ def bench_track(frames, model, seed: int) -> dict:
         "proposed", model, rng=np.random.default_rng(seed)),
         "colour_only": peers.ParticleFilterTracker(
         "colour_only", model, rng=np.random.default_rng(seed)),
+        "extended": peers.ParticleFilterTracker(
+        "extended", model, rng=np.random.default_rng(seed)),
         "mil": peers.available_peers(("mil",))[0]["mil"](), "camshift": peers.CamShiftPeer()}
     for name, tr in trackers.items():
         tr.init(first.frame, first.gt_box)
@@ -306,6 +309,7 @@ def bench_track(frames, model, seed: int) -> dict:
             tr.update(sf.frame)
             t.append(time.perf_counter() - t0)
         out[f"{name}_ms"] = 1e3 * float(np.median(t))
+    out["extended_vs_proposed"] = out["extended_ms"] / out["proposed_ms"]
     out["proposed_vs_mil"] = out["proposed_ms"] / out["mil_ms"]
     out["proposed_vs_camshift"] = out["proposed_ms"] / out["camshift_ms"]
     return out
@@ -518,6 +522,9 @@ def table(doc: dict) -> str:
          f"TrackerMIL {t['mil_ms']:.2f} ms / CamShift {t['camshift_ms']:.2f} ms",
          f"{_faster_or_slower(t['proposed_vs_mil'])} than MIL / "
          f"{_faster_or_slower(t['proposed_vs_camshift'])} than CamShift"],
+        ["tracking step, extended (ours: shape search, wider diffusion)",
+         f"{t['extended_ms']:.2f} ms", f"proposed {t['proposed_ms']:.2f} ms",
+         f"{t['extended_vs_proposed']:.2f}x proposed's"],
         ["Table-1 queries per second (1 core)", f"{q['queries_per_s']:.1f}",
          f"300 scenes x 36 queries on 2 workers: {q['full_protocol_s_two_workers']:.0f} s", "-"],
     ]
