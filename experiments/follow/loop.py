@@ -178,6 +178,20 @@ def summarise_run(rows: list[dict], name: str) -> dict:
             "ticks_until_lost": until}
 
 
+def shared_tightness(ious: dict[str, list]) -> dict[str, float | None]:
+    """Head -> mean IoU over the ticks where every head of ``ious`` (head -> IoU per tick,
+    NaN without a true box) overlaps the true box: the heads' tightness on the same ticks,
+    so that a head that loses the target early is not scored on the easy part alone; None
+    for all when no tick is held by every head."""
+    x = {n: np.asarray(v, dtype=np.float64) for n, v in ious.items()}
+    if not x:
+        return {}
+    held = np.logical_and.reduce([np.isfinite(v) & (v > 0) for v in x.values()])
+    if not held.any():
+        return {n: None for n in x}
+    return {n: float(v[held].mean()) for n, v in x.items()}
+
+
 def controller_for(name: str, K, *, gain: float, tick_s: float, latency: int):
     """The controller of head ``name``: a still head for ``still``, else the visual servo
     (prediction lead: the tick and the latency)."""

@@ -19,6 +19,7 @@ from pfmf.experiments.follow.loop import (
     CENTRED_DEG,
     Loop,
     controller_for,
+    shared_tightness,
     summarise_run,
 )
 from pfmf.experiments.follow.stage import EpisodeWorld
@@ -37,7 +38,7 @@ HEADS: tuple[str, ...] = PF_TRACKERS + PEER_NAMES + BOUNDS
 DEFAULT_HEADS: tuple[str, ...] = ("proposed", "colour_only", "mil", "camshift", "oracle",
                                   "still")
 _FIELDS = ("in_view", "centred", "pan_error_deg", "tilt_error_deg", "auc", "tightness",
-           "lost_events", "refound_events", "ticks_until_lost")
+           "tightness_shared", "lost_events", "refound_events", "ticks_until_lost")
 
 
 def check_heads(names: Sequence[str]) -> tuple[str, ...]:
@@ -164,6 +165,10 @@ def run_episode_heads(episode: Episode, heads: Sequence[str], *, db_path: str | 
             runs[name] = {"summary": summarise_run(rows, name), "ticks": rows}
     finally:
         loop.close()
+    trackers = {n: [r["iou"] for r in run["ticks"][1:]] for n, run in runs.items()
+                if n not in BOUNDS}
+    for n, v in shared_tightness(trackers).items():
+        runs[n]["summary"]["tightness_shared"] = v
     return {"episode": {"object": episode.object, "motion": episode.motion,
                         "light": episode.light, "ticks": episode.ticks,
                         "tick_s": episode.tick_s},
@@ -209,12 +214,13 @@ def follow_markdown(doc: dict) -> str:
              f"centred: within {doc['centred_deg']} deg of the optical axis; errors: mean "
              "absolute angle of the true target from the axis; AUC: IoU success plot over "
              "ticks 1..N-1; tight: mean IoU over the ticks where the box overlaps the true "
-             "box; until lost: first tick of 10 lost in a row (- never).", "",
-             "| head | in view | centred | pan err deg | tilt err deg | AUC | tight | lost "
-             "| re-found | until lost |", "|---|---|---|---|---|---|---|---|---|---|"]
+             "box; shared: the same over the ticks where every tracker's box does (the "
+             "bounds aside); until lost: first tick of 10 lost in a row (- never).", "",
+             "| head | in view | centred | pan err deg | tilt err deg | AUC | tight | shared "
+             "| lost | re-found | until lost |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for name, run in doc["runs"].items():
         s = run["summary"]
-        lines.append(f"| {name} | " + " | ".join(_cell(s[f]) for f in _FIELDS) + " |")
+        lines.append(f"| {name} | " + " | ".join(_cell(s.get(f)) for f in _FIELDS) + " |")
     return "\n".join(lines) + "\n"
 
 
@@ -295,8 +301,9 @@ def run_sweep(objects: Sequence[str], *, motion: str, light: str, ticks: int,
                 for f in ("in_view", "centred", "pan_error_deg", "tilt_error_deg")}
             for n in run["heads"]}
     for n in run["heads"]:  # over the objects the head held at some tick
-        tight = [t for r in done if (t := r["summaries"][n].get("tightness")) is not None]
-        mean[n]["tightness"] = float(np.mean(tight)) if tight else None
+        for f in ("tightness", "tightness_shared"):
+            v = [t for r in done if (t := r["summaries"][n].get(f)) is not None]
+            mean[n][f] = float(np.mean(v)) if v else None
     doc = {**run, "objects": done, "mean": mean}
     atomic_write_json(out / "follow_sweep.json", doc)
     atomic_write_text(out / "follow_sweep.md", sweep_markdown(doc))
@@ -321,4 +328,6 @@ def sweep_markdown(doc: dict) -> str:
         + " |")
     lines.append("| tightness (mean IoU where the box overlaps the true box) | " + " | ".join(
         _cell(doc["mean"][n].get("tightness")) for n in heads) + " |")
+    lines.append("| tightness on the ticks every tracker holds | " + " | ".join(
+        _cell(doc["mean"][n].get("tightness_shared")) for n in heads) + " |")
     return "\n".join(lines) + "\n"

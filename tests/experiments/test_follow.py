@@ -262,3 +262,14 @@ def test_a_tracker_without_the_hook_runs_as_before():
     finally:
         loop.close()
     assert rows[True] == rows[False]
+
+
+def test_shared_tightness_scores_every_head_on_the_same_ticks():
+    from pfmf.experiments.follow.loop import shared_tightness
+    nan = float("nan")
+    # a holds ticks 0-3, b loses the target after tick 1, tick 3 has no true box:
+    # both are scored on ticks 0 and 1 only
+    got = shared_tightness({"a": [0.9, 0.7, 0.5, nan], "b": [0.6, 0.8, 0.0, nan]})
+    assert got == pytest.approx({"a": 0.8, "b": 0.7})
+    assert shared_tightness({"a": [0.0, nan], "b": [0.5, 0.5]}) == {"a": None, "b": None}
+    assert shared_tightness({}) == {}
