@@ -178,23 +178,24 @@ def run_episode_heads(episode: Episode, heads: Sequence[str], *, db_path: str | 
             **({"plugins": dict(plugins)} if plugins else {})}
 
 
+_SETTING_TEXT = {"diffusion_px": "particle-filter diffusion {:g} px",
+                 "still_share": "particle-filter still share {:g}"}
+"""How each of ``loop_settings``' fields reads in the reports."""
+
+
 def loop_settings(diffusion_px: float | None, still_share: float | None) -> dict:
     """The particle filters' settings the loop changes from their presets, by
     ``tracker`` field name (``diffusion_px``, ``still_share``); those left None are not
     changed and not named."""
-    given = {"diffusion_px": diffusion_px, "still_share": still_share}
+    given = dict(zip(_SETTING_TEXT, (diffusion_px, still_share), strict=True))
     return {k: float(v) for k, v in given.items() if v is not None}
 
 
 def settings_text(doc: dict) -> str:
-    """", particle-filter diffusion 20 px, still share 0.5" for the settings ``doc`` names
-    (``loop_settings``); empty when it names none."""
-    text = ""
-    if doc.get("diffusion_px") is not None:
-        text += f", particle-filter diffusion {doc['diffusion_px']:g} px"
-    if doc.get("still_share") is not None:
-        text += f", particle-filter still share {doc['still_share']:g}"
-    return text
+    """", particle-filter diffusion 20 px, particle-filter still share 0.5" for the
+    settings ``doc`` names (``loop_settings``); empty when it names none."""
+    return "".join(", " + text.format(doc[k]) for k, text in _SETTING_TEXT.items()
+                   if doc.get(k) is not None)
 
 
 def _cell(v) -> str:

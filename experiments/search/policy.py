@@ -387,15 +387,18 @@ class SurveyPolicy(ScanPolicy):
     name = "survey"
 
     def reset(self, info: dict) -> None:
-        super().reset(info)
+        super().reset(info)  # its viewpoints and their look points from ``_viewpoints``
+        self.aiming, self.aim_limit = 0, AIM_TICKS
+
+    def _viewpoints(self, start_cell) -> list[tuple[int, int]]:
+        """The survey's viewpoints, the start first; their look points go to
+        ``self.looks`` (one list per viewpoint, empty for a start that sees none)."""
         st = self.stage
-        b = st.world.base_state()
-        start = st.floor.cell_of((b.x_m, b.y_m))
+        start = tuple(start_cell)
         pts = look_points(supports_of(st.desc))
-        free = np.argwhere(st.floor.free)
-        cells = [tuple(map(int, c)) for c in free
-                 if c[0] % VIEW_STRIDE == 0 and c[1] % VIEW_STRIDE == 0]
-        cells = [start] + [c for c in cells if c != start]
+        cells = [start] + [tuple(map(int, c)) for c in np.argwhere(st.floor.free)
+                           if c[0] % VIEW_STRIDE == 0 and c[1] % VIEW_STRIDE == 0
+                           and tuple(c) != start]
         h = st.world.robot.lens_height_m
         xy = np.array([st.floor.xy_of(c) for c in cells])
         rng3 = np.sqrt(((xy[:, None, :] - pts[None, :, :2]) ** 2).sum(-1)
@@ -404,25 +407,15 @@ class SurveyPolicy(ScanPolicy):
         for v, n in zip(*np.nonzero(sees), strict=True):
             sees[v, n] = st.sees(xy[v], pts[n])
         plan = cover(sees, start=0)
-        # nearest first along the floor from the start
-        order, here = [], start
-        todo = list(plan)
-        if todo and todo[0][0] == 0:
-            order.append(todo.pop(0))
-        while todo:
-            dist = st.floor.distances(here)
-            k = min(range(len(todo)), key=lambda i: dist[cells[todo[i][0]]])
-            if not np.isfinite(dist[cells[todo[k][0]]]):
+        order = [plan.pop(0) if plan and plan[0][0] == 0 else (0, [])]
+        while plan:  # nearest first along the floor
+            dist = st.floor.distances(cells[order[-1][0]])
+            k = min(range(len(plan)), key=lambda i: dist[cells[plan[i][0]]])
+            if not np.isfinite(dist[cells[plan[k][0]]]):
                 break
-            order.append(todo.pop(k))
-            here = cells[order[-1][0]]
-        self.viewpoints = [cells[v] for v, _ in order] or [start]
-        self.looks = [[pts[n] for n in ns] for _, ns in order] or [[]]
-        if not order or order[0][0] != 0:  # the first stop is the drive to a viewpoint
-            self.viewpoints.insert(0, start)
-            self.looks.insert(0, [])
-        self.scan = self._scan_plan()
-        self.aiming, self.aim_limit = 0, AIM_TICKS
+            order.append(plan.pop(k))
+        self.looks = [[pts[n] for n in ns] for _, ns in order]
+        return [cells[v] for v, _ in order]
 
     def _scan_plan(self) -> list:
         """This viewpoint's look points in one sweep of the pan, from the end nearer the
