@@ -133,3 +133,50 @@ def test_the_survey_looks_at_its_points_and_answers_in_time(db, monkeypatch):
         return False
 
     assert np.mean([in_middle(p) for p in plans]) >= 0.9
+
+
+@pytest.mark.parametrize("closer_looks", [0, 2])
+def test_a_hint_seen_from_afar_is_found_by_a_closer_look(db, monkeypatch, closer_looks):
+    """A detector that reports the object only from within 1.6 m and hints it from farther
+    away: the scan answers "not here" without closer looks, and with them drives to the
+    hint, sees the object there and stops on it."""
+    from pfmf.experiments.search import policy as P
+    from pfmf.experiments.search import run as R
+    from pfmf.experiments.sweep.sequence import gt_box
+
+    stages = []
+
+    class Stage(R.SearchStage):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            stages.append(self)
+
+    class Nearsighted:
+        def __init__(self, *args, **kwargs):
+            self.hints = []
+
+        def detect(self, frame, object_name, rng):
+            self.hints = []
+            box = gt_box(frame.segmentation, stages[-1].instance)
+            if box is None or box[2] * box[3] < 30:
+                return []
+            x, y, w, h = (int(v) for v in box)
+            z = np.asarray(frame.depth[y:y + h, x:x + w], float)
+            z = z[np.isfinite(z) & (z > 0)]
+            if z.size and np.median(z) <= 1.6:
+                return [(box, 0.9)]
+            self.hints = [(box, 0.6)]
+            return []
+
+    monkeypatch.setattr(R, "SearchStage", Stage)
+    monkeypatch.setattr(R, "SearchDetector", Nearsighted)
+    monkeypatch.setattr(P, "CLOSER_LOOKS", closer_looks)
+    task = R.EpisodeTask(seed=7, object="tea_box", condition="normal", index=0,
+                         present=True, detector="proposed", policy="scan",
+                         db_path=str(db), ticks=100, tick_s=0.5, quality="fast", out_dir=None)
+    rec = R.run_episode(task)
+    assert rec["blocked_ticks"] == 0
+    if closer_looks:
+        assert "closer" in rec["modes"] and rec["answer"] == "here" and rec["success"]
+    else:
+        assert rec["answer"] == "not_here" and "closer" not in rec["modes"]
