@@ -33,25 +33,12 @@ def check_detector(name: str) -> str:
     return name
 
 
-HINT_P = 0.5
-"""A candidate the extended detector did not report is a hint when its verifier gives it
-at least this probability of showing the object."""
-_REPORTED = ("kept", "over the cap", "overlap")
-
-
 class SearchDetector:
-    """``detect(frame, object_name, rng) -> [(box_xywh, score), ...]`` best first.
-
-    After each call ``hints`` holds the boxes worth a closer look that were not reported,
-    as ``[(box_xywh, score), ...]`` best first: for a detector with a verifier
-    (``extended``), the candidates it did not report whose verifier probability is at least
-    ``HINT_P`` (that probability as the score); empty for the others.
-    """
+    """``detect(frame, object_name, rng) -> [(box_xywh, score), ...]`` best first."""
 
     def __init__(self, name: str, db_path: str, *, seed: int = 0):
         self.name = check_detector(name)
         self.db_path = str(db_path)
-        self.hints: list = []
         self.models, cals = worker_database(self.db_path)
         if is_plugin(name):
             self._plugin = plugin_detector(name, object_names=tuple(sorted(self.models)),
@@ -69,7 +56,6 @@ class SearchDetector:
     def detect(self, frame, object_name: str, rng: np.random.Generator) -> list:
         if object_name not in self.models:
             raise UnknownNameError("database object", object_name, sorted(self.models))
-        self.hints: list = []
         if self._plugin is not None:
             dets = run_plugin_detector(self._plugin, self.name, self.name, plugin_frame(frame),
                                        object_name, where="a search frame")
@@ -80,13 +66,8 @@ class SearchDetector:
             query = dict(config=self.config, rng=rng, rivals=self.rivals,
                          room=self.rooms.get(object_name))
             if self.verifier is not None:  # extended: the paper's query, then its verifier
-                dets, trace = detect_extended(frame, self.models[object_name],
-                                              self.verifier, **query)
-                self.hints = sorted(
-                    ((tuple(float(v) for v in c.box_xywh), float(c.verifier_score))
-                     for c in trace.candidates
-                     if c.verdict not in _REPORTED and c.verifier_score >= HINT_P),
-                    key=lambda d: -d[1])
+                dets, _ = detect_extended(frame, self.models[object_name], self.verifier,
+                                          **query)
             else:
                 dets, _ = detect(frame, self.models[object_name], **query)
             out = [(tuple(float(v) for v in d.box_xywh), float(d.score)) for d in dets]

@@ -12,9 +12,7 @@ never the objects).
 
 Built-in: ``scan`` (``ScanPolicy``: look around with the neck at each of a few viewpoints
 spread over the free floor, detect on every frame, approach a candidate, confirm it from
-the approach pose, centre it, stop; when a viewpoint's scan is done, approach the best of
-the detector's ``hints`` for a closer look (``closer``: confirmed as a candidate is, by a
-detection from there) before driving on; "not here" when every viewpoint is scanned),
+the approach pose, centre it, stop; "not here" when every viewpoint is scanned),
 ``survey`` (``SurveyPolicy``: the same candidates, approach, confirmation and stop, but it
 looks where objects can be: points spread over the room's support surfaces, each seen
 from a viewpoint within the detector's working range, the fewest viewpoints that see them
@@ -51,9 +49,6 @@ SECOND_VIEW_M = 0.4
 """The confirming view is at least this far from where the candidate was first seen."""
 CONFIRM_TICKS = 3
 """Ticks at the approach pose to see the candidate again before it is dropped."""
-CLOSER_LOOKS = 2
-"""Most hints (boxes the detector considered and did not report, ``detector.hints``)
-approached for a closer look, best first, when a viewpoint's scan is done."""
 CENTRE_DEG = 4.0
 """The stop box's centre within this angle of the image centre, degrees."""
 CENTRE_TICKS = 3
@@ -196,8 +191,6 @@ class ScanPolicy:
         self.scan = self._scan_plan()
         self.mode = "scan"
         self.candidates: list[dict] = []
-        self.hinted: list[dict] = []
-        self.closer = 0
         self.rejected: list[np.ndarray] = []
         self.current = None
         self.path = np.zeros((0, 2))
@@ -215,30 +208,19 @@ class ScanPolicy:
     # --- seeing -------------------------------------------------------------------------
     def _detect(self, frame) -> list[tuple[tuple, float, np.ndarray]]:
         dets = self.detector.detect(frame, self.object, self.rng)
-        out, self.hint_dets = self._located(frame, dets), self._located(
-            frame, getattr(self.detector, "hints", ()))
-        self.detections = out
-        return out
-
-    @staticmethod
-    def _located(frame, dets) -> list[tuple[tuple, float, np.ndarray]]:
-        """The first three of ``dets`` with their world points (those with depth)."""
         out = []
-        for box, score in list(dets)[:3]:
+        for box, score in dets[:3]:
             p = box_point(frame, box)
             if p is not None:
                 out.append((box, score, p))
+        self.detections = out
         return out
 
-    def _note(self, dets, where_xy, into=None) -> None:
-        into = self.candidates if into is None else into
+    def _note(self, dets, where_xy) -> None:
         for _box, score, p in dets:
             if any(np.linalg.norm(p - r) < MERGE_M for r in self.rejected):
                 continue
-            if into is not self.candidates and any(
-                    np.linalg.norm(c["point"] - p) < MERGE_M for c in self.candidates):
-                continue
-            for c in into:
+            for c in self.candidates:
                 if np.linalg.norm(c["point"] - p) < MERGE_M:
                     n = c["hits"]
                     c["point"] = (c["point"] * n + p) / (n + 1)
@@ -246,14 +228,12 @@ class ScanPolicy:
                     c["score"] = max(c["score"], score)
                     break
             else:
-                into.append({"point": p, "hits": 1, "score": score,
-                             "seen_from": np.asarray(where_xy, float)})
+                self.candidates.append({"point": p, "hits": 1, "score": score,
+                                        "seen_from": np.asarray(where_xy, float)})
 
     def _reject(self, cand) -> None:
         self.rejected.append(cand["point"])
         self.candidates = [c for c in self.candidates if c is not cand]
-        self.hinted = [c for c in self.hinted if c is not cand
-                       and np.linalg.norm(c["point"] - cand["point"]) >= MERGE_M]
         self.current = None
 
     def _plan_approach(self, cand) -> bool:
@@ -285,7 +265,6 @@ class ScanPolicy:
         dets = self._detect(frame)
         if self.mode in ("scan", "drive"):
             self._note(dets, here)
-            self._note(self.hint_dets, here, into=self.hinted)
             live = [c for c in self.candidates]
             if live:
                 cand = max(live, key=lambda c: (c["score"], c["hits"]))
@@ -293,7 +272,7 @@ class ScanPolicy:
                     self.current, self.mode = cand, "approach"
                 else:
                     self._reject(cand)
-        if self.mode in ("approach", "closer"):
+        if self.mode == "approach":
             fwd, left, done = steer(w, self.path, st.floor)
             if not done:
                 return self._look(self.current["point"], fwd, left)
@@ -343,15 +322,7 @@ class ScanPolicy:
             pan, tilt = self.scan.pop(0)
             pr, tr = neck_rates(w, pan, tilt)
             return action((pr, tr, 0.0, 0.0, 0.0))
-        # this viewpoint is done: a closer look at the best hint, then the next viewpoint
-        while self.hinted and self.closer < CLOSER_LOOKS:
-            cand = max(self.hinted, key=lambda c: (c["score"], c["hits"]))
-            self.closer += 1
-            if self._plan_approach(cand):
-                self.current, self.mode = cand, "closer"
-                fwd, left, _ = steer(w, self.path, st.floor)
-                return self._look(cand["point"], fwd, left)
-            self._reject(cand)
+        # this viewpoint is done: drive to the next one, or answer
         self.vp += 1
         while self.vp < len(self.viewpoints):
             b = w.base_state()

@@ -17,7 +17,7 @@ from pfmf.experiments.recording.observer import CCD, RerunObserver
 from pfmf.experiments.recording.sinks import close_recording, open_recording
 from pfmf.experiments.search.run import EpisodeTask, run_episode
 
-MODES = ("scan", "drive", "approach", "confirm", "centre", "stop", "not_here", "closer")
+MODES = ("scan", "drive", "approach", "confirm", "centre", "stop", "not_here")
 
 
 def episode_logger(observer: RerunObserver, lens_height_m: float):
