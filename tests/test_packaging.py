@@ -4,6 +4,7 @@ subpackage under it, imports outside the checkout, and offers the public API."""
 import re
 import subprocess
 import sys
+import sysconfig
 import tomllib
 import venv
 from pathlib import Path
@@ -72,9 +73,15 @@ def test_wheel_installs_and_runs_outside_the_checkout(tmp_path):
     for package in _declared_packages():
         assert f"{package.replace('.', '/')}/__init__.py" in names
     env = tmp_path / "env"
-    # the dependencies come from the running interpreter's site-packages; pfmf from the wheel
-    venv.EnvBuilder(system_site_packages=True, with_pip=False).create(env)
+    venv.EnvBuilder(with_pip=False).create(env)
     py = env / "bin" / "python"
+    # the dependencies come from the running interpreter's site-packages (a venv's too, which
+    # system_site_packages would skip for its base's), listed after the env's own; their .pth
+    # files are not run, so an editable pfmf there stays out; pfmf comes from the wheel
+    env_site = subprocess.run([str(py), "-c", "import sysconfig; print(sysconfig.get_path('purelib'))"],
+                              capture_output=True, text=True, check=True).stdout.strip()
+    deps = dict.fromkeys(sysconfig.get_path(k) for k in ("purelib", "platlib"))
+    (Path(env_site) / "running_interpreter.pth").write_text("".join(f"{d}\n" for d in deps))
     subprocess.run([sys.executable, "-m", "pip", "--python", str(py), "install", "--quiet",
                     "--no-deps", str(wheel)], check=True)
     elsewhere = tmp_path / "elsewhere"
