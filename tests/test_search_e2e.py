@@ -133,3 +133,25 @@ def test_the_survey_looks_at_its_points_and_answers_in_time(db, monkeypatch):
         return False
 
     assert np.mean([in_middle(p) for p in plans]) >= 0.9
+
+
+def test_the_oracle_stops_once_its_path_is_driven(db, monkeypatch):
+    """A room where the oracle's path ends at the edge of the free floor beside the coffee
+    table (seed 2028, the book, room 2): once there it aims and stops on the true box within
+    a few ticks, instead of pushing the base against the table until the time limit."""
+    from pfmf.experiments.search import run as R
+
+    class Blind:
+        def __init__(self, *args, **kwargs):
+            pass
+
+        def detect(self, frame, object_name, rng):
+            return []
+
+    monkeypatch.setattr(R, "SearchDetector", Blind)
+    task = R.EpisodeTask(seed=2028, object="book", condition="normal", index=2, present=True,
+                         detector="proposed", policy="oracle", db_path=str(db), ticks=100,
+                         tick_s=0.5, quality="fast", out_dir=None)
+    rec = R.run_episode(task)
+    assert rec["answer"] == "here" and rec["success"]
+    assert rec["ticks_to_stop"] <= rec["modes"].index("centre") + 6
