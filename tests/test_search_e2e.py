@@ -93,6 +93,16 @@ def test_same_seed_same_observations(env):
             assert np.array_equal(x[k], y[k])
 
 
+class _Blind:
+    """A search detector that never fires."""
+
+    def __init__(self, *args, **kwargs):
+        pass
+
+    def detect(self, frame, object_name, rng):
+        return []
+
+
 def test_the_survey_looks_at_its_points_and_answers_in_time(db, monkeypatch):
     """With a detector that never fires, the survey answers "not here" within the limit,
     driving on the free floor, after nearly every look point it planned was in the middle
@@ -100,14 +110,7 @@ def test_the_survey_looks_at_its_points_and_answers_in_time(db, monkeypatch):
     60 % of the image's width and height."""
     from pfmf.experiments.search import run as R
 
-    class Blind:
-        def __init__(self, *args, **kwargs):
-            pass
-
-        def detect(self, frame, object_name, rng):
-            return []
-
-    monkeypatch.setattr(R, "SearchDetector", Blind)
+    monkeypatch.setattr(R, "SearchDetector", _Blind)
     views, plans = [], []
 
     def on_tick(k, frame, row, policy, ep):
@@ -141,14 +144,7 @@ def test_the_oracle_stops_once_its_path_is_driven(db, monkeypatch):
     a few ticks, instead of pushing the base against the table until the time limit."""
     from pfmf.experiments.search import run as R
 
-    class Blind:
-        def __init__(self, *args, **kwargs):
-            pass
-
-        def detect(self, frame, object_name, rng):
-            return []
-
-    monkeypatch.setattr(R, "SearchDetector", Blind)
+    monkeypatch.setattr(R, "SearchDetector", _Blind)
     task = R.EpisodeTask(seed=2028, object="book", condition="normal", index=2, present=True,
                          detector="proposed", policy="oracle", db_path=str(db), ticks=100,
                          tick_s=0.5, quality="fast", out_dir=None)
