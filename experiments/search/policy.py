@@ -475,9 +475,10 @@ class OraclePolicy:
         if self.mode == "not_here":
             return action(stop=_NOT_HERE)
         centre = st.object_centre()
-        fwd, left, done = steer(w, self.path, st.floor)
         if self.mode == "centre":  # the path's end was reached: the base stays, the neck aims
             fwd, left, done = 0.0, 0.0, True
+        else:
+            fwd, left, done = steer(w, self.path, st.floor)
         pan, tilt, turn = aim(w, centre)
         n = w.neck_state()
         aimed = abs(pan - n.pan_rad) < math.radians(2) and abs(tilt - n.tilt_rad) < math.radians(2)
