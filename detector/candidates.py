@@ -31,6 +31,9 @@ class Candidate:
     """What became of it (``VERDICTS``): kept as a detection, or the step that dropped it."""
     verifier_score: float | None = None
     """The extended method's verifier probability for the box (None: not verified)."""
+    source: str = "filter"
+    """Where it comes from: ``filter`` (the probability map) or ``depth`` (the extended
+    method's depth proposals, ``detector.proposals``: no map region, filter score 0)."""
 
 
 #: Candidate.verdict values, in the order of the steps (``detect`` module doc, step 5)

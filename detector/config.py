@@ -319,11 +319,19 @@ class VerifierConfig:
     filter_weight: float = 0.5
     """Exponent a of the filter's own score s in the detection score ``p^(1-a) s^a`` (in
     [0, 1]; 0: p alone)."""
+    proposals: bool = True
+    """Also verify the frame's depth proposals (``detector.proposals``): boxes where an
+    object-sized thing stands out of the depth, whatever the filter found."""
+    proposal_min_p: float = 0.7
+    """A depth proposal is a detection when the verifier names the object as its most
+    likely class with at least this probability (in [0, 1])."""
 
     def __post_init__(self) -> None:
-        if not all(0 <= v <= 1 for v in (self.veto, self.rescue, self.filter_weight)):
-            raise InputError(f"verifier.veto ({self.veto}), rescue ({self.rescue}) and "
-                             f"filter_weight ({self.filter_weight}) must be in [0, 1]")
+        if not all(0 <= v <= 1 for v in (self.veto, self.rescue, self.filter_weight,
+                                          self.proposal_min_p)):
+            raise InputError(f"verifier.veto ({self.veto}), rescue ({self.rescue}), "
+                             f"filter_weight ({self.filter_weight}) and proposal_min_p "
+                             f"({self.proposal_min_p}) must be in [0, 1]")
         if not self.name or "/" in self.name:
             raise InputError(f"verifier.name must be a plain name, got {self.name!r}")
 

@@ -189,6 +189,9 @@ class Verifier:
     """(H, C) output weights."""
     b2: np.ndarray
     """(C,) output biases."""
+    recipe: str = ""
+    """What it was trained from and how, as its trainer describes it (empty: not
+    recorded)."""
 
     def probabilities(self, descriptors: np.ndarray) -> np.ndarray:
         """(N, C) class probabilities of full descriptors (N, DESCRIPTOR_LEN)."""
@@ -208,7 +211,8 @@ class Verifier:
         """Plain arrays for ``np.savez`` (``from_arrays`` reads them back)."""
         return {"classes": np.array(self.classes, dtype=np.str_),
                 "cues": np.array(self.cues, dtype=np.str_), "mean": self.mean,
-                "scale": self.scale, "w1": self.w1, "b1": self.b1, "w2": self.w2, "b2": self.b2}
+                "scale": self.scale, "w1": self.w1, "b1": self.b1, "w2": self.w2, "b2": self.b2,
+                "recipe": np.array(self.recipe, dtype=np.str_)}
 
     @staticmethod
     def from_arrays(arrays: Mapping[str, np.ndarray], *, source: str = "verifier") -> Verifier:
@@ -226,8 +230,11 @@ class Verifier:
         for k, shape in shapes.items():
             if v[k].shape != shape:
                 raise FileFormatError(source, f"shape {v[k].shape}, expected {shape}", field=k)
+        recipe = np.asarray(arrays["recipe"]) if "recipe" in arrays else np.array("")
+        if recipe.dtype.kind != "U" or recipe.ndim != 0:
+            raise FileFormatError(source, "expected one text value", field="recipe")
         return Verifier(classes=tuple(str(c) for c in v["classes"].tolist()), cues=cues,
-                        **{k: v[k].astype(np.float32) for k in need[2:]})
+                        **{k: v[k].astype(np.float32) for k in need[2:]}, recipe=str(recipe))
 
 
 def _forward(params, x):

@@ -264,8 +264,8 @@ def bench_verifier(model, db_path: str | None, seed: int):
 def bench_detect(frame, model, repeats: int, seed: int, *, particles=None,
                  verifier=None) -> dict:
     """One detection query per method (features shared, as Table 1 runs it, and for
-    ``extended`` with ``verifier`` the frame's verifier cues made in the query), ms,
-    interleaved."""
+    ``extended`` with ``verifier`` the frame's evidence, its verifier cues and depth
+    proposals, made in the query), ms, interleaved."""
     ff = query_features(frame.colour, frame.depth, [model], preset("proposed"))[0]
     fns = {}
     for m in ("proposed", "colour_only", "extended"):  # they share their frame preparation

@@ -12,9 +12,9 @@ from pfmf.detector.calibration import calibrated, load_calibrations, room_banks
 from pfmf.detector.config import METHOD_ALIASES, preset
 from pfmf.detector.database import load_database
 from pfmf.detector.detect import detect_many, select_models, suppress_across_objects
-from pfmf.detector.extended import detect_extended
+from pfmf.detector.extended import detect_extended, frame_evidence
 from pfmf.detector.frame_input import check_frame, prepare_colour
-from pfmf.detector.verifier import frame_cues, load_verifiers
+from pfmf.detector.verifier import load_verifiers
 from pfmf.experiments.recording.observer import RerunObserver
 from pfmf.experiments.recording.sinks import close_recording, open_recording
 from pfmf.sim.io import read_frame
@@ -80,12 +80,12 @@ def run(args: argparse.Namespace) -> int:
         # boxes of different objects resolved by score (cross_object_iou)
         if config.verifier.enabled:  # extended: each object on its own, as Table 1 asks
             rooms, found = room_banks(method, cals), []
-            cues = frame_cues(frame.colour, frame.depth, frame.K)
+            evidence = frame_evidence(frame, config)
             for m in models:
                 found += detect_extended(frame, m, verifiers[config.verifier.name],
                                          config=config, rng=rng, observer=observer,
                                          rivals=list(db.values()), room=rooms.get(m.name),
-                                         cues=cues)[0]
+                                         evidence=evidence)[0]
             dets = suppress_across_objects(found, iou=config.candidates.cross_object_iou)
         else:
             dets, _ = detect_many(frame, models, config=config, rng=rng, observer=observer,

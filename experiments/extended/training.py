@@ -6,30 +6,36 @@
    rendered in ``lights_per_scene`` randomised lights (``scenes.conditions
    .training_lightings``: normal at a random level, colour casts of any hue, the dark at
    any level), beside the database (``DB.verifier/frames``).
-2. Samples per scene (``DB.verifier/samples/<light>/<NNN>.npz``, so a killed run resumes):
-   each true box of the scene's objects, jittered copies of it (IoU >= 0.55, the same
-   label) and shifted ones (IoU < 0.35, background); windows sized from depth for a random
-   object at random places (background); and the candidates the paper's filter finds there
-   (``proposed``, every candidate kept) for the objects present and a few absent, labelled by
-   the true box they hit (IoU >= 0.5) or background (IoU < 0.3) -- the hard negatives
-   a verifier meets in use.
+2. Samples per scene (``DB.verifier/samples_v<SAMPLES_VERSION>/<light>/<NNN>.npz``, so a
+   killed run resumes): each true box of the scene's objects, jittered copies of it (IoU >=
+   0.55, the same label) and shifted ones (IoU < 0.35, background); windows sized from
+   depth for a random object at random places (background); the frame's depth proposals
+   (``detector.proposals``); and on the first ``candidate_scenes`` scenes the candidates the
+   paper's filter finds there (``proposed``, every candidate kept) for the objects present
+   and a few absent. Proposals and candidates are labelled by the true box they hit (IoU >=
+   0.5) or background (IoU < 0.3): they are what a verifier meets in use.
 3. The verifiers (``detector.verifier.train``), stored beside the database (``DB.verifiers.npz``): ``extended`` on
    every cue and light, ``extended_no_<cue>`` without one cue each, and
-   ``extended_normal_light`` on the normal-light views alone.
+   ``extended_normal_light`` on the normal-light views alone. Each carries its recipe
+   (``training_recipe``); a stored verifier whose recipe is not the current one is trained
+   again.
 """
 
 from __future__ import annotations
 
 import io
+import json
 import sys
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
 from pfmf.detector.config import PRESETS, VERIFIER_CUES, preset
 from pfmf.detector.database import load_database
+from pfmf.detector.extended import colour_camera_pose
+from pfmf.detector.proposals import depth_proposals
 from pfmf.detector.verifier import (
     BACKGROUND,
     DESCRIPTOR_LEN,
@@ -58,6 +64,9 @@ TRAINING_SEED_BASE = 2_000_000
 test sets and calibrations use others."""
 CANDIDATE_METHOD = "proposed"
 """The filter whose candidates are the hard samples."""
+SAMPLES_VERSION = 2
+"""What a scene's samples hold (2: with the depth proposals); samples of another version
+are not reused."""
 
 
 def training_seed(learning_seed: int) -> int:
@@ -74,7 +83,7 @@ def verifier_methods() -> tuple[str, ...]:
 class VerifierTraining:
     """How the verifiers are trained."""
 
-    scenes: int = 150
+    scenes: int = 300
     """Training scenes (layouts), each rendered in ``lights_per_scene`` lights."""
     lights_per_scene: int = 3
     """Randomised lights per scene."""
@@ -175,6 +184,8 @@ def scene_samples(task: SampleTask) -> tuple[np.ndarray, list[str], np.ndarray]:
             add(b, _label(b, truths, hit=0.5, miss=0.3))
     h, w = frame.depth.shape
     fx = float(frame.K[0, 0])
+    for b in depth_proposals(frame.depth, frame.K, colour_camera_pose(frame)):
+        add(b, _label(b, truths, hit=0.5, miss=0.3))
     for _ in range(st.random_windows):
         size = np.sort(get_object(OBJECT_NAMES[int(rng.integers(len(OBJECT_NAMES)))]).size_m)
         cx, cy = rng.uniform(0, w), rng.uniform(0, h)
@@ -203,7 +214,7 @@ def scene_samples(task: SampleTask) -> tuple[np.ndarray, list[str], np.ndarray]:
 
 
 def _sample_file(work: Path, scene: SceneRef) -> Path:
-    return work / "samples" / scene.condition / f"{scene.scene}.npz"
+    return work / f"samples_v{SAMPLES_VERSION}" / scene.condition / f"{scene.scene}.npz"
 
 
 def _save_samples(path: Path, x, labels, hard) -> None:
@@ -268,6 +279,15 @@ def verifier_recipe(name: str, training: VerifierTraining) -> tuple[tuple[str, .
     return VERIFIER_CUES, training.lights
 
 
+def training_recipe(name: str, training: VerifierTraining, learning_seed: int) -> str:
+    """What verifier ``name`` is trained from and how, as one line of JSON (stored with it:
+    ``ensure_verifiers`` trains a verifier again when its recipe is not this one)."""
+    cues, light = verifier_recipe(name, training)
+    return json.dumps({"samples": SAMPLES_VERSION, "cues": list(cues), "light": light,
+                       "learning_seed": int(learning_seed), **asdict(training)},
+                      sort_keys=True)
+
+
 def train_verifiers(db_path: str | Path, names: Sequence[str], *, learning_seed: int,
                     training: VerifierTraining = VerifierTraining(), workers: int = 1,
                     progress: bool = True) -> dict:
@@ -289,8 +309,9 @@ def train_verifiers(db_path: str | Path, names: Sequence[str], *, learning_seed:
         x, y = _training_arrays(samples, lights if light == "random" else lights[:1],
                                 training.hard_repeats)
         y = np.where(np.isin(y, classes), y, BACKGROUND)  # objects the database lacks
-        out[n] = train(x, y, classes, cues=cues, seed=learning_seed,
-                       settings=training.settings)
+        out[n] = replace(train(x, y, classes, cues=cues, seed=learning_seed,
+                               settings=training.settings),
+                         recipe=training_recipe(n, training, learning_seed))
         print(f"verifier {n}: {len(x)} samples ({', '.join(cues)}; {light} light), "
               f"{time.perf_counter() - t0:.0f} s", file=sys.stderr)
     save_verifiers(db_path, out)
@@ -300,10 +321,13 @@ def train_verifiers(db_path: str | Path, names: Sequence[str], *, learning_seed:
 def ensure_verifiers(db_path: str | Path, methods: Sequence[str], *, learning_seed: int,
                      workers: int = 1, progress: bool = True,
                      training: VerifierTraining = VerifierTraining()) -> tuple[str, ...]:
-    """Train the verifiers of ``methods`` the database lacks -> those trained now."""
+    """Train the verifiers of ``methods`` the database lacks, or holds from another recipe
+    (``training_recipe``) -> those trained now."""
     want = [preset(m).verifier.name for m in methods if preset(m).verifier.enabled]
     have = load_verifiers(db_path)
-    missing = tuple(dict.fromkeys(n for n in want if n not in have))
+    missing = tuple(dict.fromkeys(
+        n for n in want
+        if n not in have or have[n].recipe != training_recipe(n, training, learning_seed)))
     if missing:
         train_verifiers(db_path, missing, learning_seed=learning_seed, training=training,
                         workers=workers, progress=progress)

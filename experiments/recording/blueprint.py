@@ -80,10 +80,11 @@ def build_blueprint(object_parts: Sequence[str] = (), *, play_state: str | None 
     ``follow_eye``: its 3D view's (position, look target), metres."""
     colour = rrb.Spatial2DView(
         name="Colour + particles + boxes", origin=CCD,
-        contents=["+ $origin/**", f"- {CCD}/depth", f"- {CCD}/prepared"])
-    depth = rrb.Spatial2DView(
+        contents=["+ $origin/**", f"- {CCD}/depth", f"- {CCD}/prepared",
+                  f"- {CCD}/*/proposals"])
+    depth = rrb.Spatial2DView(  # with the extended method's proposals, made from it
         name="Depth (registered TOF)", origin=CCD,
-        contents=[f"+ {CCD}/depth", f"+ {CCD}/ground_truth"])
+        contents=[f"+ {CCD}/depth", f"+ {CCD}/ground_truth", f"+ {CCD}/*/proposals"])
     prepared = rrb.Spatial2DView(
         name="Colour as the features saw it", origin=CCD,
         contents=[f"+ {CCD}/prepared", f"+ {CCD}/ground_truth"])
@@ -91,7 +92,7 @@ def build_blueprint(object_parts: Sequence[str] = (), *, play_state: str | None 
         name="Rig in 3D", origin="/world",
         contents=["+ $origin/**", f"- {CCD}/depth", f"- {CCD}/prepared",
                   "- /world/rig/tof/sensor/depth", f"- {CCD}/*/particles",
-                  f"- {CCD}/*/candidates"])
+                  f"- {CCD}/*/candidates", f"- {CCD}/*/proposals"])
     unit = rrb.ScalarAxis(range=(0.0, 1.05))
     fit = [rrb.TimeSeriesView(name="Tracker template fit (correlation, per frame)",
                               origin="/plots/template_ncc",

@@ -29,9 +29,8 @@ from pfmf.detector.calibration import calibrated, load_calibrations, room_banks
 from pfmf.detector.config import PRESETS, preset, with_overrides
 from pfmf.detector.database import load_database
 from pfmf.detector.detect import detect
-from pfmf.detector.extended import detect_extended
+from pfmf.detector.extended import detect_extended, frame_evidence
 from pfmf.detector.frame_input import SharedQueryFeatures, check_frame
-from pfmf.detector.verifier import frame_cues
 from pfmf.experiments import metrics, report
 from pfmf.experiments.executor.choice import make_executor
 from pfmf.experiments.executor.database_cache import query_verifier, worker_database
@@ -149,7 +148,7 @@ def run_scene_task(task: SceneTask, *, min_score: float | None = None,
     shared = SharedQueryFeatures(colour, depth, everyone)  # per colour preparation
     users = task.user.make() if task.user is not None else {}
     view = plugin_frame(frame) if users else None
-    cues = None  # the verifier's per-frame part, made for the first extended query
+    evidence = {}  # the extended queries' per-frame part, made for the first of them
     out = []
     for method, obj, seed in task.queries:
         if method in users:  # a user detector: its detections, nothing more
@@ -171,10 +170,12 @@ def run_scene_task(task: SceneTask, *, min_score: float | None = None,
         query = dict(config=cfg, rng=np.random.default_rng(seed), features=shared.of(cfg, obj),
                      rivals=everyone, rival_features=shared.features(cfg), room=room)
         if cfg.verifier.enabled:
-            cues = frame_cues(colour, depth, frame.K) if cues is None else cues
+            on = cfg.verifier.proposals
+            if on not in evidence:
+                evidence[on] = frame_evidence(frame, cfg)
             dets, trace = detect_extended(
                 frame, db[obj], query_verifier(task.db_path, cfg.verifier.name, method),
-                cues=cues, **query)
+                evidence=evidence[on], **query)
         else:
             dets, trace = detect(frame, db[obj], **query)
         rec = {"condition": task.scene.condition, "scene": task.scene.scene,

@@ -3,6 +3,8 @@ force, its invariances, the perceptron's training, and its storage beside the da
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from pfmf.detector import verifier as V
@@ -188,3 +190,24 @@ def test_descriptors_of_a_real_looking_frame_are_finite():
     d = V.describe(V.frame_cues(fr.colour, fr.depth, fr.K),
                    [b for _, b in boxes] + [(630, 470, 30, 30)])
     assert d.shape == (2, V.DESCRIPTOR_LEN) and np.isfinite(d).all()
+
+
+def test_a_verifier_of_another_recipe_is_trained_again(tmp_path, models, monkeypatch):  # noqa: F811
+    from pfmf.experiments.extended import training as T
+    db = save_database(tmp_path / "db.npz", models)
+    classes = (*models, V.BACKGROUND)
+    x, y = _blobs(np.random.default_rng(2), 60, classes)
+    ver = V.train(x, y, classes, seed=0, settings=V.TrainingSettings(hidden=4, epochs=1))
+    calls = []
+    monkeypatch.setattr(T, "train_verifiers", lambda db_path, names, **kw: calls.append(names))
+    training = T.VerifierTraining(scenes=3)
+    current = T.training_recipe("extended", training, 5)
+    for recipe, retrained in [("", True), (current.replace('"scenes": 3', '"scenes": 4'), True),
+                              (current, False)]:
+        V.save_verifiers(db, {"extended": replace(ver, recipe=recipe)})
+        assert V.load_verifiers(db)["extended"].recipe == recipe
+        calls.clear()
+        assert T.ensure_verifiers(db, ["extended"], learning_seed=5, training=training) == (
+            ("extended",) if retrained else ())
+        assert calls == ([("extended",)] if retrained else [])
+    assert T.training_recipe("extended", training, 6) != current  # the seed is in it

@@ -45,13 +45,15 @@ def test_learning_trains_and_stores_the_verifiers(learnt):
     frames = learnt / "db.verifier" / "frames"
     assert sorted(p.name for p in frames.iterdir() if p.is_dir()) == [
         "light_0", "light_1", "light_2"]
-    samples = sorted((learnt / "db.verifier" / "samples").rglob("*.npz"))
+    from pfmf.experiments.extended.training import SAMPLES_VERSION, training_recipe
+    samples = sorted((learnt / "db.verifier" / f"samples_v{SAMPLES_VERSION}").rglob("*.npz"))
     assert len(samples) == 6  # 2 scenes x 3 lights, one file each: a rerun resumes from them
     stamp = verifiers_path(db).read_bytes()
     from pfmf.experiments.extended.training import VerifierTraining, train_verifiers
     train_verifiers(db, ["extended"], learning_seed=0, training=VerifierTraining(scenes=2),
                     progress=False)
     assert verifiers_path(db).read_bytes() == stamp  # same samples, same seed: same arrays
+    assert vers["extended"].recipe == training_recipe("extended", VerifierTraining(scenes=2), 0)
 
 
 def test_table1_shows_three_methods_and_keeps_the_papers_detections(learnt):
