@@ -32,9 +32,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--object", metavar="NAME", default=None,
                         help="search only this object (default: every database object)")
     parser.add_argument("--method", default="proposed", metavar="METHOD",
-                        help="proposed (default), colour (= colour_only), or an ablation "
-                             "preset: texture_only, depth_only, fixed_weights, no_parts, "
-                             "fixed_scale, no_white_balance, no_colour_smoothing")
+                        help="proposed (default), colour (= colour_only), extended (ours: "
+                             "the verifier and depth proposals; the database needs its "
+                             "verifier) or an ablation preset: texture_only, depth_only, "
+                             "fixed_weights, no_parts, fixed_scale, no_white_balance, "
+                             "no_colour_smoothing, extended_no_<cue>, extended_normal_light")
     parser.add_argument("--json", action="store_true",
                         help='print a JSON list of {"object", "box": [x, y, w, h], "score"}')
 
