@@ -516,7 +516,8 @@ def _presets() -> dict[str, DetectorConfig]:
             **{name: with_overrides(base, changes) for name, changes in ablations.items()},
             "extended": extended,
             **{name: with_overrides(extended, {"verifier.name": name})
-               for name in (*extended_ablations, "extended_normal_light")}}
+               for name in (*extended_ablations, "extended_normal_light")},
+            "extended_no_proposals": with_overrides(extended, {"verifier.proposals": False})}
 
 
 #: method name -> configuration (a fresh dict of frozen values; never mutated)

@@ -36,7 +36,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "the verifier and depth proposals; the database needs its "
                              "verifier) or an ablation preset: texture_only, depth_only, "
                              "fixed_weights, no_parts, fixed_scale, no_white_balance, "
-                             "no_colour_smoothing, extended_no_<cue>, extended_normal_light")
+                             "no_colour_smoothing, extended_no_<cue>, extended_normal_light, "
+                             "extended_no_proposals")
     parser.add_argument("--json", action="store_true",
                         help='print a JSON list of {"object", "box": [x, y, w, h], "score"}')
 

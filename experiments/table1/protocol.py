@@ -60,9 +60,9 @@ from pfmf.fileio import atomic_write_json, atomic_write_text, file_digest
 ABLATIONS = ("texture_only", "depth_only", "fixed_weights", "no_parts", "fixed_scale",
              "no_white_balance", "no_colour_smoothing", "extended_no_grey",
              "extended_no_colour", "extended_no_shape", "extended_no_light",
-             "extended_normal_light")
+             "extended_normal_light", "extended_no_proposals")
 """Ablations: ``proposed`` with one thing changed, and ``extended`` with a verifier trained
-without one cue or in normal light only."""
+without one cue or in normal light only, or without its depth proposals."""
 RECORD_FIELDS = ("condition", "scene", "method", "object", "seed", "detections")
 
 
