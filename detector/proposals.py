@@ -11,9 +11,9 @@ frame's depth is reduced by ``ProposalSettings.scale``. Two sources, pooled:
   table top, a shelf board, a seat). A pixel is on a support when it is within
   ``above_m`` of the highest level below it; the rest, cut at depth jumps, falls into
   connected regions;
-- **closer than its surroundings**: a grey closing of the depth with discs of
+- **closer than its surroundings**: a grey closing of the depth with squares of side
   ``closing_m`` metres (at two depths: the frame's median x 0.7 and x 1.4) fills every
-  hollow narrower than the disc; a pixel at least ``closer_m`` + ``closer_rel`` x depth in
+  hollow narrower than the square; a pixel at least ``closer_m`` + ``closer_rel`` x depth in
   front of that filled surface belongs to a region. Needs no pose: an object before a wall
   or on a shelf board seen edge-on.
 
@@ -50,16 +50,16 @@ class ProposalSettings:
     """Height above a support level below which a pixel is on the support, metres."""
     jump: float = 0.04
     """Depth jump, as a share of the depth, that separates two regions."""
-    closing_m: tuple[float, ...] = (0.25, 0.5)
-    """Disc diameters of the depth closings, metres."""
+    closing_m: tuple[float, ...] = (0.2, 0.4)
+    """Square sides of the depth closings, metres."""
     closer_m: float = 0.015
     """How far in front of the closed depth a pixel must be, metres ..."""
     closer_rel: float = 0.01
     """... plus this share of its depth."""
     size_m: tuple[float, float] = (0.03, 0.45)
     """Smallest largest-side and largest side of a region's 3D extent, metres."""
-    min_pixels: int = 3
-    """Smallest region, pixels of the reduced depth."""
+    min_pixels: int = 12
+    """Smallest region, pixels of the reduced depth (12: about 14 x 14 of the frame's)."""
     merge_iou: float = 0.8
     """IoU above which two pooled proposals are one."""
 
@@ -205,19 +205,21 @@ def _closer_than_around(d, K, points, cut, st: ProposalSettings) -> list[tuple]:
     # raises no neighbour under a closing); filled higher, it would leave hollows between
     filled = _hole_filled(d, valid)
     median = float(np.median(d[valid]))
-    out = []
+    out, seen = [], {}
     for size in st.closing_m:
         for z in (0.7 * median, 1.4 * median):
             k = max(int(round(size * K[0, 0] / z)) | 1, 5)
-            # continued past the image's edges as it runs into them (odd reflection), so that
-            # a surface receding from an edge is no hollow there
-            pad = k // 2 + 1
-            ext = np.pad(filled, pad, mode="reflect", reflect_type="odd")
-            closed = cv2.morphologyEx(ext, cv2.MORPH_CLOSE,
-                                      cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
-                                      )[pad:-pad, pad:-pad]
-            mask = valid & (closed - d > st.closer_m + st.closer_rel * d) & ~cut
-            out += _regions(mask, points, st)
+            if k not in seen:
+                # continued past the image's edges as it runs into them (odd reflection), so
+                # that a surface receding from an edge is no hollow there
+                pad = k // 2 + 1
+                ext = np.pad(filled, pad, mode="reflect", reflect_type="odd")
+                closed = cv2.morphologyEx(ext, cv2.MORPH_CLOSE,
+                                          cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
+                                          )[pad:-pad, pad:-pad]
+                mask = valid & (closed - d > st.closer_m + st.closer_rel * d) & ~cut
+                seen[k] = _regions(mask, points, st)
+            out += seen[k]
     return out
 
 

@@ -141,6 +141,20 @@ def _clip_box(box, w: int, h: int) -> tuple[int, int, int, int]:
     return x0, y0, x1, y1
 
 
+def _histogram2d(x: np.ndarray, y: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    """(len(edges) - 1)^2 float64 counts, row-major, of the points (x, y) in the square bins of
+    ``edges``: ``np.histogram2d(x, y, bins=(edges, edges))[0].ravel()`` (its bin rule: each
+    bin closed on the left, the last one closed on both sides; points outside dropped) without
+    its general-purpose overhead."""
+    n = len(edges) - 1
+    i = np.searchsorted(edges, x, side="right")
+    j = np.searchsorted(edges, y, side="right")
+    i[x == edges[-1]] -= 1
+    j[y == edges[-1]] -= 1
+    inside = (i >= 1) & (i <= n) & (j >= 1) & (j <= n)
+    return np.bincount((i[inside] - 1) * n + (j[inside] - 1), minlength=n * n).astype(np.float64)
+
+
 def describe(cues: FrameCues, boxes_xywh) -> np.ndarray:
     """(N, DESCRIPTOR_LEN) float32 descriptors of ``boxes_xywh`` (N, 4) on one frame."""
     boxes = np.asarray(boxes_xywh, dtype=np.float64).reshape(-1, 4)
@@ -153,8 +167,7 @@ def describe(cues: FrameCues, boxes_xywh) -> np.ndarray:
                           interpolation=cv2.INTER_AREA)
         grad = hog(grey)
         ch = cues.chroma[y0:y1, x0:x1].reshape(-1, 2)
-        hist, _, _ = np.histogram2d(ch[:, 0], ch[:, 1], bins=(edges, edges))
-        hist = hist.ravel() / max(len(ch), 1)
+        hist = _histogram2d(ch[:, 0], ch[:, 1], edges) / max(len(ch), 1)
         bright = float(cues.brightness[y0:y1, x0:x1].mean())
         z = cues.depth[y0:y1, x0:x1]
         valid = np.isfinite(z) & (z > 0)

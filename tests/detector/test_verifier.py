@@ -211,3 +211,16 @@ def test_a_verifier_of_another_recipe_is_trained_again(tmp_path, models, monkeyp
             ("extended",) if retrained else ())
         assert calls == ([("extended",)] if retrained else [])
     assert T.training_recipe("extended", training, 6) != current  # the seed is in it
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_chromaticity_histogram_is_numpys(seed):
+    rng = np.random.default_rng(seed)
+    edges = np.linspace(0.0, 1.0, V.GRID + 1)
+    x = rng.uniform(-0.1, 1.1, 500).astype(np.float32)
+    y = rng.uniform(-0.1, 1.1, 500).astype(np.float32)
+    x[:40] = rng.choice(edges, 40)  # on the bin edges, the last one included
+    y[20:60] = rng.choice(edges, 40)
+    x[60:65] = np.nan
+    want = np.histogram2d(x, y, bins=(edges, edges))[0].ravel()
+    np.testing.assert_array_equal(V._histogram2d(x, y, edges), want)
