@@ -488,8 +488,7 @@ class RerunObserver:
             return
         o = self._see(object_name)
         self._at(self._frame, self._iteration)
-        self._dirty.update((f"{CCD}/{o}/candidates", f"{CCD}/{o}/proposals",
-                            f"{CCD}/{o}/detections", f"maps/{o}"))
+        self._dirty.update((f"{CCD}/{o}/candidates", f"{CCD}/{o}/detections", f"maps/{o}"))
         own = [c for c in candidates if getattr(c, "source", "filter") != "depth"]
         cb, cl, cc = candidate_boxes(own)
         db, dl = boxes_and_labels(list(detections), object_name)
@@ -497,13 +496,14 @@ class RerunObserver:
             self.rec.log(path, rr.Boxes2D(array=cb, array_format=rr.Box2DFormat.XYWH,
                                           labels=cl, colors=cc, radii=0.75,
                                           show_labels=show))
-        # the extended method's depth proposals, each with its verifier probability
-        pb, pl, pc = candidate_boxes([c for c in candidates
-                                      if getattr(c, "source", "filter") == "depth"])
-        self.rec.log(f"{CCD}/{o}/proposals", rr.Boxes2D(
-            array=pb, array_format=rr.Box2DFormat.XYWH,
-            labels=[t.replace("candidate", "depth proposal", 1) for t in pl], colors=pc,
-            radii=0.5, show_labels=False))
+        depth = [c for c in candidates if getattr(c, "source", "filter") == "depth"]
+        if depth:  # the extended method's depth proposals, each with its verifier probability
+            self._dirty.add(f"{CCD}/{o}/proposals")
+            pb, pl, pc = candidate_boxes(depth)
+            self.rec.log(f"{CCD}/{o}/proposals", rr.Boxes2D(
+                array=pb, array_format=rr.Box2DFormat.XYWH,
+                labels=[t.replace("candidate", "depth proposal", 1) for t in pl], colors=pc,
+                radii=0.5, show_labels=False))
         self.rec.log(f"{CCD}/{o}/detections", rr.Boxes2D(
             array=db, array_format=rr.Box2DFormat.XYWH, labels=dl, colors=[_DET_RGB],
             radii=1.5, show_labels=True, draw_order=30.0))

@@ -185,6 +185,45 @@ def test_stale_query_results_are_cleared_and_track_steps_follow_begin_query(tmp_
     assert track == [1, 2]
 
 
+def test_depth_proposals_have_their_own_entity_with_the_verifier_probability(tmp_path):
+    """The extended method's depth proposals go to ``<object>/proposals`` (the filter's
+    candidates stay at ``candidates``), labelled with their verifier probability; a query
+    without any logs no proposals entity; the next frame clears them."""
+    from pfmf.detector.candidates import Candidate
+    path = tmp_path / "prop.rrd"
+    rec = open_recording(_args(rrd=path))
+    obs = RerunObserver(rec)
+    frames = [synthetic_frame(np.random.default_rng(k)) for k in range(2)]
+
+    def cand(box, source, p):
+        return Candidate(region_xywh=box, centre_xy=(0.0, 0.0), box_xywh=box, score=0.4,
+                         peak=0.5, distances={}, verdict="not verified", verifier_score=p,
+                         source=source)
+
+    obs.log_frame(frames[0], frame_index=0)
+    obs.begin_query("target", 0)
+    obs.on_detections(object_name="target", detections=[], candidates=[
+        cand((1, 2, 30, 40), "filter", 0.2), cand((50, 60, 20, 20), "depth", 0.83),
+        cand((90, 10, 25, 30), "depth", 0.05)])
+    obs.begin_query("other", 0)
+    obs.on_detections(object_name="other", detections=[],
+                      candidates=[cand((1, 2, 30, 40), "filter", 0.1)])
+    obs.log_frame(frames[1], frame_index=1)
+    close_recording(rec)
+    rrd_verify(path)
+    rows = read_back(path)
+    props = [r for r in rows[f"{CCD}/target/proposals"] if "Boxes2D:half_sizes" in r]
+    assert len(props) == 1 and len(props[0]["Boxes2D:half_sizes"]) == 2
+    assert props[0]["Boxes2D:labels"] == [
+        "depth proposal 0.40 not verified verifier 0.83",
+        "depth proposal 0.40 not verified verifier 0.05"]
+    cands = [r for r in rows[f"{CCD}/target/candidates"] if "Boxes2D:half_sizes" in r]
+    assert len(cands[0]["Boxes2D:half_sizes"]) == 1
+    assert [r["frame"] for r in rows[f"{CCD}/target/proposals"]
+            if "Clear:is_recursive" in r] == [1]
+    assert f"{CCD}/other/proposals" not in rows
+
+
 def _model_and_frames():
     dm = pytest.importorskip("pfmf.detector.model")
     frames = [synthetic_frame(np.random.default_rng(i)) for i in range(3)]
