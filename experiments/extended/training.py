@@ -65,8 +65,8 @@ test sets and calibrations use others."""
 CANDIDATE_METHOD = "proposed"
 """The filter whose candidates are the hard samples."""
 SAMPLES_VERSION = 3
-"""What a scene's samples hold (2: with the depth proposals; 3: the proposals of square
-closings and regions of 12 pixels or more); samples of another version are not reused."""
+"""The version of what a scene's samples hold, raised whenever that changes (what they are
+made of, the proposals among them); samples of another version are not reused."""
 
 
 def training_seed(learning_seed: int) -> int:
