@@ -14,8 +14,8 @@ With ``verifier.proposals``, the frame's depth proposals are candidates too (``s
 as the most likely of its classes with p at least ``verifier.proposal_min_p``, and it
 overlaps no filter candidate kept (IoU ``candidates.nms_iou``); its score is ``p^(1-a)
 min_score^a``, ``min_score`` the filter's calibrated threshold for the object
-(``DetectorConfig.min_score_for``), so a
-proposal ranks as a filter detection at the threshold would.
+(``DetectorConfig.min_score_for``), so a proposal ranks as a filter detection at the
+threshold would.
 
 The detections go through non-maximum suppression up to ``candidates.max_detections``. Why a
 veto and a rescue rather than the verifier alone, and what the proposals add:
@@ -129,8 +129,8 @@ def detect_extended(frame, model, verifier: Verifier, *, config: DetectorConfig,
     ok = (passed & (p >= vc.veto)) | (p >= vc.rescue)
     verdict = ["not verified" if c.verdict in PASSED else c.verdict for c in cands]
     if len(evidence.proposals) and model.name in verifier.classes:
-        extra, p_extra, ok_extra = _proposals(evidence, verifier, model.name, config,
-                                              [c.box_xywh for c, k in zip(cands, ok, strict=True) if k])
+        kept_boxes = [c.box_xywh for c, k in zip(cands, ok, strict=True) if k]
+        extra, p_extra, ok_extra = _proposals(evidence, verifier, model.name, config, kept_boxes)
         cands += extra
         p = np.concatenate([p, p_extra])
         scores = np.concatenate([scores, p_extra ** (1.0 - vc.filter_weight)
