@@ -94,7 +94,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "(default: --calibrate's)")
     parser.add_argument("--verifier-scenes", type=int, default=None, metavar="N",
                         help="training scenes the verifiers are trained on, each in 3 "
-                             "randomised lights (default 150)")
+                             f"randomised lights (default {VerifierTraining().scenes})")
     parser.add_argument("--verifier-lights", choices=TRAINING_LIGHTS, default="random",
                         help="lights the verifier extended is trained in: random "
                              "(randomised, the default) or normal (normal light only, as the "
