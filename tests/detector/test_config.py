@@ -39,7 +39,7 @@ def _differences(a: DetectorConfig, b: DetectorConfig) -> list[tuple[str, str]]:
 
 def test_presets_are_proposed_its_ablations_and_extended():
     extended = ["extended", "extended_no_grey", "extended_no_colour", "extended_no_shape",
-                "extended_no_light", "extended_normal_light"]
+                "extended_no_light", "extended_normal_light", "extended_no_proposals"]
     assert list(PRESETS) == ["proposed", *ABLATIONS, *extended]
     assert PRESETS["proposed"] == DetectorConfig()
     tracking = {("tracker", "diffusion_px"), ("tracker", "still_share"),
@@ -47,11 +47,17 @@ def test_presets_are_proposed_its_ablations_and_extended():
     for name in extended:  # proposed's filter with its verifier on and its loop's motion
         diffs = set(_differences(PRESETS["proposed"], PRESETS[name]))
         assert ("verifier", "enabled") in diffs <= {("verifier", "enabled"),
-                                                    ("verifier", "name"), *tracking}
+                                                    ("verifier", "name"),
+                                                    ("verifier", "proposals"), *tracking}
         assert tracking <= diffs
-        assert PRESETS[name].verifier.name == name
+        assert PRESETS[name].verifier.name == (
+            "extended" if name == "extended_no_proposals" else name)
         assert PRESETS[name].tracker.diffusion_px == 20.0
         assert PRESETS[name].tracker.still_share == 0.5 and PRESETS[name].tracker.shape_search
+    # the proposals are on for all but their own ablation, which keeps the full verifier
+    assert all(PRESETS[n].verifier.proposals for n in extended if n != "extended_no_proposals")
+    assert _differences(PRESETS["extended"], PRESETS["extended_no_proposals"]) == [
+        ("verifier", "proposals")]
 
 
 @pytest.mark.parametrize("name", sorted(ABLATIONS))
