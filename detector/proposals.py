@@ -108,21 +108,15 @@ def camera_points(depth: np.ndarray, K: np.ndarray) -> np.ndarray:
 
 def _jumps(d: np.ndarray, jump: float) -> np.ndarray:
     """The farther pixel of each pair of 4-neighbours whose depths differ by more than
-    ``jump`` x the nearer depth: the region in front keeps its outline."""
+    ``jump`` x the nearer depth (at least 0.3 m): the region in front keeps its outline."""
     tol = jump * np.maximum(d, 0.3)
     cut = np.zeros(d.shape, bool)
-    for axis in (0, 1):
-        a = d[:-1] if axis == 0 else d[:, :-1]
-        b = d[1:] if axis == 0 else d[:, 1:]
-        t = np.minimum(tol[:-1], tol[1:]) if axis == 0 else np.minimum(tol[:, :-1], tol[:, 1:])
-        step = np.abs(b - a) > t
-        far_b, far_a = step & (b > a), step & (a > b)
-        if axis == 0:
-            cut[1:] |= far_b
-            cut[:-1] |= far_a
-        else:
-            cut[:, 1:] |= far_b
-            cut[:, :-1] |= far_a
+    for first, second in (((slice(None, -1),), (slice(1, None),)),  # vertical pairs
+                          ((slice(None), slice(None, -1)), (slice(None), slice(1, None)))):
+        a, b = d[first], d[second]
+        step = np.abs(b - a) > np.minimum(tol[first], tol[second])
+        cut[second] |= step & (b > a)
+        cut[first] |= step & (a > b)
     return cut
 
 
