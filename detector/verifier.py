@@ -3,21 +3,28 @@ paper's three histograms leave out.
 
 A box becomes one descriptor (``describe``), made of cue blocks (``CUES``):
 
-- ``grey``: a histogram of oriented gradients (``hog``) of the box's grey image resized to
-  32 x 32: 8-px cells, 9 unsigned orientations, 2 x 2-cell blocks each normalised (L2-Hys),
-  so the light level cancels: the object's grey structure, its print, edges and outline;
+- ``grey``: the box's grey structure, its print, edges and outline, in two blocks that the
+  light level cancels from:
+  - a histogram of oriented gradients (``hog``) of its grey image resized to 32 x 32: 8-px
+    cells, 9 unsigned orientations, 2 x 2-cell blocks each normalised (L2-Hys);
+  - local binary patterns (``lbp_codes``: the 8 neighbours at radius 1, rotation-invariant
+    and uniform, 10 codes) of its grey image resized to 34 x 34, histogrammed in each
+    quarter of the box: its fine texture, unchanged by any increasing map of the grey levels;
 - ``colour``: the box's chromaticity relative to the frame's mean colour (grey world), as
-  a 6 x 6 histogram, and its mean brightness against the frame's: the colour as far as a
-  cast lets it be told;
+  a coarse 6 x 6 histogram over [0, 1] and a fine 10 x 10 one over the range where object
+  colours lie (``FINE_CHROMA``), its mean brightness against the frame's, and its colour
+  layout (mean relative chromaticity and log brightness on a 3 x 3 grid): the colour as far
+  as a cast lets it be told;
 - ``shape``: metric shape from the registered depth, which no light changes: the box's
   width and height in metres at its median depth, the depth relief inside it on a 6 x 6 grid
   (metres from the median, over the box's metric size) and the share of valid depth;
 - ``light``: what the whole frame's light is (log mean brightness, mean chromaticity), so
   the classifier can weigh the other cues by the light they were seen in.
 
-A small multilayer perceptron (``Verifier``: one ReLU hidden layer, softmax over the 18
-objects and ``BACKGROUND``) maps a descriptor to class probabilities; a candidate of object
-o scores p(o | box). It is trained by ``train`` (Adam on the cross-entropy, seeded), on
+An ensemble of small multilayer perceptrons (``Verifier``: each one ReLU hidden layer and a
+softmax over the 18 objects and ``BACKGROUND``, trained from its own seed; their
+probabilities averaged) maps a descriptor to class probabilities; a candidate of object o
+scores p(o | box). It is trained by ``train`` (Adam on the cross-entropy, seeded), on
 views the testbed renders (``pfmf.experiments.extended``). Its parameters are plain arrays
 (``to_arrays`` / ``from_arrays``), stored beside the database (``DB.verifiers.npz``,
 tied to the database's bytes).
@@ -50,8 +57,22 @@ HOG_BINS = 9
 """Unsigned orientation bins over 0-180 degrees."""
 _CELLS = HOG_SIZE // HOG_CELL
 _HOG_LEN = HOG_BINS * 4 * (_CELLS - 1) ** 2
-CUES: dict[str, int] = {"grey": _HOG_LEN, "colour": GRID * GRID + 1, "shape": 3 + GRID * GRID,
-                        "light": 3}
+LBP_SIZE = 34
+"""Side in pixels the box's grey image is resized to for its local binary patterns (the
+codes are those of its inner LBP_SIZE - 2 pixels, a quarter of the box each quadrant)."""
+LBP_CODES = 10
+"""Rotation-invariant uniform patterns of 8 neighbours: 0-8 neighbours at or above the
+centre in one run, and every other pattern."""
+FINE_CHROMA = (0.05, 0.65, 10)
+"""The fine chromaticity histogram: (low, high, bins per side) of the relative r and g
+chromaticity, values outside clipped into the edge bins."""
+LAYOUT = 3
+"""Cells per side of the colour layout."""
+CUES: dict[str, int] = {
+    "grey": _HOG_LEN + 4 * LBP_CODES,
+    "colour": GRID * GRID + 1 + FINE_CHROMA[2] ** 2 + 3 * LAYOUT * LAYOUT,
+    "shape": 3 + GRID * GRID,
+    "light": 3}
 """Cue -> its descriptor length, in descriptor order."""
 DESCRIPTOR_LEN = sum(CUES.values())
 
@@ -134,6 +155,31 @@ def hog(grey: np.ndarray) -> np.ndarray:
     return blocks.ravel().astype(np.float32)
 
 
+def lbp_codes(grey: np.ndarray) -> np.ndarray:
+    """(H - 2, W - 2) int64 local binary pattern of each inner pixel of ``grey``: its 8
+    neighbours at radius 1 that are at or above it, counted when they form one run around
+    it (0-8, rotation-invariant uniform patterns), else 9 (Ojala et al.'s LBP riu2 at
+    P = 8, R = 1)."""
+    g = np.asarray(grey, np.float32)
+    c = g[1:-1, 1:-1]
+    h, w = c.shape
+    ring = [(0, 0), (0, 1), (0, 2), (1, 2), (2, 2), (2, 1), (2, 0), (1, 0)]
+    bits = np.stack([g[dy:dy + h, dx:dx + w] >= c for dy, dx in ring]).astype(np.int8)
+    changes = np.abs(bits - np.roll(bits, 1, axis=0)).sum(axis=0)
+    return np.where(changes <= 2, bits.sum(axis=0), LBP_CODES - 1).astype(np.int64)
+
+
+def lbp_histogram(grey: np.ndarray) -> np.ndarray:
+    """(4 * LBP_CODES,) float32 share of each pattern (``lbp_codes``) in each quadrant of a
+    square ``grey`` image of side ``LBP_SIZE``, quadrants row-major."""
+    codes = lbp_codes(grey)
+    half = codes.shape[0] // 2
+    quad = (np.arange(codes.shape[0]) >= half)[:, None] * 2 + (
+        np.arange(codes.shape[1]) >= half)[None, :]
+    counts = np.bincount((quad * LBP_CODES + codes).ravel(), minlength=4 * LBP_CODES)
+    return (counts / (half * half)).astype(np.float32)
+
+
 def _clip_box(box, w: int, h: int) -> tuple[int, int, int, int]:
     x, y, bw, bh = (int(round(v)) for v in box)
     x0, y0 = min(max(x, 0), w - 1), min(max(y, 0), h - 1)
@@ -161,14 +207,23 @@ def describe(cues: FrameCues, boxes_xywh) -> np.ndarray:
     h, w = cues.grey.shape
     out = np.empty((len(boxes), DESCRIPTOR_LEN), np.float32)
     edges = np.linspace(0.0, 1.0, GRID + 1)
+    lo, hi, n = FINE_CHROMA
+    fine = np.linspace(lo, hi, n + 1)
     for i, b in enumerate(boxes):
         x0, y0, x1, y1 = _clip_box(b, w, h)
-        grey = cv2.resize(cues.grey[y0:y1, x0:x1], (HOG_SIZE, HOG_SIZE),
-                          interpolation=cv2.INTER_AREA)
-        grad = hog(grey)
-        ch = cues.chroma[y0:y1, x0:x1].reshape(-1, 2)
+        box_grey = cues.grey[y0:y1, x0:x1]
+        grad = hog(cv2.resize(box_grey, (HOG_SIZE, HOG_SIZE), interpolation=cv2.INTER_AREA))
+        texture = lbp_histogram(cv2.resize(box_grey, (LBP_SIZE, LBP_SIZE),
+                                           interpolation=cv2.INTER_AREA))
+        box_chroma = cues.chroma[y0:y1, x0:x1]
+        ch = box_chroma.reshape(-1, 2)
         hist = _histogram2d(ch[:, 0], ch[:, 1], edges) / max(len(ch), 1)
-        bright = float(cues.brightness[y0:y1, x0:x1].mean())
+        fine_ch = np.clip(ch, lo, hi)
+        hist_fine = _histogram2d(fine_ch[:, 0], fine_ch[:, 1], fine) / max(len(ch), 1)
+        box_bright = cues.brightness[y0:y1, x0:x1]
+        bright = float(box_bright.mean())
+        layout = cv2.resize(np.dstack([box_chroma, np.log1p(box_bright)]), (LAYOUT, LAYOUT),
+                            interpolation=cv2.INTER_AREA).ravel()
         z = cues.depth[y0:y1, x0:x1]
         valid = np.isfinite(z) & (z > 0)
         share = float(valid.mean())
@@ -177,14 +232,15 @@ def describe(cues: FrameCues, boxes_xywh) -> np.ndarray:
         filled = np.where(valid, z, zm).astype(np.float32)
         relief = cv2.resize(filled, (GRID, GRID), interpolation=cv2.INTER_AREA) - zm
         relief = np.clip(relief / max(wm, hm, 0.02), -1.0, 1.0).ravel()
-        out[i] = np.concatenate([grad, hist, [np.log1p(bright)], [wm, hm, share], relief,
-                                 cues.light])
+        out[i] = np.concatenate([grad, texture, hist, [np.log1p(bright)], hist_fine, layout,
+                                 [wm, hm, share], relief, cues.light])
     return out
 
 
 @dataclass(frozen=True, eq=False)
 class Verifier:
-    """A trained verifier: descriptor standardisation, the perceptron, its classes."""
+    """A trained verifier: descriptor standardisation, an ensemble of perceptrons, its
+    classes. A box's class probabilities are the mean of its members'."""
 
     classes: tuple[str, ...]
     """Class names: the objects, then ``BACKGROUND``."""
@@ -195,21 +251,30 @@ class Verifier:
     scale: np.ndarray
     """(D,) descriptor standard deviation (floored)."""
     w1: np.ndarray
-    """(D, H) hidden weights."""
+    """(M, D, H) hidden weights of the M members."""
     b1: np.ndarray
-    """(H,) hidden biases."""
+    """(M, H) hidden biases."""
     w2: np.ndarray
-    """(H, C) output weights."""
+    """(M, H, C) output weights."""
     b2: np.ndarray
-    """(C,) output biases."""
+    """(M, C) output biases."""
     recipe: str = ""
     """What it was trained from and how, as its trainer describes it (empty: not
     recorded)."""
 
+    @property
+    def members(self) -> int:
+        """Perceptrons in the ensemble."""
+        return int(self.w1.shape[0])
+
     def probabilities(self, descriptors: np.ndarray) -> np.ndarray:
         """(N, C) class probabilities of full descriptors (N, DESCRIPTOR_LEN)."""
         x = np.asarray(descriptors, np.float32)[:, cue_columns(self.cues)]
-        return _forward(self._params(), (x - self.mean) / self.scale)[1]
+        x = (x - self.mean) / self.scale
+        p = _forward(self._params(0), x)[1]
+        for m in range(1, self.members):
+            p += _forward(self._params(m), x)[1]
+        return p / self.members
 
     def score(self, descriptors: np.ndarray, object_name: str) -> np.ndarray:
         """(N,) probability that each box shows ``object_name``."""
@@ -217,8 +282,8 @@ class Verifier:
             raise UnknownNameError("verifier class", object_name, self.classes)
         return self.probabilities(descriptors)[:, self.classes.index(object_name)]
 
-    def _params(self):
-        return self.w1, self.b1, self.w2, self.b2
+    def _params(self, m: int):
+        return self.w1[m], self.b1[m], self.w2[m], self.b2[m]
 
     def to_arrays(self) -> dict[str, np.ndarray]:
         """Plain arrays for ``np.savez`` (``from_arrays`` reads them back)."""
@@ -238,8 +303,15 @@ class Verifier:
         v = {k: np.asarray(arrays[k]) for k in need}
         cues = tuple(str(c) for c in v["cues"].tolist())
         d = len(cue_columns(cues))
-        shapes = {"mean": (d,), "scale": (d,), "w1": (d, v["b1"].shape[0]),
-                  "w2": (v["b1"].shape[0], len(v["classes"])), "b2": (len(v["classes"]),)}
+        if v["b1"].ndim == 1:  # one perceptron stored alone: an ensemble of one
+            v.update({k: v[k][None] for k in ("w1", "b1", "w2", "b2")})
+        if v["b1"].ndim != 2:
+            raise FileFormatError(source, f"shape {v['b1'].shape}, expected (members, hidden)",
+                                  field="b1")
+        m, hidden = v["b1"].shape
+        c = len(v["classes"])
+        shapes = {"mean": (d,), "scale": (d,), "w1": (m, d, hidden), "w2": (m, hidden, c),
+                  "b2": (m, c)}
         for k, shape in shapes.items():
             if v[k].shape != shape:
                 raise FileFormatError(source, f"shape {v[k].shape}, expected {shape}", field=k)
@@ -262,7 +334,7 @@ def _forward(params, x):
 
 @dataclass(frozen=True)
 class TrainingSettings:
-    """How ``train`` fits the perceptron."""
+    """How ``train`` fits the perceptrons."""
 
     hidden: int = 128
     """Hidden units."""
@@ -280,9 +352,12 @@ class TrainingSettings:
     """Std of the Gaussian noise added to each standardised descriptor per step (0: none)."""
     dropout: float = 0.0
     """Share of hidden units dropped per step (in [0, 1))."""
+    members: int = 1
+    """Perceptrons in the ensemble, each trained from its own seed on the same samples."""
 
     def __post_init__(self):
-        if self.hidden < 1 or self.epochs < 1 or self.batch < 1 or not self.learning_rate > 0:
+        if (self.hidden < 1 or self.epochs < 1 or self.batch < 1 or self.members < 1
+                or not self.learning_rate > 0):
             raise InputError(f"verifier training settings must be positive, got {self}")
 
 
@@ -290,8 +365,8 @@ def train(descriptors: np.ndarray, labels: Sequence[str], classes: Sequence[str]
           cues: Sequence[str] = tuple(CUES), seed: int = 0,
           settings: TrainingSettings = TrainingSettings()) -> Verifier:
     """Fit a ``Verifier`` of ``classes`` on descriptors (N, DESCRIPTOR_LEN) with their
-    class ``labels`` (N,), reading only ``cues``; the same inputs and seed give the same
-    arrays."""
+    class ``labels`` (N,), reading only ``cues``: ``settings.members`` perceptrons, member
+    m from the random stream (seed, m); the same inputs and seed give the same arrays."""
     classes = tuple(classes)
     index = {c: i for i, c in enumerate(classes)}
     unknown = sorted(set(labels) - set(index))
@@ -304,12 +379,21 @@ def train(descriptors: np.ndarray, labels: Sequence[str], classes: Sequence[str]
     mean = x.mean(axis=0)
     scale = np.maximum(x.std(axis=0), 1e-3)
     x = (x - mean) / scale
-    rng = np.random.default_rng(seed)
-    d, c, h = x.shape[1], len(classes), settings.hidden
-    params = [rng.normal(0, np.sqrt(2.0 / d), (d, h)).astype(np.float32), np.zeros(h, np.float32),
-              rng.normal(0, np.sqrt(1.0 / h), (h, c)).astype(np.float32), np.zeros(c, np.float32)]
     sample_w = np.where(y == index.get(BACKGROUND, -1), settings.background_weight, 1.0
                         ).astype(np.float32)
+    members = [_fit(x, y, sample_w, len(classes), np.random.default_rng([seed, m]), settings)
+               for m in range(settings.members)]
+    w1, b1, w2, b2 = (np.stack([p[k] for p in members]) for k in range(4))
+    return Verifier(classes=classes, cues=tuple(c for c in CUES if c in cues), mean=mean,
+                    scale=scale, w1=w1, b1=b1, w2=w2, b2=b2)
+
+
+def _fit(x: np.ndarray, y: np.ndarray, sample_w: np.ndarray, c: int,
+         rng: np.random.Generator, settings: TrainingSettings) -> list[np.ndarray]:
+    """One perceptron's [w1, b1, w2, b2] fitted by Adam on standardised ``x``."""
+    d, h = x.shape[1], settings.hidden
+    params = [rng.normal(0, np.sqrt(2.0 / d), (d, h)).astype(np.float32), np.zeros(h, np.float32),
+              rng.normal(0, np.sqrt(1.0 / h), (h, c)).astype(np.float32), np.zeros(c, np.float32)]
     m = [np.zeros_like(p) for p in params]
     v = [np.zeros_like(p) for p in params]
     b1, b2, eps, step = 0.9, 0.999, 1e-8, 0
@@ -342,8 +426,7 @@ def train(descriptors: np.ndarray, labels: Sequence[str], classes: Sequence[str]
                 vh = v[k] / (1 - b2 ** step)
                 params[k] = (params[k] - settings.learning_rate * mh / (np.sqrt(vh) + eps)
                              ).astype(np.float32)
-    return Verifier(classes=classes, cues=tuple(c for c in CUES if c in cues), mean=mean,
-                    scale=scale, w1=params[0], b1=params[1], w2=params[2], b2=params[3])
+    return params
 
 
 def verifiers_path(db_path) -> Path:

@@ -64,7 +64,7 @@ TRAINING_SEED_BASE = 2_000_000
 test sets and calibrations use others."""
 CANDIDATE_METHOD = "proposed"
 """The filter whose candidates are the hard samples."""
-SAMPLES_VERSION = 3
+SAMPLES_VERSION = 4
 """The version of what a scene's samples hold, raised whenever that changes (what they are
 made of, the proposals among them); samples of another version are not reused."""
 
@@ -100,8 +100,8 @@ class VerifierTraining:
     """Times each candidate sample is repeated in the training set (they are few and are
     what the verifier meets)."""
     settings: TrainingSettings = TrainingSettings(hidden=64, weight_decay=3e-3,
-                                                  input_noise=0.5, epochs=15)
-    """The perceptron's training."""
+                                                  input_noise=0.5, epochs=15, members=5)
+    """The perceptrons' training."""
 
     def __post_init__(self) -> None:
         if self.scenes < 1 or self.lights_per_scene < 1 or self.candidate_scenes < 0:

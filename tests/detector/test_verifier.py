@@ -52,7 +52,44 @@ def test_hog_matches_brute_force(seed):
     rng = np.random.default_rng(seed)
     grey = rng.integers(0, 256, (V.HOG_SIZE, V.HOG_SIZE)).astype(np.uint8)
     np.testing.assert_allclose(V.hog(grey), _hog_brute(grey), atol=2e-4)
-    assert V.hog(grey).shape == (V.CUES["grey"],)
+    assert V.hog(grey).shape == (V.CUES["grey"] - 4 * V.LBP_CODES,)
+
+
+def _lbp_brute(grey: np.ndarray) -> np.ndarray:
+    """LBP riu2 (P = 8, R = 1) pixel by pixel: the neighbours' bits in circular order; a
+    pattern with at most two 0/1 changes around the circle is its count of ones, else 9."""
+    g = np.asarray(grey, np.float64)
+    ring = [(-1, -1), (-1, 0), (-1, 1), (0, 1), (1, 1), (1, 0), (1, -1), (0, -1)]
+    out = np.zeros((g.shape[0] - 2, g.shape[1] - 2), np.int64)
+    for y in range(1, g.shape[0] - 1):
+        for x in range(1, g.shape[1] - 1):
+            bits = [int(g[y + dy, x + dx] >= g[y, x]) for dy, dx in ring]
+            changes = sum(bits[k] != bits[(k + 1) % 8] for k in range(8))
+            out[y - 1, x - 1] = sum(bits) if changes <= 2 else 9
+    return out
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_lbp_matches_brute_force(seed):
+    rng = np.random.default_rng(seed)
+    grey = rng.integers(0, 256, (V.LBP_SIZE, V.LBP_SIZE)).astype(np.uint8)
+    grey[5:15, 5:15] = 77  # flat patches: every neighbour equal gives the full code 8
+    codes = V.lbp_codes(grey)
+    np.testing.assert_array_equal(codes, _lbp_brute(grey))
+    assert codes[6, 6] == 8 and set(np.unique(codes)) <= set(range(V.LBP_CODES))
+    hist = V.lbp_histogram(grey).reshape(4, V.LBP_CODES)
+    half = (V.LBP_SIZE - 2) // 2
+    for q, (r, c) in enumerate([(0, 0), (0, half), (half, 0), (half, half)]):
+        want = np.bincount(codes[r:r + half, c:c + half].ravel(), minlength=V.LBP_CODES)
+        np.testing.assert_allclose(hist[q], want / half ** 2)
+
+
+@pytest.mark.parametrize("gain, offset", [(0.25, 3.0), (1.7, -40.0), (0.05, 0.0)])
+def test_lbp_ignores_any_increasing_change_of_the_light(gain, offset):
+    rng = np.random.default_rng(7)
+    grey = (rng.random((V.LBP_SIZE, V.LBP_SIZE)) * 200 + 20).astype(np.float32)
+    np.testing.assert_array_equal(V.lbp_codes(grey), V.lbp_codes(grey * gain + offset))
+    np.testing.assert_array_equal(V.lbp_codes(grey), V.lbp_codes(np.sqrt(grey)))
 
 
 def test_hog_ignores_the_light_level():
@@ -108,7 +145,9 @@ def test_colour_cue_is_invariant_to_a_global_cast():
     a = V.describe(V.frame_cues(colour, depth, K), box)[0][cols]
     b = V.describe(V.frame_cues(cast.round().astype(np.uint8), depth, K), box)[0][cols]
     np.testing.assert_allclose(a, b, atol=0.03)
-    assert a[:-1].sum() == pytest.approx(1.0)
+    coarse, fine = V.GRID ** 2, V.FINE_CHROMA[2] ** 2
+    assert a[:coarse].sum() == pytest.approx(1.0)  # every pixel in one coarse bin
+    assert a[coarse + 1:coarse + 1 + fine].sum() == pytest.approx(1.0)  # and one fine one
 
 
 def test_unknown_cue_lists_the_valid_ones():
@@ -137,6 +176,38 @@ def test_training_separates_classes_and_is_deterministic():
         np.testing.assert_array_equal(v, again.to_arrays()[k])
     other = V.train(x, y, classes, seed=4, settings=st)
     assert not np.array_equal(other.w1, ver.w1)
+
+
+def test_an_ensemble_averages_its_members():
+    """Member m of an ensemble is the perceptron trained alone from the stream (seed, m),
+    and the ensemble's probabilities are their mean."""
+    classes = ("a", "b", "c", V.BACKGROUND)
+    x, y = _blobs(np.random.default_rng(4), 300, classes)
+    st = V.TrainingSettings(hidden=8, epochs=2, members=3)
+    ens = V.train(x, y, classes, seed=9, settings=st)
+    assert ens.members == 3 and ens.w1.shape[0] == 3
+    probs = []
+    for m in range(3):
+        one = replace(ens, w1=ens.w1[m:m + 1], b1=ens.b1[m:m + 1], w2=ens.w2[m:m + 1],
+                      b2=ens.b2[m:m + 1])
+        probs.append(one.probabilities(x))
+    np.testing.assert_allclose(ens.probabilities(x), np.mean(probs, axis=0), atol=1e-6)
+    assert not np.allclose(probs[0], probs[1])  # the members differ
+    alone = V.train(x, y, classes, seed=9, settings=replace(st, members=1))
+    np.testing.assert_array_equal(alone.w1[0], ens.w1[0])
+    back = V.Verifier.from_arrays(ens.to_arrays())
+    np.testing.assert_array_equal(back.probabilities(x), ens.probabilities(x))
+
+
+def test_a_single_stored_perceptron_reads_as_an_ensemble_of_one():
+    classes = ("a", "b", V.BACKGROUND)
+    x, y = _blobs(np.random.default_rng(5), 90, classes)
+    ver = V.train(x, y, classes, seed=0, settings=V.TrainingSettings(hidden=4, epochs=1))
+    arrays = {k: (v[0] if k in ("w1", "b1", "w2", "b2") else v)
+              for k, v in ver.to_arrays().items()}
+    back = V.Verifier.from_arrays(arrays)
+    assert back.members == 1
+    np.testing.assert_array_equal(back.probabilities(x), ver.probabilities(x))
 
 
 def test_a_verifier_without_a_cue_does_not_read_it():
@@ -176,7 +247,7 @@ def test_a_malformed_verifier_names_the_field():
     ver = V.train(np.zeros((4, V.DESCRIPTOR_LEN)), ["a", "a", "b", "b"], ("a", "b"),
                   settings=V.TrainingSettings(hidden=3, epochs=1))
     arrays = ver.to_arrays()
-    arrays["w2"] = arrays["w2"][:, :1]
+    arrays["w2"] = arrays["w2"][:, :, :1]
     with pytest.raises(FileFormatError, match="w2"):
         V.Verifier.from_arrays(arrays)
     del arrays["b1"]
