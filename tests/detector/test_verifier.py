@@ -284,10 +284,12 @@ def test_a_verifier_of_another_recipe_is_trained_again(tmp_path, models, monkeyp
     assert T.training_recipe("extended", training, 6) != current  # the seed is in it
 
 
+@pytest.mark.parametrize("edges", [np.linspace(0.0, 1.0, V.GRID + 1),
+                                   np.linspace(*V.FINE_CHROMA[:2], V.FINE_CHROMA[2] + 1),
+                                   np.linspace(0.1, 0.7, 7)], ids=["coarse", "fine", "sevenths"])
 @pytest.mark.parametrize("seed", range(4))
-def test_the_chromaticity_histogram_is_numpys(seed):
+def test_the_chromaticity_histogram_is_numpys(seed, edges):
     rng = np.random.default_rng(seed)
-    edges = np.linspace(0.0, 1.0, V.GRID + 1)
     x = rng.uniform(-0.1, 1.1, 500).astype(np.float32)
     y = rng.uniform(-0.1, 1.1, 500).astype(np.float32)
     x[:40] = rng.choice(edges, 40)  # on the bin edges, the last one included
