@@ -33,7 +33,7 @@ tied to the database's bytes).
 from __future__ import annotations
 
 import io
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -361,12 +361,36 @@ class TrainingSettings:
             raise InputError(f"verifier training settings must be positive, got {self}")
 
 
+@dataclass(frozen=True, eq=False)
+class MemberTask:
+    """One perceptron of an ensemble to fit (``fit_member``): standardised descriptors,
+    class indices, sample weights and the random stream (seed, member)."""
+
+    x: np.ndarray
+    y: np.ndarray
+    sample_w: np.ndarray
+    n_classes: int
+    seed: int
+    member: int
+    settings: TrainingSettings
+
+
+def fit_member(task: MemberTask) -> list[np.ndarray]:
+    """[w1, b1, w2, b2] of one member of an ensemble (a top-level function, so that a
+    process pool can fit the members side by side)."""
+    return _fit(task.x, task.y, task.sample_w, task.n_classes,
+                np.random.default_rng([task.seed, task.member]), task.settings)
+
+
 def train(descriptors: np.ndarray, labels: Sequence[str], classes: Sequence[str], *,
           cues: Sequence[str] = tuple(CUES), seed: int = 0,
-          settings: TrainingSettings = TrainingSettings()) -> Verifier:
+          settings: TrainingSettings = TrainingSettings(),
+          map_members: Callable[[Callable, list], Iterable] = map) -> Verifier:
     """Fit a ``Verifier`` of ``classes`` on descriptors (N, DESCRIPTOR_LEN) with their
     class ``labels`` (N,), reading only ``cues``: ``settings.members`` perceptrons, member
-    m from the random stream (seed, m); the same inputs and seed give the same arrays."""
+    m from the random stream (seed, m), fitted by ``map_members(fit_member, tasks)`` (which
+    returns the results in the tasks' order; a process pool's map fits them side by side);
+    the same inputs and seed give the same arrays."""
     classes = tuple(classes)
     index = {c: i for i, c in enumerate(classes)}
     unknown = sorted(set(labels) - set(index))
@@ -381,8 +405,9 @@ def train(descriptors: np.ndarray, labels: Sequence[str], classes: Sequence[str]
     x = (x - mean) / scale
     sample_w = np.where(y == index.get(BACKGROUND, -1), settings.background_weight, 1.0
                         ).astype(np.float32)
-    members = [_fit(x, y, sample_w, len(classes), np.random.default_rng([seed, m]), settings)
-               for m in range(settings.members)]
+    members = list(map_members(fit_member, [
+        MemberTask(x, y, sample_w, len(classes), int(seed), m, settings)
+        for m in range(settings.members)]))
     w1, b1, w2, b2 = (np.stack([p[k] for p in members]) for k in range(4))
     return Verifier(classes=classes, cues=tuple(c for c in CUES if c in cues), mean=mean,
                     scale=scale, w1=w1, b1=b1, w2=w2, b2=b2)

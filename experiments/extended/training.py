@@ -303,6 +303,12 @@ def train_verifiers(db_path: str | Path, names: Sequence[str], *, learning_seed:
                               workers=workers, progress=progress)
     lights = sorted(samples)
     classes = (*load_database(db_path), BACKGROUND)
+    executor = make_executor("local", workers=workers)
+
+    def map_members(fn, tasks):
+        done = dict(executor.map_unordered(fn, tasks))
+        return [done[i] for i in range(len(tasks))]
+
     out = {}
     for n in names:
         cues, light = verifier_recipe(n, training)
@@ -310,7 +316,7 @@ def train_verifiers(db_path: str | Path, names: Sequence[str], *, learning_seed:
                                 training.hard_repeats)
         y = np.where(np.isin(y, classes), y, BACKGROUND)  # objects the database lacks
         out[n] = replace(train(x, y, classes, cues=cues, seed=learning_seed,
-                               settings=training.settings),
+                               settings=training.settings, map_members=map_members),
                          recipe=training_recipe(n, training, learning_seed))
         print(f"verifier {n}: {len(x)} samples ({', '.join(cues)}; {light} light), "
               f"{time.perf_counter() - t0:.0f} s", file=sys.stderr)

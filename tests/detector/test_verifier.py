@@ -297,3 +297,16 @@ def test_the_chromaticity_histogram_is_numpys(seed, edges):
     x[60:65] = np.nan
     want = np.histogram2d(x, y, bins=(edges, edges))[0].ravel()
     np.testing.assert_array_equal(V._histogram2d(x, y, edges), want)
+
+
+def test_members_fitted_in_other_processes_are_the_same():
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+    classes = ("a", "b", V.BACKGROUND)
+    x, y = _blobs(np.random.default_rng(6), 200, classes)
+    st = V.TrainingSettings(hidden=8, epochs=2, members=3, input_noise=0.3)
+    here = V.train(x, y, classes, seed=2, settings=st)
+    with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as pool:
+        there = V.train(x, y, classes, seed=2, settings=st, map_members=pool.map)
+    for k, v in here.to_arrays().items():
+        np.testing.assert_array_equal(v, there.to_arrays()[k])
