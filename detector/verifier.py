@@ -59,7 +59,7 @@ _CELLS = HOG_SIZE // HOG_CELL
 _HOG_LEN = HOG_BINS * 4 * (_CELLS - 1) ** 2
 LBP_SIZE = 34
 """Side in pixels the box's grey image is resized to for its local binary patterns (the
-codes are those of its inner LBP_SIZE - 2 pixels, a quarter of the box each quadrant)."""
+codes of its inner LBP_SIZE - 2 pixels per side, histogrammed per quadrant)."""
 LBP_CODES = 10
 """Rotation-invariant uniform patterns of 8 neighbours: 0-8 neighbours at or above the
 centre in one run, and every other pattern."""
