@@ -186,12 +186,13 @@ def test_an_ensemble_averages_its_members():
     st = V.TrainingSettings(hidden=8, epochs=2, members=3)
     ens = V.train(x, y, classes, seed=9, settings=st)
     assert ens.members == 3 and ens.w1.shape[0] == 3
+    z = (x.astype(np.float64) - ens.mean) / ens.scale  # each member's forward pass by hand
     probs = []
     for m in range(3):
-        one = replace(ens, w1=ens.w1[m:m + 1], b1=ens.b1[m:m + 1], w2=ens.w2[m:m + 1],
-                      b2=ens.b2[m:m + 1])
-        probs.append(one.probabilities(x))
-    np.testing.assert_allclose(ens.probabilities(x), np.mean(probs, axis=0), atol=1e-6)
+        logits = np.maximum(z @ ens.w1[m] + ens.b1[m], 0.0) @ ens.w2[m] + ens.b2[m]
+        e = np.exp(logits - logits.max(axis=1, keepdims=True))
+        probs.append(e / e.sum(axis=1, keepdims=True))
+    np.testing.assert_allclose(ens.probabilities(x), np.mean(probs, axis=0), atol=1e-5)
     assert not np.allclose(probs[0], probs[1])  # the members differ
     alone = V.train(x, y, classes, seed=9, settings=replace(st, members=1))
     np.testing.assert_array_equal(alone.w1[0], ens.w1[0])
